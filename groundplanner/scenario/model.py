@@ -1,0 +1,176 @@
+"""Scenario data: buildings, no-fly zones, the delivery order and the vehicle.
+
+All geometry is in the local frame (groundplanner.frame): metres, x east, y north; heights are
+metres above the ground (the ground is flat at ``frame.ground_elevation_m`` AMSL).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+from shapely.geometry import Point, Polygon
+from shapely.geometry.base import BaseGeometry
+
+from ..energy.battery import Battery
+from ..energy.wind import Wind
+from ..frame import LocalFrame
+
+
+@dataclass(frozen=True)
+class Building:
+    """A building: footprint polygon (local metres) extruded from the ground to height_m.
+
+    ``circle`` is (cx_m, cy_m, r_m) when the input gave the building as an external circle
+    (Point + radius_m, Li & Liu 2022 section 3.1); the footprint is then that circle as a polygon.
+    """
+
+    id: str
+    footprint: BaseGeometry  # Polygon or MultiPolygon
+    height_m: float
+    index: int = 0  # feature index in the input file
+    circle: tuple[float, float, float] | None = None
+
+    @property
+    def centre(self) -> tuple[float, float]:
+        if self.circle is not None:
+            return (self.circle[0], self.circle[1])
+        c = self.footprint.centroid
+        return (c.x, c.y)
+
+    @property
+    def enclosing_radius_m(self) -> float:
+        """Radius of the external circle about ``centre`` (farthest footprint point)."""
+        if self.circle is not None:
+            return self.circle[2]
+        cx, cy = self.centre
+        pts = np.asarray(self.footprint.convex_hull.exterior.coords)
+        return float(np.max(np.hypot(pts[:, 0] - cx, pts[:, 1] - cy)))
+
+
+@dataclass(frozen=True)
+class NoFlyZone:
+    """Airspace closed between floor_m and ceiling_m above ground over polygon (local metres)."""
+
+    id: str
+    polygon: Polygon
+    floor_m: float = 0.0
+    ceiling_m: float = float("inf")
+
+
+@dataclass(frozen=True)
+class Pad:
+    """A pickup or drop-off point: local x, y and height above ground (0 = ground pad)."""
+
+    x_m: float
+    y_m: float
+    height_m: float = 0.0
+
+    @property
+    def xy(self) -> tuple[float, float]:
+        return (self.x_m, self.y_m)
+
+    def point(self) -> Point:
+        return Point(self.x_m, self.y_m)
+
+
+@dataclass(frozen=True)
+class Delivery:
+    """What happens at the drop-off: 'land' (land, release, take off again), 'winch' or 'drop'
+    (hover and release), with the time spent there in seconds."""
+
+    action: str = "land"
+    hover_s: float = 10.0
+    winch_height_m: float = 10.0  # hover height above the pad while winching / dropping
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """A vehicle: kinematic limits, energy model and battery.
+
+    ``energy_model`` names a model of groundplanner.energy, ``energy_params`` overrides its preset
+    parameters. Speeds in m/s, acceleration in m/s^2.
+    """
+
+    name: str
+    kind: str                      # "multirotor" | "vtol"
+    mav_type: int                  # MAV_TYPE sent in HEARTBEAT / written in .plan
+    energy_model: str
+    energy_params: Mapping[str, Any]
+    battery: Battery
+    cruise_speed_mps: float
+    max_speed_mps: float
+    climb_speed_mps: float
+    descent_speed_mps: float
+    max_accel_mps2: float
+    acceptance_radius_m: float = 2.0
+    max_mission_items: int = 700
+    transition_speed_mps: float = 0.0  # vtol: below this airspeed it flies on its rotors
+    description: str = ""
+
+    def energy(self, payload_kg: float = 0.0):
+        """The vehicle's energy model carrying payload_kg (an EnergyModel)."""
+        from ..energy import make_model
+
+        return make_model(self.energy_model, dict(self.energy_params)).with_payload(payload_kg)
+
+    def to_dict(self) -> dict:
+        return {
+            "name": self.name,
+            "kind": self.kind,
+            "mav_type": self.mav_type,
+            "energy_model": self.energy_model,
+            "energy_params": dict(self.energy_params),
+            "battery": self.battery.to_dict(),
+            "cruise_speed_mps": self.cruise_speed_mps,
+            "max_speed_mps": self.max_speed_mps,
+            "climb_speed_mps": self.climb_speed_mps,
+            "descent_speed_mps": self.descent_speed_mps,
+            "max_accel_mps2": self.max_accel_mps2,
+            "acceptance_radius_m": self.acceptance_radius_m,
+            "max_mission_items": self.max_mission_items,
+            "transition_speed_mps": self.transition_speed_mps,
+        }
+
+
+@dataclass(frozen=True)
+class Order:
+    """A delivery order (see docs/inputs.md for the TOML fields, units and defaults)."""
+
+    id: str
+    pickup: Pad
+    dropoff: Pad
+    vehicle: Vehicle
+    payload_kg: float = 0.0
+    mission_time_s: float | None = None
+    clearance_h_m: float = 5.0
+    clearance_v_m: float = 5.0
+    wind: Wind = field(default_factory=Wind.calm)
+    delivery: Delivery = field(default_factory=Delivery)
+    ceiling_m: float = 120.0
+    return_to_launch: bool = False
+    planner: str = "zones"
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything a planner needs: frame, buildings, no-fly zones, flight area and the order."""
+
+    name: str
+    frame: LocalFrame
+    buildings: tuple[Building, ...]
+    order: Order
+    flight_area: Polygon
+    no_fly: tuple[NoFlyZone, ...] = ()
+    description: str = ""
+    source: str = ""  # path of the order / mission the scenario came from
+
+    @property
+    def vehicle(self) -> Vehicle:
+        return self.order.vehicle
+
+    def with_order(self, **changes) -> "Scenario":
+        from dataclasses import replace
+
+        return replace(self, order=replace(self.order, **changes))
