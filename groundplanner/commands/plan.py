@@ -1,0 +1,96 @@
+"""`groundplanner plan`: the main job — plan, build the mission, check it, write the files."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+from ..errors import InfeasibleError
+from ..pipeline import plan_scenario, with_clearance, write_outputs
+from ._common import resolve_scenario, scenario_options
+
+
+def _print_table(rows: list[dict]) -> None:
+    if not rows:
+        return
+    cols = [c for c in rows[0] if not isinstance(rows[0][c], (dict, list))]
+    width = {c: max(len(c), *(len(_fmt(r.get(c))) for r in rows)) for c in cols}
+    click.echo("  ".join(c.rjust(width[c]) for c in cols))
+    for r in rows:
+        click.echo("  ".join(_fmt(r.get(c)).rjust(width[c]) for c in cols))
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.2f}"
+    return "" if v is None else str(v)
+
+
+@click.command("plan")
+@scenario_options
+@click.option("--planner", type=click.Choice(["zones", "corridor"]), help="Planner (default: the order's, else zones).")
+@click.option("--clearance", type=float, metavar="M", help="Horizontal clearance from buildings (overrides the order).")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("groundplanner-out"), show_default=True, help="Output folder.")
+@click.option("--json", "as_json", is_flag=True, help="Print report.json to stdout.")
+@click.option("--method", type=click.Choice(["exact", "voronoi"]), help="zones: exact (default) or the paper's Voronoi method.")
+@click.option("--flight-height", type=float, metavar="H", help="zones: plan only the zone flying at H m.")
+@click.option("--obstacles", type=click.Choice(["auto", "circles", "footprints"]), help="zones: obstacle shape.")
+@click.option("--length-scale", type=float, metavar="K", help="zones: scale path lengths (Table 10: 10).")
+@click.option("--slots", type=int, metavar="N", help="corridor: time slots per segment (default 100).")
+@click.option("--mission-time", type=float, metavar="S", help="corridor: mission time (overrides the order).")
+@click.option("--solver", help="corridor: QCP solver (clarabel, ecos, scs, osqp, piqp, ...).")
+@click.option("--no-check", is_flag=True, help="Skip the pre-flight playback check.")
+def command(mission, order, buildings, planner, clearance, out_dir, as_json, method, flight_height,
+            obstacles, length_scale, slots, mission_time, solver, no_check) -> None:
+    """Plan a delivery and write the mission files, report and picture into OUT.
+
+    With no arguments it plans the bundled default (li2022-urban) into ./groundplanner-out/:
+    mission.waypoints, mission.plan, route.geojson, route.kml, report.json, plan.png.
+    Exit 0 GO, 1 infeasible or NO-GO (files are still written for a NO-GO), 2 bad input.
+
+    \b
+    Example:
+      groundplanner plan
+      groundplanner plan --mission li2022-urban --method voronoi --clearance 0 --out out-voronoi
+      groundplanner plan --mission wu2025-corridor --planner corridor --slots 200 --json
+      groundplanner plan --order order.toml --buildings city.geojson --out today/
+    """
+    sc = resolve_scenario(mission, order, buildings)
+    sc = with_clearance(sc, clearance)
+    name = planner or sc.order.planner
+    opts: dict = {}
+    if name == "zones":
+        for k, v in (("method", method), ("flight_height_m", flight_height), ("obstacles", obstacles),
+                     ("length_scale", length_scale)):
+            if v is not None:
+                opts[k] = v
+    else:
+        for k, v in (("slots", slots), ("mission_time_s", mission_time), ("solver", solver)):
+            if v is not None:
+                opts[k] = v
+    res = plan_scenario(sc, planner=name, planner_options=opts, check=not no_check)
+    paths = write_outputs(res, out_dir)
+    if as_json:
+        click.echo(json.dumps(res.report, indent=1))
+    else:
+        click.echo(f"{sc.name}: planner {name}, vehicle {sc.vehicle.name}")
+        _print_table(list(res.route.table))
+        fh = res.route.flight_height_m
+        click.echo(f"route: {res.route.length_m:.1f} m"
+                   + (f" at {fh:g} m" if fh is not None else "")
+                   + f", {res.route.duration_s:.1f} s, {res.route.energy_j / 1000:.2f} kJ (planner), "
+                   f"{len(res.mission.items)} mission items")
+        if res.check is not None:
+            c = res.report.get("check", {})
+            click.echo(f"check: {res.check.verdict}"
+                       + (f" — playback {c.get('energy_j', 0) / 1000:.2f} kJ, {c.get('duration_s', 0):.1f} s"
+                          if c.get("energy_j") is not None else ""))
+            for r in getattr(res.check, "reasons", []) or []:
+                click.echo(f"  - {r}")
+        click.echo(f"wrote {', '.join(p.name for p in paths)} to {out_dir}/")
+    if res.check is not None and res.check.verdict != "GO":
+        reasons = "; ".join(getattr(res.check, "reasons", []) or []) or "NO-GO"
+        raise InfeasibleError(f"NO-GO: {reasons}")
