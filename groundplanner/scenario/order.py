@@ -117,7 +117,8 @@ def load_order(path: str | Path, buildings: str | Path | None = None, *,
     if area is None:
         xs = (pickup.x_m, dropoff.x_m)
         ys = (pickup.y_m, dropoff.y_m)
-        area = box(min(xs), min(ys), max(xs), max(ys)).buffer(DEFAULT_AREA_MARGIN_M, join_style="mitre")
+        m = DEFAULT_AREA_MARGIN_M
+        area = box(min(xs) - m, min(ys) - m, max(xs) + m, max(ys) + m)
 
     order = Order(
         id=oid, pickup=pickup, dropoff=dropoff, vehicle=vehicle, payload_kg=payload,

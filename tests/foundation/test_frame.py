@@ -1,0 +1,36 @@
+import math
+
+from hypothesis import given, settings, strategies as st
+
+from groundplanner.frame import LocalFrame
+
+FRAMES = {}
+
+
+def frame(lat, lon):
+    key = (round(lat, 3), round(lon, 3))
+    if key not in FRAMES:
+        FRAMES[key] = LocalFrame(key[0], key[1], 0.0)
+    return FRAMES[key]
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    lat0=st.floats(-80, 80), lon0=st.floats(-179.5, 179.5),
+    r=st.floats(0, 20_000), theta=st.floats(0, 2 * math.pi),
+)
+def test_round_trip_within_1mm_over_20km(lat0, lon0, r, theta):
+    f = frame(lat0, lon0)
+    x, y = r * math.cos(theta), r * math.sin(theta)
+    lat, lon = f.to_wgs84(x, y)
+    x2, y2 = f.to_local(lat, lon)
+    assert math.hypot(x2 - x, y2 - y) < 1e-3
+
+
+def test_axes_are_east_and_north():
+    f = LocalFrame(-35.363261, 149.165230, 10.0)
+    x, y = f.to_local(-35.363261 + 0.01, 149.165230)
+    assert abs(x) < 1e-6 and 1100 < y < 1112          # 0.01 deg of latitude ~ 1109 m north
+    x, y = f.to_local(-35.363261, 149.165230 + 0.01)
+    assert abs(y) < 1.0 and 900 < x < 910              # cos(35.36 deg) * 1113 m east
+    assert f.amsl(5.0) == 15.0
