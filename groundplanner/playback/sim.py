@@ -1,0 +1,941 @@
+"""A steppable point-mass autopilot that flies MAVLink mission items.
+
+This is the independent judge of a mission: it reads only the mission items, the vehicle's limits
+and energy model, the local frame and the wind, never a planner's internals. The batch playback
+(`groundplanner.playback.fly`) is a loop over `Simulator.step`, and the SITL endpoint drives the
+same object in real time.
+
+Conventions (see docs/playback.md for the whole flight model):
+
+* Local frame of `groundplanner.frame`: metres, x east, y north, z up = height above the frame's
+  ground (``frame.ground_elevation_m`` AMSL). Item altitudes in MAV_FRAME_GLOBAL_RELATIVE_ALT are
+  metres above home; home's own height is ``mission.home_alt_m - frame.ground_elevation_m``.
+* Speeds commanded by DO_CHANGE_SPEED (types 0 and 1, as ArduCopter does) are horizontal GROUND
+  speeds, capped at ``vehicle.max_speed_mps``; the air may not be faster than that either, so in
+  a strong headwind the ground speed drops to what the maximum airspeed allows.
+* Power is priced at AIRSPEED: air velocity = ground velocity - wind (``Wind.vector_mps``), and
+  battery power = ``vehicle.energy(payload_kg).power_w(|v_air_h|, v_z, altitude_amsl)``.
+* The flown path of a chain of pass-through waypoints is the polyline with each corner cut by a
+  circular fillet tangent to both legs at distance T = min(R, |leg_in|/2, |leg_out|/2) from the
+  corner, R = the item's param2 or ``vehicle.acceptance_radius_m``; the item counts as reached at
+  the start of its fillet (where the vehicle comes within T <= R of it). The speed along the path is
+  limited by the commanded speed, the climb / descent speeds, the lateral acceleration on each
+  fillet (v <= sqrt(a_max r)) and the braking distance to every later speed limit or stop
+  (v <= sqrt(v_c^2 + 2 a_max d)); it changes by at most a_max per second when accelerating.
+* Fixed-step integration: positions advance by the trapezoid of the path speed, energy by
+  power at the mid-step velocity times dt. Item completions inside a step carry the rest of the
+  step on to the next item, so results do not depend on where a step boundary falls.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+from ..energy.battery import Battery
+from ..energy.wind import Wind
+from ..errors import InputError
+from ..frame import LocalFrame
+from ..mission.items import Mission, MissionItem
+from ..scenario.model import Vehicle
+
+_EPS = 1e-9
+
+# Commands the simulator flies (everything else is an instantaneous no-op, noted if unknown).
+CMD_WAYPOINT = mavlink.MAV_CMD_NAV_WAYPOINT
+CMD_SPLINE = mavlink.MAV_CMD_NAV_SPLINE_WAYPOINT
+CMD_LOITER_UNLIM = mavlink.MAV_CMD_NAV_LOITER_UNLIM
+CMD_LOITER_TURNS = mavlink.MAV_CMD_NAV_LOITER_TURNS
+CMD_LOITER_TIME = mavlink.MAV_CMD_NAV_LOITER_TIME
+CMD_LOITER_TO_ALT = mavlink.MAV_CMD_NAV_LOITER_TO_ALT
+CMD_RTL = mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH
+CMD_LAND = mavlink.MAV_CMD_NAV_LAND
+CMD_TAKEOFF = mavlink.MAV_CMD_NAV_TAKEOFF
+CMD_VTOL_TAKEOFF = mavlink.MAV_CMD_NAV_VTOL_TAKEOFF
+CMD_VTOL_LAND = mavlink.MAV_CMD_NAV_VTOL_LAND
+CMD_DELAY = mavlink.MAV_CMD_NAV_DELAY
+CMD_CHANGE_SPEED = mavlink.MAV_CMD_DO_CHANGE_SPEED
+CMD_VTOL_TRANSITION = mavlink.MAV_CMD_DO_VTOL_TRANSITION
+CMD_GRIPPER = mavlink.MAV_CMD_DO_GRIPPER
+CMD_WINCH = mavlink.MAV_CMD_DO_WINCH
+CMD_JUMP = mavlink.MAV_CMD_DO_JUMP
+
+#: navigation commands: they move or hold the vehicle and take time
+NAV_COMMANDS = frozenset({
+    CMD_WAYPOINT, CMD_SPLINE, CMD_LOITER_UNLIM, CMD_LOITER_TURNS, CMD_LOITER_TIME,
+    CMD_LOITER_TO_ALT, CMD_RTL, CMD_LAND, CMD_TAKEOFF, CMD_VTOL_TAKEOFF, CMD_VTOL_LAND, CMD_DELAY,
+})
+#: commands that have no effect on a point mass's flight or energy (cameras, servos, ROI, fences, ...)
+_NOOP_COMMANDS = frozenset(
+    getattr(mavlink, name) for name in (
+        "MAV_CMD_CONDITION_DELAY", "MAV_CMD_CONDITION_DISTANCE", "MAV_CMD_CONDITION_YAW",
+        "MAV_CMD_CONDITION_CHANGE_ALT", "MAV_CMD_DO_SET_SERVO", "MAV_CMD_DO_SET_RELAY",
+        "MAV_CMD_DO_REPEAT_SERVO", "MAV_CMD_DO_REPEAT_RELAY", "MAV_CMD_DO_DIGICAM_CONTROL",
+        "MAV_CMD_DO_DIGICAM_CONFIGURE", "MAV_CMD_DO_SET_CAM_TRIGG_DIST", "MAV_CMD_DO_SET_ROI",
+        "MAV_CMD_DO_SET_ROI_LOCATION", "MAV_CMD_DO_SET_ROI_NONE", "MAV_CMD_DO_MOUNT_CONTROL",
+        "MAV_CMD_DO_MOUNT_CONFIGURE", "MAV_CMD_DO_SET_HOME", "MAV_CMD_DO_FENCE_ENABLE",
+        "MAV_CMD_DO_LAND_START", "MAV_CMD_DO_AUX_FUNCTION", "MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW",
+        "MAV_CMD_IMAGE_START_CAPTURE", "MAV_CMD_IMAGE_STOP_CAPTURE", "MAV_CMD_VIDEO_START_CAPTURE",
+        "MAV_CMD_VIDEO_STOP_CAPTURE", "MAV_CMD_DO_SET_MODE", "MAV_CMD_DO_SET_CAM_TRIGG_INTERVAL",
+        "MAV_CMD_DO_ENGINE_CONTROL", "MAV_CMD_DO_SET_RESUME_REPEAT_DIST", "MAV_CMD_DO_SPRAYER",
+        "MAV_CMD_DO_PARACHUTE", "MAV_CMD_DO_AUTOTUNE_ENABLE", "MAV_CMD_DO_GUIDED_LIMITS",
+    ) if hasattr(mavlink, name)
+)
+#: pass-through corners may be cut only towards these (they start with a horizontal leg)
+_CUTTABLE_NEXT = frozenset({
+    CMD_WAYPOINT, CMD_SPLINE, CMD_LOITER_UNLIM, CMD_LOITER_TURNS, CMD_LOITER_TIME,
+    CMD_LOITER_TO_ALT, CMD_LAND, CMD_VTOL_LAND,
+})
+
+_FRAMES_RELATIVE = frozenset({mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT})
+_FRAMES_AMSL = frozenset({mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT})
+_FRAMES_TERRAIN = frozenset({mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT, mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT})
+_FRAME_MISSION = mavlink.MAV_FRAME_MISSION
+
+MODES = ("idle", "auto", "paused", "done")
+_MAX_EVENTS_PER_STEP = 10_000   # bound on item transitions inside one step (DO_JUMP loops)
+
+
+def command_name(command: int) -> str:
+    """'NAV_WAYPOINT' for 16, etc. (pymavlink's enum name without the MAV_CMD_ prefix)."""
+    entry = mavlink.enums["MAV_CMD"].get(int(command))
+    return entry.name.removeprefix("MAV_CMD_") if entry is not None else f"CMD_{int(command)}"
+
+
+@dataclass(frozen=True)
+class SimState:
+    """A snapshot of the simulated vehicle.
+
+    pos_m (3,): local ENU metres, z above the frame's ground; vel_mps (3,): ground velocity;
+    airspeed_mps: horizontal airspeed |v_ground_h - wind|; power_w: battery power over the last
+    step; energy_j: battery energy used since the start; soc: state of charge (fraction of the
+    capacity); current_seq: index into ``mission.items`` of the item being executed.
+    """
+
+    t_s: float
+    pos_m: np.ndarray
+    vel_mps: np.ndarray
+    airspeed_mps: float
+    power_w: float
+    energy_j: float
+    soc: float
+    current_seq: int
+    mode: str
+    armed: bool
+    landed: bool
+    lat_deg: float
+    lon_deg: float
+    alt_amsl_m: float
+    payload_kg: float = 0.0
+
+
+@dataclass(frozen=True)
+class Note:
+    """Something the simulator met that a check should know: kind is 'speed' (a commanded speed
+    above the vehicle's limit), 'unsupported' (a command it cannot fly faithfully), 'release'
+    (payload released), 'stuck' (no progress possible: e.g. headwind above max airspeed)."""
+
+    t_s: float
+    seq: int
+    kind: str
+    message: str
+
+
+# ----------------------------------------------------------------------------- path geometry
+
+
+@dataclass(frozen=True)
+class _Line:
+    p0: np.ndarray
+    p1: np.ndarray
+
+    @property
+    def length(self) -> float:
+        return float(np.linalg.norm(self.p1 - self.p0))
+
+    def point(self, s: float) -> np.ndarray:
+        L = self.length
+        return self.p0 + (self.p1 - self.p0) * (s / L if L > 0 else 0.0)
+
+    def tangent(self, s: float) -> np.ndarray:
+        d = self.p1 - self.p0
+        L = np.linalg.norm(d)
+        return d / L if L > 0 else np.zeros(3)
+
+
+@dataclass(frozen=True)
+class _Arc:
+    """Circular fillet: centre c, radius r, turning angle phi in the plane of (u1, n);
+    point(theta) = c + r (-n cos theta + u1 sin theta), starting tangent u1."""
+
+    c: np.ndarray
+    n: np.ndarray
+    u1: np.ndarray
+    r: float
+    phi: float
+
+    @property
+    def length(self) -> float:
+        return self.r * self.phi
+
+    def point(self, s: float) -> np.ndarray:
+        th = s / self.r
+        return self.c + self.r * (-self.n * math.cos(th) + self.u1 * math.sin(th))
+
+    def tangent(self, s: float) -> np.ndarray:
+        th = s / self.r
+        return self.n * math.sin(th) + self.u1 * math.cos(th)
+
+
+def _fillet(a: np.ndarray, b: np.ndarray, c: np.ndarray, radius_m: float):
+    """Corner at b between legs a->b and b->c: (tangent length T, arc or None).
+
+    T = min(radius, |ab|/2, |bc|/2); the arc is tangent to ab at b - T u1 and to bc at b + T u2,
+    of radius T / tan(phi/2) where phi is the turning angle. None when the legs are collinear
+    (no turn), and (0, None) when the corner cannot be cut (degenerate leg or a reversal)."""
+    d1, d2 = b - a, c - b
+    l1, l2 = float(np.linalg.norm(d1)), float(np.linalg.norm(d2))
+    if l1 < 1e-6 or l2 < 1e-6:
+        return 0.0, None
+    u1, u2 = d1 / l1, d2 / l2
+    cosphi = float(np.clip(np.dot(u1, u2), -1.0, 1.0))
+    phi = math.acos(cosphi)
+    T = min(radius_m, 0.5 * l1, 0.5 * l2)
+    if phi < 1e-6:
+        return T, None
+    if phi > math.pi - 1e-3 or T <= 1e-6:
+        return 0.0, None
+    perp = u2 - cosphi * u1
+    n = perp / np.linalg.norm(perp)
+    r = T / math.tan(0.5 * phi)
+    p = b - T * u1
+    return T, _Arc(c=p + r * n, n=n, u1=u1, r=r, phi=phi)
+
+
+@dataclass
+class _Phase:
+    """One part of an item: a path (pieces flown in order, stop or not at the end), a hold
+    (hover or wait on the ground for ``hold_s``)."""
+
+    kind: str                                   # "path" | "hold"
+    pieces: list = field(default_factory=list)  # path: _Line / _Arc
+    stop_at_end: bool = True                    # path
+    end_arc: _Arc | None = None                 # path: fillet handed to the next item
+    hold_s: float = 0.0                         # hold
+    landing: bool = False                       # path ends on the ground
+    s: float = 0.0                              # progress (m along path, s of hold)
+    starts: list = field(default_factory=list)  # cumulative piece start distances
+    length: float = 0.0
+    constraints: list = field(default_factory=list)  # (distance from phase start, v_cap)
+
+    def finalize(self) -> "_Phase":
+        self.pieces = [p for p in self.pieces if p.length > 1e-9]
+        self.starts, acc = [], 0.0
+        for p in self.pieces:
+            self.starts.append(acc)
+            acc += p.length
+        self.length = acc
+        return self
+
+    def piece_at(self, s: float):
+        k = 0
+        for i, s0 in enumerate(self.starts):
+            if s >= s0:
+                k = i
+        return self.pieces[k], s - self.starts[k]
+
+
+@dataclass
+class _Task:
+    seq: int
+    phases: list
+    on_done: str = ""           # "" | "landed" | "end" (mission stops here)
+
+
+# ----------------------------------------------------------------------------- simulator
+
+
+class Simulator:
+    """Point-mass vehicle flying ``mission`` as an autopilot would (see the module docstring).
+
+    The vehicle starts disarmed and landed at home (mode "idle"). ``arm()`` then ``start()`` begin
+    AUTO at ``current_seq`` (0 unless ``set_current`` chose another item); ``step()`` advances time.
+    ``surface_m(x, y)`` gives the height (m above the frame's ground) of the surface a landing
+    stops on (default: flat ground at z = 0; the check passes pads and roofs).
+    ``battery`` defaults to ``vehicle.battery``; ``default_speed_mps`` (the autopilot's WPNAV_SPEED)
+    defaults to ``mission.cruise_speed_mps``; ``rtl_alt_m`` is the minimum return height of
+    NAV_RETURN_TO_LAUNCH (ArduPilot's RTL_ALT; None = return at the current height).
+    """
+
+    def __init__(
+        self,
+        mission: Mission,
+        vehicle: Vehicle,
+        frame: LocalFrame,
+        *,
+        wind: Wind | None = None,
+        payload_kg: float = 0.0,
+        dt_s: float = 0.1,
+        battery: Battery | None = None,
+        surface_m: Callable[[float, float], float] | None = None,
+        default_speed_mps: float | None = None,
+        rtl_alt_m: float | None = None,
+    ) -> None:
+        if not (dt_s > 0 and math.isfinite(dt_s)):
+            raise InputError(f"dt_s must be > 0, got {dt_s}")
+        if payload_kg < 0 or not math.isfinite(payload_kg):
+            raise InputError(f"payload_kg must be >= 0, got {payload_kg}")
+        for name in ("max_speed_mps", "climb_speed_mps", "descent_speed_mps", "max_accel_mps2"):
+            if not getattr(vehicle, name) > 0:
+                raise InputError(f"vehicle {vehicle.name}: {name} must be > 0")
+        self.vehicle = vehicle
+        self.frame = frame
+        self.wind = wind if wind is not None else Wind.calm()
+        self.battery = battery if battery is not None else vehicle.battery
+        self.dt_s = float(dt_s)
+        # default surface: flat ground (z = 0), and home's own height at home
+        self._surface = surface_m if surface_m is not None else self._default_surface
+        self._default_speed = default_speed_mps
+        self.rtl_alt_m = rtl_alt_m
+        self._initial_payload = float(payload_kg)
+        self._models: dict[float, object] = {}
+        self.notes: list[Note] = []
+        self.reached: list[int] = []
+        self._set_home(mission)
+        self.mission = mission
+        self._targets = self._resolve(mission)
+        self._reset_vehicle()
+
+    # ---- public API -------------------------------------------------------------------------
+
+    @property
+    def state(self) -> SimState:
+        lat, lon = self.frame.to_wgs84(float(self._pos[0]), float(self._pos[1]))
+        return SimState(
+            t_s=float(self._t), pos_m=self._pos.copy(), vel_mps=self._vel.copy(),
+            airspeed_mps=float(self._airspeed), power_w=float(self._power), energy_j=float(self._energy),
+            soc=float(self.battery.soc(self._energy)), current_seq=self.current_seq,
+            mode=self.mode, armed=self.armed, landed=self.landed,
+            lat_deg=float(lat), lon_deg=float(lon),
+            alt_amsl_m=float(self._pos[2] + self.frame.ground_elevation_m),
+            payload_kg=self.payload_kg,
+        )
+
+    @property
+    def done(self) -> bool:
+        return self.mode == "done"
+
+    @property
+    def home_m(self) -> np.ndarray:
+        """Home in the local frame (x, y, z), (3,)."""
+        return self._home.copy()
+
+    def arm(self) -> bool:
+        """Arm (only on the ground). Returns whether the vehicle is armed."""
+        if not self.armed and not self.landed:
+            return False
+        self.armed = True
+        return True
+
+    def disarm(self) -> bool:
+        """Disarm (only on the ground). Returns whether the vehicle is disarmed."""
+        if not self.landed:
+            return False
+        self.armed = False
+        if self.mode in ("auto", "paused"):
+            self.mode = "idle" if self.mode == "auto" else self.mode
+        return True
+
+    def start(self) -> bool:
+        """Begin AUTO at the current item (MAV_CMD_MISSION_START / mode AUTO). Refused (False)
+        when disarmed or the mission is empty; after the end of the mission it restarts at 0."""
+        if not self.armed or not self.mission.items:
+            return False
+        if self.mode == "done" or self.current_seq >= len(self.mission.items):
+            self.current_seq = 0
+            self._jump_counts.clear()
+        self.mode = "auto"
+        self._task = None
+        return True
+
+    def pause(self) -> bool:
+        """Hold position (brake to a stop, then hover, or wait on the ground); AUTO resumes later."""
+        if self.mode != "auto":
+            return False
+        self.mode = "paused"
+        self._task = None
+        self._pending_arc = None
+        return True
+
+    def resume(self) -> bool:
+        """Continue the current item from wherever the vehicle is."""
+        if self.mode != "paused" or not self.armed:
+            return False
+        self.mode = "auto"
+        self._task = None
+        return True
+
+    def set_current(self, seq: int) -> bool:
+        """Make item ``seq`` current (MISSION_SET_CURRENT); in AUTO the vehicle brakes and flies to
+        it from where it is. False when seq is out of range."""
+        if not 0 <= int(seq) < len(self.mission.items):
+            return False
+        self.current_seq = int(seq)
+        self._task = None
+        self._pending_arc = None
+        if self.mode == "done":
+            self.mode = "paused" if not self.landed else "idle"
+        return True
+
+    def set_mission(self, mission: Mission) -> None:
+        """Replace the mission (a new upload). The current item goes back to 0 and ``reached`` is
+        cleared; a vehicle flying AUTO holds position ("paused") until resumed or restarted. Home
+        moves to the new mission's home only while disarmed."""
+        targets = self._resolve(mission)
+        if not self.armed:
+            self._set_home(mission)
+            targets = self._resolve(mission)
+        self.mission = mission
+        self._targets = targets
+        self.current_seq = 0
+        self.reached = []
+        self._jump_counts.clear()
+        self._task = None
+        self._pending_arc = None
+        if self.mode in ("auto", "done"):
+            self.mode = "paused" if not self.landed else "idle"
+
+    def step(self, dt_s: float | None = None) -> SimState:
+        """Advance the simulation by dt_s (default: the constructor's dt_s) and return the state."""
+        dt = self.dt_s if dt_s is None else float(dt_s)
+        if not (dt >= 0 and math.isfinite(dt)):
+            raise InputError(f"dt_s must be >= 0, got {dt_s}")
+        self._energy_step = 0.0
+        self._air_acc = 0.0
+        remaining = dt
+        for _ in range(_MAX_EVENTS_PER_STEP):
+            if remaining <= 1e-12:
+                break
+            if self.mode == "auto":
+                remaining = self._advance_auto(remaining)
+            else:
+                remaining = self._advance_hold(remaining)
+        else:  # pragma: no cover - only a pathological DO_JUMP loop gets here
+            self._note("stuck", "too many item transitions in one step; holding")
+            self.mode = "paused"
+        self._t += dt
+        self._power = self._energy_step / dt if dt > 0 else self._power
+        if dt > 0:
+            self._airspeed = self._air_acc / dt
+        self.landed = bool(self._pos[2] <= self._surface_at(self._pos[0], self._pos[1]) + 1e-6
+                           and np.linalg.norm(self._vel) < 1e-6)
+        return self.state
+
+    @property
+    def payload_kg(self) -> float:
+        return self._payload
+
+    # ---- set-up ------------------------------------------------------------------------------
+
+    def _set_home(self, mission: Mission) -> None:
+        hx, hy = self.frame.to_local(mission.home_lat_deg, mission.home_lon_deg)
+        self._home_rel_z = float(mission.home_alt_m - self.frame.ground_elevation_m)
+        self._home = np.array([float(hx), float(hy), self._home_rel_z])
+        if self._surface is not self._default_surface:
+            self._home[2] = self._surface_at(float(hx), float(hy))
+
+    def _default_surface(self, x: float, y: float) -> float:
+        home = getattr(self, "_home", None)
+        if home is not None and math.hypot(x - home[0], y - home[1]) < 0.5:
+            return float(home[2])
+        return 0.0
+
+    def _surface_at(self, x: float, y: float) -> float:
+        return float(self._surface(float(x), float(y)))
+
+    def _reset_vehicle(self) -> None:
+        self._t = 0.0
+        self._pos = self._home.copy()
+        self._vel = np.zeros(3)
+        self._v = 0.0            # speed along the current path
+        self._energy = 0.0
+        self._energy_step = 0.0
+        self._air_acc = 0.0
+        self._power = 0.0
+        self._airspeed = 0.0
+        self._payload = self._initial_payload
+        self.mode = "idle"
+        self.armed = False
+        self.landed = True
+        self.current_seq = 0
+        self.vtol_state = "mc"
+        self._task: _Task | None = None
+        self._pending_arc: _Arc | None = None
+        self._jump_counts: dict[int, int] = {}
+        speed = self._default_speed if self._default_speed is not None else self.mission.cruise_speed_mps
+        if not speed > 0:
+            speed = self.vehicle.cruise_speed_mps
+        self._v_h_cmd = min(float(speed), self.vehicle.max_speed_mps)
+        self._v_up = self.vehicle.climb_speed_mps
+        self._v_down = self.vehicle.descent_speed_mps
+
+    def _resolve(self, mission: Mission) -> list:
+        """Local target (x, y or None for 'here', z or None) of every item; InputError on frames
+        the simulator cannot place."""
+        out = []
+        for i, it in enumerate(mission.items):
+            if it.command not in NAV_COMMANDS or it.command in (CMD_DELAY, CMD_RTL):
+                out.append((None, None))
+                continue
+            if it.frame in _FRAMES_RELATIVE:
+                z = float(it.z) + self._home_rel_z
+            elif it.frame in _FRAMES_AMSL:
+                z = float(it.z) - self.frame.ground_elevation_m
+            elif it.frame in _FRAMES_TERRAIN:
+                z = float(it.z)
+            elif it.frame == _FRAME_MISSION:
+                z = None
+            else:
+                raise InputError(f"mission item {i}: frame {it.frame} is not supported "
+                                 "(use a GLOBAL frame: 0, 3, 5, 6, 10 or 11)")
+            if it.x == 0 and it.y == 0:
+                xy = None   # lat/lon 0 means "here", as ArduPilot reads it
+            else:
+                x, y = self.frame.to_local(it.lat_deg, it.lon_deg)
+                xy = (float(x), float(y))
+            if not (z is None or math.isfinite(z)):
+                raise InputError(f"mission item {i}: altitude {it.z} is not finite")
+            out.append((xy, z))
+        return out
+
+    # ---- helpers -----------------------------------------------------------------------------
+
+    def _model(self):
+        key = round(self._payload, 9)
+        m = self._models.get(key)
+        if m is None:
+            m = self.vehicle.energy(self._payload)
+            self._models[key] = m
+        return m
+
+    def _note(self, kind: str, message: str) -> None:
+        self.notes.append(Note(t_s=self._t, seq=self.current_seq, kind=kind, message=message))
+
+    def _accel(self) -> float:
+        return self.vehicle.max_accel_mps2
+
+    def _air_limited_ground_speed(self, e_xy: np.ndarray, z: float) -> float:
+        """Largest ground speed along unit horizontal direction e_xy with airspeed <= max."""
+        w = self.wind.vector_mps(z)
+        vmax = self.vehicle.max_speed_mps
+        ew = float(e_xy @ w)
+        disc = ew * ew - float(w @ w) + vmax * vmax
+        if disc < 0:
+            return 0.0
+        return max(0.0, ew + math.sqrt(disc))
+
+    def _dir_cap(self, u: np.ndarray, z: float) -> float:
+        """Speed limit along unit direction u (3,) from the commanded horizontal speed, the
+        maximum airspeed and the climb / descent speeds."""
+        cap = math.inf
+        h = math.hypot(u[0], u[1])
+        if h > 1e-9:
+            e = np.array([u[0], u[1]]) / h
+            cap = min(cap, self._v_h_cmd / h, self._air_limited_ground_speed(e, z) / h)
+        if u[2] > 1e-9:
+            cap = min(cap, self._v_up / u[2])
+        elif u[2] < -1e-9:
+            cap = min(cap, self._v_down / -u[2])
+        return cap
+
+    def _piece_cap(self, piece) -> float:
+        if isinstance(piece, _Arc):
+            lat = math.sqrt(self._accel() * piece.r)
+            return min(lat, self._dir_cap(piece.tangent(0.0), piece.point(0.0)[2]),
+                       self._dir_cap(piece.tangent(piece.length), piece.point(piece.length)[2]))
+        return self._dir_cap(piece.tangent(0.0), min(piece.p0[2], piece.p1[2]))
+
+    def _radius(self, item: MissionItem) -> float:
+        if item.command in (CMD_WAYPOINT, CMD_SPLINE) and item.param2 > 0:
+            return float(item.param2)
+        return float(self.vehicle.acceptance_radius_m)
+
+    def _next_nav(self, seq: int) -> int | None:
+        """Index of the next navigation item after seq, skipping instantaneous items; None when
+        the mission ends or a DO_JUMP comes first (the corner is then not cut)."""
+        items = self.mission.items
+        for j in range(seq + 1, len(items)):
+            cmd = items[j].command
+            if cmd in NAV_COMMANDS:
+                return j
+            if cmd == CMD_JUMP:
+                return None
+        return None
+
+    def _target_point(self, seq: int, here: np.ndarray) -> np.ndarray:
+        xy, z = self._targets[seq]
+        x, y = (here[0], here[1]) if xy is None else xy
+        return np.array([x, y, here[2] if z is None else z], dtype=float)
+
+    # ---- item -> task ------------------------------------------------------------------------
+
+    def _build_task(self, seq: int, pos: np.ndarray, arc: _Arc | None) -> _Task:
+        """Phases of nav item ``seq`` started at ``pos`` (entering by ``arc`` if given: the fillet
+        of the previous corner, which the vehicle flies first)."""
+        it = self.mission.items[seq]
+        cmd = it.command
+        lead = [arc] if arc is not None else []
+        start = arc.point(arc.length) if arc is not None else pos
+        if cmd in (CMD_WAYPOINT, CMD_SPLINE, CMD_LOITER_TIME, CMD_LOITER_TURNS, CMD_LOITER_UNLIM,
+                   CMD_LOITER_TO_ALT):
+            b = self._target_point(seq, start)
+            hold = 0.0
+            if cmd in (CMD_WAYPOINT, CMD_SPLINE):
+                hold = max(0.0, float(it.param1))
+            elif cmd == CMD_LOITER_TIME:
+                hold = max(0.0, float(it.param1))
+            elif cmd == CMD_LOITER_TURNS:
+                # a point mass hovers instead of circling; time of the circles at the set speed
+                radius = abs(float(it.param3)) or 10.0
+                hold = abs(float(it.param1)) * 2 * math.pi * radius / max(self._v_h_cmd, 0.5)
+            path = _Phase("path", pieces=lead)
+            end_arc = None
+            nxt = self._next_nav(seq)
+            if (cmd in (CMD_WAYPOINT, CMD_SPLINE) and hold == 0.0 and nxt is not None
+                    and self.mission.items[nxt].command in _CUTTABLE_NEXT):
+                c = self._approach_point(nxt, b)
+                T, end_arc = _fillet(start, b, c, self._radius(it))
+                if T > 0:
+                    d = b - start
+                    L = float(np.linalg.norm(d))
+                    path.pieces.append(_Line(start, b - d / L * T) if L > 0 else _Line(start, b))
+                    path.stop_at_end = False
+                    path.end_arc = end_arc
+                else:
+                    path.pieces.append(_Line(start, b))
+            else:
+                path.pieces.append(_Line(start, b))
+            phases = [path.finalize()]
+            if hold > 0:
+                phases.append(_Phase("hold", hold_s=hold))
+            on_done = "end" if cmd == CMD_LOITER_UNLIM else ""
+            return _Task(seq, phases, on_done)
+        if cmd in (CMD_TAKEOFF, CMD_VTOL_TAKEOFF):
+            _, z = self._targets[seq]
+            z = start[2] if z is None else z
+            top = np.array([start[0], start[1], max(z, start[2])])
+            phases = [_Phase("path", pieces=lead).finalize()] if lead else []
+            return _Task(seq, phases + [_Phase("path", pieces=[_Line(start, top)]).finalize()])
+        if cmd in (CMD_LAND, CMD_VTOL_LAND):
+            xy, _ = self._targets[seq]
+            over = np.array([start[0], start[1], start[2]]) if xy is None else np.array([xy[0], xy[1], start[2]])
+            ground = np.array([over[0], over[1], self._surface_at(over[0], over[1])])
+            p1 = _Phase("path", pieces=lead + [_Line(start, over)]).finalize()
+            p2 = _Phase("path", pieces=[_Line(over, ground)], landing=True).finalize()
+            return _Task(seq, [p1, p2], "landed")
+        if cmd == CMD_RTL:
+            z_ret = start[2] if self.rtl_alt_m is None else max(start[2], self._home_rel_z + self.rtl_alt_m)
+            up = np.array([start[0], start[1], z_ret])
+            over = np.array([self._home[0], self._home[1], z_ret])
+            ground = self._home.copy()
+            phases = [_Phase("path", pieces=lead + [_Line(start, up)]).finalize(),
+                      _Phase("path", pieces=[_Line(up, over)]).finalize(),
+                      _Phase("path", pieces=[_Line(over, ground)], landing=True).finalize()]
+            return _Task(seq, phases, "landed")
+        if cmd == CMD_DELAY:
+            delay = float(it.param1)
+            if delay < 0:
+                self._note("unsupported", "NAV_DELAY until a time of day is not simulated (0 s)")
+                delay = 0.0
+            phases = [_Phase("path", pieces=lead).finalize()] if lead else []
+            return _Task(seq, phases + [_Phase("hold", hold_s=delay)])
+        raise AssertionError(cmd)  # pragma: no cover
+
+    def _approach_point(self, seq: int, prev: np.ndarray) -> np.ndarray:
+        """Where the first leg of nav item seq heads when started from prev (a land approaches
+        its spot at the current height)."""
+        cmd = self.mission.items[seq].command
+        if cmd in (CMD_LAND, CMD_VTOL_LAND):
+            xy, _ = self._targets[seq]
+            return prev.copy() if xy is None else np.array([xy[0], xy[1], prev[2]])
+        return self._target_point(seq, prev)
+
+    def _lookahead(self, task: _Task, k: int) -> list:
+        """Speed constraints (distance from the start of phase k, v_cap) for the path phase k of
+        task: the start of every later piece, the stop at its end, or, when it ends at a
+        pass-through corner, the pieces of the next items as they are predicted to be flown, up
+        to a braking horizon."""
+        ph = task.phases[k]
+        cons = [(s0, self._piece_cap(p)) for s0, p in zip(ph.starts, ph.pieces)][1:]
+        if ph.stop_at_end or ph.end_arc is None:
+            cons.append((ph.length, 0.0))
+            return cons
+        horizon = self.vehicle.max_speed_mps ** 2 / (2 * self._accel()) + 1.0
+        offset, seq, arc = ph.length, task.seq, ph.end_arc
+        pos = arc.point(0.0)
+        for _ in range(64):
+            nxt = self._next_nav(seq)
+            if nxt is None:  # pragma: no cover - end_arc implies a next nav item
+                cons.append((offset, 0.0))
+                break
+            t = self._build_task(nxt, pos, arc)
+            p0 = t.phases[0]
+            for s0, p in zip(p0.starts, p0.pieces):
+                cons.append((offset + s0, self._piece_cap(p)))
+            offset += p0.length
+            if p0.stop_at_end or p0.end_arc is None or offset > ph.length + horizon:
+                cons.append((offset, 0.0) if p0.stop_at_end else (offset, self._piece_cap(p0.pieces[-1])))
+                break
+            seq, arc = nxt, p0.end_arc
+            pos = arc.point(0.0)
+        return cons
+
+    # ---- stepping ----------------------------------------------------------------------------
+
+    def _advance_auto(self, dt: float) -> float:
+        """Advance AUTO by up to dt; returns the time left (> 0 when an item completed)."""
+        if self._task is None:
+            if self.current_seq >= len(self.mission.items):
+                self._finish()
+                return dt
+            it = self.mission.items[self.current_seq]
+            if it.command not in NAV_COMMANDS:
+                self._do_command(self.current_seq, it)
+                return dt
+            if self._pending_arc is None and float(np.linalg.norm(self._vel)) > 1e-6:
+                # interrupted motion (set_current / resume): brake before the new leg
+                return self._run_brake(dt)
+            arc, self._pending_arc = self._pending_arc, None
+            self._task = self._build_task(self.current_seq, self._pos.copy(), arc)
+            self._phase_k = 0
+            self._start_phase()
+        task = self._task
+        ph = task.phases[self._phase_k] if self._phase_k < len(task.phases) else None
+        if ph is None:
+            return self._complete_task(dt)
+        if ph.kind == "hold":
+            left = ph.hold_s - ph.s
+            used = min(dt, left)
+            self._integrate_still(used)
+            ph.s += used
+            if ph.s >= ph.hold_s - 1e-12:
+                self._phase_k += 1
+                self._start_phase()
+            return dt - used
+        used = self._run_path(ph, dt)
+        return dt - used
+
+    def _start_phase(self) -> None:
+        task = self._task
+        if task is None or self._phase_k >= len(task.phases):
+            return
+        ph = task.phases[self._phase_k]
+        ph.s = 0.0
+        if ph.kind == "path":
+            ph.constraints = self._lookahead(task, self._phase_k)
+            if ph.length > 0 and self.landed and ph.pieces[0].tangent(0.0)[2] > 0:
+                self.landed = False
+
+    def _allowed_speed(self, ph: _Phase, s: float, piece, s_in: float, z: float) -> float:
+        a = self._accel()
+        if isinstance(piece, _Arc):
+            cap = min(math.sqrt(a * piece.r), self._dir_cap(piece.tangent(s_in), z))
+        else:
+            cap = self._dir_cap(piece.tangent(s_in), z)
+        for d, vc in ph.constraints:
+            if d > s:
+                cap = min(cap, math.sqrt(vc * vc + 2 * a * (d - s)))
+        return cap
+
+    def _run_path(self, ph: _Phase, dt: float) -> float:
+        """Advance along path phase ph by up to dt; returns the time used."""
+        if ph.length <= 1e-9:
+            self._end_phase(ph)
+            return 0.0
+        a = self._accel()
+        v0 = self._v
+        piece, s_in = ph.piece_at(ph.s)
+        z = float(self._pos[2])
+        allowed = self._allowed_speed(ph, ph.s, piece, s_in, z)
+        v1 = max(0.0, min(v0 + a * dt, allowed))
+        ds = 0.5 * (v0 + v1) * dt
+        remaining = ph.length - ph.s
+        if ds <= 1e-12 and remaining > 1e-6:
+            if v0 <= 1e-12 and allowed <= 1e-9:
+                if not any(n.kind == "stuck" and n.seq == self.current_seq for n in self.notes):
+                    self._note("stuck", "no progress possible (headwind above the maximum airspeed?)")
+                self._integrate_still(dt)
+                return dt
+        if ds >= remaining - 1e-6:
+            # arrive within this step: time to cover `remaining` at the trapezoid speed
+            frac = remaining / ds if ds > 0 else 1.0
+            used = dt * min(1.0, frac)
+            v_end = v0 + (v1 - v0) * min(1.0, frac)
+            self._move_along(ph, ph.length, used, v_end)
+            self._end_phase(ph)
+            return used
+        self._move_along(ph, ph.s + ds, dt, v1)
+        return dt
+
+    def _move_along(self, ph: _Phase, s_new: float, dt: float, v_new: float) -> None:
+        old = self._pos.copy()
+        s_mid = 0.5 * (ph.s + s_new)
+        ph.s = s_new
+        piece, s_in = ph.piece_at(min(s_new, ph.length))
+        self._pos = piece.point(s_in)
+        pm, sm = ph.piece_at(s_mid)
+        v_mid = 2.0 * (s_new - s_mid) / dt if dt > 0 else 0.0  # = ds / dt
+        vel_mid = pm.tangent(sm) * v_mid
+        self._v = v_new
+        self._vel = piece.tangent(s_in) * v_new
+        self._price(vel_mid, 0.5 * (old[2] + self._pos[2]), dt)
+
+    def _end_phase(self, ph: _Phase) -> None:
+        if ph.stop_at_end or ph.end_arc is None:
+            self._v = 0.0
+            self._vel = np.zeros(3)
+        if ph.landing:
+            self._v = 0.0
+            self._vel = np.zeros(3)
+            self.landed = True
+        if ph.end_arc is not None and not ph.stop_at_end:
+            self._pending_arc = ph.end_arc
+        self._phase_k += 1
+        self._start_phase()
+
+    def _complete_task(self, dt: float) -> float:
+        task = self._task
+        self._task = None
+        self.reached.append(task.seq)
+        if task.on_done == "landed":
+            self.landed = True
+            if self._next_nav_or_do(task.seq) is None:
+                self.armed = False
+        if task.on_done == "end":
+            self._note("unsupported", "NAV_LOITER_UNLIM: the mission holds here for ever; playback ends")
+            self.mode = "done"
+            return dt
+        self.current_seq = task.seq + 1
+        if self.current_seq >= len(self.mission.items):
+            self._finish()
+        return dt
+
+    def _next_nav_or_do(self, seq: int) -> int | None:
+        return seq + 1 if seq + 1 < len(self.mission.items) else None
+
+    def _finish(self) -> None:
+        self.mode = "done"
+        self._pending_arc = None
+        if self.landed:
+            self.armed = False
+        self.current_seq = max(0, len(self.mission.items) - 1)
+
+    def _do_command(self, seq: int, it: MissionItem) -> None:
+        """Execute an instantaneous item and move on."""
+        cmd = it.command
+        next_seq = seq + 1
+        if cmd == CMD_CHANGE_SPEED:
+            kind, speed = int(it.param1), float(it.param2)
+            if speed > 0:
+                if kind in (0, 1):
+                    if speed > self.vehicle.max_speed_mps + 1e-9:
+                        self._note("speed", f"DO_CHANGE_SPEED {speed:g} m/s above the vehicle's "
+                                            f"maximum {self.vehicle.max_speed_mps:g} m/s (capped)")
+                    self._v_h_cmd = min(speed, self.vehicle.max_speed_mps)
+                elif kind == 2:
+                    self._v_up = min(speed, self.vehicle.climb_speed_mps)
+                    if speed > self.vehicle.climb_speed_mps + 1e-9:
+                        self._note("speed", f"climb speed {speed:g} m/s above the vehicle's "
+                                            f"{self.vehicle.climb_speed_mps:g} m/s (capped)")
+                elif kind == 3:
+                    self._v_down = min(speed, self.vehicle.descent_speed_mps)
+                    if speed > self.vehicle.descent_speed_mps + 1e-9:
+                        self._note("speed", f"descent speed {speed:g} m/s above the vehicle's "
+                                            f"{self.vehicle.descent_speed_mps:g} m/s (capped)")
+        elif cmd == CMD_VTOL_TRANSITION:
+            self.vtol_state = "fw" if int(it.param1) == mavlink.MAV_VTOL_STATE_FW else "mc"
+        elif cmd == CMD_GRIPPER:
+            if int(it.param2) == mavlink.GRIPPER_ACTION_RELEASE and self._payload > 0:
+                self._note("release", f"gripper release: payload {self._payload:g} kg -> 0")
+                self._payload = 0.0
+        elif cmd == CMD_WINCH:
+            if self._payload > 0:
+                self._note("release", f"winch delivery: payload {self._payload:g} kg -> 0")
+                self._payload = 0.0
+        elif cmd == CMD_JUMP:
+            target, repeat = int(it.param1), int(it.param2)
+            # ArduPilot numbers home as seq 0, so its item k is our index k - 1
+            index = target - 1 if self.mission.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA else target
+            done = self._jump_counts.get(seq, 0)
+            if repeat < 0:
+                self._note("unsupported", "DO_JUMP repeating for ever is not simulated (ignored)")
+            elif done < repeat and 0 <= index < len(self.mission.items):
+                self._jump_counts[seq] = done + 1
+                next_seq = index
+        elif cmd not in _NOOP_COMMANDS:
+            self._note("unsupported", f"{command_name(cmd)} is not simulated (treated as a no-op)")
+        self.reached.append(seq)
+        self.current_seq = next_seq
+        if self.current_seq >= len(self.mission.items):
+            self._finish()
+
+    def _run_brake(self, dt: float) -> float:
+        """Decelerate along the current velocity at a_max; returns time left after stopping."""
+        speed = float(np.linalg.norm(self._vel))
+        a = self._accel()
+        if speed <= 1e-9:
+            self._vel = np.zeros(3)
+            self._v = 0.0
+            return dt
+        u = self._vel / speed
+        t_stop = speed / a
+        used = min(dt, t_stop)
+        v1 = speed - a * used
+        dist = 0.5 * (speed + v1) * used
+        old_z = self._pos[2]
+        self._pos = self._pos + u * dist
+        surf = self._surface_at(self._pos[0], self._pos[1])
+        if self._pos[2] < surf:
+            self._pos[2] = surf
+        self._price(u * 0.5 * (speed + v1), 0.5 * (old_z + self._pos[2]), used)
+        self._vel = u * v1
+        self._v = v1
+        if used >= t_stop - 1e-12:
+            self._vel = np.zeros(3)
+            self._v = 0.0
+            return dt - used
+        return 0.0
+
+    def _advance_hold(self, dt: float) -> float:
+        """Idle, paused or done: brake to a stop, then hover (or sit on the ground)."""
+        left = self._run_brake(dt)
+        if left > 0:
+            self._integrate_still(left)
+        return 0.0
+
+    def _integrate_still(self, dt: float) -> None:
+        self._vel = np.zeros(3)
+        self._v = 0.0
+        self._price(np.zeros(3), float(self._pos[2]), dt)
+
+    def _price(self, vel: np.ndarray, z: float, dt: float) -> None:
+        """Add the energy of flying ground velocity vel (3,) at height z for dt seconds."""
+        if dt <= 0:
+            return
+        on_ground = (z <= self._surface_at(self._pos[0], self._pos[1]) + 1e-6
+                     and float(np.linalg.norm(vel)) < 1e-9)
+        if on_ground or not self.armed:
+            air_h = 0.0
+            power = 0.0
+        else:
+            w = self.wind.vector_mps(z)
+            air = np.array([vel[0] - w[0], vel[1] - w[1]])
+            air_h = float(math.hypot(air[0], air[1]))
+            power = float(self._model().power_w(air_h, float(vel[2]), z + self.frame.ground_elevation_m))
+        self._energy += power * dt
+        self._energy_step += power * dt
+        self._air_acc += air_h * dt
