@@ -1,0 +1,1 @@
+"""Bundled missions (data only): each folder holds order.toml, its buildings and a README."""
