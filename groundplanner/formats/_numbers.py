@@ -1,0 +1,51 @@
+"""Exact text forms for the numbers mission files carry.
+
+Latitude/longitude are held as int degE7 (MISSION_ITEM_INT x/y); in text they are written with
+exactly seven decimals computed from the integer, and read back through Decimal, so a
+degE7 value survives write -> read bit-exactly. Other floats are written in the shortest
+positional form that round-trips the double (no exponent: some readers reject "1e-05").
+"""
+
+from __future__ import annotations
+
+import math
+from decimal import Decimal, InvalidOperation, ROUND_HALF_EVEN
+
+import numpy as np
+
+_E7 = Decimal(10) ** 7
+
+
+def e7_text(value_e7: int) -> str:
+    """degE7 integer -> degrees with exactly 7 decimals, e.g. -900000000 -> '-90.0000000'."""
+    sign = "-" if value_e7 < 0 else ""
+    whole, frac = divmod(abs(int(value_e7)), 10_000_000)
+    return f"{sign}{whole}.{frac:07d}"
+
+
+def text_e7(text: str) -> int:
+    """Degrees as text -> degE7 integer, rounded half-even (exact for 7-decimal input).
+
+    Raises ValueError for text that is not a finite decimal number."""
+    try:
+        d = Decimal(text.strip())
+    except InvalidOperation:
+        raise ValueError(f"not a number: {text!r}") from None
+    if not d.is_finite():
+        raise ValueError(f"not a finite number: {text!r}")
+    return int((d * _E7).to_integral_value(rounding=ROUND_HALF_EVEN))
+
+
+def float_e7(deg: float) -> int:
+    """Degrees as a double (JSON) -> degE7; exact inverse of value_e7 / 1e7 for |lat/lon| <= 180."""
+    return int(round(float(deg) * 1e7))
+
+
+def float_text(value: float) -> str:
+    """Shortest positional text that parses back to the same double; 'nan', 'inf', '-inf' else."""
+    v = float(value)
+    if math.isnan(v):
+        return "nan"
+    if math.isinf(v):
+        return "inf" if v > 0 else "-inf"
+    return np.format_float_positional(v, unique=True, trim="0")

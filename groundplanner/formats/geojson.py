@@ -1,0 +1,104 @@
+"""GeoJSON (RFC 7946) for viewing a mission: a FeatureCollection in WGS84, [lon, lat, alt AMSL].
+
+Features (``properties.kind`` tells them apart):
+  "mission_path"  LineString through the positions the items fly to; per-vertex arrays
+                  ``altitude_m_amsl``, ``speed_mps`` (commanded ground speed on the leg into the
+                  vertex), ``time_s`` (estimate, see _view.mission_path) and ``item_seq``.
+  "route"         (when a Route and its Scenario are given) LineString of the planner's vertices
+                  with per-vertex ``altitude_m_amsl``, ``height_m`` (above ground), ``speed_mps``
+                  (planned ground speed) and ``time_s`` (planned time), plus ``roles``.
+  "home", "item"  Points (one per positional mission item: seq, command, command_name, params).
+  "fence"         Polygons (``inclusion`` true/false; circles as 64-gon with ``radius_m``).
+  "rally"         Points.
+  "building"      (with a Scenario) footprint Polygons with ``id`` and ``height_m``.
+Readers that ignore the per-vertex arrays still draw every line and shape.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+from .. import atomic
+from ..mission.commands import command_name
+from ..mission.items import Mission
+from ._view import building_rings, fence_shapes, mission_path, route_view
+
+
+def _r(v: float, nd: int) -> float:
+    return round(float(v), nd)
+
+
+def route_geojson(mission: Mission, route=None, scenario=None) -> dict:
+    """The FeatureCollection described in the module docstring."""
+    feats: list[dict] = []
+    path = mission_path(mission)
+    feats.append({
+        "type": "Feature",
+        "geometry": {"type": "LineString",
+                     "coordinates": [[_r(v.lon_deg, 8), _r(v.lat_deg, 8), _r(v.alt_amsl_m, 3)] for v in path]},
+        "properties": {
+            "kind": "mission_path",
+            "altitude_m_amsl": [_r(v.alt_amsl_m, 3) for v in path],
+            "speed_mps": [_r(v.speed_mps, 3) for v in path],
+            "time_s": [_r(v.time_s, 3) for v in path],
+            "item_seq": [v.item_seq for v in path],
+        },
+    })
+    if route is not None:
+        rv = route_view(route, scenario)
+        feats.append({
+            "type": "Feature",
+            "geometry": {"type": "LineString",
+                         "coordinates": [[_r(a, 8), _r(b, 8), _r(c, 3)]
+                                         for a, b, c in zip(rv.lon_deg, rv.lat_deg, rv.alt_amsl_m)]},
+            "properties": {
+                "kind": "route", "planner": rv.planner,
+                "altitude_m_amsl": [_r(v, 3) for v in rv.alt_amsl_m],
+                "height_m": [_r(v, 3) for v in rv.height_m],
+                "speed_mps": [_r(v, 3) for v in rv.speed_mps],
+                "time_s": [_r(v, 3) for v in rv.time_s],
+                "roles": list(rv.roles),
+            },
+        })
+    feats.append({
+        "type": "Feature",
+        "geometry": {"type": "Point", "coordinates": [mission.home_lon_deg, mission.home_lat_deg, mission.home_alt_m]},
+        "properties": {"kind": "home", "altitude_m_amsl": mission.home_alt_m},
+    })
+    for it in mission.items:
+        if it.x == 0 and it.y == 0:
+            continue
+        feats.append({
+            "type": "Feature",
+            "geometry": {"type": "Point", "coordinates": [it.lon_deg, it.lat_deg, _r(mission.home_alt_m + it.z, 3)]},
+            "properties": {"kind": "item", "seq": it.seq, "command": it.command,
+                           "command_name": command_name(it.command), "frame": it.frame,
+                           "params": [it.param1, it.param2, it.param3, it.param4], "z_m": it.z},
+        })
+    for shape in fence_shapes(mission):
+        props = {"kind": "fence", "inclusion": shape.inclusion}
+        if shape.circle is not None:
+            props.update(center_lat_deg=shape.circle[0], center_lon_deg=shape.circle[1], radius_m=shape.circle[2])
+        feats.append({"type": "Feature", "properties": props,
+                      "geometry": {"type": "Polygon", "coordinates": [[list(p) for p in shape.ring_lonlat]]}})
+    for r in mission.rally:
+        feats.append({"type": "Feature",
+                      "geometry": {"type": "Point", "coordinates": [r.lon_deg, r.lat_deg, _r(mission.home_alt_m + r.z, 3)]},
+                      "properties": {"kind": "rally", "seq": r.seq, "z_m": r.z}})
+    if scenario is not None:
+        for b, rings in building_rings(scenario):
+            feats.append({"type": "Feature",
+                          "geometry": {"type": "Polygon",
+                                       "coordinates": [[[_r(a, 8), _r(c, 8)] for a, c in ring] for ring in rings]},
+                          "properties": {"kind": "building", "id": b.id, "height_m": b.height_m,
+                                         "circle": b.circle is not None}})
+    return {"type": "FeatureCollection", "features": feats,
+            "properties": {"generator": "groundplanner", "altitude": "metres AMSL"}}
+
+
+def write_route_geojson(path: str | os.PathLike, mission: Mission, route=None, scenario=None) -> Path:
+    """Write the GeoJSON view of ``mission`` (and optionally the planner ``route`` with its
+    ``scenario``'s frame and buildings) to ``path`` atomically."""
+    return atomic.write_text(path, json.dumps(route_geojson(mission, route, scenario), indent=1) + "\n")

@@ -1,0 +1,165 @@
+"""KML 2.2 for Google Earth: the mission path, the planner route, fence, rally and buildings.
+
+Per-vertex data rides on ``gx:Track`` elements (Google's extension, which Google Earth animates):
+``<when>`` = start_time + time_s, ``<gx:coord>`` = "lon lat alt" (altitudeMode absolute, AMSL) and
+``ExtendedData/SchemaData`` arrays ``speed_mps``, ``time_s`` and ``altitude_m_amsl`` (one
+``gx:value`` per vertex). A plain LineString copy of each track is drawn for viewers without gx.
+Buildings are extruded polygons at their height above ground (relativeToGround).
+"""
+
+from __future__ import annotations
+
+import os
+from datetime import datetime, timedelta, timezone
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+from .. import atomic
+from ..mission.commands import command_name
+from ..mission.items import Mission
+from ._view import building_rings, fence_shapes, mission_path, route_view
+
+KML_NS = "http://www.opengis.net/kml/2.2"
+GX_NS = "http://www.google.com/kml/ext/2.2"
+ET.register_namespace("", KML_NS)
+ET.register_namespace("gx", GX_NS)
+
+DEFAULT_START = datetime(2000, 1, 1, tzinfo=timezone.utc)
+
+
+def _k(tag: str) -> str:
+    return f"{{{KML_NS}}}{tag}"
+
+
+def _g(tag: str) -> str:
+    return f"{{{GX_NS}}}{tag}"
+
+
+def _sub(parent, tag, text=None, **attrib):
+    el = ET.SubElement(parent, tag, attrib)
+    if text is not None:
+        el.text = str(text)
+    return el
+
+
+def _coords(points) -> str:
+    return " ".join(f"{lon:.8f},{lat:.8f},{alt:.3f}" for lon, lat, alt in points)
+
+
+def _track(folder, name, lon, lat, alt, time_s, arrays: dict, start: datetime, style: str):
+    pm = _sub(folder, _k("Placemark"))
+    _sub(pm, _k("name"), name)
+    _sub(pm, _k("styleUrl"), f"#{style}")
+    tr = _sub(pm, _g("Track"))
+    _sub(tr, _k("altitudeMode"), "absolute")
+    for t in time_s:
+        _sub(tr, _k("when"), (start + timedelta(seconds=float(t))).strftime("%Y-%m-%dT%H:%M:%S.%fZ"))
+    for a, b, c in zip(lon, lat, alt):
+        _sub(tr, _g("coord"), f"{a:.8f} {b:.8f} {c:.3f}")
+    ext = _sub(tr, _k("ExtendedData"))
+    sd = _sub(ext, _k("SchemaData"), schemaUrl="#vertex")
+    for key, values in arrays.items():
+        arr = _sub(sd, _g("SimpleArrayData"), name=key)
+        for v in values:
+            _sub(arr, _g("value"), f"{float(v):.3f}")
+    line_pm = _sub(folder, _k("Placemark"))
+    _sub(line_pm, _k("name"), f"{name} (line)")
+    _sub(line_pm, _k("styleUrl"), f"#{style}")
+    ls = _sub(line_pm, _k("LineString"))
+    _sub(ls, _k("altitudeMode"), "absolute")
+    _sub(ls, _k("coordinates"), _coords(zip(lon, lat, alt)))
+
+
+def route_kml(mission: Mission, route=None, scenario=None, *, start_time: datetime = DEFAULT_START,
+              name: str = "groundplanner mission") -> ET.ElementTree:
+    root = ET.Element(_k("kml"))
+    doc = _sub(root, _k("Document"))
+    _sub(doc, _k("name"), name)
+    schema = _sub(doc, _k("Schema"), id="vertex", name="vertex")
+    for key in ("speed_mps", "time_s", "altitude_m_amsl"):
+        _sub(schema, _g("SimpleArrayField"), name=key, type="float")
+    for sid, colour in (("mission", "ff00ffff"), ("route", "ff0000ff"), ("fence_in", "ff00ff00"),
+                        ("fence_out", "ff0000ff"), ("building", "7f7f7f7f")):
+        st = _sub(doc, _k("Style"), id=sid)
+        ls = _sub(st, _k("LineStyle"))
+        _sub(ls, _k("color"), colour)
+        _sub(ls, _k("width"), 3 if sid in ("mission", "route") else 2)
+        ps = _sub(st, _k("PolyStyle"))
+        _sub(ps, _k("color"), "7f7f7f7f" if sid == "building" else "00ffffff")
+
+    path = mission_path(mission)
+    f = _sub(doc, _k("Folder"))
+    _sub(f, _k("name"), "Mission")
+    _track(f, "mission path", [v.lon_deg for v in path], [v.lat_deg for v in path],
+           [v.alt_amsl_m for v in path], [v.time_s for v in path],
+           {"speed_mps": [v.speed_mps for v in path], "time_s": [v.time_s for v in path],
+            "altitude_m_amsl": [v.alt_amsl_m for v in path]}, start_time, "mission")
+    for it in mission.items:
+        if it.x == 0 and it.y == 0:
+            continue
+        pm = _sub(f, _k("Placemark"))
+        _sub(pm, _k("name"), f"{it.seq} {command_name(it.command)}")
+        _sub(pm, _k("description"),
+             f"command {it.command} frame {it.frame} params {it.param1:g} {it.param2:g} {it.param3:g} "
+             f"{it.param4:g} z {it.z:g} m above home")
+        pt = _sub(pm, _k("Point"))
+        _sub(pt, _k("altitudeMode"), "absolute")
+        _sub(pt, _k("coordinates"), _coords([(it.lon_deg, it.lat_deg, mission.home_alt_m + it.z)]))
+    hp = _sub(f, _k("Placemark"))
+    _sub(hp, _k("name"), "home")
+    pt = _sub(hp, _k("Point"))
+    _sub(pt, _k("altitudeMode"), "absolute")
+    _sub(pt, _k("coordinates"), _coords([(mission.home_lon_deg, mission.home_lat_deg, mission.home_alt_m)]))
+
+    if route is not None:
+        rv = route_view(route, scenario)
+        rf = _sub(doc, _k("Folder"))
+        _sub(rf, _k("name"), f"Route ({rv.planner})")
+        _track(rf, "planned route", rv.lon_deg, rv.lat_deg, rv.alt_amsl_m, rv.time_s,
+               {"speed_mps": rv.speed_mps, "time_s": rv.time_s, "altitude_m_amsl": rv.alt_amsl_m},
+               start_time, "route")
+
+    ff = _sub(doc, _k("Folder"))
+    _sub(ff, _k("name"), "Geofence and rally")
+    for k, shape in enumerate(fence_shapes(mission)):
+        pm = _sub(ff, _k("Placemark"))
+        _sub(pm, _k("name"), f"fence {k} {'inclusion' if shape.inclusion else 'exclusion'}"
+                             + (f" circle r={shape.circle[2]:g} m" if shape.circle else ""))
+        _sub(pm, _k("styleUrl"), "#fence_in" if shape.inclusion else "#fence_out")
+        poly = _sub(pm, _k("Polygon"))
+        _sub(poly, _k("altitudeMode"), "clampToGround")
+        ob = _sub(_sub(poly, _k("outerBoundaryIs")), _k("LinearRing"))
+        _sub(ob, _k("coordinates"), " ".join(f"{a:.8f},{b:.8f},0" for a, b in shape.ring_lonlat))
+    for r in mission.rally:
+        pm = _sub(ff, _k("Placemark"))
+        _sub(pm, _k("name"), f"rally {r.seq}")
+        pt = _sub(pm, _k("Point"))
+        _sub(pt, _k("altitudeMode"), "absolute")
+        _sub(pt, _k("coordinates"), _coords([(r.lon_deg, r.lat_deg, mission.home_alt_m + r.z)]))
+
+    if scenario is not None:
+        bf = _sub(doc, _k("Folder"))
+        _sub(bf, _k("name"), "Buildings")
+        for b, rings in building_rings(scenario):
+            pm = _sub(bf, _k("Placemark"))
+            _sub(pm, _k("name"), f"{b.id} ({b.height_m:g} m)")
+            _sub(pm, _k("styleUrl"), "#building")
+            poly = _sub(pm, _k("Polygon"))
+            _sub(poly, _k("extrude"), 1)
+            _sub(poly, _k("altitudeMode"), "relativeToGround")
+            for i, ring in enumerate(rings):
+                boundary = _sub(poly, _k("outerBoundaryIs" if i == 0 else "innerBoundaryIs"))
+                lr = _sub(boundary, _k("LinearRing"))
+                _sub(lr, _k("coordinates"), " ".join(f"{a:.8f},{c:.8f},{b.height_m:.2f}" for a, c in ring))
+    tree = ET.ElementTree(root)
+    ET.indent(tree, space=" ")
+    return tree
+
+
+def write_route_kml(path: str | os.PathLike, mission: Mission, route=None, scenario=None, *,
+                    start_time: datetime = DEFAULT_START) -> Path:
+    """Write the KML view of ``mission`` (optionally the planner ``route`` with its ``scenario``)
+    to ``path`` atomically; track times are ``start_time`` + seconds from take-off."""
+    tree = route_kml(mission, route, scenario, start_time=start_time)
+    data = ET.tostring(tree.getroot(), encoding="utf-8", xml_declaration=True)
+    return atomic.write_bytes(path, data + b"\n")
