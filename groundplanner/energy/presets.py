@@ -13,11 +13,12 @@ physical source model (then the payload-0 coefficients are refitted too unless g
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 from typing import Any, Mapping
 
 from ..errors import InputError
-from ._common import build, check_payload
+from ._common import build, check_payload, param_fields
 from .fitted import (DEFAULT_FIT_SAMPLES, TABLE2_HORIZONTAL, TABLE2_R2, TABLE2_VERTICAL, FittedModel,
                      QuadraticFit, fit_quadratic)
 from .li2022 import Li2022EVTOL
@@ -34,6 +35,29 @@ def _fitted(params: dict[str, Any]):
     coeffs = {k: params.pop(k) for k in list(params) if k in _COEFFS}
     fit = {k: params.pop(k, d) for k, d in _FIT_KEYS.items()}
     payload = check_payload("wu2025-fitted", params.pop("payload_kg", 0.0))
+    for k, val in coeffs.items():
+        ok = not isinstance(val, bool) and isinstance(val, (int, float)) and math.isfinite(val)
+        if not ok or (k.startswith("c2") and val < 0):
+            what = "a finite number >= 0 (convex fit)" if k.startswith("c2") else "a finite number"
+            raise InputError(f"energy model 'wu2025-fitted': parameter {k!r} must be {what}, got {val!r}")
+    for k in ("fit_v_h_max_mps", "fit_v_z_max_mps"):
+        v = fit[k]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+            raise InputError(f"energy model 'wu2025-fitted': parameter {k!r} must be a finite number > 0, got {v!r}")
+    n = fit["fit_samples"]
+    if isinstance(n, bool) or not isinstance(n, int) or n < 3:
+        raise InputError(f"energy model 'wu2025-fitted': parameter 'fit_samples' must be an integer >= 3, got {n!r}")
+    a = fit["fit_altitude_amsl_m"]
+    if isinstance(a, bool) or not isinstance(a, (int, float)) or not math.isfinite(a):
+        raise InputError(f"energy model 'wu2025-fitted': parameter 'fit_altitude_amsl_m' must be a finite number, "
+                         f"got {a!r}")
+    if fit["fit_split"] not in ("components", "increment"):
+        raise InputError(f"energy model 'wu2025-fitted': parameter 'fit_split' must be 'components' or "
+                         f"'increment', got {fit['fit_split']!r}")
+    known = sorted({f.name for f in param_fields(Wu2025Multirotor)} | set(_COEFFS) | set(_FIT_KEYS) | {"payload_kg"})
+    for k in params:
+        if k not in known:
+            raise InputError(f"energy model 'wu2025-fitted': unknown parameter {k!r} (known: {', '.join(known)})")
     try:
         source = build(Wu2025Multirotor, params, name="wu2025-multirotor")
     except InputError as err:
