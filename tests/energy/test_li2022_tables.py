@@ -93,3 +93,30 @@ def test_vertical_energy_integrates_density():
     assert e == pytest.approx(mid, rel=1e-5)  # nearly linear in height
     assert vertical_energy_j(m, 2310.0, 2260.0, 5.0) == pytest.approx(e, rel=1e-12)  # eq. 7 = eq. 6 here
     assert vertical_energy_j(m, 100.0, 100.0, 5.0) == 0.0
+
+
+# Table 10 (large area): path length x 10, same take-off/landing: flight height, L,
+# Q1 high (2260 m), Q1 low (10 m), Q high, Q low — as printed in 002
+TABLE_10 = [
+    (10, 2392.82, 262604.00, 256817.90, 265040.20, 258956.30),
+    (20, 2357.32, 258770.90, 253003.40, 263644.40, 257365.30),
+    (30, 2350.03, 258017.60, 252221.10, 265329.30, 258765.60),
+    (40, 2350.03, 258080.30, 252219.30, 267832.30, 260947.50),
+    (50, 2331.11, 256049.10, 250618.10, 268242.20, 261098.90),
+]
+
+
+@pytest.mark.parametrize("h2,length,q1_high,q1_low,q_high,q_low", TABLE_10)
+def test_table10_within_0_1_percent(h2, length, q1_high, q1_low, q_high, q_low):
+    m = make_model("li2022-evtol")
+    hi = li2022_table_row(m, 10 * length, h2, 2260)
+    lo = li2022_table_row(m, 10 * length, h2, 10)
+    if h2 == 50:
+        # misprint: Table 10 prints 250,618.10 for 10 x Table 8's 25,018.61 = 250,186.1 (digits
+        # swapped); its own total 261,098.90 = 250,186.1 + 2 x 5456.41 confirms it
+        assert q1_low == 250618.10 and abs(lo["horizontal_energy_j"] - 250186.1) / 250186.1 < TOL
+        assert q_low == pytest.approx(250186.1 + 2 * 5456.41, abs=0.05)
+        q1_low = 250186.1
+    for got, printed in ((hi["horizontal_energy_j"], q1_high), (lo["horizontal_energy_j"], q1_low),
+                         (hi["total_energy_j"], q_high), (lo["total_energy_j"], q_low)):
+        assert abs(got - printed) / printed < TOL
