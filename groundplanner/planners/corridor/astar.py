@@ -1,0 +1,102 @@
+"""3D A* on the voxel grid: 26-connected, step cost = Euclidean length of the move.
+
+Heuristic: the 26-connected "octile" distance, h = r (d1 + (sqrt2 - 1) d2 + (sqrt3 - sqrt2) d3)
+with d1 >= d2 >= d3 the sorted absolute index offsets to the goal. It is the exact cost of the
+cheapest obstacle-free 26-connected move sequence, hence admissible and consistent, so the
+returned path is a shortest 26-connected path (section 3.1 of Wu et al. 2025, step 1).
+"""
+
+from __future__ import annotations
+
+import heapq
+import time
+
+import numpy as np
+
+from ...errors import InfeasibleError
+from .occupancy import VoxelGrid
+
+_S2 = np.sqrt(2.0) - 1.0
+_S3 = np.sqrt(3.0) - np.sqrt(2.0)
+
+
+def octile3(d: np.ndarray) -> np.ndarray:
+    """Octile distance in cells for offsets d (..., 3)."""
+    a = np.sort(np.abs(d), axis=-1)
+    return a[..., 2] + _S2 * a[..., 1] + _S3 * a[..., 0]
+
+
+def astar(grid: VoxelGrid, start: tuple[int, int, int], goal: tuple[int, int, int], *,
+          max_expansions: int = 5_000_000, time_limit_s: float = 120.0) -> list[tuple[int, int, int]]:
+    """Shortest 26-connected path of free cells from start to goal (both included).
+
+    InfeasibleError when none exists (or the search exceeds its expansion / time bound).
+    """
+    occ = grid.occupied
+    nx, ny, nz = occ.shape
+    if occ[start] or occ[goal]:
+        which = "start" if occ[start] else "goal"
+        raise InfeasibleError(f"A*: the {which} cell is occupied (within a clearance)")
+    free = ~occ.ravel()
+    stride = np.array([ny * nz, nz, 1])
+    offs = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)
+                     if (i, j, k) != (0, 0, 0)])
+    step = np.linalg.norm(offs, axis=1)
+    doff = offs @ stride
+    goal_a = np.array(goal)
+    s_flat = int(np.dot(start, stride))
+    g_flat = int(np.dot(goal, stride))
+    n = occ.size
+    g = np.full(n, np.inf)
+    parent = np.full(n, -1, dtype=np.int64)
+    closed = np.zeros(n, dtype=bool)
+    g[s_flat] = 0.0
+    h0 = float(octile3(np.array(start) - goal_a))
+    heap = [(h0, h0, s_flat)]
+    t0 = time.monotonic()
+    expansions = 0
+    while heap:
+        _, _, cur = heapq.heappop(heap)
+        if closed[cur]:
+            continue
+        if cur == g_flat:
+            break
+        closed[cur] = True
+        expansions += 1
+        if expansions > max_expansions or (expansions % 4096 == 0 and time.monotonic() - t0 > time_limit_s):
+            raise InfeasibleError(f"A*: search stopped after {expansions} expansions")
+        ci, rem = divmod(cur, stride[0])
+        cj, ck = divmod(rem, stride[1])
+        nb_idx = offs + (ci, cj, ck)
+        ok = ((nb_idx >= 0) & (nb_idx < (nx, ny, nz))).all(axis=1)
+        nb = cur + doff[ok]
+        st = step[ok]
+        nbi = nb_idx[ok]
+        m = free[nb] & ~closed[nb]
+        if not m.any():
+            continue
+        nb, st, nbi = nb[m], st[m], nbi[m]
+        ng = g[cur] + st
+        better = ng < g[nb]
+        if not better.any():
+            continue
+        nb, ng, nbi = nb[better], ng[better], nbi[better]
+        g[nb] = ng
+        parent[nb] = cur
+        hh = octile3(nbi - goal_a)
+        for f_, h_, c_ in zip((ng + hh).tolist(), hh.tolist(), nb.tolist()):
+            heapq.heappush(heap, (f_, h_, c_))
+    else:
+        raise InfeasibleError("A*: no obstacle-free path from pickup to drop-off under the ceiling")
+    if not np.isfinite(g[g_flat]):
+        raise InfeasibleError("A*: no obstacle-free path from pickup to drop-off under the ceiling")
+    path = [g_flat]
+    while path[-1] != s_flat:
+        path.append(int(parent[path[-1]]))
+    path.reverse()
+    out = []
+    for c in path:
+        i, rem = divmod(c, int(stride[0]))
+        j, k = divmod(rem, int(stride[1]))
+        out.append((int(i), int(j), int(k)))
+    return out

@@ -1,0 +1,195 @@
+"""Obstacles with clearances, the exact box-free test and the 3D voxel occupancy grid.
+
+Geometry convention: local ENU metres, z = height above ground. An obstacle occupies
+{(x, y, z): dist((x, y), footprint) < clearance_h and floor_m - clearance_v < z < top_m +
+clearance_v} (buildings: floor 0, top = height_m). A box is the closed axis-aligned set
+lo <= p <= hi. The space outside the flight area polygon and above the ceiling is closed too.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from shapely.geometry import box as shapely_box
+from shapely.geometry.base import BaseGeometry
+
+from ...errors import InfeasibleError, InputError
+
+GAP_TOL_M = 1e-6  # distances within this of the clearance count as free (float round-off)
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """An extruded footprint between floor_m and top_m (no clearance added) with its id."""
+
+    id: str
+    footprint: BaseGeometry
+    floor_m: float
+    top_m: float
+
+
+@dataclass(frozen=True)
+class Airspace:
+    """What the corridor must avoid: obstacles, clearances, ceiling and the flight area."""
+
+    obstacles: tuple[Obstacle, ...]
+    clearance_h_m: float
+    clearance_v_m: float
+    ceiling_m: float
+    flight_area: BaseGeometry | None
+    bounds_xy: tuple[float, float, float, float]   # (xmin, ymin, xmax, ymax) of the search domain
+
+    def __post_init__(self) -> None:
+        geoms = np.array([o.footprint for o in self.obstacles], dtype=object)
+        object.__setattr__(self, "_geoms", geoms)
+        object.__setattr__(self, "_floor", np.array([o.floor_m for o in self.obstacles], float))
+        object.__setattr__(self, "_top", np.array([o.top_m for o in self.obstacles], float))
+        object.__setattr__(self, "_tree", shapely.STRtree(geoms) if len(geoms) else None)
+
+    # -- exact tests against the original geometry ------------------------------------------
+    def blocking(self, lo, hi) -> list[str]:
+        """Ids of obstacles (or 'flight area' / 'ceiling' / 'ground') the closed box [lo, hi]
+        comes closer to than the clearances. Empty list = the box is free."""
+        lo = np.asarray(lo, float)
+        hi = np.asarray(hi, float)
+        out: list[str] = []
+        if lo[2] < -GAP_TOL_M:
+            out.append("ground")
+        if hi[2] > self.ceiling_m + GAP_TOL_M:
+            out.append("ceiling")
+        rect = shapely_box(lo[0], lo[1], hi[0], hi[1])
+        if self.flight_area is not None and not self.flight_area.buffer(GAP_TOL_M).covers(rect):
+            out.append("flight area")
+        if self._tree is not None:
+            cand = self._tree.query(rect, predicate="dwithin", distance=self.clearance_h_m)
+            if len(cand):
+                zc = (lo[2] < self._top[cand] + self.clearance_v_m - GAP_TOL_M) & (
+                    hi[2] > self._floor[cand] - self.clearance_v_m + GAP_TOL_M)
+                cand = cand[zc]
+                if len(cand):
+                    d = shapely.distance(rect, self._geoms[cand])
+                    hit = cand[d < self.clearance_h_m - GAP_TOL_M]
+                    out += [self.obstacles[i].id for i in hit]
+        return out
+
+    def box_free(self, lo, hi) -> bool:
+        return not self.blocking(lo, hi)
+
+
+def airspace_from_scenario(scenario, margin_m: float | None = None) -> Airspace:
+    """Buildings and no-fly zones of a Scenario, with the order's clearances and ceiling.
+
+    The search domain is the bounding box of the pads grown by ``margin_m`` (default: 25 % of
+    their distance, at least 200 m), clipped to the flight area's bounds.
+    """
+    order = scenario.order
+    if order.clearance_h_m < 0 or order.clearance_v_m < 0:
+        raise InputError("clearances must be >= 0", where=f"order {order.id}")
+    if not order.ceiling_m > 0:
+        raise InputError(f"ceiling_m must be > 0, got {order.ceiling_m}", where=f"order {order.id}")
+    obs = [Obstacle(str(b.id), b.footprint, 0.0, float(b.height_m)) for b in scenario.buildings]
+    for z in scenario.no_fly:
+        obs.append(Obstacle(f"no-fly {z.id}", z.polygon, float(z.floor_m),
+                            float(min(z.ceiling_m, 1e9))))
+    p, d = order.pickup, order.dropoff
+    dist = float(np.hypot(d.x_m - p.x_m, d.y_m - p.y_m))
+    if margin_m is None:
+        margin_m = max(200.0, 0.25 * dist)
+    xmin, xmax = min(p.x_m, d.x_m) - margin_m, max(p.x_m, d.x_m) + margin_m
+    ymin, ymax = min(p.y_m, d.y_m) - margin_m, max(p.y_m, d.y_m) + margin_m
+    fa = scenario.flight_area
+    if fa is not None and not fa.is_empty:
+        fx0, fy0, fx1, fy1 = fa.bounds
+        xmin, ymin, xmax, ymax = max(xmin, fx0), max(ymin, fy0), min(xmax, fx1), min(ymax, fy1)
+    if not (xmax > xmin and ymax > ymin):
+        raise InputError("the pads lie outside the flight area", where=f"order {order.id}")
+    return Airspace(tuple(obs), float(order.clearance_h_m), float(order.clearance_v_m),
+                    float(order.ceiling_m), fa if fa is not None and not fa.is_empty else None,
+                    (xmin, ymin, xmax, ymax))
+
+
+@dataclass(frozen=True)
+class VoxelGrid:
+    """Occupancy on a regular grid: cell (i, j, k) spans origin + [i, i+1] x res etc.
+
+    ``occupied[i, j, k]`` is True when the closed cell violates a clearance (or leaves the
+    flight area / ceiling), so every free cell is itself a free box.
+    """
+
+    origin_m: np.ndarray      # (3,) lower corner of cell (0, 0, 0); z origin = 0 (ground)
+    resolution_m: float
+    occupied: np.ndarray      # (nx, ny, nz) bool
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return self.occupied.shape
+
+    def cell_of(self, p) -> tuple[int, int, int]:
+        idx = np.floor((np.asarray(p, float) - self.origin_m) / self.resolution_m).astype(int)
+        idx = np.minimum(np.maximum(idx, 0), np.array(self.shape) - 1)
+        return tuple(int(i) for i in idx)
+
+    def centre_of(self, idx) -> np.ndarray:
+        return self.origin_m + (np.asarray(idx, float) + 0.5) * self.resolution_m
+
+    def cell_box(self, idx) -> tuple[np.ndarray, np.ndarray]:
+        lo = self.origin_m + np.asarray(idx, float) * self.resolution_m
+        return lo, lo + self.resolution_m
+
+
+def default_resolution_m(airspace: Airspace, max_columns: int = 60_000) -> float:
+    """A resolution keeping the grid at <= max_columns xy cells, at least 2 m, rounded to 0.5 m."""
+    xmin, ymin, xmax, ymax = airspace.bounds_xy
+    r = max(2.0, float(np.sqrt((xmax - xmin) * (ymax - ymin) / max_columns)))
+    return float(np.ceil(r * 2.0) / 2.0)
+
+
+def build_grid(airspace: Airspace, resolution_m: float) -> VoxelGrid:
+    """Rasterise the airspace: a cell is occupied when its closed box is not free (same test
+    as :meth:`Airspace.blocking`, vectorised over cell columns)."""
+    if not (np.isfinite(resolution_m) and resolution_m > 0):
+        raise InputError(f"resolution_m must be > 0, got {resolution_m}")
+    r = float(resolution_m)
+    xmin, ymin, xmax, ymax = airspace.bounds_xy
+    nx = max(1, int(np.floor((xmax - xmin) / r)))
+    ny = max(1, int(np.floor((ymax - ymin) / r)))
+    nz = max(1, int(np.floor(airspace.ceiling_m / r)))
+    if nx * ny * nz > 20_000_000:
+        raise InputError(f"voxel grid of {nx}x{ny}x{nz} cells is too large; raise resolution_m")
+    origin = np.array([xmin, ymin, 0.0])
+    occ = np.zeros((nx, ny, nz), dtype=bool)
+    x0 = xmin + np.arange(nx) * r
+    y0 = ymin + np.arange(ny) * r
+    z0 = np.arange(nz) * r
+    tol = GAP_TOL_M
+    if airspace.flight_area is not None:
+        X, Y = np.meshgrid(x0, y0, indexing="ij")
+        cells = shapely.box(X.ravel(), Y.ravel(), X.ravel() + r, Y.ravel() + r)
+        inside = shapely.covers(airspace.flight_area.buffer(tol), cells).reshape(nx, ny)
+        occ[~inside] = True
+    ch, cv = airspace.clearance_h_m, airspace.clearance_v_m
+    for ob in airspace.obstacles:
+        bx0, by0, bx1, by1 = ob.footprint.bounds
+        i0 = max(0, int(np.floor((bx0 - ch - xmin) / r)) - 1)
+        i1 = min(nx, int(np.ceil((bx1 + ch - xmin) / r)) + 1)
+        j0 = max(0, int(np.floor((by0 - ch - ymin) / r)) - 1)
+        j1 = min(ny, int(np.ceil((by1 + ch - ymin) / r)) + 1)
+        if i0 >= i1 or j0 >= j1:
+            continue
+        X, Y = np.meshgrid(x0[i0:i1], y0[j0:j1], indexing="ij")
+        cells = shapely.box(X.ravel(), Y.ravel(), X.ravel() + r, Y.ravel() + r)
+        near = (shapely.distance(cells, ob.footprint) < ch - tol).reshape(X.shape)
+        zmask = (z0 < ob.top_m + cv - tol) & (z0 + r > ob.floor_m - cv + tol)
+        occ[i0:i1, j0:j1, :] |= near[:, :, None] & zmask[None, None, :]
+    return VoxelGrid(origin, r, occ)
+
+
+def check_pad_free(airspace: Airspace, p, name: str) -> None:
+    """InfeasibleError when a pad point itself violates a clearance."""
+    p = np.asarray(p, float)
+    hit = airspace.blocking(p, p)
+    if hit:
+        raise InfeasibleError(f"the {name} pad at ({p[0]:.1f}, {p[1]:.1f}, {p[2]:.1f}) m is within "
+                              f"the clearance of {', '.join(hit)}")

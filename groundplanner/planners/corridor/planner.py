@@ -1,0 +1,314 @@
+"""The corridor planner of Wu et al. 2025 end to end: A* -> flight blocks -> QCP (35) ->
+Algorithm 1 -> Algorithm 2 / energy-optimal time -> Route.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from ...errors import InfeasibleError, InputError
+from ..route import Route
+from .astar import astar
+from .blocks import Box, build_corridor
+from .occupancy import Airspace, airspace_from_scenario, build_grid, check_pad_free, default_resolution_m
+from .qcp import CorridorQCP, PowerFit, Trajectory, energy_j, slot_power_w, solve_cvxpy, solve_direct
+from . import timing as _timing
+from .timing import allocation_from_lengths, energy_optimal_time, kinematic_lower_bound_s, min_feasible_time
+
+log = logging.getLogger(__name__)
+
+SOLVERS = ("clarabel", "cvxpy", "cvxpy-clarabel", "ecos", "scs", "osqp", "piqp")
+SEARCH_SLOTS = 100   # N used inside the Algorithm 2 / energy-optimal-time searches
+
+
+@dataclass(frozen=True)
+class Corridor:
+    """Geometry of one leg: A* path (metres), the chain of blocks and how they were made."""
+
+    start_m: np.ndarray
+    end_m: np.ndarray
+    astar_path_m: np.ndarray       # (P, 3)
+    boxes: tuple[Box, ...]
+    resolution_m: float
+    info: dict = field(default_factory=dict)
+
+    def reference_points_m(self) -> np.ndarray:
+        """(M+1, 3): start, the centres of consecutive block overlaps, end."""
+        pts = [self.start_m]
+        for a, b in zip(self.boxes[:-1], self.boxes[1:]):
+            c = a.intersection(b)
+            pts.append(0.5 * (c.lo + c.hi))
+        pts.append(self.end_m)
+        return np.array(pts)
+
+    def reference_lengths_m(self) -> np.ndarray:
+        return np.linalg.norm(np.diff(self.reference_points_m(), axis=0), axis=1)
+
+
+def pad_point(pad, delivery=None) -> np.ndarray:
+    """Pad as a 3D point; at a winch / drop delivery the drop-off point is the hover point."""
+    z = float(pad.height_m)
+    if delivery is not None and delivery.action in ("winch", "drop"):
+        z += float(delivery.winch_height_m)
+    return np.array([pad.x_m, pad.y_m, z], float)
+
+
+def build_leg_corridor(airspace: Airspace, start_m, end_m, resolution_m: float) -> Corridor:
+    """Steps 1-2 of section 3.1: voxel grid, A*, flight blocks."""
+    check_pad_free(airspace, start_m, "start")
+    check_pad_free(airspace, end_m, "end")
+    grid = build_grid(airspace, resolution_m)
+    c0, c1 = grid.cell_of(start_m), grid.cell_of(end_m)
+    for name, p, c in (("start", start_m, c0), ("end", end_m, c1)):
+        lo, hi = grid.cell_box(c)
+        if not (np.all(p >= lo - 1e-9) and np.all(p <= hi + 1e-9)):
+            raise InputError(f"the {name} point {np.round(p, 1).tolist()} lies outside the search domain")
+    cells = astar(grid, c0, c1)
+    path = np.array([grid.centre_of(c) for c in cells])
+    path[0], path[-1] = start_m, end_m
+    boxes, info = build_corridor(airspace, grid, cells, start_m, end_m)
+    info = dict(info, grid_shape=list(grid.shape), occupied_fraction=float(grid.occupied.mean()))
+    return Corridor(np.asarray(start_m, float), np.asarray(end_m, float), path, tuple(boxes),
+                    float(resolution_m), info)
+
+
+def power_fits(model, v_max_mps: float, altitude_amsl_m: float):
+    """(horizontal, vertical, physical model or None): the fitted model's own coefficients, or a
+    least-squares fit of a physical model (energy.fit_quadratic) at the loaded weight."""
+    if hasattr(model, "horizontal") and hasattr(model, "vertical"):
+        h, v = model.horizontal, model.vertical
+        return PowerFit(h.c0, h.c1, h.c2), PowerFit(v.c0, v.c1, v.c2), None
+    from ...energy import fit_quadratic
+
+    fm, _, _ = fit_quadratic(model, v_max_mps, v_max_mps, altitude_amsl_m)
+    h, v = fm.horizontal, fm.vertical
+    return PowerFit(h.c0, h.c1, h.c2), PowerFit(v.c0, v.c1, v.c2), model
+
+
+def make_solver(solver: str) -> Callable[[CorridorQCP], Trajectory]:
+    s = solver.lower()
+    if s == "clarabel":
+        return solve_direct
+    if s in ("cvxpy", "cvxpy-clarabel"):
+        return lambda p: solve_cvxpy(p, "CLARABEL")
+    if s in ("ecos", "scs"):
+        return lambda p: solve_cvxpy(p, s.upper())
+    if s in ("osqp", "piqp"):
+        from .polyhedral import solve_polyhedral
+
+        return lambda p: solve_polyhedral(p, s.upper())
+    raise InputError(f"unknown corridor solver {solver!r}; choose one of {', '.join(SOLVERS)}",
+                     where="--solver")
+
+
+def constant_speed_energy_j(path_m: np.ndarray, duration_s: float, horizontal: PowerFit,
+                            vertical: PowerFit) -> float:
+    """The path flown at one constant speed L / T (no acceleration phases): the paper's yellow
+    line of Figure 14. Each leg's velocity is split into |v_xy| and v_z for eq. (33)."""
+    d = np.diff(np.asarray(path_m, float), axis=0)
+    L = np.linalg.norm(d, axis=1)
+    keep = L > 1e-9
+    d, L = d[keep], L[keep]
+    vbar = L.sum() / duration_s
+    t = L / vbar
+    u = d / L[:, None] * vbar
+    return float(np.sum(slot_power_w(u, horizontal, vertical) * t))
+
+
+def lower_bound_j(length_m: float, dz_m: float, horizontal: PowerFit, vertical: PowerFit,
+                  v_max_mps: float) -> tuple[float, float]:
+    """(E_lb, v*): route length at the energy-optimal constant horizontal speed,
+    e(v) = (P_h(v) + P_v(0)) / v per metre, minimised on (0, V_max], plus the linear climb term
+    c1_v dz which every profile pays (sum dt c1_v v_z = c1_v dz)."""
+    c0 = horizontal.c0 + vertical.c0
+    v = np.linspace(0.5, v_max_mps, 2000)
+    e = (c0 + horizontal.c1 * v + horizontal.c2 * v * v) / v
+    i = int(np.argmin(e))
+    return float(length_m * e[i] + vertical.c1 * dz_m), float(v[i])
+
+
+def _segment_table(traj: Trajectory, corridor: Corridor, horizontal: PowerFit, vertical: PowerFit):
+    K = len(traj.dt_s)
+    seg = traj.segment_of_slot()
+    p = slot_power_w(traj.velocity_mps, horizontal, vertical)
+    e = p * traj.dt_s
+    sp_ = np.linalg.norm(traj.velocity_mps, axis=1)
+    acc = traj.accel_mps2()
+    lens = traj.segment_lengths_m()
+    rows = []
+    for i in range(traj.segments):
+        m = seg == i
+        rows.append({
+            "segment": i + 1,
+            "time_s": float(traj.dt_s[m].sum()),
+            "length_m": float(lens[i]),
+            "energy_j": float(e[m].sum()),
+            "peak_speed_mps": float(sp_[m].max()),
+            "peak_accel_mps2": float(acc[m].max()),
+            "block_lo_m": corridor.boxes[i].lo.tolist(),
+            "block_hi_m": corridor.boxes[i].hi.tolist(),
+        })
+    del K
+    return tuple(rows)
+
+
+def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
+         solver: str = "clarabel", resolution_m: float | None = None, reallocate: bool = True, sca: bool | None = None, window_s: tuple[float, float] | None = None,
+         search: bool = True, corridor: Corridor | None = None) -> Route:
+    """Plan the delivery leg of ``scenario`` with the corridor method (Wu et al. 2025, 2.2-3).
+
+    slots: N per segment; mission_time_s: T_t (default: the order's); solver: "clarabel"
+    (direct assembly), "cvxpy" (reference), "ecos", "scs", or "osqp"/"piqp" (polyhedral inner
+    approximation of the cones); resolution_m: voxel size (default from the domain size);
+    reallocate: Algorithm 1; sca: successive convex approximation on the physical model
+    (default: on when the vehicle's model is physical); window_s: (lo, hi) for the
+    energy-optimal time (default [T_min, T_t]); search: run Algorithm 2 and the energy-optimal
+    search (at N = 100); corridor: a prebuilt Corridor for this scenario (skips A* and blocks).
+    InfeasibleError when T_t is below the minimum feasible time (the message names it).
+    """
+    t_start = time.perf_counter()
+    order = scenario.order
+    veh = scenario.vehicle
+    if isinstance(slots, bool) or not isinstance(slots, (int, np.integer)) or slots < 2:
+        raise InputError(f"slots must be an integer >= 2, got {slots!r}", where="--slots")
+    T = mission_time_s if mission_time_s is not None else order.mission_time_s
+    if T is None:
+        raise InputError("the corridor planner needs a mission time: set mission_time_s in the order "
+                         "or pass --mission-time", where=f"order {order.id}")
+    T = float(T)
+    if not (math.isfinite(T) and T > 0):
+        raise InputError(f"mission time must be > 0 s, got {T}", where="--mission-time")
+    solve = make_solver(solver)
+    v_max, a_max = float(veh.max_speed_mps), float(veh.max_accel_mps2)
+    if not (v_max > 0 and a_max > 0):
+        raise InputError("vehicle max_speed_mps and max_accel_mps2 must be > 0", where=f"vehicle {veh.name}")
+
+    start = pad_point(order.pickup)
+    end = pad_point(order.dropoff, order.delivery)
+    airspace = airspace_from_scenario(scenario)
+    res = float(resolution_m) if resolution_m is not None else default_resolution_m(airspace)
+    t0 = time.perf_counter()
+    if corridor is None:
+        corridor = build_leg_corridor(airspace, start, end, res)
+    else:
+        res = corridor.resolution_m
+    t_geom = time.perf_counter() - t0
+
+    model = veh.energy(order.payload_kg)
+    alt = float(scenario.frame.ground_elevation_m + 0.5 * (start[2] + end[2]))
+    h, v, physical = power_fits(model, v_max, alt)
+    if sca is None:
+        sca = physical is not None
+    if sca and physical is None:
+        raise InputError(f"--sca needs a physical energy model; {veh.energy_model!r} is already the "
+                         "convex fit", where="--sca")
+
+    boxes = corridor.boxes
+    M = len(boxes)
+    base = CorridorQCP(np.array([b.lo for b in boxes]), np.array([b.hi for b in boxes]),
+                       np.full(M, T / M), int(slots), start, end, v_max, a_max, h, v)
+    geo_len = corridor.reference_lengths_m()
+    t_lb = kinematic_lower_bound_s(float(np.linalg.norm(end - start)), v_max, a_max)
+    t0 = time.perf_counter()
+    try:
+        if reallocate:
+            ra = _timing.reallocate(base, solve, geo_len)
+            traj, durations, first = ra.final, ra.durations_s, ra.first
+            fallback = ra.fallback
+        else:
+            traj = solve(base)
+            durations, first, fallback = base.durations_s, None, False
+    except InfeasibleError:
+        # below the minimum: find it (Algorithm 2) for both first allocations plan() tries
+        # (equal split, then the geometric split) and name the smaller
+        search_p = base.with_slots(int(slots))
+        hi_T = max(4.0 * T, 2.0 * t_lb + 60.0)
+        found = []
+        for ratios in (np.full(M, 1.0 / M), allocation_from_lengths(geo_len, 1.0)):
+            try:
+                found.append(min_feasible_time(search_p, solve, ratios, t_lo_s=max(t_lb, T),
+                                               t_hi_s=hi_T, tol_s=0.5)[0])
+            except InfeasibleError:
+                pass
+        if not found:
+            raise InfeasibleError(f"mission time {T:.1f} s is infeasible for this corridor and no "
+                                  f"feasible time was found up to {hi_T:.0f} s") from None
+        t_min = min(found)
+        raise InfeasibleError(f"mission time {T:.1f} s is below the minimum feasible time "
+                              f"{t_min:.1f} s for this corridor (Algorithm 2, N = {slots}); allow at "
+                              f"least {math.ceil(t_min)} s") from None
+    t_qcp = time.perf_counter() - t0
+
+    extras: dict = {}
+    if search:
+        t0 = time.perf_counter()
+        ratios = durations / durations.sum()
+        sp_ = base.with_slots(min(int(slots), SEARCH_SLOTS))
+        lo_w, hi_w = (t_lb, T) if window_s is None else window_s
+        t_min, tr_min = min_feasible_time(sp_, solve, ratios, t_lo_s=t_lb, t_hi_s=T)
+        w_lo = max(t_min, lo_w)
+        t_opt, tr_opt, curve = energy_optimal_time(sp_, solve, ratios, t_lo_s=w_lo, t_hi_s=max(hi_w, w_lo + 1e-6))
+        extras.update({
+            "min_feasible_time_s": t_min,
+            "energy_at_min_time_j": tr_min.energy_j,
+            "energy_optimal_time_s": t_opt,
+            "energy_optimal_j": tr_opt.energy_j,
+            "time_window_s": [w_lo, max(hi_w, w_lo)],
+            "energy_vs_time": [[float(a), float(b)] for a, b in curve],
+            "search_slots": sp_.slots,
+            "search_s": time.perf_counter() - t0,
+        })
+
+    E = float(traj.energy_j)
+    length = float(np.sum(np.linalg.norm(np.diff(traj.points_m, axis=0), axis=1)))
+    lb, v_star = lower_bound_j(length, float(end[2] - start[2]), h, v, v_max)
+    baseline = constant_speed_energy_j(corridor.astar_path_m, T, h, v)
+    extras.update({
+        "mission_time_s": T,
+        "slots": int(slots),
+        "segments": M,
+        "segment_times_s": [float(x) for x in durations],
+        "first_solve_energy_j": None if first is None else float(first.energy_j),
+        "equal_split_infeasible": bool(fallback),
+        "energy_kj": E / 1000.0,
+        "energy_recomputed_j": energy_j(traj, h, v),
+        "lower_bound_j": lb,
+        "lower_bound_speed_mps": v_star,
+        "gap_to_lower_bound": (E - lb) / lb if lb > 0 else None,
+        "constant_speed_baseline_j": baseline,
+        "peak_speed_mps": float(np.max(np.linalg.norm(traj.velocity_mps, axis=1))),
+        "peak_accel_mps2": float(np.max(traj.accel_mps2())),
+        "trajectory_length_m": length,
+        "astar_length_m": float(np.sum(np.linalg.norm(np.diff(corridor.astar_path_m, axis=0), axis=1))),
+        "boxes": [b.to_list() for b in boxes],
+        "astar_path_m": corridor.astar_path_m.tolist(),
+        "corridor": corridor.info,
+        "resolution_m": res,
+        "power_fit": {"horizontal": [h.c0, h.c1, h.c2], "vertical": [v.c0, v.c1, v.c2]},
+        "solver": dict(traj.stats),
+        "timing_s": {"corridor": t_geom, "qcp": t_qcp, "total": time.perf_counter() - t_start},
+        "_trajectory": traj,
+        "_corridor": corridor,
+    })
+    if sca:
+        from .sca import sca_solve
+
+        t0 = time.perf_counter()
+        res_sca = sca_solve(base.with_durations(durations), physical, traj, altitude_amsl_m=alt)
+        traj = res_sca.trajectory
+        extras["sca"] = {**res_sca.report(), "wall_s": time.perf_counter() - t0}
+        extras["_trajectory"] = traj
+        E = res_sca.energy_j
+
+    n = len(traj.points_m)
+    roles = ("pickup",) + ("cruise",) * (n - 2) + ("dropoff",)
+    table = _segment_table(traj, corridor, h, v)
+    return Route(planner="corridor", points_m=traj.points_m.copy(), time_s=traj.time_s.copy(),
+                 speed_mps=traj.point_speed_mps(), roles=roles, energy_j=float(E),
+                 flight_height_m=None, table=table, extras=extras)

@@ -1,0 +1,146 @@
+"""Time allocation: Algorithm 1 (reallocation by segment length) and Algorithm 2 (minimum
+feasible mission time by bisection) of Wu et al. 2025, plus the energy-optimal mission time in a
+window (beyond the paper: with a physical model energy against time is not monotone).
+
+A ``solve`` callable maps a CorridorQCP to a Trajectory or raises InfeasibleError; every
+function here is solver-agnostic.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from ...errors import InfeasibleError
+from .qcp import CorridorQCP, Trajectory
+
+log = logging.getLogger(__name__)
+
+Solve = Callable[[CorridorQCP], Trajectory]
+
+
+def kinematic_lower_bound_s(distance_m: float, v_max_mps: float, a_max_mps2: float) -> float:
+    """Least time to cover distance_m from rest to rest with |v| <= V, |a| <= A (straight line):
+    a valid lower bound on any feasible mission time."""
+    if distance_m <= 0:
+        return 0.0
+    if distance_m >= v_max_mps ** 2 / a_max_mps2:
+        return distance_m / v_max_mps + v_max_mps / a_max_mps2
+    return 2.0 * math.sqrt(distance_m / a_max_mps2)
+
+
+def allocation_from_lengths(lengths_m: np.ndarray, total_s: float) -> np.ndarray:
+    """t_i = D_i / TD * T_t (Algorithm 1, lines 11-14)."""
+    lengths_m = np.maximum(np.asarray(lengths_m, float), 1e-6)
+    return lengths_m / lengths_m.sum() * total_s
+
+
+@dataclass(frozen=True)
+class Reallocation:
+    first: Trajectory | None        # the equal-split solve (None if it was infeasible)
+    final: Trajectory
+    durations_s: np.ndarray         # the reallocated T_i
+    fallback: bool                  # True: the equal split was infeasible, geometric split used
+
+
+def reallocate(problem: CorridorQCP, solve: Solve, geometric_lengths_m: np.ndarray) -> Reallocation:
+    """Algorithm 1: solve with T_t split equally over the blocks, measure the distance between
+    consecutive segment end points P_i (= J_{i,N}), reallocate T_t in proportion and solve again.
+
+    If the equal split is infeasible (a long segment cannot be flown in T_t / M) the first solve
+    uses the split in proportion to ``geometric_lengths_m`` (the corridor's reference path)
+    instead; this is reported as ``fallback``.
+    """
+    M = problem.segments
+    T = problem.mission_time_s
+    first = None
+    fallback = False
+    try:
+        first = solve(problem.with_durations(np.full(M, T / M)))
+    except InfeasibleError:
+        fallback = True
+        first_p = problem.with_durations(allocation_from_lengths(geometric_lengths_m, T))
+        first = solve(first_p)       # raises InfeasibleError if this is infeasible too
+    P = first.junctions_m()
+    d = np.linalg.norm(np.diff(P, axis=0), axis=1)
+    durations = allocation_from_lengths(d, T)
+    try:
+        final = solve(problem.with_durations(durations))
+    except InfeasibleError:
+        # the reallocated split can be infeasible where the first was not (e.g. a short but
+        # slow segment); keep the feasible first solution and say so
+        log.info("Algorithm 1: reallocated split infeasible, keeping the first allocation")
+        durations = first.dt_s.reshape(M, -1).sum(axis=1)
+        final = first
+    return Reallocation(first=first, final=final, durations_s=durations, fallback=fallback)
+
+
+def min_feasible_time(problem: CorridorQCP, solve: Solve, ratios: np.ndarray, *,
+                      t_lo_s: float, t_hi_s: float, tol_s: float = 1.0,
+                      max_solves: int = 40) -> tuple[float, Trajectory]:
+    """Algorithm 2: bisection on the mission time T in [t_lo, t_hi] for the smallest T at which
+    model (35) is solvable with durations ratios * T (the Algorithm 1 proportions).
+
+    Returns (T_min, its trajectory). InfeasibleError if even t_hi is infeasible. The result is
+    within tol_s of the true threshold (the paper bisects on whole seconds: tol_s = 1).
+    """
+    ratios = np.asarray(ratios, float) / np.sum(ratios)
+
+    def at(T: float) -> Trajectory:
+        return solve(problem.with_durations(ratios * T))
+
+    best_T = t_hi_s
+    best = at(t_hi_s)          # raises if infeasible at the top of the window
+    lo, hi = t_lo_s, t_hi_s
+    n = 1
+    while hi - lo > tol_s and n < max_solves:
+        mid = 0.5 * (lo + hi)
+        n += 1
+        try:
+            tr = at(mid)
+        except InfeasibleError:
+            lo = mid
+            continue
+        hi, best_T, best = mid, mid, tr
+    return best_T, best
+
+
+def energy_optimal_time(problem: CorridorQCP, solve: Solve, ratios: np.ndarray, *,
+                        t_lo_s: float, t_hi_s: float, tol_s: float = 1.0,
+                        max_solves: int = 30) -> tuple[float, Trajectory, list[tuple[float, float]]]:
+    """Mission time in [t_lo, t_hi] (t_lo feasible) minimising the QCP energy, by golden-section
+    search (E(T) is unimodal for the models here; every evaluated (T, E) is returned so the
+    caller can see the curve). With the fitted model E rises with T and this returns ~t_lo."""
+    ratios = np.asarray(ratios, float) / np.sum(ratios)
+    cache: dict[float, Trajectory] = {}
+    curve: list[tuple[float, float]] = []
+
+    def E(T: float) -> float:
+        if T not in cache:
+            cache[T] = solve(problem.with_durations(ratios * T))
+            curve.append((T, cache[T].energy_j))
+        return cache[T].energy_j
+
+    g = (math.sqrt(5.0) - 1.0) / 2.0
+    a, b = t_lo_s, t_hi_s
+    E(a)
+    E(b)
+    c, d = b - g * (b - a), a + g * (b - a)
+    fc, fd = E(c), E(d)
+    n = 4
+    while b - a > tol_s and n < max_solves:
+        if fc <= fd:
+            b, d, fd = d, c, fc
+            c = b - g * (b - a)
+            fc = E(c)
+        else:
+            a, c, fc = c, d, fd
+            d = a + g * (b - a)
+            fd = E(d)
+        n += 1
+    T_best = min(cache, key=lambda t: cache[t].energy_j)
+    return T_best, cache[T_best], sorted(curve)

@@ -1,0 +1,75 @@
+"""An independent checker of a corridor Route: it uses only the Route, the Scenario, shapely and
+the energy model's own power_w -- none of the planner's code -- to confirm every constraint of
+problem (35) of Wu et al. 2025 on the returned trajectory."""
+
+from __future__ import annotations
+
+import numpy as np
+from shapely.geometry import box as sbox
+
+TOL_M = 1e-4          # position tolerance (solver feasibility ~1e-8 relative)
+TOL_V = 1e-4          # m/s
+TOL_A = 1e-3          # m/s^2
+
+
+def check_route(scenario, route, *, energy_rel_tol: float = 1e-3) -> dict:
+    """Raise AssertionError on any violation; return the recomputed figures."""
+    o = scenario.order
+    v = scenario.vehicle
+    ex = route.extras
+    boxes = [(np.array(lo), np.array(hi)) for lo, hi in ex["boxes"]]
+    N = int(ex["slots"])
+    P = np.asarray(route.points_m)
+    t = np.asarray(route.time_s)
+    K = len(P) - 1
+    M = len(boxes)
+    assert K == M * N, (K, M, N)
+    # pads, at rest
+    start = np.array([o.pickup.x_m, o.pickup.y_m, o.pickup.height_m])
+    end_z = o.dropoff.height_m + (o.delivery.winch_height_m if o.delivery.action in ("winch", "drop") else 0)
+    end = np.array([o.dropoff.x_m, o.dropoff.y_m, end_z])
+    assert np.allclose(P[0], start, atol=TOL_M) and np.allclose(P[-1], end, atol=TOL_M)
+    assert route.roles[0] == "pickup" and route.roles[-1] == "dropoff"
+    # timing: slot durations constant within a segment, mission time as requested
+    dt = np.diff(t)
+    assert np.all(dt > 0)
+    for i in range(M):
+        d = dt[i * N:(i + 1) * N]
+        assert np.ptp(d) < 1e-9 * max(1.0, d.max())
+    assert abs(t[-1] - ex["mission_time_s"]) < 1e-6 * ex["mission_time_s"]
+    # velocities from the points (continuity of position is implied by one polyline; velocity
+    # continuity (31) is the acceleration bound across junctions, checked below)
+    u = np.diff(P, axis=0) / dt[:, None]
+    sp = np.linalg.norm(u, axis=1)
+    assert np.allclose(route.speed_mps[1:], sp, atol=TOL_V), "speed_mps disagrees with the points"
+    assert route.speed_mps[0] == 0.0 and sp[-1] < TOL_V, "not at rest at the ends"
+    assert np.all(np.abs(u) <= v.max_speed_mps + TOL_V), "per-axis speed bound (27)"
+    assert np.all(sp <= v.max_speed_mps + TOL_V), "speed limit on the norm"
+    du = np.diff(np.vstack([np.zeros((1, 3)), u]), axis=0)
+    acc = np.linalg.norm(du, axis=1) / dt
+    assert np.all(acc <= v.max_accel_mps2 + TOL_A), f"acceleration (28): max {acc.max()}"
+    # every point of segment i inside block i (30); junctions in both
+    for i, (lo, hi) in enumerate(boxes):
+        seg = P[i * N:(i + 1) * N + 1]
+        assert np.all(seg >= lo - TOL_M) and np.all(seg <= hi + TOL_M), f"point outside block {i}"
+    # blocks free of buildings against the original footprints, with the clearances
+    for i, (lo, hi) in enumerate(boxes):
+        assert lo[2] >= -1e-9 and hi[2] <= o.ceiling_m + 1e-9
+        rect = sbox(lo[0], lo[1], hi[0], hi[1])
+        assert scenario.flight_area.buffer(1e-6).covers(rect), f"block {i} leaves the flight area"
+        for b in scenario.buildings:
+            if lo[2] < b.height_m + o.clearance_v_m - 1e-6:
+                d = rect.distance(b.footprint)
+                assert d >= o.clearance_h_m - 1e-6, f"block {i} is {d:.2f} m from building {b.id}"
+    # consecutive blocks overlap
+    for i in range(M - 1):
+        lo = np.maximum(boxes[i][0], boxes[i + 1][0])
+        hi = np.minimum(boxes[i][1], boxes[i + 1][1])
+        assert np.all(hi >= lo - 1e-9), f"blocks {i} and {i + 1} do not overlap"
+    # energy (34)-(35) recomputed with the energy model itself
+    model = v.energy(o.payload_kg)
+    alt = scenario.frame.ground_elevation_m
+    p = np.asarray(model.power_w(np.hypot(u[:, 0], u[:, 1]), u[:, 2], alt + 0.5 * (P[1:, 2] + P[:-1, 2])))
+    e = float(np.sum(p * dt))
+    assert abs(e - route.energy_j) <= energy_rel_tol * abs(e), (e, route.energy_j)
+    return {"energy_j": e, "peak_speed_mps": float(sp.max()), "peak_accel_mps2": float(acc.max())}

@@ -1,0 +1,81 @@
+"""End-to-end corridor planner on the bundled wu2025-corridor mission, checked independently."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from groundplanner.errors import InfeasibleError, InputError
+from groundplanner.planners import corridor as cor
+from groundplanner.planners.route import Route
+
+from .checker import check_route
+
+
+def test_route_passes_independent_checker(scenario, route):
+    assert isinstance(route, Route) and route.planner == "corridor"
+    figs = check_route(scenario, route)
+    # the planner's own figures agree with the checker's
+    assert abs(route.extras["energy_recomputed_j"] - figs["energy_j"]) < 1e-3 * figs["energy_j"]
+    assert route.extras["segments"] == len(route.table)
+    assert sum(r["time_s"] for r in route.table) == pytest.approx(350.0)
+    assert sum(r["energy_j"] for r in route.table) == pytest.approx(route.energy_j, rel=1e-9)
+
+
+def test_route_report_figures(route):
+    ex = route.extras
+    # the lower bound (route length at the best constant speed) is below the plan
+    assert ex["lower_bound_j"] < route.energy_j
+    assert 0 < ex["gap_to_lower_bound"] < 1.0
+    assert ex["min_feasible_time_s"] < 350.0
+    assert ex["energy_at_min_time_j"] < route.energy_j
+    assert ex["time_window_s"][0] <= ex["energy_optimal_time_s"] <= ex["time_window_s"][1]
+    json.dumps({k: v for k, v in ex.items() if not k.startswith("_")})   # report.json-able
+    # the route is a real 3D detour: it climbs over R1 (45 m + 5 m clearance)
+    P = route.points_m
+    over = (P[:, 0] > 2200 - 5) & (P[:, 0] < 2500 + 5)
+    assert over.any() and P[over, 2].min() >= 50.0 - 1e-4
+
+
+def test_below_minimum_time_names_the_minimum(scenario, corridor):
+    with pytest.raises(InfeasibleError, match=r"minimum feasible time \d+\.\d s") as ei:
+        cor.plan(scenario, slots=40, mission_time_s=100.0, corridor=corridor, search=False)
+    t_min = float(str(ei.value).split("minimum feasible time ")[1].split(" s")[0])
+    assert 100.0 < t_min < 350.0
+    # the named minimum is feasible (bisection tolerance 0.5 s, printed to 0.1 s) and 1 s less is not
+    cor.plan(scenario, slots=40, mission_time_s=t_min + 0.1, corridor=corridor, search=False)
+    with pytest.raises(InfeasibleError):
+        cor.plan(scenario, slots=40, mission_time_s=t_min - 1.0, corridor=corridor, search=False)
+
+
+def test_bad_input(scenario, corridor):
+    with pytest.raises(InputError):
+        cor.plan(scenario, slots=1, corridor=corridor)
+    with pytest.raises(InputError):
+        cor.plan(scenario, mission_time_s=-5.0, corridor=corridor)
+    with pytest.raises(InputError):
+        cor.plan(scenario, solver="gurobi", corridor=corridor)
+
+
+def test_cli_below_minimum_exits_1(tmp_path):
+    pytest.importorskip("groundplanner.mission", reason="mission building not there yet")
+    import groundplanner.mission as gm
+
+    if not hasattr(gm, "build_mission"):
+        pytest.skip("groundplanner.mission.build_mission (pipeline dependency) not there yet")
+    r = subprocess.run([sys.executable, "-m", "groundplanner", "plan", "--mission", "wu2025-corridor",
+                        "--planner", "corridor", "--mission-time", "60", "--slots", "30",
+                        "--out", str(tmp_path / "out")], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 1, r.stderr
+    assert "minimum feasible time" in r.stderr + r.stdout
+
+
+def test_plot_writes_png(scenario, route, tmp_path):
+    out = tmp_path / "plan.png"
+    cor.plot(scenario, route, out)
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert [p.name for p in tmp_path.iterdir()] == ["plan.png"]
