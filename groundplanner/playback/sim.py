@@ -360,6 +360,7 @@ class Simulator:
             self._jump_counts.clear()
         self.mode = "auto"
         self._task = None
+        self.t_done_s = None
         return True
 
     def pause(self) -> bool:
@@ -422,6 +423,8 @@ class Simulator:
                 break
             if self.mode == "auto":
                 remaining = self._advance_auto(remaining)
+                if self.mode == "done" and self.t_done_s is None:
+                    self.t_done_s = self._t + (dt - remaining)
             else:
                 remaining = self._advance_hold(remaining)
         else:  # pragma: no cover - only a pathological DO_JUMP loop gets here
@@ -473,6 +476,7 @@ class Simulator:
         self.landed = True
         self.current_seq = 0
         self.vtol_state = "mc"
+        self.t_done_s: float | None = None   # time the mission finished (inside the last step)
         self._task: _Task | None = None
         self._pending_arc: _Arc | None = None
         self._jump_counts: dict[int, int] = {}

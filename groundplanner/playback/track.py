@@ -1,0 +1,208 @@
+"""Batch playback: fly a mission with the Simulator and keep the time series.
+
+``fly`` is nothing but a loop over ``Simulator.step`` (the SITL drives the very same object), so
+the series is what a vehicle following these items would do, sample by sample.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import shapely
+from shapely.strtree import STRtree
+
+from .. import atomic
+from ..energy.battery import Battery
+from ..errors import InputError
+from ..mission.items import Mission
+from ..scenario.model import Scenario
+from .sim import Note, Simulator
+
+#: hard bound on the simulated flight time of one playback (s)
+DEFAULT_MAX_DURATION_S = 4 * 3600.0
+#: playback gives up this long after the simulator found it can make no progress (s)
+STUCK_LIMIT_S = 60.0
+
+
+@dataclass(frozen=True)
+class Playback:
+    """Time series of one flight, one row per step; sample 0 is the state at start.
+
+    Arrays are (N,) unless stated: t_s; pos_m (N, 3) local ENU (z above ground); lat_deg, lon_deg,
+    alt_amsl_m; vel_mps (N, 3) ground velocity; airspeed_mps (horizontal, mean over the step);
+    power_w (mean over the step ending at the sample); energy_j cumulative; soc (fraction of the
+    capacity); current_seq (item current at the END of the step, index into mission.items);
+    step_seq (item current at the START of the step: the item the step's energy is booked to);
+    payload_kg; mode.
+    """
+
+    mission: Mission
+    battery: Battery
+    dt_s: float
+    t_s: np.ndarray
+    pos_m: np.ndarray
+    lat_deg: np.ndarray
+    lon_deg: np.ndarray
+    alt_amsl_m: np.ndarray
+    vel_mps: np.ndarray
+    airspeed_mps: np.ndarray
+    power_w: np.ndarray
+    energy_j: np.ndarray
+    soc: np.ndarray
+    current_seq: np.ndarray
+    step_seq: np.ndarray
+    payload_kg: np.ndarray
+    mode: np.ndarray
+    completed: bool
+    end_landed: bool
+    duration_s: float
+    reached: tuple[tuple[float, int], ...] = ()   # (t_s, seq) as items completed
+    notes: tuple[Note, ...] = ()
+    stop_reason: str = ""
+    meta: dict = field(default_factory=dict, compare=False)
+
+    @property
+    def energy_total_j(self) -> float:
+        return float(self.energy_j[-1])
+
+    @property
+    def ground_speed_mps(self) -> np.ndarray:
+        return np.hypot(self.vel_mps[:, 0], self.vel_mps[:, 1])
+
+    @property
+    def distance_m(self) -> np.ndarray:
+        """Cumulative 3D distance flown, (N,)."""
+        d = np.linalg.norm(np.diff(self.pos_m, axis=0), axis=1)
+        return np.concatenate([[0.0], np.cumsum(d)])
+
+    def __len__(self) -> int:
+        return len(self.t_s)
+
+    def to_csv(self, path: str | os.PathLike) -> Path:
+        """Write the series as CSV (one header row), atomically."""
+        buf = io.StringIO()
+        cols = ["t_s", "x_m", "y_m", "z_m", "lat_deg", "lon_deg", "alt_amsl_m", "vx_mps", "vy_mps",
+                "vz_mps", "ground_speed_mps", "airspeed_mps", "power_w", "energy_j", "soc",
+                "current_seq", "payload_kg", "mode"]
+        buf.write(",".join(cols) + "\n")
+        gs = self.ground_speed_mps
+        for k in range(len(self.t_s)):
+            p, v = self.pos_m[k], self.vel_mps[k]
+            buf.write(
+                f"{self.t_s[k]:.3f},{p[0]:.3f},{p[1]:.3f},{p[2]:.3f},{self.lat_deg[k]:.8f},"
+                f"{self.lon_deg[k]:.8f},{self.alt_amsl_m[k]:.3f},{v[0]:.4f},{v[1]:.4f},{v[2]:.4f},"
+                f"{gs[k]:.4f},{self.airspeed_mps[k]:.4f},{self.power_w[k]:.3f},{self.energy_j[k]:.3f},"
+                f"{self.soc[k]:.6f},{int(self.current_seq[k])},{self.payload_kg[k]:g},{self.mode[k]}\n"
+            )
+        return atomic.write_text(path, buf.getvalue())
+
+
+def scenario_surface(scenario: Scenario) -> Callable[[float, float], float]:
+    """Height (m above ground) of the surface a landing at (x, y) stops on: a pad's height within
+    the acceptance radius + 1 m of the pickup or drop-off pad, a roof inside a footprint, else 0."""
+    order = scenario.order
+    r_pad = max(scenario.vehicle.acceptance_radius_m, 1.0) + 1.0
+    pads = [(order.pickup.x_m, order.pickup.y_m, order.pickup.height_m),
+            (order.dropoff.x_m, order.dropoff.y_m, order.dropoff.height_m)]
+    feet = [b.footprint for b in scenario.buildings]
+    heights = np.array([b.height_m for b in scenario.buildings], dtype=float)
+    tree = STRtree(feet) if feet else None
+
+    def surface(x: float, y: float) -> float:
+        for px, py, ph in pads:
+            if math.hypot(x - px, y - py) <= r_pad:
+                return float(ph)
+        if tree is None:
+            return 0.0
+        hits = tree.query(shapely.Point(x, y), predicate="intersects")
+        return float(heights[hits].max()) if len(hits) else 0.0
+
+    return surface
+
+
+def make_simulator(mission: Mission, scenario: Scenario, *, dt_s: float = 0.1,
+                   battery: Battery | None = None) -> Simulator:
+    """A Simulator for mission in scenario: its vehicle, frame, wind, payload and pad / roof
+    landing surfaces (what ``fly`` and the SITL use)."""
+    return Simulator(
+        mission, scenario.vehicle, scenario.frame, wind=scenario.order.wind,
+        payload_kg=scenario.order.payload_kg, dt_s=dt_s,
+        battery=battery if battery is not None else scenario.vehicle.battery,
+        surface_m=scenario_surface(scenario),
+    )
+
+
+def fly(mission: Mission, scenario: Scenario, *, dt_s: float = 0.1, battery: Battery | None = None,
+        max_duration_s: float | None = None) -> Playback:
+    """Fly ``mission`` in ``scenario`` from home: arm, AUTO from item 0, step until the mission is
+    done. The battery does not stop the flight (the check needs the whole mission's energy, and
+    the state of charge may go below 0). Bounded: stops after ``max_duration_s`` (default 4 h) of
+    simulated time, or 60 s after the simulator found it can make no progress; ``completed`` and
+    ``stop_reason`` tell.
+    """
+    if not mission.items:
+        raise InputError("the mission has no items to fly")
+    sim = make_simulator(mission, scenario, dt_s=dt_s, battery=battery)
+    bound_s = DEFAULT_MAX_DURATION_S if max_duration_s is None else float(max_duration_s)
+    max_steps = int(math.ceil(bound_s / sim.dt_s)) + 1
+    if not sim.arm() or not sim.start():  # pragma: no cover - a fresh simulator always accepts
+        raise InputError("the simulator refused to start the mission")
+
+    rows = [sim.state]
+    step_seq = [sim.current_seq]
+    reached_t: list[tuple[float, int]] = []
+    n_reached = 0
+    stop_reason = ""
+    t_done = None
+    for _ in range(max_steps):
+        seq0 = sim.current_seq
+        st = sim.step()
+        rows.append(st)
+        step_seq.append(seq0)
+        if len(sim.reached) > n_reached:
+            reached_t.extend((st.t_s, s) for s in sim.reached[n_reached:])
+            n_reached = len(sim.reached)
+        if sim.done:
+            t_done = sim.t_done_s
+            break
+        stuck = [nt for nt in sim.notes if nt.kind == "stuck"]
+        if stuck and st.t_s - stuck[0].t_s > STUCK_LIMIT_S:
+            stop_reason = f"no progress on item {stuck[0].seq} for {STUCK_LIMIT_S:g} s: {stuck[0].message}"
+            break
+    else:
+        stop_reason = f"not finished after {bound_s:g} s of flight"
+
+    n = len(rows)
+    pos = np.array([r.pos_m for r in rows])
+    lat, lon = scenario.frame.to_wgs84(pos[:, 0], pos[:, 1])
+    last = rows[-1]
+    return Playback(
+        mission=mission, battery=sim.battery, dt_s=sim.dt_s,
+        t_s=np.array([r.t_s for r in rows]),
+        pos_m=pos,
+        lat_deg=np.atleast_1d(np.asarray(lat, dtype=float)),
+        lon_deg=np.atleast_1d(np.asarray(lon, dtype=float)),
+        alt_amsl_m=pos[:, 2] + scenario.frame.ground_elevation_m,
+        vel_mps=np.array([r.vel_mps for r in rows]),
+        airspeed_mps=np.array([r.airspeed_mps for r in rows]),
+        power_w=np.array([r.power_w for r in rows]),
+        energy_j=np.array([r.energy_j for r in rows]),
+        soc=np.array([r.soc for r in rows]),
+        current_seq=np.array([r.current_seq for r in rows], dtype=int),
+        step_seq=np.array(step_seq, dtype=int),
+        payload_kg=np.array([r.payload_kg for r in rows]),
+        mode=np.array([r.mode for r in rows]),
+        completed=t_done is not None and not any(nt.kind == "stuck" for nt in sim.notes),
+        end_landed=bool(last.landed),
+        duration_s=float(t_done if t_done is not None else last.t_s),
+        reached=tuple(reached_t),
+        notes=tuple(sim.notes),
+        stop_reason=stop_reason,
+        meta={"samples": n},
+    )

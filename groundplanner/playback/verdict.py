@@ -1,0 +1,400 @@
+"""The pre-flight check: fly the mission items, then judge energy, clearance, ceiling, speed and
+item count, and give GO or NO-GO with every reason.
+
+It reads only the mission items and the scenario (buildings, clearances, ceiling, no-fly zones,
+flight area, wind, payload, vehicle and battery), never a planner's internals, so it judges a
+mission written by any tool.
+
+Clearance rule (per track sample, every ``dt_s``): for a building with footprint F and height h,
+with d the signed horizontal distance from the sample to F (negative inside) and z its height,
+the sample violates the clearance when d < clearance_h - tol and z < h + clearance_v - tol.
+``tol`` (default 0.1 m) is the stated numerical tolerance: Li & Liu 2022 use clearance 0, which
+puts routes tangent to the building circles and at roof height, and a tangent must not count.
+Near a pad (within the acceptance radius + 1 m) only a sample inside a building counts, since a
+take-off or landing there is where the order says it must be. Also a violation: a sample above
+the ceiling (z > ceiling + tol), below ground (z < -tol), inside a no-fly zone's volume, or
+farther than tol outside the flight area.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import shapely
+from shapely.strtree import STRtree
+
+from ..energy.battery import Battery
+from ..errors import InputError
+from ..mission.items import Mission
+from ..scenario.model import Scenario
+from .sim import command_name
+from .track import Playback, fly
+
+DEFAULT_TOL_M = 0.1
+_MAX_LISTED = 20
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    """Verdict of one mission in one scenario.
+
+    legs: one row per flown item (seq, command, t_start_s, duration_s, distance_m, energy_j,
+    soc_end, max_ground_speed_mps); energy_j / duration_s: totals of the flight; budget_j =
+    usable - reserve; reserve_margin_j = budget_j - energy_j (>= 0 when the reserve is intact);
+    violations: events (consecutive samples of one kind and building) with kind, building_id,
+    t_start_s, t_end_s, seq, command, x_m, y_m, z_m, worst_m; point_of_no_return: see
+    ``point_of_no_return``.
+    """
+
+    verdict: str
+    reasons: tuple[str, ...]
+    warnings: tuple[str, ...]
+    legs: tuple[dict, ...]
+    energy_j: float
+    duration_s: float
+    budget_j: float
+    reserve_j: float
+    reserve_margin_j: float
+    soc_end: float
+    violations: tuple[dict, ...]
+    point_of_no_return: dict | None
+    battery: Battery
+    n_items: int
+    max_ground_speed_mps: float
+    max_airspeed_mps: float
+    completed: bool
+    tol_m: float = DEFAULT_TOL_M
+    playback: Playback | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def go(self) -> bool:
+        return self.verdict == "GO"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "verdict": self.verdict,
+            "reasons": list(self.reasons),
+            "warnings": list(self.warnings),
+            "energy_j": self.energy_j,
+            "duration_s": self.duration_s,
+            "budget_j": self.budget_j,
+            "reserve_j": self.reserve_j,
+            "reserve_margin_j": self.reserve_margin_j,
+            "soc_end": self.soc_end,
+            "battery": self.battery.to_dict(),
+            "n_items": self.n_items,
+            "max_ground_speed_mps": self.max_ground_speed_mps,
+            "max_airspeed_mps": self.max_airspeed_mps,
+            "completed": self.completed,
+            "tol_m": self.tol_m,
+            "legs": [dict(r) for r in self.legs],
+            "violations": [dict(v) for v in self.violations],
+            "point_of_no_return": self.point_of_no_return,
+        }
+
+    def table(self) -> str:
+        """The per-leg table, totals and verdict as text (what ``groundplanner check`` prints)."""
+        lines = [f"{'seq':>4} {'command':<22} {'dist m':>9} {'time s':>8} {'energy J':>10} {'SoC end':>8}"]
+        for r in self.legs:
+            lines.append(f"{r['seq']:>4} {r['command']:<22} {r['distance_m']:>9.1f} {r['duration_s']:>8.1f} "
+                         f"{r['energy_j']:>10.0f} {100 * r['soc_end']:>7.1f}%")
+        dist = sum(r["distance_m"] for r in self.legs)
+        lines.append(f"{'':>4} {'total':<22} {dist:>9.1f} {self.duration_s:>8.1f} {self.energy_j:>10.0f} "
+                     f"{100 * self.soc_end:>7.1f}%")
+        b = self.battery
+        lines.append(f"battery {b.capacity_wh:g} Wh: usable {100 * b.usable_fraction:g} %, reserve "
+                     f"{100 * b.reserve_fraction:g} % -> budget {self.budget_j:.0f} J; "
+                     f"reserve margin {self.reserve_margin_j:.0f} J "
+                     f"({100 * self.reserve_margin_j / b.capacity_j:+.1f} % of capacity)")
+        p = self.point_of_no_return
+        if p is not None:
+            where = "the drop-off" if p.get("at_dropoff") else f"item {p['seq']}"
+            lines.append(f"point of no return: t = {p['t_s']:.1f} s ({where}, x {p['x_m']:.0f} m, "
+                         f"y {p['y_m']:.0f} m, z {p['z_m']:.0f} m); return from there needs "
+                         f"{p['return_energy_j']:.0f} J")
+        for w in self.warnings:
+            lines.append(f"warning: {w}")
+        lines.append(f"verdict: {self.verdict}")
+        for r in self.reasons:
+            lines.append(f"  - {r}")
+        return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------- pieces
+
+
+def leg_table(pb: Playback) -> list[dict]:
+    """One row per run of consecutive steps booked to the same item (``Playback.step_seq``)."""
+    rows: list[dict] = []
+    if len(pb.t_s) < 2:
+        return rows
+    seqs = pb.step_seq[1:]
+    step_d = np.linalg.norm(np.diff(pb.pos_m, axis=0), axis=1)
+    step_e = np.diff(pb.energy_j)
+    step_t = np.diff(pb.t_s)
+    gs = pb.ground_speed_mps[1:]
+    items = pb.mission.items
+    k = 0
+    while k < len(seqs):
+        j = k
+        while j + 1 < len(seqs) and seqs[j + 1] == seqs[k]:
+            j += 1
+        seq = int(seqs[k])
+        rows.append({
+            "seq": seq,
+            "command": command_name(items[seq].command) if 0 <= seq < len(items) else "-",
+            "t_start_s": float(pb.t_s[k]),
+            "duration_s": float(step_t[k:j + 1].sum()),
+            "distance_m": float(step_d[k:j + 1].sum()),
+            "energy_j": float(step_e[k:j + 1].sum()),
+            "soc_end": float(pb.soc[j + 1]),
+            "max_ground_speed_mps": float(gs[k:j + 1].max()),
+        })
+        k = j + 1
+    return rows
+
+
+def _events(mask_idx: np.ndarray, kind: str, pb: Playback, *, building_id: str | None = None,
+            worst: np.ndarray | None = None) -> list[dict]:
+    """Group sample indices (sorted) into runs of consecutive samples -> event dicts."""
+    out = []
+    if len(mask_idx) == 0:
+        return out
+    breaks = np.nonzero(np.diff(mask_idx) > 1)[0]
+    starts = np.concatenate([[0], breaks + 1])
+    ends = np.concatenate([breaks, [len(mask_idx) - 1]])
+    items = pb.mission.items
+    for a, b in zip(starts, ends):
+        idx = mask_idx[a:b + 1]
+        if worst is not None:
+            w = worst[a:b + 1]
+            k = int(idx[int(np.argmax(w))])
+            wv = float(np.max(w))
+        else:
+            k, wv = int(idx[0]), 0.0
+        seq = int(pb.step_seq[k])
+        out.append({
+            "kind": kind, "building_id": building_id,
+            "t_start_s": float(pb.t_s[idx[0]]), "t_end_s": float(pb.t_s[idx[-1]]),
+            "t_s": float(pb.t_s[k]), "seq": seq,
+            "command": command_name(items[seq].command) if 0 <= seq < len(items) else "-",
+            "x_m": float(pb.pos_m[k, 0]), "y_m": float(pb.pos_m[k, 1]), "z_m": float(pb.pos_m[k, 2]),
+            "worst_m": wv,
+        })
+    return out
+
+
+def clearance_violations(pb: Playback, scenario: Scenario, *, tol_m: float = DEFAULT_TOL_M) -> list[dict]:
+    """Every violation along the flown track (see the module docstring for the rule).
+
+    ``worst_m`` is how far inside the forbidden volume the worst sample of the event is (m)."""
+    order = scenario.order
+    xy = pb.pos_m[:, :2]
+    z = pb.pos_m[:, 2]
+    airborne = ~np.asarray([m in ("idle",) for m in pb.mode])  # every sample once flying
+    pts = shapely.points(xy)
+    out: list[dict] = []
+    ch, cv = float(order.clearance_h_m), float(order.clearance_v_m)
+    r_pad = max(scenario.vehicle.acceptance_radius_m, 1.0) + 1.0
+    near_pad = np.zeros(len(z), dtype=bool)
+    for pad in (order.pickup, order.dropoff):
+        near_pad |= np.hypot(xy[:, 0] - pad.x_m, xy[:, 1] - pad.y_m) <= r_pad
+
+    feet = [b.footprint for b in scenario.buildings]
+    if feet:
+        tree = STRtree(feet)
+        reach = max(ch, 0.0) + tol_m
+        pi, bi = tree.query(pts, predicate="dwithin", distance=reach)
+        if len(pi):
+            foot = np.array(feet, dtype=object)[bi]
+            d = shapely.distance(pts[pi], foot)
+            inside = shapely.contains_xy(foot, xy[pi, 0], xy[pi, 1])
+            if inside.any():
+                d[inside] = -shapely.distance(pts[pi][inside], shapely.boundary(foot[inside]))
+            hb = np.array([scenario.buildings[j].height_m for j in bi])
+            zi = z[pi]
+            in_volume = (d < -tol_m) & (zi < hb - tol_m)
+            too_close = (d < ch - tol_m) & (zi < hb + cv - tol_m) & ~near_pad[pi] & airborne[pi]
+            for j in np.unique(bi):
+                sel = bi == j
+                b = scenario.buildings[int(j)]
+                for kind, m in (("inside building", in_volume), ("clearance", too_close & ~in_volume)):
+                    mm = sel & m
+                    if mm.any():
+                        order_idx = np.argsort(pi[mm])
+                        idx = pi[mm][order_idx]
+                        # depth into the forbidden volume: horizontal or vertical, whichever is less
+                        dh = (ch - d[mm]) if kind == "clearance" else -d[mm]
+                        dv = (hb[mm] + (cv if kind == "clearance" else 0.0)) - zi[mm]
+                        worst = np.minimum(dh, dv)[order_idx]
+                        out += _events(idx, kind, pb, building_id=b.id, worst=worst)
+    ceil = float(order.ceiling_m)
+    above = np.nonzero(z > ceil + tol_m)[0]
+    out += _events(above, "ceiling", pb, worst=z[above] - ceil)
+    below = np.nonzero(z < -tol_m)[0]
+    out += _events(below, "below ground", pb, worst=-z[below])
+    for nf in scenario.no_fly:
+        inside = shapely.contains_xy(nf.polygon, xy[:, 0], xy[:, 1]) & (z >= nf.floor_m) & (z <= nf.ceiling_m)
+        idx = np.nonzero(inside)[0]
+        ev = _events(idx, "no-fly zone", pb, building_id=nf.id)
+        out += ev
+    if scenario.flight_area is not None and not scenario.flight_area.is_empty:
+        dist = shapely.distance(scenario.flight_area, pts)
+        idx = np.nonzero(dist > tol_m)[0]
+        out += _events(idx, "outside flight area", pb, worst=dist[idx])
+    out.sort(key=lambda e: (e["t_start_s"], e["kind"]))
+    return out
+
+
+def _reverse_power_w(pb: Playback, scenario: Scenario) -> np.ndarray:
+    """Power (W) of flying each step of the track backwards: ground velocity reversed, the same
+    wind and payload, priced with the vehicle's model at airspeed (0 where the step was still)."""
+    v = 0.5 * (pb.vel_mps[1:] + pb.vel_mps[:-1])
+    z = 0.5 * (pb.pos_m[1:, 2] + pb.pos_m[:-1, 2])
+    w = scenario.order.wind.vector_mps(z)
+    air_h = np.hypot(-v[:, 0] - w[:, 0], -v[:, 1] - w[:, 1])
+    moving = np.linalg.norm(v, axis=1) > 0.05
+    alt = z + scenario.frame.ground_elevation_m
+    out = np.zeros(len(v))
+    payload = pb.payload_kg[:-1]
+    for mass in np.unique(payload):
+        sel = moving & (payload == mass)
+        if sel.any():
+            model = scenario.vehicle.energy(float(mass))
+            out[sel] = np.asarray(model.power_w(air_h[sel], -v[sel, 2], alt[sel]), dtype=float)
+    return out
+
+
+def dropoff_index(pb: Playback, scenario: Scenario) -> int:
+    """Sample index of the delivery: the payload release when there is one, else the first sample
+    nearest the drop-off pad horizontally."""
+    rel = np.nonzero(np.diff(pb.payload_kg) < 0)[0]
+    if len(rel):
+        return int(rel[0] + 1)
+    d = np.hypot(pb.pos_m[:, 0] - scenario.order.dropoff.x_m, pb.pos_m[:, 1] - scenario.order.dropoff.y_m)
+    near = np.nonzero(d <= float(d.min()) + 1.0)[0]
+    # the lowest of the near samples: where it landed or hovered at the pad
+    return int(near[np.argmin(pb.pos_m[near, 2])])
+
+
+def point_of_no_return(pb: Playback, scenario: Scenario, budget_j: float) -> dict | None:
+    """The last point on the way to the drop-off from which a return to launch keeps the reserve.
+
+    At each sample k before the delivery, returning costs E_used(k) + E_back(k), where E_back is
+    the energy of flying the track flown so far backwards (known clear of buildings) with the same
+    wind and payload; going on costs the rest of the mission, E_total - E_used(k). The point of no
+    return is the last k with E_used(k) + E_back(k) <= budget_j; ``at_dropoff`` says the return is
+    possible all the way to the delivery. None when no return is possible even from the start.
+    """
+    if len(pb.t_s) < 2:
+        return None
+    k_drop = dropoff_index(pb, scenario)
+    p_rev = _reverse_power_w(pb, scenario)
+    dt = np.diff(pb.t_s)
+    e_back = np.concatenate([[0.0], np.cumsum(p_rev * dt)])
+    e_ret = pb.energy_j + e_back
+    # the last sample of the stretch, from the start on, where a return keeps the reserve
+    bad = np.nonzero(e_ret[: k_drop + 1] > budget_j)[0]
+    k = int(bad[0] - 1) if len(bad) else k_drop
+    if k < 0:
+        return None
+    seq = int(pb.step_seq[k])
+    return {
+        "t_s": float(pb.t_s[k]), "index": k, "seq": seq,
+        "x_m": float(pb.pos_m[k, 0]), "y_m": float(pb.pos_m[k, 1]), "z_m": float(pb.pos_m[k, 2]),
+        "lat_deg": float(pb.lat_deg[k]), "lon_deg": float(pb.lon_deg[k]),
+        "energy_used_j": float(pb.energy_j[k]),
+        "return_energy_j": float(e_back[k]),
+        "continue_energy_j": float(pb.energy_j[-1] - pb.energy_j[k]),
+        "at_dropoff": bool(k == k_drop),
+        "dropoff_t_s": float(pb.t_s[k_drop]),
+    }
+
+
+def _fmt_kj(e_j: float) -> str:
+    return f"{e_j / 1000:.1f} kJ"
+
+
+def check(mission: Mission, scenario: Scenario, *, battery: Battery | None = None, dt_s: float = 0.1,
+          tol_m: float = DEFAULT_TOL_M, playback: Playback | None = None) -> CheckResult:
+    """GO / NO-GO for ``mission`` in ``scenario`` with every reason.
+
+    NO-GO reasons: energy beyond the budget (usable minus reserve), any clearance / building /
+    ceiling / ground / no-fly / flight-area violation, a commanded speed above the vehicle's limit,
+    more items than the vehicle takes, a mission that does not finish. ``battery`` defaults to the
+    vehicle's (``scenario.vehicle.battery``); the wind and payload are the order's.
+    """
+    if not (tol_m >= 0 and math.isfinite(tol_m)):
+        raise InputError(f"tolerance must be >= 0 m, got {tol_m}")
+    bat = battery if battery is not None else scenario.vehicle.battery
+    veh = scenario.vehicle
+    pb = playback if playback is not None else fly(mission, scenario, dt_s=dt_s, battery=bat)
+    reasons: list[str] = []
+    warnings: list[str] = []
+
+    n_items = len(mission.items)
+    if n_items > veh.max_mission_items:
+        reasons.append(f"too many items: {n_items} mission items, vehicle {veh.name} takes at most "
+                       f"{veh.max_mission_items}")
+    if not pb.completed:
+        reasons.append(f"the mission does not finish: {pb.stop_reason or 'stopped early'}")
+    energy = pb.energy_total_j
+    budget = bat.budget_j
+    if energy > budget:
+        reasons.append(
+            f"energy {_fmt_kj(energy)} exceeds the budget {_fmt_kj(budget)} (usable "
+            f"{100 * bat.usable_fraction:g} % minus reserve {100 * bat.reserve_fraction:g} % of "
+            f"{bat.capacity_wh:g} Wh); short by {_fmt_kj(energy - budget)}")
+    viol = clearance_violations(pb, scenario, tol_m=tol_m)
+    order = scenario.order
+    for v in viol[:_MAX_LISTED]:
+        where = f"t = {v['t_s']:.1f} s, item {v['seq']} ({v['command']}), x {v['x_m']:.1f} y {v['y_m']:.1f} z {v['z_m']:.1f} m"
+        k = v["kind"]
+        if k == "inside building":
+            reasons.append(f"inside building {v['building_id']} by {v['worst_m']:.2f} m at {where}")
+        elif k == "clearance":
+            reasons.append(f"closer than the clearance ({order.clearance_h_m:g} m horizontal, "
+                           f"{order.clearance_v_m:g} m vertical) to building {v['building_id']} "
+                           f"by {v['worst_m']:.2f} m at {where}")
+        elif k == "ceiling":
+            reasons.append(f"altitude {v['z_m']:.1f} m above the ceiling {order.ceiling_m:g} m at {where}")
+        elif k == "below ground":
+            reasons.append(f"below ground by {v['worst_m']:.2f} m at {where}")
+        elif k == "no-fly zone":
+            reasons.append(f"inside no-fly zone {v['building_id']} at {where}")
+        else:
+            reasons.append(f"outside the flight area by {v['worst_m']:.1f} m at {where}")
+    if len(viol) > _MAX_LISTED:
+        reasons.append(f"... and {len(viol) - _MAX_LISTED} more violations")
+    for nt in pb.notes:
+        if nt.kind == "speed":
+            reasons.append(f"speed above the vehicle's limit: item {nt.seq}: {nt.message}")
+        elif nt.kind == "unsupported":
+            warnings.append(f"item {nt.seq}: {nt.message}")
+    if not pb.end_landed:
+        warnings.append("the mission ends in the air (no landing or return to launch at the end)")
+    pnr = point_of_no_return(pb, scenario, budget)
+    if pnr is None:
+        warnings.append("no return to launch keeps the reserve, even from the start")
+    legs = leg_table(pb)
+    return CheckResult(
+        verdict="GO" if not reasons else "NO-GO",
+        reasons=tuple(reasons), warnings=tuple(dict.fromkeys(warnings)), legs=tuple(legs),
+        energy_j=energy, duration_s=pb.duration_s, budget_j=budget, reserve_j=bat.reserve_j,
+        reserve_margin_j=budget - energy, soc_end=float(pb.soc[-1]), violations=tuple(viol),
+        point_of_no_return=pnr,
+        battery=bat, n_items=n_items,
+        max_ground_speed_mps=float(pb.ground_speed_mps.max()),
+        max_airspeed_mps=float(pb.airspeed_mps.max()),
+        completed=pb.completed, tol_m=tol_m, playback=pb,
+    )
+
+
+def return_energy_curve(pb: Playback, scenario: Scenario) -> np.ndarray:
+    """E_used + E_back at every sample (J), (N,): what a return to launch from there would need
+    in total (for the plot of the point of no return)."""
+    p_rev = _reverse_power_w(pb, scenario)
+    return pb.energy_j + np.concatenate([[0.0], np.cumsum(p_rev * np.diff(pb.t_s))])
