@@ -1,0 +1,275 @@
+"""Zones planner: Li & Liu 2022 (002) sections 3-4, faithful and then globally optimal.
+
+For every height zone (section 4.1, ``heights``) the planner finds the horizontal path at the
+zone's bottom height avoiding the buildings higher than it, prices take-off + cruise + landing
+with the vehicle's energy model (eqs. 5-8; ``route3d``) and returns the route of the zone of
+minimum total energy (section 4.2), with the per-zone table (like Table 8) in ``Route.table``.
+
+Methods:
+  "exact"   (default) the globally shortest collision-free path in the plane: a tangent
+            visibility graph with true arcs among circles (``circles``, Dijkstra) or the lazily
+            built tangent visibility graph among polygons (``polygons``, A* with ellipse bounds);
+  "voronoi" the paper's method: Voronoi safe nodes, eq. (9) bypasses, Floyd (``voronoi``).
+
+Public API: ``plan(scenario, ...) -> Route`` and ``plot(scenario, route, path)``.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import shapely
+
+from ...errors import InfeasibleError, InputError
+from ...scenario.model import Scenario
+from ..route import Route
+from .circles import shortest_path_circles
+from .geometry import PlanarPath, circle_polygon
+from .heights import OBSTACLE_MODES, ZoneObstacles, zone_heights, zone_obstacles
+from .polygons import PolygonScene, shortest_path_polygons
+from .route3d import build_route, dropoff_height_m, hover_energy_j, leg_energy
+from .voronoi import safe_nodes, shortest_path_voronoi
+
+__all__ = ["plan", "plot", "plan_zone", "ZonePlan", "METHODS", "OBSTACLE_MODES", "TABLE7_M"]
+
+log = logging.getLogger(__name__)
+
+METHODS = ("exact", "voronoi")
+CIRCLE_ENGINE_MAX = 300        # beyond this many circles the polygon engine is used (no O(n^3))
+COMPARE_MAX = 200              # the other method's length is reported beside when this small
+SAFE_NODES_MAX = 5000          # Voronoi safe nodes are computed for the plot up to this size
+ARC_OFFSET_M = 0.05            # arcs are flown as circumscribed polylines at most this far out
+
+# Table 7 of Li & Liu 2022: flight height -> (method of the paper, PSO) path lengths, m
+TABLE7_M = {10.0: (2392.82, 2565.8), 20.0: (2357.32, 2553.45), 30.0: (2350.03, 2426.37),
+            40.0: (2350.03, 2422.67), 50.0: (2331.11, 2396.9)}
+
+
+@dataclass
+class ZonePlan:
+    """The planar result of one zone."""
+
+    height_m: float
+    obstacles: ZoneObstacles
+    method: str
+    path: PlanarPath | None = None
+    reason: str = ""
+    safe_nodes: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    plan_time_s: float = 0.0
+    compare: dict = field(default_factory=dict)
+
+    @property
+    def feasible(self) -> bool:
+        return self.path is not None
+
+    def polyline(self) -> np.ndarray:
+        return self.path.polyline(ARC_OFFSET_M)
+
+
+def _endpoint_conflict(p: np.ndarray, obs: ZoneObstacles, label: str) -> str:
+    c = obs.circles
+    if len(c):
+        d = np.hypot(c[:, 0] - p[0], c[:, 1] - p[1])
+        bad = np.nonzero(d < c[:, 2] * (1 - 1e-9))[0]
+        if len(bad):
+            return f"{label} inside building {obs.circle_ids[bad[0]]} (clearance included)"
+    if obs.polygons:
+        pt = shapely.points(p)
+        for poly, pid in zip(obs.polygons, obs.polygon_ids):
+            if poly.buffer(-1e-6).contains(pt):
+                return f"{label} inside {'building ' if not pid.startswith('no-fly') else ''}{pid} (clearance included)"
+    return ""
+
+
+def _exact(start, goal, obs: ZoneObstacles, area) -> PlanarPath | None:
+    if not obs.polygons and len(obs.circles) <= CIRCLE_ENGINE_MAX:
+        return shortest_path_circles(start, goal, obs.circles, area)
+    polys = list(obs.polygons) + [circle_polygon(*c, max_offset_m=ARC_OFFSET_M) for c in obs.circles]
+    return shortest_path_polygons(start, goal, PolygonScene(polys, area))
+
+
+def _voronoi_circles(obs: ZoneObstacles) -> np.ndarray:
+    """Faithful mode works on external circles: polygons (no-fly zones) by their external circle."""
+    extra = []
+    for poly in obs.polygons:
+        c = poly.centroid
+        pts = np.asarray(poly.convex_hull.exterior.coords)
+        extra.append((c.x, c.y, float(np.max(np.hypot(pts[:, 0] - c.x, pts[:, 1] - c.y)))))
+    return np.vstack([obs.circles, np.asarray(extra, float).reshape(-1, 3)])
+
+
+def plan_zone(scenario: Scenario, height_m: float, *, method: str = "exact", obstacles: str = "auto") -> ZonePlan:
+    """Horizontal path of one zone (no energy): the planar part of ``plan``."""
+    o = scenario.order
+    start = np.array(o.pickup.xy, float)
+    goal = np.array(o.dropoff.xy, float)
+    if method == "voronoi":
+        obs = zone_obstacles(scenario, height_m, "circles")
+    else:
+        obs = zone_obstacles(scenario, height_m, obstacles)
+    zp = ZonePlan(height_m=float(height_m), obstacles=obs, method=method)
+    t0 = time.perf_counter()
+    reason = _endpoint_conflict(start, obs, "pickup") or _endpoint_conflict(goal, obs, "drop-off")
+    if reason:
+        zp.reason = reason
+        return zp
+    area = scenario.flight_area
+    if method == "voronoi":
+        circles = _voronoi_circles(obs)
+        zp.path, zp.safe_nodes = shortest_path_voronoi(start, goal, circles, area)
+        zp.plan_time_s = time.perf_counter() - t0
+        if len(circles) <= COMPARE_MAX:
+            ex = _exact(start, goal, obs, area)
+            zp.compare["exact_length_m"] = None if ex is None else ex.length_m
+    else:
+        zp.path = _exact(start, goal, obs, area)
+        zp.plan_time_s = time.perf_counter() - t0
+        if not obs.polygons and len(obs.circles) <= COMPARE_MAX:
+            vp, zp.safe_nodes = shortest_path_voronoi(start, goal, obs.circles, area)
+            zp.compare["voronoi_length_m"] = None if vp is None else vp.length_m
+        elif len(obs.kept) <= SAFE_NODES_MAX:
+            zp.safe_nodes = safe_nodes(_voronoi_circles(obs), area)
+    if zp.path is None:
+        zp.reason = ("no edge chain from start to goal through the safe nodes (eq. 9 allows one building "
+                     "per edge)" if method == "voronoi" else "goal walled in: no collision-free path in the flight area")
+    return zp
+
+
+def _check_args(scenario: Scenario, method, flight_height_m, obstacles, length_scale) -> None:
+    if method not in METHODS:
+        raise InputError(f"method must be one of {', '.join(METHODS)}, got {method!r}", where="--method")
+    if obstacles not in OBSTACLE_MODES:
+        raise InputError(f"obstacles must be one of {', '.join(OBSTACLE_MODES)}, got {obstacles!r}",
+                         where="--obstacles")
+    if method == "voronoi" and obstacles == "footprints":
+        raise InputError("method voronoi works on the external circles of Li & Liu 2022; use obstacles "
+                         "'circles' or 'auto', or method exact for footprints", where="--obstacles")
+    if not (isinstance(length_scale, (int, float)) and math.isfinite(length_scale) and length_scale > 0):
+        raise InputError(f"length scale must be a number > 0, got {length_scale!r}", where="--length-scale")
+    if flight_height_m is not None:
+        o = scenario.order
+        if not (isinstance(flight_height_m, (int, float)) and math.isfinite(flight_height_m) and flight_height_m > 0):
+            raise InputError(f"flight height must be a number > 0 m, got {flight_height_m!r}", where="--flight-height")
+        if flight_height_m > o.ceiling_m:
+            raise InputError(f"flight height {flight_height_m:g} m is above the ceiling {o.ceiling_m:g} m",
+                             where="--flight-height")
+        lowest = max(o.pickup.height_m, dropoff_height_m(scenario))
+        if flight_height_m < lowest:
+            raise InputError(f"flight height {flight_height_m:g} m is below a pad / hover height {lowest:g} m",
+                             where="--flight-height")
+
+
+def _paper_row(scenario: Scenario, height_m: float) -> dict:
+    o = scenario.order
+    if not scenario.name.startswith("li2022-urban") or o.clearance_h_m != 0 or o.clearance_v_m != 0:
+        return {}
+    ref = TABLE7_M.get(round(height_m, 6))
+    return {} if ref is None else {"paper_length_m": ref[0], "paper_pso_length_m": ref[1]}
+
+
+def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | None = None,
+         obstacles: str = "auto", length_scale: float = 1.0) -> Route:
+    """Plan every height zone (or only ``flight_height_m``) and return the minimum-energy route.
+
+    Raises InfeasibleError naming the zones tried when no zone has a route.
+    """
+    _check_args(scenario, method, flight_height_m, obstacles, length_scale)
+    o = scenario.order
+    heights = [float(flight_height_m)] if flight_height_m is not None else zone_heights(scenario)
+    if not heights:
+        raise InfeasibleError(f"no height zone between the pads and the ceiling {o.ceiling_m:g} m "
+                              f"(building tops + vertical clearance {o.clearance_v_m:g} m)")
+    t0 = time.perf_counter()
+    zones = [plan_zone(scenario, h, method=method, obstacles=obstacles) for h in heights]
+    ok = [z for z in zones if z.feasible]
+    if not ok:
+        tried = ", ".join(f"{z.height_m:g}" for z in zones)
+        why = "; ".join(sorted({z.reason for z in zones}))
+        raise InfeasibleError(f"no route at any height zone tried ({tried} m): {why}")
+
+    model_out = scenario.vehicle.energy(o.payload_kg)
+    model_back = scenario.vehicle.energy(0.0) if o.return_to_launch else None
+    zp_h, zd_h = o.pickup.height_m, dropoff_height_m(scenario)
+    rows = []
+    priced: dict[int, tuple[float, np.ndarray]] = {}
+    for k, z in enumerate(zones):
+        row = {"height_m": z.height_m, "method": method, "feasible": z.feasible,
+               "buildings_kept": len(z.obstacles.kept), "buildings_ignored": len(z.obstacles.ignored),
+               "plan_time_s": z.plan_time_s}
+        if z.feasible:
+            poly = z.polyline()
+            out = leg_energy(scenario, model_out, poly, z.height_m, zp_h, zd_h, length_scale=length_scale)
+            hover = hover_energy_j(scenario, model_out, zd_h)
+            back = 0.0
+            if model_back is not None:
+                back = leg_energy(scenario, model_back, poly[::-1], z.height_m, zd_h, zp_h,
+                                  length_scale=length_scale).total_j
+            total = out.total_j + hover + back
+            row.update({
+                "horizontal_length_m": float(z.path.length_m * length_scale),
+                "flown_length_m": out.cruise_length_m,
+                "horizontal_power_w": (out.cruise_j * scenario.vehicle.cruise_speed_mps / out.cruise_length_m
+                                       if out.cruise_length_m > 0 else 0.0),
+                "horizontal_energy_j": out.cruise_j,
+                "takeoff_energy_j": out.takeoff_j,
+                "landing_energy_j": out.landing_j,
+                "outbound_energy_j": out.total_j,
+                "delivery_energy_j": hover,
+                "return_energy_j": back,
+                "total_energy_j": total,
+                "engine": z.path.engine,
+            })
+            priced[k] = (total, poly)
+        else:
+            row["reason"] = z.reason
+        if length_scale != 1.0:
+            row["length_scale"] = length_scale
+        row.update({k2: (float(v * length_scale) if v is not None else None) for k2, v in z.compare.items()})
+        row.update(_paper_row(scenario, z.height_m))
+        rows.append(row)
+    best = min(priced, key=lambda k: priced[k][0])
+    zbest = zones[best]
+    poly = priced[best][1]
+    energy_j = priced[best][0]
+    if length_scale != 1.0:  # the route itself is priced at its real length
+        out = leg_energy(scenario, model_out, poly, zbest.height_m, zp_h, zd_h)
+        energy_j = out.total_j + hover_energy_j(scenario, model_out, zd_h)
+        if model_back is not None:
+            energy_j += leg_energy(scenario, model_back, poly[::-1], zbest.height_m, zd_h, zp_h).total_j
+    for k, row in enumerate(rows):
+        row["selected"] = k == best
+    b = scenario.buildings
+    extras = {
+        "method": method,
+        "obstacles": obstacles,
+        "length_scale": length_scale,
+        "selected_height_m": zbest.height_m,
+        "horizontal_length_m": float(zbest.path.length_m),
+        "engine": zbest.path.engine,
+        "engine_stats": zbest.path.stats,
+        "ignored_buildings": [b[i].id for i in zbest.obstacles.ignored],
+        "kept_buildings": [b[i].id for i in zbest.obstacles.kept],
+        "safe_nodes": zbest.safe_nodes.tolist(),
+        "zones": [
+            {"height_m": z.height_m, "feasible": z.feasible, "reason": z.reason,
+             "path_xy": [] if not z.feasible else (priced[k][1].tolist() if k in priced else z.polyline().tolist()),
+             "safe_nodes": z.safe_nodes.tolist(),
+             "ignored_buildings": len(z.obstacles.ignored), "kept_buildings": len(z.obstacles.kept)}
+            for k, z in enumerate(zones)
+        ],
+        "plan_time_s": time.perf_counter() - t0,
+    }
+    log.info("zones: %d zone(s), chose %.1f m (%.0f J)", len(zones), zbest.height_m, energy_j)
+    return build_route(scenario, poly, zbest.height_m, energy_j=energy_j, table=tuple(rows), extras=extras)
+
+
+def plot(scenario: Scenario, route: Route, path) -> None:
+    """plan.png: buildings by height (ignored ones faded), safe nodes, every zone's path, the
+    chosen one highlighted (Figures 10-14 of Li & Liu 2022)."""
+    from .plot import plot_plan
+
+    plot_plan(scenario, route, path)

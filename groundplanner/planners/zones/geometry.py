@@ -1,0 +1,174 @@
+"""Plane geometry shared by the zones planner: obstacles at one flight height and planar paths.
+
+Conventions: local frame metres (x east, y north). A circle obstacle is (cx_m, cy_m, radius_m)
+where the radius already includes the horizontal clearance. A polygon obstacle is a shapely
+Polygon already buffered by the clearance such that every chord of its boundary keeps the
+clearance (see ``buffer_footprint``). Angles are radians, counter-clockwise from +x (east).
+
+A ``PlanarPath`` is a sequence of pieces, each a straight segment or a circular arc (Dubins
+tangent-arc geometry of Li & Liu 2022 section 3.2). ``polyline`` discretises arcs by the
+circumscribed polygon so that every chord stays OUTSIDE the circle: the vertices sit at radius
+R / cos(step / 2), each chord touches the circle at one point and never comes closer than R.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import shapely
+from shapely.geometry import Polygon
+from shapely.geometry.base import BaseGeometry
+
+TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class Arc:
+    """Arc of the circle (cx_m, cy_m, r_m) from angle a0_rad, signed sweep dtheta_rad (> 0 = CCW)."""
+
+    cx_m: float
+    cy_m: float
+    r_m: float
+    a0_rad: float
+    dtheta_rad: float
+
+    @property
+    def length_m(self) -> float:
+        return abs(self.dtheta_rad) * self.r_m
+
+    def point(self, t: float) -> np.ndarray:
+        a = self.a0_rad + t * self.dtheta_rad
+        return np.array([self.cx_m + self.r_m * math.cos(a), self.cy_m + self.r_m * math.sin(a)])
+
+    def circumscribed(self, max_offset_m: float = 0.05, max_step_rad: float = math.radians(5.0)) -> np.ndarray:
+        """(k, 2) polyline from the arc's start to its end whose chords stay outside the circle.
+
+        The step s satisfies R / cos(s/2) - R <= max_offset_m, so the polyline is at most
+        max_offset_m outside the arc and its length exceeds the arc by a factor tan(s/2)/(s/2).
+        """
+        sweep = abs(self.dtheta_rad)
+        if sweep < 1e-12:
+            return np.array([self.point(0.0)])
+        step_off = 2.0 * math.acos(self.r_m / (self.r_m + max_offset_m)) if self.r_m > 0 else max_step_rad
+        step = min(max_step_rad, step_off)
+        n = max(1, int(math.ceil(sweep / step)))
+        d = self.dtheta_rad / n
+        rr = self.r_m / math.cos(abs(d) / 2.0)
+        ang = self.a0_rad + (np.arange(n) + 0.5) * d
+        mid = np.column_stack([self.cx_m + rr * np.cos(ang), self.cy_m + rr * np.sin(ang)])
+        return np.vstack([self.point(0.0), mid, self.point(1.0)])
+
+
+@dataclass(frozen=True)
+class PlanarPath:
+    """A collision-free path in the plane: ``vertices`` (N, 2) joined by segments, with arcs
+    ``arcs[i]`` replacing the segment from vertex i to vertex i+1 when not None.
+
+    ``length_m`` is the exact length (true arcs); ``polyline()`` the flyable discretisation.
+    """
+
+    vertices: np.ndarray
+    arcs: tuple[Arc | None, ...] = ()
+    engine: str = ""
+    stats: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not self.arcs:
+            object.__setattr__(self, "arcs", (None,) * max(0, len(self.vertices) - 1))
+        assert len(self.arcs) == max(0, len(self.vertices) - 1)
+
+    @property
+    def length_m(self) -> float:
+        total = 0.0
+        for i, arc in enumerate(self.arcs):
+            if arc is None:
+                total += float(np.hypot(*(self.vertices[i + 1] - self.vertices[i])))
+            else:
+                total += arc.length_m
+        return total
+
+    def polyline(self, max_offset_m: float = 0.05) -> np.ndarray:
+        """(M, 2) flyable polyline (arcs circumscribed), collinear vertices removed."""
+        pts = [self.vertices[0]]
+        for i, arc in enumerate(self.arcs):
+            if arc is None:
+                pts.append(self.vertices[i + 1])
+            else:
+                pts.extend(arc.circumscribed(max_offset_m)[1:])
+        return drop_collinear(np.asarray(pts, dtype=float))
+
+    def reversed(self) -> "PlanarPath":
+        arcs = tuple(
+            None if a is None else Arc(a.cx_m, a.cy_m, a.r_m, a.a0_rad + a.dtheta_rad, -a.dtheta_rad)
+            for a in reversed(self.arcs)
+        )
+        return PlanarPath(self.vertices[::-1].copy(), arcs, self.engine, dict(self.stats))
+
+
+def drop_collinear(pts: np.ndarray, tol_m: float = 1e-6) -> np.ndarray:
+    """Remove duplicate vertices and interior vertices lying on the segment of their neighbours."""
+    if len(pts) <= 2:
+        return pts
+    keep = [pts[0]]
+    for i in range(1, len(pts)):
+        if np.hypot(*(pts[i] - keep[-1])) > tol_m:
+            keep.append(pts[i])
+    pts = np.asarray(keep)
+    if len(pts) <= 2:
+        return pts
+    out = [pts[0]]
+    for i in range(1, len(pts) - 1):
+        a, b, c = out[-1], pts[i], pts[i + 1]
+        ab, ac = b - a, c - a
+        lac = math.hypot(*ac)
+        cross = abs(ab[0] * ac[1] - ab[1] * ac[0])
+        # b is dropped only when it lies on segment ac (within tol), not merely on its line
+        if lac > 0 and cross / lac <= tol_m and 0.0 <= float(ab @ ac) <= lac * lac:
+            continue
+        out.append(b)
+    out.append(pts[-1])
+    return np.asarray(out)
+
+
+def buffer_footprint(footprint: BaseGeometry, clearance_m: float, quad_segs: int = 8) -> BaseGeometry:
+    """Footprint grown by the horizontal clearance so that CHORDS of the rounded corners keep it.
+
+    shapely places the round-join vertices on the offset circle, so its chords dip inside by
+    c (1 - cos(pi / (4 quad_segs))); buffering by c / cos(pi / (4 quad_segs)) compensates.
+    """
+    if clearance_m <= 0:
+        return footprint
+    return footprint.buffer(clearance_m / math.cos(math.pi / (4 * quad_segs)), quad_segs=quad_segs)
+
+
+def circle_polygon(cx: float, cy: float, r: float, max_offset_m: float = 0.05) -> Polygon:
+    """Regular polygon CIRCUMSCRIBED about the circle (contains it), vertices at most
+    max_offset_m outside it: the polygonal stand-in of a circle for the polygon engine."""
+    step = 2.0 * math.acos(r / (r + max_offset_m)) if r > 0 else math.pi / 8
+    n = max(16, int(math.ceil(TWO_PI / step)))
+    rr = r / math.cos(math.pi / n)
+    a = np.arange(n) * TWO_PI / n
+    return Polygon(np.column_stack([cx + rr * np.cos(a), cy + rr * np.sin(a)]))
+
+
+def is_convex_polygon(area: BaseGeometry) -> bool:
+    hull = area.convex_hull
+    return isinstance(area, Polygon) and len(area.interiors) == 0 and hull.area - area.area <= 1e-9 * max(1.0, hull.area)
+
+
+def segment_circle_distance(ax, ay, bx, by, cx, cy):
+    """Distance from circle centres (cx, cy) to segments a-b; arrays broadcast together."""
+    dx, dy = bx - ax, by - ay
+    L2 = dx * dx + dy * dy
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = np.where(L2 > 0, ((cx - ax) * dx + (cy - ay) * dy) / np.where(L2 > 0, L2, 1.0), 0.0)
+    t = np.clip(t, 0.0, 1.0)
+    px, py = ax + t * dx, ay + t * dy
+    return np.hypot(cx - px, cy - py)
+
+
+def points_in_area(area_prepared: BaseGeometry, xy: np.ndarray) -> np.ndarray:
+    """Boolean (N,): point inside or on the (slightly grown) area."""
+    return shapely.contains_xy(area_prepared, xy[:, 0], xy[:, 1])

@@ -1,0 +1,96 @@
+"""Height zones, Li & Liu 2022 section 4.1, and the obstacles of one zone.
+
+Section 4.1: sort the heights of the buildings in the flight area; adjacent heights (A, B) form a
+zone; the vehicle flies at A, the bottom of the zone (section 4.2: take-off and landing energy grow
+with height and the horizontal path is the same across the zone), flying over every building no
+higher than A and round every building higher than A. With a vertical clearance c_v the zone
+bottoms are the roof heights + c_v and a building is flown over iff height + c_v <= A.
+Beyond the paper: the zone above the tallest building (nothing to avoid: the straight line) is
+included when the ceiling allows it, and a zone below a pad's height is skipped.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+
+from ...errors import InputError
+from ...scenario.model import Scenario
+from .geometry import buffer_footprint
+
+OBSTACLE_MODES = ("auto", "circles", "footprints")
+_EPS_M = 1e-9
+
+
+@dataclass(frozen=True)
+class ZoneObstacles:
+    """What the planar search at height_m must avoid (clearance included).
+
+    circles: (k, 3) (cx, cy, R) with R = external circle radius + horizontal clearance;
+    polygons: footprints / no-fly zones grown by the clearance; kept / ignored: building indices
+    into scenario.buildings; circle_ids / polygon_ids: a label per obstacle for messages.
+    """
+
+    height_m: float
+    circles: np.ndarray
+    circle_ids: tuple[str, ...]
+    polygons: tuple
+    polygon_ids: tuple[str, ...]
+    kept: tuple[int, ...]
+    ignored: tuple[int, ...]
+
+
+def buildings_in_area(scenario: Scenario) -> np.ndarray:
+    """Indices of the buildings whose footprint grown by the horizontal clearance meets the
+    flight area (the others can never touch a route kept inside the area)."""
+    if not scenario.buildings:
+        return np.zeros(0, int)
+    ch = scenario.order.clearance_h_m
+    fps = np.array([b.footprint for b in scenario.buildings], dtype=object)
+    near = shapely.dwithin(fps, scenario.flight_area, ch) if ch > 0 else shapely.intersects(fps, scenario.flight_area)
+    return np.nonzero(near)[0]
+
+
+def zone_heights(scenario: Scenario) -> list[float]:
+    """Flight heights (m above ground) of the zones, lowest first (section 4.1)."""
+    o = scenario.order
+    idx = buildings_in_area(scenario)
+    pad_floor = max(o.pickup.height_m, o.dropoff.height_m)
+    if len(idx) == 0:
+        h = max(o.clearance_v_m, pad_floor, 10.0)
+        return [h] if h <= o.ceiling_m + _EPS_M else []
+    tops = np.unique(np.round([scenario.buildings[i].height_m + o.clearance_v_m for i in idx], 9))
+    return [float(h) for h in tops if h <= o.ceiling_m + _EPS_M and h >= pad_floor - _EPS_M]
+
+
+def zone_obstacles(scenario: Scenario, height_m: float, obstacles: str = "auto") -> ZoneObstacles:
+    """The obstacles at flight height height_m (m above ground)."""
+    if obstacles not in OBSTACLE_MODES:
+        raise InputError(f"obstacles must be one of {', '.join(OBSTACLE_MODES)}, got {obstacles!r}",
+                         where="zones planner")
+    o = scenario.order
+    ch, cv = o.clearance_h_m, o.clearance_v_m
+    kept, ignored = [], []
+    circles, circle_ids, polys, poly_ids = [], [], [], []
+    for i in buildings_in_area(scenario):
+        b = scenario.buildings[int(i)]
+        if b.height_m + cv <= height_m + _EPS_M:
+            ignored.append(int(i))
+            continue
+        kept.append(int(i))
+        as_circle = obstacles == "circles" or (obstacles == "auto" and b.circle is not None)
+        if as_circle:
+            cx, cy = b.centre
+            circles.append((cx, cy, b.enclosing_radius_m + ch))
+            circle_ids.append(b.id)
+        else:
+            polys.append(buffer_footprint(b.footprint, ch, quad_segs=2))
+            poly_ids.append(b.id)
+    for z in scenario.no_fly:
+        if z.floor_m - cv <= height_m <= z.ceiling_m + cv:
+            polys.append(buffer_footprint(z.polygon, ch, quad_segs=2))
+            poly_ids.append(f"no-fly {z.id}")
+    return ZoneObstacles(float(height_m), np.asarray(circles, float).reshape(-1, 3), tuple(circle_ids),
+                         tuple(polys), tuple(poly_ids), tuple(kept), tuple(ignored))

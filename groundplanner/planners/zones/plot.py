@@ -1,0 +1,83 @@
+"""plan.png of the zones planner, like Figures 10-14 of Li & Liu 2022 (matplotlib Agg)."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.collections import PolyCollection  # noqa: E402
+
+from ...atomic import temp_path_for  # noqa: E402
+from ...scenario.model import Scenario  # noqa: E402
+from ..route import Route  # noqa: E402
+
+
+def _rings(geom):
+    if hasattr(geom, "geoms"):
+        for g in geom.geoms:
+            yield from _rings(g)
+    elif not geom.is_empty:
+        yield np.asarray(geom.exterior.coords)
+
+
+def plot_plan(scenario: Scenario, route: Route, path) -> None:
+    ex = route.extras
+    ignored = set(ex.get("ignored_buildings", []))
+    fig, ax = plt.subplots(figsize=(11, 5.5), dpi=110)
+    heights = np.array([b.height_m for b in scenario.buildings]) if scenario.buildings else np.zeros(1)
+    norm = plt.Normalize(vmin=float(heights.min()), vmax=float(max(heights.max(), heights.min() + 1)))
+    cmap = plt.get_cmap("viridis")
+    for faded in (True, False):
+        verts, colours = [], []
+        for b in scenario.buildings:
+            if (b.id in ignored) != faded:
+                continue
+            for ring in _rings(b.footprint):
+                verts.append(ring)
+                colours.append(cmap(norm(b.height_m)))
+        if verts:
+            ax.add_collection(PolyCollection(verts, facecolors=colours, edgecolors="k" if len(verts) < 500 else "none",
+                                             linewidths=0.4, alpha=0.15 if faded else 0.75, zorder=1))
+    if len(scenario.buildings) <= 60:
+        for b in scenario.buildings:
+            cx, cy = b.centre
+            ax.annotate(b.id, (cx, cy), ha="center", va="center", fontsize=6, alpha=0.4 if b.id in ignored else 0.9)
+    for z in scenario.no_fly:
+        ring = np.asarray(z.polygon.exterior.coords)
+        ax.fill(ring[:, 0], ring[:, 1], facecolor="red", alpha=0.12, edgecolor="red", hatch="//", zorder=1)
+    area = np.asarray(scenario.flight_area.exterior.coords)
+    ax.plot(area[:, 0], area[:, 1], color="0.3", lw=0.8, ls="--", zorder=2, label="flight area")
+    zones = ex.get("zones", [])
+    zc = plt.get_cmap("tab10")
+    sel = ex.get("selected_height_m")
+    for k, z in enumerate(zones):
+        if not z.get("path_xy") or z["height_m"] == sel:
+            continue
+        p = np.asarray(z["path_xy"])
+        ax.plot(p[:, 0], p[:, 1], color=zc(k % 10), lw=1.0, alpha=0.7, zorder=3, label=f"{z['height_m']:g} m")
+    sn = np.asarray(ex.get("safe_nodes", []))
+    if len(sn):
+        ax.scatter(sn[:, 0], sn[:, 1], s=9, color="k", zorder=4, label="safe nodes (Voronoi)")
+    xy = route.points_m[:, :2]
+    e = route.energy_j / 1000.0
+    ax.plot(xy[:, 0], xy[:, 1], color="crimson", lw=2.4, zorder=5,
+            label=f"chosen {route.flight_height_m:g} m, {e:.1f} kJ")
+    o = scenario.order
+    ax.plot(*o.pickup.xy, marker="^", color="k", ms=8, zorder=6, label="pickup")
+    ax.plot(*o.dropoff.xy, marker="v", color="k", ms=8, zorder=6, label="drop-off")
+    sm = plt.cm.ScalarMappable(norm=norm, cmap=cmap)
+    fig.colorbar(sm, ax=ax, label="building height (m)", fraction=0.03, pad=0.01)
+    ax.set_aspect("equal")
+    ax.autoscale_view()
+    ax.set_xlabel("x east (m)")
+    ax.set_ylabel("y north (m)")
+    ax.set_title(f"{scenario.name}: zones planner ({ex.get('method', '')}), min-energy height "
+                 f"{route.flight_height_m:g} m")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), fontsize=7, ncol=6, framealpha=0.85)
+    fig.tight_layout()
+    with temp_path_for(path) as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)
