@@ -1,0 +1,153 @@
+"""Where chunks of orders run: in this process, a local process pool, or Dask distributed.
+
+Every engine is a generator of ``list[Outcome]`` (one list per finished chunk, in completion
+order) that cleans up when closed early: close it (contextlib.closing) on Ctrl-C and the pool's
+workers are terminated / the Dask futures cancelled. The shared scenes go to each worker once:
+the process pool's initializer (inherited memory with fork, one pickle per worker with spawn), or
+``Client.scatter(..., broadcast=True)`` on Dask, whose tasks then receive the scattered object from
+the worker's memory. A chunk that dies with its worker (killed, out of memory) yields an "error"
+outcome for each of its orders, so every order still gets a row.
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing as mp
+import os
+import uuid
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
+from typing import Iterator, Sequence
+
+from ..errors import InputError
+from .orders import OrderJob, Scene
+from .worker import STATUS_ERROR, BatchOptions, Outcome, empty_row, init_pool_worker, pool_chunk, run_chunk
+
+log = logging.getLogger(__name__)
+
+ENGINES = ("serial", "pool", "dask")
+
+
+def default_workers() -> int:
+    """CPU count available to this process."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:
+        return max(1, os.cpu_count() or 1)
+
+
+def chunk_jobs(jobs: Sequence[OrderJob], workers: int, chunk_size: int | None = None) -> list[list[OrderJob]]:
+    """Split jobs into chunks: by default ~4 chunks per worker (load balance and progress) and at
+    most 16 orders per chunk, so one task costs well above the engine's per-task overhead."""
+    if not jobs:
+        return []
+    if chunk_size is None:
+        chunk_size = max(1, min(16, -(-len(jobs) // (4 * max(1, workers)))))
+    if chunk_size < 1:
+        raise InputError(f"chunk size must be >= 1, got {chunk_size}", where="--chunk-size")
+    return [list(jobs[i:i + chunk_size]) for i in range(0, len(jobs), chunk_size)]
+
+
+def _lost(chunk: Sequence[OrderJob], err: BaseException) -> list[Outcome]:
+    msg = f"worker lost: {type(err).__name__}: {err}"
+    return [Outcome(j.id, empty_row(j, STATUS_ERROR, msg)) for j in chunk]
+
+
+def run_serial(scenes: Sequence[Scene], chunks: Sequence[Sequence[OrderJob]], options: BatchOptions
+               ) -> Iterator[list[Outcome]]:
+    """In this process, one chunk after the other (debugging, and the 0-worker baseline)."""
+    for c in chunks:
+        yield run_chunk(scenes, c, options)
+
+
+def _mp_context():
+    # fork: workers start in milliseconds with the scenes and imports already in memory.
+    methods = mp.get_all_start_methods()
+    return mp.get_context("fork" if "fork" in methods else "spawn")
+
+
+def run_pool(scenes: Sequence[Scene], chunks: Sequence[Sequence[OrderJob]], options: BatchOptions, *,
+             workers: int) -> Iterator[list[Outcome]]:
+    """A local ProcessPoolExecutor of ``workers`` processes."""
+    if workers < 1:
+        raise InputError(f"workers must be >= 1, got {workers}", where="--workers")
+    ex = ProcessPoolExecutor(max_workers=min(workers, max(1, len(chunks))), mp_context=_mp_context(),
+                             initializer=init_pool_worker, initargs=(tuple(scenes),))
+    futs = {ex.submit(pool_chunk, c, options): c for c in chunks}
+    finished = False
+    try:
+        for f in as_completed(futs):
+            try:
+                out = f.result()
+            except Exception as err:  # BrokenProcessPool when a worker died
+                out = _lost(futs[f], err)
+            yield out
+        finished = True
+    finally:
+        if not finished:
+            for f in futs:
+                f.cancel()
+            # The workers ignore SIGINT; stop them now rather than after their current chunk.
+            for p in list(getattr(ex, "_processes", {}).values()):
+                p.terminate()
+        ex.shutdown(wait=finished, cancel_futures=True)
+
+
+def run_dask(scenes: Sequence[Scene], chunks: Sequence[Sequence[OrderJob]], options: BatchOptions, *,
+             client) -> Iterator[list[Outcome]]:
+    """On a distributed.Client: scatter the scenes to every worker once, one task per chunk."""
+    from distributed import as_completed as dask_as_completed
+
+    if not chunks:
+        return
+    [scenes_f] = client.scatter([tuple(scenes)], broadcast=True, hash=False)
+    token = uuid.uuid4().hex[:8]
+    futs = [client.submit(run_chunk, scenes_f, c, options, key=f"groundplanner-batch-{token}-{i}", pure=False)
+            for i, c in enumerate(chunks)]
+    by_key = {f.key: c for f, c in zip(futs, chunks)}
+    finished = False
+    try:
+        for f in dask_as_completed(futs):
+            try:
+                out = f.result()
+            except Exception as err:  # KilledWorker, CancelledError, ...
+                out = _lost(by_key[f.key], err)
+            yield out
+        finished = True
+    finally:
+        if not finished:
+            client.cancel(futs)
+        client.cancel([scenes_f])
+
+
+@contextmanager
+def dask_client(*, scheduler: str | None = None, local_workers: int | None = None, processes: bool = True,
+                memory_limit: str | None = None):
+    """A distributed.Client: to ``scheduler`` (tcp://host:8786), or to a LocalCluster of
+    ``local_workers`` single-threaded workers on 127.0.0.1 that is shut down afterwards."""
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise InputError("Dask is not installed: pip install 'groundplanner[dask]'", where="--dask/--scheduler") from None
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError) as err:
+            raise InputError(f"cannot reach the Dask scheduler {scheduler}: {err}", where="--scheduler") from None
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    n = local_workers or default_workers()
+    kw = {} if memory_limit is None else {"memory_limit": memory_limit}
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=processes, host="127.0.0.1",
+                           dashboard_address=None, **kw)
+    try:
+        client = Client(cluster)
+        try:
+            yield client
+        finally:
+            client.close()
+    finally:
+        cluster.close()

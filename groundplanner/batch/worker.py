@@ -1,0 +1,203 @@
+"""What a worker does with a chunk of orders: plan, build the mission, check, render the files.
+
+The worker runs exactly ``plan``'s pipeline (groundplanner.pipeline.plan_scenario and
+write_outputs) per order. It writes the output contract into a private temp folder and returns
+the files as bytes: the batch's DIR is written only by the coordinating process, so workers on
+other machines (a Dask cluster) need no shared filesystem and an interrupted worker cannot leave a
+half-written order folder.
+
+Every order is isolated: any exception becomes that order's outcome (bad input, no route, error);
+the chunk always returns one outcome per job.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import math
+import os
+import shutil
+import signal
+import tempfile
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+from ..errors import GroundPlannerError, InfeasibleError, InputError
+from .orders import OrderJob, Scene
+
+log = logging.getLogger(__name__)
+
+#: Order status in the summary. GO is the only success; the exit code is 2 if any is bad-input,
+#: else 1 if any is not GO.
+STATUS_GO, STATUS_NOGO, STATUS_NOROUTE = "GO", "NO-GO", "no-route"
+STATUS_BAD, STATUS_ERROR, STATUS_NOTRUN = "bad-input", "error", "not-run"
+STATUS_PLANNED = "planned"  # built with the check switched off: no verdict
+
+
+@dataclass(frozen=True)
+class BatchOptions:
+    """Planner choice and options applied to every order (the batch command's flags).
+
+    ``planner`` None = each order's own planner; the options of the planner an order uses are
+    passed to it (``zones_options`` / ``corridor_options``, the keyword options of plan()).
+    ``clearance_m`` overrides every order's horizontal clearance like ``plan --clearance``.
+    """
+
+    planner: str | None = None
+    zones_options: dict[str, Any] = field(default_factory=dict)
+    corridor_options: dict[str, Any] = field(default_factory=dict)
+    check: bool = True
+    clearance_m: float | None = None
+
+    def for_planner(self, name: str) -> dict[str, Any]:
+        return dict(self.zones_options if name == "zones" else self.corridor_options)
+
+    def key(self) -> str:
+        return repr((self.planner, sorted(self.zones_options.items()), sorted(self.corridor_options.items()),
+                     self.check, self.clearance_m))
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """One order's result: its summary row and, when a mission was built, the output files."""
+
+    id: str
+    row: dict[str, Any]
+    files: dict[str, bytes] | None = None
+
+
+def job_fingerprint(job: OrderJob, scene: Scene, options: BatchOptions) -> str:
+    """What the outputs of an order depend on: its order, area, scene, options and our version.
+
+    A resumed batch skips an order only when its folder carries this same fingerprint.
+    """
+    from .. import __version__
+
+    h = hashlib.sha256()
+    h.update(repr((__version__, job.order, scene.fingerprint, options.key())).encode())
+    if job.flight_area is not None:
+        h.update(job.flight_area.wkb)
+    return h.hexdigest()[:24]
+
+
+def empty_row(job: OrderJob, status: str, reason: str = "") -> dict[str, Any]:
+    """A summary row of an order that has no plan (bad input, no route, error, not run)."""
+    return {
+        "id": job.id, "status": status, "planner": None,
+        "vehicle": job.order.vehicle.name if job.order is not None else None,
+        "flight_height_m": None, "length_m": None, "duration_s": None, "energy_j": None,
+        "soc_end": None, "verdict": None, "reason": reason, "wall_s": None, "resumed": False,
+        "where": job.where,
+    }
+
+
+def _finite(x: Any) -> float | None:
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        return None
+    return v if math.isfinite(v) else None
+
+
+def result_row(job: OrderJob, res, wall_s: float) -> dict[str, Any]:
+    """The summary row of a planned order. Energy, duration and SoC are the playback check's
+    (what GO / NO-GO is decided on); without a check, the planner's."""
+    route = res.route
+    chk = res.report.get("check") or {}
+    energy_j = _finite(chk.get("energy_j"))
+    duration_s = _finite(chk.get("duration_s"))
+    if energy_j is None:
+        energy_j = _finite(route.energy_j)
+    if duration_s is None:
+        duration_s = _finite(route.duration_s)
+    soc = _finite(chk.get("soc_end"))
+    if soc is None and energy_j is not None:
+        soc = float(res.scenario.vehicle.battery.soc(energy_j))
+    verdict = res.verdict
+    reasons = list(getattr(res.check, "reasons", None) or []) if res.check is not None else []
+    if verdict is None:
+        status = STATUS_PLANNED  # --no-check: planned is all we know
+    else:
+        status = STATUS_GO if verdict == "GO" else STATUS_NOGO
+    return {
+        "id": job.id, "status": status, "planner": res.planner, "vehicle": res.scenario.vehicle.name,
+        "flight_height_m": _finite(route.flight_height_m), "length_m": _finite(route.length_m),
+        "duration_s": duration_s, "energy_j": energy_j, "soc_end": soc, "verdict": verdict,
+        "reason": "" if status != STATUS_NOGO else ("; ".join(str(r) for r in reasons) or "NO-GO"),
+        "wall_s": wall_s, "resumed": False, "where": job.where,
+    }
+
+
+_SETUP_DONE = False
+
+
+def _setup_process() -> None:
+    """Once per worker process: a headless matplotlib backend for plan.png."""
+    global _SETUP_DONE
+    if _SETUP_DONE:
+        return
+    os.environ.setdefault("MPLBACKEND", "Agg")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    _SETUP_DONE = True
+
+
+def run_order(job: OrderJob, scenes: Sequence[Scene], options: BatchOptions) -> Outcome:
+    """Plan, build, check and render one order; never raises (except KeyboardInterrupt)."""
+    from ..pipeline import plan_scenario, with_clearance, write_outputs
+
+    t0 = time.perf_counter()
+    if job.error is not None or job.order is None:
+        return Outcome(job.id, empty_row(job, STATUS_BAD, f"bad input: {job.error}"))
+    tmp = None
+    try:
+        sc = with_clearance(job.scenario(scenes), options.clearance_m)
+        name = options.planner or sc.order.planner
+        res = plan_scenario(sc, planner=name, planner_options=options.for_planner(name), check=options.check)
+        tmp = Path(tempfile.mkdtemp(prefix=f"groundplanner-batch-{job.id}-"))
+        write_outputs(res, tmp)
+        files = {p.name: p.read_bytes() for p in sorted(tmp.iterdir()) if p.is_file() and not p.name.startswith(".")}
+        row = result_row(job, res, time.perf_counter() - t0)
+        return Outcome(job.id, row, files)
+    except InputError as err:
+        row = empty_row(job, STATUS_BAD, f"bad input: {err}")
+    except InfeasibleError as err:
+        row = empty_row(job, STATUS_NOROUTE, f"no route: {err}")
+    except GroundPlannerError as err:
+        row = empty_row(job, STATUS_ERROR, str(err))
+    except Exception as err:  # isolation: a bug on one order must not stop the batch
+        log.debug("order %s failed:\n%s", job.id, traceback.format_exc())
+        row = empty_row(job, STATUS_ERROR, f"internal error: {type(err).__name__}: {err}")
+    finally:
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
+    row["wall_s"] = time.perf_counter() - t0
+    return Outcome(job.id, row)
+
+
+def run_chunk(scenes: Sequence[Scene], jobs: Sequence[OrderJob], options: BatchOptions) -> list[Outcome]:
+    """Run a chunk of orders in this process (the unit of work sent to a pool or Dask worker)."""
+    _setup_process()
+    return [run_order(j, scenes, options) for j in jobs]
+
+
+# ---- process-pool side: the scenes arrive once per worker through the initializer ---------------
+_SCENES: tuple[Scene, ...] | None = None
+
+
+def init_pool_worker(scenes: tuple[Scene, ...]) -> None:
+    """ProcessPoolExecutor initializer: keep the shared scenes; leave Ctrl-C to the coordinator."""
+    global _SCENES
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _SCENES = scenes
+    _setup_process()
+
+
+def pool_chunk(jobs: Sequence[OrderJob], options: BatchOptions) -> list[Outcome]:
+    if _SCENES is None:
+        raise RuntimeError("pool worker not initialised with the scenes")
+    return run_chunk(_SCENES, jobs, options)
