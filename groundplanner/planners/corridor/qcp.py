@@ -385,7 +385,7 @@ def assemble(problem: CorridorQCP, *, per_axis: bool | None = None) -> ConicData
     kk = k[1:]
     add(base[1:, None] + 5 + ax[None, :], _idx_u(kk[:, None] - 1, ax[None, :], K), 1.0, None, None)
     if use_t:
-        add(base, n_su + k, -1.0, None, None)
+        add(base + 8, n_su + k, -1.0, None, None)
         add(base[:, None] + 9 + np.arange(2)[None, :], _idx_u(k[:, None], np.arange(2)[None, :], K),
             -1.0, None, None)
     bs.append(bsoc.reshape(-1))
