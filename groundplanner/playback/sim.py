@@ -744,15 +744,23 @@ class Simulator:
             if ph.length > 0 and self.landed and ph.pieces[0].tangent(0.0)[2] > 0:
                 self.landed = False
 
-    def _allowed_speed(self, ph: _Phase, s: float, piece, s_in: float, z: float) -> float:
+    def _allowed_speed(self, ph: _Phase, s: float, piece, s_in: float, z: float, v0: float,
+                       dt: float) -> float:
+        """Largest speed v1 at the end of a step of dt from speed v0 at s: the piece's own cap,
+        and for every later limit (d, v_c) the braking bound v1^2 <= v_c^2 + 2 a (d - s - ds)
+        with ds = (v0 + v1) dt / 2 the step's trapezoid distance, so that a constant deceleration
+        a_max is reproduced exactly by the fixed-step integration."""
         a = self._accel()
         if isinstance(piece, _Arc):
             cap = min(math.sqrt(a * piece.r), self._dir_cap(piece.tangent(s_in), z))
         else:
             cap = self._dir_cap(piece.tangent(s_in), z)
+        adt = a * dt
         for d, vc in ph.constraints:
             if d > s:
-                cap = min(cap, math.sqrt(vc * vc + 2 * a * (d - s)))
+                c = vc * vc + 2 * a * (d - s) - adt * v0
+                v1 = 0.5 * (-adt + math.sqrt(adt * adt + 4 * c)) if c > 0 else 0.0
+                cap = min(cap, max(v1, min(vc, math.sqrt(max(0.0, vc * vc + 2 * a * (d - s))))))
         return cap
 
     def _run_path(self, ph: _Phase, dt: float) -> float:
@@ -764,7 +772,7 @@ class Simulator:
         v0 = self._v
         piece, s_in = ph.piece_at(ph.s)
         z = float(self._pos[2])
-        allowed = self._allowed_speed(ph, ph.s, piece, s_in, z)
+        allowed = self._allowed_speed(ph, ph.s, piece, s_in, z, v0, dt)
         v1 = max(0.0, min(v0 + a * dt, allowed))
         ds = 0.5 * (v0 + v1) * dt
         remaining = ph.length - ph.s

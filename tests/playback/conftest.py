@@ -1,0 +1,8 @@
+import pytest
+
+from .helpers import scenario
+
+
+@pytest.fixture
+def sc():
+    return scenario()
