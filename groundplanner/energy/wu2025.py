@@ -49,16 +49,20 @@ def induced_velocity_mps(v_h_mps, v_c_mps, v0_mps) -> np.ndarray:
     """
     V, vc, v0 = np.broadcast_arrays(np.asarray(v_h_mps, float), np.maximum(np.asarray(v_c_mps, float), 0.0),
                                     np.asarray(v0_mps, float))
-    with np.errstate(divide="ignore"):
-        guess = np.where(V**2 + vc**2 > 0, v0**2 / np.sqrt(V**2 + vc**2), v0)
-    v = np.minimum(v0, guess)
+    # Both one-velocity roots are upper bounds of the root (f >= 0 there): eq. (21) at V_c = 0 and
+    # eq. (6) at V = 0; Newton from the smaller converges monotonically in a few steps.
+    x = V**2 / (2 * v0**2)
+    level = v0 * np.sqrt(1.0 / (np.sqrt(1 + x**2) + x))
+    climb = v0**2 / (vc / 2 + np.sqrt(vc**2 / 4 + v0**2))
+    v = np.minimum(level, climb)
+    tol = 1e-13 * max(float(np.max(v0, initial=1.0)), 1.0)
     for _ in range(_NEWTON_MAX_ITER):
         a = V**2 + (vc + v) ** 2
         f = v**2 * a - v0**4
         df = 2 * v * a + 2 * v**2 * (vc + v)
         step = f / df
         v = v - step
-        if np.all(np.abs(step) <= 1e-13 * np.maximum(v0, 1.0)):
+        if float(np.max(np.abs(step), initial=0.0)) <= tol:
             break
     return v
 
