@@ -42,6 +42,7 @@ def shortest_path_circles(start, goal, circles: np.ndarray, area) -> PlanarPath 
     area_in = area.buffer(1e-7 * scale, join_style="mitre")
     shapely.prepare(area_in)
     convex_area = is_convex_polygon(area)
+    circles = _drop_contained(circles, tol)
     C, R = circles[:, :2], circles[:, 2]
     n = len(R)
 
@@ -188,6 +189,19 @@ def shortest_path_circles(start, goal, circles: np.ndarray, area) -> PlanarPath 
             arcs.append(arc)
     stats = {"nodes": int(N), "edges": int(len(lo)), "circles": int(n)}
     return PlanarPath(np.asarray(verts), tuple(arcs), engine="circles", stats=stats)
+
+
+def _drop_contained(circles: np.ndarray, tol: float) -> np.ndarray:
+    """Remove circles lying inside another one (of identical circles keep the first)."""
+    n = len(circles)
+    if n < 2:
+        return circles
+    d = np.hypot(circles[:, None, 0] - circles[None, :, 0], circles[:, None, 1] - circles[None, :, 1])
+    inside = d + circles[:, None, 2] <= circles[None, :, 2] + tol  # [i, k]: i inside k
+    np.fill_diagonal(inside, False)
+    same = inside & inside.T
+    drop = (inside & ~same).any(axis=1) | np.triu(same, 0).T.any(axis=1)
+    return circles[~drop]
 
 
 def _arcs_free(ci: int, a0: np.ndarray, sweep: np.ndarray, C: np.ndarray, R: np.ndarray, tol: float) -> np.ndarray:

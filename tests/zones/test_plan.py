@@ -1,0 +1,214 @@
+"""plan(): zones, energy per zone, the 3D route, errors, plot."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import shapely
+from shapely.geometry import LineString, Point, box
+
+from groundplanner.energy import cruise_energy_j, vertical_energy_j
+from groundplanner.energy.wind import Wind
+from groundplanner.errors import InfeasibleError, InputError
+from groundplanner.planners import zones
+from groundplanner.scenario.model import Building, Delivery, NoFlyZone
+
+from .conftest import GOAL, START, TABLE7, li2022_scenario
+
+
+@pytest.fixture(scope="module")
+def route(li2022):
+    return zones.plan(li2022)
+
+
+def test_zones_are_the_papers_plus_the_straight_line(route):
+    assert [r["height_m"] for r in route.table] == [10.0, 20.0, 30.0, 40.0, 50.0, 60.0]
+    assert [r["buildings_ignored"] for r in route.table] == [6, 9, 14, 16, 19, 20]  # 002 section 5.2.1
+    assert all(r["feasible"] for r in route.table)
+
+
+def test_minimum_energy_zone_is_chosen(route):
+    totals = [r["total_energy_j"] for r in route.table]
+    k = int(np.argmin(totals))
+    assert route.flight_height_m == route.table[k]["height_m"] == 10.0
+    assert route.table[k]["selected"] and sum(r["selected"] for r in route.table) == 1
+    assert route.energy_j == pytest.approx(totals[k], rel=1e-12)
+
+
+def test_table_rows_are_consistent_with_the_energy_module(li2022, route):
+    model = li2022.vehicle.energy(0.0)
+    for row in route.table:
+        h = row["height_m"]
+        up = vertical_energy_j(model, 10.0, 10.0 + h, 5.0)
+        down = vertical_energy_j(model, 10.0 + h, 10.0, 5.0)
+        assert row["takeoff_energy_j"] == pytest.approx(up, rel=1e-12)
+        assert row["landing_energy_j"] == pytest.approx(down, rel=1e-12)
+        cruise = cruise_energy_j(model, row["flown_length_m"], 15.0, 10.0 + h)
+        assert row["horizontal_energy_j"] == pytest.approx(cruise, rel=1e-9)
+        assert row["total_energy_j"] == pytest.approx(up + down + cruise, rel=1e-9)
+        assert row["flown_length_m"] >= row["horizontal_length_m"] - 1e-9
+        if h in TABLE7:
+            assert row["paper_length_m"] == TABLE7[h][0] and row["paper_pso_length_m"] == TABLE7[h][1]
+            assert row["voronoi_length_m"] >= row["horizontal_length_m"] - 1e-6
+
+
+def test_route_shape_roles_times_speeds(li2022, route):
+    p, roles = route.points_m, route.roles
+    assert roles[0] == "pickup" and roles[1] == "climb" and roles[-2] == "descend" and roles[-1] == "dropoff"
+    assert set(roles[2:-2]) <= {"cruise"}
+    assert np.allclose(p[0], (*START, 0.0)) and np.allclose(p[-1], (*GOAL, 0.0))
+    assert np.allclose(p[1:-1, 2], 10.0)
+    assert np.allclose(p[1, :2], START) and np.allclose(p[-2, :2], GOAL)
+    assert np.all(np.diff(route.time_s) >= 0) and route.time_s[0] == 0
+    assert route.time_s[1] == pytest.approx(10.0 / 5.0)
+    horiz = route.horizontal_length_m
+    assert route.duration_s == pytest.approx(2 + horiz / 15.0 + 2, rel=1e-9)
+    assert route.speed_mps[0] == route.speed_mps[1] == route.speed_mps[-2] == route.speed_mps[-1] == 0
+    assert np.all(route.speed_mps[2:-2] == 15.0)
+    assert route.extras["selected_height_m"] == 10.0
+    assert set(route.extras["ignored_buildings"]) == {"4", "9", "11", "15", "16", "18"}
+    assert len(route.extras["zones"]) == 6 and all(z["path_xy"] for z in route.extras["zones"])
+
+
+def test_route_keeps_clearance_from_buffered_footprints_with_shapely():
+    """Real footprints (rectangles) with a 5 m clearance: no sample closer than 5 m to a kept one."""
+    rects = [box(300, 200, 500, 700), box(800, 0, 950, 450), box(1300, 300, 1500, 730), box(1700, 100, 1900, 500)]
+    sc = li2022_scenario(clearance_h_m=5.0)
+    b = tuple(Building(id=f"r{k}", footprint=r, height_m=40.0 + 10 * k, index=k) for k, r in enumerate(rects))
+    sc = dataclasses.replace(sc, buildings=b, name="rects")
+    r = zones.plan(sc, flight_height_m=45.0)
+    line = LineString(r.points_m[2:-2, :2] if len(r.points_m) > 4 else r.points_m[:, :2])
+    flown = LineString(r.points_m[:, :2])
+    for bb in b[1:]:  # rect 0 (40 m) is below 45 m: ignored
+        assert flown.distance(bb.footprint) >= 5.0 - 1e-6
+    assert flown.distance(b[0].footprint) < 5.0  # and the ignored one is flown over / near
+    assert r.extras["engine"] == "polygons"
+    assert line.length > 0
+
+
+def test_footprints_mode_is_shorter_than_circles_on_real_shapes():
+    rects = [box(300, 100, 340, 700), box(900, 30, 940, 720)]  # thin slabs: their circles are huge
+    sc = li2022_scenario()
+    b = tuple(Building(id=f"s{k}", footprint=r, height_m=30.0, index=k) for k, r in enumerate(rects))
+    sc = dataclasses.replace(sc, buildings=b, name="slabs", flight_area=box(-100, -400, 2300, 1130))
+    fp = zones.plan(sc, obstacles="footprints", flight_height_m=20.0)
+    ci = zones.plan(sc, obstacles="circles", flight_height_m=20.0)
+    assert fp.extras["horizontal_length_m"] < ci.extras["horizontal_length_m"]
+
+
+def test_single_flight_height(li2022):
+    r = zones.plan(li2022, flight_height_m=30.0)
+    assert len(r.table) == 1 and r.flight_height_m == 30.0
+    assert r.table[0]["horizontal_length_m"] < TABLE7[30][0]
+
+
+def test_voronoi_method_reports_exact_beside(li2022):
+    r = zones.plan(li2022, method="voronoi")
+    for row in r.table:
+        assert row["method"] == "voronoi"
+        assert row["horizontal_length_m"] >= row["exact_length_m"] - 1e-6
+
+
+def test_large_area_length_scale(li2022):
+    small = zones.plan(li2022)
+    large = zones.plan(li2022, length_scale=10.0)
+    for a, b in zip(small.table, large.table):
+        assert b["horizontal_energy_j"] == pytest.approx(10 * a["horizontal_energy_j"], rel=1e-9)
+        assert b["takeoff_energy_j"] == a["takeoff_energy_j"]
+    # Table 10 finding: over a 10x longer path the lowest zone no longer wins
+    assert large.flight_height_m != 10.0
+    assert large.energy_j < large.table[[r["selected"] for r in large.table].index(True)]["total_energy_j"]
+
+
+def test_return_leg_and_winch_delivery():
+    sc = li2022_scenario(return_to_launch=True, payload_kg=1.0,
+                         delivery=Delivery(action="winch", hover_s=20.0, winch_height_m=8.0))
+    r = zones.plan(sc, flight_height_m=50.0)
+    roles = r.roles
+    assert roles[-1] == "home" and roles.count("dropoff") == 1 and roles.count("climb") == 2
+    k = r.index_of("dropoff")
+    assert r.points_m[k, 2] == pytest.approx(8.0)
+    assert r.time_s[k + 1] - r.time_s[k] == pytest.approx(20.0 + (50.0 - 8.0) / 5.0)
+    row = r.table[0]
+    full = sc.vehicle.energy(1.0)
+    empty = sc.vehicle.energy(0.0)
+    hover = float(full.power_w(0.0, 0.0, 18.0)) * 20.0
+    assert row["delivery_energy_j"] == pytest.approx(hover, rel=1e-12)
+    assert row["landing_energy_j"] == pytest.approx(vertical_energy_j(full, 60.0, 18.0, 5.0), rel=1e-12)
+    assert row["return_energy_j"] > 0
+    # payload 0 on the way back: the return leg costs less than the outbound one
+    assert row["return_energy_j"] < row["outbound_energy_j"]
+    assert r.energy_j == pytest.approx(row["outbound_energy_j"] + hover + row["return_energy_j"], rel=1e-12)
+    assert np.allclose(r.points_m[-1], (*START, 0.0))
+    _ = empty
+
+
+def test_wind_prices_each_segment_by_direction():
+    calm = zones.plan(li2022_scenario(), flight_height_m=60.0)
+    head = zones.plan(li2022_scenario(wind=Wind.steady(5.0, 90.0)), flight_height_m=60.0)  # from the east
+    tail = zones.plan(li2022_scenario(wind=Wind.steady(5.0, 270.0)), flight_height_m=60.0)
+    assert head.table[0]["horizontal_energy_j"] != calm.table[0]["horizontal_energy_j"]
+    assert head.table[0]["horizontal_energy_j"] != tail.table[0]["horizontal_energy_j"]
+    assert head.duration_s == pytest.approx(calm.duration_s)  # ground speed is held
+
+
+def test_walled_in_goal_is_infeasible_naming_the_zones():
+    ring = tuple(
+        Building(id=f"w{k}", footprint=Point(1500 + 120 * np.cos(a), 300 + 120 * np.sin(a)).buffer(40, 16),
+                 height_m=70.0, index=k, circle=(1500 + 120 * np.cos(a), 300 + 120 * np.sin(a), 40.0))
+        for k, a in enumerate(np.linspace(0, 2 * np.pi, 12, endpoint=False))
+    )
+    sc = li2022_scenario(dropoff=dataclasses.replace(li2022_scenario().order.dropoff, x_m=1500.0, y_m=300.0),
+                         ceiling_m=65.0)
+    sc = dataclasses.replace(sc, buildings=sc.buildings + ring)
+    with pytest.raises(InfeasibleError) as e:
+        zones.plan(sc)
+    msg = str(e.value)
+    assert "no route" in msg and "10, 20, 30, 40, 50, 60 m" in msg
+    with pytest.raises(InfeasibleError):
+        zones.plan(sc, method="voronoi")
+
+
+def test_pickup_inside_a_building_is_reported():
+    sc = li2022_scenario(pickup=dataclasses.replace(li2022_scenario().order.pickup, x_m=286.0, y_m=528.0))
+    r = zones.plan(sc)  # inside building 1 (30 m): only zones >= 30 m are feasible
+    assert r.flight_height_m >= 30.0
+    bad = [row for row in r.table if not row["feasible"]]
+    assert bad and all("pickup inside building 1" in row["reason"] for row in bad)
+
+
+def test_no_fly_zone_is_avoided():
+    nfz = NoFlyZone(id="stadium", polygon=box(1000, 100, 1200, 730), floor_m=0.0, ceiling_m=200.0)
+    sc = dataclasses.replace(li2022_scenario(), no_fly=(nfz,))
+    r = zones.plan(sc, flight_height_m=60.0)
+    assert LineString(r.points_m[:, :2]).intersection(nfz.polygon.buffer(-1e-6)).is_empty
+
+
+@pytest.mark.parametrize("kwargs,where", [
+    ({"method": "astar"}, "--method"), ({"obstacles": "boxes"}, "--obstacles"),
+    ({"flight_height_m": 500.0}, "--flight-height"), ({"flight_height_m": -1.0}, "--flight-height"),
+    ({"length_scale": 0.0}, "--length-scale"), ({"method": "voronoi", "obstacles": "footprints"}, "--obstacles"),
+])
+def test_bad_options_are_input_errors(li2022, kwargs, where):
+    with pytest.raises(InputError) as e:
+        zones.plan(li2022, **kwargs)
+    assert e.value.where == where
+
+
+def test_plot_writes_a_png_atomically(li2022, route, tmp_path):
+    out = tmp_path / "plan.png"
+    zones.plot(li2022, route, out)
+    data = out.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
+    assert [p.name for p in tmp_path.iterdir()] == ["plan.png"]
+
+
+def test_bundled_mission_matches_the_hand_built_scene(route):
+    from groundplanner.scenario import load_mission
+
+    r = zones.plan(load_mission("li2022-urban"))
+    assert [x["height_m"] for x in r.table] == [x["height_m"] for x in route.table]
+    for a, b in zip(r.table, route.table):
+        assert a["horizontal_length_m"] == pytest.approx(b["horizontal_length_m"], rel=1e-9)
