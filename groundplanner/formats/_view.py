@@ -123,7 +123,21 @@ class RouteView:
     planner: str
 
 
+def route_view_from_table(rows: list[dict], planner: str = "") -> RouteView:
+    """RouteView from a report.json "route" table (rows with lat_deg, lon_deg, alt_amsl_m, z_m,
+    speed_mps, time_s, role)."""
+    try:
+        col = lambda k: np.array([float(r[k]) for r in rows])  # noqa: E731
+        return RouteView(lon_deg=col("lon_deg"), lat_deg=col("lat_deg"), alt_amsl_m=col("alt_amsl_m"),
+                         height_m=col("z_m"), speed_mps=col("speed_mps"), time_s=col("time_s"),
+                         roles=tuple(str(r.get("role", "")) for r in rows), planner=planner)
+    except (KeyError, TypeError, ValueError) as err:
+        raise InputError(f"report route table is malformed ({err})", where="$.route") from None
+
+
 def route_view(route, scenario) -> RouteView:
+    if isinstance(route, RouteView):
+        return route
     if scenario is None:
         raise InputError("a route needs its scenario (for the local frame) to be drawn")
     pts = np.asarray(route.points_m, dtype=float)

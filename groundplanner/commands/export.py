@@ -1,0 +1,65 @@
+"""`groundplanner export`: convert a mission (report.json, .waypoints, .plan) to another format."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+from ..errors import InputError
+from ..formats import FORMATS, format_of, read_mission, write_mission
+from ._common import resolve_scenario, scenario_options
+
+
+def _report_route(path: Path):
+    """The planned route table of a report.json, as a RouteView (None for other inputs)."""
+    if path.suffix.lower() != ".json":
+        return None
+    from ..formats._view import route_view_from_table
+
+    try:
+        root = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    rows = root.get("route") if isinstance(root, dict) else None
+    if not isinstance(rows, list) or not rows:
+        return None
+    return route_view_from_table(rows, planner=str(root.get("planner", "")))
+
+
+@click.command("export")
+@click.argument("input_path", metavar="INPUT", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("-f", "--format", "fmt", type=click.Choice(sorted(FORMATS)), default=None,
+              help="Output format (default: from the -o suffix).")
+@click.option("-o", "--output", "output", type=click.Path(dir_okay=False, path_type=Path), required=True,
+              help="Output file (written atomically).")
+@scenario_options
+def command(input_path: Path, fmt: str | None, output: Path, mission, order, buildings) -> None:
+    """Write the mission in INPUT (a report.json from `plan`, a .waypoints or a .plan) as
+    QGC WPL 110 .waypoints, QGroundControl .plan, GeoJSON or KML.
+
+    The GeoJSON and KML views carry the planned route with per-vertex altitude, speed and time
+    when INPUT is a report.json; --mission/--order add the scenario's buildings.
+
+    \b
+    Example:
+      groundplanner export groundplanner-out/report.json --format plan -o delivery.plan
+      groundplanner export delivery.plan -o delivery.waypoints
+      groundplanner export groundplanner-out/report.json -o route.kml --mission li2022-urban
+    """
+    kind = format_of(output, fmt)
+    if kind not in FORMATS:
+        raise InputError(f"cannot export to {output.suffix!r}; use --format {'|'.join(FORMATS)}", where=str(output))
+    m = read_mission(input_path)
+    route = scenario = None
+    if kind in ("geojson", "kml"):
+        route = _report_route(input_path)
+        scenario = resolve_scenario(mission, order, buildings, default=False)
+    elif mission or order or buildings:
+        raise InputError("--mission/--order/--buildings only add buildings to geojson/kml output", where="options")
+    if kind == "waypoints" and (m.fence or m.rally):
+        click.echo(f"note: .waypoints carries no geofence ({len(m.fence)} items) or rally points "
+                   f"({len(m.rally)}); use .plan to keep them", err=True)
+    write_mission(m, output, kind, route=route, scenario=scenario)
+    click.echo(f"wrote {output} ({kind}: {len(m.items)} items, {len(m.fence)} fence, {len(m.rally)} rally)")

@@ -1,0 +1,378 @@
+"""Route -> MAVLink mission (issue 6 item 1): home, take-off, waypoints with speed commands, the
+delivery action, the return leg, landing; plus geofence and rally points.
+
+Items (MISSION_ITEM_INT, frame MAV_FRAME_GLOBAL_RELATIVE_ALT = 3: z in metres above home; lat/lon
+degE7 through scenario.frame) for each flight between two stops of the route:
+
+* take-off from a pad: NAV_TAKEOFF to the top of the route's vertical climb (multirotor), or
+  NAV_VTOL_TAKEOFF + DO_VTOL_TRANSITION(FW) (vehicle.kind == "vtol");
+* the chain of pass-through NAV_WAYPOINTs (param2 = vehicle.acceptance_radius_m) after waypoint
+  reduction (groundplanner.mission.simplify), each preceded by DO_CHANGE_SPEED(ground speed,
+  param1 = 1) when the planned ground speed on the coming leg differs from the speed in force by
+  more than ``speed_tolerance_mps``. The planned ground speed of a leg is its horizontal length
+  over its planned time (time_s) - the time-true mean of the planner's profile whatever its
+  interpolation convention; a merged leg gets the length-weighted harmonic mean of its parts;
+* at the drop-off, per scenario.order.delivery.action:
+    "land":  NAV_LAND (NAV_VTOL_LAND), DO_GRIPPER(release), NAV_DELAY(hover_s), then take off again;
+    "winch": NAV_WAYPOINT at the hover point, DO_WINCH(lower winch_height_m), NAV_LOITER_TIME(hover_s),
+             DO_WINCH(retract) - VTOLs transition to multicopter (DO_VTOL_TRANSITION(MC)) before it
+             and back to fixed wing after;
+    "drop":  NAV_WAYPOINT at the hover point, DO_GRIPPER(release), NAV_LOITER_TIME(hover_s);
+* the return leg, if the route has one, as above; the mission ends with NAV_LAND (NAV_VTOL_LAND)
+  on the pad where the route ends, or NAV_RETURN_TO_LAUNCH when ``end_with_rtl`` is set (the vehicle
+  is then above home already, so RTL only descends) or when a hover delivery has no return leg.
+
+Home is the pickup pad: lat/lon from the frame (rounded to degE7 so every format agrees), altitude
+AMSL = frame.ground_elevation_m + pickup.height_m.
+
+After building, the whole flown path (items converted back to the local frame, corners cut by the
+acceptance radius) is checked against every building with shapely; InfeasibleError (exit 1) if it
+comes closer than the required clearance (see simplify), and InfeasibleError when the mission needs
+more items than ``max_items`` (default vehicle.max_mission_items; home counts as one, as it does
+on ArduPilot) - the route is well formed but too long for the vehicle.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+from ..errors import InfeasibleError, InputError
+from . import commands as C
+from .fence import build_fence, build_rally
+from .flown import Obstacles, flown_polyline
+from .items import MAV_FRAME_GLOBAL_RELATIVE_ALT, Mission, MissionItem, deg_to_e7
+from .flown import CLEARANCE_EPS_M
+from .simplify import simplify_chain
+
+log = logging.getLogger(__name__)
+
+VERTICAL_EPS_M = 0.5   # horizontal offset below which consecutive vertices count as a vertical climb/descent
+MIN_TAKEOFF_HEIGHT_M = 2.0  # lowest take-off target / landing approach height above the pad
+GROUND_STOPS = ("pickup", "home")
+
+
+@dataclass
+class _Builder:
+    scenario: object
+    route: object
+    speed_tol: float
+    items: list = field(default_factory=list)
+    src: list = field(default_factory=list)      # route vertex index per item (or None)
+    speed_now: float | None = None
+    chains_xyz: list = field(default_factory=list)  # flown chains (K, 3) local, for the checks
+
+    def __post_init__(self):
+        self.frame = self.scenario.frame
+        self.z_home = float(self.scenario.order.pickup.height_m)
+
+    def pos(self, x: float, y: float) -> tuple[int, int]:
+        lat, lon = self.frame.to_wgs84(float(x), float(y))
+        return deg_to_e7(float(lat)), deg_to_e7(float(lon))
+
+    def add(self, command: int, *, xyz=None, params=(0.0, 0.0, 0.0, 0.0), src: int | None = None) -> None:
+        x = y = 0
+        z = 0.0
+        if xyz is not None:
+            x, y = self.pos(xyz[0], xyz[1])
+            z = float(xyz[2]) - self.z_home
+        p = [float(v) for v in params]
+        self.items.append(MissionItem(command=command, frame=MAV_FRAME_GLOBAL_RELATIVE_ALT, param1=p[0],
+                                      param2=p[1], param3=p[2], param4=p[3], x=x, y=y, z=z))
+        self.src.append(src)
+
+    def change_speed(self, speed_mps: float) -> None:
+        self.add(C.DO_CHANGE_SPEED, params=(C.SPEED_TYPE_GROUNDSPEED, float(speed_mps), -1.0, 0.0))
+        self.speed_now = float(speed_mps)
+
+
+def _check_args(speed_tolerance_mps, max_items, simplify_tolerance_m) -> None:
+    if not (isinstance(speed_tolerance_mps, (int, float)) and math.isfinite(speed_tolerance_mps)
+            and speed_tolerance_mps > 0):
+        raise InputError(f"speed tolerance must be a number > 0 m/s, got {speed_tolerance_mps}",
+                         where="--speed-tolerance")
+    if not (isinstance(simplify_tolerance_m, (int, float)) and math.isfinite(simplify_tolerance_m)
+            and simplify_tolerance_m >= 0):
+        raise InputError(f"simplify tolerance must be a number >= 0 m, got {simplify_tolerance_m}",
+                         where="--simplify-tolerance")
+    if max_items is not None and (isinstance(max_items, bool) or not isinstance(max_items, int) or max_items < 2):
+        raise InputError(f"max items must be an integer >= 2 (home + one item), got {max_items}",
+                         where="--max-items")
+
+
+def _hdist(p, q) -> float:
+    return float(math.hypot(p[0] - q[0], p[1] - q[1]))
+
+
+def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_items: int | None = None,
+                  simplify_tolerance_m: float = 1.0, end_with_rtl: bool = False) -> Mission:
+    """The MAVLink mission that flies ``route`` in ``scenario`` (module docstring)."""
+    _check_args(speed_tolerance_mps, max_items, simplify_tolerance_m)
+    o = scenario.order
+    veh = o.vehicle
+    vtol = veh.kind == "vtol"
+    P = np.asarray(route.points_m, dtype=float)
+    T = np.asarray(route.time_s, dtype=float)
+    roles = tuple(route.roles)
+    n = len(P)
+    if n < 2:
+        raise InputError(f"route has {n} vertex; a mission needs at least a pickup and a drop-off", where="route")
+    if roles[0] != "pickup":
+        raise InputError(f"route must start at the pickup (role 'pickup'), starts with {roles[0]!r}", where="route")
+    if not np.all(np.isfinite(P)) or not np.all(np.isfinite(T)):
+        raise InputError("route has non-finite coordinates or times", where="route")
+    action = o.delivery.action
+    if action not in ("land", "winch", "drop"):
+        raise InputError(f"unknown delivery action {action!r}", where="order.delivery.action")
+    R = float(veh.acceptance_radius_m)
+    obstacles = Obstacles.of(scenario.buildings, o.clearance_h_m, o.clearance_v_m)
+    search = o.clearance_h_m + R + 1.0
+    # required distance per building: the clearance, or what the planner's own route keeps if less
+    # (<= 0: do not enter the footprint; None: not checked, the planner's route enters it)
+    orig = obstacles.path_distances(P, search)
+    entered = obstacles.path_enters(P, search)
+    required: dict[int, float | None] = {i: min(o.clearance_h_m, d) - CLEARANCE_EPS_M for i, d in orig.items()}
+    for i in entered:
+        required[i] = None
+    tight = {obstacles.ids[i]: round(d, 3) for i, d in orig.items()
+             if d < o.clearance_h_m - CLEARANCE_EPS_M and o.clearance_h_m > 0}
+    if tight:
+        log.warning("the planner's route itself passes closer than the clearance to %s", tight)
+    if entered:
+        log.warning("the planner's route enters building(s) %s; their clearance is not checked",
+                    sorted(obstacles.ids[i] for i in entered))
+
+    b = _Builder(scenario, route, float(speed_tolerance_mps))
+    stops = [i for i, r in enumerate(roles) if r in ("pickup", "dropoff", "home")]
+    if stops[-1] != n - 1:
+        raise InputError(f"route must end at a stop (dropoff or home), ends with {roles[-1]!r}", where="route")
+    on_ground = {i: roles[i] in GROUND_STOPS or (roles[i] == "dropoff" and action == "land") for i in stops}
+    simplified_vertices = 0
+    for a, z in zip(stops[:-1], stops[1:]):
+        chain, chain_src = [], []
+        if on_ground[a]:
+            t = a
+            while t + 1 < z and _hdist(P[t + 1], P[a]) <= VERTICAL_EPS_M:
+                t += 1
+            if t > a and P[t, 2] - P[a, 2] >= MIN_TAKEOFF_HEIGHT_M:
+                top, top_src, first = P[t].copy(), t, t + 1
+            else:
+                # no vertical climb of MIN_TAKEOFF_HEIGHT_M: climb over the pad to that height and
+                # join the route at its first vertex that high
+                f = next((k for k in range(a + 1, z) if P[k, 2] - P[a, 2] >= MIN_TAKEOFF_HEIGHT_M), a + 1)
+                if f >= z:
+                    raise InputError(f"route vertices {a} and {z}: no airborne vertex between two stops",
+                                     where="route")
+                top = np.array([P[a, 0], P[a, 1], min(P[a, 2] + MIN_TAKEOFF_HEIGHT_M, P[f, 2])])
+                top_src, first = None, f
+            b.speed_now = None
+            if vtol:
+                b.add(C.NAV_VTOL_TAKEOFF, xyz=top, src=top_src if top_src is not None else a)
+                b.add(C.DO_VTOL_TRANSITION, params=(C.MAV_VTOL_STATE_FW, 0, 0, 0))
+            else:
+                b.add(C.NAV_TAKEOFF, xyz=top, src=top_src if top_src is not None else a)
+            chain.append(top)
+            chain_src.append(top_src)
+        else:
+            chain.append(P[a].copy())
+            chain_src.append(a)
+            first = a + 1
+            if vtol:
+                b.add(C.DO_VTOL_TRANSITION, params=(C.MAV_VTOL_STATE_FW, 0, 0, 0))
+        if on_ground[z]:
+            # the descent tail: vertices over the pad or lower than MIN_TAKEOFF_HEIGHT_M above it
+            e = z
+            while e - 1 >= first and (_hdist(P[e - 1], P[z]) <= VERTICAL_EPS_M
+                                      or P[e - 1, 2] - P[z, 2] < MIN_TAKEOFF_HEIGHT_M):
+                e -= 1
+            over_pad = [k for k in range(e, z) if _hdist(P[k], P[z]) <= VERTICAL_EPS_M
+                        and P[k, 2] - P[z, 2] >= MIN_TAKEOFF_HEIGHT_M]
+            if over_pad:
+                chain_idx = list(range(first, e)) + [over_pad[0]]
+                implied_end = False
+            else:
+                chain_idx = list(range(first, e))
+                implied_end = True
+        else:
+            chain_idx = list(range(first, z + 1))
+            implied_end = False
+        for i in chain_idx:
+            chain.append(P[i].copy())
+            chain_src.append(i)
+        if implied_end:
+            chain.append(np.array([P[z, 0], P[z, 1], chain[-1][2]]))
+            chain_src.append(None)
+        # drop zero-length legs
+        keep = [0] + [k for k in range(1, len(chain)) if np.linalg.norm(chain[k] - chain[k - 1]) > 1e-6]
+        chain = [chain[k] for k in keep]
+        chain_src = [chain_src[k] for k in keep]
+        C3 = np.array(chain)
+        legs = np.full(len(C3) - 1, np.nan)
+        for k in range(len(C3) - 1):
+            i0, i1 = chain_src[k], chain_src[k + 1]
+            if i0 is None or i1 is None:
+                continue
+            dt = T[i1] - T[i0]
+            L = _hdist(P[i0], P[i1])
+            if dt > 1e-9 and L > 1e-6:
+                legs[k] = L / dt
+        V = np.asarray(route.speed_mps, dtype=float)
+        for k in range(len(C3) - 1):
+            # a leg to or from an implied point (take-off column top, landing approach) flies at
+            # the planned speed of its route vertex
+            if not np.isfinite(legs[k]) and _hdist(C3[k], C3[k + 1]) > 1.0:
+                ends = [i for i in (chain_src[k + 1], chain_src[k]) if i is not None and V[i] > 0]
+                if ends:
+                    legs[k] = float(V[ends[0]])
+        sc = simplify_chain(C3, legs, R, obstacles, required, tol_m=float(simplify_tolerance_m),
+                            speed_tol_mps=float(speed_tolerance_mps), search_m=search)
+        simplified_vertices += len(sc.points)
+        pts = sc.points
+        hover_end = not on_ground[z]
+        for k in range(1, len(pts)):
+            is_last = k == len(pts) - 1
+            v_leg = sc.leg_speed_mps[k - 1]
+            lo, hi = sc.leg_speed_range[k - 1]
+            if np.isfinite(v_leg) and (b.speed_now is None or max(abs(lo - b.speed_now), abs(hi - b.speed_now))
+                                       > speed_tolerance_mps):
+                b.change_speed(v_leg)
+            src = chain_src[pts[k].src] if pts[k].src is not None else None
+            if is_last and implied_end:
+                break
+            if is_last and hover_end and vtol:
+                b.add(C.DO_VTOL_TRANSITION, params=(C.MAV_VTOL_STATE_MC, 0, 0, 0))
+            b.add(C.NAV_WAYPOINT, xyz=pts[k].xyz, params=(0.0, R, 0.0, 0.0), src=src)
+        b.chains_xyz.append(sc.xyz)
+        # the stop at z
+        if on_ground[z]:
+            pad = P[z]
+            land_cmd = C.NAV_VTOL_LAND if vtol else C.NAV_LAND
+            if roles[z] == "home" and end_with_rtl:
+                b.add(C.NAV_RETURN_TO_LAUNCH, src=z)
+            else:
+                b.add(land_cmd, xyz=pad, src=z)
+            if roles[z] == "dropoff":
+                b.add(C.DO_GRIPPER, params=(1, C.GRIPPER_ACTION_RELEASE, 0, 0), src=z)
+                if o.delivery.hover_s > 0 and z != n - 1:
+                    b.add(C.NAV_DELAY, params=(float(o.delivery.hover_s), -1, -1, -1), src=z)
+        else:
+            hover = P[z]
+            if action == "winch":
+                L = float(o.delivery.winch_height_m)
+                rate = L / max(0.5 * float(o.delivery.hover_s), 1.0)
+                b.add(C.DO_WINCH, params=(1, C.WINCH_RELATIVE_LENGTH_CONTROL, L, rate), src=z)
+                b.add(C.NAV_LOITER_TIME, xyz=hover, params=(float(o.delivery.hover_s), 0, 0, 0), src=z)
+                b.add(C.DO_WINCH, params=(1, C.WINCH_RELATIVE_LENGTH_CONTROL, -L, rate), src=z)
+            else:
+                b.add(C.DO_GRIPPER, params=(1, C.GRIPPER_ACTION_RELEASE, 0, 0), src=z)
+                b.add(C.NAV_LOITER_TIME, xyz=hover, params=(float(o.delivery.hover_s), 0, 0, 0), src=z)
+            if z == n - 1:
+                log.warning("hover delivery without a return leg: the mission ends with NAV_RETURN_TO_LAUNCH")
+                b.add(C.NAV_RETURN_TO_LAUNCH, src=z)
+
+    # home, fence, rally
+    pk = o.pickup
+    hlat, hlon = scenario.frame.to_wgs84(pk.x_m, pk.y_m)
+    home_lat, home_lon = deg_to_e7(float(hlat)) / 1e7, deg_to_e7(float(hlon)) / 1e7
+    home_alt = float(scenario.frame.ground_elevation_m + pk.height_m)
+    flown = _flown_track(b, R)
+    cruise_z = [P[i, 2] for i, r in enumerate(roles) if r == "cruise"] or [float(P[:, 2].max())]
+    fence, fence_meta = build_fence(scenario, flown[:, :2], float(min(cruise_z)))
+    rally = build_rally(scenario, float(max(cruise_z)) - b.z_home)
+
+    # geometric verification of the final items (quantised positions)
+    dist = _verify(b, obstacles, required, R, search)
+    limit = max_items if max_items is not None else int(veh.max_mission_items)
+    need = len(b.items) + 1
+    if need > limit:
+        raise InfeasibleError(
+            f"the mission needs {need} items (home included) but the vehicle takes at most {limit}; "
+            "raise --max-items or --simplify-tolerance, or plan a shorter route", where="mission")
+    hover_speed = veh.cruise_speed_mps if veh.kind != "vtol" else (veh.transition_speed_mps or veh.climb_speed_mps)
+    item_src = list(b.src)
+    meta = {
+        "item_route_vertex": item_src,
+        "route_vertex_item": {int(v): k for k, v in enumerate(item_src) if v is not None and
+                              b.items[k].command in C.POSITIONAL},
+        "route_vertices": n,
+        "chain_points": simplified_vertices,
+        "speed_tolerance_mps": float(speed_tolerance_mps),
+        "simplify_tolerance_m": float(simplify_tolerance_m),
+        "acceptance_radius_m": R,
+        "clearance_h_m": o.clearance_h_m,
+        "clearance_eps_m": CLEARANCE_EPS_M,
+        "min_flown_distance_m": {obstacles.ids[i]: round(d, 3) for i, d in sorted(dist.items(), key=lambda t: t[1])[:10]},
+        "route_tighter_than_clearance": tight,
+        "route_enters_buildings": sorted(obstacles.ids[i] for i in entered),
+        **fence_meta,
+    }
+    m = Mission(home_lat_deg=home_lat, home_lon_deg=home_lon, home_alt_m=home_alt, items=tuple(b.items),
+                fence=tuple(fence), rally=tuple(rally), cruise_speed_mps=float(veh.cruise_speed_mps),
+                hover_speed_mps=float(hover_speed), mav_type=int(veh.mav_type),
+                autopilot=C.MAV_AUTOPILOT_ARDUPILOTMEGA, meta=meta)
+    return m.renumbered()
+
+
+def _item_local(b: _Builder, it: MissionItem) -> np.ndarray:
+    x, y = b.frame.to_local(it.x / 1e7, it.y / 1e7)
+    return np.array([float(x), float(y), it.z + b.z_home])
+
+
+def _flown_track(b: _Builder, R: float) -> np.ndarray:
+    parts = [flown_polyline(c, R) for c in b.chains_xyz if len(c)]
+    return np.vstack(parts) if parts else np.zeros((1, 3))
+
+
+def _verify(b: _Builder, obstacles: Obstacles, required: dict, R: float, search: float) -> dict[int, float]:
+    """Flown path of every chain from the final (degE7-quantised) items -> {building: distance};
+    InfeasibleError if a building is closer than required."""
+    # rebuild the chains from the emitted items: take-off top / hover start, waypoints, end
+    dists: dict[int, float] = {}
+    chains: list[list[np.ndarray]] = []
+    cur: list[np.ndarray] = []
+    for it in b.items:
+        cmd = it.command
+        if cmd in C.TAKEOFF:
+            cur = [_item_local(b, it)]
+        elif cmd == C.NAV_WAYPOINT:
+            cur.append(_item_local(b, it))
+        elif cmd in C.LANDING:
+            p = _item_local(b, it)
+            if cur:
+                cur.append(np.array([p[0], p[1], cur[-1][2]]))
+                chains.append(cur)
+            cur = []
+        elif cmd == C.NAV_LOITER_TIME:
+            p = _item_local(b, it)
+            cur.append(p)
+            chains.append(cur)
+            cur = [p]
+        elif cmd == C.NAV_RETURN_TO_LAUNCH:
+            if cur:
+                chains.append(cur)
+            cur = []
+    if len(cur) > 1:
+        chains.append(cur)
+    bad: dict[str, float] = {}
+    for ch in chains:
+        arr = np.array(ch)
+        keep = [0] + [k for k in range(1, len(arr)) if np.linalg.norm(arr[k] - arr[k - 1]) > 1e-6]
+        path = flown_polyline(arr[keep], R)
+        for p0, p1 in zip(path[:-1], path[1:]):
+            for i in obstacles.violations(p0, p1, required, search):
+                d = float(obstacles.footprints[i].distance(obstacles.piece_geom(p0, p1)))
+                bad[obstacles.ids[i]] = min(round(d, 3), bad.get(obstacles.ids[i], math.inf))
+        for i, d in obstacles.path_distances(path, search).items():
+            dists[i] = min(d, dists.get(i, math.inf))
+    if bad:
+        raise InfeasibleError(
+            f"the flown path (corners cut by the {R:g} m acceptance radius) would pass closer than the "
+            f"{obstacles.clearance_h_m:g} m clearance to building(s) {bad} (distance in m)", where="mission")
+    return dists
+
+
+__all__ = ["build_mission", "VERTICAL_EPS_M"]

@@ -1,0 +1,121 @@
+"""Geofence and rally points of a built mission.
+
+Fence (MAV_MISSION_TYPE_FENCE items, frame MAV_FRAME_GLOBAL, param1 = vertex count or radius), in
+this order (the canonical order a .plan round-trips and MAVSDK's importer returns):
+
+1. one inclusion polygon: the exterior ring of ``scenario.flight_area``;
+2. one exclusion polygon per *avoided* building (each part of a MultiPolygon footprint; holes are
+   ignored), and per no-fly zone;
+3. one exclusion circle per avoided building given as a circle (Building.circle).
+
+A building is *avoided* when (a) it is an obstacle at the route's lowest cruise height - its roof
+plus the order's vertical clearance is above that height (height_m + clearance_v_m > z_cruise_min),
+so the route cannot simply overfly it - and (b) its footprint comes within AVOID_DISTANCE_M =
+max(50 m, 4 x clearance_h_m) of the flown path's ground track, and (c) the ground track does not
+enter its footprint (shrunk by TOUCH_EPS_M = 5 cm, so a route touching it at clearance 0 counts) (a 2D exclusion fence over a building that the mission overflies would be
+breached). Autopilot fences are 2D prisms, so (c) also applies to no-fly zones: one the path
+crosses (above its ceiling or below its floor) is left out and listed in Mission.meta.
+
+Rally points (MAV_CMD_NAV_RALLY_POINT, frame 3): the pickup pad and the drop-off pad, at the
+route's highest cruise height above home, so an RTL to the nearest rally point flies no lower
+than the mission did.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from shapely.geometry import LineString, Point
+
+from . import commands as C
+from .items import MAV_FRAME_GLOBAL, MAV_FRAME_GLOBAL_RELATIVE_ALT, MISSION_TYPE_FENCE, MISSION_TYPE_RALLY, MissionItem, deg_to_e7
+
+log = logging.getLogger(__name__)
+
+
+TOUCH_EPS_M = 0.05   # a track touching a footprint (clearance 0) still avoids it
+
+
+def avoid_distance_m(clearance_h_m: float) -> float:
+    return max(50.0, 4.0 * clearance_h_m)
+
+
+def _ring_items(frame, ring_xy: np.ndarray, command: int) -> list[MissionItem]:
+    xy = np.asarray(ring_xy, dtype=float)
+    if len(xy) > 1 and np.allclose(xy[0], xy[-1]):
+        xy = xy[:-1]
+    lat, lon = frame.to_wgs84(xy[:, 0], xy[:, 1])
+    lat, lon = np.atleast_1d(lat), np.atleast_1d(lon)
+    n = len(xy)
+    return [MissionItem(command=command, frame=MAV_FRAME_GLOBAL, param1=float(n), x=deg_to_e7(a), y=deg_to_e7(b),
+                        z=0.0, autocontinue=0, mission_type=MISSION_TYPE_FENCE) for a, b in zip(lat, lon)]
+
+
+def avoided_buildings(scenario, track_xy: np.ndarray, z_cruise_min_m: float) -> list:
+    """Buildings the route avoids (rule in the module docstring), in scenario order."""
+    o = scenario.order
+    if len(track_xy) < 2:
+        return []
+    track = LineString(track_xy)
+    near = avoid_distance_m(o.clearance_h_m)
+    out = []
+    for b in scenario.buildings:
+        if not b.height_m + o.clearance_v_m > z_cruise_min_m + 1e-6:
+            continue
+        if b.footprint.distance(track) > near:
+            continue
+        inner = b.footprint.buffer(-TOUCH_EPS_M)
+        if not inner.is_empty and inner.intersects(track):
+            continue
+        out.append(b)
+    return out
+
+
+def build_fence(scenario, track_xy: np.ndarray, z_cruise_min_m: float) -> tuple[list[MissionItem], dict]:
+    """Fence items (module docstring order) and a meta dict (ids fenced / left out)."""
+    frame = scenario.frame
+    items: list[MissionItem] = []
+    area = scenario.flight_area
+    items += _ring_items(frame, np.asarray(area.exterior.coords), C.FENCE_POLYGON_VERTEX_INCLUSION)
+    track = LineString(track_xy) if len(track_xy) >= 2 else Point(track_xy[0])
+    if not area.buffer(1e-6).covers(track):
+        log.warning("the flown path leaves the flight area: the inclusion fence will be breached")
+    avoided = avoided_buildings(scenario, track_xy, z_cruise_min_m)
+    circles: list[MissionItem] = []
+    for b in avoided:
+        if b.circle is not None:
+            cx, cy, r = b.circle
+            lat, lon = frame.to_wgs84(cx, cy)
+            circles.append(MissionItem(command=C.FENCE_CIRCLE_EXCLUSION, frame=MAV_FRAME_GLOBAL, param1=float(r),
+                                       x=deg_to_e7(float(lat)), y=deg_to_e7(float(lon)), z=0.0, autocontinue=0,
+                                       mission_type=MISSION_TYPE_FENCE))
+            continue
+        for part in getattr(b.footprint, "geoms", [b.footprint]):
+            items += _ring_items(frame, np.asarray(part.exterior.coords), C.FENCE_POLYGON_VERTEX_EXCLUSION)
+    nfz_in, nfz_out = [], []
+    for z in scenario.no_fly:
+        if z.polygon.intersects(track):
+            nfz_out.append(z.id)
+            log.warning("no-fly zone %s is crossed by the flown path (above or below it); not fenced", z.id)
+            continue
+        items += _ring_items(frame, np.asarray(z.polygon.exterior.coords), C.FENCE_POLYGON_VERTEX_EXCLUSION)
+        nfz_in.append(z.id)
+    meta = {"avoided_buildings": [b.id for b in avoided], "fenced_no_fly": nfz_in, "unfenced_no_fly": nfz_out,
+            "avoid_distance_m": avoid_distance_m(scenario.order.clearance_h_m), "z_cruise_min_m": z_cruise_min_m}
+    return items + circles, meta
+
+
+def build_rally(scenario, z_rel_home_m: float) -> list[MissionItem]:
+    o = scenario.order
+    out = []
+    for pad in (o.pickup, o.dropoff):
+        lat, lon = scenario.frame.to_wgs84(pad.x_m, pad.y_m)
+        out.append(MissionItem(command=C.NAV_RALLY_POINT, frame=MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                               x=deg_to_e7(float(lat)), y=deg_to_e7(float(lon)), z=float(z_rel_home_m),
+                               autocontinue=0, mission_type=MISSION_TYPE_RALLY))
+    return out
+
+
+__all__ = ["avoided_buildings", "build_fence", "build_rally", "avoid_distance_m"]

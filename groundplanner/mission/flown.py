@@ -1,0 +1,158 @@
+"""The path an autopilot flies through a chain of pass-through waypoints, and its clearance.
+
+Flown-path model (the same as groundplanner.playback's, see docs/formats.md): at every interior
+waypoint b of a chain a -> b -> c the vehicle leaves the polyline at the tangent distance
+T = min(R, |ab|/2, |bc|/2) before b and flies a circular fillet tangent to both legs, rejoining
+at T after b (R = the waypoint's acceptance radius). The fillet lies between the chord of the cut
+and the corner; we sample it as a polyline inscribed in the arc (16 pieces), which is at most the
+sagitta of one piece inside the arc - a conservative error of < 1 mm for R <= 5 m.
+
+Clearance: a building is an obstacle for a piece of path when its roof is not at least the
+order's vertical clearance below the piece's lowest point (height_m + clearance_v_m > z_min);
+the horizontal distance from the piece's ground track to the footprint must then be at least the
+required horizontal clearance (shapely distance, metres in the local frame).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from shapely.geometry import LineString, Point
+
+ARC_PIECES = 16
+CLEARANCE_EPS_M = 0.05     # numerical tolerance on the horizontal clearance (stated in docs)
+
+
+def fillet(a: np.ndarray, b: np.ndarray, c: np.ndarray, radius_m: float) -> np.ndarray | None:
+    """(k, 3) points of the fillet at corner b (first = entry tangent point, last = exit), or
+    None when the corner is not cut (collinear legs, degenerate leg or a reversal)."""
+    d1, d2 = b - a, c - b
+    l1, l2 = float(np.linalg.norm(d1)), float(np.linalg.norm(d2))
+    if l1 < 1e-6 or l2 < 1e-6:
+        return None
+    u1, u2 = d1 / l1, d2 / l2
+    cosphi = float(np.clip(np.dot(u1, u2), -1.0, 1.0))
+    phi = math.acos(cosphi)
+    T = min(radius_m, 0.5 * l1, 0.5 * l2)
+    if phi < 1e-6 or phi > math.pi - 1e-3 or T <= 1e-6:
+        return None
+    perp = u2 - cosphi * u1
+    n = perp / np.linalg.norm(perp)
+    r = T / math.tan(0.5 * phi)
+    p = b - T * u1
+    centre = p + r * n
+    ang = np.linspace(0.0, phi, ARC_PIECES + 1)
+    # rotate (p - centre) about the arc's axis in the plane spanned by u1 and n
+    return centre + r * (-np.cos(ang)[:, None] * n + np.sin(ang)[:, None] * u1)
+
+
+def flown_polyline(chain: np.ndarray, radii_m: np.ndarray | float) -> np.ndarray:
+    """(M, 3) flown path of a chain (K, 3): start, interior waypoints (corners cut), end.
+
+    radii_m: acceptance radius of every chain point (only interior ones are used)."""
+    chain = np.asarray(chain, dtype=float)
+    if len(chain) < 3:
+        return chain.copy()
+    radii = np.broadcast_to(np.asarray(radii_m, dtype=float), (len(chain),))
+    out = [chain[0]]
+    for k in range(1, len(chain) - 1):
+        arc = fillet(chain[k - 1], chain[k], chain[k + 1], float(radii[k]))
+        if arc is None:
+            out.append(chain[k])
+        else:
+            out.extend(arc)
+    out.append(chain[-1])
+    return np.asarray(out)
+
+
+@dataclass(frozen=True)
+class Obstacles:
+    """Buildings as clearance obstacles: footprints, roof heights, the clearances of the order."""
+
+    ids: tuple[str, ...]
+    footprints: np.ndarray        # (B,) shapely geometries
+    heights_m: np.ndarray         # (B,)
+    clearance_h_m: float
+    clearance_v_m: float
+    tree: shapely.STRtree
+    shrunk: np.ndarray            # (B,) footprints shrunk by CLEARANCE_EPS_M (for clearance 0: no entry)
+
+    @classmethod
+    def of(cls, buildings, clearance_h_m: float, clearance_v_m: float) -> "Obstacles":
+        fps = np.array([b.footprint for b in buildings], dtype=object)
+        shrunk = np.array([shapely.buffer(f, -CLEARANCE_EPS_M) for f in fps], dtype=object)
+        return cls(tuple(b.id for b in buildings), fps, np.array([b.height_m for b in buildings], float),
+                   float(clearance_h_m), float(clearance_v_m), shapely.STRtree(fps), shrunk)
+
+    def near(self, geom, within_m: float) -> np.ndarray:
+        """Indices of footprints within within_m of geom (2D)."""
+        if len(self.ids) == 0:
+            return np.zeros(0, dtype=int)
+        return np.asarray(self.tree.query(geom, predicate="dwithin", distance=within_m), dtype=int)
+
+    def relevant(self, idx: np.ndarray, z_min_m: float) -> np.ndarray:
+        return idx[self.heights_m[idx] + self.clearance_v_m > z_min_m + 1e-6]
+
+    def piece_geom(self, p0: np.ndarray, p1: np.ndarray):
+        if np.allclose(p0[:2], p1[:2]):
+            return Point(float(p0[0]), float(p0[1]))
+        return LineString([(float(p0[0]), float(p0[1])), (float(p1[0]), float(p1[1]))])
+
+    def violations(self, p0: np.ndarray, p1: np.ndarray, required_m: dict, within_m: float) -> list[int]:
+        """Relevant buildings piece p0-p1 comes too close to. A required distance <= 0 (clearance
+        0, or a planner route that touches the building) means: do not enter the footprint deeper
+        than CLEARANCE_EPS_M; None means the building is not checked (the planner's own route
+        already enters it)."""
+        g = self.piece_geom(p0, p1)
+        idx = self.relevant(self.near(g, within_m), min(float(p0[2]), float(p1[2])))
+        bad = []
+        for i in idx:
+            r = required_m.get(int(i), self.clearance_h_m - CLEARANCE_EPS_M)
+            if r is None:
+                continue
+            if r > 0:
+                if shapely.distance(self.footprints[i], g) < r:
+                    bad.append(int(i))
+            elif shapely.intersects(self.shrunk[i], g):
+                bad.append(int(i))
+        return bad
+
+    def piece_ok(self, p0: np.ndarray, p1: np.ndarray, required_m: dict, within_m: float) -> bool:
+        return not self.violations(p0, p1, required_m, within_m)
+
+    def path_enters(self, path: np.ndarray, within_m: float) -> set[int]:
+        """Relevant buildings whose shrunk footprint a (M, 3) path enters."""
+        out: set[int] = set()
+        for p0, p1 in zip(path[:-1], path[1:]):
+            g = self.piece_geom(p0, p1)
+            idx = self.relevant(self.near(g, within_m), min(float(p0[2]), float(p1[2])))
+            for i in idx:
+                if shapely.intersects(self.shrunk[i], g):
+                    out.add(int(i))
+        return out
+
+    def piece_distances(self, p0: np.ndarray, p1: np.ndarray, within_m: float) -> dict[int, float]:
+        """{building index: 2D distance} of the relevant buildings within within_m of piece p0-p1."""
+        if np.allclose(p0[:2], p1[:2]):
+            g = Point(float(p0[0]), float(p0[1]))
+        else:
+            g = LineString([(float(p0[0]), float(p0[1])), (float(p1[0]), float(p1[1]))])
+        idx = self.relevant(self.near(g, within_m), min(float(p0[2]), float(p1[2])))
+        if len(idx) == 0:
+            return {}
+        d = shapely.distance(self.footprints[idx], g)
+        return {int(i): float(v) for i, v in zip(idx, d)}
+
+    def path_distances(self, path: np.ndarray, within_m: float) -> dict[int, float]:
+        """{building index: smallest 2D distance} over the pieces of a (M, 3) path."""
+        out: dict[int, float] = {}
+        for p0, p1 in zip(path[:-1], path[1:]):
+            for i, d in self.piece_distances(p0, p1, within_m).items():
+                if d < out.get(i, math.inf):
+                    out[i] = d
+        if len(path) == 1:
+            out = self.piece_distances(path[0], path[0], within_m)
+        return out

@@ -1,0 +1,296 @@
+"""Waypoint reduction: collinear merging and arc circumscription, clearance kept (issue 6 item 2).
+
+A *chain* is what the vehicle flies between two stops (take-off top, hover point, landing
+approach): K points in the local frame with a planned ground speed on each of the K-1 legs.
+``simplify_chain`` returns fewer points such that
+
+* every dropped route vertex lies within ``tol_m`` (3D) of the new leg that replaces it;
+* an arc (>= 4 consecutive vertices on one horizontal circle, as the zones planner's Dubins arcs
+  are) is replaced by a polygon *circumscribed* about it: vertices at radius r / cos(D/2),
+  legs tangent to the circle, D chosen so the vertices stand at most ``tol_m`` outside the arc.
+  Because the legs are tangent to the arc, the fillet flown at each vertex (tangent length <= half
+  a leg) never comes inside the planner's arc - chords of the arc would (by the sagitta);
+* the planned speed stays within ``speed_tol_mps`` of the commanded speed on every merged leg
+  (a run is only merged if its legs' speeds span <= speed_tol_mps);
+* the flown path (corners cut by the acceptance radius, groundplanner.mission.flown) keeps from
+  every relevant building at least its required distance: min(clearance_h_m, what the planner's
+  own route keeps) - CLEARANCE_EPS_M. Where a cut corner would violate that, the merge around it
+  is undone; where an original vertex's own corner cut violates it, the vertex is pushed outward
+  along its corner's bisector until the fillet clears (verified again with shapely).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .flown import CLEARANCE_EPS_M, Obstacles, fillet, flown_polyline
+ARC_MIN_POINTS = 4
+MAX_FIX_PASSES = 8
+
+
+@dataclass(frozen=True)
+class ChainPoint:
+    xyz: np.ndarray          # (3,) local metres
+    src: int | None          # index in the input chain, None for a synthesized (arc) vertex
+    span: tuple[int, int]    # input-chain indices this point stands for (for undoing merges)
+
+
+@dataclass(frozen=True)
+class SimplifiedChain:
+    points: tuple[ChainPoint, ...]
+    leg_speed_mps: np.ndarray          # (len(points) - 1,) commanded ground speed per leg (nan: none)
+    leg_speed_range: tuple[tuple[float, float], ...]  # (min, max) planned speed under each leg
+
+    @property
+    def xyz(self) -> np.ndarray:
+        return np.array([p.xyz for p in self.points])
+
+
+def _point_seg_dist(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    d = b - a
+    L2 = float(d @ d)
+    if L2 < 1e-18:
+        return float(np.linalg.norm(p - a))
+    t = min(1.0, max(0.0, float((p - a) @ d) / L2))
+    return float(np.linalg.norm(p - (a + t * d)))
+
+
+def _circumcircle(p0, p1, p2):
+    ax, ay = p0
+    bx, by = p1
+    cx, cy = p2
+    d = 2.0 * (ax * (by - cy) + bx * (cy - ay) + cx * (ay - by))
+    if abs(d) < 1e-9:
+        return None
+    ux = ((ax * ax + ay * ay) * (by - cy) + (bx * bx + by * by) * (cy - ay) + (cx * cx + cy * cy) * (ay - by)) / d
+    uy = ((ax * ax + ay * ay) * (cx - bx) + (bx * bx + by * by) * (ax - cx) + (cx * cx + cy * cy) * (bx - ax)) / d
+    r = math.hypot(ax - ux, ay - uy)
+    turn = math.copysign(1.0, (bx - ax) * (cy - by) - (by - ay) * (cx - bx))
+    return ux, uy, r, turn
+
+
+def find_arcs(P: np.ndarray, frozen: set[int]) -> list[tuple[int, int, float, float, float, float]]:
+    """Maximal runs i..j (>= ARC_MIN_POINTS points, none frozen, constant z) on one horizontal circle:
+    (i, j, cx, cy, r, turn) with turn = +1 left / -1 right."""
+    n = len(P)
+    arcs = []
+    k = 1
+    while k < n - 1:
+        cc = _circumcircle(P[k - 1, :2], P[k, :2], P[k + 1, :2])
+        if cc is None or cc[2] > 1e5:
+            k += 1
+            continue
+        i, j = k - 1, k + 1
+        cx, cy, r, turn = cc
+        while j + 1 < n:
+            nxt = _circumcircle(P[j - 1, :2], P[j, :2], P[j + 1, :2])
+            if nxt is None or nxt[3] != turn:
+                break
+            tol = 1e-3 * max(1.0, r)
+            if math.hypot(nxt[0] - cx, nxt[1] - cy) > tol or abs(nxt[2] - r) > tol:
+                break
+            j += 1
+        run = range(i, j + 1)
+        flat = np.ptp(P[i:j + 1, 2]) <= 1e-3
+        if j - i + 1 >= ARC_MIN_POINTS and flat and not any(q in frozen for q in run):
+            arcs.append((i, j, cx, cy, r, turn))
+            k = j + 1
+        else:
+            k += 1
+    return arcs
+
+
+def _arc_points(P: np.ndarray, arc, tol_m: float) -> list[np.ndarray]:
+    """Circumscribed vertices (excluding the arc's end points) replacing the arc's interior."""
+    i, j, cx, cy, r, turn = arc
+    a0 = math.atan2(P[i, 1] - cy, P[i, 0] - cx)
+    a1 = math.atan2(P[j, 1] - cy, P[j, 0] - cx)
+    # swept angle along the run (sum of the pieces, so arcs over 180 degrees work)
+    sweep = 0.0
+    for k in range(i, j):
+        b0 = math.atan2(P[k, 1] - cy, P[k, 0] - cx)
+        b1 = math.atan2(P[k + 1, 1] - cy, P[k + 1, 0] - cx)
+        sweep += (b1 - b0 + math.pi) % (2 * math.pi) - math.pi
+    del a1
+    d_max = 2.0 * math.acos(1.0 / (1.0 + tol_m / r)) if r > 0 else math.pi / 2
+    d_max = min(d_max, math.pi / 2)
+    m = max(1, math.ceil(abs(sweep) / d_max - 1e-9))
+    D = sweep / m
+    R = r / math.cos(D / 2)
+    z = float(P[i, 2])
+    return [np.array([cx + R * math.cos(a0 + (k + 0.5) * D), cy + R * math.sin(a0 + (k + 0.5) * D), z])
+            for k in range(m)]
+
+
+def _leg_stats(legs_v: np.ndarray, legs_L: np.ndarray, lo: int, hi: int):
+    """(commanded speed, min, max) over input legs lo..hi-1: length-weighted harmonic mean (the
+    time-true average ground speed); nan when no leg has a speed."""
+    v = legs_v[lo:hi]
+    L = legs_L[lo:hi]
+    ok = np.isfinite(v) & (v > 0) & (L > 1e-9)
+    if not ok.any():
+        return math.nan, math.nan, math.nan
+    vv, LL = v[ok], L[ok]
+    return float(LL.sum() / (LL / vv).sum()), float(vv.min()), float(vv.max())
+
+
+def simplify_chain(P: np.ndarray, leg_speed_mps: np.ndarray, radius_m: float, obstacles: Obstacles,
+                   required_m: dict[int, float], *, tol_m: float = 1.0, speed_tol_mps: float = 0.5,
+                   search_m: float | None = None) -> SimplifiedChain:
+    """Reduce a chain (K, 3) with per-leg planned ground speeds (K-1,) (see module docstring)."""
+    P = np.asarray(P, dtype=float)
+    v = np.asarray(leg_speed_mps, dtype=float)
+    L = np.hypot(*np.diff(P[:, :2], axis=0).T) if len(P) > 1 else np.zeros(0)
+    search = search_m if search_m is not None else obstacles.clearance_h_m + radius_m + 1.0
+    frozen: set[int] = set()
+    pushed: dict[int, np.ndarray] = {}
+    for _ in range(MAX_FIX_PASSES):
+        chain = _reduce(P, v, L, frozen, pushed, radius_m, obstacles, required_m, tol_m, speed_tol_mps, search)
+        bad = _violations(chain, radius_m, obstacles, required_m, search)
+        if not bad:
+            return chain
+        changed = False
+        for k in bad:
+            lo = chain.points[k - 1].span[0]
+            hi = chain.points[k + 1].span[1]
+            new = set(range(lo, hi + 1)) - frozen
+            if new:
+                frozen |= new
+                changed = True
+        if changed:
+            continue
+        # nothing left to un-merge: every violating corner is an original vertex -> push it out
+        for k in bad:
+            src = chain.points[k].src
+            if src is None:
+                continue
+            cur = pushed.get(src, P[src])
+            out = _push_out(chain.xyz, k, cur, radius_m, obstacles, required_m, search)
+            if out is not None:
+                pushed[src] = out
+                changed = True
+        if not changed:
+            return chain
+    return _reduce(P, v, L, frozen, pushed, radius_m, obstacles, required_m, tol_m, speed_tol_mps, search)
+
+
+def _reduce(P, v, L, frozen, pushed, radius_m, obstacles, required_m, tol_m, speed_tol, search) -> SimplifiedChain:
+    n = len(P)
+    Q = {k: pushed.get(k, P[k]) for k in range(n)}
+    # 1. arcs -> circumscribed vertices; each entry: (xyz, src, span, leg speed source range)
+    seq: list[tuple[np.ndarray, int | None, tuple[int, int]]] = []
+    arcs = {a[0]: a for a in find_arcs(P, frozen | set(pushed))}
+    k = 0
+    while k < n:
+        a = arcs.get(k)
+        if a is not None:
+            i, j = a[0], a[1]
+            spd, lo_v, hi_v = _leg_stats(v, L, i, j)
+            if not (np.isfinite(spd) and hi_v - lo_v > speed_tol):
+                seq.append((Q[i], i, (i, i)))
+                for pt in _arc_points(P, a, tol_m):
+                    seq.append((pt, None, (i, j)))
+                k = j
+                continue
+        seq.append((Q[k], k, (k, k)))
+        k += 1
+    # leg speed bookkeeping: input-leg range covered between consecutive seq entries
+    def in_range(e0, e1):
+        lo = e0[1] if e0[1] is not None else e0[2][0]
+        hi = e1[1] if e1[1] is not None else e1[2][1]
+        return lo, max(hi, lo)
+
+    # 2. greedy collinear merge
+    keep = [0]
+    a = 0
+    m = len(seq)
+    while a < m - 1:
+        best = a + 1
+        for b in range(a + 2, m):
+            if any(seq[q][1] is not None and seq[q][1] in frozen for q in range(a + 1, b)):
+                break
+            pa, pb = seq[a][0], seq[b][0]
+            if any(_point_seg_dist(seq[q][0], pa, pb) > tol_m for q in range(a + 1, b)):
+                break
+            lo, hi = in_range(seq[a], seq[b])
+            _, vmin, vmax = _leg_stats(v, L, lo, hi)
+            if np.isfinite(vmin) and vmax - vmin > speed_tol:
+                break
+            if not _piece_ok(pa, pb, obstacles, required_m, search):
+                break
+            best = b
+        keep.append(best)
+        a = best
+    pts = []
+    for idx in keep:
+        xyz, src, span = seq[idx]
+        pts.append(ChainPoint(np.asarray(xyz, float), src, span))
+    # spans of kept points grow to cover merged neighbours (for undoing merges)
+    spans = []
+    for t, idx in enumerate(keep):
+        lo = seq[keep[t - 1]][2][0] if t > 0 else seq[idx][2][0]
+        hi = seq[keep[t + 1]][2][1] if t + 1 < len(keep) else seq[idx][2][1]
+        spans.append((min(lo, pts[t].span[0]), max(hi, pts[t].span[1])))
+    pts = [ChainPoint(p.xyz, p.src, s) for p, s in zip(pts, spans)]
+    speeds, ranges = [], []
+    for t in range(len(keep) - 1):
+        lo, hi = in_range(seq[keep[t]], seq[keep[t + 1]])
+        spd, vmin, vmax = _leg_stats(v, L, lo, hi)
+        speeds.append(spd)
+        ranges.append((vmin, vmax))
+    return SimplifiedChain(tuple(pts), np.asarray(speeds, float), tuple(ranges))
+
+
+def _piece_ok(p0, p1, obstacles: Obstacles, required_m: dict[int, float], search: float) -> bool:
+    return obstacles.piece_ok(p0, p1, required_m, search)
+
+
+def _corner_path(xyz: np.ndarray, k: int, radius_m: float) -> np.ndarray:
+    """Flown path from the exit of corner k-1 to the entry of corner k+1 (around corner k)."""
+    lo, hi = max(0, k - 2), min(len(xyz), k + 3)
+    sub = xyz[lo:hi]
+    path = flown_polyline(sub, radius_m)
+    return path
+
+
+def _violations(chain: SimplifiedChain, radius_m, obstacles, required_m, search) -> list[int]:
+    """Interior corners whose fillet, or one of whose legs, comes too close to a building."""
+    xyz = chain.xyz
+    n = len(xyz)
+    bad: set[int] = set()
+    for k in range(n - 1):
+        if not _piece_ok(xyz[k], xyz[k + 1], obstacles, required_m, search):
+            bad.update(q for q in (k, k + 1) if 0 < q < n - 1)
+    for k in range(1, n - 1):
+        arc = fillet(xyz[k - 1], xyz[k], xyz[k + 1], radius_m)
+        if arc is None:
+            continue
+        if not all(_piece_ok(a, b, obstacles, required_m, search) for a, b in zip(arc[:-1], arc[1:])):
+            bad.add(k)
+    return sorted(bad)
+
+
+def _push_out(xyz: np.ndarray, k: int, cur: np.ndarray, radius_m, obstacles, required_m, search):
+    """Move corner k outward along its bisector until its fillet and both legs clear, or None."""
+    a, c = xyz[k - 1], xyz[k + 1]
+    u1 = cur - a
+    u2 = c - cur
+    n1, n2 = np.linalg.norm(u1[:2]), np.linalg.norm(u2[:2])
+    if n1 < 1e-6 or n2 < 1e-6:
+        return None
+    out_dir = np.zeros(3)
+    out_dir[:2] = u1[:2] / n1 - u2[:2] / n2    # points away from the inside of the turn
+    if np.linalg.norm(out_dir) < 1e-9:
+        return None
+    out_dir /= np.linalg.norm(out_dir)
+    for step in (0.1, 0.25, 0.5, 1.0, 2.0, 4.0):
+        cand = cur + step * radius_m * out_dir
+        trial = xyz.copy()
+        trial[k] = cand
+        path = _corner_path(trial, k, radius_m)
+        if all(_piece_ok(p, q, obstacles, required_m, search) for p, q in zip(path[:-1], path[1:])):
+            return cand
+    return None
