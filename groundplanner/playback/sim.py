@@ -44,6 +44,8 @@ from ..mission.items import Mission, MissionItem
 from ..scenario.model import Vehicle
 
 _EPS = 1e-9
+_G = 9.80665
+_FW_BANK_DEG = 45.0   # ArduPlane LIM_ROLL_CD default
 
 # Commands the simulator flies (everything else is an instantaneous no-op, noted if unknown).
 CMD_WAYPOINT = mavlink.MAV_CMD_NAV_WAYPOINT
@@ -266,9 +268,12 @@ class Simulator:
     AUTO at ``current_seq`` (0 unless ``set_current`` chose another item); ``step()`` advances time.
     ``surface_m(x, y)`` gives the height (m above the frame's ground) of the surface a landing
     stops on (default: flat ground at z = 0; the check passes pads and roofs).
-    ``battery`` defaults to ``vehicle.battery``; ``default_speed_mps`` (the autopilot's WPNAV_SPEED)
-    defaults to ``mission.cruise_speed_mps``; ``rtl_alt_m`` is the minimum return height of
-    NAV_RETURN_TO_LAUNCH (ArduPilot's RTL_ALT; None = return at the current height).
+    ``battery`` defaults to ``vehicle.battery``; ``default_speed_mps`` (the autopilot's WPNAV_SPEED,
+    flown until a DO_CHANGE_SPEED and by RTL) defaults to ``vehicle.cruise_speed_mps`` - not the
+    mission's ``cruise_speed_mps``, which (like a .plan's cruiseSpeed) is a ground station's
+    estimate and never reaches the vehicle; ``rtl_alt_m`` is the minimum return height of
+    NAV_RETURN_TO_LAUNCH (ArduPilot's RTL_ALT; None = return at the current height);
+    ``lateral_accel_mps2`` overrides the cornering acceleration limit (see ``_arc_speed``).
     """
 
     def __init__(
@@ -284,6 +289,7 @@ class Simulator:
         surface_m: Callable[[float, float], float] | None = None,
         default_speed_mps: float | None = None,
         rtl_alt_m: float | None = None,
+        lateral_accel_mps2: float | None = None,
     ) -> None:
         if not (dt_s > 0 and math.isfinite(dt_s)):
             raise InputError(f"dt_s must be > 0, got {dt_s}")
@@ -301,6 +307,9 @@ class Simulator:
         self._surface = surface_m if surface_m is not None else self._default_surface
         self._default_speed = default_speed_mps
         self.rtl_alt_m = rtl_alt_m
+        if lateral_accel_mps2 is not None and not lateral_accel_mps2 > 0:
+            raise InputError(f"lateral_accel_mps2 must be > 0, got {lateral_accel_mps2}")
+        self._lateral_accel = lateral_accel_mps2
         self._initial_payload = float(payload_kg)
         self._models: dict[float, object] = {}
         self.notes: list[Note] = []
@@ -480,10 +489,11 @@ class Simulator:
         self._task: _Task | None = None
         self._pending_arc: _Arc | None = None
         self._jump_counts: dict[int, int] = {}
-        speed = self._default_speed if self._default_speed is not None else self.mission.cruise_speed_mps
+        speed = self._default_speed if self._default_speed is not None else self.vehicle.cruise_speed_mps
         if not speed > 0:
-            speed = self.vehicle.cruise_speed_mps
-        self._v_h_cmd = min(float(speed), self.vehicle.max_speed_mps)
+            raise InputError(f"default speed must be > 0 m/s, got {speed}")
+        self._cruise_default = min(float(speed), self.vehicle.max_speed_mps)
+        self._v_h_cmd = self._cruise_default
         self._v_up = self.vehicle.climb_speed_mps
         self._v_down = self.vehicle.descent_speed_mps
 
@@ -532,6 +542,19 @@ class Simulator:
     def _accel(self) -> float:
         return self.vehicle.max_accel_mps2
 
+    def _arc_speed(self, r_m: float) -> float:
+        """Speed limit on a fillet of radius r_m: sqrt(a_lat r). Rotor-borne (a multirotor, or a
+        VTOL in multicopter state) a_lat = max_accel_mps2, as ArduCopter's WPNAV_ACCEL bounds the
+        cornering acceleration too; wing-borne (a VTOL after DO_VTOL_TRANSITION to FW)
+        a_lat = g tan 45 deg (ArduPlane's default roll limit), and never below the transition
+        speed: a plane widens the turn rather than slow below its wing-borne speed."""
+        if self._lateral_accel is not None:
+            return math.sqrt(self._lateral_accel * r_m)
+        if self.vtol_state == "fw" and self.vehicle.kind == "vtol":
+            return max(math.sqrt(_G * math.tan(math.radians(_FW_BANK_DEG)) * r_m),
+                       float(self.vehicle.transition_speed_mps))
+        return math.sqrt(self._accel() * r_m)
+
     def _air_limited_ground_speed(self, e_xy: np.ndarray, z: float) -> float:
         """Largest ground speed along unit horizontal direction e_xy with airspeed <= max."""
         w = self.wind.vector_mps(z)
@@ -558,7 +581,7 @@ class Simulator:
 
     def _piece_cap(self, piece) -> float:
         if isinstance(piece, _Arc):
-            lat = math.sqrt(self._accel() * piece.r)
+            lat = self._arc_speed(piece.r)
             return min(lat, self._dir_cap(piece.tangent(0.0), piece.point(0.0)[2]),
                        self._dir_cap(piece.tangent(piece.length), piece.point(piece.length)[2]))
         return self._dir_cap(piece.tangent(0.0), min(piece.p0[2], piece.p1[2]))
@@ -714,6 +737,10 @@ class Simulator:
                 # interrupted motion (set_current / resume): brake before the new leg
                 return self._run_brake(dt)
             arc, self._pending_arc = self._pending_arc, None
+            if it.command == CMD_RTL:
+                # ArduPilot's RTL flies at RTL_SPEED, by default WPNAV_SPEED: not the mission's
+                # last DO_CHANGE_SPEED, which may have been a slow approach
+                self._v_h_cmd = self._cruise_default
             self._task = self._build_task(self.current_seq, self._pos.copy(), arc)
             self._phase_k = 0
             self._start_phase()
@@ -752,7 +779,7 @@ class Simulator:
         a_max is reproduced exactly by the fixed-step integration."""
         a = self._accel()
         if isinstance(piece, _Arc):
-            cap = min(math.sqrt(a * piece.r), self._dir_cap(piece.tangent(s_in), z))
+            cap = min(self._arc_speed(piece.r), self._dir_cap(piece.tangent(s_in), z))
         else:
             cap = self._dir_cap(piece.tangent(s_in), z)
         adt = a * dt

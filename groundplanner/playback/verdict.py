@@ -67,7 +67,15 @@ class CheckResult:
     max_airspeed_mps: float
     completed: bool
     tol_m: float = DEFAULT_TOL_M
+    items_log: tuple[dict, ...] = ()
     playback: Playback | None = field(default=None, repr=False, compare=False)
+
+    def at_item(self, seq: int) -> dict | None:
+        """{seq, command, t_s, energy_j, soc} when item ``seq`` completed (first time), or None."""
+        for row in self.items_log:
+            if row["seq"] == seq:
+                return row
+        return None
 
     @property
     def go(self) -> bool:
@@ -93,6 +101,7 @@ class CheckResult:
             "legs": [dict(r) for r in self.legs],
             "violations": [dict(v) for v in self.violations],
             "point_of_no_return": self.point_of_no_return,
+            "items_log": [dict(r) for r in self.items_log],
         }
 
     def table(self) -> str:
@@ -380,6 +389,12 @@ def check(mission: Mission, scenario: Scenario, *, battery: Battery | None = Non
     if pnr is None:
         warnings.append("no return to launch keeps the reserve, even from the start")
     legs = leg_table(pb)
+    items_log = []
+    for t_s, seq in pb.reached:
+        k = min(int(np.searchsorted(pb.t_s, t_s - 1e-9)), len(pb.t_s) - 1)
+        items_log.append({"seq": int(seq), "command": command_name(mission.items[seq].command),
+                          "t_s": float(pb.t_s[k]), "energy_j": float(pb.energy_j[k]),
+                          "soc": float(pb.soc[k])})
     return CheckResult(
         verdict="GO" if not reasons else "NO-GO",
         reasons=tuple(reasons), warnings=tuple(dict.fromkeys(warnings)), legs=tuple(legs),
@@ -389,7 +404,7 @@ def check(mission: Mission, scenario: Scenario, *, battery: Battery | None = Non
         battery=bat, n_items=n_items,
         max_ground_speed_mps=float(pb.ground_speed_mps.max()),
         max_airspeed_mps=float(pb.airspeed_mps.max()),
-        completed=pb.completed, tol_m=tol_m, playback=pb,
+        completed=pb.completed, tol_m=tol_m, items_log=tuple(items_log), playback=pb,
     )
 
 

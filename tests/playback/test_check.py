@@ -1,0 +1,318 @@
+"""The pre-flight check: GO on a sound mission, NO-GO with the right reasons for too little
+battery, a waypoint inside a building, an altitude above the ceiling, too many items and too high
+a speed; a hand-written Mission Planner .waypoints judged like ours; the CLI's exit codes."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from groundplanner.cli import main
+from groundplanner.energy.wind import Wind
+from groundplanner.formats import read_mission, write_mission
+from groundplanner.playback import check, fly
+from groundplanner.playback.verdict import clearance_violations
+
+from .helpers import FRAME, M, delivery_mission, item, mission, scenario
+
+
+def test_go_on_a_sound_delivery(sc):
+    ms = delivery_mission(50.0)
+    res = check(ms, sc)
+    assert res.verdict == "GO", res.reasons
+    assert res.reasons == () and res.violations == ()
+    assert res.energy_j == pytest.approx(res.playback.energy_total_j)
+    assert res.reserve_margin_j == pytest.approx(res.budget_j - res.energy_j)
+    assert res.budget_j == pytest.approx(sc.vehicle.battery.budget_j)
+    assert 0 < res.soc_end < 1
+    # the per-leg table adds up to the totals
+    assert sum(r["energy_j"] for r in res.legs) == pytest.approx(res.energy_j, rel=1e-9)
+    assert sum(r["duration_s"] for r in res.legs) == pytest.approx(res.playback.t_s[-1], rel=1e-9)
+    assert res.legs[-1]["soc_end"] == pytest.approx(res.soc_end)
+    # the drop-off landing, release and the wait on the pad are in the flight
+    cmds = [r["command"] for r in res.legs]
+    assert cmds.count("NAV_LAND") == 2 and "NAV_DELAY" in cmds
+    d = res.to_dict()
+    assert json.loads(json.dumps(d))["verdict"] == "GO"
+    assert d["point_of_no_return"]["at_dropoff"] is True
+
+
+def test_no_go_when_the_battery_is_cut_below_need(sc):
+    ms = delivery_mission(50.0)
+    need_wh = check(ms, sc).energy_j / 3600.0
+    bat = sc.vehicle.battery
+    # capacity such that the budget (usable - reserve) is 10 % below the need
+    cap = 0.9 * need_wh / (bat.usable_fraction - bat.reserve_fraction)
+    res = check(ms, sc, battery=bat.replace(capacity_wh=cap))
+    assert res.verdict == "NO-GO"
+    assert len(res.reasons) == 1 and res.reasons[0].startswith("energy ")
+    assert "exceeds the budget" in res.reasons[0]
+    assert res.reserve_margin_j < 0
+    # and GO again with 10 % more than need
+    ok = check(ms, sc, battery=bat.replace(capacity_wh=1.1 * need_wh / (bat.usable_fraction - bat.reserve_fraction)))
+    assert ok.verdict == "GO"
+
+
+def test_point_of_no_return_moves_back_when_the_battery_shrinks(sc):
+    ms = delivery_mission(50.0)
+    full = check(ms, sc)
+    need = full.energy_j
+    bat = sc.vehicle.battery
+    frac = bat.usable_fraction - bat.reserve_fraction
+    small = check(ms, sc, battery=bat.replace(capacity_wh=0.8 * need / 3600.0 / frac))
+    p = small.point_of_no_return
+    assert p is not None and not p["at_dropoff"]
+    assert p["t_s"] < full.point_of_no_return["t_s"]
+    # at the point of no return, going back keeps the reserve; one step later it does not
+    assert p["energy_used_j"] + p["return_energy_j"] <= small.budget_j
+    # returning from there costs about what it took to get there (same track, still air)
+    assert p["return_energy_j"] == pytest.approx(p["energy_used_j"], rel=0.1)
+
+
+def test_no_go_when_a_waypoint_is_moved_into_a_building(sc):
+    ms = delivery_mission(30.0, via=((420.0, 0.0),))      # B1 covers 400..440 x -20..20, 40 m tall
+    res = check(ms, sc)
+    assert res.verdict == "NO-GO"
+    inside = [v for v in res.violations if v["kind"] == "inside building"]
+    assert {v["building_id"] for v in inside} == {"B1"}
+    assert any("inside building B1" in r for r in res.reasons)
+    v = inside[0]
+    assert 400 <= v["x_m"] <= 440 and v["z_m"] == pytest.approx(30.0, abs=0.01)
+    assert v["seq"] == 2 and v["command"] == "NAV_WAYPOINT"
+    assert 0 < v["t_s"] < res.duration_s
+    # the clearance band around it is reported too, as its own kind
+    assert any(v["kind"] == "clearance" and v["building_id"] == "B1" for v in res.violations)
+
+
+def test_clearance_band_and_tolerance():
+    """Clearance 5 m: passing 3 m beside B1's wall is NO-GO; 6 m is GO; with clearance 0 a path
+    exactly along the wall (tangent) is GO thanks to the stated tolerance."""
+    def at(y, clearance):
+        sc = scenario(clearance_m=clearance)
+        ms = mission([item(M.MAV_CMD_NAV_TAKEOFF, z=30), item(M.MAV_CMD_NAV_WAYPOINT, 0, y, 30),
+                      item(M.MAV_CMD_NAV_WAYPOINT, 800, y, 30), item(M.MAV_CMD_NAV_LAND, 800, y, 0)])
+        return check(ms, sc)
+    near = at(-23.0, 5.0)
+    assert near.verdict == "NO-GO"
+    assert [v["kind"] for v in near.violations] == ["clearance"]
+    assert near.violations[0]["worst_m"] == pytest.approx(2.0, abs=0.05)
+    assert at(-26.0, 5.0).verdict == "GO"
+    assert at(-20.0, 0.0).verdict == "GO"
+
+
+def test_no_go_when_an_altitude_exceeds_the_ceiling():
+    sc = scenario(ceiling_m=100.0)
+    ms = delivery_mission(110.0)
+    res = check(ms, sc)
+    assert res.verdict == "NO-GO"
+    kinds = {v["kind"] for v in res.violations}
+    assert kinds == {"ceiling"}
+    assert all("above the ceiling 100 m" in r for r in res.reasons)
+    assert max(v["z_m"] for v in res.violations) == pytest.approx(110.0, abs=0.01)
+
+
+def test_no_go_on_too_many_items_and_speed_above_limit(sc):
+    veh = replace(sc.vehicle, max_mission_items=5)
+    sc5 = replace(sc, order=replace(sc.order, vehicle=veh))
+    ms = delivery_mission(50.0)
+    res = check(ms, sc5)
+    assert any(r.startswith("too many items") for r in res.reasons)
+    fast = delivery_mission(50.0, speed_mps=sc.vehicle.max_speed_mps + 5)
+    res = check(fast, sc)
+    assert res.verdict == "NO-GO"
+    assert any("speed above the vehicle's limit" in r for r in res.reasons)
+    assert res.max_ground_speed_mps <= sc.vehicle.max_speed_mps + 1e-6
+
+
+def test_wind_costs_energy_and_is_priced_at_airspeed():
+    still = check(delivery_mission(50.0), scenario())
+    windy = check(delivery_mission(50.0), scenario(wind=Wind.steady(6.0, 90.0)))
+    assert still.verdict == windy.verdict == "GO"
+    # the round trip into and out of a 6 m/s wind costs more than in still air for this vehicle
+    assert windy.energy_j > still.energy_j
+    pb = windy.playback
+    w = Wind.steady(6.0, 90.0).vector_mps(0.0)
+    moving = pb.ground_speed_mps > 1
+    air = np.hypot(pb.vel_mps[moving, 0] - w[0], pb.vel_mps[moving, 1] - w[1])
+    assert np.allclose(pb.airspeed_mps[moving], air, atol=0.3)   # step means vs end-of-step
+
+
+def test_winch_delivery_releases_payload_and_costs_less_on_the_way_back():
+    sc = scenario(payload_kg=0.5, delivery="winch")
+    res = check(delivery_mission(50.0, release="winch"), sc)
+    assert res.verdict == "GO", res.reasons
+    pb = res.playback
+    assert pb.payload_kg[0] == 0.5 and pb.payload_kg[-1] == 0.0
+    cruise = np.abs(pb.ground_speed_mps - 10.0) < 1e-6
+    loaded = pb.power_w[cruise & (pb.payload_kg == 0.5)]
+    empty = pb.power_w[cruise & (pb.payload_kg == 0.0)]
+    assert len(loaded) > 100 and len(empty) > 100
+    assert empty.mean() < loaded.mean()
+    released = [n for n in pb.notes if n.kind == "release"]
+    assert len(released) == 1 and res.playback.mission.items[released[0].seq].command == M.MAV_CMD_DO_WINCH
+
+
+HAND_WAYPOINTS = """QGC WPL 110
+0\t1\t0\t16\t0\t0\t0\t0\t{hlat:.8f}\t{hlon:.8f}\t{halt:.6f}\t1
+1\t0\t3\t22\t0.000000\t0.000000\t0.000000\t0.000000\t0.000000\t0.000000\t50.000000\t1
+2\t0\t3\t178\t1.000000\t10.000000\t-1.000000\t0.000000\t0.000000\t0.000000\t0.000000\t1
+3\t0\t3\t16\t0.000000\t0.000000\t0.000000\t0.000000\t{alat:.8f}\t{alon:.8f}\t{z:.6f}\t1
+4\t0\t3\t21\t0.000000\t0.000000\t0.000000\t0.000000\t{blat:.8f}\t{blon:.8f}\t0.000000\t1
+5\t0\t3\t211\t1.000000\t0.000000\t0.000000\t0.000000\t0.000000\t0.000000\t0.000000\t1
+6\t0\t3\t22\t0.000000\t0.000000\t0.000000\t0.000000\t0.000000\t0.000000\t50.000000\t1
+7\t0\t3\t20\t0.000000\t0.000000\t0.000000\t0.000000\t0.000000\t0.000000\t0.000000\t1
+"""
+
+
+def _hand_file(tmp_path, z=50.0, via=(420.0, -60.0)):
+    hlat, hlon = FRAME.to_wgs84(0.0, 0.0)
+    alat, alon = FRAME.to_wgs84(*via)
+    blat, blon = FRAME.to_wgs84(1000.0, 0.0)
+    text = HAND_WAYPOINTS.format(hlat=hlat, hlon=hlon, halt=FRAME.ground_elevation_m, alat=alat, alon=alon,
+                                 blat=blat, blon=blon, z=z)
+    p = tmp_path / "hand.waypoints"
+    p.write_bytes(text.replace("\n", "\r\n").encode())     # Mission Planner writes CRLF
+    return p
+
+
+def test_hand_written_mission_planner_file_is_checked_like_ours(tmp_path, sc):
+    """The same flight written by hand in QGC WPL 110 (tab-separated, CRLF, home as row 0) and
+    built by us from MissionItems: identical verdict, energy and duration."""
+    hand = read_mission(_hand_file(tmp_path))
+    ours = mission([item(M.MAV_CMD_NAV_TAKEOFF, z=50), item(M.MAV_CMD_DO_CHANGE_SPEED, param1=1, param2=10, param3=-1),
+                    item(M.MAV_CMD_NAV_WAYPOINT, 420.0, -60.0, 50), item(M.MAV_CMD_NAV_LAND, 1000, 0, 0),
+                    item(M.MAV_CMD_DO_GRIPPER, param1=1, param2=0), item(M.MAV_CMD_NAV_TAKEOFF, z=50),
+                    item(M.MAV_CMD_NAV_RETURN_TO_LAUNCH)])
+    a, b = check(hand, sc), check(ours, sc)
+    assert a.verdict == b.verdict == "GO"
+    assert a.energy_j == pytest.approx(b.energy_j, rel=1e-6)
+    assert a.duration_s == pytest.approx(b.duration_s, rel=1e-6)
+    assert [r["command"] for r in a.legs] == [r["command"] for r in b.legs]
+    # ends at home, on the ground, after the RTL
+    assert np.allclose(a.playback.pos_m[-1], [0, 0, 0], atol=0.02)
+    # and our own writer's file reads back to the same judgement
+    p = tmp_path / "ours.waypoints"
+    write_mission(ours, p)
+    assert check(read_mission(p), sc).energy_j == pytest.approx(b.energy_j, rel=1e-6)
+
+
+def test_violations_carry_time_item_and_building(sc):
+    ms = delivery_mission(20.0, via=((420.0, 0.0),))
+    pb = fly(ms, sc)
+    v = clearance_violations(pb, sc)
+    ids = {x["building_id"] for x in v if x["kind"] == "inside building"}
+    assert ids == {"B1"}
+    for x in v:
+        assert x["t_start_s"] <= x["t_s"] <= x["t_end_s"]
+        assert 0 <= x["seq"] < len(ms.items)
+
+
+# ----------------------------------------------------------------------------- CLI
+
+
+def _order_files(tmp_path, *, ceiling=120.0):
+    """The synthetic scenario as an order TOML + buildings GeoJSON (local metres) for the CLI."""
+    import shapely
+
+    sc = scenario()
+    feats = []
+    for b in sc.buildings:
+        ring = [[float(x), float(y)] for x, y in shapely.get_coordinates(b.footprint.exterior)]
+        feats.append({"type": "Feature", "id": b.id, "properties": {"height": b.height_m},
+                      "geometry": {"type": "Polygon", "coordinates": [ring]}})
+    (tmp_path / "buildings.geojson").write_text(json.dumps({"type": "FeatureCollection", "features": feats}))
+    (tmp_path / "order.toml").write_text(f"""
+id = "cli-test"
+vehicle = "wu2025-multirotor"
+buildings = "buildings.geojson"
+buildings_crs = "local"
+ceiling_m = {ceiling!r}
+
+[origin]
+lat = {FRAME.lat0_deg!r}
+lon = {FRAME.lon0_deg!r}
+ground_elevation_m = {FRAME.ground_elevation_m!r}
+
+[pickup]
+x_m = 0.0
+y_m = 0.0
+
+[dropoff]
+x_m = 1000.0
+y_m = 0.0
+
+[flight_area]
+rectangle = [[-200.0, -400.0], [1200.0, 400.0]]
+
+[clearance]
+horizontal_m = 5.0
+vertical_m = 5.0
+""")
+    return tmp_path / "order.toml"
+
+
+@pytest.fixture
+def order_toml(tmp_path):
+    try:
+        p = _order_files(tmp_path)
+        from groundplanner.scenario import load_order
+        load_order(p)
+    except Exception as err:  # the order schema is the foundation's: show why if it moved
+        pytest.fail(f"synthetic order file not accepted by load_order: {err}")
+    return p
+
+
+def test_cli_exit_codes(tmp_path, order_toml):
+    runner = CliRunner()
+    good = _hand_file(tmp_path)
+    r = runner.invoke(main, ["check", str(good), "--order", str(order_toml)])
+    assert r.exit_code == 0, r.output
+    assert "verdict: GO" in r.output and "NAV_RETURN_TO_LAUNCH" in r.output
+    # battery cut below need -> NO-GO, exit 1, the reason printed
+    r = runner.invoke(main, ["check", str(good), "--order", str(order_toml), "--battery-wh", "1"])
+    assert r.exit_code == 1
+    assert "verdict: NO-GO" in r.output and "exceeds the budget" in r.output
+    # a waypoint moved into building B1 -> exit 1
+    bad = _hand_file(tmp_path, z=30.0, via=(420.0, 0.0))
+    r = runner.invoke(main, ["check", str(bad), "--order", str(order_toml)])
+    assert r.exit_code == 1 and "inside building B1" in r.output
+    # above the ceiling -> exit 1
+    high = _hand_file(tmp_path, z=150.0)
+    r = runner.invoke(main, ["check", str(high), "--order", str(order_toml)])
+    assert r.exit_code == 1 and "above the ceiling 120 m" in r.output
+    # bad input -> exit 2
+    assert runner.invoke(main, ["check", str(tmp_path / "missing.waypoints"), "--order", str(order_toml)]).exit_code == 2
+    assert runner.invoke(main, ["check", str(good)]).exit_code == 2                # no scenario
+    assert runner.invoke(main, ["check", str(good), "--order", str(order_toml), "--reserve", "1.5"]).exit_code == 2
+    (tmp_path / "junk.waypoints").write_text("QGC WPL 110\n1\t2\n")
+    assert runner.invoke(main, ["check", str(tmp_path / "junk.waypoints"), "--order", str(order_toml)]).exit_code == 2
+
+
+def test_cli_json_and_reserve(tmp_path, order_toml):
+    runner = CliRunner()
+    good = _hand_file(tmp_path)
+    r = runner.invoke(main, ["check", str(good), "--order", str(order_toml), "--json", "--reserve", "0.3"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.output)
+    assert d["verdict"] == "GO" and d["battery"]["reserve_fraction"] == 0.3
+    assert d["legs"] and d["energy_j"] > 0 and d["point_of_no_return"] is not None
+
+
+def test_cli_simulate_writes_csv_and_png(tmp_path, order_toml):
+    runner = CliRunner()
+    good = _hand_file(tmp_path)
+    out, png = tmp_path / "pb.csv", tmp_path / "pb.png"
+    r = runner.invoke(main, ["simulate", str(good), "--order", str(order_toml), "-o", str(out), "--plot", str(png)])
+    assert r.exit_code == 0, r.output
+    rows = out.read_text().splitlines()
+    header = rows[0].split(",")
+    assert header[:4] == ["t_s", "x_m", "y_m", "z_m"] and "soc" in header and "lat_deg" in header
+    data = np.loadtxt(out, delimiter=",", skiprows=1, usecols=range(len(header) - 1))
+    t, e = data[:, 0], data[:, header.index("energy_j")]
+    assert np.all(np.diff(t) > 0) and np.all(np.diff(e) >= -1e-6)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not list(tmp_path.glob(".*.tmp"))
