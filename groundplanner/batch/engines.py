@@ -71,6 +71,8 @@ def run_pool(scenes: Sequence[Scene], chunks: Sequence[Sequence[OrderJob]], opti
     """A local ProcessPoolExecutor of ``workers`` processes."""
     if workers < 1:
         raise InputError(f"workers must be >= 1, got {workers}", where="--workers")
+    if not chunks:
+        return
     ex = ProcessPoolExecutor(max_workers=min(workers, max(1, len(chunks))), mp_context=_mp_context(),
                              initializer=init_pool_worker, initargs=(tuple(scenes),))
     futs = {ex.submit(pool_chunk, c, options): c for c in chunks}
@@ -85,12 +87,12 @@ def run_pool(scenes: Sequence[Scene], chunks: Sequence[Sequence[OrderJob]], opti
         finished = True
     finally:
         if not finished:
-            for f in futs:
-                f.cancel()
-            # The workers ignore SIGINT; stop them now rather than after their current chunk.
-            for p in list(getattr(ex, "_processes", {}).values()):
+            # The workers ignore SIGINT; stop them now rather than after their current chunk. The
+            # pool then fails the pending futures itself (cancelling them first races with that
+            # in CPython 3.11's management thread: InvalidStateError).
+            for p in list((getattr(ex, "_processes", None) or {}).values()):
                 p.terminate()
-        ex.shutdown(wait=finished, cancel_futures=True)
+        ex.shutdown(wait=True)
 
 
 def run_dask(scenes: Sequence[Scene], chunks: Sequence[Sequence[OrderJob]], options: BatchOptions, *,

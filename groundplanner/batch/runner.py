@@ -115,7 +115,7 @@ def run_batch(orders: OrderSet, out_dir: str | Path, options: BatchOptions | Non
     if engine == "serial":
         gen = engines.run_serial(orders.scenes, chunks, options)
     elif engine == "pool":
-        gen = engines.run_pool(orders.scenes, chunks, options, workers=n_workers) if chunks else iter(())
+        gen = engines.run_pool(orders.scenes, chunks, options, workers=n_workers)
     else:
         gen = engines.run_dask(orders.scenes, chunks, options, client=client)
     interrupted = False
