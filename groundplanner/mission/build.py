@@ -19,8 +19,9 @@ degE7 through scenario.frame) for each flight between two stops of the route:
              and back to fixed wing after;
     "drop":  NAV_WAYPOINT at the hover point, DO_GRIPPER(release), NAV_LOITER_TIME(hover_s);
 * the return leg, if the route has one, as above; the mission ends with NAV_LAND (NAV_VTOL_LAND)
-  on the pad where the route ends, or NAV_RETURN_TO_LAUNCH when ``end_with_rtl`` is set (the vehicle
-  is then above home already, so RTL only descends) or when a hover delivery has no return leg.
+  on the pad where the route ends - for a one-way hover delivery, the drop-off pad below the
+  hover point - or with NAV_RETURN_TO_LAUNCH instead when ``end_with_rtl`` is set (the vehicle is
+  then above home, or the autopilot's RTL/rally behaviour decides the way back).
 
 Home is the pickup pad: lat/lon from the frame (rounded to degE7 so every format agrees), altitude
 AMSL = frame.ground_elevation_m + pickup.height_m.
@@ -271,8 +272,13 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
                 b.add(C.DO_GRIPPER, params=(1, C.GRIPPER_ACTION_RELEASE, 0, 0), src=z)
                 b.add(C.NAV_LOITER_TIME, xyz=hover, params=(float(o.delivery.hover_s), 0, 0, 0), src=z)
             if z == n - 1:
-                log.warning("hover delivery without a return leg: the mission ends with NAV_RETURN_TO_LAUNCH")
-                b.add(C.NAV_RETURN_TO_LAUNCH, src=z)
+                # one-way hover delivery: land on the drop-off pad below (an RTL would fly an
+                # unplanned straight line home), or RTL if asked to
+                if end_with_rtl:
+                    b.add(C.NAV_RETURN_TO_LAUNCH, src=z)
+                else:
+                    pad = o.dropoff
+                    b.add(C.NAV_VTOL_LAND if vtol else C.NAV_LAND, xyz=(pad.x_m, pad.y_m, pad.height_m), src=z)
 
     # home, fence, rally
     pk = o.pickup

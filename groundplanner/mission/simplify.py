@@ -182,7 +182,7 @@ def _reduce(P, v, L, frozen, pushed, radius_m, obstacles, required_m, tol_m, spe
     Q = {k: pushed.get(k, P[k]) for k in range(n)}
     # 1. arcs -> circumscribed vertices; each entry: (xyz, src, span, leg speed source range)
     seq: list[tuple[np.ndarray, int | None, tuple[int, int]]] = []
-    arcs = {a[0]: a for a in find_arcs(P, frozen | set(pushed))}
+    arcs = {a[0]: a for a in find_arcs(P, frozen | set(pushed))} if tol_m > 1e-6 else {}
     k = 0
     while k < n:
         a = arcs.get(k)

@@ -11,7 +11,7 @@ from groundplanner.formats import (
 )
 from groundplanner.mission.items import Mission
 
-from mission_strategies import COMMANDS, missions
+from .mission_strategies import COMMANDS, missions
 
 SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 

@@ -23,8 +23,8 @@ from pymavlink import mavwp
 from groundplanner.formats import write_mission
 from groundplanner.mission.items import MAV_FRAME_GLOBAL, MAV_FRAME_GLOBAL_RELATIVE_ALT, Mission
 
-from mavsdk_peer import mission_raw_peer
-from mission_strategies import missions
+from .mavsdk_peer import mission_raw_peer
+from .mission_strategies import missions
 
 ALT_TOL_M = 0.01
 
@@ -120,3 +120,37 @@ def test_mavsdk_reads_generated_missions(mission_raw, tmp_path, m):
 @given(m=missions(with_fence_rally=False))
 def test_mavwp_reads_generated_missions(tmp_path, m):
     check_mavwp_reads(m, tmp_path)
+
+
+@pytest.mark.parametrize("kind, action", [("multirotor", "land"), ("vtol", "winch"), ("multirotor", "drop")])
+def test_third_party_readers_on_built_missions(mission_raw, tmp_path, kind, action):
+    """Missions as build_mission makes them (every command it emits, fence polygons and a circle,
+    rally points) read identically by MAVSDK and mavwp."""
+    from groundplanner.mission import build_mission
+    from groundplanner.mission import commands as C
+
+    from ..mission.scenarios import outbound_xy, route_from_xy, scenario
+
+    sc = scenario(kind=kind, action=action)
+    r = route_from_xy(outbound_xy(), ret=True, end_z=0.0 if action == "land" else 10.0)
+    m = build_mission(r, sc)
+    assert any(it.command == C.FENCE_CIRCLE_EXCLUSION for it in m.fence)
+    assert any(it.command == C.FENCE_POLYGON_VERTEX_EXCLUSION for it in m.fence) and len(m.rally) == 2
+    check_mavsdk_reads(mission_raw, m, tmp_path)
+    check_mavwp_reads(m, tmp_path)
+
+
+def test_comparison_detects_a_wrong_file(mission_raw, tmp_path):
+    """The comparison is not vacuous: a file one item off is caught."""
+    from groundplanner.mission import build_mission
+
+    from ..mission.scenarios import outbound_xy, route_from_xy, scenario
+
+    m = build_mission(route_from_xy(outbound_xy()), scenario())
+    shifted = replace(m, items=tuple(replace(it, x=it.x + 1) if k == 3 else it for k, it in enumerate(m.items)))
+    write_mission(shifted, tmp_path / "m.waypoints")
+    data = mission_raw.import_mission_planner_mission(str(tmp_path / "m.waypoints"))
+    items = _strip_home(list(data.mission_items), m)
+    with pytest.raises(AssertionError):
+        for ours, theirs in zip(m.items, items):
+            _same(ours, theirs, "item")

@@ -1,0 +1,193 @@
+"""build_mission: item sequence per vehicle kind and delivery action, speed commands, fence,
+rally, item limit, argument checks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from shapely.geometry import box
+
+from groundplanner.errors import InfeasibleError, InputError
+from groundplanner.mission import build_mission
+from groundplanner.mission import commands as C
+from groundplanner.scenario.model import NoFlyZone
+
+from .scenarios import GROUND_M, outbound_xy, route_from_xy, scenario
+
+
+def cmds(m):
+    return [it.command for it in m.items]
+
+
+def test_multirotor_land_delivery_with_return():
+    sc = scenario(pickup_height_m=3.0)
+    r = route_from_xy(outbound_xy(), ret=True, pad_z=3.0)
+    m = build_mission(r, sc)
+    c = cmds(m)
+    assert c[0] == C.NAV_TAKEOFF and c[1] == C.DO_CHANGE_SPEED
+    i_land = c.index(C.NAV_LAND)
+    assert c[i_land:i_land + 4] == [C.NAV_LAND, C.DO_GRIPPER, C.NAV_DELAY, C.NAV_TAKEOFF]
+    assert c[-1] == C.NAV_LAND and c.count(C.NAV_LAND) == 2
+    assert m.items[i_land + 2].param1 == 15.0                     # NAV_DELAY = the order's hover_s
+    assert m.items[i_land + 1].param2 == C.GRIPPER_ACTION_RELEASE
+    # home = pickup pad, AMSL = ground + pad height; items relative to home
+    lat, lon = sc.frame.to_wgs84(0.0, 0.0)
+    assert m.home_lat_deg == pytest.approx(lat, abs=1e-7) and m.home_lon_deg == pytest.approx(lon, abs=1e-7)
+    assert m.home_alt_m == pytest.approx(GROUND_M + 3.0)
+    assert m.items[0].z == pytest.approx(27.0)                    # climb top 30 m AGL - 3 m pad
+    assert m.items[i_land].z == pytest.approx(-3.0)               # drop-off on the ground
+    assert all(it.frame == 3 and it.mission_type == 0 for it in m.items)
+    assert [it.seq for it in m.items] == list(range(len(m.items)))
+    wp = [it for it in m.items if it.command == C.NAV_WAYPOINT]
+    assert wp and all(it.param2 == sc.vehicle.acceptance_radius_m for it in wp)
+    # positions are where the route says (mapping in meta)
+    for it, v in zip(m.items, m.meta["item_route_vertex"]):
+        if it.command == C.NAV_WAYPOINT and v is not None:
+            x, y = sc.frame.to_local(it.lat_deg, it.lon_deg)
+            assert np.hypot(x - r.points_m[v, 0], y - r.points_m[v, 1]) < 0.02
+
+
+def test_vtol_takeoff_transition_and_vtol_land():
+    sc = scenario(kind="vtol")
+    m = build_mission(route_from_xy(outbound_xy(), ret=True), sc)
+    c = cmds(m)
+    assert c[:2] == [C.NAV_VTOL_TAKEOFF, C.DO_VTOL_TRANSITION]
+    assert m.items[1].param1 == C.MAV_VTOL_STATE_FW
+    assert C.NAV_TAKEOFF not in c and C.NAV_LAND not in c
+    assert c.count(C.NAV_VTOL_LAND) == 2 and c.count(C.NAV_VTOL_TAKEOFF) == 2
+    assert m.mav_type == 20
+
+
+@pytest.mark.parametrize("action", ["winch", "drop"])
+def test_hover_delivery(action):
+    sc = scenario(action=action, hover_s=12.0)
+    r = route_from_xy(outbound_xy(), ret=True, end_z=10.0)
+    m = build_mission(r, sc)
+    c = cmds(m)
+    k = c.index(C.NAV_LOITER_TIME)
+    hover = m.items[k]
+    assert hover.param1 == 12.0 and hover.z == pytest.approx(10.0)
+    assert c[k - 1] == (C.DO_WINCH if action == "winch" else C.DO_GRIPPER)
+    assert c[k - 2] == C.NAV_WAYPOINT and m.items[k - 2].x == hover.x and m.items[k - 2].y == hover.y
+    if action == "winch":
+        assert m.items[k - 1].param3 == 10.0 and m.items[k + 1].command == C.DO_WINCH
+        assert m.items[k + 1].param3 == -10.0
+    assert c.count(C.NAV_TAKEOFF) == 1 and c.count(C.NAV_LAND) == 1 and c[-1] == C.NAV_LAND
+
+
+def test_one_way_hover_ends_landing_on_the_dropoff_or_rtl():
+    sc = scenario(action="winch")
+    r = route_from_xy(outbound_xy(), end_z=10.0)
+    m = build_mission(r, sc)
+    assert cmds(m)[-2:] == [C.DO_WINCH, C.NAV_LAND]
+    x, y = sc.frame.to_local(m.items[-1].lat_deg, m.items[-1].lon_deg)
+    assert np.hypot(x - 200.0, y) < 0.02
+    m2 = build_mission(r, sc, end_with_rtl=True)
+    assert cmds(m2)[-1] == C.NAV_RETURN_TO_LAUNCH
+
+
+def _speed_in_force(m):
+    """{item index of each NAV_WAYPOINT: commanded ground speed on the leg into it}."""
+    out, v = {}, None
+    for k, it in enumerate(m.items):
+        if it.command == C.DO_CHANGE_SPEED:
+            assert it.param1 == C.SPEED_TYPE_GROUNDSPEED
+            v = it.param2
+        elif it.command == C.NAV_WAYPOINT:
+            out[k] = v
+    return out
+
+
+def test_speed_commands_follow_the_planned_profile():
+    """A straight line with a speed profile: each planned leg flown within the tolerance."""
+    xy = np.column_stack([np.linspace(0, 400, 41), np.zeros(41)])
+    xy[:, 1] = -100.0                      # away from the buildings
+    xy[0] = (0, 0)
+    speeds = np.concatenate([np.linspace(4, 16, 20), np.full(10, 16.0), np.linspace(16, 6, 10)])
+    sc = scenario()
+    r = route_from_xy(xy, speeds=speeds)
+    tol = 0.5
+    m = build_mission(r, sc, speed_tolerance_mps=tol)
+    vmap = m.meta["item_route_vertex"]
+    force = _speed_in_force(m)
+    # every route leg between consecutive waypoints is flown at a speed within tol of the plan
+    wp_items = sorted(force)
+    P, T = r.points_m, r.time_s
+    prev_vertex = 1
+    checked = 0
+    for k in wp_items:
+        v_end = vmap[k]
+        for i in range(prev_vertex, v_end):
+            planned = np.hypot(*(P[i + 1, :2] - P[i, :2])) / (T[i + 1] - T[i])
+            assert abs(force[k] - planned) <= tol + 1e-9, (i, force[k], planned)
+            checked += 1
+        prev_vertex = v_end
+    assert checked >= 35
+    n_speed = cmds(m).count(C.DO_CHANGE_SPEED)
+    assert 10 <= n_speed <= 40
+    # a looser tolerance needs fewer speed commands
+    assert cmds(build_mission(r, sc, speed_tolerance_mps=2.0)).count(C.DO_CHANGE_SPEED) < n_speed
+
+
+def test_constant_speed_gives_one_speed_command_per_flight():
+    m = build_mission(route_from_xy(outbound_xy(), ret=True), scenario())
+    assert cmds(m).count(C.DO_CHANGE_SPEED) == 2
+    assert all(it.param2 == pytest.approx(10.0) for it in m.items if it.command == C.DO_CHANGE_SPEED)
+
+
+def test_fence_and_rally():
+    nfz = NoFlyZone("school", box(300, -150, 350, -100), 0.0, 120.0)
+    sc = scenario(no_fly=(nfz,))
+    m = build_mission(route_from_xy(outbound_xy(), ret=True), sc)
+    f = m.fence
+    # inclusion polygon = flight area (4 corners), first
+    inc = [it for it in f if it.command == C.FENCE_POLYGON_VERTEX_INCLUSION]
+    assert len(inc) == 4 and f[:4] == tuple(inc) and all(it.param1 == 4 for it in inc)
+    area = [sc.frame.to_local(it.lat_deg, it.lon_deg) for it in inc]
+    assert box(-100, -200, 500, 500).equals_exact(box(*np.min(area, 0), *np.max(area, 0)), 0.05)
+    exc = [it for it in f if it.command == C.FENCE_POLYGON_VERTEX_EXCLUSION]
+    circles = [it for it in f if it.command == C.FENCE_CIRCLE_EXCLUSION]
+    assert m.meta["avoided_buildings"] == ["tall", "tower"]     # low is overflown, far is far
+    assert len(exc) == 4 + 4                                     # tall's box + the no-fly zone
+    assert len(circles) == 1 and circles[0].param1 == 8.0
+    cx, cy = sc.frame.to_local(circles[0].lat_deg, circles[0].lon_deg)
+    assert np.hypot(cx - 150, cy - 30) < 0.02
+    assert f[-1].command == C.FENCE_CIRCLE_EXCLUSION            # circles after polygons (canonical)
+    assert all(it.frame == 0 and it.mission_type == 1 for it in f)
+    assert m.meta["fenced_no_fly"] == ["school"]
+    # rally: pickup and drop-off pads at the cruise height
+    assert len(m.rally) == 2 and all(it.command == C.NAV_RALLY_POINT and it.z == 30.0 for it in m.rally)
+    pads = [sc.frame.to_local(it.lat_deg, it.lon_deg) for it in m.rally]
+    assert np.allclose(pads, [(0, 0), (200, 0)], atol=0.02)
+
+
+def test_item_limit_refused_with_clear_error():
+    sc = scenario()
+    r = route_from_xy(outbound_xy(), ret=True)
+    n = len(build_mission(r, sc).items) + 1
+    assert len(build_mission(r, sc, max_items=n).items) + 1 == n
+    with pytest.raises(InfeasibleError, match=rf"needs {n} items .* at most {n - 1}"):
+        build_mission(r, sc, max_items=n - 1)
+    from .scenarios import with_vehicle
+    with pytest.raises(InfeasibleError, match="at most 5"):
+        build_mission(r, with_vehicle(sc, max_mission_items=5))
+
+
+@pytest.mark.parametrize("kw, where", [
+    (dict(max_items=1), "--max-items"), (dict(max_items=2.5), "--max-items"),
+    (dict(speed_tolerance_mps=0), "--speed-tolerance"), (dict(speed_tolerance_mps=float("nan")), "--speed-tolerance"),
+    (dict(simplify_tolerance_m=-1), "--simplify-tolerance"),
+])
+def test_bad_arguments_are_input_errors(kw, where):
+    with pytest.raises(InputError, match=where):
+        build_mission(route_from_xy(outbound_xy()), scenario(), **kw)
+
+
+def test_bad_routes_are_input_errors():
+    r = route_from_xy(outbound_xy())
+    from dataclasses import replace
+    with pytest.raises(InputError, match="start at the pickup"):
+        build_mission(replace(r, roles=("cruise",) + r.roles[1:]), scenario())
+    with pytest.raises(InputError, match="unknown delivery action"):
+        sc = scenario()
+        build_mission(r, sc.with_order(delivery=replace(sc.order.delivery, action="parachute")))
