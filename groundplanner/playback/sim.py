@@ -314,6 +314,10 @@ class Simulator:
         self._models: dict[float, object] = {}
         self.notes: list[Note] = []
         self.reached: list[int] = []
+        #: (t_s, seq, energy_j) at the exact moment each item completed (inside its step)
+        self.reached_log: list[tuple[float, int, float]] = []
+        #: (t_s, seq, energy_j) when a nav item's position was reached, before any hold there
+        self.arrived_log: list[tuple[float, int, float]] = []
         self._set_home(mission)
         self.mission = mission
         self._targets = self._resolve(mission)
@@ -413,6 +417,8 @@ class Simulator:
         self._targets = targets
         self.current_seq = 0
         self.reached = []
+        self.reached_log = []
+        self.arrived_log = []
         self._jump_counts.clear()
         self._task = None
         self._pending_arc = None
@@ -433,13 +439,14 @@ class Simulator:
             if self.mode == "auto":
                 remaining = self._advance_auto(remaining)
                 if self.mode == "done" and self.t_done_s is None:
-                    self.t_done_s = self._t + (dt - remaining)
+                    self.t_done_s = self._clock
             else:
                 remaining = self._advance_hold(remaining)
         else:  # pragma: no cover - only a pathological DO_JUMP loop gets here
             self._note("stuck", "too many item transitions in one step; holding")
             self.mode = "paused"
         self._t += dt
+        self._clock = self._t
         self._power = self._energy_step / dt if dt > 0 else self._power
         if dt > 0:
             self._airspeed = self._air_acc / dt
@@ -471,6 +478,7 @@ class Simulator:
 
     def _reset_vehicle(self) -> None:
         self._t = 0.0
+        self._clock = 0.0        # time inside the current step, advanced by every slice priced
         self._pos = self._home.copy()
         self._vel = np.zeros(3)
         self._v = 0.0            # speed along the current path
@@ -843,13 +851,16 @@ class Simulator:
             self.landed = True
         if ph.end_arc is not None and not ph.stop_at_end:
             self._pending_arc = ph.end_arc
+        task = self._task
+        if task is not None and not any(p.kind == "path" for p in task.phases[self._phase_k + 1:]):
+            self.arrived_log.append((self._clock, task.seq, self._energy))
         self._phase_k += 1
         self._start_phase()
 
     def _complete_task(self, dt: float) -> float:
         task = self._task
         self._task = None
-        self.reached.append(task.seq)
+        self._mark_reached(task.seq)
         if task.on_done == "landed":
             self.landed = True
             if self._next_nav_or_do(task.seq) is None:
@@ -917,7 +928,7 @@ class Simulator:
                 next_seq = index
         elif cmd not in _NOOP_COMMANDS:
             self._note("unsupported", f"{command_name(cmd)} is not simulated (treated as a no-op)")
-        self.reached.append(seq)
+        self._mark_reached(seq)
         self.current_seq = next_seq
         if self.current_seq >= len(self.mission.items):
             self._finish()
@@ -961,10 +972,15 @@ class Simulator:
         self._v = 0.0
         self._price(np.zeros(3), float(self._pos[2]), dt)
 
+    def _mark_reached(self, seq: int) -> None:
+        self.reached.append(seq)
+        self.reached_log.append((self._clock, seq, self._energy))
+
     def _price(self, vel: np.ndarray, z: float, dt: float) -> None:
         """Add the energy of flying ground velocity vel (3,) at height z for dt seconds."""
         if dt <= 0:
             return
+        self._clock += dt
         on_ground = (z <= self._surface_at(self._pos[0], self._pos[1]) + 1e-6
                      and float(np.linalg.norm(vel)) < 1e-9)
         if on_ground or not self.armed:

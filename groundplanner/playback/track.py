@@ -62,7 +62,9 @@ class Playback:
     completed: bool
     end_landed: bool
     duration_s: float
-    reached: tuple[tuple[float, int], ...] = ()   # (t_s, seq) as items completed
+    reached: tuple[tuple[float, int], ...] = ()   # (t_s, seq) as items completed (exact times)
+    reached_energy_j: tuple[float, ...] = ()       # energy used when each of ``reached`` completed
+    arrived: tuple[tuple[float, int, float], ...] = ()  # (t_s, seq, energy_j): nav item position reached
     notes: tuple[Note, ...] = ()
     stop_reason: str = ""
     meta: dict = field(default_factory=dict, compare=False)
@@ -156,8 +158,6 @@ def fly(mission: Mission, scenario: Scenario, *, dt_s: float = 0.1, battery: Bat
 
     rows = [sim.state]
     step_seq = [sim.current_seq]
-    reached_t: list[tuple[float, int]] = []
-    n_reached = 0
     stop_reason = ""
     t_done = None
     for _ in range(max_steps):
@@ -165,9 +165,6 @@ def fly(mission: Mission, scenario: Scenario, *, dt_s: float = 0.1, battery: Bat
         st = sim.step()
         rows.append(st)
         step_seq.append(seq0)
-        if len(sim.reached) > n_reached:
-            reached_t.extend((st.t_s, s) for s in sim.reached[n_reached:])
-            n_reached = len(sim.reached)
         if sim.done:
             t_done = sim.t_done_s
             break
@@ -201,7 +198,9 @@ def fly(mission: Mission, scenario: Scenario, *, dt_s: float = 0.1, battery: Bat
         completed=t_done is not None and not any(nt.kind == "stuck" for nt in sim.notes),
         end_landed=bool(last.landed),
         duration_s=float(t_done if t_done is not None else last.t_s),
-        reached=tuple(reached_t),
+        reached=tuple((t, s) for t, s, _ in sim.reached_log),
+        reached_energy_j=tuple(e for _, _, e in sim.reached_log),
+        arrived=tuple(sim.arrived_log),
         notes=tuple(sim.notes),
         stop_reason=stop_reason,
         meta={"samples": n},

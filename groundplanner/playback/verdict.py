@@ -71,7 +71,9 @@ class CheckResult:
     playback: Playback | None = field(default=None, repr=False, compare=False)
 
     def at_item(self, seq: int) -> dict | None:
-        """{seq, command, t_s, energy_j, soc} when item ``seq`` completed (first time), or None."""
+        """{seq, command, t_arrive_s, energy_arrive_j, t_s, energy_j, soc} of item ``seq`` (its
+        first completion): t_s / energy_j when it completed, *_arrive_* when the vehicle reached
+        its position (before a hold there: LOITER_TIME, a waypoint's hold time), or None."""
         for row in self.items_log:
             if row["seq"] == seq:
                 return row
@@ -389,12 +391,15 @@ def check(mission: Mission, scenario: Scenario, *, battery: Battery | None = Non
     if pnr is None:
         warnings.append("no return to launch keeps the reserve, even from the start")
     legs = leg_table(pb)
+    arrived = {}
+    for t_a, seq, e_a in pb.arrived:
+        arrived.setdefault(seq, (t_a, e_a))
     items_log = []
-    for t_s, seq in pb.reached:
-        k = min(int(np.searchsorted(pb.t_s, t_s - 1e-9)), len(pb.t_s) - 1)
+    for (t_s, seq), e_j in zip(pb.reached, pb.reached_energy_j):
+        t_a, e_a = arrived.get(seq, (t_s, e_j))
         items_log.append({"seq": int(seq), "command": command_name(mission.items[seq].command),
-                          "t_s": float(pb.t_s[k]), "energy_j": float(pb.energy_j[k]),
-                          "soc": float(pb.soc[k])})
+                          "t_arrive_s": float(t_a), "energy_arrive_j": float(e_a),
+                          "t_s": float(t_s), "energy_j": float(e_j), "soc": float(bat.soc(e_j))})
     return CheckResult(
         verdict="GO" if not reasons else "NO-GO",
         reasons=tuple(reasons), warnings=tuple(dict.fromkeys(warnings)), legs=tuple(legs),

@@ -316,3 +316,17 @@ def test_cli_simulate_writes_csv_and_png(tmp_path, order_toml):
     assert np.all(np.diff(t) > 0) and np.all(np.diff(e) >= -1e-6)
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not list(tmp_path.glob(".*.tmp"))
+
+
+def test_items_log_arrival_and_completion():
+    """A 10 s LOITER_TIME: arrival and completion 10 s apart, the hold priced at hover power."""
+    sc = scenario(payload_kg=0.5, delivery="winch")
+    res = check(delivery_mission(50.0, release="winch"), sc)
+    loiter = next(i for i, it in enumerate(res.playback.mission.items) if it.command == M.MAV_CMD_NAV_LOITER_TIME)
+    row = res.at_item(loiter)
+    assert row["t_s"] - row["t_arrive_s"] == pytest.approx(10.0, abs=1e-9)
+    p_hover = float(sc.vehicle.energy(0.0).power_w(0.0, 0.0, FRAME.ground_elevation_m + 50.0))
+    assert row["energy_j"] - row["energy_arrive_j"] == pytest.approx(10.0 * p_hover, rel=1e-9)
+    times = [r["t_s"] for r in res.items_log]
+    assert times == sorted(times) and res.items_log[-1]["t_s"] == pytest.approx(res.duration_s)
+    assert res.at_item(10_000) is None
