@@ -1,0 +1,98 @@
+"""Acceptance on the bundled missions with the real planners: li2022-urban (zones) - speed
+commands equal the planned speeds, the geofence holds every avoided building; wu2025-corridor
+(corridor) - the speed commands follow the optimised profile within 0.5 m/s."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from shapely.geometry import LineString, Polygon
+
+from groundplanner.formats import read_mission, write_mission
+from groundplanner.mission import build_mission
+from groundplanner.mission import commands as C
+from groundplanner.planners import get_planner
+from groundplanner.scenario import load_mission
+
+TOL = 0.5
+
+
+def _legs_in_force(m, route):
+    """[(route leg i, commanded speed in force, planned ground speed)] for the route legs between
+    consecutive waypoints. The legs before the first waypoint after a take-off are not counted:
+    the take-off column replaces them (the corridor's planned acceleration from rest close to
+    the ground is flown by the autopilot's own take-off and acceleration)."""
+    vmap = m.meta["item_route_vertex"]
+    P, T = route.points_m, route.time_s
+    out, v, prev = [], None, None
+    for k, it in enumerate(m.items):
+        if it.command in (C.NAV_TAKEOFF, C.NAV_VTOL_TAKEOFF):
+            v, prev = None, None
+        elif it.command == C.DO_CHANGE_SPEED:
+            v = it.param2
+        elif it.command in (C.NAV_WAYPOINT, C.NAV_LOITER_TIME) and vmap[k] is not None:
+            if prev is not None and v is not None and vmap[k] > prev:
+                for i in range(prev, vmap[k]):
+                    dt = T[i + 1] - T[i]
+                    L = float(np.hypot(*(P[i + 1, :2] - P[i, :2])))
+                    if dt > 1e-9 and L > 1.0:
+                        out.append((i, v, L / dt))
+            prev = vmap[k]
+    return out
+
+
+def test_li2022_urban_speeds_and_geofence(tmp_path):
+    sc = load_mission("li2022-urban")
+    route = get_planner(sc.order.planner).plan(sc)
+    m = build_mission(route, sc)
+    write_mission(m, tmp_path / "m.waypoints")
+    write_mission(m, tmp_path / "m.plan")
+    wp = read_mission(tmp_path / "m.waypoints")
+    speeds = [it.param2 for it in wp.items if it.command == C.DO_CHANGE_SPEED]
+    planned = {float(s) for s in route.speed_mps if s > 0}
+    assert speeds and all(min(abs(s - p) for p in planned) < 1e-6 for s in speeds)
+    legs = _legs_in_force(m, route)
+    assert len(legs) > 5 and all(abs(v - plan) <= TOL for _, v, plan in legs)
+    # the .plan geofence holds every avoided building as an exclusion polygon or circle
+    plan = read_mission(tmp_path / "m.plan")
+    assert plan.fence == m.fence
+    assert m.meta["avoided_buildings"]
+    polys, circles, i = [], [], 0
+    while i < len(plan.fence):
+        it = plan.fence[i]
+        if it.command == C.FENCE_POLYGON_VERTEX_EXCLUSION:
+            n = int(it.param1)
+            polys.append(Polygon([sc.frame.to_local(g.lat_deg, g.lon_deg) for g in plan.fence[i:i + n]]))
+            i += n
+            continue
+        if it.command == C.FENCE_CIRCLE_EXCLUSION:
+            circles.append((*sc.frame.to_local(it.lat_deg, it.lon_deg), it.param1))
+        i += 1 if it.command != C.FENCE_POLYGON_VERTEX_INCLUSION else int(it.param1)
+    by_id = {b.id: b for b in sc.buildings}
+    for bid in m.meta["avoided_buildings"]:
+        b = by_id[bid]
+        if b.circle is not None:
+            assert any(np.hypot(cx - b.circle[0], cy - b.circle[1]) < 0.05 and abs(r - b.circle[2]) < 1e-6
+                       for cx, cy, r in circles), bid
+        else:
+            assert any(p.symmetric_difference(b.footprint).area < 1e-3 * b.footprint.area for p in polys), bid
+    # every building the route goes round near its path (taller than the cruise height) is avoided
+    track = LineString(route.points_m[:, :2])
+    for b in sc.buildings:
+        if (b.height_m + sc.order.clearance_v_m > route.flight_height_m
+                and b.footprint.distance(track) < 20.0 and not b.footprint.buffer(-0.05).intersects(track)):
+            assert b.id in m.meta["avoided_buildings"], b.id
+
+
+def test_wu2025_corridor_speed_commands_follow_the_profile():
+    sc = load_mission("wu2025-corridor")
+    route = get_planner("corridor").plan(sc, slots=40, search=False)
+    m = build_mission(route, sc, speed_tolerance_mps=TOL)
+    legs = _legs_in_force(m, route)
+    assert len(legs) > 20
+    worst = max(abs(v - plan) for _, v, plan in legs)
+    assert worst <= TOL + 1e-9, worst
+    # ground speed vs the planner's |v|: the corridor climbs gently, so they agree too
+    sp = route.speed_mps
+    assert max(abs(v - 0.5 * (sp[i] + sp[i + 1])) for i, v, _ in legs) <= TOL + 1.5
+    assert len(m.items) + 1 <= sc.vehicle.max_mission_items
