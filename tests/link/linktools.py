@@ -30,3 +30,17 @@ def make_mission(n: int, *, fence: int = 0, rally: int = 0) -> Mission:
                    items=tuple(items), fence=f, rally=r).renumbered()
 
 
+
+
+def flight_mission(scenario, n_waypoints: int = 3, spacing_m: float = 40.0, height_m: float = 30.0) -> Mission:
+    """Takeoff at the pickup pad, a line of waypoints north-east, land at the last one."""
+    from groundplanner.link.sitl import default_home
+    lat, lon, alt = default_home(scenario)
+    pad = scenario.order.pickup
+    items = [MissionItem(command=22, z=height_m)]
+    for k in range(1, n_waypoints + 1):
+        la, lo = scenario.frame.to_wgs84(pad.x_m + spacing_m * k, pad.y_m + 0.5 * spacing_m * k)
+        items.append(MissionItem(command=16, x=int(round(la * 1e7)), y=int(round(lo * 1e7)), z=height_m))
+    last = items[-1]
+    items.append(MissionItem(command=21, x=last.x, y=last.y, z=0.0))
+    return Mission(lat, lon, alt, items=tuple(items)).renumbered()

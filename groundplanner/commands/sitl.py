@@ -1,0 +1,54 @@
+"""`groundplanner sitl`: a simulated ArduPilot-style vehicle to upload to and fly."""
+
+from __future__ import annotations
+
+import signal
+from pathlib import Path
+
+import click
+
+from ..link.cli_options import signing_secret
+from ..link.sitl import Sitl
+from ._common import resolve_scenario, scenario_options
+
+
+@click.command("sitl")
+@click.option("--listen", default="udpin:127.0.0.1:14550", show_default=True, metavar="URL",
+              help="Where the vehicle listens (pymavlink connection string; loopback by default).")
+@click.option("--speedup", type=float, default=1.0, show_default=True,
+              help="Simulated seconds per wall-clock second.")
+@scenario_options
+@click.option("--signing-key", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="MAVLink 2 signing key file; unsigned or wrongly signed messages are ignored.")
+@click.option("--system-id", type=click.IntRange(1, 254), default=1, show_default=True)
+@click.option("--telemetry-hz", type=click.FloatRange(0.1, 50), default=4.0, show_default=True)
+@click.option("--duration", type=click.FloatRange(0, None), default=None,
+              help="Stop after this many wall-clock seconds (default: until SIGINT/SIGTERM).")
+def command(listen, speedup, mission, order, buildings, signing_key, system_id, telemetry_hz, duration) -> None:
+    """Run a vehicle endpoint following ArduPilot's conventions (home = mission item 0, copter /
+    plane mode numbers) that flies uploaded missions with the playback point-mass simulator of
+    the scenario's vehicle, wind and payload, streaming position, mission progress and battery
+    state of charge. Stops cleanly on Ctrl-C / SIGTERM.
+
+    \b
+    Example:
+      groundplanner sitl --listen udpin:127.0.0.1:14550 --speedup 10 &
+      groundplanner upload groundplanner-out/mission.waypoints --connect udpout:127.0.0.1:14550
+    """
+    scenario = resolve_scenario(mission, order, buildings)
+    sitl = Sitl(scenario, listen=listen, speedup=speedup, signing_key=signing_secret(signing_key),
+                system_id=system_id, telemetry_hz=telemetry_hz)
+
+    def _stop(signum, _frame):
+        sitl._stop.set()
+
+    old = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    click.echo(f"sitl: {scenario.vehicle.name} (MAV_TYPE {scenario.vehicle.mav_type}, ArduPilot "
+               f"{'copter' if sitl.is_copter else 'plane'} modes) on {sitl.url}, speedup {speedup:g}"
+               f"{', signed' if signing_key else ''}", err=True)
+    try:
+        sitl.run(duration_s=duration)
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+    click.echo("sitl: stopped", err=True)

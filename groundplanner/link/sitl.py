@@ -1,0 +1,377 @@
+"""A built-in SITL vehicle: a MAVLink endpoint following ArduPilot's conventions that flies the
+uploaded mission with the playback point-mass Simulator (groundplanner.playback).
+
+What a ground station sees (ArduPilot conventions):
+
+* HEARTBEAT at 1 Hz: MAV_TYPE of the vehicle preset, MAV_AUTOPILOT_ARDUPILOTMEGA, custom_mode in
+  ArduCopter numbering (multirotors: STABILIZE 0, AUTO 3, GUIDED 4, LOITER 5, POSHOLD 16, BRAKE 17)
+  or ArduPlane numbering (fixed wing and VTOL / QuadPlane: MANUAL 0, AUTO 10, LOITER 12, GUIDED 15,
+  QHOVER 18, QLOITER 19), SAFETY_ARMED when armed.
+* Mission protocol server (groundplanner.link.mission_server) for mission, fence and rally; home
+  is mission item 0 (uploads carry it; while disarmed the simulator takes home from it).
+  Simulator item i is wire item i + 1.
+* Commands (COMMAND_LONG / COMMAND_INT, answered with COMMAND_ACK): COMPONENT_ARM_DISARM,
+  DO_SET_MODE (and the SET_MODE message), MISSION_START (mode AUTO and go), DO_SET_MISSION_CURRENT,
+  REQUEST_MESSAGE for AUTOPILOT_VERSION / HOME_POSITION, REQUEST_AUTOPILOT_CAPABILITIES; anything
+  else is MAV_RESULT_UNSUPPORTED. MISSION_SET_CURRENT moves the current item (0 = home means 1).
+  AUTO flies (from the current item); hold modes (LOITER, BRAKE, GUIDED, POSHOLD, ALT_HOLD,
+  QHOVER, QLOITER, and the manual modes in the air) hold position. RTL / LAND are not simulated
+  (UNSUPPORTED). After the mission ends on the ground the vehicle disarms itself, as ArduCopter does.
+* Telemetry at ``telemetry_hz`` (wall clock): GLOBAL_POSITION_INT, MISSION_CURRENT (seq, total,
+  mission_state), BATTERY_STATUS and SYS_STATUS with the energy model's state of charge;
+  MISSION_ITEM_REACHED when an item is reached. The energy model gives power, not voltage, so the
+  reported voltage is a fixed notional ``pack_voltage_v`` and current = power / that voltage.
+
+Time: the simulator is stepped (dt_s of simulated time) to keep up with wall time * ``speedup``.
+With a signing key every unsigned or wrongly signed message is dropped unseen.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+
+from ..errors import InputError
+from ..mission.items import MISSION_TYPE_FENCE, MISSION_TYPE_MISSION, MISSION_TYPE_RALLY, Mission
+from ..scenario.model import Scenario
+from .connection import Link
+from .mission_server import MissionServer, ServerPolicy
+from .wire import mission_from_wire
+
+log = logging.getLogger(__name__)
+
+MAV_AUTOPILOT_ARDUPILOTMEGA = 3
+MAV_RESULT_ACCEPTED, MAV_RESULT_TEMPORARILY_REJECTED, MAV_RESULT_DENIED = 0, 1, 2
+MAV_RESULT_UNSUPPORTED, MAV_RESULT_FAILED = 3, 4
+MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_AUTO_ENABLED = 1, 4
+MAV_MODE_FLAG_GUIDED_ENABLED, MAV_MODE_FLAG_STABILIZE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED = 8, 16, 128
+MAV_STATE_STANDBY, MAV_STATE_ACTIVE = 3, 4
+MISSION_STATE_NO_MISSION, MISSION_STATE_NOT_STARTED, MISSION_STATE_ACTIVE = 1, 2, 3
+MISSION_STATE_PAUSED, MISSION_STATE_COMPLETE = 4, 5
+
+CMD_ARM_DISARM, CMD_DO_SET_MODE, CMD_MISSION_START = 400, 176, 300
+CMD_DO_SET_MISSION_CURRENT, CMD_REQUEST_MESSAGE, CMD_REQUEST_CAPABILITIES = 224, 512, 520
+MSG_AUTOPILOT_VERSION, MSG_HOME_POSITION = 148, 242
+
+COPTER_TYPES = frozenset({2, 3, 4, 13, 14, 15})
+COPTER_MODES = {"STABILIZE": 0, "ALT_HOLD": 2, "AUTO": 3, "GUIDED": 4, "LOITER": 5,
+                "POSHOLD": 16, "BRAKE": 17}
+PLANE_MODES = {"MANUAL": 0, "STABILIZE": 2, "FBWA": 5, "AUTO": 10, "LOITER": 12, "GUIDED": 15,
+               "QSTABILIZE": 17, "QHOVER": 18, "QLOITER": 19}
+_MANUAL = {"STABILIZE", "MANUAL", "FBWA", "QSTABILIZE"}
+
+
+def default_home(scenario: Scenario) -> tuple[float, float, float]:
+    """(lat, lon, alt AMSL) of the order's pickup pad: where the vehicle waits before an upload."""
+    pad = scenario.order.pickup
+    lat, lon = scenario.frame.to_wgs84(pad.x_m, pad.y_m)
+    return float(lat), float(lon), float(scenario.frame.ground_elevation_m + pad.height_m)
+
+
+class Sitl:
+    """The vehicle endpoint. ``run()`` blocks until ``stop()`` (or ``duration_s``); ``start()``
+    runs it in a thread. ``listen`` is a pymavlink connection string (udpin:127.0.0.1:14550 by
+    default: bound to loopback)."""
+
+    def __init__(self, scenario: Scenario, *, listen: str = "udpin:127.0.0.1:14550",
+                 speedup: float = 1.0, signing_key: bytes | None = None, system_id: int = 1,
+                 component_id: int = 1, telemetry_hz: float = 4.0, dt_s: float = 0.1,
+                 server_policy: ServerPolicy | None = None, pack_voltage_v: float = 22.2):
+        if not (speedup > 0 and math.isfinite(speedup)) or speedup > 1000:
+            raise InputError(f"--speedup must be in (0, 1000], got {speedup}")
+        if not telemetry_hz > 0:
+            raise InputError(f"telemetry rate must be > 0 Hz, got {telemetry_hz}")
+        from ..playback import make_simulator   # the playback engineer's steppable simulator
+
+        self.scenario = scenario
+        self.vehicle = scenario.vehicle
+        self.speedup = float(speedup)
+        self.dt_s = float(dt_s)
+        self.telemetry_period_s = 1.0 / telemetry_hz
+        self.pack_voltage_v = pack_voltage_v
+        self.is_copter = self.vehicle.mav_type in COPTER_TYPES
+        self.modes = COPTER_MODES if self.is_copter else PLANE_MODES
+        self._mode_names = {v: k for k, v in self.modes.items()}
+        self.custom_mode = 0
+        self._make_sim = make_simulator
+        lat, lon, alt = default_home(scenario)
+        self.home = (lat, lon, alt)
+        self.mission = Mission(lat, lon, alt, cruise_speed_mps=self.vehicle.cruise_speed_mps,
+                               mav_type=self.vehicle.mav_type, autopilot=MAV_AUTOPILOT_ARDUPILOTMEGA)
+        self.sim = make_simulator(self.mission, scenario, dt_s=self.dt_s)
+        self.link = Link(listen, source_system=system_id, source_component=component_id,
+                         signing_key=signing_key, heartbeat_hz=0)
+        self.url = self.link.url
+        self.mav = self.link.mav
+        cap = self.vehicle.max_mission_items
+        self.server = MissionServer(self.mav, self.link.send, policy=server_policy,
+                                    capacity={MISSION_TYPE_MISSION: cap, MISSION_TYPE_FENCE: 100,
+                                              MISSION_TYPE_RALLY: 20},
+                                    on_stored=self._on_stored)
+        self._gcs: tuple[int, int] = (255, 190)
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._reached_sent = 0
+        self._last_current = -1
+        self._done_landed_s: float | None = None
+        self.t0 = time.monotonic()
+
+    # -- wire <-> simulator ---------------------------------------------------------------------
+    @property
+    def wire_count(self) -> int:
+        return len(self.server.lists[MISSION_TYPE_MISSION])
+
+    def _wire_seq(self, sim_seq: int) -> int:
+        return sim_seq + 1
+
+    def _on_stored(self, mtype: int, items) -> None:
+        if mtype != MISSION_TYPE_MISSION:
+            return
+        home = None if items else self.home
+        m = mission_from_wire({MISSION_TYPE_MISSION: items}, home_item0=True, home=home,
+                              cruise_speed_mps=self.vehicle.cruise_speed_mps,
+                              mav_type=self.vehicle.mav_type, autopilot=MAV_AUTOPILOT_ARDUPILOTMEGA)
+        self.mission = m
+        self.sim.set_mission(m)
+        self._reached_sent = 0
+        self._last_current = -1
+        log.info("mission stored: %d items (+ home)", len(m.items))
+
+    # -- commands ------------------------------------------------------------------------------
+    def set_mode(self, custom_mode: int) -> int:
+        """Switch to an ArduPilot custom mode; returns a MAV_RESULT."""
+        name = self._mode_names.get(int(custom_mode))
+        if name is None:
+            return MAV_RESULT_UNSUPPORTED
+        sim = self.sim
+        if name == "AUTO":
+            self.custom_mode = int(custom_mode)
+            if sim.mode == "paused":
+                sim.resume()
+            elif sim.armed and sim.mode in ("idle", "done"):
+                sim.start()
+            return MAV_RESULT_ACCEPTED
+        if name in _MANUAL and not sim.landed:
+            pass   # no pilot in a simulation: a manual mode in the air holds position
+        self.custom_mode = int(custom_mode)
+        if sim.mode == "auto":
+            sim.pause()
+        return MAV_RESULT_ACCEPTED
+
+    def _command(self, cmd: int, p: list[float]) -> int:
+        sim = self.sim
+        if cmd == CMD_ARM_DISARM:
+            if p[0] >= 0.5:
+                ok = sim.arm()
+                if ok and self.custom_mode == self.modes["AUTO"] and sim.mode in ("idle", "done"):
+                    sim.start()
+                return MAV_RESULT_ACCEPTED if ok else MAV_RESULT_DENIED
+            return MAV_RESULT_ACCEPTED if sim.disarm() else MAV_RESULT_DENIED
+        if cmd == CMD_DO_SET_MODE:
+            if int(p[0]) & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+                return self.set_mode(int(p[1]))
+            return MAV_RESULT_UNSUPPORTED
+        if cmd == CMD_MISSION_START:
+            if not sim.armed:
+                self._statustext("MISSION_START: arm first")
+                return MAV_RESULT_DENIED
+            if not self.mission.items:
+                self._statustext("MISSION_START: no mission")
+                return MAV_RESULT_DENIED
+            self.custom_mode = self.modes["AUTO"]
+            first = int(p[0])
+            if first >= 1:
+                sim.set_current(first - 1)
+            if sim.mode == "paused":
+                sim.resume()
+            elif sim.mode != "auto":
+                sim.start()
+            return MAV_RESULT_ACCEPTED
+        if cmd == CMD_DO_SET_MISSION_CURRENT:
+            return MAV_RESULT_ACCEPTED if self._set_current(int(p[0])) else MAV_RESULT_DENIED
+        if cmd in (CMD_REQUEST_MESSAGE, CMD_REQUEST_CAPABILITIES):
+            msg_id = MSG_AUTOPILOT_VERSION if cmd == CMD_REQUEST_CAPABILITIES else int(p[0])
+            if msg_id == MSG_AUTOPILOT_VERSION:
+                self._send_autopilot_version()
+                return MAV_RESULT_ACCEPTED
+            if msg_id == MSG_HOME_POSITION:
+                self._send_home()
+                return MAV_RESULT_ACCEPTED
+            return MAV_RESULT_UNSUPPORTED
+        return MAV_RESULT_UNSUPPORTED
+
+    def _set_current(self, wire_seq: int) -> bool:
+        n = len(self.mission.items)
+        seq = max(1, wire_seq) - 1          # ArduPilot: 0 (home) means the first real item
+        if not 0 <= seq < n:
+            self._statustext(f"mission item {wire_seq} out of range 1..{n}")
+            return False
+        ok = self.sim.set_current(seq)
+        self._send_mission_current()
+        return ok
+
+    def _handle(self, msg) -> None:
+        t = msg.get_type()
+        if t == "HEARTBEAT":
+            if msg.type == 6:   # a GCS: remember whom to stream to
+                self._gcs = (msg.get_srcSystem(), msg.get_srcComponent())
+            return
+        tgt = getattr(msg, "target_system", None)
+        if tgt not in (None, 0, self.mav.srcSystem):
+            return
+        if self.server.handle(msg):
+            return
+        if t in ("COMMAND_LONG", "COMMAND_INT"):
+            if t == "COMMAND_LONG":
+                p = [msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7]
+            else:
+                p = [msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z]
+            result = self._command(msg.command, p)
+            self.link.send(self.mav.command_ack_encode(msg.command, result, 0, 0,
+                                                       msg.get_srcSystem(), msg.get_srcComponent()))
+            self._send_heartbeat()
+        elif t == "SET_MODE":
+            if msg.base_mode & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+                self.set_mode(msg.custom_mode)
+            self._send_heartbeat()
+        elif t == "MISSION_SET_CURRENT":
+            self._set_current(msg.seq)
+
+    # -- telemetry -----------------------------------------------------------------------------
+    def _send_heartbeat(self) -> None:
+        sim = self.sim
+        base = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | MAV_MODE_FLAG_STABILIZE_ENABLED | MAV_MODE_FLAG_GUIDED_ENABLED
+        if self.custom_mode == self.modes["AUTO"]:
+            base |= MAV_MODE_FLAG_AUTO_ENABLED
+        if sim.armed:
+            base |= MAV_MODE_FLAG_SAFETY_ARMED
+        status = MAV_STATE_ACTIVE if sim.armed else MAV_STATE_STANDBY
+        self.link.send(self.mav.heartbeat_encode(self.vehicle.mav_type, MAV_AUTOPILOT_ARDUPILOTMEGA,
+                                                 base, self.custom_mode, status))
+
+    def _statustext(self, text: str, severity: int = 4) -> None:
+        self.link.send(self.mav.statustext_encode(severity, text.encode("ascii", "replace")[:50]))
+
+    def _send_autopilot_version(self) -> None:
+        caps = 4 | 8 | 8192 | 16384 | 32768   # MISSION_INT, COMMAND_INT, MAVLINK2, MISSION_FENCE, _RALLY
+        self.link.send(self.mav.autopilot_version_encode(caps, 0, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8,
+                                                         0, 0, self.mav.srcSystem))
+
+    def _send_home(self) -> None:
+        m = self.mission
+        self.link.send(self.mav.home_position_encode(int(round(m.home_lat_deg * 1e7)),
+                                                     int(round(m.home_lon_deg * 1e7)),
+                                                     int(round(m.home_alt_m * 1000)), 0.0, 0.0, 0.0,
+                                                     [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0))
+
+    def _mission_state(self) -> tuple[int, int]:
+        sim = self.sim
+        if not self.mission.items:
+            return MISSION_STATE_NO_MISSION, 0
+        in_auto = 1 if self.custom_mode == self.modes["AUTO"] else 2
+        state = {"idle": MISSION_STATE_NOT_STARTED, "auto": MISSION_STATE_ACTIVE,
+                 "paused": MISSION_STATE_PAUSED, "done": MISSION_STATE_COMPLETE}[sim.mode]
+        return state, in_auto
+
+    def _send_mission_current(self) -> None:
+        n = len(self.mission.items)
+        state, mode = self._mission_state()
+        seq = self._wire_seq(min(self.sim.current_seq, max(n - 1, 0))) if n else 0
+        self.link.send(self.mav.mission_current_encode(seq, self.wire_count, state, mode))
+        self._last_current = seq
+
+    def _send_telemetry(self, now: float) -> None:
+        st = self.sim.state
+        boot_ms = int((now - self.t0) * 1000) & 0xFFFFFFFF
+        home_alt = self.mission.home_alt_m
+        vx, vy, vz = (int(round(100 * c)) for c in (st.vel_mps[1], st.vel_mps[0], -st.vel_mps[2]))
+        speed_h = math.hypot(st.vel_mps[0], st.vel_mps[1])
+        hdg = int(round(math.degrees(math.atan2(st.vel_mps[0], st.vel_mps[1])) % 360 * 100)) \
+            if speed_h > 0.1 else 65535
+        self.link.send(self.mav.global_position_int_encode(
+            boot_ms, int(round(st.lat_deg * 1e7)), int(round(st.lon_deg * 1e7)),
+            int(round(st.alt_amsl_m * 1000)), int(round((st.alt_amsl_m - home_alt) * 1000)),
+            vx, vy, vz, hdg))
+        self._send_mission_current()
+        soc_pct = int(round(max(0.0, min(1.0, st.soc)) * 100))
+        volt_mv = int(round(self.pack_voltage_v * 1000))
+        current_ca = int(round(100 * st.power_w / self.pack_voltage_v))
+        consumed_mah = int(round(st.energy_j / self.pack_voltage_v / 3.6))
+        self.link.send(self.mav.battery_status_encode(
+            0, 1, 3, 32767, [volt_mv] + [65535] * 9, current_ca, consumed_mah,
+            int(round(st.energy_j / 100.0)), soc_pct))
+        sensors = 0
+        self.link.send(self.mav.sys_status_encode(sensors, sensors, sensors, 0, volt_mv, current_ca,
+                                                  soc_pct, 0, 0, 0, 0, 0, 0))
+
+    def _flush_reached(self) -> None:
+        reached = self.sim.reached
+        while self._reached_sent < len(reached):
+            self.link.send(self.mav.mission_item_reached_encode(self._wire_seq(reached[self._reached_sent])))
+            self._reached_sent += 1
+
+    # -- main loop -----------------------------------------------------------------------------
+    def run(self, duration_s: float | None = None) -> None:
+        """Serve until stop() or ``duration_s`` of wall time."""
+        sim = self.sim
+        t_start = time.monotonic()
+        sim_t0 = sim_t = sim.state.t_s
+        next_hb = next_tel = t_start
+        end = None if duration_s is None else t_start + duration_s
+        while not self._stop.is_set():
+            now = time.monotonic()
+            if end is not None and now >= end:
+                break
+            msg = self.link.recv(0.005)
+            while msg is not None:
+                self._handle(msg)
+                msg = self.link.recv(0.0)
+            now = time.monotonic()
+            self.server.poll(now)
+            target = sim_t0 + (now - t_start) * self.speedup
+            for _ in range(2000):           # bounded catch-up per loop
+                if sim_t + 1e-9 >= target:
+                    break
+                self.sim.step(self.dt_s)
+                sim_t += self.dt_s
+            self._flush_reached()
+            if self.mission.items and self._wire_seq(self.sim.current_seq) != self._last_current:
+                self._send_mission_current()
+            self._auto_disarm(now)
+            if now >= next_hb:
+                self._send_heartbeat()
+                next_hb = now + 1.0
+            if now >= next_tel:
+                self._send_telemetry(now)
+                next_tel = now + self.telemetry_period_s
+        self.link.close()
+
+    def _auto_disarm(self, now: float) -> None:
+        sim = self.sim
+        if sim.armed and sim.mode == "done" and sim.landed:
+            if self._done_landed_s is None:
+                self._done_landed_s = now
+            elif now - self._done_landed_s > 2.0 / self.speedup:
+                sim.disarm()
+                self._done_landed_s = None
+                self._statustext("mission complete, landed: disarmed", severity=6)
+        else:
+            self._done_landed_s = None
+
+    def start(self) -> "Sitl":
+        self._thread = threading.Thread(target=self.run, name="sitl", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+
+    def __enter__(self) -> "Sitl":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
