@@ -70,3 +70,42 @@ def test_endpoint_outside_first_block_is_infeasible():
     bad = CorridorQCP(p.lo_m, p.hi_m, p.durations_s, 10, [-50, 0, 0], p.end_m, 30, 2, H, V)
     with pytest.raises(InfeasibleError, match="pickup"):
         solve_direct(bad)
+
+
+@pytest.mark.parametrize("N", [60, 300])
+def test_screened_solve_equals_direct_and_cvxpy(N):
+    from groundplanner.planners.corridor.qcp import solve_screened
+
+    p = toy(N=N)
+    a = solve_screened(p)
+    b = solve_direct(p)
+    assert a.stats["solver"] == "clarabel-screened"     # it did not fall back
+    assert a.energy_j == pytest.approx(b.energy_j, rel=1e-7)
+    assert energy_j(a, H, V) == pytest.approx(a.energy_j, rel=1e-7)
+    if N <= 60:
+        assert a.energy_j == pytest.approx(solve_cvxpy(p).energy_j, rel=1e-7)
+    assert np.max(np.abs(a.points_m - b.points_m)) < 5e-2
+
+
+def test_screened_on_bundled_corridor_adds_violated_constraints(corridor):
+    """Start from an empty screen: the verification loop must find and add what binds."""
+    from groundplanner.planners.corridor.qcp import Screen, solve_screened
+
+    boxes = corridor.boxes
+    M = len(boxes)
+    p = CorridorQCP(np.array([b.lo for b in boxes]), np.array([b.hi for b in boxes]),
+                    np.full(M, 350.0 / M), 50, corridor.start_m, corridor.end_m, 30.0, 2.0, H, V)
+    empty = Screen((np.zeros(0, int),) * 3, np.zeros(0, int), np.zeros(0, int))
+    assert empty.empty()
+    a = solve_screened(p, screen=empty, max_rounds=30)
+    b = solve_direct(p)
+    assert a.stats["solver"] == "clarabel-screened" and len(a.stats["rounds"]) > 1
+    assert a.stats["rounds"][0]["violated"]["accel"] > 0
+    assert a.energy_j == pytest.approx(b.energy_j, rel=1e-7)
+
+
+def test_screened_infeasible_matches_direct():
+    from groundplanner.planners.corridor.qcp import solve_screened
+
+    with pytest.raises(InfeasibleError):
+        solve_screened(toy(N=200, durations=(5.0, 5.0, 5.0, 5.0)))

@@ -17,13 +17,14 @@ from ..route import Route
 from .astar import astar
 from .blocks import Box, build_corridor
 from .occupancy import Airspace, airspace_from_scenario, build_grid, check_pad_free, default_resolution_m
-from .qcp import CorridorQCP, PowerFit, Trajectory, energy_j, slot_power_w, solve_cvxpy, solve_direct
+from .qcp import (CorridorQCP, PowerFit, Trajectory, energy_j, slot_power_w, solve_cvxpy, solve_direct,
+                  solve_screened)
 from . import timing as _timing
 from .timing import allocation_from_lengths, energy_optimal_time, kinematic_lower_bound_s, min_feasible_time
 
 log = logging.getLogger(__name__)
 
-SOLVERS = ("clarabel", "cvxpy", "cvxpy-clarabel", "ecos", "scs", "osqp", "piqp")
+SOLVERS = ("clarabel", "clarabel-direct", "cvxpy", "cvxpy-clarabel", "ecos", "scs", "osqp", "piqp")
 SEARCH_SLOTS = 100   # N used inside the Algorithm 2 / energy-optimal-time searches
 
 
@@ -94,6 +95,8 @@ def power_fits(model, v_max_mps: float, altitude_amsl_m: float):
 def make_solver(solver: str) -> Callable[[CorridorQCP], Trajectory]:
     s = solver.lower()
     if s == "clarabel":
+        return solve_screened
+    if s == "clarabel-direct":
         return solve_direct
     if s in ("cvxpy", "cvxpy-clarabel"):
         return lambda p: solve_cvxpy(p, "CLARABEL")
@@ -164,7 +167,8 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
     """Plan the delivery leg of ``scenario`` with the corridor method (Wu et al. 2025, 2.2-3).
 
     slots: N per segment; mission_time_s: T_t (default: the order's); solver: "clarabel"
-    (direct assembly), "cvxpy" (reference), "ecos", "scs", or "osqp"/"piqp" (polyhedral inner
+    (direct assembly, screened multi-resolution solve), "clarabel-direct" (direct assembly of
+    the full problem), "cvxpy" (reference), "ecos", "scs", or "osqp"/"piqp" (polyhedral inner
     approximation of the cones); resolution_m: voxel size (default from the domain size);
     reallocate: Algorithm 1; sca: successive convex approximation on the physical model
     (default: on when the vehicle's model is physical); window_s: (lo, hi) for the

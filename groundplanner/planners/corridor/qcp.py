@@ -446,3 +446,297 @@ def solve_direct(problem: CorridorQCP, *, tol: float = 1e-8, max_iter: int = 200
     stats = {"solver": "clarabel-direct", "status": status, "iterations": int(sol.iterations),
              "assembly_s": t1 - t0, "solve_s": t2 - t1, "wall_s": t2 - t0}
     return trajectory_from_x(problem, np.asarray(sol.x), float(sol.obj_val) + data.const, stats)
+
+
+# --------------------------------------------------------------------------------------------
+# screened solve: multi-resolution active-set on the same problem, exact by verification
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Screen:
+    """Which constraints of problem (35) the reduced problem keeps.
+
+    box_points: per axis (x, y, z) the sorted point indices p (1 <= p <= K-1) whose block
+    bounds (30) on that axis are kept; accel_slots: slots k whose cone (28) is kept;
+    speed_slots: slots whose ||u_k|| <= V is kept.
+    """
+
+    box_points: tuple[np.ndarray, np.ndarray, np.ndarray]
+    accel_slots: np.ndarray
+    speed_slots: np.ndarray
+
+    def counts(self) -> dict:
+        return {"box": [int(len(b)) for b in self.box_points], "accel": int(len(self.accel_slots)),
+                "speed": int(len(self.speed_slots))}
+
+    def empty(self) -> bool:
+        return not (any(len(b) for b in self.box_points) or len(self.accel_slots) or len(self.speed_slots))
+
+
+def assemble_screened(problem: CorridorQCP, screen: Screen, chunk: int = 0) -> ConicData:
+    """The reduced problem in velocity form with positions kept only at checkpoints, per axis.
+
+    Variables: x = [u_0 .. u_{K-1} (3 each), for each axis a the checkpoint coordinates
+    c^a_1 .. c^a_{m_a} (the kept box points of that axis), t (K, if c1_h != 0)]. Kinematics
+    (29) is summed between consecutive checkpoints of an axis:
+    c^a_{l+1} - c^a_l - sum_{p_l <= k < p_{l+1}} dt_k u^a_k = 0 with c_0 = pickup and
+    c_{m+1} = drop-off (constants). This is exact; only inequality constraints are left out, so
+    the reduced problem is a relaxation of (35), and its solution is optimal for (35) whenever it
+    satisfies the omitted constraints (checked by :func:`violations`).
+    """
+    import clarabel
+
+    _check_endpoints(problem)
+    K = problem.total_slots
+    dt = problem.dt_s()
+    h, v = problem.horizontal, problem.vertical
+    use_t = h.c1 != 0.0
+    # checkpoints per axis: the kept box points plus free ones every ``chunk`` slots, which keeps
+    # the summed kinematics rows short (long dense rows cost fill-in in the KKT factorisation)
+    pts, bounded = [], []
+    grid_pts = np.arange(chunk, K, chunk, dtype=np.int64) if chunk else np.zeros(0, np.int64)
+    for b in screen.box_points:
+        b = np.asarray(b, dtype=np.int64)
+        b = np.unique(b[(b >= 1) & (b <= K - 1)])
+        allp = np.union1d(b, grid_pts[grid_pts <= K - 1])
+        pts.append(allp)
+        bounded.append(np.isin(allp, b))
+    ms = [len(p_) for p_ in pts]
+    nu = 3 * K
+    coff = nu + np.concatenate([[0], np.cumsum(ms)])      # column offset of each axis' checkpoints
+    nc = int(sum(ms))
+    n_t = K if use_t else 0
+    nx = nu + nc + n_t
+    ax = np.arange(3)
+    k = np.arange(K)
+
+    pdiag = np.zeros(nx)
+    pdiag[0:nu:3] = 2.0 * h.c2 * dt
+    pdiag[1:nu:3] = 2.0 * h.c2 * dt
+    pdiag[2:nu:3] = 2.0 * v.c2 * dt
+    P = sp.diags(pdiag, format="csc")
+    q = np.zeros(nx)
+    q[2:nu:3] = v.c1 * dt
+    if use_t:
+        q[nu + nc:] = h.c1 * dt
+    const = float(np.sum(dt)) * (h.c0 + v.c0)
+
+    R: list = []
+    C: list = []
+    Vv: list = []
+    B: list = []
+    row = 0
+    R.append(row + ax); C.append(3 * (K - 1) + ax); Vv.append(np.ones(3)); B.append(np.zeros(3))
+    row += 3                                                  # u_{K-1} = 0 (v_{M,N} = 0)
+    for a in range(3):
+        pa, m = pts[a], ms[a]
+        bnd = np.concatenate([[0], pa, [K]])
+        interval = np.searchsorted(bnd, k, side="right") - 1
+        R.append(row + interval); C.append(3 * k + a); Vv.append(-dt)
+        l = np.arange(m)
+        R.append(row + l); C.append(coff[a] + l); Vv.append(np.ones(m))
+        R.append(row + l + 1); C.append(coff[a] + l); Vv.append(-np.ones(m))
+        b_int = np.zeros(m + 1)
+        b_int[0] += problem.start_m[a]
+        b_int[-1] -= problem.end_m[a]
+        B.append(b_int)
+        row += m + 1
+    n_zero = row
+    lo, hi = _point_bounds(problem)
+    if np.any(lo > hi + 1e-9):
+        raise InfeasibleError("corridor QCP: consecutive flight blocks do not overlap")
+    for a in range(3):
+        sel = np.nonzero(bounded[a])[0]
+        pa, m = pts[a][sel], len(sel)
+        if not m:
+            continue
+        cidx = coff[a] + sel
+        R.append(row + np.arange(m)); C.append(cidx); Vv.append(np.ones(m)); B.append(hi[pa, a])
+        row += m
+        R.append(row + np.arange(m)); C.append(cidx); Vv.append(-np.ones(m)); B.append(-lo[pa, a])
+        row += m
+    n_nonneg = row - n_zero
+    cones = [clarabel.ZeroConeT(n_zero)]
+    if n_nonneg:
+        cones.append(clarabel.NonnegativeConeT(n_nonneg))
+    sk = np.unique(np.asarray(screen.speed_slots, dtype=np.int64))
+    ak = np.unique(np.asarray(screen.accel_slots, dtype=np.int64))
+    ns, na = len(sk), len(ak)
+    base = row + 4 * np.arange(ns)
+    R.append((base[:, None] + 1 + ax[None, :]).ravel()); C.append((3 * sk[:, None] + ax[None, :]).ravel())
+    Vv.append(-np.ones(3 * ns))
+    bs = np.zeros((ns, 4)); bs[:, 0] = problem.v_max_mps; B.append(bs.ravel())
+    row += 4 * ns
+    base = row + 4 * np.arange(na)
+    R.append((base[:, None] + 1 + ax[None, :]).ravel()); C.append((3 * ak[:, None] + ax[None, :]).ravel())
+    Vv.append(-np.ones(3 * na))
+    has_prev = ak > 0
+    R.append((base[has_prev, None] + 1 + ax[None, :]).ravel())
+    C.append((3 * (ak[has_prev, None] - 1) + ax[None, :]).ravel()); Vv.append(np.ones(3 * int(has_prev.sum())))
+    ba = np.zeros((na, 4)); ba[:, 0] = problem.a_max_mps2 * dt[ak]; B.append(ba.ravel())
+    row += 4 * na
+    cones += [clarabel.SecondOrderConeT(4)] * (ns + na)
+    if use_t:
+        base = row + 3 * k
+        R.append(base); C.append(nu + nc + k); Vv.append(-np.ones(K))
+        R.append((base[:, None] + 1 + np.arange(2)[None, :]).ravel())
+        C.append((3 * k[:, None] + np.arange(2)[None, :]).ravel()); Vv.append(-np.ones(2 * K))
+        B.append(np.zeros(3 * K))
+        row += 3 * K
+        cones += [clarabel.SecondOrderConeT(3)] * K
+    A = sp.csc_matrix((np.concatenate(Vv).astype(float), (np.concatenate(R), np.concatenate(C))),
+                      shape=(row, nx))
+    return ConicData(P=P, q=q, A=A, b=np.concatenate(B), cones=cones,
+                     cone_sizes=(n_zero, n_nonneg, ns + na, K if use_t else 0), const=const, K=K)
+
+
+def positions_from_velocity(problem: CorridorQCP, u: np.ndarray) -> np.ndarray:
+    """(K+1, 3) points s_k = s_0 + sum_{j<k} dt_j u_j (eq. 29)."""
+    dt = problem.dt_s()
+    return problem.start_m + np.concatenate([np.zeros((1, 3)), np.cumsum(u * dt[:, None], axis=0)])
+
+
+def violations(problem: CorridorQCP, u: np.ndarray, tol: float = 1e-7) -> Screen:
+    """Constraints of (35) that slot velocities u (K, 3) violate by more than tol (relative:
+    positions against tol * the coordinate scale, cones as ||.|| <= bound (1 + tol))."""
+    dt = problem.dt_s()
+    s = positions_from_velocity(problem, u)
+    lo, hi = _point_bounds(problem)
+    scale = max(1.0, float(np.max(np.abs(np.concatenate([lo, hi])))))
+    bad = (s < lo - tol * scale) | (s > hi + tol * scale)
+    box = tuple(np.nonzero(bad[:, a])[0] for a in range(3))
+    sp_ = np.linalg.norm(u, axis=1)
+    bad_s = np.nonzero(sp_ > problem.v_max_mps * (1 + tol))[0]
+    du = np.diff(np.vstack([np.zeros((1, 3)), u]), axis=0)
+    lim = problem.a_max_mps2 * dt
+    bad_a = np.nonzero(np.linalg.norm(du, axis=1) > lim * (1 + tol))[0]
+    return Screen(box, bad_a, bad_s)
+
+
+def _dilate(idx: np.ndarray, width: int, n: int) -> np.ndarray:
+    idx = np.asarray(idx, dtype=np.int64)
+    if len(idx) == 0 or width <= 0:
+        return np.unique(idx)
+    off = np.arange(-width, width + 1)
+    out = (idx[:, None] + off[None, :]).ravel()
+    return np.unique(out[(out >= 0) & (out < n)])
+
+
+def screen_from_coarse(problem: CorridorQCP, coarse: Trajectory, *, accel_ratio: float = 0.1,
+                       speed_ratio: float = 0.9, box_margin_slots: float = 1.0) -> Screen:
+    """Constraints to keep at N fine slots, predicted from a solution at Nc coarse slots of the
+    same segments: the near-active coarse constraints (accel >= 10 % of A_max, speed >= 90 % of
+    V_max, within one coarse step of a block face on that axis), mapped by time and widened by
+    one coarse slot either side."""
+    N, Nc, M = problem.slots, coarse.slots, problem.segments
+    K = problem.total_slots
+    ratio = N / Nc
+    w = int(np.ceil(ratio)) + 1
+    acc = coarse.accel_mps2() / problem.a_max_mps2
+    spd = np.linalg.norm(coarse.velocity_mps, axis=1) / problem.v_max_mps
+    lo, hi = _point_bounds(problem.with_slots(Nc))
+    step = np.abs(coarse.velocity_mps) * coarse.dt_s[:, None]           # (Kc, 3) per axis
+    seg_step = step.reshape(M, Nc, 3).max(axis=1)                        # (M, 3)
+    margin = np.repeat(box_margin_slots * seg_step, Nc, axis=0)
+    margin = np.vstack([margin, margin[-1:]]) + 1e-3                     # (Kc+1, 3)
+    gap = np.minimum(coarse.points_m - lo, hi - coarse.points_m)         # (Kc+1, 3)
+
+    def fine_slots(cidx):
+        cidx = np.asarray(cidx, dtype=np.int64)
+        if len(cidx) == 0:
+            return np.zeros(0, np.int64)
+        i, c = np.divmod(cidx, Nc)
+        # fine slots of coarse slots c-1 .. c+1 (a coarse slot spans ``ratio`` fine ones)
+        return _dilate(i * N + np.floor((c + 0.5) * ratio).astype(np.int64), int(1.5 * ratio) + 2, K)
+
+    def fine_points(cidx):
+        cidx = np.asarray(cidx, dtype=np.int64)
+        if len(cidx) == 0:
+            return np.zeros(0, np.int64)
+        i = np.minimum(cidx // Nc, M - 1)
+        c = cidx - i * Nc
+        return _dilate(i * N + np.round(c * ratio).astype(np.int64), w, K + 1)
+
+    box = tuple(fine_points(np.nonzero(gap[:, a] <= margin[:, a])[0]) for a in range(3))
+    # the slot durations change at the junctions, where the coarse solution's velocity step says
+    # little about the fine one: always keep the cones around every junction, start and end
+    ends = np.concatenate([np.arange(M) * N, [K - 1]])
+    accel = np.union1d(fine_slots(np.nonzero(acc >= accel_ratio)[0]), _dilate(ends, w, K))
+    return Screen(box, accel, fine_slots(np.nonzero(spd >= speed_ratio)[0]))
+
+
+def solve_screened(problem: CorridorQCP, *, coarse_slots: int | None = None, tol: float = 1e-8,
+                   max_rounds: int = 8, coarse: Trajectory | None = None,
+                   screen: Screen | None = None, progress=None) -> Trajectory:
+    """Problem (35) at N slots through a coarse solve, a reduced fine problem and verification
+    (an exact active-set scheme on top of Clarabel; same optimum as :func:`solve_direct`).
+
+    1. solve (35) at Nc = coarse_slots (default clamp(N/10, 10, 100)), itself screened when large;
+    2. keep only the constraints the coarse solution has nearly active, widened in time;
+    3. solve the reduced problem (:func:`assemble_screened`: velocities + per-axis checkpoints);
+    4. check every constraint of (35) on the fine solution; add the violated ones (widened) and
+       repeat 3. A relaxation whose solution is feasible is optimal, so the answer is the optimum
+       of the full problem to solver tolerance. After max_rounds the full direct solve is used.
+    """
+    import clarabel
+
+    t0 = time.perf_counter()
+    N = problem.slots
+    if coarse is None and screen is None:
+        if N <= 40:
+            return solve_direct(problem, tol=tol)
+        Nc = coarse_slots or int(np.clip(N // 10, 10, 100))
+        try:
+            coarse = solve_screened(problem.with_slots(Nc), tol=tol)
+        except InfeasibleError:
+            # a coarse grid can be infeasible where the fine one is not: decide on the full problem
+            return solve_direct(problem, tol=tol)
+    scr = screen if screen is not None else screen_from_coarse(problem, coarse)
+    K = problem.total_slots
+    w = max(2, int(np.ceil(N / (coarse.slots if coarse is not None else 10))) + 1)
+    total_iter = 0
+    rounds = []
+    for rnd in range(max_rounds):
+        ta = time.perf_counter()
+        data = assemble_screened(problem, scr, chunk=0)
+        tb = time.perf_counter()
+        # iterative refinement off: it costs ~2/3 of the time here and the answer is verified
+        # against every constraint of (35) below anyway
+        solver = clarabel.DefaultSolver(data.P, data.q, data.A, data.b, data.cones,
+                                        clarabel_settings(tol, 200, False,
+                                                          iterative_refinement_enable=False))
+        sol = solver.solve()
+        tc = time.perf_counter()
+        status = str(sol.status)
+        if "Solved" not in status:
+            if "Infeasible" in status:
+                raise InfeasibleError(f"corridor QCP is {status} for mission time "
+                                      f"{problem.mission_time_s:.1f} s")
+            break          # numerical trouble: fall back to the full problem
+        total_iter += int(sol.iterations)
+        u = np.asarray(sol.x)[: 3 * K].reshape(K, 3).copy()
+        bad = violations(problem, u)
+        rounds.append({"kept": scr.counts(), "iterations": int(sol.iterations),
+                       "assembly_s": tb - ta, "solve_s": tc - tb, "violated": bad.counts()})
+        if progress is not None:
+            progress(rnd, rounds[-1])
+        if bad.empty():
+            dt = problem.dt_s()
+            pts_m = positions_from_velocity(problem, u)
+            pts_m[-1] = problem.end_m        # equal up to round-off (the interval rows hold it)
+            stats = {"solver": "clarabel-screened", "status": status, "iterations": total_iter,
+                     "rounds": rounds, "coarse_slots": None if coarse is None else coarse.slots,
+                     "coarse_stats": {} if coarse is None else
+                     {k_: v_ for k_, v_ in coarse.stats.items() if k_ != "rounds"},
+                     "wall_s": time.perf_counter() - t0}
+            return Trajectory(points_m=pts_m, velocity_mps=u, dt_s=dt,
+                              time_s=np.concatenate([[0.0], np.cumsum(dt)]),
+                              energy_j=float(sol.obj_val) + data.const, slots=N, stats=stats)
+        scr = Screen(tuple(np.union1d(scr.box_points[a], _dilate(bad.box_points[a], w, K + 1))
+                           for a in range(3)),
+                     np.union1d(scr.accel_slots, _dilate(bad.accel_slots, w, K)),
+                     np.union1d(scr.speed_slots, _dilate(bad.speed_slots, w, K)))
+    tr = solve_direct(problem, tol=tol)
+    tr.stats["screened_rounds"] = rounds
+    return tr
