@@ -16,7 +16,7 @@ from pyproj import Geod
 
 from ..errors import InputError
 from ..mission import commands as C
-from ..mission.items import MAV_FRAME_GLOBAL, MAV_FRAME_GLOBAL_RELATIVE_ALT, Mission
+from ..mission.items import MAV_FRAME_GLOBAL, Mission
 
 _GEOD = Geod(ellps="WGS84")
 

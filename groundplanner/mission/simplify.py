@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .flown import CLEARANCE_EPS_M, Obstacles, fillet, flown_polyline
+from .flown import CLEARANCE_EPS_M, Obstacles, fillet, flown_polyline  # noqa: F401 (re-exported)
 ARC_MIN_POINTS = 4
 MAX_FIX_PASSES = 8
 

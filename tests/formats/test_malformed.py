@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 
 import pytest
-from click.testing import CliRunner
 
 from groundplanner.errors import InputError
 from groundplanner.formats import dumps_plan, loads_plan, loads_waypoints, read_mission

@@ -17,7 +17,6 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
 from pymavlink import mavwp
 
 from groundplanner.formats import write_mission

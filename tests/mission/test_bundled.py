@@ -5,7 +5,6 @@ commands equal the planned speeds, the geofence holds every avoided building; wu
 from __future__ import annotations
 
 import numpy as np
-import pytest
 from shapely.geometry import LineString, Polygon
 
 from groundplanner.formats import read_mission, write_mission

@@ -3,10 +3,8 @@ radius), verified with shapely and by the playback simulator."""
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
-import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import LineString, Point, box
