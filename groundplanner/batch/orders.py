@@ -141,16 +141,24 @@ def expand_order_paths(paths: Iterable[str | Path]) -> list[Path]:
     return out
 
 
-def read_orders(paths: Iterable[str | Path], base: Scenario, *, buildings: str | Path | None = None) -> OrderSet:
+def needs_base(paths: Iterable[str | Path]) -> bool:
+    """True when ORDERS hold a CSV / JSON table (whose rows need a base order)."""
+    return any(p.suffix.lower() in TABLE_SUFFIXES for p in expand_order_paths(paths))
+
+
+def read_orders(paths: Iterable[str | Path], base: Scenario | None, *,
+                buildings: str | Path | None = None) -> OrderSet:
     """Read every ORDERS argument into jobs (input order) over shared scenes.
 
-    ``base`` supplies the fields a table row does not carry and the scene of table rows;
-    ``buildings`` overrides the buildings file of TOML orders (as ``--buildings`` does for plan).
-    Duplicate ids: the second and later are bad input.
+    ``base`` supplies the fields a table row does not carry and the scene of table rows (scene 0);
+    it may be None when ORDERS are only TOML orders. ``buildings`` overrides the buildings file of
+    TOML orders (as ``--buildings`` does for plan). Duplicate ids: the second and later are bad input.
     """
     files = expand_order_paths(paths)
-    scenes: list[Scene] = [Scene.of(base)]
-    base_defaults_area = _base_has_default_area(base)
+    if base is None and any(f.suffix.lower() in TABLE_SUFFIXES for f in files):
+        raise InputError("an order table needs a base order (--base-order FILE or --mission NAME)", where="ORDERS")
+    scenes: list[Scene] = [] if base is None else [Scene.of(base)]
+    base_defaults_area = base is not None and _base_has_default_area(base)
     vehicles: dict[tuple[str, str], Vehicle] = {}
     jobs: list[OrderJob] = []
     for f in files:

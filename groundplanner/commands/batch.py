@@ -94,13 +94,16 @@ def command(ctx, orders, out_dir, buildings, base_order, mission, workers, dask_
       groundplanner batch orders.csv --mission li2022-urban --out fleet/ --scheduler tcp://10.0.0.5:8786
     """
     from ..batch import BatchInterrupted, BatchOptions, dask_client, read_orders, run_batch
+    from ..batch.orders import needs_base
 
     if dask_mode and scheduler:
         raise InputError("give --dask local or --scheduler, not both", where="options")
     if mission and base_order:
         raise InputError("give --mission or --base-order, not both", where="options")
-    base_path = base_order if base_order is not None else mission_order_path(mission or DEFAULT_MISSION)
-    base = load_order(base_path, buildings=buildings, name=None if base_order else (mission or DEFAULT_MISSION))
+    base = None
+    if needs_base(orders):  # TOML orders are complete: no base order to load (nor to misread)
+        base_path = base_order if base_order is not None else mission_order_path(mission or DEFAULT_MISSION)
+        base = load_order(base_path, buildings=buildings, name=None if base_order else (mission or DEFAULT_MISSION))
     zones_opts = {k: v for k, v in (("method", method), ("flight_height_m", flight_height),
                                     ("obstacles", obstacles)) if v is not None}
     corr_opts = {k: v for k, v in (("slots", slots), ("solver", solver)) if v is not None}

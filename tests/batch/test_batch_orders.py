@@ -256,3 +256,12 @@ def test_summary_files(tmp_path):
     assert '"bad input: x, y"' in lines[2]
     data = json.loads((tmp_path / "summary.json").read_text())
     assert data["exit_code"] == 2 and [r["id"] for r in data["orders"]] == ["a", "b"]
+
+
+def test_toml_orders_need_no_base_order_but_tables_do(tmp_path, base):
+    src = ROOT / "missions" / "wu2025-corridor" / "order.toml"
+    s = read_orders([src], None)
+    assert len(s.scenes) == 1 and s.jobs[0].scene == 0 and s.jobs[0].error is None
+    t = write(tmp_path / "o.csv", "id\na\n")
+    with pytest.raises(InputError, match="needs a base order"):
+        read_orders([src, t], None)
