@@ -207,14 +207,21 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
         if implied_end:
             chain.append(np.array([P[z, 0], P[z, 1], chain[-1][2]]))
             chain_src.append(None)
-        # drop zero-length legs
-        keep = [0] + [k for k in range(1, len(chain)) if np.linalg.norm(chain[k] - chain[k - 1]) > 1e-6]
-        chain = [chain[k] for k in keep]
-        chain_src = [chain_src[k] for k in keep]
+        # drop zero-length legs; a point standing for several route vertices (e.g. the drop-off
+        # and the climb after the hover) is reached at the first one's time, left at the last's
+        kc, ks, dep = [chain[0]], [chain_src[0]], [chain_src[0]]
+        for k in range(1, len(chain)):
+            if np.linalg.norm(chain[k] - kc[-1]) > 1e-6:
+                kc.append(chain[k])
+                ks.append(chain_src[k])
+                dep.append(chain_src[k])
+            elif chain_src[k] is not None:
+                dep[-1] = chain_src[k]
+        chain, chain_src = kc, ks
         C3 = np.array(chain)
         legs = np.full(len(C3) - 1, np.nan)
         for k in range(len(C3) - 1):
-            i0, i1 = chain_src[k], chain_src[k + 1]
+            i0, i1 = dep[k], chain_src[k + 1]
             if i0 is None or i1 is None:
                 continue
             dt = T[i1] - T[i0]
