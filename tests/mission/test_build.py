@@ -191,3 +191,14 @@ def test_bad_routes_are_input_errors():
     with pytest.raises(InputError, match="unknown delivery action"):
         sc = scenario()
         build_mission(r, sc.with_order(delivery=replace(sc.order.delivery, action="parachute")))
+
+
+def test_hover_time_is_not_counted_in_the_next_leg_speed():
+    """Regression: when the hover point, the descent top and the next climb coincide (hover at the
+    cruise height), the leg after the hover was priced from the arrival time, hover included,
+    giving a slow DO_CHANGE_SPEED. It must be the planned 10 m/s."""
+    sc = scenario(action="winch", hover_s=30.0)
+    r = route_from_xy(outbound_xy(), ret=True, end_z=30.0, hover_s=30.0)
+    m = build_mission(r, sc)
+    speeds = [it.param2 for it in m.items if it.command == C.DO_CHANGE_SPEED]
+    assert speeds and all(v == pytest.approx(10.0) for v in speeds), speeds
