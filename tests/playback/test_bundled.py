@@ -1,0 +1,89 @@
+"""Acceptance on the bundled missions through the whole pipeline (plan -> mission -> check):
+GO with the battery each vehicle preset ships, in still air and in wind, and the playback's
+agreement with the planner's own prediction."""
+
+from __future__ import annotations
+
+import pytest
+
+from groundplanner.energy.wind import Wind
+from groundplanner.pipeline import plan_scenario
+from groundplanner.playback import check
+from groundplanner.scenario import load_mission, mission_names
+
+WIND = Wind.steady(5.0, 270.0)       # 5 m/s from the west: the bundled routes head east
+_CACHE: dict = {}
+
+
+def planned(name: str, windy: bool):
+    key = (name, windy)
+    if key not in _CACHE:
+        sc = load_mission(name)
+        if windy:
+            sc = sc.with_order(wind=WIND)
+        _CACHE[key] = plan_scenario(sc)
+    return _CACHE[key]
+
+
+def _comparable(res):
+    """Playback energy and time over the part of the mission the planner's route covers: up to
+    the vehicle's arrival at the item of the route's last vertex (a hover delivery's hold and
+    anything after it are not in the route)."""
+    last_vertex = len(res.route.points_m) - 1
+    src = res.mission.meta.get("item_route_vertex", [])
+    seqs = [k for k, v in enumerate(src) if v == last_vertex and res.check.at_item(k) is not None]
+    row = res.check.at_item(seqs[0]) if seqs else res.check.items_log[-1]
+    return row["energy_arrive_j"], row["t_arrive_s"]
+
+
+def test_every_bundled_mission_is_covered():
+    assert set(mission_names()) >= {"li2022-urban", "li2022-urban-highland", "wu2025-corridor"}
+
+
+@pytest.mark.parametrize("windy", [False, True], ids=["still", "wind"])
+@pytest.mark.parametrize("name", ["li2022-urban", "li2022-urban-highland", "wu2025-corridor"])
+def test_go_on_every_bundled_mission(name, windy):
+    res = planned(name, windy)
+    chk = res.check
+    bat = res.scenario.vehicle.battery
+    assert bat.source, "the preset's battery must say where its capacity comes from"
+    assert chk.battery == bat
+    assert chk.verdict == "GO", chk.reasons
+    assert chk.completed and chk.playback.end_landed
+    assert chk.violations == ()
+    assert chk.reserve_margin_j > 0
+    # the pipeline reports the playback-vs-planner difference
+    pvp = res.report["playback_vs_planner"]
+    assert pvp["playback_energy_j"] == pytest.approx(chk.energy_j)
+    assert pvp["planner_energy_j"] == pytest.approx(res.route.energy_j)
+
+
+@pytest.mark.parametrize("name", ["li2022-urban", "wu2025-corridor"])
+def test_bundled_no_go_when_battery_cut_below_need(name):
+    res = planned(name, False)
+    bat = res.scenario.vehicle.battery
+    frac = bat.usable_fraction - bat.reserve_fraction
+    cut = check(res.mission, res.scenario, battery=bat.replace(capacity_wh=0.9 * res.check.energy_j / 3600 / frac))
+    assert cut.verdict == "NO-GO"
+    assert [r.split()[0] for r in cut.reasons] == ["energy"]
+
+
+@pytest.mark.parametrize("name", ["li2022-urban", "wu2025-corridor"])
+def test_wind_changes_the_bill_same_ground_track(name):
+    still, windy = planned(name, False).check, planned(name, True).check
+    assert windy.energy_j != pytest.approx(still.energy_j, rel=1e-3)
+    # ground-speed convention: the wind leaves the timing of the same items alone
+    if planned(name, False).mission.items == planned(name, True).mission.items:
+        assert windy.duration_s == pytest.approx(still.duration_s, rel=1e-9)
+
+
+@pytest.mark.xfail(strict=False, reason=(
+    "not yet within 3 % (measured: li2022-urban +28 % energy, wu2025-corridor +5 %): the planners "
+    "leave out acceleration ramps and cornering; see docs/playback.md, 'Consistency'"))
+@pytest.mark.parametrize("windy", [False, True], ids=["still", "wind"])
+@pytest.mark.parametrize("name", ["li2022-urban", "wu2025-corridor"])
+def test_playback_matches_planner_within_3_percent(name, windy):
+    res = planned(name, windy)
+    e, t = _comparable(res)
+    assert e == pytest.approx(res.route.energy_j, rel=0.03)
+    assert t == pytest.approx(res.route.duration_s, rel=0.03)
