@@ -75,9 +75,6 @@ def route_kml(mission: Mission, route=None, scenario=None, *, start_time: dateti
     root = ET.Element(_k("kml"))
     doc = _sub(root, _k("Document"))
     _sub(doc, _k("name"), name)
-    schema = _sub(doc, _k("Schema"), id="vertex", name="vertex")
-    for key in ("speed_mps", "time_s", "altitude_m_amsl"):
-        _sub(schema, _g("SimpleArrayField"), name=key, type="float")
     for sid, colour in (("mission", "ff00ffff"), ("route", "ff0000ff"), ("fence_in", "ff00ff00"),
                         ("fence_out", "ff0000ff"), ("building", "7f7f7f7f")):
         st = _sub(doc, _k("Style"), id=sid)
@@ -86,6 +83,10 @@ def route_kml(mission: Mission, route=None, scenario=None, *, start_time: dateti
         _sub(ls, _k("width"), 3 if sid in ("mission", "route") else 2)
         ps = _sub(st, _k("PolyStyle"))
         _sub(ps, _k("color"), "7f7f7f7f" if sid == "building" else "00ffffff")
+    # KML 2.2 Document order: styles, then schemas, then features
+    schema = _sub(doc, _k("Schema"), id="vertex", name="vertex")
+    for key in ("speed_mps", "time_s", "altitude_m_amsl"):
+        _sub(schema, _g("SimpleArrayField"), name=key, type="float")
 
     path = mission_path(mission)
     f = _sub(doc, _k("Folder"))
