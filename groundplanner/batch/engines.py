@@ -124,7 +124,7 @@ def run_dask(scenes: Sequence[Scene], chunks: Sequence[Sequence[OrderJob]], opti
 
 @contextmanager
 def dask_client(*, scheduler: str | None = None, local_workers: int | None = None, processes: bool = True,
-                memory_limit: str | None = None):
+                memory_limit: str | None = None, worker_timeout_s: float = 60.0):
     """A distributed.Client: to ``scheduler`` (tcp://host:8786), or to a LocalCluster of
     ``local_workers`` single-threaded workers on 127.0.0.1 that is shut down afterwards."""
     try:
@@ -137,6 +137,11 @@ def dask_client(*, scheduler: str | None = None, local_workers: int | None = Non
         except (OSError, TimeoutError) as err:
             raise InputError(f"cannot reach the Dask scheduler {scheduler}: {err}", where="--scheduler") from None
         try:
+            try:  # tasks would wait forever on a scheduler without workers
+                client.wait_for_workers(1, timeout=worker_timeout_s)
+            except TimeoutError:
+                raise InputError(f"the Dask scheduler {scheduler} has no workers (waited {worker_timeout_s:g} s)",
+                                 where="--scheduler") from None
             yield client
         finally:
             client.close()

@@ -116,6 +116,7 @@ def command(ctx, orders, out_dir, buildings, base_order, mission, workers, dask_
     bar = _Bar(enabled=not (no_progress or quiet))
     try:
         if dask_mode or scheduler:
+            _quiet_dask_logs()
             with dask_client(scheduler=scheduler, local_workers=workers) as client:
                 result = run_batch(order_set, out_dir, options, engine="dask", client=client,
                                    workers=workers, chunk_size=chunk_size, resume=not no_resume, progress=bar)
@@ -132,6 +133,18 @@ def command(ctx, orders, out_dir, buildings, base_order, mission, workers, dask_
     bar.close()
     _print_result(result, out_dir)
     ctx.exit(result.exit_code)
+
+
+def _quiet_dask_logs() -> None:
+    """distributed sets its loggers to INFO on import; keep them at our level (-v shows them)."""
+    import logging
+
+    import distributed  # noqa: F401  (configures its loggers)
+
+    level = logging.getLogger().getEffectiveLevel()
+    if level > logging.INFO:
+        for name in ("distributed", "tornado"):
+            logging.getLogger(name).setLevel(level)
 
 
 def _print_result(result, out_dir: Path) -> None:
