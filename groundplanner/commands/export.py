@@ -9,7 +9,7 @@ import click
 
 from ..errors import InputError
 from ..formats import FORMATS, format_of, read_mission, write_mission
-from ._common import resolve_scenario, scenario_options
+from ._common import resolve_scenario
 
 
 def _report_route(path: Path):
@@ -34,7 +34,12 @@ def _report_route(path: Path):
               help="Output format (default: from the -o suffix).")
 @click.option("-o", "--output", "output", type=click.Path(dir_okay=False, path_type=Path), required=True,
               help="Output file (written atomically).")
-@scenario_options
+@click.option("--mission", "mission", metavar="NAME",
+              help="geojson/kml: draw the buildings of this bundled mission.")
+@click.option("--order", "order", type=click.Path(dir_okay=False, path_type=Path),
+              help="geojson/kml: draw the buildings of this order TOML.")
+@click.option("--buildings", "buildings", type=click.Path(dir_okay=False, path_type=Path),
+              help="geojson/kml: buildings GeoJSON (overrides the order's).")
 def command(input_path: Path, fmt: str | None, output: Path, mission, order, buildings) -> None:
     """Write the mission in INPUT (a report.json from `plan`, a .waypoints or a .plan) as
     QGC WPL 110 .waypoints, QGroundControl .plan, GeoJSON or KML.
@@ -53,6 +58,8 @@ def command(input_path: Path, fmt: str | None, output: Path, mission, order, bui
         raise InputError(f"cannot export to {output.suffix!r}; use --format {'|'.join(FORMATS)}", where=str(output))
     m = read_mission(input_path)
     route = scenario = None
+    if buildings is not None and not (mission or order):
+        raise InputError("--buildings needs --mission or --order (for the local frame)", where="options")
     if kind in ("geojson", "kml"):
         route = _report_route(input_path)
         scenario = resolve_scenario(mission, order, buildings, default=False)

@@ -74,3 +74,17 @@ def test_export_bad_input_exits_2_and_writes_nothing(tmp_path):
     assert not out.exists()
     res = CliRunner().invoke(main, ["export", str(bad), "-o", str(tmp_path / "x.csv")])
     assert res.exit_code == 2 and "suffix" in res.output
+
+
+def test_export_scenario_options(built, tmp_path):
+    sc, r, m = built
+    plan = write_mission(m, tmp_path / "a.plan")
+    res = CliRunner().invoke(main, ["export", str(plan), "-o", str(tmp_path / "b.waypoints"),
+                                    "--mission", "li2022-urban"])
+    assert res.exit_code == 2 and "only add buildings" in res.output
+    res = CliRunner().invoke(main, ["export", str(plan), "-o", str(tmp_path / "b.kml"),
+                                    "--buildings", str(tmp_path / "x.geojson")])
+    assert res.exit_code == 2 and "needs --mission or --order" in res.output
+    res = CliRunner().invoke(main, ["export", str(plan), "-o", str(tmp_path / "b.kml"), "--mission", "li2022-urban"])
+    assert res.exit_code == 0, res.output
+    assert "Buildings" in (tmp_path / "b.kml").read_text()
