@@ -32,7 +32,8 @@ from ..errors import LinkError
 from ..mission.items import MISSION_TYPE_FENCE, MISSION_TYPE_MISSION, MISSION_TYPE_RALLY, Mission, MissionItem
 from . import results as R
 from .connection import Link, VehicleInfo
-from .wire import compare_items, encode_item, item_from_msg, mission_from_wire, renumber, uses_home_item, wire_lists
+from .wire import (compare_items, encode_item, item_from_msg, legacy_roundtrip, mission_from_wire, renumber,
+                   uses_home_item, wire_lists)
 
 log = logging.getLogger(__name__)
 
@@ -66,6 +67,7 @@ class TransferStats:
     duplicates: int = 0          # repeated requests (upload) / re-requests (download)
     restarts: int = 0
     ack_lost: bool = False       # upload confirmed by download because MISSION_ACK never came
+    legacy: bool = False         # the vehicle asked with MISSION_REQUEST (float32 lat/lon)
     verified: bool | None = None
 
 
@@ -105,6 +107,9 @@ class MissionClient:
         hint = ""
         if self.link.signed and (self.link.badsig_count or self.link.bad_data_count):
             hint = "; replies fail the signature check (signing key mismatch?)"
+        elif not self.link.signed and getattr(self.mav.signing, "sig_count", 0):
+            hint = ("; the vehicle signs its messages and likely ignores our unsigned ones: "
+                    "give --signing-key")
         return LinkError(f"{what} {kind}: timed out on {self.link.url}{extra}{hint}")
 
     # -- upload --------------------------------------------------------------------------------
@@ -141,8 +146,12 @@ class MissionClient:
                         log.warning("vehicle requested item %d of a %d-item %s list; ignored",
                                     seq, n, R.MISSION_TYPE_NAMES.get(mission_type))
                         continue
-                    self.link.send(encode_item(self.mav, items[seq], self.ts, self.tc,
-                                               legacy=(mt == "MISSION_REQUEST")))
+                    legacy = mt == "MISSION_REQUEST"
+                    if legacy and not st.legacy:
+                        st.legacy = True
+                        log.warning("the vehicle uses the legacy MISSION_REQUEST: positions travel as "
+                                    "float32 degrees (about 0.5 m resolution)")
+                    self.link.send(encode_item(self.mav, items[seq], self.ts, self.tc, legacy=legacy))
                     st.requests += 1
                     if seq in answered:
                         st.duplicates += 1
@@ -167,7 +176,7 @@ class MissionClient:
             if sent_last and silent_s > pol.ack_timeout_s:
                 # Last item went out but no ACK: it may have been lost. Ask the vehicle.
                 st.ack_lost = True
-                if self._matches(items, mission_type):
+                if self._matches(items, mission_type, st.legacy):
                     ok = True
                     st.verified = True
                     break
@@ -198,7 +207,7 @@ class MissionClient:
             progress(mission_type, n, n)
         if verify and st.verified is None:
             got = self.download(mission_type)
-            diffs = compare_items(items, got)
+            diffs = compare_items(_expected(items, st.legacy), got)
             if diffs:
                 raise LinkError(f"verify {R.MISSION_TYPE_NAMES.get(mission_type)}: vehicle holds a "
                                 f"different list ({len(diffs)} differences; first: {diffs[0]})")
@@ -206,9 +215,9 @@ class MissionClient:
             st.seconds = time.monotonic() - t0
         return st
 
-    def _matches(self, items: Sequence[MissionItem], mission_type: int) -> bool:
+    def _matches(self, items: Sequence[MissionItem], mission_type: int, legacy: bool = False) -> bool:
         try:
-            return not compare_items(items, self.download(mission_type))
+            return not compare_items(_expected(items, legacy), self.download(mission_type))
         except LinkError as err:
             log.debug("verify download failed: %s", err)
             return False
@@ -307,6 +316,11 @@ class MissionClient:
                     return
                 raise R.result_error(msg.type, mission_type, operation="clear")
         raise self._timeout("clear", mission_type, ": no MISSION_ACK")
+
+
+def _expected(items: Sequence[MissionItem], legacy: bool) -> Sequence[MissionItem]:
+    """What the vehicle should hold: legacy float items lose lat/lon below float32 precision."""
+    return [legacy_roundtrip(it) for it in items] if legacy else items
 
 
 # -- whole missions ------------------------------------------------------------------------------

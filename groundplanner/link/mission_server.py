@@ -50,6 +50,7 @@ class ServerPolicy:
     ack_repeat_s: tuple[float, ...] = (0.0, 0.05, 0.2, 0.5, 1.0)   # final ACK send times
     finished_memory_s: float = 3.0    # re-ACK late duplicates of a finished upload this long
     step_back: bool = True            # re-request k as (k-1, k) / (k, k), see module docstring
+    legacy_requests: bool = False     # ask with MISSION_REQUEST (float items), like ArduCopter 3.6
 
 
 @dataclass
@@ -198,7 +199,8 @@ class MissionServer:
 
     # -- helpers -------------------------------------------------------------------------------
     def _send_request(self, rx: _Rx, seq: int) -> None:
-        self.send(self.mav.mission_request_int_encode(rx.peer[0], rx.peer[1], seq, rx.mission_type))
+        enc = self.mav.mission_request_encode if self.policy.legacy_requests else self.mav.mission_request_int_encode
+        self.send(enc(rx.peer[0], rx.peer[1], seq, rx.mission_type))
 
     def _request(self, rx: _Rx, now: float) -> None:
         self.stats["requests"] += 1

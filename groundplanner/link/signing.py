@@ -18,6 +18,7 @@ from __future__ import annotations
 import hashlib
 import os
 import re
+import sys
 from pathlib import Path
 
 from ..errors import InputError
@@ -28,6 +29,9 @@ _HEX = re.compile(r"[0-9a-fA-F]+")
 
 def parse_signing_key(text: str, *, where: str = "signing key") -> bytes:
     """Return the 32-byte secret for the key-file text ``text`` (see module docstring)."""
+    if any((ord(c) < 32 and c not in "\r\n\t") or ord(c) == 127 for c in text):
+        raise InputError("signing key contains control characters (a raw binary key is not "
+                         "accepted; write the 32 bytes as 64 hex characters)", where=where)
     lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
     if not lines:
         raise InputError("empty signing key file: put 64 hex characters or a passphrase on one line",
@@ -36,8 +40,6 @@ def parse_signing_key(text: str, *, where: str = "signing key") -> bytes:
         raise InputError(f"signing key file has {len(lines)} non-empty lines, expected one "
                          "(64 hex characters or a passphrase)", where=where)
     line = lines[0]
-    if any(ord(c) < 32 or ord(c) == 127 for c in line):
-        raise InputError("signing key contains control characters", where=where)
     if _HEX.fullmatch(line):
         if len(line) == 2 * SECRET_KEY_BYTES:
             return bytes.fromhex(line)
@@ -73,7 +75,8 @@ def enable_signing(mavfile, secret: bytes, *, link_id: int = 0, accept_unsigned:
     BAD_DATA message and counts wrong signatures in ``mavfile.mav.signing.badsig_count``."""
     if len(secret) != SECRET_KEY_BYTES:
         raise InputError(f"signing secret must be {SECRET_KEY_BYTES} bytes, got {len(secret)}")
-    if getattr(mavfile.mav, "WIRE_PROTOCOL_VERSION", "1.0") != "2.0":
+    dialect = sys.modules.get(type(mavfile.mav).__module__)
+    if getattr(dialect, "WIRE_PROTOCOL_VERSION", "1.0") != "2.0":
         raise InputError("message signing needs MAVLink 2")
     allow = (lambda _mav, _msgid: True) if accept_unsigned else None
     mavfile.setup_signing(secret, sign_outgoing=True, allow_unsigned_callback=allow, link_id=link_id)

@@ -120,6 +120,14 @@ def encode_item(mav, it: MissionItem, target_system: int, target_component: int,
                                        it.param4, it.x, it.y, it.z, it.mission_type)
 
 
+def legacy_roundtrip(it: MissionItem) -> MissionItem:
+    """``it`` as it arrives through a legacy float MISSION_ITEM: lat/lon as float32 degrees
+    (~1e-5 deg resolution, about 0.5 m), everything else unchanged."""
+    if it.frame not in GLOBAL_FRAMES:
+        return it
+    return replace(it, x=deg_to_e7(f32(it.x / 1e7)), y=deg_to_e7(f32(it.y / 1e7)))
+
+
 def _same(name: str, a, b) -> bool:
     if name in _FLOAT_FIELDS:
         fa, fb = f32(a), f32(b)

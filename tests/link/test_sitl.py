@@ -19,7 +19,7 @@ from groundplanner.link.mavsdk_peer import MavsdkGroundStation, free_udp_port
 from groundplanner.link.mission_server import ServerPolicy
 from groundplanner.link.results import MAV_MISSION_NO_SPACE
 from groundplanner.link.sitl import Sitl
-from groundplanner.link.wire import compare_items, home_item, wire_lists
+from groundplanner.link.wire import compare_items, home_item, legacy_roundtrip, wire_lists
 from groundplanner.mission.items import MissionItem
 from groundplanner.scenario import load_mission
 
@@ -181,3 +181,26 @@ def test_sitl_command_stops_on_sigterm(tmp_path):
         if proc.poll() is None:
             proc.kill()
             proc.wait(timeout=5)
+
+
+@pytest.mark.parametrize("legacy", [False, True])
+def test_our_client_to_sitl_over_lossy_link(scenario, legacy):
+    """Our SITL re-requests as (k-1, k) pairs: our client sees duplicate and out-of-order
+    requests; with legacy_requests the vehicle asks with MISSION_REQUEST (float MISSION_ITEM)."""
+    port = free_udp_port()
+    pol = ServerPolicy(item_timeout_s=0.03, legacy_requests=legacy)
+    m = flight_mission(scenario, n_waypoints=60)
+    m = replace(m, fence=tuple(MissionItem(command=5001, frame=0, param1=4.0, x=m.items[1].x + k, y=m.items[1].y,
+                                           mission_type=1) for k in range(4)))
+    with Sitl(scenario, listen=f"udpin:127.0.0.1:{port}", speedup=1, server_policy=pol) as sitl, \
+            LossyUdpProxy(port, loss=0.2, seed=3) as px, Link(px.url) as link:
+        rep = upload_mission(link, m, policy=FAST, heartbeat_timeout_s=10)
+        assert [t.verified for t in rep.transfers] == [True, True]
+        assert rep.transfers[0].duplicates > 0          # the vehicle asked again for items
+        assert rep.transfers[0].legacy is legacy
+        exp = [legacy_roundtrip(it) for it in m.items] if legacy else m.items
+        assert compare_items(exp, sitl.sim.mission.items) == []
+        if legacy:   # float32 degrees: within ~1e-5 deg, but not bit-exact
+            assert max(abs(a.x - b.x) for a, b in zip(m.items, sitl.sim.mission.items)) <= 20
+        assert compare_items([legacy_roundtrip(it) for it in m.fence] if legacy else m.fence,
+                             sitl.server.lists[1]) == []
