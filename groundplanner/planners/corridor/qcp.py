@@ -474,16 +474,44 @@ class Screen:
         return not (any(len(b) for b in self.box_points) or len(self.accel_slots) or len(self.speed_slots))
 
 
-def assemble_screened(problem: CorridorQCP, screen: Screen, chunk: int = 0) -> ConicData:
-    """The reduced problem in velocity form with positions kept only at checkpoints, per axis.
+def slot_groups(problem: CorridorQCP, screen: Screen, checkpoints) -> np.ndarray:
+    """(K,) group index of each slot for the reduced problem.
 
-    Variables: x = [u_0 .. u_{K-1} (3 each), for each axis a the checkpoint coordinates
-    c^a_1 .. c^a_{m_a} (the kept box points of that axis), t (K, if c1_h != 0)]. Kinematics
-    (29) is summed between consecutive checkpoints of an axis:
+    A slot that a kept cone touches (speed cone k: u_k; acceleration cone k: u_k and u_{k-1})
+    is a group of its own; the other slots form runs broken at segment starts and checkpoints.
+    Inside a run only the run's sum enters the constraints and the objective is strictly convex
+    and identical per slot, so averaging a feasible point over the run keeps it feasible and does
+    not raise the energy (Jensen): the reduced optimum has equal velocities over each run, which
+    is why one velocity per run loses nothing.
+    """
+    K, N = problem.total_slots, problem.slots
+    touched = np.zeros(K + 1, dtype=bool)
+    ak = np.asarray(screen.accel_slots, dtype=np.int64)
+    touched[ak] = True
+    touched[ak[ak > 0] - 1] = True
+    touched[np.asarray(screen.speed_slots, dtype=np.int64)] = True
+    touched[K - 1] = True
+    new = np.zeros(K, dtype=bool)
+    new[0] = True
+    new[1:] = touched[1:K] | touched[:K - 1]
+    new[::N] = True
+    for pa in checkpoints:
+        new[pa[pa < K]] = True
+    return np.cumsum(new) - 1
+
+
+def assemble_screened(problem: CorridorQCP, screen: Screen, row_groups: int = 32) -> tuple[ConicData, np.ndarray]:
+    """The reduced problem in velocity form with positions kept only at checkpoints, per axis,
+    and one velocity per run of slots no kept cone touches (:func:`slot_groups`).
+
+    Variables: x = [U_0 .. U_{G-1} (3 each, group velocities), for each axis a the checkpoint
+    coordinates c^a_1 .. c^a_{m_a} (the kept box points of that axis), t (G, if c1_h != 0)].
+    Kinematics (29) is summed between consecutive checkpoints of an axis:
     c^a_{l+1} - c^a_l - sum_{p_l <= k < p_{l+1}} dt_k u^a_k = 0 with c_0 = pickup and
     c_{m+1} = drop-off (constants). This is exact; only inequality constraints are left out, so
     the reduced problem is a relaxation of (35), and its solution is optimal for (35) whenever it
     satisfies the omitted constraints (checked by :func:`violations`).
+    Returns (data, group of each slot (K,)).
     """
     import clarabel
 
@@ -492,34 +520,40 @@ def assemble_screened(problem: CorridorQCP, screen: Screen, chunk: int = 0) -> C
     dt = problem.dt_s()
     h, v = problem.horizontal, problem.vertical
     use_t = h.c1 != 0.0
-    # checkpoints per axis: the kept box points plus free ones every ``chunk`` slots, which keeps
-    # the summed kinematics rows short (long dense rows cost fill-in in the KKT factorisation)
-    pts, bounded = [], []
-    grid_pts = np.arange(chunk, K, chunk, dtype=np.int64) if chunk else np.zeros(0, np.int64)
+    pts = []
     for b in screen.box_points:
         b = np.asarray(b, dtype=np.int64)
-        b = np.unique(b[(b >= 1) & (b <= K - 1)])
-        allp = np.union1d(b, grid_pts[grid_pts <= K - 1])
-        pts.append(allp)
-        bounded.append(np.isin(allp, b))
+        pts.append(np.unique(b[(b >= 1) & (b <= K - 1)]))
+    grp = slot_groups(problem, screen, pts)
+    G = int(grp[-1]) + 1
+    first = np.searchsorted(grp, np.arange(G))              # first slot of each group
+    wdt = np.bincount(grp, weights=dt, minlength=G)         # sum of dt over the group
+    # free (unbounded) checkpoints every ``row_groups`` groups keep each summed kinematics row
+    # short: long dense rows make the KKT ordering and factorisation slow
+    extra = first[row_groups::row_groups]
+    bounded = []
+    for a in range(3):
+        allp = np.union1d(pts[a], extra)
+        bounded.append(np.isin(allp, pts[a]))
+        pts[a] = allp
     ms = [len(p_) for p_ in pts]
-    nu = 3 * K
-    coff = nu + np.concatenate([[0], np.cumsum(ms)])      # column offset of each axis' checkpoints
+    nu = 3 * G
+    coff = nu + np.concatenate([[0], np.cumsum(ms)])        # column offset of each axis' checkpoints
     nc = int(sum(ms))
-    n_t = K if use_t else 0
+    n_t = G if use_t else 0
     nx = nu + nc + n_t
     ax = np.arange(3)
-    k = np.arange(K)
+    g = np.arange(G)
 
     pdiag = np.zeros(nx)
-    pdiag[0:nu:3] = 2.0 * h.c2 * dt
-    pdiag[1:nu:3] = 2.0 * h.c2 * dt
-    pdiag[2:nu:3] = 2.0 * v.c2 * dt
+    pdiag[0:nu:3] = 2.0 * h.c2 * wdt
+    pdiag[1:nu:3] = 2.0 * h.c2 * wdt
+    pdiag[2:nu:3] = 2.0 * v.c2 * wdt
     P = sp.diags(pdiag, format="csc")
     q = np.zeros(nx)
-    q[2:nu:3] = v.c1 * dt
+    q[2:nu:3] = v.c1 * wdt
     if use_t:
-        q[nu + nc:] = h.c1 * dt
+        q[nu + nc:] = h.c1 * wdt
     const = float(np.sum(dt)) * (h.c0 + v.c0)
 
     R: list = []
@@ -527,13 +561,14 @@ def assemble_screened(problem: CorridorQCP, screen: Screen, chunk: int = 0) -> C
     Vv: list = []
     B: list = []
     row = 0
-    R.append(row + ax); C.append(3 * (K - 1) + ax); Vv.append(np.ones(3)); B.append(np.zeros(3))
+    gl = int(grp[K - 1])
+    R.append(row + ax); C.append(3 * gl + ax); Vv.append(np.ones(3)); B.append(np.zeros(3))
     row += 3                                                  # u_{K-1} = 0 (v_{M,N} = 0)
     for a in range(3):
         pa, m = pts[a], ms[a]
         bnd = np.concatenate([[0], pa, [K]])
-        interval = np.searchsorted(bnd, k, side="right") - 1
-        R.append(row + interval); C.append(3 * k + a); Vv.append(-dt)
+        interval = np.searchsorted(bnd, first, side="right") - 1
+        R.append(row + interval); C.append(3 * g + a); Vv.append(-wdt)
         l = np.arange(m)
         R.append(row + l); C.append(coff[a] + l); Vv.append(np.ones(m))
         R.append(row + l + 1); C.append(coff[a] + l); Vv.append(-np.ones(m))
@@ -564,31 +599,33 @@ def assemble_screened(problem: CorridorQCP, screen: Screen, chunk: int = 0) -> C
     ak = np.unique(np.asarray(screen.accel_slots, dtype=np.int64))
     ns, na = len(sk), len(ak)
     base = row + 4 * np.arange(ns)
-    R.append((base[:, None] + 1 + ax[None, :]).ravel()); C.append((3 * sk[:, None] + ax[None, :]).ravel())
+    R.append((base[:, None] + 1 + ax[None, :]).ravel()); C.append((3 * grp[sk][:, None] + ax[None, :]).ravel())
     Vv.append(-np.ones(3 * ns))
     bs = np.zeros((ns, 4)); bs[:, 0] = problem.v_max_mps; B.append(bs.ravel())
     row += 4 * ns
     base = row + 4 * np.arange(na)
-    R.append((base[:, None] + 1 + ax[None, :]).ravel()); C.append((3 * ak[:, None] + ax[None, :]).ravel())
+    R.append((base[:, None] + 1 + ax[None, :]).ravel()); C.append((3 * grp[ak][:, None] + ax[None, :]).ravel())
     Vv.append(-np.ones(3 * na))
     has_prev = ak > 0
     R.append((base[has_prev, None] + 1 + ax[None, :]).ravel())
-    C.append((3 * (ak[has_prev, None] - 1) + ax[None, :]).ravel()); Vv.append(np.ones(3 * int(has_prev.sum())))
+    C.append((3 * grp[ak[has_prev] - 1][:, None] + ax[None, :]).ravel())
+    Vv.append(np.ones(3 * int(has_prev.sum())))
     ba = np.zeros((na, 4)); ba[:, 0] = problem.a_max_mps2 * dt[ak]; B.append(ba.ravel())
     row += 4 * na
     cones += [clarabel.SecondOrderConeT(4)] * (ns + na)
     if use_t:
-        base = row + 3 * k
-        R.append(base); C.append(nu + nc + k); Vv.append(-np.ones(K))
+        base = row + 3 * g
+        R.append(base); C.append(nu + nc + g); Vv.append(-np.ones(G))
         R.append((base[:, None] + 1 + np.arange(2)[None, :]).ravel())
-        C.append((3 * k[:, None] + np.arange(2)[None, :]).ravel()); Vv.append(-np.ones(2 * K))
-        B.append(np.zeros(3 * K))
-        row += 3 * K
-        cones += [clarabel.SecondOrderConeT(3)] * K
+        C.append((3 * g[:, None] + np.arange(2)[None, :]).ravel()); Vv.append(-np.ones(2 * G))
+        B.append(np.zeros(3 * G))
+        row += 3 * G
+        cones += [clarabel.SecondOrderConeT(3)] * G
     A = sp.csc_matrix((np.concatenate(Vv).astype(float), (np.concatenate(R), np.concatenate(C))),
                       shape=(row, nx))
-    return ConicData(P=P, q=q, A=A, b=np.concatenate(B), cones=cones,
-                     cone_sizes=(n_zero, n_nonneg, ns + na, K if use_t else 0), const=const, K=K)
+    data = ConicData(P=P, q=q, A=A, b=np.concatenate(B), cones=cones,
+                     cone_sizes=(n_zero, n_nonneg, ns + na, G if use_t else 0), const=const, K=K)
+    return data, grp
 
 
 def positions_from_velocity(problem: CorridorQCP, u: np.ndarray) -> np.ndarray:
@@ -672,7 +709,7 @@ def solve_screened(problem: CorridorQCP, *, coarse_slots: int | None = None, tol
     """Problem (35) at N slots through a coarse solve, a reduced fine problem and verification
     (an exact active-set scheme on top of Clarabel; same optimum as :func:`solve_direct`).
 
-    1. solve (35) at Nc = coarse_slots (default clamp(N/10, 10, 100)), itself screened when large;
+    1. solve (35) at Nc = coarse_slots (default N/10, at least 10), itself screened when large;
     2. keep only the constraints the coarse solution has nearly active, widened in time;
     3. solve the reduced problem (:func:`assemble_screened`: velocities + per-axis checkpoints);
     4. check every constraint of (35) on the fine solution; add the violated ones (widened) and
@@ -686,7 +723,7 @@ def solve_screened(problem: CorridorQCP, *, coarse_slots: int | None = None, tol
     if coarse is None and screen is None:
         if N <= 40:
             return solve_direct(problem, tol=tol)
-        Nc = coarse_slots or int(np.clip(N // 10, 10, 100))
+        Nc = coarse_slots or int(np.clip(N // 10, 10, 1000))
         try:
             coarse = solve_screened(problem.with_slots(Nc), tol=tol)
         except InfeasibleError:
@@ -699,7 +736,7 @@ def solve_screened(problem: CorridorQCP, *, coarse_slots: int | None = None, tol
     rounds = []
     for rnd in range(max_rounds):
         ta = time.perf_counter()
-        data = assemble_screened(problem, scr, chunk=0)
+        data, grp = assemble_screened(problem, scr)
         tb = time.perf_counter()
         # iterative refinement off: it costs ~2/3 of the time here and the answer is verified
         # against every constraint of (35) below anyway
@@ -715,9 +752,10 @@ def solve_screened(problem: CorridorQCP, *, coarse_slots: int | None = None, tol
                                       f"{problem.mission_time_s:.1f} s")
             break          # numerical trouble: fall back to the full problem
         total_iter += int(sol.iterations)
-        u = np.asarray(sol.x)[: 3 * K].reshape(K, 3).copy()
+        G = int(grp[-1]) + 1
+        u = np.asarray(sol.x)[: 3 * G].reshape(G, 3)[grp]
         bad = violations(problem, u)
-        rounds.append({"kept": scr.counts(), "iterations": int(sol.iterations),
+        rounds.append({"kept": scr.counts(), "groups": G, "iterations": int(sol.iterations),
                        "assembly_s": tb - ta, "solve_s": tc - tb, "violated": bad.counts()})
         if progress is not None:
             progress(rnd, rounds[-1])

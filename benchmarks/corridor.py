@@ -1,0 +1,185 @@
+"""Benchmark of the corridor planner (issue 5): python benchmarks/corridor.py [--json] [--quick]
+
+Figures, measured side by side in one run on the bundled wu2025-corridor mission:
+  qcp[N]        problem (35) for N = 100, 1000, 10000 slots per segment on the mission's corridor
+                (its M blocks, the Algorithm 1 segment times at 350 s), three ways:
+                  ours      solve_screened: direct assembly + multi-resolution active set on
+                            Clarabel, verified against every constraint (the planner's default)
+                  direct    the full problem assembled directly for Clarabel (solve_direct)
+                  cvxpy     the cvxpy reference formulation solved by Clarabel (solve_cvxpy)
+                wall seconds including model assembly (best of --repeat for N <= 1000, one run
+                at 10000), energies and the relative energy difference to cvxpy/direct.
+                The targets (M = 6): N=100 <= 0.05 s, N=1000 <= 0.5 s, N=10000 <= 6 s, and at most
+                12x per 10x N; our instance has M = 7 (17 % more slots than the paper's M = 6).
+  plan          the planner end to end at 350 s, N = 100: energy, segment times, peak speed and
+                acceleration, Algorithm 2 minimum time and its energy, energy-optimal time, the
+                lower bound and the constant-speed baseline (the paper's yellow line).
+  figure14      energy (kJ) at 300..400 s for payloads 0, 5, 10 N, and the constant-speed line.
+  machine       CPU, cores, versions.
+Progress lines go to stderr for the slow solves.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from groundplanner.planners import corridor as cor  # noqa: E402
+from groundplanner.planners.corridor.qcp import (CorridorQCP, solve_cvxpy, solve_direct,  # noqa: E402
+                                                 solve_screened)
+from groundplanner.scenario import load_mission  # noqa: E402
+
+PAPER = {"energy_350_kj": 103.29, "segment_times_s": [71, 77, 47, 54, 45, 56],
+         "min_time_s": 210.0, "energy_min_time_kj": 81.96,
+         "qcp_s": {100: 0.12, 1000: 3.48, 10000: 74.27}, "segments": 6,
+         "machine": "Intel i9 3.1 GHz, 16 GB, Gurobi 12.0.0"}
+TARGET_S = {100: 0.05, 1000: 0.5, 10000: 6.0}
+
+
+def _machine() -> dict:
+    import clarabel
+    import cvxpy
+
+    info = {"python": platform.python_version(), "platform": platform.platform(),
+            "cpus": os.cpu_count(), "clarabel": clarabel.__version__, "cvxpy": cvxpy.__version__,
+            "numpy": np.__version__}
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                info["cpu"] = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        info["load_avg_1min"] = os.getloadavg()[0]
+    except OSError:
+        pass
+    return info
+
+
+def _say(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def _time(fn, repeat: int):
+    best, out = float("inf"), None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", action="store_true", help="print one JSON object")
+    ap.add_argument("--quick", action="store_true", help="N = 100, 1000 only; no cvxpy at 1000")
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args(argv)
+
+    sc = load_mission("wu2025-corridor")
+    t0 = time.perf_counter()
+    route = cor.plan(sc, slots=100)
+    plan_s = time.perf_counter() - t0
+    ex = route.extras
+    corridor = ex["_corridor"]
+    boxes = corridor.boxes
+    M = len(boxes)
+    durations = np.array(ex["segment_times_s"])
+    fits = ex["power_fit"]
+    from groundplanner.planners.corridor.qcp import PowerFit
+
+    h, v = PowerFit(*fits["horizontal"]), PowerFit(*fits["vertical"])
+    veh = sc.vehicle
+
+    def problem(N):
+        return CorridorQCP(np.array([b.lo for b in boxes]), np.array([b.hi for b in boxes]),
+                           durations, N, corridor.start_m, corridor.end_m, veh.max_speed_mps,
+                           veh.max_accel_mps2, h, v)
+
+    Ns = (100, 1000) if args.quick else (100, 1000, 10000)
+    qcp = {}
+    for N in Ns:
+        rep = args.repeat if N <= 1000 else 1
+        row = {"segments": M, "slots_total": M * N}
+        _say(f"[corridor bench] N={N}: ours ...")
+        t, tr = _time(lambda: solve_screened(problem(N)), rep)
+        row["ours_s"], row["ours_energy_j"] = t, tr.energy_j
+        row["ours_iterations"] = tr.stats.get("iterations")
+        row["ours_rounds"] = len(tr.stats.get("rounds", []))
+        _say(f"[corridor bench] N={N}: ours {t:.3f} s; direct ...")
+        t, td = _time(lambda: solve_direct(problem(N)), rep)
+        row["direct_s"], row["direct_energy_j"] = t, td.energy_j
+        if not (args.quick and N > 100):
+            _say(f"[corridor bench] N={N}: direct {t:.3f} s; cvxpy+clarabel ...")
+            t, tc = _time(lambda: solve_cvxpy(problem(N)), rep)
+            row["cvxpy_s"], row["cvxpy_energy_j"] = t, tc.energy_j
+            row["ours_vs_cvxpy_rel"] = (tr.energy_j - tc.energy_j) / tc.energy_j
+        row["ours_vs_direct_rel"] = (tr.energy_j - td.energy_j) / td.energy_j
+        row["paper_gurobi_s"] = PAPER["qcp_s"][N]
+        row["target_s"] = TARGET_S[N]
+        row["target_met"] = row["ours_s"] <= TARGET_S[N]
+        row["speedup_vs_paper"] = PAPER["qcp_s"][N] / row["ours_s"]
+        qcp[N] = row
+        _say(f"[corridor bench] N={N}: done")
+    growth = {f"{a}->{b}": qcp[b]["ours_s"] / qcp[a]["ours_s"] for a, b in zip(Ns[:-1], Ns[1:])}
+
+    t_min = ex["min_feasible_time_s"]
+    plan = {
+        "energy_kj": route.energy_j / 1000.0,
+        "mission_time_s": route.duration_s,
+        "segments": M,
+        "segment_times_s": ex["segment_times_s"],
+        "segment_lengths_m": [r["length_m"] for r in route.table],
+        "peak_speed_mps": ex["peak_speed_mps"],
+        "peak_accel_mps2": ex["peak_accel_mps2"],
+        "min_feasible_time_s": t_min,
+        "energy_at_min_time_kj": ex["energy_at_min_time_j"] / 1000.0,
+        "energy_optimal_time_s": ex["energy_optimal_time_s"],
+        "energy_optimal_kj": ex["energy_optimal_j"] / 1000.0,
+        "lower_bound_kj": ex["lower_bound_j"] / 1000.0,
+        "gap_to_lower_bound": ex["gap_to_lower_bound"],
+        "constant_speed_baseline_kj": ex["constant_speed_baseline_j"] / 1000.0,
+        "trajectory_length_m": ex["trajectory_length_m"],
+        "astar_length_m": ex["astar_length_m"],
+        "plan_wall_s": plan_s,
+        "timing_s": ex["timing_s"],
+        "paper": PAPER,
+    }
+    fig14 = {"times_s": [300, 325, 350, 375, 400], "energy_kj": {}, "constant_speed_kj": []}
+    g = 9.8
+    for w in (0.0, 5.0, 10.0):
+        scw = sc.with_order(payload_kg=w / g)
+        es = []
+        for T in fig14["times_s"]:
+            r = cor.plan(scw, slots=100, mission_time_s=float(T), corridor=corridor, search=False)
+            es.append(r.energy_j / 1000.0)
+            if w == 0.0:
+                fig14["constant_speed_kj"].append(r.extras["constant_speed_baseline_j"] / 1000.0)
+        fig14["energy_kj"][f"{w:g}N"] = es
+    out = {"benchmark": "corridor", "qcp": {str(k): v for k, v in qcp.items()}, "growth_ours": growth,
+           "growth_target_max": 12.0, "plan": plan, "figure14": fig14, "machine": _machine()}
+    if args.json:
+        print(json.dumps(out, indent=1, default=float))
+    else:
+        for N, r in qcp.items():
+            print(f"N={N:>6}: ours {r['ours_s']:.3f} s  direct {r['direct_s']:.3f} s  "
+                  f"cvxpy {r.get('cvxpy_s', float('nan')):.3f} s  paper {r['paper_gurobi_s']} s  "
+                  f"target {r['target_s']} s {'met' if r['target_met'] else 'NOT met'}")
+        print(f"plan: {plan['energy_kj']:.2f} kJ at 350 s, T_min {t_min:.1f} s "
+              f"({plan['energy_at_min_time_kj']:.2f} kJ)")
+    return out
+
+
+if __name__ == "__main__":
+    main()
