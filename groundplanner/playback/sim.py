@@ -312,6 +312,7 @@ class Simulator:
         self._lateral_accel = lateral_accel_mps2
         self._initial_payload = float(payload_kg)
         self._models: dict[float, object] = {}
+        self._power_cache: dict[tuple, float] = {}
         self.notes: list[Note] = []
         self.reached: list[int] = []
         #: (t_s, seq, energy_j) at the exact moment each item completed (inside its step)
@@ -450,8 +451,8 @@ class Simulator:
         self._power = self._energy_step / dt if dt > 0 else self._power
         if dt > 0:
             self._airspeed = self._air_acc / dt
-        self.landed = bool(self._pos[2] <= self._surface_at(self._pos[0], self._pos[1]) + 1e-6
-                           and np.linalg.norm(self._vel) < 1e-6)
+        self.landed = bool(float(np.abs(self._vel).sum()) < 1e-6
+                           and self._pos[2] <= self._surface_at(self._pos[0], self._pos[1]) + 1e-6)
         return self.state
 
     @property
@@ -787,7 +788,10 @@ class Simulator:
         a_max is reproduced exactly by the fixed-step integration."""
         a = self._accel()
         if isinstance(piece, _Arc):
-            cap = min(self._arc_speed(piece.r), self._dir_cap(piece.tangent(s_in), z))
+            # the tangent turns during the step: respect the limits at its start and its end
+            s_end = min(piece.length, s_in + max(v0, 0.0) * dt)
+            cap = min(self._arc_speed(piece.r), self._dir_cap(piece.tangent(s_in), z),
+                      self._dir_cap(piece.tangent(s_end), z))
         else:
             cap = self._dir_cap(piece.tangent(s_in), z)
         adt = a * dt
@@ -972,6 +976,18 @@ class Simulator:
         self._v = 0.0
         self._price(np.zeros(3), float(self._pos[2]), dt)
 
+    def _power_w(self, air_h: float, v_z: float, alt_amsl: float) -> float:
+        """The energy model's power, memoised on (payload, inputs rounded to 1e-9): cruise and
+        hover repeat the same inputs step after step."""
+        key = (self._payload, round(air_h, 9), round(v_z, 9), round(alt_amsl, 9))
+        p = self._power_cache.get(key)
+        if p is None:
+            if len(self._power_cache) > 20_000:
+                self._power_cache.clear()
+            p = float(self._model().power_w(air_h, v_z, alt_amsl))
+            self._power_cache[key] = p
+        return p
+
     def _mark_reached(self, seq: int) -> None:
         self.reached.append(seq)
         self.reached_log.append((self._clock, seq, self._energy))
@@ -981,16 +997,15 @@ class Simulator:
         if dt <= 0:
             return
         self._clock += dt
-        on_ground = (z <= self._surface_at(self._pos[0], self._pos[1]) + 1e-6
-                     and float(np.linalg.norm(vel)) < 1e-9)
+        still = abs(vel[0]) + abs(vel[1]) + abs(vel[2]) < 1e-9
+        on_ground = still and z <= self._surface_at(self._pos[0], self._pos[1]) + 1e-6
         if on_ground or not self.armed:
             air_h = 0.0
             power = 0.0
         else:
             w = self.wind.vector_mps(z)
-            air = np.array([vel[0] - w[0], vel[1] - w[1]])
-            air_h = float(math.hypot(air[0], air[1]))
-            power = float(self._model().power_w(air_h, float(vel[2]), z + self.frame.ground_elevation_m))
+            air_h = float(math.hypot(vel[0] - w[0], vel[1] - w[1]))
+            power = self._power_w(air_h, float(vel[2]), z + self.frame.ground_elevation_m)
         self._energy += power * dt
         self._energy_step += power * dt
         self._air_acc += air_h * dt

@@ -1,0 +1,54 @@
+"""Property tests: any chain of waypoints (duplicates, reversals, vertical legs, tight zig-zags)
+is flown to the end, within the fillet model's distance of the polyline, with energy never
+decreasing and the items reached in order."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from shapely.geometry import LineString
+
+from groundplanner.playback import fly
+
+from .helpers import M, item, mission, scenario
+
+SC = scenario()
+coord = st.floats(-150, 150, allow_nan=False).map(lambda v: round(v, 1))
+point = st.tuples(coord, coord, st.floats(5, 60).map(lambda v: round(v, 1)))
+radius = st.sampled_from([0.0, 1.0, 2.0, 10.0, 40.0])
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(pts=st.lists(point, min_size=1, max_size=6), radii=st.lists(radius, min_size=6, max_size=6),
+       speed=st.floats(3.0, 30.0), dup=st.booleans())
+def test_any_waypoint_chain_is_flown(pts, radii, speed, dup):
+    if dup:
+        pts = pts + [pts[-1]]           # a zero-length leg
+    items = [item(M.MAV_CMD_NAV_TAKEOFF, z=pts[0][2]),
+             item(M.MAV_CMD_DO_CHANGE_SPEED, param1=1, param2=speed, param3=-1)]
+    for (x, y, z), r in zip(pts, radii + [0.0]):
+        items.append(item(M.MAV_CMD_NAV_WAYPOINT, x, y, z, param2=r))
+    items.append(item(M.MAV_CMD_NAV_LAND))
+    ms = mission(items)
+    pb = fly(ms, SC, dt_s=0.25, max_duration_s=3600)
+    assert pb.completed and pb.end_landed
+    assert np.all(np.diff(pb.energy_j) >= 0) and np.all(np.diff(pb.t_s) > 0)
+    seqs = [s for _, s in pb.reached]
+    assert seqs == list(range(len(ms.items)))
+    assert pb.ground_speed_mps.max() <= min(speed, SC.vehicle.max_speed_mps) + 1e-6
+    # the flown ground track stays within the largest acceptance radius of the polyline
+    poly = [(0.0, 0.0)] + [(x, y) for x, y, _ in pts]
+    lim = max(radii + [SC.vehicle.acceptance_radius_m]) + 0.05
+    if len(set(poly)) > 1:
+        line = LineString(poly)
+        d = np.array([line.distance(_pt(p)) for p in pb.pos_m[:, :2]])
+        assert d.max() <= lim
+    # lands at the last waypoint's spot (NAV_LAND without a position)
+    assert np.allclose(pb.pos_m[-1, :2], poly[-1], atol=0.05)
+
+
+def _pt(p):
+    from shapely.geometry import Point
+
+    return Point(float(p[0]), float(p[1]))
