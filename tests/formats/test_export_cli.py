@@ -88,3 +88,15 @@ def test_export_scenario_options(built, tmp_path):
     res = CliRunner().invoke(main, ["export", str(plan), "-o", str(tmp_path / "b.kml"), "--mission", "li2022-urban"])
     assert res.exit_code == 0, res.output
     assert "Buildings" in (tmp_path / "b.kml").read_text()
+
+
+def test_export_malformed_plan_exits_2_with_json_path(tmp_path):
+    bad = tmp_path / "bad.plan"
+    bad.write_text(json.dumps({"fileType": "Plan", "version": 1, "mission": {
+        "version": 2, "plannedHomePosition": [47.0, 8.0, 400.0],
+        "items": [{"type": "SimpleItem", "command": 16, "frame": 3, "autoContinue": True,
+                   "params": [0, 0, 0, 0, 47.0, 8.0]}]}}))
+    res = CliRunner().invoke(main, ["export", str(bad), "-o", str(tmp_path / "x.waypoints")])
+    assert res.exit_code == 2
+    assert "$.mission.items[0].params: expected 7 params, got 6" in res.output
+    assert not (tmp_path / "x.waypoints").exists()
