@@ -30,12 +30,29 @@ def _rings(geom):
 def plot_playback(pb: Playback, scenario: Scenario, path: str | os.PathLike, check=None) -> Path:
     """Write the picture to ``path`` (PNG, atomically). ``check`` (a CheckResult) adds the
     verdict, the point of no return and the violations."""
-    fig = plt.figure(figsize=(15, 8.5), constrained_layout=True)
-    gs = fig.add_gridspec(4, 2, width_ratios=[1.35, 1])
-    ax = fig.add_subplot(gs[:, 0])
-    axes = [fig.add_subplot(gs[i, 1]) for i in range(4)]
+    xs = [pb.pos_m[:, 0].min(), pb.pos_m[:, 0].max()]
+    ys = [pb.pos_m[:, 1].min(), pb.pos_m[:, 1].max()]
+    if scenario.flight_area is not None and not scenario.flight_area.is_empty:
+        x0, y0, x1, y1 = scenario.flight_area.bounds
+        xs += [x0, x1]
+        ys += [y0, y1]
+    aspect = (max(xs) - min(xs)) / max(1.0, max(ys) - min(ys))
+    if aspect > 1.6:
+        # a wide area: the map across the top, the time series in two columns below
+        fig = plt.figure(figsize=(15, 11), constrained_layout=True)
+        gs = fig.add_gridspec(3, 2, height_ratios=[1.5, 1, 1])
+        ax = fig.add_subplot(gs[0, :])
+        axes = [fig.add_subplot(gs[1 + i // 2, i % 2]) for i in range(4)]
+        bottom = (2, 3)
+    else:
+        fig = plt.figure(figsize=(15, 8.5), constrained_layout=True)
+        gs = fig.add_gridspec(4, 2, width_ratios=[1.35, 1])
+        ax = fig.add_subplot(gs[:, 0])
+        axes = [fig.add_subplot(gs[i, 1]) for i in range(4)]
+        bottom = (3,)
     for a in axes[1:]:
         a.sharex(axes[0])
+    cbar_loc = "right" if aspect > 1.6 else "bottom"
 
     # --- map
     heights = np.array([b.height_m for b in scenario.buildings]) if scenario.buildings else np.zeros(0)
@@ -49,7 +66,7 @@ def plot_playback(pb: Playback, scenario: Scenario, path: str | os.PathLike, che
         pc.set_array(np.array(vals))
         pc.set_clim(0, max(1.0, float(heights.max()) * 1.2))
         ax.add_collection(pc)
-        fig.colorbar(pc, ax=ax, shrink=0.5, label="building height (m)", location="bottom")
+        fig.colorbar(pc, ax=ax, shrink=0.6, label="building height (m)", location=cbar_loc)
     if scenario.flight_area is not None and not scenario.flight_area.is_empty:
         for ring in _rings(scenario.flight_area):
             ax.plot(ring[:, 0], ring[:, 1], color="tab:green", lw=0.8, ls="--", label="flight area")
@@ -61,7 +78,7 @@ def plot_playback(pb: Playback, scenario: Scenario, path: str | os.PathLike, che
     lc = LineCollection(seg, cmap="viridis", linewidth=2.0)
     lc.set_array(pb.pos_m[1:, 2])
     ax.add_collection(lc)
-    fig.colorbar(lc, ax=ax, shrink=0.5, label="height above ground (m)", location="bottom")
+    fig.colorbar(lc, ax=ax, shrink=0.6, label="height above ground (m)", location=cbar_loc)
     o = scenario.order
     ax.plot(o.pickup.x_m, o.pickup.y_m, "s", color="tab:blue", ms=9, label="pickup / home")
     ax.plot(o.dropoff.x_m, o.dropoff.y_m, "D", color="tab:orange", ms=9, label="drop-off")
@@ -80,7 +97,7 @@ def plot_playback(pb: Playback, scenario: Scenario, path: str | os.PathLike, che
     if check is not None:
         title += f" - {check.verdict}"
     ax.set_title(title)
-    ax.legend(loc="best", fontsize=8)
+    ax.legend(loc="best", fontsize=8, framealpha=0.8)
 
     # --- time series
     t = pb.t_s
@@ -100,14 +117,16 @@ def plot_playback(pb: Playback, scenario: Scenario, path: str | os.PathLike, che
     floor = 100 * (1 - b.usable_fraction + b.reserve_fraction)
     axes[3].axhline(floor, color="tab:red", ls=":", lw=1, label=f"reserve floor {floor:.0f} %")
     axes[3].set_ylabel("SoC (%)")
-    axes[3].set_xlabel("time (s)")
+    for i in bottom:
+        axes[i].set_xlabel("time (s)")
     if pnr is not None:
         for a in axes:
             a.axvline(pnr["t_s"], color="tab:red", ls="--", lw=0.8)
         axes[3].plot([], [], color="tab:red", ls="--", lw=0.8, label="point of no return")
     axes[3].legend(loc="lower left", fontsize=8)
-    for a in axes[:-1]:
-        a.tick_params(labelbottom=False)
+    for i, a in enumerate(axes):
+        if i not in bottom:
+            a.tick_params(labelbottom=False)
     for a in axes:
         a.grid(alpha=0.3)
     if check is not None:

@@ -546,7 +546,7 @@ class Simulator:
         return m
 
     def _note(self, kind: str, message: str) -> None:
-        self.notes.append(Note(t_s=self._t, seq=self.current_seq, kind=kind, message=message))
+        self.notes.append(Note(t_s=self._clock, seq=self.current_seq, kind=kind, message=message))
 
     def _accel(self) -> float:
         return self.vehicle.max_accel_mps2
@@ -913,13 +913,14 @@ class Simulator:
         elif cmd == CMD_VTOL_TRANSITION:
             self.vtol_state = "fw" if int(it.param1) == mavlink.MAV_VTOL_STATE_FW else "mc"
         elif cmd == CMD_GRIPPER:
-            if int(it.param2) == mavlink.GRIPPER_ACTION_RELEASE and self._payload > 0:
+            if int(it.param2) == mavlink.GRIPPER_ACTION_RELEASE:
                 self._note("release", f"gripper release: payload {self._payload:g} kg -> 0")
                 self._payload = 0.0
         elif cmd == CMD_WINCH:
-            if self._payload > 0:
+            # lowering and raising the line are two DO_WINCH items: one delivery
+            if self._payload > 0 or not any(n.kind == "release" for n in self.notes):
                 self._note("release", f"winch delivery: payload {self._payload:g} kg -> 0")
-                self._payload = 0.0
+            self._payload = 0.0
         elif cmd == CMD_JUMP:
             target, repeat = int(it.param1), int(it.param2)
             # ArduPilot numbers home as seq 0, so its item k is our index k - 1

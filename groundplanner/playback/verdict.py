@@ -280,11 +280,11 @@ def _reverse_power_w(pb: Playback, scenario: Scenario) -> np.ndarray:
 
 
 def dropoff_index(pb: Playback, scenario: Scenario) -> int:
-    """Sample index of the delivery: the payload release when there is one, else the first sample
-    nearest the drop-off pad horizontally."""
-    rel = np.nonzero(np.diff(pb.payload_kg) < 0)[0]
-    if len(rel):
-        return int(rel[0] + 1)
+    """Sample index of the delivery: the first release (DO_GRIPPER release or DO_WINCH, with or
+    without a payload), else the lowest of the samples nearest the drop-off pad horizontally."""
+    rel = [n.t_s for n in pb.notes if n.kind == "release"]
+    if rel:
+        return int(min(np.searchsorted(pb.t_s, rel[0] - 1e-9), len(pb.t_s) - 1))
     d = np.hypot(pb.pos_m[:, 0] - scenario.order.dropoff.x_m, pb.pos_m[:, 1] - scenario.order.dropoff.y_m)
     near = np.nonzero(d <= float(d.min()) + 1.0)[0]
     # the lowest of the near samples: where it landed or hovered at the pad
