@@ -136,10 +136,9 @@ def lower_bound_j(length_m: float, dz_m: float, horizontal: PowerFit, vertical: 
     return float(length_m * e[i] + vertical.c1 * dz_m), float(v[i])
 
 
-def _segment_table(traj: Trajectory, corridor: Corridor, horizontal: PowerFit, vertical: PowerFit):
-    K = len(traj.dt_s)
+def _segment_table(traj: Trajectory, corridor: Corridor, p: np.ndarray):
+    """Per-segment rows; p (K,) is the power of each slot (W)."""
     seg = traj.segment_of_slot()
-    p = slot_power_w(traj.velocity_mps, horizontal, vertical)
     e = p * traj.dt_s
     sp_ = np.linalg.norm(traj.velocity_mps, axis=1)
     acc = traj.accel_mps2()
@@ -157,7 +156,6 @@ def _segment_table(traj: Trajectory, corridor: Corridor, horizontal: PowerFit, v
             "block_lo_m": corridor.boxes[i].lo.tolist(),
             "block_hi_m": corridor.boxes[i].hi.tolist(),
         })
-    del K
     return tuple(rows)
 
 
@@ -257,12 +255,21 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
         lo_w, hi_w = (t_lb, T) if window_s is None else window_s
         t_min, tr_min = min_feasible_time(sp_, solve, ratios, t_lo_s=t_lb, t_hi_s=T)
         w_lo = max(t_min, lo_w)
-        t_opt, tr_opt, curve = energy_optimal_time(sp_, solve, ratios, t_lo_s=w_lo, t_hi_s=max(hi_w, w_lo + 1e-6))
+        score = None
+        if physical is not None:
+            from .sca import true_energy_j
+
+            gm = float(scenario.frame.ground_elevation_m)
+            score = lambda tr: true_energy_j(physical, tr, gm)   # noqa: E731
+        t_opt, tr_opt, curve = energy_optimal_time(sp_, solve, ratios, t_lo_s=w_lo,
+                                                   t_hi_s=max(hi_w, w_lo + 1e-6), score=score)
         extras.update({
             "min_feasible_time_s": t_min,
-            "energy_at_min_time_j": tr_min.energy_j,
+            "energy_at_min_time_j": tr_min.energy_j if score is None else score(tr_min),
             "energy_optimal_time_s": t_opt,
-            "energy_optimal_j": tr_opt.energy_j,
+            "energy_optimal_j": tr_opt.energy_j if score is None else score(tr_opt),
+            "energy_search_model": "fitted QCP" if score is None else
+            "physical model on the fitted solutions (no SCA inside the search)",
             "time_window_s": [w_lo, max(hi_w, w_lo)],
             "energy_vs_time": [[float(a), float(b)] for a, b in curve],
             "search_slots": sp_.slots,
@@ -304,15 +311,30 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
         from .sca import sca_solve
 
         t0 = time.perf_counter()
-        res_sca = sca_solve(base.with_durations(durations), physical, traj, altitude_amsl_m=alt)
+        res_sca = sca_solve(base.with_durations(durations), physical, traj,
+                            ground_m=float(scenario.frame.ground_elevation_m))
         traj = res_sca.trajectory
         extras["sca"] = {**res_sca.report(), "wall_s": time.perf_counter() - t0}
+        extras["fitted_qcp_energy_j"] = E
         extras["_trajectory"] = traj
         E = res_sca.energy_j
+        extras["energy_kj"] = E / 1000.0
+        extras["peak_speed_mps"] = float(np.max(np.linalg.norm(traj.velocity_mps, axis=1)))
+        extras["peak_accel_mps2"] = float(np.max(traj.accel_mps2()))
+    if physical is not None:
+        from .sca import slot_altitudes_m, true_power_w
+
+        p_slot = true_power_w(physical, traj.velocity_mps,
+                              slot_altitudes_m(traj.points_m, float(scenario.frame.ground_elevation_m)))
+        extras["energy_model"] = getattr(physical, "name", "physical")
+        extras["physical_energy_j"] = float(np.sum(p_slot * traj.dt_s))
+    else:
+        p_slot = slot_power_w(traj.velocity_mps, h, v)
+    extras["_slot_power_w"] = p_slot
 
     n = len(traj.points_m)
     roles = ("pickup",) + ("cruise",) * (n - 2) + ("dropoff",)
-    table = _segment_table(traj, corridor, h, v)
+    table = _segment_table(traj, corridor, p_slot)
     return Route(planner="corridor", points_m=traj.points_m.copy(), time_s=traj.time_s.copy(),
                  speed_mps=traj.point_speed_mps(), roles=roles, energy_j=float(E),
                  flight_height_m=None, table=table, extras=extras)

@@ -71,7 +71,10 @@ def plot(scenario, route, path) -> None:
                  f"peak accel {ex.get('peak_accel_mps2', float('nan')):.2f} m/s²)")
     ax.legend(fontsize=8)
     ax = axs[1, 1]
-    if traj is not None and "power_fit" in ex:
+    if traj is not None and ex.get("_slot_power_w") is not None and ex.get("energy_model"):
+        ax.plot(traj.time_s[1:], ex["_slot_power_w"], color="k", lw=1,
+                label=f"total ({ex['energy_model']})")
+    elif traj is not None and "power_fit" in ex:
         from .qcp import PowerFit
 
         h = PowerFit(*ex["power_fit"]["horizontal"])

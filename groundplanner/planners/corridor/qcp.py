@@ -291,10 +291,13 @@ def _idx_u(k, a, K):
     return 6 * np.asarray(k) + 3 + a
 
 
-def assemble(problem: CorridorQCP, *, per_axis: bool | None = None) -> ConicData:
+def assemble(problem: CorridorQCP, *, per_axis: bool | None = None, weights: np.ndarray | None = None,
+             linear: np.ndarray | None = None, const: float | None = None) -> ConicData:
     """Problem (35) as Clarabel conic data, assembled with vectorised numpy (no modelling layer).
 
     Rows: zero cone -- s_0 = pickup, s_K = drop-off, u_{K-1} = 0 (v_{M,N} = 0), kinematics (29);
+    ``weights`` / ``linear`` (K, 3) replace the energy objective by
+    sum_k sum_a 0.5 weights[k, a] u_ka^2 + linear[k, a] u_ka + const (the SCA subproblems).
     nonnegative cone -- blocks (30) and, when tighter than the norm limit, the per-axis speed
     bound (27) (with the same V_max on both, |u^a| <= ||u|| <= V_max makes (27) redundant, so it
     is left out: the feasible set is unchanged); second-order cones -- [V_max; u_k],
@@ -306,7 +309,7 @@ def assemble(problem: CorridorQCP, *, per_axis: bool | None = None) -> ConicData
     K = problem.total_slots
     dt = problem.dt_s()
     h, v = problem.horizontal, problem.vertical
-    use_t = h.c1 != 0.0
+    use_t = h.c1 != 0.0 and weights is None
     n_su = 6 * K + 3
     n_t = K if use_t else 0
     nx = n_su + n_t
@@ -322,7 +325,14 @@ def assemble(problem: CorridorQCP, *, per_axis: bool | None = None) -> ConicData
     q[_idx_u(k, 2, K)] = v.c1 * dt
     if use_t:
         q[n_su:] = h.c1 * dt
-    const = float(np.sum(dt)) * (h.c0 + v.c0)
+    if weights is not None:
+        for a in range(3):
+            pdiag[_idx_u(k, a, K)] = weights[:, a]
+            q[_idx_u(k, a, K)] = 0.0 if linear is None else linear[:, a]
+        P = sp.diags(pdiag, format="csc")
+        const = 0.0 if const is None else float(const)
+    else:
+        const = float(np.sum(dt)) * (h.c0 + v.c0)
 
     rows: list[np.ndarray] = []
     cols: list[np.ndarray] = []

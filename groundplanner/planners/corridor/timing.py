@@ -110,20 +110,27 @@ def min_feasible_time(problem: CorridorQCP, solve: Solve, ratios: np.ndarray, *,
 
 
 def energy_optimal_time(problem: CorridorQCP, solve: Solve, ratios: np.ndarray, *,
-                        t_lo_s: float, t_hi_s: float, tol_s: float = 1.0,
-                        max_solves: int = 30) -> tuple[float, Trajectory, list[tuple[float, float]]]:
+                        t_lo_s: float, t_hi_s: float, tol_s: float = 1.0, max_solves: int = 30,
+                        score: Callable[[Trajectory], float] | None = None
+                        ) -> tuple[float, Trajectory, list[tuple[float, float]]]:
     """Mission time in [t_lo, t_hi] (t_lo feasible) minimising the QCP energy, by golden-section
     search (E(T) is unimodal for the models here; every evaluated (T, E) is returned so the
-    caller can see the curve). With the fitted model E rises with T and this returns ~t_lo."""
+    caller can see the curve). With the fitted model E rises with T and this returns ~t_lo.
+    ``score`` maps a solution to the energy compared (default: its QCP energy; a physical model's
+    energy of the fitted solution for physical vehicles)."""
     ratios = np.asarray(ratios, float) / np.sum(ratios)
     cache: dict[float, Trajectory] = {}
     curve: list[tuple[float, float]] = []
 
+    score = score or (lambda tr: tr.energy_j)
+    scores: dict[float, float] = {}
+
     def E(T: float) -> float:
         if T not in cache:
             cache[T] = solve(problem.with_durations(ratios * T))
-            curve.append((T, cache[T].energy_j))
-        return cache[T].energy_j
+            scores[T] = float(score(cache[T]))
+            curve.append((T, scores[T]))
+        return scores[T]
 
     g = (math.sqrt(5.0) - 1.0) / 2.0
     a, b = t_lo_s, t_hi_s
@@ -142,5 +149,5 @@ def energy_optimal_time(problem: CorridorQCP, solve: Solve, ratios: np.ndarray, 
             d = a + g * (b - a)
             fd = E(d)
         n += 1
-    T_best = min(cache, key=lambda t: cache[t].energy_j)
+    T_best = min(scores, key=lambda t: scores[t])
     return T_best, cache[T_best], sorted(curve)
