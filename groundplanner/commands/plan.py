@@ -42,9 +42,15 @@ def _fmt(v) -> str:
 @click.option("--slots", type=int, metavar="N", help="corridor: time slots per segment (default 100).")
 @click.option("--mission-time", type=float, metavar="S", help="corridor: mission time (overrides the order).")
 @click.option("--solver", help="corridor: QCP solver (clarabel, ecos, scs, osqp, piqp, ...).")
+@click.option("--max-items", type=int, metavar="N", help="Mission item limit (default: the vehicle's).")
+@click.option("--speed-tolerance", type=float, metavar="MPS", default=0.5, show_default=True,
+              help="Emit DO_CHANGE_SPEED where the planned speed changes by more than this.")
+@click.option("--simplify-tolerance", type=float, metavar="M", default=1.0, show_default=True,
+              help="Merge nearly collinear waypoints within this distance (never closer to a building).")
 @click.option("--no-check", is_flag=True, help="Skip the pre-flight playback check.")
 def command(mission, order, buildings, planner, clearance, out_dir, as_json, method, flight_height,
-            obstacles, length_scale, slots, mission_time, solver, no_check) -> None:
+            obstacles, length_scale, slots, mission_time, solver, max_items, speed_tolerance,
+            simplify_tolerance, no_check) -> None:
     """Plan a delivery and write the mission files, report and picture into OUT.
 
     With no arguments it plans the bundled default (li2022-urban) into ./groundplanner-out/:
@@ -71,7 +77,10 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
         for k, v in (("slots", slots), ("mission_time_s", mission_time), ("solver", solver)):
             if v is not None:
                 opts[k] = v
-    res = plan_scenario(sc, planner=name, planner_options=opts, check=not no_check)
+    mopts = {"speed_tolerance_mps": speed_tolerance, "simplify_tolerance_m": simplify_tolerance}
+    if max_items is not None:
+        mopts["max_items"] = max_items
+    res = plan_scenario(sc, planner=name, planner_options=opts, check=not no_check, mission_options=mopts)
     paths = write_outputs(res, out_dir)
     if as_json:
         click.echo(json.dumps(res.report, indent=1))
