@@ -153,6 +153,7 @@ def dask_client(*, scheduler: str | None = None, local_workers: int | None = Non
     try:
         client = Client(cluster)
         try:
+            client.wait_for_workers(n, timeout=worker_timeout_s)
             yield client
         finally:
             client.close()

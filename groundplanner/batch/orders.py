@@ -9,7 +9,8 @@ a missing column means "the base order's value".
 
 Bad input in one row does not stop the batch: the row becomes a job whose ``error`` says what and
 where (``orders.csv:14: payload_kg: ...``); only a table that cannot be read at all (no file, no
-header, unknown column) raises InputError for the whole batch.
+header, unknown column) raises InputError for the whole batch. Pads inside a building or outside
+the flight area are found on the worker (worker.run_order, same check and message as ``plan``).
 
 The jobs reference the scene they fly in (frame, buildings, no-fly zones) by index into a list of
 :class:`Scene`; every row of a table shares the base order's scene, TOML orders share it when
@@ -354,8 +355,9 @@ def _base_has_default_area(base: Scenario) -> bool:
 
 def _row_job(row: dict[str, Any], where: str, base: Scenario, default_area: bool, table_dir: Path,
              vehicles: dict) -> OrderJob:
-    from ..scenario.order import validate_scenario
-
+    """Parse one row. The whole-scenario checks (pads clear of buildings, inside the area, under
+    the ceiling: scenario.validate_scenario) run on the worker, in parallel: they cost
+    O(buildings) per order, too much for one coordinating process over a city and a day."""
     oid = _fallback_id(row, where)
     try:
         if "__error__" in row:
@@ -375,8 +377,6 @@ def _row_job(row: dict[str, Any], where: str, base: Scenario, default_area: bool
             m = _DEFAULT_AREA_MARGIN_M
             xs, ys = (pickup.x_m, dropoff.x_m), (pickup.y_m, dropoff.y_m)
             area = box(min(xs) - m, min(ys) - m, max(xs) + m, max(ys) + m)
-        sc = dataclasses.replace(base, name=oid, order=order, flight_area=area, source=where)
-        validate_scenario(sc, where=where)
     except InputError as err:
         return OrderJob(id=oid, where=where, error=str(err))
     except ValueError as err:  # a cell's message, located here

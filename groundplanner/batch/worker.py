@@ -52,6 +52,11 @@ class BatchOptions:
     check: bool = True
     clearance_m: float | None = None
 
+    def __post_init__(self) -> None:
+        c = self.clearance_m
+        if c is not None and not (isinstance(c, (int, float)) and math.isfinite(c) and c >= 0):
+            raise InputError(f"clearance must be a number >= 0 m, got {c!r}", where="--clearance")
+
     def for_planner(self, name: str) -> dict[str, Any]:
         return dict(self.zones_options if name == "zones" else self.corridor_options)
 
@@ -148,14 +153,18 @@ def _setup_process() -> None:
 
 def run_order(job: OrderJob, scenes: Sequence[Scene], options: BatchOptions) -> Outcome:
     """Plan, build, check and render one order; never raises (except KeyboardInterrupt)."""
-    from ..pipeline import plan_scenario, with_clearance, write_outputs
+    from ..pipeline import plan_scenario, write_outputs
+    from ..scenario.order import validate_scenario
 
     t0 = time.perf_counter()
     if job.error is not None or job.order is None:
         return Outcome(job.id, empty_row(job, STATUS_BAD, f"bad input: {job.error}"))
     tmp = None
     try:
-        sc = with_clearance(job.scenario(scenes), options.clearance_m)
+        sc = job.scenario(scenes)
+        if options.clearance_m is not None:
+            sc = sc.with_order(clearance_h_m=float(options.clearance_m))
+        validate_scenario(sc, where=job.where)  # as load_order does for plan; here, in parallel
         name = options.planner or sc.order.planner
         res = plan_scenario(sc, planner=name, planner_options=options.for_planner(name), check=options.check)
         tmp = Path(tempfile.mkdtemp(prefix=f"groundplanner-batch-{job.id}-"))

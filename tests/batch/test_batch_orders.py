@@ -72,8 +72,6 @@ def test_lat_lon_columns_use_the_base_frame(tmp_path, base):
 BAD_ROWS = {
     "p1": ("p1,10,10,2100,700,abc,,", "payload_kg: expected a number, got 'abc'"),
     "p2": ("p2,10,10,2100,700,-1,,", "payload_kg: must be >= 0"),
-    "in": ("in,10,10,286,528,0,,", "dropoff (286.0, 528.0) m is inside building 1"),
-    "out": ("out,10,10,2500,700,0,,", "dropoff (2500.0, 700.0) m is outside the flight area"),
     "veh": ("veh,10,10,2100,700,0,nope,", "unknown vehicle 'nope'"),
     "bat": ("bat,10,10,2100,700,0,,0", "battery_wh: must be > 0"),
     "half": ("half,10,,2100,700,0,,", "give both pickup_x_m and pickup_y_m"),
@@ -88,14 +86,14 @@ def test_bad_rows_are_jobs_with_reasons_and_do_not_stop_the_table(tmp_path, base
              "good,10,10,2000,700,0,,", "bad id!,10,10,2100,700,0,,", "after,10,10,2100,700,0,,"]
     t = write(tmp_path / "o.csv", "\n".join(lines) + "\n")
     s = read_orders([t], base)
-    assert [j.id for j in s.jobs] == ["good", *BAD_ROWS, "good", "row-13", "after"]
+    assert [j.id for j in s.jobs] == ["good", *BAD_ROWS, "good", "row-11", "after"]
     by = {j.id: j for j in s.jobs[1:len(BAD_ROWS) + 1]}
     for oid, (_, fragment) in BAD_ROWS.items():
         assert by[oid].order is None and fragment in by[oid].error, (oid, by[oid].error)
         assert by[oid].error.startswith(f"{t}:"), by[oid].error  # says where
     dup, badid, after = s.jobs[-3:]
     assert dup.order is None and "duplicate order id 'good'" in dup.error and f"{t}:2" in dup.error
-    assert badid.order is None and "order id 'bad id!'" in badid.error and badid.where == f"{t}:13"
+    assert badid.order is None and "order id 'bad id!'" in badid.error and badid.where == f"{t}:11"
     assert after.error is None and s.jobs[0].error is None
 
 
@@ -265,3 +263,23 @@ def test_toml_orders_need_no_base_order_but_tables_do(tmp_path, base):
     t = write(tmp_path / "o.csv", "id\na\n")
     with pytest.raises(InputError, match="needs a base order"):
         read_orders([src, t], None)
+
+
+def test_pads_in_buildings_or_outside_the_area_are_bad_input_found_by_the_worker(tmp_path, base):
+    from groundplanner.batch import BatchOptions, run_order
+
+    t = write(tmp_path / "o.csv", "id,pickup_x_m,pickup_y_m,dropoff_x_m,dropoff_y_m\n"
+                                  "in,10,10,286,528\nout,10,10,2500,700\nnear,10,10,1375,33\n")
+    s = read_orders([t], base)
+    assert all(j.error is None for j in s.jobs)  # parsed fine; the scenario check is the worker's
+    cases = {"in": (BatchOptions(), "dropoff (286.0, 528.0) m is inside building 1"),
+             "out": (BatchOptions(), "dropoff (2500.0, 700.0) m is outside the flight area"),
+             # 20 m from building 10's circle (r 20 at 1375, 73): fine at 0 m, too close at 50 m clearance
+             "near": (BatchOptions(clearance_m=50.0), "horizontal clearance 50 m")}
+    for j in s.jobs:
+        opts, fragment = cases[j.id]
+        oc = run_order(j, s.scenes, opts)
+        assert oc.files is None and oc.row["status"] == "bad-input", oc.row
+        assert oc.row["reason"].startswith(f"bad input: {t}:") and fragment in oc.row["reason"], oc.row
+    with pytest.raises(InputError, match="clearance"):
+        BatchOptions(clearance_m=-1.0)
