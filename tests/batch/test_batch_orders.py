@@ -283,3 +283,26 @@ def test_pads_in_buildings_or_outside_the_area_are_bad_input_found_by_the_worker
         assert oc.row["reason"].startswith(f"bad input: {t}:") and fragment in oc.row["reason"], oc.row
     with pytest.raises(InputError, match="clearance"):
         BatchOptions(clearance_m=-1.0)
+
+
+def test_bundled_orders_csv_is_the_seeded_generator_output(tmp_path, base):
+    import subprocess
+    import sys
+
+    out = tmp_path / "orders.csv"
+    r = subprocess.run([sys.executable, str(ROOT / "examples" / "make_orders.py"), "--out", str(out)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    bundled = ROOT / "missions" / "li2022-urban" / "orders.csv"
+    assert out.read_bytes() == bundled.read_bytes()
+    s = read_orders([bundled], base)
+    assert len(s.jobs) == 300 and all(j.error is None for j in s.jobs)
+    for j in s.jobs:
+        o = j.order
+        assert 400 <= ((o.pickup.x_m - o.dropoff.x_m) ** 2 + (o.pickup.y_m - o.dropoff.y_m) ** 2) ** 0.5
+        for pad in (o.pickup, o.dropoff):
+            assert all(b.footprint.distance(pad.point()) >= 15 - 0.1 for b in base.buildings)
+    other = tmp_path / "other.csv"
+    subprocess.run([sys.executable, str(ROOT / "examples" / "make_orders.py"), "--seed", "1", "--count", "5",
+                    "--out", str(other)], check=True, capture_output=True, timeout=120)
+    assert other.read_text().splitlines()[2] != out.read_text().splitlines()[2]
