@@ -109,3 +109,25 @@ def test_screened_infeasible_matches_direct():
 
     with pytest.raises(InfeasibleError):
         solve_screened(toy(N=200, durations=(5.0, 5.0, 5.0, 5.0)))
+
+
+@pytest.mark.parametrize("solver,N", [("PIQP", 30), ("OSQP", 10)])
+def test_polyhedral_inner_approximation_is_feasible_and_close(solver, N):
+    from groundplanner.planners.corridor.polyhedral import inscribed_normals, solve_polyhedral
+
+    p = toy(N=N)
+    a = solve_polyhedral(p, solver)
+    st = a.stats
+    assert "inner approximation" in st["solver"] and st["conic_energy_j"] is not None
+    # inner approximation: never better than the conic optimum, and feasible for the true cones
+    assert a.energy_j >= st["conic_energy_j"] * (1 - 1e-6)
+    assert 0 <= st["energy_difference_rel"] < 1e-3
+    assert np.linalg.norm(a.velocity_mps, axis=1).max() <= p.v_max_mps + 1e-5
+    acc = a.accel_mps2()
+    assert acc.max() <= p.a_max_mps2 * (1 + 1e-5)
+    # the polytope really is inscribed: random points of it stay in the unit ball
+    n, th = inscribed_normals(64)
+    rng = np.random.default_rng(1)
+    w = rng.uniform(-1, 1, size=(20000, 3))
+    inside = np.all(w @ n.T <= np.cos(th), axis=1)
+    assert inside.any() and np.linalg.norm(w[inside], axis=1).max() <= 1 + 1e-9
