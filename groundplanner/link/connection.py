@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import os
+import select
 import threading
 import time
 from dataclasses import dataclass
@@ -76,6 +77,16 @@ class Link:
         except (OSError, ValueError) as err:
             raise LinkError(f"cannot open {self.url}: {err}") from err
         self.mav = self.conn.mav
+        self._is_udp = isinstance(self.conn, mavutil.mavudp)
+        self._connected_port = None
+        if self._is_udp and self.url.startswith("udpout:"):
+            # a connected UDP socket: the kernel keeps the route, so each send is cheaper, and
+            # only the vehicle's address can reach us
+            try:
+                self.conn.port.connect(self.conn.destination_addr)
+                self._connected_port = self.conn.port
+            except OSError as err:
+                log.debug("could not connect the UDP socket: %s", err)
         self.signed = signing_key is not None
         if signing_key is not None:
             enable_signing(self.conn, signing_key)
@@ -99,6 +110,37 @@ class Link:
             except OSError as err:
                 log.debug("send failed: %s", err)
 
+    def prepare(self, msg):
+        """Pack ``msg`` now for sending next (returns a token for send_prepared). Lets the
+        upload pack item k+1 while the vehicle's request for it is still on its way."""
+        if self.signed:
+            return (msg, None, -1)   # signed packets carry a timestamp: pack at send time
+        with self._lock:
+            return (msg, msg.pack(self.mav), self.mav.seq)
+
+    def send_prepared(self, token) -> None:
+        """Send a prepare()d message: its bytes as packed if no other message went out since
+        (same MAVLink sequence number), else packed again (this is what MAVLink.send does)."""
+        msg, buf, seq = token
+        with self._lock:
+            mav = self.mav
+            if buf is None or seq != mav.seq:
+                try:
+                    mav.send(msg)
+                except OSError as err:
+                    log.debug("send failed: %s", err)
+                return
+            try:
+                if self._connected_port is not None:
+                    self._connected_port.send(buf)
+                else:
+                    self.conn.write(buf)
+            except OSError as err:   # e.g. ECONNREFUSED: nobody listens (yet)
+                log.debug("send failed: %s", err)
+            mav.seq = (mav.seq + 1) % 256
+            mav.total_packets_sent += 1
+            mav.total_bytes_sent += len(buf)
+
     def send_heartbeat(self) -> None:
         self.send(self.mav.heartbeat_encode(self._hb_type, self._hb_autopilot, 0, 0, 0))
 
@@ -112,12 +154,41 @@ class Link:
     def badsig_count(self) -> int:
         return int(getattr(self.mav.signing, "badsig_count", 0))
 
+    def _read(self):
+        """One parse step. UDP: one datagram is one MAVLink packet, so read it and parse it
+        (what mavudp.recv_msg does, minus its per-message bookkeeping we do not use); stream
+        links go through pymavlink's recv_msg."""
+        if self._is_udp:
+            data = b"" if self._buffered() else self.conn.recv()
+            return self.mav.parse_char(data)
+        return self.conn.recv_msg()
+
+    def _buffered(self) -> bool:
+        """pymavlink still holds unparsed bytes (stream links deliver several messages at once)."""
+        mav = self.mav
+        return len(mav.buf) - mav.buf_index > 0
+
     def recv(self, timeout_s: float) -> object | None:
-        """Next good message within ``timeout_s`` (None on timeout); BAD_DATA is counted, skipped."""
+        """Next good message within ``timeout_s`` (None on timeout); BAD_DATA is counted, skipped.
+
+        Waits in select() on the socket before reading, so an answer that is not there yet costs
+        one select instead of an empty read plus a select (this is the per-item latency of an
+        upload: the vehicle paces it)."""
         deadline = time.monotonic() + max(0.0, timeout_s)
+        fd = getattr(self.conn, "fd", None)
         while True:
+            if fd is not None and not self._buffered():
+                left = deadline - time.monotonic()
+                try:
+                    ready, _, _ = select.select([fd], [], [], max(0.0, min(left, 0.05)))
+                except (OSError, ValueError) as err:
+                    raise LinkError(f"{self.url}: {err}") from err
+                if not ready:
+                    if left <= 0:
+                        return None
+                    continue
             try:
-                msg = self.conn.recv_msg()
+                msg = self._read()
             except OSError as err:
                 raise LinkError(f"{self.url}: {err}") from err
             if msg is not None:
@@ -128,7 +199,8 @@ class Link:
             left = deadline - time.monotonic()
             if left <= 0:
                 return None
-            self.conn.select(min(left, 0.05))
+            if fd is None:
+                self.conn.select(min(left, 0.05))
 
     def wait_vehicle(self, *, target_system: int = 0, target_component: int = 0,
                      timeout_s: float = 5.0) -> VehicleInfo:

@@ -123,6 +123,8 @@ class MissionClient:
         st = TransferStats(mission_type, n)
         t0 = time.monotonic()
         deadline = t0 + pol.bound_s(n)
+        # built before the first MISSION_COUNT so that answering a request is only a send
+        int_msgs = [encode_item(self.mav, it, self.ts, self.tc) for it in items]
         count_msg = self.mav.mission_count_encode(self.ts, self.tc, n, mission_type)
         self.link.send(count_msg)
         last_heard = time.monotonic()
@@ -132,26 +134,37 @@ class MissionClient:
         count_resends = 0
         done_max = 0
         ok = False
+        ready, ready_seq = (self.link.prepare(int_msgs[0]), 0) if n else (None, -1)
+        recv = self.link.recv
         while time.monotonic() < deadline:
-            msg = self.link.recv(0.02)
-            now = time.monotonic()
+            msg = recv(0.02)
             if msg is not None and self._from_target(msg):
                 mt = msg.get_type()
-                if mt in ("MISSION_REQUEST_INT", "MISSION_REQUEST") and \
+                if (mt == "MISSION_REQUEST_INT" or mt == "MISSION_REQUEST") and \
                         getattr(msg, "mission_type", 0) == mission_type:
+                    # hot path: answer first, book-keep after (the vehicle paces the transfer)
                     seq = msg.seq
-                    last_heard = now
+                    legacy = mt == "MISSION_REQUEST"
+                    if seq < n and not legacy:
+                        if ready is not None and ready_seq == seq:
+                            self.link.send_prepared(ready)
+                        else:
+                            self.link.send(int_msgs[seq])
+                    last_heard = time.monotonic()
                     requested = True
                     if seq >= n:
                         log.warning("vehicle requested item %d of a %d-item %s list; ignored",
                                     seq, n, R.MISSION_TYPE_NAMES.get(mission_type))
                         continue
-                    legacy = mt == "MISSION_REQUEST"
-                    if legacy and not st.legacy:
-                        st.legacy = True
-                        log.warning("the vehicle uses the legacy MISSION_REQUEST: positions travel as "
-                                    "float32 degrees (about 0.5 m resolution)")
-                    self.link.send(encode_item(self.mav, items[seq], self.ts, self.tc, legacy=legacy))
+                    if legacy:
+                        if not st.legacy:
+                            st.legacy = True
+                            log.warning("the vehicle uses the legacy MISSION_REQUEST: positions travel "
+                                        "as float32 degrees (about 0.5 m resolution)")
+                        self.link.send(encode_item(self.mav, items[seq], self.ts, self.tc, legacy=True))
+                    # the vehicle will most likely ask for seq + 1 next: pack it while it does
+                    ready, ready_seq = ((self.link.prepare(int_msgs[seq + 1]), seq + 1)
+                                        if seq + 1 < n and not legacy else (None, -1))
                     st.requests += 1
                     if seq in answered:
                         st.duplicates += 1
@@ -172,6 +185,7 @@ class MissionClient:
                         last_heard = 0.0  # vehicle cancelled its side: restart now
                     else:
                         raise R.result_error(msg.type, mission_type, operation="upload")
+            now = time.monotonic()
             silent_s = now - last_heard
             if sent_last and silent_s > pol.ack_timeout_s:
                 # Last item went out but no ACK: it may have been lost. Ask the vehicle.

@@ -60,7 +60,9 @@ def home_item(mission: Mission) -> MissionItem:
 
 
 def renumber(items: Iterable[MissionItem], mission_type: int) -> tuple[MissionItem, ...]:
-    return tuple(replace(it, seq=i, mission_type=mission_type) for i, it in enumerate(items))
+    """seq = index and mission_type set (items already numbered are kept as they are)."""
+    return tuple(it if (it.seq == i and it.mission_type == mission_type)
+                 else replace(it, seq=i, mission_type=mission_type) for i, it in enumerate(items))
 
 
 def wire_lists(mission: Mission, *, home_item0: bool) -> dict[int, tuple[MissionItem, ...]]:
