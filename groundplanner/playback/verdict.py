@@ -5,15 +5,16 @@ It reads only the mission items and the scenario (buildings, clearances, ceiling
 flight area, wind, payload, vehicle and battery), never a planner's internals, so it judges a
 mission written by any tool.
 
-Clearance rule (per track sample, every ``dt_s``): for a building with footprint F and height h,
-with d the signed horizontal distance from the sample to F (negative inside) and z its height,
-the sample violates the clearance when d < clearance_h - tol and z < h + clearance_v - tol.
+Clearance rule, per piece of track between consecutive samples (so nothing slips between two
+samples): for a building with footprint F and height h, with d the horizontal distance from the
+piece to F and z its lowest height, the piece violates the clearance when d < clearance_h - tol and
+z < h + clearance_v - tol, and is inside the building when it enters F shrunk by tol with z < h - tol.
 ``tol`` (default 0.1 m) is the stated numerical tolerance: Li & Liu 2022 use clearance 0, which
 puts routes tangent to the building circles and at roof height, and a tangent must not count.
-Near a pad (within the acceptance radius + 1 m) only a sample inside a building counts, since a
-take-off or landing there is where the order says it must be. Also a violation: a sample above
-the ceiling (z > ceiling + tol), below ground (z < -tol), inside a no-fly zone's volume, or
-farther than tol outside the flight area.
+Near a pad (within the acceptance radius + 1 m) only "inside a building" counts, since a take-off
+or landing there is where the order says it must be. Also a violation: a sample above the ceiling
+(z > ceiling + tol) or below ground (z < -tol), a piece inside a no-fly zone's volume or leaving
+the flight area grown by tol.
 """
 
 from __future__ import annotations
@@ -205,7 +206,6 @@ def clearance_violations(pb: Playback, scenario: Scenario, *, tol_m: float = DEF
     order = scenario.order
     xy = pb.pos_m[:, :2]
     z = pb.pos_m[:, 2]
-    airborne = ~np.asarray([m in ("idle",) for m in pb.mode])  # every sample once flying
     pts = shapely.points(xy)
     out: list[dict] = []
     ch, cv = float(order.clearance_h_m), float(order.clearance_v_m)
@@ -214,48 +214,65 @@ def clearance_violations(pb: Playback, scenario: Scenario, *, tol_m: float = DEF
     for pad in (order.pickup, order.dropoff):
         near_pad |= np.hypot(xy[:, 0] - pad.x_m, xy[:, 1] - pad.y_m) <= r_pad
 
+    # buildings: test each piece of track between consecutive samples (a segment), so nothing
+    # slips between two samples however large dt is
     feet = [b.footprint for b in scenario.buildings]
-    if feet:
+    if feet and len(z) >= 2:
+        segs = shapely.linestrings(np.stack([xy[:-1], xy[1:]], axis=1))
+        zmin = np.minimum(z[:-1], z[1:])
+        seg_pad = near_pad[:-1] | near_pad[1:]
         tree = STRtree(feet)
         reach = max(ch, 0.0) + tol_m
-        pi, bi = tree.query(pts, predicate="dwithin", distance=reach)
-        if len(pi):
-            foot = np.array(feet, dtype=object)[bi]
-            d = shapely.distance(pts[pi], foot)
-            inside = shapely.contains_xy(foot, xy[pi, 0], xy[pi, 1])
-            if inside.any():
-                d[inside] = -shapely.distance(pts[pi][inside], shapely.boundary(foot[inside]))
-            hb = np.array([scenario.buildings[j].height_m for j in bi])
-            zi = z[pi]
-            in_volume = (d < -tol_m) & (zi < hb - tol_m)
-            too_close = (d < ch - tol_m) & (zi < hb + cv - tol_m) & ~near_pad[pi] & airborne[pi]
+        si, bi = tree.query(segs, predicate="dwithin", distance=reach)
+        if len(si):
+            foot = np.array(feet, dtype=object)
+            inner = shapely.buffer(foot, -tol_m)
+            d = shapely.distance(segs[si], foot[bi])
+            hb = np.array([b.height_m for b in scenario.buildings])[bi]
+            zs = zmin[si]
+            in_volume = shapely.intersects(segs[si], inner[bi]) & (zs < hb - tol_m)
+            too_close = (d < ch - tol_m) & (zs < hb + cv - tol_m) & ~seg_pad[si] & ~in_volume
+            # penetration depth, sampled at the segment's ends and middle
+            depth = np.zeros(len(si))
+            if in_volume.any():
+                k = np.nonzero(in_volume)[0]
+                mids = 0.5 * (xy[si[k]] + xy[si[k] + 1])
+                for probe in (xy[si[k]], mids, xy[si[k] + 1]):
+                    inside = shapely.contains_xy(foot[bi[k]], probe[:, 0], probe[:, 1])
+                    dd = np.where(inside, shapely.distance(shapely.points(probe), shapely.boundary(foot[bi[k]])), 0.0)
+                    depth[k] = np.maximum(depth[k], dd)
+                depth[k] = np.maximum(depth[k], tol_m)
             for j in np.unique(bi):
                 sel = bi == j
-                b = scenario.buildings[int(j)]
-                for kind, m in (("inside building", in_volume), ("clearance", too_close & ~in_volume)):
+                bid = scenario.buildings[int(j)].id
+                for kind, m in (("inside building", in_volume), ("clearance", too_close)):
                     mm = sel & m
-                    if mm.any():
-                        order_idx = np.argsort(pi[mm])
-                        idx = pi[mm][order_idx]
-                        # depth into the forbidden volume: horizontal or vertical, whichever is less
-                        dh = (ch - d[mm]) if kind == "clearance" else -d[mm]
-                        dv = (hb[mm] + (cv if kind == "clearance" else 0.0)) - zi[mm]
-                        worst = np.minimum(dh, dv)[order_idx]
-                        out += _events(idx, kind, pb, building_id=b.id, worst=worst)
+                    if not mm.any():
+                        continue
+                    order_idx = np.argsort(si[mm])
+                    idx = si[mm][order_idx] + 1          # the sample ending the segment
+                    # depth into the forbidden volume: horizontal or vertical, whichever is less
+                    dh = depth[mm] if kind == "inside building" else ch - d[mm]
+                    dv = hb[mm] + (0.0 if kind == "inside building" else cv) - zs[mm]
+                    worst = np.minimum(dh, dv)[order_idx]
+                    idx, first = np.unique(idx, return_index=True)
+                    out += _events(idx, kind, pb, building_id=bid, worst=worst[first])
     ceil = float(order.ceiling_m)
     above = np.nonzero(z > ceil + tol_m)[0]
     out += _events(above, "ceiling", pb, worst=z[above] - ceil)
     below = np.nonzero(z < -tol_m)[0]
     out += _events(below, "below ground", pb, worst=-z[below])
-    for nf in scenario.no_fly:
-        inside = shapely.contains_xy(nf.polygon, xy[:, 0], xy[:, 1]) & (z >= nf.floor_m) & (z <= nf.ceiling_m)
-        idx = np.nonzero(inside)[0]
-        ev = _events(idx, "no-fly zone", pb, building_id=nf.id)
-        out += ev
-    if scenario.flight_area is not None and not scenario.flight_area.is_empty:
-        dist = shapely.distance(scenario.flight_area, pts)
-        idx = np.nonzero(dist > tol_m)[0]
-        out += _events(idx, "outside flight area", pb, worst=dist[idx])
+    if len(z) >= 2:
+        segs = shapely.linestrings(np.stack([xy[:-1], xy[1:]], axis=1))
+        zlo, zhi = np.minimum(z[:-1], z[1:]), np.maximum(z[:-1], z[1:])
+        for nf in scenario.no_fly:
+            hit = shapely.intersects(segs, shapely.buffer(nf.polygon, -tol_m)) & (zhi >= nf.floor_m) & (zlo <= nf.ceiling_m)
+            out += _events(np.nonzero(hit)[0] + 1, "no-fly zone", pb, building_id=nf.id)
+        if scenario.flight_area is not None and not scenario.flight_area.is_empty:
+            area = shapely.buffer(scenario.flight_area, tol_m)
+            idx = np.nonzero(~shapely.covers(area, segs))[0] + 1
+            dist = shapely.distance(scenario.flight_area, pts[idx])
+            out += _events(idx, "outside flight area", pb, worst=np.maximum(dist, tol_m))
     out.sort(key=lambda e: (e["t_start_s"], e["kind"]))
     return out
 

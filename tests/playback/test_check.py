@@ -330,3 +330,25 @@ def test_items_log_arrival_and_completion():
     times = [r["t_s"] for r in res.items_log]
     assert times == sorted(times) and res.items_log[-1]["t_s"] == pytest.approx(res.duration_s)
     assert res.at_item(10_000) is None
+
+
+def test_a_corner_clipped_between_two_samples_is_caught():
+    """A leg that cuts 1 m off B1's corner (the line x + y = 459 against the corner (440, 20)),
+    sampled every 2 s at 10 m/s: no sample lands in the 1.4 m-long cut, the segment test finds it."""
+    sc = scenario(clearance_m=0.0)
+    ms = mission([item(M.MAV_CMD_NAV_TAKEOFF, z=30), item(M.MAV_CMD_DO_CHANGE_SPEED, param1=1, param2=10),
+                  item(M.MAV_CMD_NAV_WAYPOINT, 300.0, 159.0, 30), item(M.MAV_CMD_NAV_WAYPOINT, 600.0, -141.0, 30),
+                  item(M.MAV_CMD_NAV_LAND, 600.0, -141.0, 0)])
+    res = check(ms, sc, dt_s=2.0)
+    pb = res.playback
+    inside_samples = shapely_contains(sc.buildings[0].footprint, pb.pos_m[:, :2])
+    assert not inside_samples.any()
+    assert res.verdict == "NO-GO"
+    assert [v["kind"] for v in res.violations] == ["inside building"]
+    assert res.violations[0]["building_id"] == "B1"
+
+
+def shapely_contains(geom, xy):
+    import shapely
+
+    return shapely.contains_xy(geom, xy[:, 0], xy[:, 1])
