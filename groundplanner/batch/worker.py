@@ -43,7 +43,9 @@ class BatchOptions:
 
     ``planner`` None = each order's own planner; the options of the planner an order uses are
     passed to it (``zones_options`` / ``corridor_options``, the keyword options of plan()).
-    ``clearance_m`` overrides every order's horizontal clearance like ``plan --clearance``.
+    ``clearance_m`` overrides every order's horizontal clearance like ``plan --clearance``;
+    ``mission_options`` go to groundplanner.mission.build_mission (max_items, speed_tolerance_mps,
+    simplify_tolerance_m), as plan's --max-items / --speed-tolerance / --simplify-tolerance.
     """
 
     planner: str | None = None
@@ -51,6 +53,7 @@ class BatchOptions:
     corridor_options: dict[str, Any] = field(default_factory=dict)
     check: bool = True
     clearance_m: float | None = None
+    mission_options: dict[str, Any] = field(default_factory=dict)  # build_mission keyword options
 
     def __post_init__(self) -> None:
         c = self.clearance_m
@@ -62,7 +65,7 @@ class BatchOptions:
 
     def key(self) -> str:
         return repr((self.planner, sorted(self.zones_options.items()), sorted(self.corridor_options.items()),
-                     self.check, self.clearance_m))
+                     self.check, self.clearance_m, sorted(self.mission_options.items())))
 
 
 @dataclass(frozen=True)
@@ -166,7 +169,8 @@ def run_order(job: OrderJob, scenes: Sequence[Scene], options: BatchOptions) -> 
             sc = sc.with_order(clearance_h_m=float(options.clearance_m))
         validate_scenario(sc, where=job.where)  # as load_order does for plan; here, in parallel
         name = options.planner or sc.order.planner
-        res = plan_scenario(sc, planner=name, planner_options=options.for_planner(name), check=options.check)
+        res = plan_scenario(sc, planner=name, planner_options=options.for_planner(name), check=options.check,
+                            mission_options=dict(options.mission_options) or None)
         tmp = Path(tempfile.mkdtemp(prefix=f"groundplanner-batch-{job.id}-"))
         write_outputs(res, tmp)
         files = {p.name: p.read_bytes() for p in sorted(tmp.iterdir()) if p.is_file() and not p.name.startswith(".")}

@@ -71,12 +71,17 @@ class _Bar:
 @click.option("--obstacles", type=click.Choice(["auto", "circles", "footprints"]), help="zones: obstacle shape.")
 @click.option("--slots", type=int, metavar="N", help="corridor: time slots per segment.")
 @click.option("--solver", help="corridor: QCP solver.")
+@click.option("--max-items", type=int, metavar="N", help="Mission item limit (default: the vehicle's).")
+@click.option("--speed-tolerance", type=float, metavar="MPS",
+              help="Emit DO_CHANGE_SPEED where the planned speed changes by more than this (as plan).")
+@click.option("--simplify-tolerance", type=float, metavar="M",
+              help="Merge nearly collinear waypoints within this distance (as plan).")
 @click.option("--no-check", is_flag=True, help="Skip the playback check (status 'planned', no verdict).")
 @click.option("--no-progress", is_flag=True, help="No progress line on stderr.")
 @click.pass_context
 def command(ctx, orders, out_dir, buildings, base_order, mission, workers, dask_mode, scheduler, chunk_size,
-            no_resume, planner, clearance, method, flight_height, obstacles, slots, solver, no_check,
-            no_progress) -> None:
+            no_resume, planner, clearance, method, flight_height, obstacles, slots, solver, max_items,
+            speed_tolerance, simplify_tolerance, no_check, no_progress) -> None:
     """Plan, build and check every order of ORDERS, as `plan` does, in parallel.
 
     ORDERS: order TOML files, folders of them, or CSV / JSON tables (one row per order; columns in
@@ -109,8 +114,10 @@ def command(ctx, orders, out_dir, buildings, base_order, mission, workers, dask_
     corr_opts = {k: v for k, v in (("slots", slots), ("solver", solver)) if v is not None}
     if clearance is not None and not (clearance >= 0):
         raise InputError(f"clearance must be a number >= 0 m, got {clearance}", where="--clearance")
+    mission_opts = {k: v for k, v in (("max_items", max_items), ("speed_tolerance_mps", speed_tolerance),
+                                      ("simplify_tolerance_m", simplify_tolerance)) if v is not None}
     options = BatchOptions(planner=planner, zones_options=zones_opts, corridor_options=corr_opts,
-                           check=not no_check, clearance_m=clearance)
+                           check=not no_check, clearance_m=clearance, mission_options=mission_opts)
     order_set = read_orders(orders, base, buildings=buildings)
     quiet = ctx.find_root().params.get("quiet", False)
     bar = _Bar(enabled=not (no_progress or quiet))
