@@ -87,3 +87,31 @@ def test_playback_matches_planner_within_3_percent(name, windy):
     e, t = _comparable(res)
     assert e == pytest.approx(res.route.energy_j, rel=0.03)
     assert t == pytest.approx(res.route.duration_s, rel=0.03)
+
+
+def test_check_reads_report_waypoints_and_plan_alike(tmp_path):
+    """`plan`'s own files - report.json (scenario taken from the report), .waypoints and .plan -
+    are judged identically by `groundplanner check`."""
+    import json
+
+    from click.testing import CliRunner
+
+    from groundplanner.cli import main
+    from groundplanner.pipeline import write_outputs
+
+    res = planned("li2022-urban", False)
+    write_outputs(res, tmp_path)
+    runner = CliRunner()
+    out = {}
+    for name, extra in (("report.json", []), ("mission.waypoints", ["--mission", "li2022-urban"]),
+                        ("mission.plan", ["--mission", "li2022-urban"])):
+        r = runner.invoke(main, ["check", str(tmp_path / name), "--json", *extra])
+        assert r.exit_code == 0, r.output
+        out[name] = json.loads(r.output)
+    energies = {k: v["energy_j"] for k, v in out.items()}
+    assert len({round(e, 3) for e in energies.values()}) == 1, energies
+    assert energies["report.json"] == pytest.approx(res.check.energy_j, rel=1e-9)
+    assert all(v["verdict"] == "GO" for v in out.values())
+    # cut the battery through the CLI: NO-GO, exit 1
+    r = runner.invoke(main, ["check", str(tmp_path / "report.json"), "--battery-wh", "5"])
+    assert r.exit_code == 1 and "exceeds the budget" in r.output
