@@ -352,7 +352,7 @@ def check(mission: Mission, scenario: Scenario, *, battery: Battery | None = Non
 
     NO-GO reasons: energy beyond the budget (usable minus reserve), any clearance / building /
     ceiling / ground / no-fly / flight-area violation, a commanded speed above the vehicle's limit,
-    more items than the vehicle takes, a mission that does not finish. ``battery`` defaults to the
+    more items (home included) than the vehicle takes, a mission that does not finish. ``battery`` defaults to the
     vehicle's (``scenario.vehicle.battery``); the wind and payload are the order's.
     """
     if not (tol_m >= 0 and math.isfinite(tol_m)):
@@ -364,9 +364,10 @@ def check(mission: Mission, scenario: Scenario, *, battery: Battery | None = Non
     warnings: list[str] = []
 
     n_items = len(mission.items)
-    if n_items > veh.max_mission_items:
-        reasons.append(f"too many items: {n_items} mission items, vehicle {veh.name} takes at most "
-                       f"{veh.max_mission_items}")
+    # the vehicle stores home as item 0 (ArduPilot), as the mission builder counts it
+    if n_items + 1 > veh.max_mission_items:
+        reasons.append(f"too many items: {n_items} mission items + home, vehicle {veh.name} takes at "
+                       f"most {veh.max_mission_items}")
     if not pb.completed:
         reasons.append(f"the mission does not finish: {pb.stop_reason or 'stopped early'}")
     energy = pb.energy_total_j

@@ -17,7 +17,7 @@ from groundplanner.formats import read_mission, write_mission
 from groundplanner.playback import check, fly
 from groundplanner.playback.verdict import clearance_violations
 
-from .helpers import FRAME, M, delivery_mission, item, mission, scenario
+from .helpers import FRAME, M, delivery_mission, item, mission, scenario, speed
 
 
 def test_go_on_a_sound_delivery(sc):
@@ -121,6 +121,11 @@ def test_no_go_on_too_many_items_and_speed_above_limit(sc):
     ms = delivery_mission(50.0)
     res = check(ms, sc5)
     assert any(r.startswith("too many items") for r in res.reasons)
+    four = mission([item(M.MAV_CMD_NAV_TAKEOFF, z=20), speed(5), item(M.MAV_CMD_NAV_WAYPOINT, 100, 0, 20),
+                    item(M.MAV_CMD_NAV_LAND)])            # 4 items + home = 5: just fits
+    assert check(four, sc5).verdict == "GO"
+    five = mission(list(four.items[:3]) + [item(M.MAV_CMD_NAV_DELAY, param1=1)] + [four.items[3]])
+    assert any(r.startswith("too many items") for r in check(five, sc5).reasons)
     fast = delivery_mission(50.0, speed_mps=sc.vehicle.max_speed_mps + 5)
     res = check(fast, sc)
     assert res.verdict == "NO-GO"
