@@ -79,3 +79,19 @@ def test_plot_writes_png(scenario, route, tmp_path):
     cor.plot(scenario, route, out)
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert [p.name for p in tmp_path.iterdir()] == ["plan.png"]
+
+
+def test_return_to_launch_adds_a_checked_return_leg(scenario, corridor):
+    sc = scenario.with_order(return_to_launch=True)
+    r = cor.plan(sc, slots=30, corridor=corridor, search=False)
+    ex = r.extras
+    assert r.roles[0] == "pickup" and r.roles[-1] == "home" and r.roles.count("dropoff") == 1
+    i = r.index_of("dropoff")
+    assert np.allclose(r.points_m[i], r.points_m[i + 1]) and r.time_s[i + 1] - r.time_s[i] == pytest.approx(
+        sc.order.delivery.hover_s)
+    assert np.allclose(r.points_m[-1], [0.0, 0.0, 0.0], atol=1e-4) and r.speed_mps[-1] < 1e-4
+    assert np.all(np.diff(r.time_s) >= 0)
+    assert r.energy_j == pytest.approx(ex["delivery_leg_energy_j"] + ex["delivery_hover_j"]
+                                       + ex["return_leg"]["energy_j"])
+    # every segment of both legs is in the table
+    assert ex["return_leg"]["energy_j"] > 0 and len(r.table) == ex["segments"] + ex["return_leg"]["segments"]

@@ -335,6 +335,48 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
     n = len(traj.points_m)
     roles = ("pickup",) + ("cruise",) * (n - 2) + ("dropoff",)
     table = _segment_table(traj, corridor, p_slot)
-    return Route(planner="corridor", points_m=traj.points_m.copy(), time_s=traj.time_s.copy(),
-                 speed_mps=traj.point_speed_mps(), roles=roles, energy_j=float(E),
-                 flight_height_m=None, table=table, extras=extras)
+    route = Route(planner="corridor", points_m=traj.points_m.copy(), time_s=traj.time_s.copy(),
+                  speed_mps=traj.point_speed_mps(), roles=roles, energy_j=float(E),
+                  flight_height_m=None, table=table, extras=extras)
+    if order.return_to_launch:
+        route = _with_return_leg(scenario, route, slots=int(slots), mission_time_s=T, solver=solver,
+                                 resolution_m=res, reallocate=reallocate, sca=sca, search=search)
+    return route
+
+
+def _with_return_leg(scenario, out: Route, **options) -> Route:
+    """Append the return leg (return_to_launch): a second corridor and QCP from the drop-off
+    point back to the pickup pad, empty (payload 0), with the same mission time, after the
+    delivery hover of delivery.hover_s at the drop-off point. Its energy is added, and so is the
+    hover energy at the drop-off (the model's power at rest, with the payload)."""
+    from ...scenario.model import Delivery, Pad
+
+    o = scenario.order
+    end = out.points_m[-1]
+    back = scenario.with_order(pickup=Pad(float(end[0]), float(end[1]), float(end[2])),
+                               dropoff=o.pickup, payload_kg=0.0, return_to_launch=False,
+                               delivery=Delivery(action="land", hover_s=0.0))
+    ret = plan(back, **options)
+    hover_s = float(o.delivery.hover_s)
+    model = scenario.vehicle.energy(o.payload_kg)
+    alt = float(scenario.frame.ground_elevation_m + end[2])
+    hover_j = float(model.power_w(0.0, 0.0, alt)) * hover_s
+    t0 = out.time_s[-1] + hover_s
+    pts = np.vstack([out.points_m, ret.points_m])
+    t = np.concatenate([out.time_s, t0 + ret.time_s])
+    spd = np.concatenate([out.speed_mps, ret.speed_mps])
+    roles = out.roles + ("cruise",) * (len(ret.roles) - 1) + ("home",)
+    table = out.table + tuple(dict(r, leg="return") for r in ret.table)
+    extras = dict(out.extras)
+    extras["return_leg"] = {k: v for k, v in ret.extras.items()
+                            if k in ("energy_kj", "segment_times_s", "segments", "boxes", "astar_path_m",
+                                     "min_feasible_time_s", "peak_speed_mps", "peak_accel_mps2",
+                                     "lower_bound_j", "solver", "sca")}
+    extras["return_leg"]["energy_j"] = ret.energy_j
+    extras["delivery_hover_s"] = hover_s
+    extras["delivery_hover_j"] = hover_j
+    extras["delivery_leg_energy_j"] = out.energy_j
+    extras["_return_trajectory"] = ret.extras.get("_trajectory")
+    return Route(planner="corridor", points_m=pts, time_s=t, speed_mps=spd, roles=roles,
+                 energy_j=float(out.energy_j + hover_j + ret.energy_j), flight_height_m=None,
+                 table=table, extras=extras)

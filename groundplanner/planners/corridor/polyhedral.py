@@ -66,7 +66,7 @@ def solve_polyhedral(problem: CorridorQCP, solver: str = "OSQP", n_facets: int =
          + h.c2 * cp.sum(cp.multiply(dt[:, None], cp.square(u[:, :2])))
          + v.c1 * (dt @ u[:, 2]) + v.c2 * cp.sum(cp.multiply(dt, cp.square(u[:, 2]))))
     prob = cp.Problem(cp.Minimize(e), cons)
-    opts = {"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iter": 200000, "polish": True} \
+    opts = {"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iter": 200000, "polishing": True} \
         if solver.upper() == "OSQP" else {}
     try:
         prob.solve(solver=solver.upper(), **opts)
