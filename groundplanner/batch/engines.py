@@ -14,6 +14,8 @@ from __future__ import annotations
 import logging
 import multiprocessing as mp
 import os
+import signal
+import threading
 import uuid
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
@@ -123,6 +125,18 @@ def run_dask(scenes: Sequence[Scene], chunks: Sequence[Sequence[OrderJob]], opti
 
 
 @contextmanager
+def _sigint_ignored():
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+@contextmanager
 def dask_client(*, scheduler: str | None = None, local_workers: int | None = None, processes: bool = True,
                 memory_limit: str | None = None, worker_timeout_s: float = 60.0):
     """A distributed.Client: to ``scheduler`` (tcp://host:8786), or to a LocalCluster of
@@ -148,8 +162,11 @@ def dask_client(*, scheduler: str | None = None, local_workers: int | None = Non
         return
     n = local_workers or default_workers()
     kw = {} if memory_limit is None else {"memory_limit": memory_limit}
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=processes, host="127.0.0.1",
-                           dashboard_address=None, **kw)
+    # Started with SIGINT ignored (inherited through spawn): a terminal's Ctrl-C reaches the whole
+    # process group, and the coordinator, not each worker, should handle it and close the cluster.
+    with _sigint_ignored():
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=processes, host="127.0.0.1",
+                               dashboard_address=None, silence_logs=logging.ERROR, **kw)
     try:
         client = Client(cluster)
         try:
