@@ -218,6 +218,13 @@ def _fillet(a: np.ndarray, b: np.ndarray, c: np.ndarray, radius_m: float):
     return T, _Arc(c=p + r * n, n=n, u1=u1, r=r, phi=phi)
 
 
+def _phase_end(ph: "_Phase", default: np.ndarray) -> np.ndarray:
+    if not ph.pieces:
+        return default
+    last = ph.pieces[-1]
+    return last.point(last.length)
+
+
 @dataclass
 class _Phase:
     """One part of an item: a path (pieces flown in order, stop or not at the end), a hold
@@ -384,6 +391,7 @@ class Simulator:
         self.mode = "paused"
         self._task = None
         self._pending_arc = None
+        self._passing = False
         return True
 
     def resume(self) -> bool:
@@ -402,6 +410,7 @@ class Simulator:
         self.current_seq = int(seq)
         self._task = None
         self._pending_arc = None
+        self._passing = False
         if self.mode == "done":
             self.mode = "paused" if not self.landed else "idle"
         return True
@@ -423,6 +432,7 @@ class Simulator:
         self._jump_counts.clear()
         self._task = None
         self._pending_arc = None
+        self._passing = False
         if self.mode in ("auto", "done"):
             self.mode = "paused" if not self.landed else "idle"
 
@@ -497,6 +507,7 @@ class Simulator:
         self.t_done_s: float | None = None   # time the mission finished (inside the last step)
         self._task: _Task | None = None
         self._pending_arc: _Arc | None = None
+        self._passing = False    # the last item ended at speed into the next (pass-through)
         self._jump_counts: dict[int, int] = {}
         speed = self._default_speed if self._default_speed is not None else self.vehicle.cruise_speed_mps
         if not speed > 0:
@@ -645,12 +656,16 @@ class Simulator:
                     and self.mission.items[nxt].command in _CUTTABLE_NEXT):
                 c = self._approach_point(nxt, b)
                 T, end_arc = _fillet(start, b, c, self._radius(it))
-                if T > 0:
+                if end_arc is not None:
                     d = b - start
                     L = float(np.linalg.norm(d))
                     path.pieces.append(_Line(start, b - d / L * T) if L > 0 else _Line(start, b))
                     path.stop_at_end = False
                     path.end_arc = end_arc
+                elif T > 0:
+                    # collinear legs: straight on through the waypoint, no stop
+                    path.pieces.append(_Line(start, b))
+                    path.stop_at_end = False
                 else:
                     path.pieces.append(_Line(start, b))
             else:
@@ -707,12 +722,12 @@ class Simulator:
         to a braking horizon."""
         ph = task.phases[k]
         cons = [(s0, self._piece_cap(p)) for s0, p in zip(ph.starts, ph.pieces)][1:]
-        if ph.stop_at_end or ph.end_arc is None:
+        if ph.stop_at_end:
             cons.append((ph.length, 0.0))
             return cons
         horizon = self.vehicle.max_speed_mps ** 2 / (2 * self._accel()) + 1.0
         offset, seq, arc = ph.length, task.seq, ph.end_arc
-        pos = arc.point(0.0)
+        pos = _phase_end(ph, self._pos)
         for _ in range(64):
             nxt = self._next_nav(seq)
             if nxt is None:  # pragma: no cover - end_arc implies a next nav item
@@ -723,11 +738,14 @@ class Simulator:
             for s0, p in zip(p0.starts, p0.pieces):
                 cons.append((offset + s0, self._piece_cap(p)))
             offset += p0.length
-            if p0.stop_at_end or p0.end_arc is None or offset > ph.length + horizon:
-                cons.append((offset, 0.0) if p0.stop_at_end else (offset, self._piece_cap(p0.pieces[-1])))
+            if p0.stop_at_end or offset > ph.length + horizon:
+                cons.append((offset, 0.0) if p0.stop_at_end or not p0.pieces
+                            else (offset, self._piece_cap(p0.pieces[-1])))
                 break
             seq, arc = nxt, p0.end_arc
-            pos = arc.point(0.0)
+            pos = _phase_end(p0, pos)
+        else:
+            cons.append((offset, 0.0))   # beyond what was looked at: assume a stop
         return cons
 
     # ---- stepping ----------------------------------------------------------------------------
@@ -742,10 +760,10 @@ class Simulator:
             if it.command not in NAV_COMMANDS:
                 self._do_command(self.current_seq, it)
                 return dt
-            if self._pending_arc is None and float(np.linalg.norm(self._vel)) > 1e-6:
+            if not self._passing and float(np.linalg.norm(self._vel)) > 1e-6:
                 # interrupted motion (set_current / resume): brake before the new leg
                 return self._run_brake(dt)
-            arc, self._pending_arc = self._pending_arc, None
+            arc, self._pending_arc, self._passing = self._pending_arc, None, False
             if it.command == CMD_RTL:
                 # ArduPilot's RTL flies at RTL_SPEED, by default WPNAV_SPEED: not the mission's
                 # last DO_CHANGE_SPEED, which may have been a slow approach
@@ -846,15 +864,17 @@ class Simulator:
         self._price(vel_mid, 0.5 * (old[2] + self._pos[2]), dt)
 
     def _end_phase(self, ph: _Phase) -> None:
-        if ph.stop_at_end or ph.end_arc is None:
+        if ph.stop_at_end:
             self._v = 0.0
             self._vel = np.zeros(3)
         if ph.landing:
             self._v = 0.0
             self._vel = np.zeros(3)
             self.landed = True
-        if ph.end_arc is not None and not ph.stop_at_end:
+        if not ph.stop_at_end:
+            # pass-through: the next item starts at speed (by the fillet, or straight on)
             self._pending_arc = ph.end_arc
+            self._passing = True
         task = self._task
         if task is not None and not any(p.kind == "path" for p in task.phases[self._phase_k + 1:]):
             self.arrived_log.append((self._clock, task.seq, self._energy))
@@ -884,6 +904,7 @@ class Simulator:
     def _finish(self) -> None:
         self.mode = "done"
         self._pending_arc = None
+        self._passing = False
         if self.landed:
             self.armed = False
         self.current_seq = max(0, len(self.mission.items) - 1)

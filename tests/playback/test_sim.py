@@ -282,3 +282,17 @@ def test_bad_inputs():
         Simulator(bad, sc.vehicle, sc.frame)
     with pytest.raises(InputError):
         fly(mission([]), sc)
+
+
+def test_collinear_waypoints_are_passed_at_speed(sc):
+    """Waypoints on one straight line (a chain split for speed commands) do not stop the vehicle."""
+    ms = mission([item(M.MAV_CMD_NAV_TAKEOFF, z=20), speed(10)]
+                 + [item(M.MAV_CMD_NAV_WAYPOINT, 0.0, y, 20) for y in (100.0, 200.0, 300.0, 400.0)]
+                 + [item(M.MAV_CMD_NAV_LAND)])
+    pb = fly(ms, sc)
+    cruise = (pb.pos_m[:, 1] > 30) & (pb.pos_m[:, 1] < 370)
+    assert pb.ground_speed_mps[cruise].min() == pytest.approx(10.0, rel=1e-6)
+    # and the time is that of one 400 m leg
+    one = fly(mission([item(M.MAV_CMD_NAV_TAKEOFF, z=20), speed(10), item(M.MAV_CMD_NAV_WAYPOINT, 0.0, 400.0, 20),
+                       item(M.MAV_CMD_NAV_LAND)]), sc)
+    assert pb.duration_s == pytest.approx(one.duration_s, abs=0.05)
