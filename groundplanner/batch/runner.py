@@ -13,7 +13,7 @@ from ..errors import InputError
 from . import engines
 from .orders import OrderSet
 from .output import clean_partials, completed_row, remove_order_folder, write_order_folder, write_summary
-from .worker import STATUS_BAD, STATUS_GO, STATUS_NOTRUN, STATUS_PLANNED, BatchOptions, empty_row, job_fingerprint
+from .worker import STATUS_BAD, STATUS_ERROR, STATUS_GO, STATUS_NOTRUN, STATUS_PLANNED, BatchOptions, empty_row, job_fingerprint
 
 log = logging.getLogger(__name__)
 
@@ -99,6 +99,9 @@ def run_batch(orders: OrderSet, out_dir: str | Path, options: BatchOptions | Non
             rows[i] = {**stored, "resumed": True, "where": job.where}
         else:
             todo.append(job)
+    for i, row in list(rows.items()):
+        if row["status"] == STATUS_BAD and orders.jobs[i].id not in index_of:
+            remove_order_folder(out, orders.jobs[i].id)  # an earlier run's outputs of a now-bad row
     skipped = len(rows)
     n_resumed = sum(bool(r.get("resumed")) for r in rows.values())
     total = len(orders.jobs)
@@ -123,11 +126,15 @@ def run_batch(orders: OrderSet, out_dir: str | Path, options: BatchOptions | Non
         with closing(gen):
             for outcomes in gen:
                 for oc in outcomes:
-                    if oc.files is not None:
-                        write_order_folder(out, oc.id, oc.files, oc.row, fingerprints[oc.id])
-                    else:
-                        remove_order_folder(out, oc.id)  # stale outputs of an earlier run
-                    rows[index_of[oc.id]] = oc.row
+                    row = oc.row
+                    try:
+                        if oc.files is not None:
+                            write_order_folder(out, oc.id, oc.files, row, fingerprints[oc.id])
+                        else:
+                            remove_order_folder(out, oc.id)  # stale outputs of an earlier run
+                    except OSError as err:  # disk full, permissions: this order fails, not the batch
+                        row = {**row, "status": STATUS_ERROR, "reason": f"cannot write {out / oc.id}: {err}"}
+                    rows[index_of[oc.id]] = row
                     planned += 1
                 report()
     except KeyboardInterrupt:
