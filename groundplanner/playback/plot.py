@@ -97,7 +97,7 @@ def plot_playback(pb: Playback, scenario: Scenario, path: str | os.PathLike, che
     if check is not None:
         title += f" - {check.verdict}"
     ax.set_title(title)
-    ax.legend(loc="best", fontsize=8, framealpha=0.8)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=6, fontsize=8, frameon=False)
 
     # --- time series
     t = pb.t_s
