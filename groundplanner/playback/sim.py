@@ -139,7 +139,8 @@ class SimState:
 class Note:
     """Something the simulator met that a check should know: kind is 'speed' (a commanded speed
     above the vehicle's limit), 'unsupported' (a command it cannot fly faithfully), 'release'
-    (payload released), 'stuck' (no progress possible: e.g. headwind above max airspeed)."""
+    (payload released), 'wind' (the maximum airspeed holds the ground speed below the commanded
+    one), 'stuck' (no progress possible: e.g. headwind above max airspeed)."""
 
     t_s: float
     seq: int
@@ -508,6 +509,7 @@ class Simulator:
         self._task: _Task | None = None
         self._pending_arc: _Arc | None = None
         self._passing = False    # the last item ended at speed into the next (pass-through)
+        self._wind_noted = -1
         self._jump_counts: dict[int, int] = {}
         speed = self._default_speed if self._default_speed is not None else self.vehicle.cruise_speed_mps
         if not speed > 0:
@@ -830,6 +832,7 @@ class Simulator:
         piece, s_in = ph.piece_at(ph.s)
         z = float(self._pos[2])
         allowed = self._allowed_speed(ph, ph.s, piece, s_in, z, v0, dt)
+        self._check_wind_limit(piece.tangent(s_in), z)
         v1 = max(0.0, min(v0 + a * dt, allowed))
         ds = 0.5 * (v0 + v1) * dt
         remaining = ph.length - ph.s
@@ -849,6 +852,21 @@ class Simulator:
             return used
         self._move_along(ph, ph.s + ds, dt, v1)
         return dt
+
+    def _check_wind_limit(self, u: np.ndarray, z: float) -> None:
+        """Note (once per item) when the maximum airspeed keeps the ground speed below the
+        commanded one: a headwind the vehicle cannot fully fly against."""
+        if self.wind.is_calm or self._wind_noted == self.current_seq:
+            return
+        h = math.hypot(u[0], u[1])
+        if h < 1e-6:
+            return
+        g = self._air_limited_ground_speed(np.array([u[0], u[1]]) / h, z)
+        if g < self._v_h_cmd - 1e-6:
+            self._wind_noted = self.current_seq
+            self._note("wind", f"the wind holds the ground speed to {g:.1f} m/s of the commanded "
+                               f"{self._v_h_cmd:.1f} m/s (airspeed at the vehicle's maximum "
+                               f"{self.vehicle.max_speed_mps:g} m/s)")
 
     def _move_along(self, ph: _Phase, s_new: float, dt: float, v_new: float) -> None:
         old = self._pos.copy()

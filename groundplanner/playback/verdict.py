@@ -401,7 +401,7 @@ def check(mission: Mission, scenario: Scenario, *, battery: Battery | None = Non
     for nt in pb.notes:
         if nt.kind == "speed":
             reasons.append(f"speed above the vehicle's limit: item {nt.seq}: {nt.message}")
-        elif nt.kind == "unsupported":
+        elif nt.kind in ("unsupported", "wind"):
             warnings.append(f"item {nt.seq}: {nt.message}")
     if not pb.end_landed:
         warnings.append("the mission ends in the air (no landing or return to launch at the end)")

@@ -162,6 +162,7 @@ def test_headwind_limits_ground_speed_to_max_airspeed():
     pb = fly(ms, sc)
     assert pb.airspeed_mps.max() <= vmax + 1e-6
     assert pb.ground_speed_mps.max() == pytest.approx(vmax - 12.0, rel=1e-3)
+    assert [n.kind for n in pb.notes] == ["wind"] and pb.notes[0].seq == 2
 
 
 def test_payload_release_lowers_power_and_is_booked():
