@@ -201,6 +201,8 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
     else:
         res = corridor.resolution_m
     t_geom = time.perf_counter() - t0
+    log.info("corridor: %d flight blocks from a %d-cell A* path (%.2f s)", len(corridor.boxes),
+             len(corridor.astar_path_m), t_geom)
 
     model = veh.energy(order.payload_kg)
     alt = float(scenario.frame.ground_elevation_m + 0.5 * (start[2] + end[2]))
@@ -246,6 +248,8 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
                               f"{t_min:.1f} s for this corridor (Algorithm 2, N = {slots}); allow at "
                               f"least {math.ceil(t_min)} s") from None
     t_qcp = time.perf_counter() - t0
+    log.info("corridor: QCP (35) M=%d N=%d solved in %.2f s: %.2f kJ", M, int(slots), t_qcp,
+             traj.energy_j / 1000.0)
 
     extras: dict = {}
     if search:

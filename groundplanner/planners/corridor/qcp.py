@@ -26,6 +26,7 @@ Tests check both agree to solver tolerance.
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass, field, replace
 
@@ -33,6 +34,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from ...errors import InfeasibleError, InputError
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -769,6 +772,9 @@ def solve_screened(problem: CorridorQCP, *, coarse_slots: int | None = None, tol
                        "assembly_s": tb - ta, "solve_s": tc - tb, "violated": bad.counts()})
         if progress is not None:
             progress(rnd, rounds[-1])
+        if tc - t0 > 2.0:
+            log.info("screened QCP N=%d round %d: %d Clarabel iterations, %.1f s, violated %s",
+                     N, rnd + 1, int(sol.iterations), tc - t0, bad.counts())
         if bad.empty():
             dt = problem.dt_s()
             pts_m = positions_from_velocity(problem, u)
