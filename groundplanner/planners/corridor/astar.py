@@ -31,64 +31,62 @@ def astar(grid: VoxelGrid, start: tuple[int, int, int], goal: tuple[int, int, in
     """Shortest 26-connected path of free cells from start to goal (both included).
 
     InfeasibleError when none exists (or the search exceeds its expansion / time bound).
+    The grid is padded with one layer of occupied cells so neighbours need no bounds test, and
+    the heuristic is precomputed for every cell.
     """
     occ = grid.occupied
-    nx, ny, nz = occ.shape
     if occ[start] or occ[goal]:
         which = "start" if occ[start] else "goal"
         raise InfeasibleError(f"A*: the {which} cell is occupied (within a clearance)")
-    free = ~occ.ravel()
-    stride = np.array([ny * nz, nz, 1])
+    pad = np.pad(occ, 1, constant_values=True)
+    px, py, pz = pad.shape
+    free = ~pad.ravel()
+    stride = np.array([py * pz, pz, 1])
     offs = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)
                      if (i, j, k) != (0, 0, 0)])
     step = np.linalg.norm(offs, axis=1)
     doff = offs @ stride
-    goal_a = np.array(goal)
-    s_flat = int(np.dot(start, stride))
-    g_flat = int(np.dot(goal, stride))
-    n = occ.size
+    gi = np.array(goal) + 1
+    ii, jj, kk = np.meshgrid(np.arange(px), np.arange(py), np.arange(pz), indexing="ij")
+    hh_all = octile3(np.stack([ii - gi[0], jj - gi[1], kk - gi[2]], axis=-1)).ravel()
+    del ii, jj, kk
+    s_flat = int(np.dot(np.array(start) + 1, stride))
+    g_flat = int(np.dot(gi, stride))
+    n = pad.size
     g = np.full(n, np.inf)
     parent = np.full(n, -1, dtype=np.int64)
     closed = np.zeros(n, dtype=bool)
     g[s_flat] = 0.0
-    h0 = float(octile3(np.array(start) - goal_a))
-    heap = [(h0, h0, s_flat)]
+    heap = [(float(hh_all[s_flat]), float(hh_all[s_flat]), s_flat)]
+    push, pop = heapq.heappush, heapq.heappop
     t0 = time.monotonic()
     expansions = 0
+    found = False
     while heap:
-        _, _, cur = heapq.heappop(heap)
+        _, _, cur = pop(heap)
         if closed[cur]:
             continue
         if cur == g_flat:
+            found = True
             break
         closed[cur] = True
         expansions += 1
         if expansions > max_expansions or (expansions % 4096 == 0 and time.monotonic() - t0 > time_limit_s):
             raise InfeasibleError(f"A*: search stopped after {expansions} expansions")
-        ci, rem = divmod(cur, stride[0])
-        cj, ck = divmod(rem, stride[1])
-        nb_idx = offs + (ci, cj, ck)
-        ok = ((nb_idx >= 0) & (nb_idx < (nx, ny, nz))).all(axis=1)
-        nb = cur + doff[ok]
-        st = step[ok]
-        nbi = nb_idx[ok]
+        nb = cur + doff
         m = free[nb] & ~closed[nb]
-        if not m.any():
-            continue
-        nb, st, nbi = nb[m], st[m], nbi[m]
-        ng = g[cur] + st
+        nb = nb[m]
+        ng = g[cur] + step[m]
         better = ng < g[nb]
-        if not better.any():
+        nb, ng = nb[better], ng[better]
+        if len(nb) == 0:
             continue
-        nb, ng, nbi = nb[better], ng[better], nbi[better]
         g[nb] = ng
         parent[nb] = cur
-        hh = octile3(nbi - goal_a)
+        hh = hh_all[nb]
         for f_, h_, c_ in zip((ng + hh).tolist(), hh.tolist(), nb.tolist()):
-            heapq.heappush(heap, (f_, h_, c_))
-    else:
-        raise InfeasibleError("A*: no obstacle-free path from pickup to drop-off under the ceiling")
-    if not np.isfinite(g[g_flat]):
+            push(heap, (f_, h_, c_))
+    if not found:
         raise InfeasibleError("A*: no obstacle-free path from pickup to drop-off under the ceiling")
     path = [g_flat]
     while path[-1] != s_flat:
@@ -98,5 +96,5 @@ def astar(grid: VoxelGrid, start: tuple[int, int, int], goal: tuple[int, int, in
     for c in path:
         i, rem = divmod(c, int(stride[0]))
         j, k = divmod(rem, int(stride[1]))
-        out.append((int(i), int(j), int(k)))
+        out.append((int(i) - 1, int(j) - 1, int(k) - 1))
     return out

@@ -47,6 +47,10 @@ class Airspace:
         object.__setattr__(self, "_floor", np.array([o.floor_m for o in self.obstacles], float))
         object.__setattr__(self, "_top", np.array([o.top_m for o in self.obstacles], float))
         object.__setattr__(self, "_tree", shapely.STRtree(geoms) if len(geoms) else None)
+        fa = self.flight_area.buffer(GAP_TOL_M) if self.flight_area is not None else None
+        if fa is not None:
+            shapely.prepare(fa)
+        object.__setattr__(self, "_area_tol", fa)
 
     # -- exact tests against the original geometry ------------------------------------------
     def blocking(self, lo, hi) -> list[str]:
@@ -60,7 +64,7 @@ class Airspace:
         if hi[2] > self.ceiling_m + GAP_TOL_M:
             out.append("ceiling")
         rect = shapely_box(lo[0], lo[1], hi[0], hi[1])
-        if self.flight_area is not None and not self.flight_area.buffer(GAP_TOL_M).covers(rect):
+        if self._area_tol is not None and not self._area_tol.covers(rect):
             out.append("flight area")
         if self._tree is not None:
             cand = self._tree.query(rect, predicate="dwithin", distance=self.clearance_h_m)
@@ -167,7 +171,7 @@ def build_grid(airspace: Airspace, resolution_m: float) -> VoxelGrid:
     if airspace.flight_area is not None:
         X, Y = np.meshgrid(x0, y0, indexing="ij")
         cells = shapely.box(X.ravel(), Y.ravel(), X.ravel() + r, Y.ravel() + r)
-        inside = shapely.covers(airspace.flight_area.buffer(tol), cells).reshape(nx, ny)
+        inside = shapely.covers(airspace._area_tol, cells).reshape(nx, ny)
         occ[~inside] = True
     ch, cv = airspace.clearance_h_m, airspace.clearance_v_m
     for ob in airspace.obstacles:
