@@ -36,7 +36,8 @@ def test_any_waypoint_chain_is_flown(pts, radii, speed, dup):
     assert np.all(np.diff(pb.energy_j) >= 0) and np.all(np.diff(pb.t_s) > 0)
     seqs = [s for _, s in pb.reached]
     assert seqs == list(range(len(ms.items)))
-    assert pb.ground_speed_mps.max() <= min(speed, SC.vehicle.max_speed_mps) + 1e-6
+    # (on a 3D fillet the limit is enforced at both ends of each step: 1e-5 inside a step)
+    assert pb.ground_speed_mps.max() <= min(speed, SC.vehicle.max_speed_mps) * (1 + 1e-5)
     # the flown ground track stays within the largest acceptance radius of the polyline
     poly = [(0.0, 0.0)] + [(x, y) for x, y, _ in pts]
     lim = max(radii + [SC.vehicle.acceptance_radius_m]) + 0.05
@@ -52,3 +53,22 @@ def _pt(p):
     from shapely.geometry import Point
 
     return Point(float(p[0]), float(p[1]))
+
+
+@settings(max_examples=15, deadline=None)
+@given(offset=st.floats(0.5, 12.0).filter(lambda v: abs(v - 4.9) > 0.05),
+       z=st.floats(10.0, 60.0).filter(lambda v: abs(v - 44.9) > 0.05))
+def test_clearance_verdict_matches_geometry(offset, z):
+    """A straight leg past B1 (40 m tall, south wall y = -20) at lateral offset and height z, with
+    5 m clearances and tolerance 0.1 m: NO-GO exactly when offset < 4.9 m and z < 44.9 m."""
+    from groundplanner.playback import check
+
+    y = -20.0 - offset
+    ms = mission([item(M.MAV_CMD_NAV_TAKEOFF, z=z), item(M.MAV_CMD_DO_CHANGE_SPEED, param1=1, param2=15),
+                  item(M.MAV_CMD_NAV_WAYPOINT, 200.0, y, z), item(M.MAV_CMD_NAV_WAYPOINT, 650.0, y, z),
+                  item(M.MAV_CMD_NAV_LAND, 650.0, y, 0)])
+    res = check(ms, SC, dt_s=0.5)
+    expect = offset < 4.9 and z < 44.9
+    kinds = {v["kind"] for v in res.violations}
+    assert (kinds == {"clearance"}) == expect, (offset, z, res.reasons)
+    assert kinds <= {"clearance"}
