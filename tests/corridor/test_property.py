@@ -1,0 +1,48 @@
+"""End to end on random box cities: every plan passes the independent checker, or the error names
+a minimum time at which planning then succeeds."""
+
+from __future__ import annotations
+
+import re
+
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from shapely.geometry import box as sbox
+
+from groundplanner.errors import InfeasibleError
+from groundplanner.frame import LocalFrame
+from groundplanner.planners import corridor as cor
+from groundplanner.scenario.model import Building, Delivery, Order, Pad, Scenario
+from groundplanner.vehicles import load_vehicle
+
+from .checker import check_route
+
+VEHICLE = load_vehicle("wu2025-fitted")
+FRAME = LocalFrame(-35.363261, 149.165230, 0.0)
+
+rect = st.tuples(st.floats(80, 700), st.floats(-150, 250), st.floats(20, 120), st.floats(20, 200),
+                 st.floats(10, 110))
+
+
+def make(rects, end_z, T):
+    b = tuple(Building(f"B{i}", sbox(x, y, x + w, y + d), h, i) for i, (x, y, w, d, h) in enumerate(rects))
+    order = Order("prop", Pad(0.0, 0.0, 0.0), Pad(800.0, 100.0, 0.0), VEHICLE, mission_time_s=T,
+                  delivery=Delivery(action="winch", winch_height_m=end_z), ceiling_m=120.0)
+    return Scenario("prop", FRAME, b, order, sbox(-200, -300, 1000, 400))
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(rect, max_size=5), st.floats(5, 80), st.floats(20, 200))
+def test_random_city(rects, end_z, T):
+    sc = make(rects, end_z, T)
+    try:
+        r = cor.plan(sc, slots=20, search=False, resolution_m=10.0)
+    except InfeasibleError as err:
+        msg = str(err)
+        m = re.search(r"minimum feasible time (\d+\.\d) s", msg)
+        if m is None:      # no path at all (a wall across the area) or a pad inside a clearance
+            assert "A*" in msg or "pad" in msg or "no feasible time" in msg, msg
+            return
+        r = cor.plan(sc, slots=20, search=False, resolution_m=10.0,
+                     mission_time_s=float(m.group(1)) + 0.1)
+    check_route(sc, r)
