@@ -28,13 +28,15 @@ def test_circumscribed_arc_chords_never_enter_the_circle(r, a0, sweep):
     assert arc.length_m <= length <= arc.length_m * 1.001 + 1e-9
 
 
-@settings(max_examples=30, deadline=None)
-@given(c=st.floats(0.5, 20.0), w=st.floats(5, 60), h=st.floats(5, 60), rot=st.floats(0, 3.14))
-def test_buffered_footprint_chords_keep_the_clearance(c, w, h, rot):
-    corners = np.array([[-w / 2, -h / 2], [w / 2, -h / 2], [w / 2, h / 2], [-w / 2, h / 2]])
+@settings(max_examples=40, deadline=None)
+@given(c=st.floats(0.5, 20.0), w=st.floats(5, 60), h=st.floats(5, 60), rot=st.floats(0, 3.14),
+       spike=st.floats(0.0, 80.0))
+def test_buffered_footprint_chords_keep_the_clearance(c, w, h, rot, spike):
+    # a rectangle with a sharp spike on one side: mitred and bevelled corners both occur
+    corners = np.array([[-w / 2, -h / 2], [w / 2, -h / 2], [w / 2 + spike, 0.0], [w / 2, h / 2], [-w / 2, h / 2]])
     R = np.array([[math.cos(rot), -math.sin(rot)], [math.sin(rot), math.cos(rot)]])
     fp = Polygon(corners @ R.T)
-    grown = buffer_footprint(fp, c, quad_segs=2)
+    grown = buffer_footprint(fp, c)
     ring = np.asarray(grown.exterior.coords)
     for p, q in zip(ring[:-1], ring[1:]):
         assert LineString([p, q]).distance(fp) >= c * (1 - 1e-9)

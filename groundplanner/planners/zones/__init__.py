@@ -71,6 +71,7 @@ class ZonePlan:
 
 
 def _endpoint_conflict(p: np.ndarray, obs: ZoneObstacles, label: str) -> str:
+    """A message when pad p lies strictly inside an obstacle (clearance included), else ''."""
     c = obs.circles
     if len(c):
         d = np.hypot(c[:, 0] - p[0], c[:, 1] - p[1])
@@ -78,10 +79,10 @@ def _endpoint_conflict(p: np.ndarray, obs: ZoneObstacles, label: str) -> str:
         if len(bad):
             return f"{label} inside building {obs.circle_ids[bad[0]]} (clearance included)"
     if obs.polygons:
-        pt = shapely.points(p)
-        for poly, pid in zip(obs.polygons, obs.polygon_ids):
-            if poly.buffer(-1e-6).contains(pt):
-                return f"{label} inside {'building ' if not pid.startswith('no-fly') else ''}{pid} (clearance included)"
+        inside = shapely.contains_properly(np.array(obs.polygons, dtype=object), shapely.points(p))
+        if inside.any():
+            pid = obs.polygon_ids[int(np.nonzero(inside)[0][0])]
+            return f"{label} inside {'' if pid.startswith('no-fly') else 'building '}{pid} (clearance included)"
     return ""
 
 
@@ -93,13 +94,17 @@ def _exact(start, goal, obs: ZoneObstacles, area) -> PlanarPath | None:
 
 
 def _voronoi_circles(obs: ZoneObstacles) -> np.ndarray:
-    """Faithful mode works on external circles: polygons (no-fly zones) by their external circle."""
-    extra = []
-    for poly in obs.polygons:
-        c = poly.centroid
-        pts = np.asarray(poly.convex_hull.exterior.coords)
-        extra.append((c.x, c.y, float(np.max(np.hypot(pts[:, 0] - c.x, pts[:, 1] - c.y)))))
-    return np.vstack([obs.circles, np.asarray(extra, float).reshape(-1, 3)])
+    """Faithful mode works on external circles: polygons by their external circle (centroid,
+    farthest vertex), as Building.enclosing_radius_m."""
+    if not obs.polygons:
+        return obs.circles
+    polys = np.array(obs.polygons, dtype=object)
+    cen = shapely.get_coordinates(shapely.centroid(polys))
+    xy, idx = shapely.get_coordinates(shapely.convex_hull(polys), return_index=True)
+    d = np.hypot(xy[:, 0] - cen[idx, 0], xy[:, 1] - cen[idx, 1])
+    r = np.zeros(len(polys))
+    np.maximum.at(r, idx, d)
+    return np.vstack([obs.circles, np.column_stack([cen, r])])
 
 
 def plan_zone(scenario: Scenario, height_m: float, *, method: str = "exact", obstacles: str = "auto") -> ZonePlan:

@@ -132,15 +132,18 @@ def drop_collinear(pts: np.ndarray, tol_m: float = 1e-6) -> np.ndarray:
     return np.asarray(out)
 
 
-def buffer_footprint(footprint: BaseGeometry, clearance_m: float, quad_segs: int = 8) -> BaseGeometry:
-    """Footprint grown by the horizontal clearance so that CHORDS of the rounded corners keep it.
+def buffer_footprint(footprint: BaseGeometry, clearance_m: float, mitre_limit: float = 2.0) -> BaseGeometry:
+    """Footprint grown by the horizontal clearance, as a polygon whose every point — chords
+    included — is at least clearance_m from the footprint.
 
-    shapely places the round-join vertices on the offset circle, so its chords dip inside by
-    c (1 - cos(pi / (4 quad_segs))); buffering by c / cos(pi / (4 quad_segs)) compensates.
+    Mitred joins: a mitre corner lies outside the round offset, and where shapely bevels a sharp
+    corner (mitre ratio above mitre_limit >= 1) the bevel is mitre_limit x clearance from the
+    vertex, also outside it. Unlike round joins (chords dip inside the offset circle) this keeps
+    the vertex count of the footprint, which keeps the visibility graph small.
     """
     if clearance_m <= 0:
         return footprint
-    return footprint.buffer(clearance_m / math.cos(math.pi / (4 * quad_segs)), quad_segs=quad_segs)
+    return footprint.buffer(clearance_m, join_style="mitre", mitre_limit=max(1.0, mitre_limit))
 
 
 def circle_polygon(cx: float, cy: float, r: float, max_offset_m: float = 0.05) -> Polygon:

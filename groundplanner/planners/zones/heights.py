@@ -86,11 +86,11 @@ def zone_obstacles(scenario: Scenario, height_m: float, obstacles: str = "auto")
             circles.append((cx, cy, b.enclosing_radius_m + ch))
             circle_ids.append(b.id)
         else:
-            polys.append(buffer_footprint(b.footprint, ch, quad_segs=2))
+            polys.append(buffer_footprint(b.footprint, ch))
             poly_ids.append(b.id)
     for z in scenario.no_fly:
         if z.floor_m - cv <= height_m <= z.ceiling_m + cv:
-            polys.append(buffer_footprint(z.polygon, ch, quad_segs=2))
+            polys.append(buffer_footprint(z.polygon, ch))
             poly_ids.append(f"no-fly {z.id}")
     return ZoneObstacles(float(height_m), np.asarray(circles, float).reshape(-1, 3), tuple(circle_ids),
                          tuple(polys), tuple(poly_ids), tuple(kept), tuple(ignored))

@@ -29,11 +29,29 @@ import math
 
 import numpy as np
 import shapely
+from scipy.spatial import cKDTree
 from shapely import STRtree
 
 from .geometry import PlanarPath, is_convex_polygon, points_in_area
 
 _BINS = 4096
+_COARSE = 16
+_LOCAL_MIN = 200      # scenes with more polygons: depth buffer from the polygons near the vertex
+_LOCAL_R_M = 250.0
+_CELL_MIN_VERTICES = 3000  # larger scenes prune candidate vertices by grid cell per expansion
+_CELLS_PER_SIDE = 64
+TIGHT_EXCESS = 0.005  # first round: paths at most 0.5 % longer than the straight line
+
+
+def _fill_min(buf: np.ndarray, start: np.ndarray, end: np.ndarray, val: np.ndarray) -> None:
+    """buf[k mod len] = min(buf, val[i]) for every k in [start[i], end[i]] (inclusive ranges)."""
+    cnt = np.maximum(end - start + 1, 0)
+    tot = int(cnt.sum())
+    if not tot:
+        return
+    rep = np.repeat(np.arange(len(cnt)), cnt)
+    offs = np.arange(tot) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+    np.minimum.at(buf, (start[rep] + offs) % len(buf), val[rep])
 
 
 class PolygonScene:
@@ -103,6 +121,23 @@ class PolygonScene:
             P[k, counts[k]:] = P[k, 0]
         self.P = P
         self.centroid = np.nanmean(P, axis=1)
+        self.ctree = cKDTree(self.centroid)
+
+    def cells(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Uniform grid over the vertices: (cell centres (c, 2), half-diagonal (c,), cell of each
+        vertex (V,)). Cached."""
+        if getattr(self, "_cells", None) is None:
+            lo = self.V.min(axis=0)
+            hi = self.V.max(axis=0)
+            size = max(float(np.max(hi - lo)) / _CELLS_PER_SIDE, 1e-6)
+            n = np.maximum(np.ceil((hi - lo) / size).astype(int), 1)
+            ij = np.minimum(((self.V - lo) / size).astype(int), n - 1)
+            cell_of = ij[:, 0] * n[1] + ij[:, 1]
+            gi, gj = np.meshgrid(np.arange(n[0]), np.arange(n[1]), indexing="ij")
+            cc = lo + (np.column_stack([gi.ravel(), gj.ravel()]) + 0.5) * size
+            cr = np.full(len(cc), size * math.sqrt(0.5))
+            self._cells = (cc, cr, cell_of)
+        return self._cells
 
     def within_ellipse(self, a: np.ndarray, b: np.ndarray, length_m: float) -> "PolygonScene":
         """The scene reduced to the obstacles that can meet {p : |p - a| + |p - b| <= length_m}.
@@ -120,34 +155,54 @@ class PolygonScene:
         return PolygonScene(list(self.polygons[keep]), self.area)
 
     # ------------------------------------------------------------------------------------
-    def blocked_depth(self, p: np.ndarray, own: int) -> tuple[np.ndarray, float]:
-        """Angular depth buffer around p: (bins,) distance beyond which a bearing is blocked."""
-        depth = np.full(_BINS, np.inf)
+    def blocked_depth(self, p: np.ndarray, own: int) -> tuple[np.ndarray, np.ndarray, float]:
+        """Angular depth buffer around p: (fine, coarse, bin width). A bearing in fine bin b is
+        blocked beyond min(fine[b], coarse[b // _COARSE]) metres.
+
+        Near polygons span many fine bins; their interior is written to the coarse buffer (one
+        entry per _COARSE fine bins wholly inside the span) and only the two ends to the fine one,
+        so the work per polygon is bounded by span / _COARSE + 2 _COARSE entries."""
+        fine = np.full(_BINS, np.inf)
+        coarse = np.full(_BINS // _COARSE, np.inf)
+        w = 2 * math.pi / _BINS
         if self.n == 0:
-            return depth, 0.0
-        rel = self.P - p
+            return fine, coarse, w
+        if self.n > _LOCAL_MIN:
+            # only the polygons near p: they block most bearings; what they leave open goes to
+            # the exact check, so this is a cost choice, not an approximation
+            sel = np.asarray(self.ctree.query_ball_point(p, _LOCAL_R_M), dtype=np.int64)
+            if len(sel) == 0:
+                return fine, coarse, w
+        else:
+            sel = np.arange(self.n)
+        P = self.P[sel]
+        rel = P - p
         dist = np.hypot(rel[..., 0], rel[..., 1])
-        cdir = np.arctan2(self.centroid[:, 1] - p[1], self.centroid[:, 0] - p[0])
+        cen = self.centroid[sel]
+        cdir = np.arctan2(cen[:, 1] - p[1], cen[:, 0] - p[0])
         ang = np.arctan2(rel[..., 1], rel[..., 0]) - cdir[:, None]
         ang = (ang + math.pi) % (2 * math.pi) - math.pi
         lo = ang.min(axis=1) + cdir
         hi = ang.max(axis=1) + cdir
         far = dist.max(axis=1)
-        w = 2 * math.pi / _BINS
         good = (hi - lo < math.pi * 0.95) & (dist.min(axis=1) > self.eps)
         if own >= 0:
-            good[own] = False
-        first = np.ceil((lo + math.pi) / w).astype(np.int64)
-        last = np.floor((hi + math.pi) / w).astype(np.int64) - 1
+            good[sel == own] = False
+        # fine bins wholly inside (lo, hi), unwrapped indices (may exceed _BINS; taken mod later)
+        first = np.ceil((lo + math.pi) / w).astype(np.int64) + _BINS
+        last = np.floor((hi + math.pi) / w).astype(np.int64) - 1 + _BINS
         cnt = np.where(good, last - first + 1, 0)
-        cnt = np.maximum(cnt, 0)
-        tot = int(cnt.sum())
-        if tot:
-            rep = np.repeat(np.arange(self.n), cnt)
-            offs = np.arange(tot) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-            bins = (first[rep] + offs) % _BINS
-            np.minimum.at(depth, bins, far[rep])
-        return depth, w
+        big = cnt > 3 * _COARSE
+        cf = -(-first // _COARSE)            # first coarse bin wholly inside
+        cl = (last + 1) // _COARSE - 1       # last coarse bin wholly inside
+        # fine ranges: whole span for small polygons, the two ends for big ones
+        starts = [first[~big & (cnt > 0)], first[big], (cl[big] + 1) * _COARSE]
+        ends = [last[~big & (cnt > 0)], cf[big] * _COARSE - 1, last[big]]
+        vals = [far[~big & (cnt > 0)], far[big], far[big]]
+        _fill_min(fine, np.concatenate(starts), np.concatenate(ends), np.concatenate(vals))
+        if big.any():
+            _fill_min(coarse, cf[big], cl[big], far[big])
+        return fine, coarse, w
 
     def visible(self, p: np.ndarray, targets: np.ndarray) -> np.ndarray:
         """Exact: segments p -> targets[k] avoid every obstacle interior and stay in the area."""
@@ -166,29 +221,38 @@ class PolygonScene:
         return ok
 
 
-def shortest_path_polygons(start, goal, scene: PolygonScene, *, max_expansions: int = 200_000) -> PlanarPath | None:
+def shortest_path_polygons(start, goal, scene: PolygonScene, *, max_expansions: int = 200_000,
+                           weight: float = 1.2) -> PlanarPath | None:
     """Exact shortest path from start to goal among the obstacles of ``scene``.
 
-    Ellipse deepening: every path no longer than U lies in the ellipse |p - start| + |p - goal|
-    <= U, so A* restricted to the obstacles that can meet that ellipse and pruned at U either
-    finds the global optimum (if it is <= U) or proves it is longer; U grows from 1.005 |start
-    goal| by factors of 4 in excess length, and the last round is the whole scene unbounded.
+    A first exact A* pruned at (1 + TIGHT_EXCESS) |start goal| (below) settles open scenes.
+    Otherwise two passes. A weighted A* (f = g + weight h; complete, so None means no path at all) gives a
+    feasible length U quickly. Every path no longer than U lies in the ellipse |p - start| +
+    |p - goal| <= U, so the exact A* (f = g + h, consistent heuristic) then runs on the obstacles
+    that can meet that ellipse only, pruning every candidate edge whose f exceeds U.
     """
     start = np.asarray(start, float)
     goal = np.asarray(goal, float)
-    d = float(np.hypot(*(goal - start)))
-    rounds = []
-    for excess in (0.005, 0.02, 0.08, 0.32, 1.28, np.inf):
-        ub = d * (1.0 + excess) + scene.eps if np.isfinite(excess) else np.inf
-        sub = scene.within_ellipse(start, goal, ub) if np.isfinite(ub) else scene
-        res = _astar(sub, start, goal, weight=1.0, ub=ub, max_expansions=max_expansions)
-        rounds.append({"bound_m": float(ub), "obstacles": int(sub.n),
-                       "expansions": 0 if res is None else res[2]["expansions"]})
-        if res is not None:
-            xy, length, stats = res
-            stats = dict(stats, obstacles=int(scene.n), obstacles_searched=int(sub.n), rounds=rounds)
-            return PlanarPath(xy, engine="polygons", stats=stats)
-    return None
+    # a first exact round in a thin ellipse is cheap and succeeds in open scenes
+    tight = float(np.hypot(*(goal - start))) * (1 + TIGHT_EXCESS) + scene.eps
+    sub = scene.within_ellipse(start, goal, tight)
+    xy, length, stats = _astar(sub, start, goal, weight=1.0, ub=tight, max_expansions=max_expansions)
+    if xy is not None:
+        stats = dict(stats, obstacles=int(scene.n), obstacles_searched=int(sub.n), bound_m=tight)
+        return PlanarPath(xy, engine="polygons", stats=stats)
+    tight_expansions = stats["expansions"]
+    xy_w, L_w, st_w = _astar(scene, start, goal, weight=weight, ub=np.inf, max_expansions=max_expansions)
+    if xy_w is None:
+        return None
+    ub = L_w * (1 + 1e-9) + scene.eps
+    sub = scene.within_ellipse(start, goal, ub)
+    xy, length, stats = _astar(sub, start, goal, weight=1.0, ub=ub, max_expansions=max_expansions)
+    if xy is None or length > L_w:  # only by float ties: the weighted path is in the pruned graph
+        xy, length, stats = xy_w, L_w, dict(st_w, optimal=False)
+    stats = dict(stats, obstacles=int(scene.n), obstacles_searched=int(sub.n), bound_m=float(ub),
+                 weighted_expansions=st_w["expansions"], weighted_length_m=float(L_w),
+                 tight_round_expansions=tight_expansions)
+    return PlanarPath(xy, engine="polygons", stats=stats)
 
 
 def _astar(scene: PolygonScene, start: np.ndarray, goal: np.ndarray, *, weight: float, ub: float,
@@ -206,8 +270,11 @@ def _astar(scene: PolygonScene, start: np.ndarray, goal: np.ndarray, *, weight: 
     g[S] = 0.0
     heap = [(hw[S], S)]
     expansions = checks = 0
-    all_ids = np.arange(nV + 2)
-    best = ub
+    vert_ids = np.arange(nV)
+    use_cells = nV > _CELL_MIN_VERTICES
+    if use_cells:
+        cc, cr, cell_of = scene.cells()
+        hc = np.hypot(cc[:, 0] - goal[0], cc[:, 1] - goal[1]) - 2.0 * cr
     while heap and expansions < max_expansions:
         f, u = heapq.heappop(heap)
         if closed[u]:
@@ -217,10 +284,19 @@ def _astar(scene: PolygonScene, start: np.ndarray, goal: np.ndarray, *, weight: 
             break
         expansions += 1
         p = XY[u]
+        bound = min(ub, g[G])
+        # --- vertices that can still lie on a path no longer than the bound: |pv| + |v goal|
+        # <= bound - g(u), tested per grid cell (2-Lipschitz bound) when the scene is large
+        if use_cells and np.isfinite(bound):
+            near = np.hypot(cc[:, 0] - p[0], cc[:, 1] - p[1]) + hc <= bound - g[u] + 1e-9
+            ids = np.nonzero(near[cell_of])[0]
+        else:
+            ids = vert_ids
         # --- candidates: tangent vertices, plus the goal
-        rel = V - p
-        c_prev = rel[:, 0] * (scene.prev[:, 1] - p[1]) - rel[:, 1] * (scene.prev[:, 0] - p[0])
-        c_next = rel[:, 0] * (scene.next[:, 1] - p[1]) - rel[:, 1] * (scene.next[:, 0] - p[0])
+        rel = V[ids] - p
+        pv, nx = scene.prev[ids], scene.next[ids]
+        c_prev = rel[:, 0] * (pv[:, 1] - p[1]) - rel[:, 1] * (pv[:, 0] - p[0])
+        c_next = rel[:, 0] * (nx[:, 1] - p[1]) - rel[:, 1] * (nx[:, 0] - p[0])
         tangent = c_prev * c_next >= 0.0
         if u < nV:
             # free cone at u: never leave u into its own obstacle (between next and prev, CCW)
@@ -228,36 +304,35 @@ def _astar(scene: PolygonScene, start: np.ndarray, goal: np.ndarray, *, weight: 
             ap = scene.prev[u] - p
             into = (bn[0] * rel[:, 1] - bn[1] * rel[:, 0] > 0) & (rel[:, 0] * ap[1] - rel[:, 1] * ap[0] > 0)
             tangent &= ~into
-        mask = np.r_[tangent, False, True] & ~closed
-        d = np.hypot(XY[:, 0] - p[0], XY[:, 1] - p[1])
+        ids = np.append(ids[tangent], G)
+        d = np.hypot(XY[ids, 0] - p[0], XY[ids, 1] - p[1])
         gn = g[u] + d
-        mask &= gn < g - 1e-9
-        mask &= gn + h <= min(best, g[G]) + 1e-9
-        cand = all_ids[mask]
+        keep = ~closed[ids] & (gn < g[ids] - 1e-9) & (gn + h[ids] <= bound + 1e-9)
+        cand, d, gn = ids[keep], d[keep], gn[keep]
         if len(cand) == 0:
             continue
         if len(cand) > 8:
             own = int(scene.owner[u]) if u < nV else -1
-            depth, w = scene.blocked_depth(p, own)
+            fine, coarse, w = scene.blocked_depth(p, own)
             bear = np.arctan2(XY[cand, 1] - p[1], XY[cand, 0] - p[0])
             b = np.clip(((bear + math.pi) / w).astype(np.int64), 0, _BINS - 1)
-            cand = cand[d[cand] <= depth[b] + scene.eps]
+            keep = d <= np.minimum(fine[b], coarse[b // _COARSE]) + scene.eps
+            cand, gn = cand[keep], gn[keep]
             if len(cand) == 0:
                 continue
         checks += len(cand)
         vis = scene.visible(p, XY[cand])
-        for v in cand[vis]:
-            gv = gn[v]
+        for v, gv in zip(cand[vis], gn[vis]):
             if gv < g[v]:
                 g[v] = gv
                 parent[v] = u
                 heapq.heappush(heap, (gv + hw[v], int(v)))
+    stats = {"vertices": int(nV), "expansions": int(expansions), "exact_checks": int(checks),
+             "optimal": bool(closed[G]) and weight == 1.0}
     if not np.isfinite(g[G]):
-        return None
+        return None, np.inf, stats
     chain = [G]
     while chain[-1] != S:
         chain.append(int(parent[chain[-1]]))
     chain.reverse()
-    stats = {"vertices": int(nV), "expansions": int(expansions), "exact_checks": int(checks),
-             "optimal": bool(closed[G]) and weight == 1.0}
     return XY[chain], float(g[G]), stats

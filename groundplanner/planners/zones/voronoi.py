@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 from scipy.sparse.csgraph import floyd_warshall
-from scipy.spatial import QhullError, Voronoi
+from scipy.spatial import QhullError, Voronoi, cKDTree
 
 from .geometry import Arc, PlanarPath, is_convex_polygon, points_in_area, segment_circle_distance
 
@@ -41,9 +41,15 @@ def safe_nodes(circles: np.ndarray, area) -> np.ndarray:
         return np.zeros((0, 2))
     area_in = area.buffer(1e-7 * max(1.0, float(np.max(np.abs(area.bounds)))))
     inside = points_in_area(area_in, v)
-    d = np.hypot(v[:, None, 0] - circles[None, :, 0], v[:, None, 1] - circles[None, :, 1])
-    free = np.all(d > circles[None, :, 2], axis=1)
-    return v[inside & free]
+    v = v[inside]
+    tree = cKDTree(circles[:, :2])
+    rmax = float(circles[:, 2].max())
+    free = np.ones(len(v), bool)
+    for k, near in enumerate(tree.query_ball_point(v, rmax)):
+        if near:
+            c = circles[near]
+            free[k] = bool(np.all(np.hypot(c[:, 0] - v[k, 0], c[:, 1] - v[k, 1]) > c[:, 2]))
+    return v[free]
 
 
 def bypass(a: np.ndarray, b: np.ndarray, circle) -> tuple[float, np.ndarray, Arc] | None:
