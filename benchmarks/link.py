@@ -123,7 +123,7 @@ def main() -> None:
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--items", type=int, nargs="+", default=[100, 700])
     ap.add_argument("--loss", type=float, default=0.05)
-    ap.add_argument("--runs", type=int, default=5, help="lossless runs per client and size")
+    ap.add_argument("--runs", type=int, default=15, help="lossless runs per client and size")
     ap.add_argument("--loss-runs", type=int, default=10, help="seeded lossy runs per client and size")
     ap.add_argument("--vehicle-timeout", type=float, default=0.1)
     a = ap.parse_args()

@@ -36,10 +36,13 @@ _NET_PREFIXES = ("udpin:", "udpout:", "udp:", "udpbcast:", "tcp:", "tcpin:")
 def check_url(url: str) -> str:
     """Validate a pymavlink connection string; InputError with the accepted forms otherwise."""
     u = url.strip()
+    if "://" in u:
+        raise InputError(f"connection '{url}': that is MAVSDK's URL form; give pymavlink's, e.g. "
+                         "udpin:127.0.0.1:14550 or udpout:127.0.0.1:14550")
     if u.startswith(_NET_PREFIXES):
         rest = u.split(":", 1)[1]
         host, sep, port = rest.rpartition(":")
-        if not sep or not port.isdigit() or not 0 <= int(port) <= 65535:
+        if not sep or not host or "/" in host or not port.isdigit() or not 0 <= int(port) <= 65535:
             raise InputError(f"connection '{url}': expected PREFIX:HOST:PORT, e.g. udpin:127.0.0.1:14550")
         return u
     if u.startswith(("/dev/", "COM")) or os.path.exists(u):

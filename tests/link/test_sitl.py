@@ -204,3 +204,30 @@ def test_our_client_to_sitl_over_lossy_link(scenario, legacy):
             assert max(abs(a.x - b.x) for a, b in zip(m.items, sitl.sim.mission.items)) <= 20
         assert compare_items([legacy_roundtrip(it) for it in m.fence] if legacy else m.fence,
                              sitl.server.lists[1]) == []
+
+
+@pytest.mark.parametrize("suffix", [".waypoints", "report.json"])
+def test_cli_upload_file_to_sitl_home_from_file(tmp_path, scenario, sitl, suffix):
+    import json
+    from groundplanner.formats import read_mission, write_mission
+    m = flight_mission(scenario, n_waypoints=3)
+    if suffix == ".waypoints":
+        path = write_mission(m, tmp_path / "m.waypoints")
+    else:   # the pipeline's report.json keeps the Mission under "mission"
+        path = tmp_path / "report.json"
+        path.write_text(json.dumps({"mission": m.to_dict(), "verdict": "GO"}))
+    res = CliRunner().invoke(main, ["upload", str(path), "--connect", f"udpout:127.0.0.1:{sitl.port}",
+                                    "--no-progress"])
+    assert res.exit_code == 0, res.output
+    assert "home as item 0" in res.output
+    sent = read_mission(path)
+    onboard = sitl.server.lists[0]
+    assert compare_items(wire_lists(sent, home_item0=True)[0], onboard) == []   # home + items
+    assert compare_items([home_item(sent)], onboard[:1]) == []
+    out = tmp_path / "back.plan"
+    res = CliRunner().invoke(main, ["download", "--connect", f"udpout:127.0.0.1:{sitl.port}", "-o", str(out),
+                                    "--no-progress"])
+    assert res.exit_code == 0, res.output
+    back = read_mission(out)
+    assert compare_items(sent.items, back.items) == []
+    assert back.home_lat_deg == pytest.approx(sent.home_lat_deg, abs=1e-7)
