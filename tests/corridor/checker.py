@@ -69,7 +69,9 @@ def check_route(scenario, route, *, energy_rel_tol: float = 1e-3) -> dict:
     # energy (34)-(35) recomputed with the energy model itself
     model = v.energy(o.payload_kg)
     alt = scenario.frame.ground_elevation_m
-    p = np.asarray(model.power_w(np.hypot(u[:, 0], u[:, 1]), u[:, 2], alt + 0.5 * (P[1:, 2] + P[:-1, 2])))
+    zm = 0.5 * (P[1:, 2] + P[:-1, 2])
+    w = np.asarray(o.wind.vector_mps(zm)) if not o.wind.is_calm else np.zeros((len(u), 2))
+    p = np.asarray(model.power_w(np.hypot(u[:, 0] - w[:, 0], u[:, 1] - w[:, 1]), u[:, 2], alt + zm))
     e = float(np.sum(p * dt))
     assert abs(e - route.energy_j) <= energy_rel_tol * abs(e), (e, route.energy_j)
     return {"energy_j": e, "peak_speed_mps": float(sp.max()), "peak_accel_mps2": float(acc.max())}

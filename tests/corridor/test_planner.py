@@ -95,3 +95,14 @@ def test_return_to_launch_adds_a_checked_return_leg(scenario, corridor):
                                        + ex["return_leg"]["energy_j"])
     # every segment of both legs is in the table
     assert ex["return_leg"]["energy_j"] > 0 and len(r.table) == ex["segments"] + ex["return_leg"]["segments"]
+
+
+def test_steady_wind_changes_energy_and_passes_checker(scenario, corridor):
+    from groundplanner.energy import Wind
+
+    calm = cor.plan(scenario, slots=30, corridor=corridor, search=False)
+    head = cor.plan(scenario.with_order(wind=Wind.steady(6.0, 270.0)), slots=30, corridor=corridor,
+                    search=False)          # from the west: a tailwind on the way east
+    check_route(scenario.with_order(wind=Wind.steady(6.0, 270.0)), head)
+    assert head.extras["wind_mps"][0] == pytest.approx(6.0, abs=1e-9)
+    assert head.energy_j < calm.energy_j

@@ -131,3 +131,18 @@ def test_polyhedral_inner_approximation_is_feasible_and_close(solver, N):
     w = rng.uniform(-1, 1, size=(20000, 3))
     inside = np.all(w @ n.T <= np.cos(th), axis=1)
     assert inside.any() and np.linalg.norm(w[inside], axis=1).max() <= 1 + 1e-9
+
+
+@pytest.mark.parametrize("h", [H, PowerFit(100.0, 3.0, 0.1)])
+def test_wind_all_formulations_agree(h):
+    from dataclasses import replace
+
+    from groundplanner.planners.corridor.qcp import solve_screened
+
+    p = replace(toy(N=60, h=h), wind_mps=np.array([4.0, -3.0]))
+    a, b, c = solve_screened(p), solve_direct(p), solve_cvxpy(p)
+    assert a.energy_j == pytest.approx(c.energy_j, rel=1e-7)
+    assert b.energy_j == pytest.approx(c.energy_j, rel=1e-7)
+    assert energy_j(a, h, V, p.wind_mps) == pytest.approx(a.energy_j, rel=1e-7)
+    calm = solve_direct(toy(N=60, h=h))
+    assert abs(calm.energy_j - a.energy_j) > 1.0            # the wind matters

@@ -111,7 +111,7 @@ def make_solver(solver: str) -> Callable[[CorridorQCP], Trajectory]:
 
 
 def constant_speed_energy_j(path_m: np.ndarray, duration_s: float, horizontal: PowerFit,
-                            vertical: PowerFit) -> float:
+                            vertical: PowerFit, wind_mps=(0.0, 0.0)) -> float:
     """The path flown at one constant speed L / T (no acceleration phases): the paper's yellow
     line of Figure 14. Each leg's velocity is split into |v_xy| and v_z for eq. (33)."""
     d = np.diff(np.asarray(path_m, float), axis=0)
@@ -121,7 +121,7 @@ def constant_speed_energy_j(path_m: np.ndarray, duration_s: float, horizontal: P
     vbar = L.sum() / duration_s
     t = L / vbar
     u = d / L[:, None] * vbar
-    return float(np.sum(slot_power_w(u, horizontal, vertical) * t))
+    return float(np.sum(slot_power_w(u, horizontal, vertical, wind_mps) * t))
 
 
 def lower_bound_j(length_m: float, dz_m: float, horizontal: PowerFit, vertical: PowerFit,
@@ -215,8 +215,13 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
 
     boxes = corridor.boxes
     M = len(boxes)
+    wind = order.wind
+    calm = wind is None or wind.is_calm
+    # the QCP takes one wind vector per leg, at the leg's mean pad height (SCA and the reported
+    # physical energy use the wind at each slot's height)
+    wind_vec = np.zeros(2) if calm else np.asarray(wind.vector_mps(0.5 * (start[2] + end[2])), float)
     base = CorridorQCP(np.array([b.lo for b in boxes]), np.array([b.hi for b in boxes]),
-                       np.full(M, T / M), int(slots), start, end, v_max, a_max, h, v)
+                       np.full(M, T / M), int(slots), start, end, v_max, a_max, h, v, wind_vec)
     geo_len = corridor.reference_lengths_m()
     t_lb = kinematic_lower_bound_s(float(np.linalg.norm(end - start)), v_max, a_max)
     t0 = time.perf_counter()
@@ -264,7 +269,7 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
             from .sca import true_energy_j
 
             gm = float(scenario.frame.ground_elevation_m)
-            score = lambda tr: true_energy_j(physical, tr, gm)   # noqa: E731
+            score = lambda tr: true_energy_j(physical, tr, gm, wind)   # noqa: E731
         t_opt, tr_opt, curve = energy_optimal_time(sp_, solve, ratios, t_lo_s=w_lo,
                                                    t_hi_s=max(hi_w, w_lo + 1e-6), score=score)
         extras.update({
@@ -283,7 +288,7 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
     E = float(traj.energy_j)
     length = float(np.sum(np.linalg.norm(np.diff(traj.points_m, axis=0), axis=1)))
     lb, v_star = lower_bound_j(length, float(end[2] - start[2]), h, v, v_max)
-    baseline = constant_speed_energy_j(corridor.astar_path_m, T, h, v)
+    baseline = constant_speed_energy_j(corridor.astar_path_m, T, h, v, wind_vec)
     extras.update({
         "mission_time_s": T,
         "slots": int(slots),
@@ -292,7 +297,8 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
         "first_solve_energy_j": None if first is None else float(first.energy_j),
         "equal_split_infeasible": bool(fallback),
         "energy_kj": E / 1000.0,
-        "energy_recomputed_j": energy_j(traj, h, v),
+        "energy_recomputed_j": energy_j(traj, h, v, wind_vec),
+        "wind_mps": wind_vec.tolist(),
         "lower_bound_j": lb,
         "lower_bound_speed_mps": v_star,
         "gap_to_lower_bound": (E - lb) / lb if lb > 0 else None,
@@ -316,7 +322,7 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
 
         t0 = time.perf_counter()
         res_sca = sca_solve(base.with_durations(durations), physical, traj,
-                            ground_m=float(scenario.frame.ground_elevation_m))
+                            ground_m=float(scenario.frame.ground_elevation_m), wind=wind)
         traj = res_sca.trajectory
         extras["sca"] = {**res_sca.report(), "wall_s": time.perf_counter() - t0}
         extras["fitted_qcp_energy_j"] = E
@@ -326,14 +332,15 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
         extras["peak_speed_mps"] = float(np.max(np.linalg.norm(traj.velocity_mps, axis=1)))
         extras["peak_accel_mps2"] = float(np.max(traj.accel_mps2()))
     if physical is not None:
-        from .sca import slot_altitudes_m, true_power_w
+        from .sca import slot_altitudes_m, slot_wind_mps, true_power_w
 
         p_slot = true_power_w(physical, traj.velocity_mps,
-                              slot_altitudes_m(traj.points_m, float(scenario.frame.ground_elevation_m)))
+                              slot_altitudes_m(traj.points_m, float(scenario.frame.ground_elevation_m)),
+                              slot_wind_mps(wind, traj.points_m))
         extras["energy_model"] = getattr(physical, "name", "physical")
         extras["physical_energy_j"] = float(np.sum(p_slot * traj.dt_s))
     else:
-        p_slot = slot_power_w(traj.velocity_mps, h, v)
+        p_slot = slot_power_w(traj.velocity_mps, h, v, wind_vec)
     extras["_slot_power_w"] = p_slot
 
     n = len(traj.points_m)

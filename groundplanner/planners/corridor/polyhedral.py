@@ -63,7 +63,7 @@ def solve_polyhedral(problem: CorridorQCP, solver: str = "OSQP", n_facets: int =
         seg = s[i * N:(i + 1) * N + 1]
         cons += [seg >= problem.lo_m[i][None, :], seg <= problem.hi_m[i][None, :]]
     e = (float(np.sum(dt)) * (h.c0 + v.c0)
-         + h.c2 * cp.sum(cp.multiply(dt[:, None], cp.square(u[:, :2])))
+         + h.c2 * cp.sum(cp.multiply(dt[:, None], cp.square(u[:, :2] - problem.wind_mps[None, :])))
          + v.c1 * (dt @ u[:, 2]) + v.c2 * cp.sum(cp.multiply(dt, cp.square(u[:, 2]))))
     prob = cp.Problem(cp.Minimize(e), cons)
     opts = {"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iter": 200000, "polishing": True} \

@@ -57,7 +57,9 @@ class CorridorQCP:
 
     lo_m, hi_m: (M, 3) block bounds (eq. 30); durations_s: (M,) segment times T_i (eq. 26);
     slots: N per segment; start_m / end_m: (3,) pads (at rest); v_max_mps, a_max_mps2: limits;
-    horizontal / vertical: the power fits of eq. (33).
+    horizontal / vertical: the power fits of eq. (33); wind_mps: (2,) air velocity (east, north),
+    constant over the leg: P_h is taken at the horizontal AIRSPEED |u_xy - w| (the paper has no
+    wind; calm by default).
     """
 
     lo_m: np.ndarray
@@ -70,6 +72,7 @@ class CorridorQCP:
     a_max_mps2: float
     horizontal: PowerFit
     vertical: PowerFit
+    wind_mps: np.ndarray = field(default_factory=lambda: np.zeros(2))
 
     def __post_init__(self) -> None:
         lo = np.asarray(self.lo_m, dtype=float).reshape(-1, 3)
@@ -80,6 +83,7 @@ class CorridorQCP:
         object.__setattr__(self, "durations_s", d)
         object.__setattr__(self, "start_m", np.asarray(self.start_m, dtype=float).reshape(3))
         object.__setattr__(self, "end_m", np.asarray(self.end_m, dtype=float).reshape(3))
+        object.__setattr__(self, "wind_mps", np.asarray(self.wind_mps, dtype=float).reshape(2))
         if lo.shape != hi.shape or len(d) != len(lo) or len(lo) == 0:
             raise InputError("corridor QCP: blocks and segment durations disagree in number")
         if np.any(hi < lo):
@@ -162,15 +166,17 @@ class Trajectory:
         return np.linalg.norm(np.diff(u, axis=0), axis=1) / self.dt_s
 
 
-def slot_power_w(velocity_mps: np.ndarray, horizontal: PowerFit, vertical: PowerFit) -> np.ndarray:
-    """(K,) power of eq. (33) for slot velocities (K, 3)."""
-    vh = np.hypot(velocity_mps[:, 0], velocity_mps[:, 1])
+def slot_power_w(velocity_mps: np.ndarray, horizontal: PowerFit, vertical: PowerFit,
+                 wind_mps=(0.0, 0.0)) -> np.ndarray:
+    """(K,) power of eq. (33) for slot (ground) velocities (K, 3) in a wind (2,) or (K, 2)."""
+    w = np.asarray(wind_mps, dtype=float)
+    vh = np.hypot(velocity_mps[:, 0] - w[..., 0], velocity_mps[:, 1] - w[..., 1])
     return horizontal(vh) + vertical(velocity_mps[:, 2])
 
 
-def energy_j(traj: Trajectory, horizontal: PowerFit, vertical: PowerFit) -> float:
+def energy_j(traj: Trajectory, horizontal: PowerFit, vertical: PowerFit, wind_mps=(0.0, 0.0)) -> float:
     """Energy of eq. (34)-(35) recomputed from a profile."""
-    return float(np.sum(slot_power_w(traj.velocity_mps, horizontal, vertical) * traj.dt_s))
+    return float(np.sum(slot_power_w(traj.velocity_mps, horizontal, vertical, wind_mps) * traj.dt_s))
 
 
 def _check_endpoints(problem: CorridorQCP) -> None:
@@ -222,12 +228,13 @@ def build_cvxpy(problem: CorridorQCP):
     for i in range(M):                                                             # (30)
         seg = s[i * N:(i + 1) * N + 1]
         cons += [seg >= problem.lo_m[i][None, :], seg <= problem.hi_m[i][None, :]]
-    vh = cp.norm(u[:, :2], 2, axis=1)
+    air = u[:, :2] - problem.wind_mps[None, :]                                     # airspeed
+    vh = cp.norm(air, 2, axis=1)
     # per-slot energy e_k = dt_k p_k (eq. 34), summed (eq. 35)
     e = (
         float(np.sum(dt)) * (h.c0 + v.c0)
         + h.c1 * (dt @ vh)
-        + h.c2 * cp.sum(cp.multiply(dt[:, None], cp.square(u[:, :2])))
+        + h.c2 * cp.sum(cp.multiply(dt[:, None], cp.square(air)))
         + v.c1 * (dt @ u[:, 2])
         + v.c2 * cp.sum(cp.multiply(dt, cp.square(u[:, 2])))
     )
@@ -328,6 +335,11 @@ def assemble(problem: CorridorQCP, *, per_axis: bool | None = None, weights: np.
     q[_idx_u(k, 2, K)] = v.c1 * dt
     if use_t:
         q[n_su:] = h.c1 * dt
+    wnd = problem.wind_mps
+    if weights is None and np.any(wnd != 0):
+        # c2 |u - w|^2 = c2 |u|^2 - 2 c2 w.u + c2 |w|^2
+        q[_idx_u(k, 0, K)] += -2.0 * h.c2 * dt * wnd[0]
+        q[_idx_u(k, 1, K)] += -2.0 * h.c2 * dt * wnd[1]
     if weights is not None:
         for a in range(3):
             pdiag[_idx_u(k, a, K)] = weights[:, a]
@@ -335,7 +347,7 @@ def assemble(problem: CorridorQCP, *, per_axis: bool | None = None, weights: np.
         P = sp.diags(pdiag, format="csc")
         const = 0.0 if const is None else float(const)
     else:
-        const = float(np.sum(dt)) * (h.c0 + v.c0)
+        const = float(np.sum(dt)) * (h.c0 + v.c0 + h.c2 * float(wnd @ wnd))
 
     rows: list[np.ndarray] = []
     cols: list[np.ndarray] = []
@@ -392,6 +404,9 @@ def assemble(problem: CorridorQCP, *, per_axis: bool | None = None, weights: np.
     bsoc = np.zeros((K, per))
     bsoc[:, 0] = problem.v_max_mps
     bsoc[:, 4] = problem.a_max_mps2 * dt
+    if use_t:
+        bsoc[:, 9] = -problem.wind_mps[0]       # b - A x = [t; u_xy - w]
+        bsoc[:, 10] = -problem.wind_mps[1]
     # b - A x = [V; u] -> A rows = -u
     add(base[:, None] + 1 + ax[None, :], _idx_u(k[:, None], ax[None, :], K), -1.0, None, None)
     add(base[:, None] + 5 + ax[None, :], _idx_u(k[:, None], ax[None, :], K), -1.0, None, None)
@@ -565,9 +580,12 @@ def assemble_screened(problem: CorridorQCP, screen: Screen, row_groups: int = 32
     P = sp.diags(pdiag, format="csc")
     q = np.zeros(nx)
     q[2:nu:3] = v.c1 * wdt
+    wnd = problem.wind_mps
+    q[0:nu:3] += -2.0 * h.c2 * wdt * wnd[0]     # c2 |u - w|^2 (wind constant over the leg)
+    q[1:nu:3] += -2.0 * h.c2 * wdt * wnd[1]
     if use_t:
         q[nu + nc:] = h.c1 * wdt
-    const = float(np.sum(dt)) * (h.c0 + v.c0)
+    const = float(np.sum(dt)) * (h.c0 + v.c0 + h.c2 * float(wnd @ wnd))
 
     R: list = []
     C: list = []
@@ -631,7 +649,9 @@ def assemble_screened(problem: CorridorQCP, screen: Screen, row_groups: int = 32
         R.append(base); C.append(nu + nc + g); Vv.append(-np.ones(G))
         R.append((base[:, None] + 1 + np.arange(2)[None, :]).ravel())
         C.append((3 * g[:, None] + np.arange(2)[None, :]).ravel()); Vv.append(-np.ones(2 * G))
-        B.append(np.zeros(3 * G))
+        bt = np.zeros((G, 3))
+        bt[:, 1:] = -wnd[None, :]
+        B.append(bt.ravel())
         row += 3 * G
         cones += [clarabel.SecondOrderConeT(3)] * G
     A = sp.csc_matrix((np.concatenate(Vv).astype(float), (np.concatenate(R), np.concatenate(C))),

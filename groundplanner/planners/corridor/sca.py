@@ -35,26 +35,37 @@ def slot_altitudes_m(points_m: np.ndarray, ground_m: float) -> np.ndarray:
     return ground_m + 0.5 * (points_m[1:, 2] + points_m[:-1, 2])
 
 
-def true_power_w(model, u: np.ndarray, alt_m: np.ndarray) -> np.ndarray:
-    return np.asarray(model.power_w(np.hypot(u[:, 0], u[:, 1]), u[:, 2], alt_m), dtype=float)
+def true_power_w(model, u: np.ndarray, alt_m: np.ndarray, wind_mps=None) -> np.ndarray:
+    """(K,) the model's power at the slots' airspeeds (wind (2,) or (K, 2): air velocity E, N)."""
+    w = np.zeros(2) if wind_mps is None else np.asarray(wind_mps, float)
+    vh = np.hypot(u[:, 0] - w[..., 0], u[:, 1] - w[..., 1])
+    return np.asarray(model.power_w(vh, u[:, 2], alt_m), dtype=float)
 
 
-def true_energy_j(model, traj: Trajectory, ground_m: float) -> float:
+def slot_wind_mps(wind, points_m: np.ndarray):
+    """(K, 2) wind at each slot's mid height (wind: groundplanner.energy.Wind or None)."""
+    if wind is None or wind.is_calm:
+        return None
+    return np.asarray(wind.vector_mps(0.5 * (points_m[1:, 2] + points_m[:-1, 2])), float)
+
+
+def true_energy_j(model, traj: Trajectory, ground_m: float, wind=None) -> float:
     alt = slot_altitudes_m(traj.points_m, ground_m)
-    return float(np.sum(true_power_w(model, traj.velocity_mps, alt) * traj.dt_s))
+    w = slot_wind_mps(wind, traj.points_m)
+    return float(np.sum(true_power_w(model, traj.velocity_mps, alt, w) * traj.dt_s))
 
 
-def _local_model(model, u: np.ndarray, alt: np.ndarray, h: float = 1e-3, hc: float = 0.25):
+def _local_model(model, u: np.ndarray, alt: np.ndarray, w=None, h: float = 1e-3, hc: float = 0.25):
     """Gradient (K, 3) and non-negative axis curvatures (K, 3) of p at u."""
     grad = np.empty_like(u)
     curv = np.empty_like(u)
-    p0 = true_power_w(model, u, alt)
+    p0 = true_power_w(model, u, alt, w)
     for a in range(3):
         e = np.zeros(3)
         e[a] = h
-        grad[:, a] = (true_power_w(model, u + e, alt) - true_power_w(model, u - e, alt)) / (2 * h)
+        grad[:, a] = (true_power_w(model, u + e, alt, w) - true_power_w(model, u - e, alt, w)) / (2 * h)
         e[a] = hc
-        c = (true_power_w(model, u + e, alt) - 2 * p0 + true_power_w(model, u - e, alt)) / hc ** 2
+        c = (true_power_w(model, u + e, alt, w) - 2 * p0 + true_power_w(model, u - e, alt, w)) / hc ** 2
         curv[:, a] = np.maximum(c, 0.0)
     return p0, grad, curv
 
@@ -80,7 +91,8 @@ class SCAResult:
 
 
 def sca_solve(problem: CorridorQCP, model, start: Trajectory, *, altitude_amsl_m: float = 0.0,
-              ground_m: float | None = None, tol: float = 1e-6, max_iter: int = 60) -> SCAResult:
+              ground_m: float | None = None, tol: float = 1e-6, max_iter: int = 60,
+              wind=None) -> SCAResult:
     """Minimise the physical energy over the constraints of ``problem`` by SCA from ``start``.
 
     ``ground_m``: ground elevation AMSL for the per-slot altitudes (default: altitude_amsl_m
@@ -92,7 +104,7 @@ def sca_solve(problem: CorridorQCP, model, start: Trajectory, *, altitude_amsl_m
         ground_m = altitude_amsl_m - 0.5 * float(problem.start_m[2] + problem.end_m[2])
     dt = problem.dt_s()
     traj = start
-    E = true_energy_j(model, traj, ground_m)
+    E = true_energy_j(model, traj, ground_m, wind)
     E0 = E
     hist = [E]
     lam = 0.0
@@ -102,7 +114,7 @@ def sca_solve(problem: CorridorQCP, model, start: Trajectory, *, altitude_amsl_m
     while it < max_iter:
         u0 = traj.velocity_mps
         alt = slot_altitudes_m(traj.points_m, ground_m)
-        p0, g, c = _local_model(model, u0, alt)
+        p0, g, c = _local_model(model, u0, alt, slot_wind_mps(wind, traj.points_m))
         while it < max_iter:
             it += 1
             w = dt[:, None] * (c + lam)
@@ -114,7 +126,7 @@ def sca_solve(problem: CorridorQCP, model, start: Trajectory, *, altitude_amsl_m
             if "Solved" not in str(sol.status):
                 raise InfeasibleError(f"SCA subproblem {it} is {sol.status}")
             cand = trajectory_from_x(problem, np.asarray(sol.x), float(sol.obj_val) + const, {})
-            E_new = true_energy_j(model, cand, ground_m)
+            E_new = true_energy_j(model, cand, ground_m, wind)
             if E_new <= E:
                 dec = (E - E_new) / E
                 traj, E = cand, E_new
