@@ -106,3 +106,11 @@ def test_steady_wind_changes_energy_and_passes_checker(scenario, corridor):
     check_route(scenario.with_order(wind=Wind.steady(6.0, 270.0)), head)
     assert head.extras["wind_mps"][0] == pytest.approx(6.0, abs=1e-9)
     assert head.energy_j < calm.energy_j
+
+
+def test_piqp_plan_reports_the_inner_approximation(scenario, corridor):
+    r = cor.plan(scenario, slots=20, corridor=corridor, solver="piqp")
+    st = r.extras["solver"]
+    assert "polyhedral inner approximation" in st["solver"]
+    assert 0 <= st["energy_difference_rel"] < 1e-3
+    check_route(scenario, r)

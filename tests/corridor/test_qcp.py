@@ -146,3 +146,9 @@ def test_wind_all_formulations_agree(h):
     assert energy_j(a, h, V, p.wind_mps) == pytest.approx(a.energy_j, rel=1e-7)
     calm = solve_direct(toy(N=60, h=h))
     assert abs(calm.energy_j - a.energy_j) > 1.0            # the wind matters
+
+
+@pytest.mark.parametrize("solver,rel", [("ECOS", 1e-6), ("SCS", 1e-3)])
+def test_other_conic_solvers_on_the_reference(solver, rel):
+    p = toy(N=20)
+    assert solve_cvxpy(p, solver).energy_j == pytest.approx(solve_direct(p).energy_j, rel=rel)

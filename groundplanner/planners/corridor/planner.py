@@ -105,7 +105,7 @@ def make_solver(solver: str) -> Callable[[CorridorQCP], Trajectory]:
     if s in ("osqp", "piqp"):
         from .polyhedral import solve_polyhedral
 
-        return lambda p: solve_polyhedral(p, s.upper())
+        return lambda p: solve_polyhedral(p, s.upper(), compare=False)
     raise InputError(f"unknown corridor solver {solver!r}; choose one of {', '.join(SOLVERS)}",
                      where="--solver")
 
@@ -187,6 +187,10 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
     if not (math.isfinite(T) and T > 0):
         raise InputError(f"mission time must be > 0 s, got {T}", where="--mission-time")
     solve = make_solver(solver)
+    polyhedral = solver.lower() in ("osqp", "piqp")
+    # the searches (Algorithm 2 bisection, energy-optimal time) take ~20 solves: with the slow
+    # polyhedral QP path they use the conic solver, reported in extras["search_solver"]
+    search_solve = solve_screened if polyhedral else solve
     v_max, a_max = float(veh.max_speed_mps), float(veh.max_accel_mps2)
     if not (v_max > 0 and a_max > 0):
         raise InputError("vehicle max_speed_mps and max_accel_mps2 must be > 0", where=f"vehicle {veh.name}")
@@ -241,7 +245,7 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
         found = []
         for ratios in (np.full(M, 1.0 / M), allocation_from_lengths(geo_len, 1.0)):
             try:
-                found.append(min_feasible_time(search_p, solve, ratios, t_lo_s=max(t_lb, T),
+                found.append(min_feasible_time(search_p, search_solve, ratios, t_lo_s=max(t_lb, T),
                                                t_hi_s=hi_T, tol_s=0.5)[0])
             except InfeasibleError:
                 pass
@@ -252,6 +256,13 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
         raise InfeasibleError(f"mission time {T:.1f} s is below the minimum feasible time "
                               f"{t_min:.1f} s for this corridor (Algorithm 2, N = {slots}); allow at "
                               f"least {math.ceil(t_min)} s") from None
+    if polyhedral:
+        try:
+            conic = solve_screened(base.with_durations(durations))
+            traj.stats["conic_energy_j"] = conic.energy_j
+            traj.stats["energy_difference_rel"] = (traj.energy_j - conic.energy_j) / conic.energy_j
+        except InfeasibleError:
+            traj.stats["conic_energy_j"] = None
     t_qcp = time.perf_counter() - t0
     log.info("corridor: QCP (35) M=%d N=%d solved in %.2f s: %.2f kJ", M, int(slots), t_qcp,
              traj.energy_j / 1000.0)
@@ -262,7 +273,7 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
         ratios = durations / durations.sum()
         sp_ = base.with_slots(min(int(slots), SEARCH_SLOTS))
         lo_w, hi_w = (t_lb, T) if window_s is None else window_s
-        t_min, tr_min = min_feasible_time(sp_, solve, ratios, t_lo_s=t_lb, t_hi_s=T)
+        t_min, tr_min = min_feasible_time(sp_, search_solve, ratios, t_lo_s=t_lb, t_hi_s=T)
         w_lo = max(t_min, lo_w)
         score = None
         if physical is not None:
@@ -270,7 +281,7 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
 
             gm = float(scenario.frame.ground_elevation_m)
             score = lambda tr: true_energy_j(physical, tr, gm, wind)   # noqa: E731
-        t_opt, tr_opt, curve = energy_optimal_time(sp_, solve, ratios, t_lo_s=w_lo,
+        t_opt, tr_opt, curve = energy_optimal_time(sp_, search_solve, ratios, t_lo_s=w_lo,
                                                    t_hi_s=max(hi_w, w_lo + 1e-6), score=score)
         extras.update({
             "min_feasible_time_s": t_min,
@@ -282,6 +293,7 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
             "time_window_s": [w_lo, max(hi_w, w_lo)],
             "energy_vs_time": [[float(a), float(b)] for a, b in curve],
             "search_slots": sp_.slots,
+            "search_solver": "clarabel (screened)" if polyhedral else solver,
             "search_s": time.perf_counter() - t0,
         })
 
