@@ -212,3 +212,10 @@ def test_bundled_mission_matches_the_hand_built_scene(route):
     assert [x["height_m"] for x in r.table] == [x["height_m"] for x in route.table]
     for a, b in zip(r.table, route.table):
         assert a["horizontal_length_m"] == pytest.approx(b["horizontal_length_m"], rel=1e-9)
+
+
+def test_plot_stays_a_function_after_use(li2022, route, tmp_path):
+    """Regression: a submodule named plot replaced the package's plot() on first import."""
+    zones.plot(li2022, route, tmp_path / "a.png")
+    zones.plot(li2022, route, tmp_path / "b.png")
+    assert callable(zones.plot) and (tmp_path / "b.png").stat().st_size > 0

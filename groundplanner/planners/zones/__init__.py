@@ -275,6 +275,6 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
 def plot(scenario: Scenario, route: Route, path) -> None:
     """plan.png: buildings by height (ignored ones faded), safe nodes, every zone's path, the
     chosen one highlighted (Figures 10-14 of Li & Liu 2022)."""
-    from .plot import plot_plan
+    from .plotting import plot_plan
 
     plot_plan(scenario, route, path)

@@ -57,7 +57,9 @@ def zone_heights(scenario: Scenario) -> list[float]:
     """Flight heights (m above ground) of the zones, lowest first (section 4.1)."""
     o = scenario.order
     idx = buildings_in_area(scenario)
-    pad_floor = max(o.pickup.height_m, o.dropoff.height_m)
+    from .route3d import dropoff_height_m
+
+    pad_floor = max(o.pickup.height_m, dropoff_height_m(scenario))  # pads and the winch hover point
     if len(idx) == 0:
         h = max(o.clearance_v_m, pad_floor, 10.0)
         return [h] if h <= o.ceiling_m + _EPS_M else []
