@@ -93,6 +93,7 @@ def test_return_to_launch_adds_a_checked_return_leg(scenario, corridor):
     assert np.all(np.diff(r.time_s) >= 0)
     assert r.energy_j == pytest.approx(ex["delivery_leg_energy_j"] + ex["delivery_hover_j"]
                                        + ex["return_leg"]["energy_j"])
+    json.dumps({k: v for k, v in ex.items() if not k.startswith("_")})
     # every segment of both legs is in the table
     assert ex["return_leg"]["energy_j"] > 0 and len(r.table) == ex["segments"] + ex["return_leg"]["segments"]
 
@@ -113,4 +114,5 @@ def test_piqp_plan_reports_the_inner_approximation(scenario, corridor):
     st = r.extras["solver"]
     assert "polyhedral inner approximation" in st["solver"]
     assert 0 <= st["energy_difference_rel"] < 1e-3
+    json.dumps({k: v for k, v in r.extras.items() if not k.startswith("_")})
     check_route(scenario, r)

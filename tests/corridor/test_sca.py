@@ -26,6 +26,9 @@ def test_sca_route_passes_checker_with_the_physical_energy(physical_route):
     h = s["history_j"]
     assert all(b <= a for a, b in zip(h, h[1:]))          # monotone decrease
     assert "fitted_qcp_energy_j" in r.extras
+    import json
+
+    json.dumps({k: v for k, v in r.extras.items() if not k.startswith("_")})   # report.json-able
 
 
 def test_physical_energy_optimal_time_is_inside_the_window(physical_route):
