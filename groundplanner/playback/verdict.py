@@ -315,7 +315,9 @@ def point_of_no_return(pb: Playback, scenario: Scenario, budget_j: float) -> dic
     the energy of flying the track flown so far backwards (known clear of buildings) with the same
     wind and payload; going on costs the rest of the mission, E_total - E_used(k). The point of no
     return is the last k with E_used(k) + E_back(k) <= budget_j; ``at_dropoff`` says the return is
-    possible all the way to the delivery. None when no return is possible even from the start.
+    possible all the way to the delivery. ``continue_and_back_energy_j`` is what going on to the
+    drop-off and back costs from k (the rest of the mission, plus the way back from its end when it
+    does not end at home). None when no return is possible even from the start.
     """
     if len(pb.t_s) < 2:
         return None
@@ -330,6 +332,8 @@ def point_of_no_return(pb: Playback, scenario: Scenario, budget_j: float) -> dic
     if k < 0:
         return None
     seq = int(pb.step_seq[k])
+    home = pb.pos_m[0]
+    ends_home = bool(np.hypot(*(pb.pos_m[-1, :2] - home[:2])) <= max(scenario.vehicle.acceptance_radius_m, 1.0) + 1.0)
     return {
         "t_s": float(pb.t_s[k]), "index": k, "seq": seq,
         "x_m": float(pb.pos_m[k, 0]), "y_m": float(pb.pos_m[k, 1]), "z_m": float(pb.pos_m[k, 2]),
@@ -337,6 +341,10 @@ def point_of_no_return(pb: Playback, scenario: Scenario, budget_j: float) -> dic
         "energy_used_j": float(pb.energy_j[k]),
         "return_energy_j": float(e_back[k]),
         "continue_energy_j": float(pb.energy_j[-1] - pb.energy_j[k]),
+        # on to the drop-off and back: the rest of the mission, plus, when it does not end at
+        # home, the way back along the flown track from its end
+        "continue_and_back_energy_j": float(pb.energy_j[-1] - pb.energy_j[k]
+                                            + (0.0 if ends_home else e_back[-1])),
         "at_dropoff": bool(k == k_drop),
         "dropoff_t_s": float(pb.t_s[k_drop]),
     }

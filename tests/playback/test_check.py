@@ -71,6 +71,30 @@ def test_point_of_no_return_moves_back_when_the_battery_shrinks(sc):
     assert p["energy_used_j"] + p["return_energy_j"] <= small.budget_j
     # returning from there costs about what it took to get there (same track, still air)
     assert p["return_energy_j"] == pytest.approx(p["energy_used_j"], rel=0.1)
+    # the round trip ends at home: going on and back is just the rest of the mission
+    assert p["continue_and_back_energy_j"] == pytest.approx(p["continue_energy_j"])
+    assert p["continue_energy_j"] == pytest.approx(small.energy_j - p["energy_used_j"])
+
+
+def test_point_of_no_return_of_a_one_way_mission(sc):
+    """A one-way delivery (ends on the drop-off pad): going on and back costs the rest plus the
+    way home from the pad; with a battery for 1.5 times the one-way trip, the point of no return
+    lies on the outbound leg, and moves back with a smaller battery."""
+    ms = mission([item(M.MAV_CMD_NAV_TAKEOFF, z=50), speed(10), item(M.MAV_CMD_NAV_WAYPOINT, 1000, 0, 50),
+                  item(M.MAV_CMD_NAV_LAND, 1000, 0, 0)])
+    one_way = check(ms, sc)
+    assert one_way.verdict == "GO"
+    p = one_way.point_of_no_return
+    assert p["continue_and_back_energy_j"] > p["continue_energy_j"] + 0.9 * one_way.energy_j
+    bat = sc.vehicle.battery
+    frac = bat.usable_fraction - bat.reserve_fraction
+    res = check(ms, sc, battery=bat.replace(capacity_wh=1.5 * one_way.energy_j / 3600 / frac))
+    p = res.point_of_no_return
+    assert res.verdict == "GO" and not p["at_dropoff"]
+    assert 100 < p["x_m"] < 1000 and p["z_m"] == pytest.approx(50.0)
+    assert p["energy_used_j"] + p["return_energy_j"] <= res.budget_j
+    smaller = check(ms, sc, battery=bat.replace(capacity_wh=1.2 * one_way.energy_j / 3600 / frac))
+    assert smaller.point_of_no_return["x_m"] < p["x_m"]
 
 
 def test_no_go_when_a_waypoint_is_moved_into_a_building(sc):
