@@ -116,3 +116,9 @@ def test_piqp_plan_reports_the_inner_approximation(scenario, corridor):
     assert 0 <= st["energy_difference_rel"] < 1e-3
     json.dumps({k: v for k, v in r.extras.items() if not k.startswith("_")})
     check_route(scenario, r)
+
+
+def test_progress_messages(scenario, corridor):
+    msgs = []
+    cor.plan(scenario, slots=20, corridor=corridor, progress=msgs.append)
+    assert any("QCP" in m for m in msgs) and any("minimum time" in m for m in msgs)

@@ -161,7 +161,8 @@ def _segment_table(traj: Trajectory, corridor: Corridor, p: np.ndarray):
 
 def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
          solver: str = "clarabel", resolution_m: float | None = None, reallocate: bool = True, sca: bool | None = None, window_s: tuple[float, float] | None = None,
-         search: bool = True, corridor: Corridor | None = None) -> Route:
+         search: bool = True, corridor: Corridor | None = None,
+         progress: Callable[[str], None] | None = None) -> Route:
     """Plan the delivery leg of ``scenario`` with the corridor method (Wu et al. 2025, 2.2-3).
 
     slots: N per segment; mission_time_s: T_t (default: the order's); solver: "clarabel"
@@ -171,7 +172,9 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
     reallocate: Algorithm 1; sca: successive convex approximation on the physical model
     (default: on when the vehicle's model is physical); window_s: (lo, hi) for the
     energy-optimal time (default [T_min, T_t]); search: run Algorithm 2 and the energy-optimal
-    search (at N = 100); corridor: a prebuilt Corridor for this scenario (skips A* and blocks).
+    search (at N = 100); corridor: a prebuilt Corridor for this scenario (skips A* and blocks);
+    progress: called with a one-line message after each stage (corridor, QCP, searches, SCA),
+    for a CLI progress display (the stages are also logged at INFO).
     InfeasibleError when T_t is below the minimum feasible time (the message names it).
     """
     t_start = time.perf_counter()
@@ -205,8 +208,10 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
     else:
         res = corridor.resolution_m
     t_geom = time.perf_counter() - t0
+    say = progress or (lambda msg: None)
     log.info("corridor: %d flight blocks from a %d-cell A* path (%.2f s)", len(corridor.boxes),
              len(corridor.astar_path_m), t_geom)
+    say(f"corridor: {len(corridor.boxes)} flight blocks ({t_geom:.1f} s)")
 
     model = veh.energy(order.payload_kg)
     alt = float(scenario.frame.ground_elevation_m + 0.5 * (start[2] + end[2]))
@@ -266,6 +271,7 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
     t_qcp = time.perf_counter() - t0
     log.info("corridor: QCP (35) M=%d N=%d solved in %.2f s: %.2f kJ", M, int(slots), t_qcp,
              traj.energy_j / 1000.0)
+    say(f"corridor: QCP M={M} N={int(slots)} solved ({t_qcp:.1f} s): {traj.energy_j / 1000.0:.2f} kJ")
 
     extras: dict = {}
     if search:
@@ -296,6 +302,8 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
             "search_solver": "clarabel (screened)" if polyhedral else solver,
             "search_s": time.perf_counter() - t0,
         })
+        say(f"corridor: minimum time {t_min:.1f} s, energy-optimal time {t_opt:.1f} s "
+            f"({time.perf_counter() - t0:.1f} s)")
 
     E = float(traj.energy_j)
     length = float(np.sum(np.linalg.norm(np.diff(traj.points_m, axis=0), axis=1)))
@@ -337,6 +345,8 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
                             ground_m=float(scenario.frame.ground_elevation_m), wind=wind)
         traj = res_sca.trajectory
         extras["sca"] = {**res_sca.report(), "wall_s": time.perf_counter() - t0}
+        say(f"corridor: SCA {res_sca.iterations} subproblems, physical energy "
+            f"{res_sca.energy_j / 1000.0:.2f} kJ ({time.perf_counter() - t0:.1f} s)")
         extras["fitted_qcp_energy_j"] = E
         extras["_trajectory"] = traj
         E = res_sca.energy_j
@@ -362,8 +372,10 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
                   speed_mps=traj.point_speed_mps(), roles=roles, energy_j=float(E),
                   flight_height_m=None, table=table, extras=extras)
     if order.return_to_launch:
+        say("corridor: planning the return leg")
         route = _with_return_leg(scenario, route, slots=int(slots), mission_time_s=T, solver=solver,
-                                 resolution_m=res, reallocate=reallocate, sca=sca, search=search)
+                                 resolution_m=res, reallocate=reallocate, sca=sca, search=search,
+                                 progress=progress)
     return route
 
 
