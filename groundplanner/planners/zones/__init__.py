@@ -189,7 +189,12 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
         raise InfeasibleError(f"no height zone between the pads and the ceiling {o.ceiling_m:g} m "
                               f"(building tops + vertical clearance {o.clearance_v_m:g} m)")
     t0 = time.perf_counter()
-    zones = [plan_zone(scenario, h, method=method, obstacles=obstacles) for h in heights]
+    zones = []
+    for h in heights:
+        z = plan_zone(scenario, h, method=method, obstacles=obstacles)
+        log.info("zones: %g m, %d buildings avoided, %s (%.3f s)", h, len(z.obstacles.kept),
+                 f"{z.path.length_m:.2f} m" if z.feasible else z.reason, z.plan_time_s)
+        zones.append(z)
     ok = [z for z in zones if z.feasible]
     if not ok:
         tried = ", ".join(f"{z.height_m:g}" for z in zones)
