@@ -17,7 +17,8 @@ MAVSDK's transfer timeout (its vehicle re-requests an item after it, and gives u
 take ~40 s a run); MAVSDK's client uses the same timeout, ours a policy scaled to it
 (abandon/ACK wait 2.5x, download re-request 0.4x). Figures:
   cases[].{items, loss, client, runs, completed, median_s, mean_s, times_s}
-  lossless_ratio[items]    our median / MAVSDK's median (acceptance: <= 1.10)
+  lossless_ratio[items]    our median / MAVSDK's median, fresh vehicle per run (acceptance: <= 1.10)
+  warm_lossless[items]     the same from --warm-reps back-to-back uploads on links that stay up
   completion_at_loss[items] {ours, mavsdk}: completed runs out of --loss-runs (acceptance: ours >= MAVSDK's)
 """
 
@@ -102,6 +103,28 @@ def run_mavsdk(items, loss: float, seed: int, vt: float) -> tuple[bool, float]:
                 proxy.stop()
 
 
+def warm_lossless(items, reps: int, vt: float) -> tuple[list[float], list[float]]:
+    """Back-to-back uploads over links that stay up (one vehicle per client, interleaved): the
+    per-item cost without connection set-up, the steadier lossless figure on a busy machine."""
+    ours, theirs = [], []
+    with MavsdkVehicle(timeout_s=vt) as va, MavsdkVehicle(timeout_s=vt) as vb:
+        with Link(va.url) as link:
+            link.wait_vehicle(target_system=1, timeout_s=10)
+            c = MissionClient(link)
+            gs = MavsdkGroundStation(vb.port, timeout_s=vt, connect_timeout_s=10)
+            try:
+                for _ in range(reps):
+                    t0 = time.perf_counter()
+                    c.upload(items, verify=False)
+                    ours.append(time.perf_counter() - t0)
+                    t0 = time.perf_counter()
+                    gs.upload(items)
+                    theirs.append(time.perf_counter() - t0)
+            finally:
+                gs.close()
+    return ours, theirs
+
+
 def machine() -> dict:
     cpu = platform.processor()
     try:
@@ -126,6 +149,7 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=15, help="lossless runs per client and size")
     ap.add_argument("--loss-runs", type=int, default=10, help="seeded lossy runs per client and size")
     ap.add_argument("--vehicle-timeout", type=float, default=0.1)
+    ap.add_argument("--warm-reps", type=int, default=30, help="back-to-back lossless uploads per client")
     a = ap.parse_args()
     quiet_mavsdk()
     cases = []
@@ -169,10 +193,16 @@ def main() -> None:
                 ratio[n] = statistics.median(ours) / statistics.median(theirs)
             if loss > 0:
                 completion[n] = {"ours": ok_ours, "mavsdk": ok_theirs, "runs": runs}
+    warm = {}
+    for n in a.items:
+        o, t = warm_lossless(make_items(n), a.warm_reps, a.vehicle_timeout)
+        warm[n] = {"ours_median_s": statistics.median(o), "mavsdk_median_s": statistics.median(t),
+                   "ratio": statistics.median(o) / statistics.median(t), "reps": a.warm_reps}
     out = {"benchmark": "link", "machine": machine(),
            "config": {"vehicle_timeout_s": a.vehicle_timeout, "loss": a.loss, "runs": a.runs,
                       "loss_runs": a.loss_runs},
-           "cases": cases, "lossless_ratio": ratio, "completion_at_loss": completion}
+           "cases": cases, "lossless_ratio": ratio, "warm_lossless": warm, "completion_at_loss": completion,
+           "load_average": os.getloadavg()}
     if a.json:
         print(json.dumps(out, indent=1))
         return
@@ -182,6 +212,7 @@ def main() -> None:
         mean = f"{c['mean_s']:.3f}" if c["mean_s"] is not None else "-"
         print(f"{c['items']:>5} {c['loss']:>5.0%} {c['client']:<14} {c['completed']:>3}/{c['runs']:<2} {med:>9} {mean:>8}")
     print("lossless ratio (ours / MAVSDK):", {k: round(v, 3) for k, v in ratio.items()})
+    print("warm lossless (ours / MAVSDK):", {k: round(v["ratio"], 3) for k, v in warm.items()})
     print("completion at loss:", completion)
 
 

@@ -82,6 +82,10 @@ class Link:
         self.mav = self.conn.mav
         self._is_udp = isinstance(self.conn, mavutil.mavudp)
         self._connected_port = None
+        self._poll = None
+        if self._is_udp:
+            self._poll = select.poll()
+            self._poll.register(self.conn.port.fileno(), select.POLLIN)
         if self._is_udp and self.url.startswith("udpout:"):
             # a connected UDP socket: the kernel keeps the route, so each send is cheaper, and
             # only the vehicle's address can reach us
@@ -157,6 +161,33 @@ class Link:
     def badsig_count(self) -> int:
         return int(getattr(self.mav.signing, "badsig_count", 0))
 
+    def _recv_udp(self, timeout_s: float):
+        """recv() for UDP: one datagram is one MAVLink packet; poll, read, parse."""
+        mav, port, poll = self.mav, self.conn, self._poll.poll
+        deadline = time.monotonic() + max(0.0, timeout_s)
+        while True:
+            if len(mav.buf) - mav.buf_index <= 0:
+                left = deadline - time.monotonic()
+                if not poll(max(0, min(int(left * 1000 + 0.999), 50))):
+                    if left <= 0:
+                        return None
+                    continue
+                try:
+                    data = port.recv()
+                except OSError as err:
+                    raise LinkError(f"{self.url}: {err}") from err
+            else:
+                data = b""
+            msg = mav.parse_char(data)
+            if msg is None:
+                if time.monotonic() >= deadline:
+                    return None
+                continue
+            if msg.get_type() == "BAD_DATA":
+                self.bad_data_count += 1
+                continue
+            return msg
+
     def _read(self):
         """One parse step. UDP: one datagram is one MAVLink packet, so read it and parse it
         (what mavudp.recv_msg does, minus its per-message bookkeeping we do not use); stream
@@ -177,6 +208,8 @@ class Link:
         Waits in select() on the socket before reading, so an answer that is not there yet costs
         one select instead of an empty read plus a select (this is the per-item latency of an
         upload: the vehicle paces it)."""
+        if self._poll is not None:
+            return self._recv_udp(timeout_s)
         deadline = time.monotonic() + max(0.0, timeout_s)
         fd = getattr(self.conn, "fd", None)
         while True:

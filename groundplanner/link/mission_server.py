@@ -110,7 +110,11 @@ class MissionServer:
             else:
                 self._ack(peer, mtype, R.MAV_MISSION_INVALID_SEQUENCE)
         elif t == "MISSION_ACK":
-            pass   # end of a download: nothing to release
+            rx = self._rx   # end of a download (nothing to release), or the GCS gave up an upload
+            if rx is not None and rx.peer == peer and rx.mission_type == mtype and \
+                    msg.type == R.MAV_MISSION_OPERATION_CANCELLED:
+                self._rx = None
+                self.stats["cancelled"] += 1
         elif t == "MISSION_CLEAR_ALL":
             types = SUPPORTED_TYPES if mtype == MAV_MISSION_TYPE_ALL else (mtype,)
             if any(x not in SUPPORTED_TYPES for x in types):

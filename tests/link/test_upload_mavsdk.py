@@ -27,9 +27,10 @@ def _write_json(tmp_path, mission):
 def test_cli_upload_all_three_types_matches_file(tmp_path, mavsdk_vehicle):
     from groundplanner.formats import read_mission, write_mission
     path = write_mission(make_mission(25, fence=4, rally=2), tmp_path / "m.plan")
-    res = CliRunner().invoke(main, ["upload", str(path), "--connect", mavsdk_vehicle.url, "--no-progress"])
+    res = CliRunner().invoke(main, ["upload", str(path), "--connect", mavsdk_vehicle.url])   # with progress bars
     assert res.exit_code == 0, res.output
     assert "verified by download" in res.output
+    assert "upload mission" in res.output and "upload fence" in res.output   # bar labels (stderr)
     got = mavsdk_vehicle.wait_successes(3, timeout_s=5)
     sent = read_mission(path)
     # MAVSDK's vehicle keeps each list it received; ours arrive in order mission, fence, rally
