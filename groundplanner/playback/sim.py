@@ -808,10 +808,11 @@ class Simulator:
         a_max is reproduced exactly by the fixed-step integration."""
         a = self._accel()
         if isinstance(piece, _Arc):
-            # the tangent turns during the step: respect the limits at its start and its end
-            s_end = min(piece.length, s_in + max(v0, 0.0) * dt)
-            cap = min(self._arc_speed(piece.r), self._dir_cap(piece.tangent(s_in), z),
-                      self._dir_cap(piece.tangent(s_end), z))
+            # the tangent turns during the step: respect the limits along it
+            s_end = min(piece.length, s_in + (max(v0, 0.0) + a * dt) * dt)
+            cap = self._arc_speed(piece.r)
+            for f in (0.0, 0.25, 0.5, 0.75, 1.0):
+                cap = min(cap, self._dir_cap(piece.tangent(s_in + f * (s_end - s_in)), z))
         else:
             cap = self._dir_cap(piece.tangent(s_in), z)
         adt = a * dt

@@ -36,7 +36,7 @@ def test_any_waypoint_chain_is_flown(pts, radii, speed, dup):
     assert np.all(np.diff(pb.energy_j) >= 0) and np.all(np.diff(pb.t_s) > 0)
     seqs = [s for _, s in pb.reached]
     assert seqs == list(range(len(ms.items)))
-    # (on a 3D fillet the limit is enforced at both ends of each step: 1e-5 inside a step)
+    # (on a 3D fillet the limit is enforced at five points of each step)
     assert pb.ground_speed_mps.max() <= min(speed, SC.vehicle.max_speed_mps) * (1 + 1e-5)
     # the flown ground track stays within the largest acceptance radius of the polyline
     poly = [(0.0, 0.0)] + [(x, y) for x, y, _ in pts]
