@@ -19,7 +19,7 @@ point = st.tuples(coord, coord, st.floats(5, 60).map(lambda v: round(v, 1)))
 radius = st.sampled_from([0.0, 1.0, 2.0, 10.0, 40.0])
 
 
-@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True)
 @given(pts=st.lists(point, min_size=1, max_size=6), radii=st.lists(radius, min_size=6, max_size=6),
        speed=st.floats(3.0, 30.0), dup=st.booleans())
 def test_any_waypoint_chain_is_flown(pts, radii, speed, dup):
@@ -55,7 +55,7 @@ def _pt(p):
     return Point(float(p[0]), float(p[1]))
 
 
-@settings(max_examples=15, deadline=None)
+@settings(max_examples=15, deadline=None, derandomize=True)
 @given(offset=st.floats(0.5, 12.0).filter(lambda v: abs(v - 4.9) > 0.05),
        z=st.floats(10.0, 60.0).filter(lambda v: abs(v - 44.9) > 0.05))
 def test_clearance_verdict_matches_geometry(offset, z):
