@@ -160,8 +160,8 @@ def _segment_table(traj: Trajectory, corridor: Corridor, p: np.ndarray):
 
 
 def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
-         solver: str = "clarabel", resolution_m: float | None = None, reallocate: bool = True, sca: bool | None = None, window_s: tuple[float, float] | None = None,
-         search: bool = True, corridor: Corridor | None = None,
+         solver: str = "clarabel", resolution_m: float | None = None, reallocate: bool = True,
+         sca: bool | None = None, window_s: tuple[float, float] | None = None, search: bool = True, corridor: Corridor | None = None,
          progress: Callable[[str], None] | None = None) -> Route:
     """Plan the delivery leg of ``scenario`` with the corridor method (Wu et al. 2025, 2.2-3).
 
@@ -189,6 +189,14 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
     T = float(T)
     if not (math.isfinite(T) and T > 0):
         raise InputError(f"mission time must be > 0 s, got {T}", where="--mission-time")
+    if window_s is not None:
+        try:
+            lo_, hi_ = (float(x) for x in window_s)
+        except (TypeError, ValueError):
+            raise InputError(f"window_s must be (lo, hi) in seconds, got {window_s!r}") from None
+        if not (0 <= lo_ < hi_):
+            raise InputError(f"window_s must satisfy 0 <= lo < hi, got {window_s!r}")
+        window_s = (lo_, hi_)
     solve = make_solver(solver)
     polyhedral = solver.lower() in ("osqp", "piqp")
     # the searches (Algorithm 2 bisection, energy-optimal time) take ~20 solves: with the slow
@@ -279,7 +287,12 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
         ratios = durations / durations.sum()
         sp_ = base.with_slots(min(int(slots), SEARCH_SLOTS))
         lo_w, hi_w = (t_lb, T) if window_s is None else window_s
-        t_min, tr_min = min_feasible_time(sp_, search_solve, ratios, t_lo_s=t_lb, t_hi_s=T)
+        try:
+            t_min, tr_min = min_feasible_time(sp_, search_solve, ratios, t_lo_s=t_lb, t_hi_s=T)
+        except InfeasibleError:
+            # T is feasible at the plan's N but not at the coarser search N: search at N
+            sp_ = base.with_slots(int(slots))
+            t_min, tr_min = min_feasible_time(sp_, search_solve, ratios, t_lo_s=t_lb, t_hi_s=T)
         w_lo = max(t_min, lo_w)
         score = None
         if physical is not None:

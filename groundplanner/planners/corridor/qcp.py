@@ -738,7 +738,8 @@ def screen_from_coarse(problem: CorridorQCP, coarse: Trajectory, *, accel_ratio:
 
 def solve_screened(problem: CorridorQCP, *, coarse_slots: int | None = None, tol: float = 1e-8,
                    max_rounds: int = 8, coarse: Trajectory | None = None,
-                   screen: Screen | None = None, progress=None) -> Trajectory:
+                   screen: Screen | None = None, progress=None,
+                   coarse_level: bool = False) -> Trajectory:
     """Problem (35) at N slots through a coarse solve, a reduced fine problem and verification
     (an exact active-set scheme on top of Clarabel; same optimum as :func:`solve_direct`).
 
@@ -755,10 +756,13 @@ def solve_screened(problem: CorridorQCP, *, coarse_slots: int | None = None, tol
     N = problem.slots
     if coarse is None and screen is None:
         if N <= 40:
+            if coarse_level:
+                return solve_direct(problem, tol=tol, iterative_refinement_enable=False)
             return solve_direct(problem, tol=tol)
         Nc = coarse_slots or int(np.clip(N // 10, 10, 1000))
         try:
-            coarse = solve_screened(problem.with_slots(Nc), tol=tol)
+            # the coarse solution only predicts the active set: a looser tolerance will do
+            coarse = solve_screened(problem.with_slots(Nc), tol=1e-6, coarse_level=True)
         except InfeasibleError:
             # a coarse grid can be infeasible where the fine one is not: decide on the full problem
             return solve_direct(problem, tol=tol)
