@@ -114,6 +114,13 @@ def plot_playback(pb: Playback, scenario: Scenario, path: str | os.PathLike, che
     axes[2].set_ylabel("power (W)")
     b = pb.battery
     axes[3].plot(t, 100 * pb.soc, color="tab:blue", label="state of charge")
+    if pnr is not None:
+        from .verdict import dropoff_index, return_energy_curve
+
+        k = dropoff_index(pb, scenario) + 1
+        soc_ret = 100 * b.soc(return_energy_curve(pb, scenario)[:k])
+        axes[3].plot(t[:k], soc_ret, color="tab:orange", ls="--", lw=1,
+                     label="SoC after a return from here")
     floor = 100 * (1 - b.usable_fraction + b.reserve_fraction)
     axes[3].axhline(floor, color="tab:red", ls=":", lw=1, label=f"reserve floor {floor:.0f} %")
     axes[3].set_ylabel("SoC (%)")

@@ -31,7 +31,9 @@ from ..energy.battery import Battery
 from ..errors import InputError
 from ..mission.items import Mission
 from ..scenario.model import Scenario
-from .sim import command_name
+from pymavlink.dialects.v20 import common as mavlink
+
+from .sim import NAV_COMMANDS, command_name
 from .track import Playback, fly
 
 DEFAULT_TOL_M = 0.1
@@ -413,6 +415,10 @@ def check(mission: Mission, scenario: Scenario, *, battery: Battery | None = Non
             warnings.append(f"item {nt.seq}: {nt.message}")
     if not pb.end_landed:
         warnings.append("the mission ends in the air (no landing or return to launch at the end)")
+    first_nav = next((it.command for it in mission.items if it.command in NAV_COMMANDS), None)
+    if first_nav not in (mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_NAV_VTOL_TAKEOFF):
+        warnings.append("the first navigation item is not a take-off: ArduPilot will not leave the "
+                        "ground in AUTO (the playback flies it anyway)")
     pnr = point_of_no_return(pb, scenario, budget)
     if pnr is None:
         warnings.append("no return to launch keeps the reserve, even from the start")
