@@ -155,7 +155,7 @@ class PolygonScene:
         return PolygonScene(list(self.polygons[keep]), self.area)
 
     # ------------------------------------------------------------------------------------
-    def blocked_depth(self, p: np.ndarray, own: int) -> tuple[np.ndarray, np.ndarray, float]:
+    def blocked_depth(self, p: np.ndarray, own: int, local: bool = True) -> tuple[np.ndarray, np.ndarray, float]:
         """Angular depth buffer around p: (fine, coarse, bin width). A bearing in fine bin b is
         blocked beyond min(fine[b], coarse[b // _COARSE]) metres.
 
@@ -167,7 +167,7 @@ class PolygonScene:
         w = 2 * math.pi / _BINS
         if self.n == 0:
             return fine, coarse, w
-        if self.n > _LOCAL_MIN:
+        if local and self.n > _LOCAL_MIN:
             # only the polygons near p: they block most bearings; what they leave open goes to
             # the exact check, so this is a cost choice, not an approximation
             sel = np.asarray(self.ctree.query_ball_point(p, _LOCAL_R_M), dtype=np.int64)
@@ -317,7 +317,14 @@ def _astar(scene: PolygonScene, start: np.ndarray, goal: np.ndarray, *, weight: 
             bear = np.arctan2(XY[cand, 1] - p[1], XY[cand, 0] - p[0])
             b = np.clip(((bear + math.pi) / w).astype(np.int64), 0, _BINS - 1)
             keep = d <= np.minimum(fine[b], coarse[b // _COARSE]) + scene.eps
-            cand, gn = cand[keep], gn[keep]
+            cand, gn, d, b = cand[keep], gn[keep], d[keep], b[keep]
+            far = d > _LOCAL_R_M
+            if np.count_nonzero(far) > 8 and scene.n > _LOCAL_MIN:
+                # what the near polygons leave open far away: one full buffer is far cheaper
+                # than exact checks of long segments
+                fine, coarse, w = scene.blocked_depth(p, own, local=False)
+                keep = ~far | (d <= np.minimum(fine[b], coarse[b // _COARSE]) + scene.eps)
+                cand, gn = cand[keep], gn[keep]
             if len(cand) == 0:
                 continue
         checks += len(cand)
