@@ -147,3 +147,31 @@ def test_polygon_engine_matches_extremitypathfinder(seed):
     line = LineString(ours.vertices)
     for p in polys:
         assert line.intersection(p.buffer(-1e-5)).is_empty
+
+
+@pytest.mark.parametrize("clearance_m", (0.0, 5.0))
+def test_city_scale_shortcuts_do_not_change_the_optimum(clearance_m, monkeypatch):
+    """900 buildings: the local depth buffer, the grid-cell filter and the bounded rounds give the
+    same length as the plain A* over the whole scene, and the path is collision-free."""
+    from groundplanner.planners.zones import polygons as pg
+    from groundplanner.planners.zones.geometry import buffer_footprint
+    from groundplanner.planners.zones.synthetic import synthetic_city
+
+    polys, hts, area = synthetic_city(900, seed=3, keep_free=[(1.0, 1.0), (1499.0, 1499.0)])
+    keep = [buffer_footprint(p, clearance_m) for p in polys[hts > 8]]
+    s, g = (1.0, 1.0), (1499.0, 1499.0)
+    scene = PolygonScene(keep, area)
+    assert scene.n > pg._LOCAL_MIN and len(scene.V) > pg._CELL_MIN_VERTICES
+    fast = shortest_path_polygons(s, g, scene)
+    monkeypatch.setattr(pg, "_LOCAL_MIN", 10**9)
+    monkeypatch.setattr(pg, "_CELL_MIN_VERTICES", 10**9)
+    xy, plain_length, stats = pg._astar(PolygonScene(keep, area), np.array(s), np.array(g), weight=1.0,
+                                        ub=np.inf, max_expansions=10**6)
+    assert stats["optimal"]
+    assert fast.length_m == pytest.approx(plain_length, rel=1e-9)
+    line = LineString(fast.vertices)
+    hits = shapely.STRtree(keep).query(line, predicate="intersects")
+    for k in hits:
+        assert line.intersection(keep[k].buffer(-1e-4)).is_empty
+    for p in polys[hts > 8]:
+        assert line.distance(p) >= clearance_m - 1e-6
