@@ -473,11 +473,18 @@ class Simulator:
     # ---- set-up ------------------------------------------------------------------------------
 
     def _set_home(self, mission: Mission) -> None:
+        """Home: the mission's home position; its height is the surface there when a surface is
+        given (an autopilot sets home where it arms, so relative altitudes count from the pad it
+        stands on, whatever altitude the file's home row says), else the file's home altitude."""
         hx, hy = self.frame.to_local(mission.home_lat_deg, mission.home_lon_deg)
-        self._home_rel_z = float(mission.home_alt_m - self.frame.ground_elevation_m)
-        self._home = np.array([float(hx), float(hy), self._home_rel_z])
+        file_z = float(mission.home_alt_m - self.frame.ground_elevation_m)
+        self._home = np.array([float(hx), float(hy), file_z])
         if self._surface is not self._default_surface:
             self._home[2] = self._surface_at(float(hx), float(hy))
+        self._home_rel_z = float(self._home[2])
+        #: the file's home altitude minus the ground under home (m); large values mean the mission
+        #: was written for another ground elevation
+        self.home_alt_offset_m = file_z - self._home_rel_z
 
     def _default_surface(self, x: float, y: float) -> float:
         home = getattr(self, "_home", None)

@@ -203,5 +203,5 @@ def fly(mission: Mission, scenario: Scenario, *, dt_s: float = 0.1, battery: Bat
         arrived=tuple(sim.arrived_log),
         notes=tuple(sim.notes),
         stop_reason=stop_reason,
-        meta={"samples": n},
+        meta={"samples": n, "home_alt_offset_m": float(sim.home_alt_offset_m)},
     )

@@ -415,6 +415,11 @@ def check(mission: Mission, scenario: Scenario, *, battery: Battery | None = Non
             warnings.append(f"item {nt.seq}: {nt.message}")
     if not pb.end_landed:
         warnings.append("the mission ends in the air (no landing or return to launch at the end)")
+    off = float(pb.meta.get("home_alt_offset_m", 0.0))
+    if abs(off) > 1.0:
+        warnings.append(f"the mission's home altitude is {off:+.1f} m from the ground at home in this "
+                        "scenario: relative altitudes are flown above the ground at home, where an "
+                        "autopilot sets home when it arms")
     first_nav = next((it.command for it in mission.items if it.command in NAV_COMMANDS), None)
     if first_nav not in (mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_NAV_VTOL_TAKEOFF):
         warnings.append("the first navigation item is not a take-off: ArduPilot will not leave the "

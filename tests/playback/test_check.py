@@ -381,3 +381,17 @@ def shapely_contains(geom, xy):
     import shapely
 
     return shapely.contains_xy(geom, xy[:, 0], xy[:, 1])
+
+
+def test_relative_altitudes_count_from_the_ground_at_home(sc):
+    """A .waypoints written with another home altitude (Mission Planner puts the terrain AMSL in
+    row 0): relative altitudes still count from the pad the vehicle arms on, with a warning."""
+    from dataclasses import replace as dc_replace
+
+    ms = delivery_mission(50.0)
+    shifted = dc_replace(ms, home_alt_m=ms.home_alt_m + 176.0)
+    a, b = check(ms, sc), check(shifted, sc)
+    assert b.energy_j == pytest.approx(a.energy_j, rel=1e-9)
+    assert b.playback.pos_m[:, 2].max() == pytest.approx(50.0)
+    assert any("home altitude is +176.0 m" in w for w in b.warnings)
+    assert not any("home altitude" in w for w in a.warnings)
