@@ -9,7 +9,7 @@ import click
 
 from ..errors import InfeasibleError, InputError
 from ..formats import read_mission
-from ..scenario import load_mission, load_order, mission_names
+from ..scenario import load_order, mission_names
 from ._common import resolve_scenario
 
 

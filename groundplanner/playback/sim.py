@@ -43,7 +43,6 @@ from ..frame import LocalFrame
 from ..mission.items import Mission, MissionItem
 from ..scenario.model import Vehicle
 
-_EPS = 1e-9
 _G = 9.80665
 _FW_BANK_DEG = 45.0   # ArduPlane LIM_ROLL_CD default
 
