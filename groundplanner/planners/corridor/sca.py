@@ -92,7 +92,8 @@ class SCAResult:
 
 def sca_solve(problem: CorridorQCP, model, start: Trajectory, *, altitude_amsl_m: float = 0.0,
               ground_m: float | None = None, tol: float = 1e-6, max_iter: int = 60,
-              wind=None) -> SCAResult:
+              wind=None, lam_grow: float = 4.0, lam_shrink: float = 0.3,
+              lam_start: float = 0.1) -> SCAResult:
     """Minimise the physical energy over the constraints of ``problem`` by SCA from ``start``.
 
     ``ground_m``: ground elevation AMSL for the per-slot altitudes (default: altitude_amsl_m
@@ -108,6 +109,7 @@ def sca_solve(problem: CorridorQCP, model, start: Trajectory, *, altitude_amsl_m
     E0 = E
     hist = [E]
     lam = 0.0
+    lam_floor = 0.0
     it = acc = 0
     converged = False
     t0 = time.perf_counter()
@@ -115,6 +117,9 @@ def sca_solve(problem: CorridorQCP, model, start: Trajectory, *, altitude_amsl_m
         u0 = traj.velocity_mps
         alt = slot_altitudes_m(traj.points_m, ground_m)
         p0, g, c = _local_model(model, u0, alt, slot_wind_mps(wind, traj.points_m))
+        # a small floor on the prox weight keeps every subproblem strictly convex
+        lam_floor = 1e-3 * float(np.mean(c[c > 0])) if np.any(c > 0) else 1e-3
+        lam = max(lam, lam_floor)
         while it < max_iter:
             it += 1
             w = dt[:, None] * (c + lam)
@@ -123,21 +128,26 @@ def sca_solve(problem: CorridorQCP, model, start: Trajectory, *, altitude_amsl_m
             data = assemble(problem, weights=w, linear=lin, const=const)
             sol = clarabel.DefaultSolver(data.P, data.q, data.A, data.b, data.cones,
                                          clarabel_settings(1e-8, 200, False)).solve()
-            if "Solved" not in str(sol.status):
-                raise InfeasibleError(f"SCA subproblem {it} is {sol.status}")
-            cand = trajectory_from_x(problem, np.asarray(sol.x), float(sol.obj_val) + const, {})
-            E_new = true_energy_j(model, cand, ground_m, wind)
+            status = str(sol.status)
+            if "PrimalInfeasible" in status and "Almost" not in status:
+                # cannot happen in exact arithmetic: the current iterate is feasible
+                raise InfeasibleError(f"SCA subproblem {it} is {status}")
+            if "Solved" in status:
+                cand = trajectory_from_x(problem, np.asarray(sol.x), float(sol.obj_val) + const, {})
+                E_new = true_energy_j(model, cand, ground_m, wind)
+            else:               # numerical trouble: treat as a rejected step (larger prox weight)
+                E_new = np.inf
             if E_new <= E:
                 dec = (E - E_new) / E
                 traj, E = cand, E_new
                 hist.append(E)
                 acc += 1
-                lam *= 0.5
+                lam = max(lam * lam_shrink, lam_floor)
                 log.info("SCA step %d (subproblem %d): physical energy %.2f J (-%.2e)", acc, it, E, dec)
                 if dec < tol:
                     converged = True
                 break
-            lam = max(2.0 * lam, 1e-2 * float(np.mean(c[c > 0])) if np.any(c > 0) else 1.0)
+            lam = max(lam_grow * lam, lam_start * float(np.mean(c[c > 0])) if np.any(c > 0) else 1.0)
         if converged:
             break
     stats = dict(start.stats)
