@@ -30,6 +30,7 @@ MAV_AUTOPILOT_INVALID = 8
 MAV_COMP_ID_MISSIONPLANNER = 190
 GCS_SYSTEM_ID = 255
 
+_BAD = object()   # marker: a packet pymavlink refused
 _NET_PREFIXES = ("udpin:", "udpout:", "udp:", "udpbcast:", "tcp:", "tcpin:")
 
 
@@ -176,6 +177,12 @@ class Link:
                     data = port.recv()
                 except OSError as err:
                     raise LinkError(f"{self.url}: {err}") from err
+                msg = self._decode_whole(data)
+                if msg is not None:
+                    if msg is _BAD:
+                        self.bad_data_count += 1
+                        continue
+                    return msg
             else:
                 data = b""
             msg = mav.parse_char(data)
@@ -187,6 +194,29 @@ class Link:
                 self.bad_data_count += 1
                 continue
             return msg
+
+    def _decode_whole(self, data):
+        """A datagram holding exactly one MAVLink packet is decoded directly (CRC and signature
+        checked by pymavlink's decode), skipping the stream parser's buffering; anything else
+        (several packets, a fragment, noise) returns None for the stream parser. _BAD when
+        decode rejects it (bad CRC, bad or missing signature)."""
+        n = len(data)
+        if n < 8:
+            return None
+        magic, plen = data[0], data[1]
+        if magic == 0xFD:
+            if n != 12 + plen + (13 if data[2] & 0x01 else 0):
+                return None
+        elif magic == 0xFE:
+            if n != 8 + plen:
+                return None
+        else:
+            return None
+        try:
+            return self.mav.decode(bytearray(data))
+        except Exception as err:   # pymavlink raises MAVError (and struct.error on a bad length)
+            log.debug("dropped packet: %s", err)
+            return _BAD
 
     def _read(self):
         """One parse step. UDP: one datagram is one MAVLink packet, so read it and parse it
