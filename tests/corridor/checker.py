@@ -61,6 +61,10 @@ def check_route(scenario, route, *, energy_rel_tol: float = 1e-3) -> dict:
             if lo[2] < b.height_m + o.clearance_v_m - 1e-6:
                 d = rect.distance(b.footprint)
                 assert d >= o.clearance_h_m - 1e-6, f"block {i} is {d:.2f} m from building {b.id}"
+        for z in scenario.no_fly:
+            if lo[2] < z.ceiling_m + o.clearance_v_m - 1e-6 and hi[2] > z.floor_m - o.clearance_v_m + 1e-6:
+                d = rect.distance(z.polygon)
+                assert d >= o.clearance_h_m - 1e-6, f"block {i} is {d:.2f} m from no-fly zone {z.id}"
     # consecutive blocks overlap
     for i in range(M - 1):
         lo = np.maximum(boxes[i][0], boxes[i + 1][0])

@@ -46,3 +46,16 @@ def test_random_city(rects, end_z, T):
         r = cor.plan(sc, slots=20, search=False, resolution_m=10.0,
                      mission_time_s=float(m.group(1)) + 0.1)
     check_route(sc, r)
+
+
+def test_no_fly_zone_forces_a_detour():
+    from groundplanner.scenario.model import NoFlyZone
+
+    sc = make([], 30.0, 120.0)
+    nfz = NoFlyZone("N1", sbox(300, -300, 400, 250), 0.0, 500.0)     # up through the ceiling
+    sc2 = Scenario(sc.name, sc.frame, sc.buildings, sc.order, sc.flight_area, no_fly=(nfz,))
+    r = cor.plan(sc2, slots=20, search=False, resolution_m=10.0)
+    check_route(sc2, r)
+    P = r.points_m
+    across = (P[:, 0] > 295) & (P[:, 0] < 405)
+    assert across.any() and P[across, 1].min() >= 250 + 5.0 - 1e-4     # round its north end
