@@ -326,6 +326,8 @@ class Simulator:
         self.reached_log: list[tuple[float, int, float]] = []
         #: (t_s, seq, energy_j) when a nav item's position was reached, before any hold there
         self.arrived_log: list[tuple[float, int, float]] = []
+        #: (t_s, x_m, y_m, z_m, seq): path vertices flown between samples (see _log_path)
+        self.path_log: list[tuple[float, float, float, float, int]] = []
         self._set_home(mission)
         self.mission = mission
         self._targets = self._resolve(mission)
@@ -875,8 +877,34 @@ class Simulator:
                                f"{self._v_h_cmd:.1f} m/s (airspeed at the vehicle's maximum "
                                f"{self.vehicle.max_speed_mps:g} m/s)")
 
+    def _log_path(self, ph: _Phase, s_old: float, s_new: float, dt: float) -> None:
+        """Record the path's own vertices flown inside this step (piece ends, and points on arcs
+        no more than 1 cm from the arc), with their times, in ``path_log``: with the samples they
+        make a track whose straight pieces are the flown path, whatever dt."""
+        if s_new - s_old <= 1e-9:
+            return
+        marks = []
+        for s0, p in zip(ph.starts, ph.pieces):
+            s1 = s0 + p.length
+            if s_old < s1 < s_new:
+                marks.append(s1)
+            if isinstance(p, _Arc) and s1 > s_old and s0 < s_new:
+                step = p.r * min(math.radians(5.0), 2.0 * math.acos(max(-1.0, 1.0 - 0.01 / p.r)))
+                j0 = int(math.floor(max(0.0, s_old - s0) / step)) + 1
+                sj = s0 + j0 * step
+                while sj < min(s1, s_new):
+                    if sj > s_old:
+                        marks.append(sj)
+                    sj += step
+        for sm in sorted(marks):
+            piece, s_in = ph.piece_at(sm)
+            q = piece.point(s_in)
+            self.path_log.append((self._clock + dt * (sm - s_old) / (s_new - s_old),
+                                  float(q[0]), float(q[1]), float(q[2]), self.current_seq))
+
     def _move_along(self, ph: _Phase, s_new: float, dt: float, v_new: float) -> None:
         old = self._pos.copy()
+        self._log_path(ph, ph.s, s_new, dt)
         s_mid = 0.5 * (ph.s + s_new)
         ph.s = s_new
         piece, s_in = ph.piece_at(min(s_new, ph.length))

@@ -67,6 +67,11 @@ class Playback:
     arrived: tuple[tuple[float, int, float], ...] = ()  # (t_s, seq, energy_j): nav item position reached
     notes: tuple[Note, ...] = ()
     stop_reason: str = ""
+    #: the flown path itself: samples merged with the path's vertices between them (piece ends,
+    #: arc points within 1 cm), sorted by time; (M,), (M, 3), (M,) item being flown
+    track_t_s: np.ndarray | None = None
+    track_m: np.ndarray | None = None
+    track_seq: np.ndarray | None = None
     meta: dict = field(default_factory=dict, compare=False)
 
     @property
@@ -177,11 +182,22 @@ def fly(mission: Mission, scenario: Scenario, *, dt_s: float = 0.1, battery: Bat
 
     n = len(rows)
     pos = np.array([r.pos_m for r in rows])
+    t_arr = np.array([r.t_s for r in rows])
+    seq_arr = np.array(step_seq, dtype=int)
+    if sim.path_log:
+        extra = np.array(sim.path_log)
+        tt = np.concatenate([t_arr, extra[:, 0]])
+        pp = np.concatenate([pos, extra[:, 1:4]])
+        ss = np.concatenate([seq_arr, extra[:, 4].astype(int)])
+        order = np.argsort(tt, kind="stable")
+        track = (tt[order], pp[order], ss[order])
+    else:
+        track = (t_arr, pos, seq_arr)
     lat, lon = scenario.frame.to_wgs84(pos[:, 0], pos[:, 1])
     last = rows[-1]
     return Playback(
         mission=mission, battery=sim.battery, dt_s=sim.dt_s,
-        t_s=np.array([r.t_s for r in rows]),
+        t_s=t_arr,
         pos_m=pos,
         lat_deg=np.atleast_1d(np.asarray(lat, dtype=float)),
         lon_deg=np.atleast_1d(np.asarray(lon, dtype=float)),
@@ -192,7 +208,7 @@ def fly(mission: Mission, scenario: Scenario, *, dt_s: float = 0.1, battery: Bat
         energy_j=np.array([r.energy_j for r in rows]),
         soc=np.array([r.soc for r in rows]),
         current_seq=np.array([r.current_seq for r in rows], dtype=int),
-        step_seq=np.array(step_seq, dtype=int),
+        step_seq=seq_arr,
         payload_kg=np.array([r.payload_kg for r in rows]),
         mode=np.array([r.mode for r in rows]),
         completed=t_done is not None and not any(nt.kind == "stuck" for nt in sim.notes),
@@ -203,5 +219,6 @@ def fly(mission: Mission, scenario: Scenario, *, dt_s: float = 0.1, battery: Bat
         arrived=tuple(sim.arrived_log),
         notes=tuple(sim.notes),
         stop_reason=stop_reason,
+        track_t_s=track[0], track_m=track[1], track_seq=track[2],
         meta={"samples": n, "home_alt_offset_m": float(sim.home_alt_offset_m)},
     )

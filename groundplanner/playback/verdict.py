@@ -171,9 +171,24 @@ def leg_table(pb: Playback) -> list[dict]:
     return rows
 
 
-def _events(mask_idx: np.ndarray, kind: str, pb: Playback, *, building_id: str | None = None,
+@dataclass(frozen=True)
+class _Track:
+    """The flown path as a polyline: times (M,), points (M, 3), item being flown (M,)."""
+
+    t_s: np.ndarray
+    pos_m: np.ndarray
+    seq: np.ndarray
+
+    @classmethod
+    def of(cls, pb: Playback) -> "_Track":
+        if pb.track_t_s is not None:
+            return cls(pb.track_t_s, pb.track_m, pb.track_seq)
+        return cls(pb.t_s, pb.pos_m, pb.step_seq)
+
+
+def _events(mask_idx: np.ndarray, kind: str, pb: Playback, tr: _Track, *, building_id: str | None = None,
             worst: np.ndarray | None = None) -> list[dict]:
-    """Group sample indices (sorted) into runs of consecutive samples -> event dicts."""
+    """Group track point indices (sorted) into runs of consecutive points -> event dicts."""
     out = []
     if len(mask_idx) == 0:
         return out
@@ -189,13 +204,13 @@ def _events(mask_idx: np.ndarray, kind: str, pb: Playback, *, building_id: str |
             wv = float(np.max(w))
         else:
             k, wv = int(idx[0]), 0.0
-        seq = int(pb.step_seq[k])
+        seq = int(tr.seq[k])
         out.append({
             "kind": kind, "building_id": building_id,
-            "t_start_s": float(pb.t_s[idx[0]]), "t_end_s": float(pb.t_s[idx[-1]]),
-            "t_s": float(pb.t_s[k]), "seq": seq,
+            "t_start_s": float(tr.t_s[idx[0]]), "t_end_s": float(tr.t_s[idx[-1]]),
+            "t_s": float(tr.t_s[k]), "seq": seq,
             "command": command_name(items[seq].command) if 0 <= seq < len(items) else "-",
-            "x_m": float(pb.pos_m[k, 0]), "y_m": float(pb.pos_m[k, 1]), "z_m": float(pb.pos_m[k, 2]),
+            "x_m": float(tr.pos_m[k, 0]), "y_m": float(tr.pos_m[k, 1]), "z_m": float(tr.pos_m[k, 2]),
             "worst_m": wv,
         })
     return out
@@ -206,8 +221,9 @@ def clearance_violations(pb: Playback, scenario: Scenario, *, tol_m: float = DEF
 
     ``worst_m`` is how far inside the forbidden volume the worst sample of the event is (m)."""
     order = scenario.order
-    xy = pb.pos_m[:, :2]
-    z = pb.pos_m[:, 2]
+    tr = _Track.of(pb)
+    xy = tr.pos_m[:, :2]
+    z = tr.pos_m[:, 2]
     pts = shapely.points(xy)
     out: list[dict] = []
     ch, cv = float(order.clearance_h_m), float(order.clearance_v_m)
@@ -258,23 +274,23 @@ def clearance_violations(pb: Playback, scenario: Scenario, *, tol_m: float = DEF
                     dv = hb[mm] + (0.0 if kind == "inside building" else cv) - zs[mm]
                     worst = np.minimum(dh, dv)[order_idx]
                     idx, first = np.unique(idx, return_index=True)
-                    out += _events(idx, kind, pb, building_id=bid, worst=worst[first])
+                    out += _events(idx, kind, pb, tr, building_id=bid, worst=worst[first])
     ceil = float(order.ceiling_m)
     above = np.nonzero(z > ceil + tol_m)[0]
-    out += _events(above, "ceiling", pb, worst=z[above] - ceil)
+    out += _events(above, "ceiling", pb, tr, worst=z[above] - ceil)
     below = np.nonzero(z < -tol_m)[0]
-    out += _events(below, "below ground", pb, worst=-z[below])
+    out += _events(below, "below ground", pb, tr, worst=-z[below])
     if len(z) >= 2:
         segs = shapely.linestrings(np.stack([xy[:-1], xy[1:]], axis=1))
         zlo, zhi = np.minimum(z[:-1], z[1:]), np.maximum(z[:-1], z[1:])
         for nf in scenario.no_fly:
             hit = shapely.intersects(segs, shapely.buffer(nf.polygon, -tol_m)) & (zhi >= nf.floor_m) & (zlo <= nf.ceiling_m)
-            out += _events(np.nonzero(hit)[0] + 1, "no-fly zone", pb, building_id=nf.id)
+            out += _events(np.nonzero(hit)[0] + 1, "no-fly zone", pb, tr, building_id=nf.id)
         if scenario.flight_area is not None and not scenario.flight_area.is_empty:
             area = shapely.buffer(scenario.flight_area, tol_m)
             idx = np.nonzero(~shapely.covers(area, segs))[0] + 1
             dist = shapely.distance(scenario.flight_area, pts[idx])
-            out += _events(idx, "outside flight area", pb, worst=np.maximum(dist, tol_m))
+            out += _events(idx, "outside flight area", pb, tr, worst=np.maximum(dist, tol_m))
     out.sort(key=lambda e: (e["t_start_s"], e["kind"]))
     return out
 

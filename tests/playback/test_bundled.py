@@ -115,3 +115,14 @@ def test_check_reads_report_waypoints_and_plan_alike(tmp_path):
     # cut the battery through the CLI: NO-GO, exit 1
     r = runner.invoke(main, ["check", str(tmp_path / "report.json"), "--battery-wh", "5"])
     assert r.exit_code == 1 and "exceeds the budget" in r.output
+
+
+def test_verdict_does_not_depend_on_the_time_step():
+    """li2022-urban flies tangent to its buildings (clearance 0): with 1 s steps the chords between
+    samples would cut into them; the track keeps the path's own vertices, so the verdict stays GO,
+    and energy and time stay within 1 % of the 0.1 s playback."""
+    res = planned("li2022-urban", False)
+    coarse = check(res.mission, res.scenario, dt_s=1.0)
+    assert coarse.verdict == "GO", coarse.reasons
+    assert coarse.energy_j == pytest.approx(res.check.energy_j, rel=0.01)
+    assert coarse.duration_s == pytest.approx(res.check.duration_s, rel=0.01)

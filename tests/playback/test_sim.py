@@ -297,3 +297,20 @@ def test_collinear_waypoints_are_passed_at_speed(sc):
     one = fly(mission([item(M.MAV_CMD_NAV_TAKEOFF, z=20), speed(10), item(M.MAV_CMD_NAV_WAYPOINT, 0.0, 400.0, 20),
                        item(M.MAV_CMD_NAV_LAND)]), sc)
     assert pb.duration_s == pytest.approx(one.duration_s, abs=0.05)
+
+
+def test_track_keeps_the_fillet_whatever_the_step(sc):
+    """With 1 s steps the samples skip the fillet; the track (samples + path vertices) still
+    passes R (sqrt 2 - 1) from the corner, and its points lie on the flown path."""
+    ms = mission([item(M.MAV_CMD_NAV_TAKEOFF, z=20), speed(10),
+                  item(M.MAV_CMD_NAV_WAYPOINT, 200, 0, 20, param2=10.0),
+                  item(M.MAV_CMD_NAV_WAYPOINT, 200, 200, 20), item(M.MAV_CMD_NAV_LAND, 200, 200, 0)])
+    pb = fly(ms, sc, dt_s=1.0)
+    d = np.hypot(pb.track_m[:, 0] - 200, pb.track_m[:, 1])
+    assert d.min() == pytest.approx(10 * (math.sqrt(2) - 1), abs=0.02)
+    assert np.all(np.diff(pb.track_t_s) >= 0) and len(pb.track_t_s) > len(pb.t_s)
+    # every track point is on the legs or on the fillet of centre (190, 10), radius 10
+    x, y = pb.track_m[:, 0], pb.track_m[:, 1]
+    on_leg = (np.abs(y) < 0.02) & (x <= 190.02) | (np.abs(x - 200) < 0.02) & (y >= 9.98)
+    on_arc = np.abs(np.hypot(x - 190, y - 10) - 10) < 0.02
+    assert np.all(on_leg | on_arc)
