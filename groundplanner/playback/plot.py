@@ -73,10 +73,11 @@ def plot_playback(pb: Playback, scenario: Scenario, path: str | os.PathLike, che
     for nf in scenario.no_fly:
         for ring in _rings(nf.polygon):
             ax.fill(ring[:, 0], ring[:, 1], color="tab:red", alpha=0.15)
-    xy = pb.pos_m[:, :2]
+    track = pb.track_m if pb.track_m is not None else pb.pos_m   # the path itself, not chords
+    xy = track[:, :2]
     seg = np.stack([xy[:-1], xy[1:]], axis=1)
     lc = LineCollection(seg, cmap="viridis", linewidth=2.0)
-    lc.set_array(pb.pos_m[1:, 2])
+    lc.set_array(track[1:, 2])
     ax.add_collection(lc)
     fig.colorbar(lc, ax=ax, shrink=0.6, label="height above ground (m)", location=cbar_loc)
     o = scenario.order
