@@ -314,3 +314,24 @@ def test_track_keeps_the_fillet_whatever_the_step(sc):
     on_leg = (np.abs(y) < 0.02) & (x <= 190.02) | (np.abs(x - 200) < 0.02) & (y >= 9.98)
     on_arc = np.abs(np.hypot(x - 190, y - 10) - 10) < 0.02
     assert np.all(on_leg | on_arc)
+
+
+def test_wing_borne_vtol_corners_above_transition_speed():
+    """The same 60 degree corner (R = 2 m, fillet radius 3.5 m): a VTOL after the transition to
+    fixed wing keeps at least its transition speed (10 m/s), in multicopter state it slows to
+    sqrt(a r) as a multirotor does."""
+    def corner_speed(fw: bool):
+        sc = scenario("li2022-evtol")
+        trans = [item(M.MAV_CMD_DO_VTOL_TRANSITION, param1=4)] if fw else []
+        ms = mission([item(M.MAV_CMD_NAV_VTOL_TAKEOFF, z=30)] + trans + [speed(15),
+                      item(M.MAV_CMD_NAV_WAYPOINT, 300, 0, 30, param2=2.0),
+                      item(M.MAV_CMD_NAV_WAYPOINT, 300 + 300 * 0.5, 300 * math.sqrt(3) / 2, 30),
+                      item(M.MAV_CMD_NAV_VTOL_LAND)])
+        pb = fly(ms, sc, dt_s=0.05)
+        d = np.hypot(pb.pos_m[:, 0] - 300, pb.pos_m[:, 1])
+        return float(pb.ground_speed_mps[d < 2.5].min()), sc.vehicle
+    v_fw, veh = corner_speed(True)
+    v_mc, _ = corner_speed(False)
+    r = 2.0 / math.tan(math.radians(30))
+    assert v_fw >= veh.transition_speed_mps - 1e-6
+    assert v_mc == pytest.approx(math.sqrt(veh.max_accel_mps2 * r), rel=0.02)
