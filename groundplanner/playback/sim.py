@@ -779,6 +779,9 @@ class Simulator:
                 # last DO_CHANGE_SPEED, which may have been a slow approach
                 self._v_h_cmd = self._cruise_default
             self._task = self._build_task(self.current_seq, self._pos.copy(), arc)
+            if it.command == CMD_LOITER_TURNS:
+                self._note("unsupported", "NAV_LOITER_TURNS: the point mass hovers for the time of "
+                                          "the circles instead of flying them")
             self._phase_k = 0
             self._start_phase()
         task = self._task
