@@ -61,6 +61,8 @@ def check_route(scenario, route, *, energy_rel_tol: float = 1e-3) -> dict:
             if lo[2] < b.height_m + o.clearance_v_m - 1e-6:
                 d = rect.distance(b.footprint)
                 assert d >= o.clearance_h_m - 1e-6, f"block {i} is {d:.2f} m from building {b.id}"
+                assert not (rect.intersects(b.footprint) and not rect.touches(b.footprint)), \
+                    f"block {i} overlaps building {b.id}"
         for z in scenario.no_fly:
             if lo[2] < z.ceiling_m + o.clearance_v_m - 1e-6 and hi[2] > z.floor_m - o.clearance_v_m + 1e-6:
                 d = rect.distance(z.polygon)

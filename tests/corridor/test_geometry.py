@@ -105,3 +105,13 @@ def test_expand_box_stops_at_the_clearance():
     bx = expand_box(air, np.array([50.0, 20, 10]), np.array([55.0, 25, 15]), 5.0)
     assert bx.hi[0] <= 100 - 3 + 1e-6 and bx.hi[0] >= 100 - 3 - 5.0 / 8
     assert air.box_free(bx.lo, bx.hi)
+
+
+def test_zero_clearance_blocks_interiors_but_not_touching():
+    air = city([(100, 0, 50, 50, 30)], ch=0.0, cv=0.0)
+    assert not air.box_free([90, 10, 0], [110, 20, 10])          # overlaps the interior
+    assert air.box_free([90, 10, 0], [100, 20, 10])              # touches the wall
+    assert air.box_free([90, 10, 30], [130, 20, 40])             # on the roof (cv = 0)
+    grid = build_grid(air, 5.0)
+    assert grid.occupied[grid.cell_of((120, 20, 10))]
+    assert not grid.occupied[grid.cell_of((97, 20, 10))]

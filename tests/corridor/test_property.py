@@ -59,3 +59,15 @@ def test_no_fly_zone_forces_a_detour():
     P = r.points_m
     across = (P[:, 0] > 295) & (P[:, 0] < 405)
     assert across.any() and P[across, 1].min() >= 250 + 5.0 - 1e-4     # round its north end
+
+
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(rect, min_size=1, max_size=5))
+def test_random_city_zero_clearance(rects):
+    """The paper's Li & Liu setting (clearance 0): blocks may touch buildings, never enter them."""
+    sc = make(rects, 30.0, 200.0).with_order(clearance_h_m=0.0, clearance_v_m=0.0)
+    try:
+        r = cor.plan(sc, slots=20, search=False, resolution_m=10.0)
+    except InfeasibleError:
+        return
+    check_route(sc, r)

@@ -126,6 +126,8 @@ def build_corridor(airspace: Airspace, grid: VoxelGrid, cells: list, start_m, en
     def box_at(i: int) -> Box:
         if i not in cache:
             lo, hi = grid.cell_box(cells[i])
+            if i in (0, len(cells) - 1) and not airspace.box_free(lo, hi):
+                lo = hi = path_m[i]          # a pad in a partly closed cell: grow from the point
             cache[i] = expand_box(airspace, lo, hi, r)
         return cache[i]
 

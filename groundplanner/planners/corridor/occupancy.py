@@ -73,8 +73,11 @@ class Airspace:
                     hi[2] > self._floor[cand] - self.clearance_v_m + GAP_TOL_M)
                 cand = cand[zc]
                 if len(cand):
-                    d = shapely.distance(rect, self._geoms[cand])
-                    hit = cand[d < self.clearance_h_m - GAP_TOL_M]
+                    g = self._geoms[cand]
+                    d = shapely.distance(rect, g)
+                    # closer than the clearance, or (clearance 0) overlapping the interior
+                    inside = (d <= GAP_TOL_M) & shapely.intersects(rect, g) & ~shapely.touches(rect, g)
+                    hit = cand[(d < self.clearance_h_m - GAP_TOL_M) | inside]
                     out += [self.obstacles[i].id for i in hit]
         return out
 
@@ -157,9 +160,11 @@ def build_grid(airspace: Airspace, resolution_m: float) -> VoxelGrid:
         raise InputError(f"resolution_m must be > 0, got {resolution_m}")
     r = float(resolution_m)
     xmin, ymin, xmax, ymax = airspace.bounds_xy
-    nx = max(1, int(np.floor((xmax - xmin) / r)))
-    ny = max(1, int(np.floor((ymax - ymin) / r)))
-    nz = max(1, int(np.floor(airspace.ceiling_m / r)))
+    # cells cover the whole domain (the last ones may stick out: they are marked by the flight
+    # area and ceiling tests like any other)
+    nx = max(1, int(np.ceil((xmax - xmin) / r - 1e-9)))
+    ny = max(1, int(np.ceil((ymax - ymin) / r - 1e-9)))
+    nz = max(1, int(np.ceil(airspace.ceiling_m / r - 1e-9)))
     if nx * ny * nz > 20_000_000:
         raise InputError(f"voxel grid of {nx}x{ny}x{nz} cells is too large; raise resolution_m")
     origin = np.array([xmin, ymin, 0.0])
@@ -173,6 +178,11 @@ def build_grid(airspace: Airspace, resolution_m: float) -> VoxelGrid:
         cells = shapely.box(X.ravel(), Y.ravel(), X.ravel() + r, Y.ravel() + r)
         inside = shapely.covers(airspace._area_tol, cells).reshape(nx, ny)
         occ[~inside] = True
+    occ[:, :, z0 + r > airspace.ceiling_m + tol] = True
+    if xmin + nx * r > xmax + tol or ymin + ny * r > ymax + tol:
+        # cells beyond the search domain: outside the region the blocks may grow into
+        occ[np.nonzero(x0 + r > xmax + tol)[0], :, :] = True
+        occ[:, np.nonzero(y0 + r > ymax + tol)[0], :] = True
     ch, cv = airspace.clearance_h_m, airspace.clearance_v_m
     for ob in airspace.obstacles:
         bx0, by0, bx1, by1 = ob.footprint.bounds
@@ -184,10 +194,24 @@ def build_grid(airspace: Airspace, resolution_m: float) -> VoxelGrid:
             continue
         X, Y = np.meshgrid(x0[i0:i1], y0[j0:j1], indexing="ij")
         cells = shapely.box(X.ravel(), Y.ravel(), X.ravel() + r, Y.ravel() + r)
-        near = (shapely.distance(cells, ob.footprint) < ch - tol).reshape(X.shape)
+        d = shapely.distance(cells, ob.footprint)
+        near = d < ch - tol
+        cand = d <= tol
+        if cand.any():   # clearance 0: a cell overlapping the footprint's interior is closed too
+            near[cand] |= ~shapely.touches(cells[cand], ob.footprint)
+        near = near.reshape(X.shape)
         zmask = (z0 < ob.top_m + cv - tol) & (z0 + r > ob.floor_m - cv + tol)
         occ[i0:i1, j0:j1, :] |= near[:, :, None] & zmask[None, None, :]
     return VoxelGrid(origin, r, occ)
+
+
+def free_pad_cell(grid: VoxelGrid, p) -> tuple[int, int, int]:
+    """The cell holding pad point p, marked free: a pad on the edge of the domain, the flight
+    area or the ceiling layer sits in a cell that is partly closed; the pad point itself has been
+    checked free (check_pad_free), and its block is grown from the point, not the cell."""
+    c = grid.cell_of(p)
+    grid.occupied[c] = False
+    return c
 
 
 def check_pad_free(airspace: Airspace, p, name: str) -> None:

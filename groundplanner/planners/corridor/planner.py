@@ -16,7 +16,8 @@ from ...errors import InfeasibleError, InputError
 from ..route import Route
 from .astar import astar
 from .blocks import Box, build_corridor
-from .occupancy import Airspace, airspace_from_scenario, build_grid, check_pad_free, default_resolution_m
+from .occupancy import (Airspace, airspace_from_scenario, build_grid, check_pad_free, default_resolution_m,
+                        free_pad_cell)
 from .qcp import (CorridorQCP, PowerFit, Trajectory, energy_j, slot_power_w, solve_cvxpy, solve_direct,
                   solve_screened)
 from . import timing as _timing
@@ -65,7 +66,7 @@ def build_leg_corridor(airspace: Airspace, start_m, end_m, resolution_m: float) 
     check_pad_free(airspace, start_m, "start")
     check_pad_free(airspace, end_m, "end")
     grid = build_grid(airspace, resolution_m)
-    c0, c1 = grid.cell_of(start_m), grid.cell_of(end_m)
+    c0, c1 = free_pad_cell(grid, start_m), free_pad_cell(grid, end_m)
     for name, p, c in (("start", start_m, c0), ("end", end_m, c1)):
         lo, hi = grid.cell_box(c)
         if not (np.all(p >= lo - 1e-9) and np.all(p <= hi + 1e-9)):
