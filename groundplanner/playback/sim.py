@@ -14,7 +14,11 @@ Conventions (see docs/playback.md for the whole flight model):
   speeds, capped at ``vehicle.max_speed_mps``; the air may not be faster than that either, so in
   a strong headwind the ground speed drops to what the maximum airspeed allows.
 * Power is priced at AIRSPEED: air velocity = ground velocity - wind (``Wind.vector_mps``), and
-  battery power = ``vehicle.energy(payload_kg).power_w(|v_air_h|, v_z, altitude_amsl)``.
+  battery power = ``vehicle.energy(payload_kg).power_w(|v_air_h|, v_z, altitude_amsl)`` - the
+  vehicle's model of groundplanner.energy: Li & Liu 2022 eqs. 1-2 with the ISA density of eqs. 3-4
+  for li2022-evtol, Wu et al. 2025 eqs. 11 and 24 (corrected, see docs/energy.md) or the Table 2
+  fits combined by eq. 33 for the wu2025 presets; the energy is its integral over the flight
+  (the time-domain form of eqs. 5-8 of Li & Liu and of the objective of Wu et al.).
 * The flown path of a chain of pass-through waypoints is the polyline with each corner cut by a
   circular fillet tangent to both legs at distance T = min(R, |leg_in|/2, |leg_out|/2) from the
   corner, R = the item's param2 or ``vehicle.acceptance_radius_m``; the item counts as reached at
