@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 import shapely
-from shapely.geometry import Point, box
+from shapely.geometry import box
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 

@@ -6,7 +6,6 @@ import dataclasses
 
 import numpy as np
 import pytest
-import shapely
 from shapely.geometry import LineString, Point, box
 
 from groundplanner.energy import cruise_energy_j, vertical_energy_j
@@ -133,16 +132,20 @@ def test_return_leg_and_winch_delivery():
     assert r.time_s[k + 1] - r.time_s[k] == pytest.approx(20.0 + (50.0 - 8.0) / 5.0)
     row = r.table[0]
     full = sc.vehicle.energy(1.0)
-    empty = sc.vehicle.energy(0.0)
     hover = float(full.power_w(0.0, 0.0, 18.0)) * 20.0
     assert row["delivery_energy_j"] == pytest.approx(hover, rel=1e-12)
     assert row["landing_energy_j"] == pytest.approx(vertical_energy_j(full, 60.0, 18.0, 5.0), rel=1e-12)
     assert row["return_energy_j"] > 0
-    # payload 0 on the way back: the return leg costs less than the outbound one
+    # payload 0 on the way back, priced with the empty vehicle's model
+    empty = sc.vehicle.energy(0.0)
+    poly = np.asarray(r.extras["zones"][0]["path_xy"])[::-1]
+    seg = np.hypot(*np.diff(poly, axis=0).T)
+    back = (vertical_energy_j(empty, 18.0, 60.0, 5.0) + vertical_energy_j(empty, 60.0, 10.0, 5.0)
+            + sum(cruise_energy_j(empty, float(L), 15.0, 60.0) for L in seg))
+    assert row["return_energy_j"] == pytest.approx(back, rel=1e-9)
     assert row["return_energy_j"] < row["outbound_energy_j"]
     assert r.energy_j == pytest.approx(row["outbound_energy_j"] + hover + row["return_energy_j"], rel=1e-12)
     assert np.allclose(r.points_m[-1], (*START, 0.0))
-    _ = empty
 
 
 def test_wind_prices_each_segment_by_direction():
