@@ -106,6 +106,7 @@ def run_batch(orders: OrderSet, out_dir: str | Path, options: BatchOptions | Non
     n_resumed = sum(bool(r.get("resumed")) for r in rows.values())
     total = len(orders.jobs)
     planned = 0
+    worker_cpu_s = 0.0
 
     def report() -> None:
         if progress is not None:
@@ -136,6 +137,7 @@ def run_batch(orders: OrderSet, out_dir: str | Path, options: BatchOptions | Non
                         row = {**row, "status": STATUS_ERROR, "reason": f"cannot write {out / oc.id}: {err}"}
                     rows[index_of[oc.id]] = row
                     planned += 1
+                    worker_cpu_s += oc.cpu_s
                 report()
     except KeyboardInterrupt:
         interrupted = True
@@ -150,6 +152,7 @@ def run_batch(orders: OrderSet, out_dir: str | Path, options: BatchOptions | Non
     info = {
         "engine": engine, "workers": n_workers, "chunks": len(chunks),
         "wall_s": wall, "orders_per_s": planned / wall if wall > 0 and planned else 0.0,
+        "worker_cpu_s": worker_cpu_s,
         "counts": counts, "interrupted": interrupted,
         "exit_code": 130 if interrupted else exit_code_of(ordered),
     }

@@ -75,6 +75,7 @@ class Outcome:
     id: str
     row: dict[str, Any]
     files: dict[str, bytes] | None = None
+    cpu_s: float = 0.0  # CPU time of the worker process on this order (load-independent cost)
 
 
 def job_fingerprint(job: OrderJob, scene: Scene, options: BatchOptions) -> str:
@@ -159,7 +160,7 @@ def run_order(job: OrderJob, scenes: Sequence[Scene], options: BatchOptions) -> 
     from ..pipeline import plan_scenario, write_outputs
     from ..scenario.order import validate_scenario
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     if job.error is not None or job.order is None:
         return Outcome(job.id, empty_row(job, STATUS_BAD, f"bad input: {job.error}"))
     tmp = None
@@ -175,7 +176,7 @@ def run_order(job: OrderJob, scenes: Sequence[Scene], options: BatchOptions) -> 
         write_outputs(res, tmp)
         files = {p.name: p.read_bytes() for p in sorted(tmp.iterdir()) if p.is_file() and not p.name.startswith(".")}
         row = result_row(job, res, time.perf_counter() - t0)
-        return Outcome(job.id, row, files)
+        return Outcome(job.id, row, files, time.process_time() - c0)
     except InputError as err:
         row = empty_row(job, STATUS_BAD, f"bad input: {err}")
     except InfeasibleError as err:
@@ -189,7 +190,7 @@ def run_order(job: OrderJob, scenes: Sequence[Scene], options: BatchOptions) -> 
         if tmp is not None:
             shutil.rmtree(tmp, ignore_errors=True)
     row["wall_s"] = time.perf_counter() - t0
-    return Outcome(job.id, row)
+    return Outcome(job.id, row, None, time.process_time() - c0)
 
 
 def run_chunk(scenes: Sequence[Scene], jobs: Sequence[OrderJob], options: BatchOptions) -> list[Outcome]:
