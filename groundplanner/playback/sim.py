@@ -849,7 +849,10 @@ class Simulator:
         z = float(self._pos[2])
         allowed = self._allowed_speed(ph, ph.s, piece, s_in, z, v0, dt)
         self._check_wind_limit(piece.tangent(s_in), z)
-        v1 = max(0.0, min(v0 + a * dt, allowed))
+        # speed changes by at most a_max: a lower commanded speed (DO_CHANGE_SPEED) is reached by
+        # decelerating, as an autopilot slews its target; planned stops and corners are braked
+        # for in time by the lookahead, so this floor never delays them
+        v1 = max(0.0, min(v0 + a * dt, max(allowed, v0 - a * dt)))
         ds = 0.5 * (v0 + v1) * dt
         remaining = ph.length - ph.s
         if ds <= 1e-12 and remaining > 1e-6:

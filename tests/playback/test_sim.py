@@ -335,3 +335,18 @@ def test_wing_borne_vtol_corners_above_transition_speed():
     r = 2.0 / math.tan(math.radians(30))
     assert v_fw >= veh.transition_speed_mps - 1e-6
     assert v_mc == pytest.approx(math.sqrt(veh.max_accel_mps2 * r), rel=0.02)
+
+
+def test_lower_speed_command_is_reached_by_decelerating(sc):
+    """DO_CHANGE_SPEED from 12 to 4 m/s at a pass-through waypoint: the vehicle slows at a_max
+    (4 s from 12 to 4 m/s at 2 m/s^2), not at once."""
+    ms = mission([item(M.MAV_CMD_NAV_TAKEOFF, z=20), speed(12), item(M.MAV_CMD_NAV_WAYPOINT, 300, 0, 20),
+                  speed(4), item(M.MAV_CMD_NAV_WAYPOINT, 600, 0, 20), item(M.MAV_CMD_NAV_LAND)])
+    pb = fly(ms, sc, dt_s=0.05)
+    acc = np.diff(pb.ground_speed_mps) / np.diff(pb.t_s)
+    leg = (pb.pos_m[1:, 0] > 290) & (pb.pos_m[1:, 0] < 550)      # around the speed change
+    assert acc[leg].min() >= -sc.vehicle.max_accel_mps2 - 1e-6
+    assert acc[leg].min() == pytest.approx(-sc.vehicle.max_accel_mps2, rel=1e-3)
+    after = pb.t_s[(pb.pos_m[:, 0] > 300) & (pb.ground_speed_mps <= 4.0 + 1e-6)][0]
+    t_wp = dict((s, t) for t, s in pb.reached)[2]
+    assert after - t_wp == pytest.approx(4.0, abs=0.1)
