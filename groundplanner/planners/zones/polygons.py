@@ -40,6 +40,7 @@ _LOCAL_MIN = 200      # scenes with more polygons: depth buffer from the polygon
 _LOCAL_R_M = 250.0
 _CELL_MIN_VERTICES = 3000  # larger scenes prune candidate vertices by grid cell per expansion
 _CELLS_PER_SIDE = 64
+_DEPTH_MIN_CANDIDATES = 8  # fewer candidates go straight to the exact check
 TIGHT_EXCESS = 0.005  # first round: paths at most 0.5 % longer than the straight line
 
 
@@ -271,6 +272,7 @@ def _astar(scene: PolygonScene, start: np.ndarray, goal: np.ndarray, *, weight: 
     heap = [(hw[S], S)]
     expansions = checks = 0
     vert_ids = np.arange(nV)
+    VPN = np.hstack([V, scene.prev, scene.next]) if nV else np.zeros((0, 6))
     use_cells = nV > _CELL_MIN_VERTICES
     if use_cells:
         cc, cr, cell_of = scene.cells()
@@ -293,25 +295,26 @@ def _astar(scene: PolygonScene, start: np.ndarray, goal: np.ndarray, *, weight: 
         else:
             ids = vert_ids
         # --- candidates: tangent vertices, plus the goal
-        rel = V[ids] - p
-        pv, nx = scene.prev[ids], scene.next[ids]
-        c_prev = rel[:, 0] * (pv[:, 1] - p[1]) - rel[:, 1] * (pv[:, 0] - p[0])
-        c_next = rel[:, 0] * (nx[:, 1] - p[1]) - rel[:, 1] * (nx[:, 0] - p[0])
+        blk = VPN[ids] - np.tile(p, 3)      # (k, 6): vertex, prev, next relative to p
+        rx, ry = blk[:, 0], blk[:, 1]
+        c_prev = rx * blk[:, 3] - ry * blk[:, 2]
+        c_next = rx * blk[:, 5] - ry * blk[:, 4]
         tangent = c_prev * c_next >= 0.0
+        rel = blk[:, :2]
         if u < nV:
             # free cone at u: never leave u into its own obstacle (between next and prev, CCW)
             bn = scene.next[u] - p
             ap = scene.prev[u] - p
             into = (bn[0] * rel[:, 1] - bn[1] * rel[:, 0] > 0) & (rel[:, 0] * ap[1] - rel[:, 1] * ap[0] > 0)
             tangent &= ~into
+        d = np.append(np.hypot(rx[tangent], ry[tangent]), h[u])
         ids = np.append(ids[tangent], G)
-        d = np.hypot(XY[ids, 0] - p[0], XY[ids, 1] - p[1])
         gn = g[u] + d
         keep = ~closed[ids] & (gn < g[ids] - 1e-9) & (gn + h[ids] <= bound + 1e-9)
         cand, d, gn = ids[keep], d[keep], gn[keep]
         if len(cand) == 0:
             continue
-        if len(cand) > 8:
+        if len(cand) > _DEPTH_MIN_CANDIDATES:
             own = int(scene.owner[u]) if u < nV else -1
             fine, coarse, w = scene.blocked_depth(p, own)
             bear = np.arctan2(XY[cand, 1] - p[1], XY[cand, 0] - p[0])
