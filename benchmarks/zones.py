@@ -161,11 +161,79 @@ def epf_cases(quick: bool):
     return cases
 
 
+def markdown(r: dict) -> str:
+    """docs/bench/zones.md from the figures (python benchmarks/zones.py --markdown)."""
+    m, li = r["machine"], r["li2022_urban"]
+    L = ["# Zones planner benchmark (issue 4)\n",
+         "`python benchmarks/zones.py --json` (one JSON object; `--markdown` writes this page's tables,",
+         "`--quick` for a smoke run). Each comparison is measured side by side in the same run; wall-clock",
+         "seconds, best of 5 (li2022), 3 (city 1,000) or 1 (city 10,000, extremitypathfinder) runs.\n",
+         f"Machine: {m['cpu']}, {m['cores']} cores shared with ~7 other sessions (load average 2-6 during the",
+         f"runs, so times vary by up to ~2x), Python {m['python']}, numpy {m['numpy']}, scipy {m['scipy']},",
+         f"shapely {m['shapely']}, extremitypathfinder 2.1.0, {m['platform']}.\n",
+         "## li2022-urban (20 circles, 6 zones, clearance 0)\n",
+         "| method | all zones through `plan()` (s) | planar search per zone 10 / 20 / 30 / 40 / 50 / 60 m (ms) | target |",
+         "|---|---|---|---|"]
+    for meth in ("exact", "voronoi"):
+        pz = li[meth]["per_zone_search_s"]
+        L.append(f"| {meth} | {li[meth]['total_s']:.3f} | "
+                 + " / ".join(f"{pz[k] * 1e3:.1f}" for k in ("10", "20", "30", "40", "50", "60"))
+                 + " | < 0.2 s all zones |")
+    L += ["\n`plan()` includes per zone the other method's length for the table, the Voronoi safe nodes, the",
+          "energy of every zone and the 3D route.\n",
+          "## Synthetic cities (footprints, `groundplanner.planners.zones.synthetic`, start and goal at opposite corners)\n",
+          "Planar search of one zone (scene build + exact A*); the lowest zone keeps almost every building and is",
+          "the hardest.\n",
+          "| city | clearance (m) | zone (m) | obstacles | time (s) | length (m) | straight line (m) | A* expansions |",
+          "|---|---|---|---|---|---|---|---|"]
+    for key, name in (("city_1000", "1,000"), ("city_1000_clearance_5m", "1,000"), ("city_10000", "10,000"),
+                      ("city_10000_clearance_5m", "10,000")):
+        c = r.get(key)
+        if not c:
+            continue
+        for z in c["zones"]:
+            L.append(f"| {name} ({c['area_m'][0] / 1000:g} x {c['area_m'][1] / 1000:g} km) | {c['clearance_m']:g} | "
+                     f"{z['zone_height_m']:g} | {z['obstacles']} | {z['time_s']:.3f} | {z['length_m']:.2f} | "
+                     f"{c['straight_m']:.2f} | {z['expansions']} |")
+    a = r["city_1000_all_zones"]
+    L.append(f"\nCity 1,000, all {a['zones']} zones through `plan()` (energy, route, safe nodes included): "
+             f"{a['total_s']:.2f} s, worst zone search {a['max_zone_s']:.3f} s.\n")
+    if "city_10000" in r:
+        L += [f"Target \"10,000 buildings < 5 s per zone\": met with clearance 0 (worst zone "
+              f"{r['city_10000']['max_zone_s']:.2f} s); **not met with a 5 m clearance** (worst zone "
+              f"{r['city_10000_clearance_5m']['max_zone_s']:.1f} s): the grown footprints close many streets, the",
+              "optimum is 5.6 % longer than the straight line and A* must expand ~13,500 vertices (about 1-1.6 ms",
+              "each in numpy).\n"]
+    L += ["## Side by side with extremitypathfinder 2.1.0 (same polygon environment, same start and goal)\n",
+          "extremitypathfinder: `store` + `find_shortest_path` (it builds its visibility graph on the first query).",
+          "Ours: `PolygonScene` + `shortest_path_polygons`.\n",
+          "| case | polygons | vertices | extremitypathfinder (s) | ours (s) | speed-up | length epf (m) | length ours (m) |",
+          "|---|---|---|---|---|---|---|---|"]
+    for e in r["vs_extremitypathfinder"]:
+        L.append(f"| {e['case']} | {e['polygons']} | {e['vertices']} | {e['extremitypathfinder_s']:.2f} | "
+                 f"{e['ours_s']:.4f} | {e['speedup']:.0f}x | {e['extremitypathfinder_length_m']:.3f} | "
+                 f"{e['ours_length_m']:.3f} |")
+    ok = all(e["speedup"] >= 10 and e["length_diff_m"] <= 1e-6 for e in r["vs_extremitypathfinder"])
+    L.append("\nTarget \">= 10x faster at equal or shorter length\": "
+             + ("met in every case." if ok else "NOT met in every case (see the table)."))
+    return "\n".join(L) + "\n"
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--quick", action="store_true", help="smaller cases (smoke run)")
+    ap.add_argument("--markdown", metavar="PATH", help="also write the tables of docs/bench/zones.md to PATH")
+    ap.add_argument("--from-json", metavar="PATH", help="do not run: format figures saved by --json")
     args = ap.parse_args(argv)
+    if args.from_json:
+        res = json.loads(Path(args.from_json).read_text())
+        if args.markdown:
+            from groundplanner.atomic import write_text
+
+            write_text(args.markdown, markdown(res))
+        print(markdown(res) if not args.json else json.dumps(res, indent=1))
+        return 0
     res = {"benchmark": "zones", "machine": machine()}
     res["li2022_urban"] = bench_li2022(1 if args.quick else 5)
     res["city_1000"] = bench_city(1000, (4.0, 15.0, 30.0, 50.0), 1 if args.quick else 3)
@@ -175,6 +243,10 @@ def main(argv=None) -> int:
         res["city_10000"] = bench_city(10000, (4.0, 10.0, 15.0, 20.0, 30.0, 50.0), 1)
         res["city_10000_clearance_5m"] = bench_city(10000, (4.0, 15.0, 30.0), 1, clearance_m=5.0)
     res["vs_extremitypathfinder"] = bench_vs_epf(epf_cases(args.quick))
+    if args.markdown:
+        from groundplanner.atomic import write_text
+
+        write_text(args.markdown, markdown(res))
     if args.json:
         print(json.dumps(res, indent=1))
         return 0
