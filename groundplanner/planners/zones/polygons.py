@@ -3,22 +3,24 @@
 The shortest collision-free path among polygonal obstacles is a polyline whose interior vertices
 are convex obstacle vertices where the path is tangent to the obstacle (both polygon neighbours of
 the vertex on the same side of the incoming segment). A* (Euclidean heuristic, consistent) expands
-vertices; the successors of a vertex u are computed only when u is expanded, vectorised over all
-obstacle vertices:
+vertices; the successors of a vertex u are computed only when u is expanded, vectorised:
 
-1. tangent filter at the target v and free-cone filter at u (numpy, O(V));
-2. A* pruning: g(u) + |uv| must improve g(v) and g(u) + |uv| + |v goal| must not exceed the best
-   complete path found so far;
+1. candidate vertices: those that can still lie on a path within the bound (grid cells tested
+   with the 2-Lipschitz ellipse bound on large scenes), tangent at the target, not leaving u into
+   its own obstacle (numpy);
+2. A* pruning: g(u) + |uv| must improve g(v) and g(u) + |uv| + |v goal| must not exceed the bound;
 3. an exact "certainly blocked" prefilter: an angular depth buffer around u. For every obstacle
    polygon P (outside of which u lies) every ray from u whose direction is strictly inside P's
    angular span enters P's interior before it passes P's farthest vertex; so a candidate v whose
    bearing falls in an angular bin wholly inside that span and which is farther than that vertex
-   cannot be seen (bins record the smallest such distance);
+   cannot be seen. The buffer is built from the polygons near u, and from all polygons for the far
+   candidates those leave open (a cost choice: the prefilter never rejects a visible vertex);
 4. the survivors are checked exactly with shapely (STRtree query against the obstacles shrunk by
    1e-7 of the scene size, so grazing a vertex or sliding along an edge is allowed) and against
    the flight area.
 
-No step is cubic: each expansion is O(V + n log n) plus the exact checks of the few survivors.
+Bounds (``shortest_path_polygons``): every path no longer than U lies in the ellipse |p - s| +
+|p - g| <= U, so the search only needs the obstacles that can meet it. No step is cubic.
 Circles enter this engine as circumscribed regular polygons (geometry.circle_polygon).
 """
 
