@@ -166,7 +166,8 @@ def test_too_many_items_is_refused_with_no_space(scenario, sitl):
 
 def test_sitl_command_stops_on_sigterm(tmp_path):
     port = free_udp_port()
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([os.getcwd()] + sys.path))
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([root] + sys.path))
     proc = subprocess.Popen([sys.executable, "-m", "groundplanner", "sitl", "--listen", f"udpin:127.0.0.1:{port}",
                              "--speedup", "10"], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
