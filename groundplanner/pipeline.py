@@ -148,6 +148,34 @@ def route_table(route: Route, sc: Scenario) -> list[dict[str, Any]]:
     ]
 
 
+def compare_with_playback(res: PlanResult) -> dict[str, Any] | None:
+    """Playback against the planner's own prediction over the span the route covers: from take-off
+    to the arrival at the mission item of the route's last vertex (a hold and landing after a
+    hover delivery are mission items the route does not plan)."""
+    route, chk = res.route, res.check
+    if chk is None or route.energy_j <= 0:
+        return None
+    src = (res.mission.meta or {}).get("item_route_vertex") or []
+    last = len(route.roles) - 1
+    rows = [chk.at_item(k) for k, v in enumerate(src) if v == last]
+    rows = [r for r in rows if r is not None]
+    if rows:
+        row = min(rows, key=lambda r: r["t_arrive_s"])
+        pe, pd, span = row["energy_arrive_j"], row["t_arrive_s"], f"to item {row['seq']} ({row['command']})"
+    else:
+        pe, pd, span = chk.energy_j, chk.duration_s, "whole mission"
+    if pe is None:
+        return None
+    return {
+        "span": span,
+        "playback_energy_j": pe, "planner_energy_j": float(route.energy_j),
+        "energy_diff_pct": 100.0 * (pe - route.energy_j) / route.energy_j,
+        "playback_duration_s": pd, "planner_duration_s": route.duration_s,
+        "duration_diff_pct": (100.0 * (pd - route.duration_s) / route.duration_s
+                              if pd is not None and route.duration_s > 0 else None),
+    }
+
+
 def build_report(res: PlanResult) -> dict[str, Any]:
     sc, route = res.scenario, res.route
     rep: dict[str, Any] = {
@@ -169,15 +197,9 @@ def build_report(res: PlanResult) -> dict[str, Any]:
         chk = res.check.to_dict()
         rep["check"] = chk
         rep["verdict"] = res.check.verdict
-        pe, pd = chk.get("energy_j"), chk.get("duration_s")
-        if pe is not None and route.energy_j > 0:
-            rep["playback_vs_planner"] = {
-                "playback_energy_j": pe, "planner_energy_j": float(route.energy_j),
-                "energy_diff_pct": 100.0 * (pe - route.energy_j) / route.energy_j,
-                "playback_duration_s": pd, "planner_duration_s": route.duration_s,
-                "duration_diff_pct": (100.0 * (pd - route.duration_s) / route.duration_s
-                                      if pd is not None and route.duration_s > 0 else None),
-            }
+        cmp_ = compare_with_playback(res)
+        if cmp_ is not None:
+            rep["playback_vs_planner"] = cmp_
     else:
         rep["verdict"] = None
     return _jsonable(rep)
