@@ -1,0 +1,248 @@
+"""A batch of 20 orders through the real pipeline: process pool and a Dask LocalCluster on
+127.0.0.1 give the same summary rows, bad orders are reported, good ones are GO, resume skips
+finished orders, the CLI's exit codes, and Ctrl-C leaves complete folders or none."""
+
+import csv
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from types import SimpleNamespace
+
+import pytest
+from click.testing import CliRunner
+
+from groundplanner.batch import BatchOptions, dask_client, read_orders, run_batch
+from groundplanner.batch.output import ROW_FILE
+from groundplanner.cli import main
+from groundplanner.pipeline import OUTPUT_FILES
+from groundplanner.scenario import load_mission
+
+ROOT = Path(__file__).resolve().parents[2]
+BUNDLED = ROOT / "missions" / "li2022-urban" / "orders.csv"
+# The paper's 0 m clearance puts routes on the circles themselves; 5 m keeps the flown (corner-cut)
+# path clear of them, as an operator would.
+OPTIONS = BatchOptions(clearance_m=5.0)
+N_GOOD = 15
+BAD = {
+    "bad-payload": "payload_kg: expected a number, got 'heavy'",
+    "bad-inside": "is inside building 1",
+    "bad-vehicle": "unknown vehicle 'hoverbike'",
+}
+NOGO = "nogo-battery"  # a 1 Wh battery: planned, checked, NO-GO on energy
+
+
+def bundled_rows(n: int) -> list[dict]:
+    lines = [ln for ln in BUNDLED.read_text().splitlines() if not ln.startswith("#")]
+    return list(csv.DictReader(lines))[:n]
+
+
+def write_table(path: Path, good: list[dict]) -> Path:
+    cols = list(good[0])
+    with path.open("w", newline="") as f:
+        w = csv.DictWriter(f, cols)
+        w.writeheader()
+        for i, r in enumerate(good):
+            w.writerow(r)
+            if i == 3:
+                w.writerow({**r, "id": "bad-payload", "payload_kg": "heavy"})
+            if i == 7:
+                w.writerow({**r, "id": "bad-inside", "dropoff_x_m": "286", "dropoff_y_m": "528"})
+                w.writerow({**r, "id": NOGO, "battery_wh": "1"})
+            if i == 11:
+                w.writerow({**r, "id": "bad-vehicle", "vehicle": "hoverbike"})
+    return path
+
+
+@pytest.fixture(scope="module")
+def table(tmp_path_factory):
+    return write_table(tmp_path_factory.mktemp("orders") / "orders.csv", bundled_rows(N_GOOD))
+
+
+@pytest.fixture(scope="module")
+def orders(table):
+    return read_orders([table], load_mission("li2022-urban"))
+
+
+def comparable(rows):
+    return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
+
+
+@pytest.fixture(scope="module")
+def pool_run(orders, tmp_path_factory):
+    out = tmp_path_factory.mktemp("pool")
+    return out, run_batch(orders, out, OPTIONS, engine="pool", workers=2)
+
+
+def cli(*args):
+    return CliRunner().invoke(main, ["batch", *map(str, args)], catch_exceptions=False)
+
+
+def check_outputs(out: Path, res, orders):
+    assert len(res.rows) == len(orders.jobs) == N_GOOD + len(BAD) + 1
+    assert [r["id"] for r in res.rows] == [j.id for j in orders.jobs]  # input order
+    by = {r["id"]: r for r in res.rows}
+    for oid, fragment in BAD.items():
+        assert by[oid]["status"] == "bad-input" and fragment in by[oid]["reason"], by[oid]
+        assert by[oid]["reason"].startswith("bad input: ") and not (out / oid).exists()
+    nogo = by[NOGO]
+    assert nogo["status"] == "NO-GO" and nogo["verdict"] == "NO-GO" and nogo["reason"], nogo
+    assert (out / NOGO / "mission.waypoints").is_file()  # NO-GO still writes the files, as plan does
+    good = [r for r in res.rows if r["id"] not in BAD and r["id"] != NOGO]
+    assert len(good) == N_GOOD
+    for r in good:
+        assert r["status"] == "GO" and r["verdict"] == "GO" and r["reason"] == "", r
+        assert r["planner"] == "zones" and r["vehicle"] == "li2022-evtol"
+        assert r["length_m"] > 400 and r["energy_j"] > 0 and 0 < r["soc_end"] < 1 and r["duration_s"] > 0
+        folder = out / r["id"]
+        assert sorted(p.name for p in folder.iterdir()) == sorted([*OUTPUT_FILES, ROW_FILE])
+        rep = json.loads((folder / "report.json").read_text())
+        assert rep["verdict"] == "GO" and rep["scenario"]["order"]["id"] == r["id"]
+        assert rep["scenario"]["order"]["clearance_h_m"] == 5.0
+    assert res.exit_code == 2  # bad input present
+    assert not [p for p in out.iterdir() if p.name.startswith(".")]
+    summary = json.loads((out / "summary.json").read_text())
+    assert [r["id"] for r in summary["orders"]] == [r["id"] for r in res.rows]
+    assert summary["exit_code"] == 2 and summary["counts"]["GO"] == N_GOOD
+    with (out / "summary.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert [r["status"] for r in rows] == [r["status"] for r in res.rows]
+
+
+def test_pool_batch(pool_run, orders):
+    out, res = pool_run
+    check_outputs(out, res, orders)
+    # the NO-GO and the pad-inside-a-building orders also run: the scenario check is on the worker
+    assert res.info["engine"] == "pool" and res.counts["planned_now"] == N_GOOD + 2
+
+
+def test_dask_cluster_gives_the_same_rows(pool_run, orders, table, tmp_path):
+    """A LocalCluster on 127.0.0.1 driven through the CLI's --scheduler: the same rows as the pool."""
+    with dask_client(local_workers=2, memory_limit="1GiB") as client:
+        workers = client.scheduler_info()["workers"]
+        assert len(workers) == 2 and all(addr.startswith("tcp://127.0.0.1:") for addr in workers)
+        r = cli(table, "--out", tmp_path, "--clearance", "5", "--scheduler", client.scheduler.address,
+                "--no-progress")
+    assert r.exit_code == 2, r.output
+    assert "on 2 dask workers" in r.output
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["engine"] == "dask"
+    check_outputs(tmp_path, SimpleNamespace(rows=summary["orders"], exit_code=summary["exit_code"]), orders)
+    assert comparable(summary["orders"]) == comparable(pool_run[1].rows)
+    # same mission files, byte for byte
+    for row in summary["orders"]:
+        if row["status"] == "GO":
+            for name in ("mission.waypoints", "mission.plan"):
+                assert (tmp_path / row["id"] / name).read_bytes() == (pool_run[0] / row["id"] / name).read_bytes()
+
+
+def test_resume_skips_finished_orders_and_replans_changed_ones(pool_run, orders, table, tmp_path):
+    src, first = pool_run
+    out = tmp_path / "out"
+    shutil.copytree(src, out)
+    ids = [r["id"] for r in first.rows if r["status"] == "GO"]
+    gone, changed = ids[0], ids[1]
+    shutil.rmtree(out / gone)                       # as if interrupted before it was written
+    (out / f".{ids[2]}.partial-abc").mkdir()        # a leftover of an interrupted run
+    (out / f".{ids[2]}.partial-abc" / "mission.plan").write_text("half")
+    stamp = (out / ids[3] / "report.json").stat().st_mtime_ns
+    lines = table.read_text().splitlines()
+    broken = ids[-1]                                # its row turns bad: its old folder must go
+    for oid, payload in ((changed, "1.4"), (broken, "lots")):
+        k = next(i for i, ln in enumerate(lines) if ln.startswith(f"{oid},"))
+        cells = lines[k].split(",")
+        cells[lines[0].split(",").index("payload_kg")] = payload
+        lines[k] = ",".join(cells)
+    t2 = tmp_path / "orders.csv"
+    t2.write_text("\n".join(lines) + "\n")
+    again = run_batch(read_orders([t2], load_mission("li2022-urban")), out, OPTIONS, engine="pool", workers=2)
+    by = {r["id"]: r for r in again.rows}
+    assert not by[gone]["resumed"] and not by[changed]["resumed"]
+    # re-run: the deleted and the changed order, and the pad-inside-a-building row (checked on a worker)
+    assert again.counts["planned_now"] == 3 and again.counts["resumed"] == N_GOOD + 1 - 3
+    assert all(by[i]["resumed"] for i in ids[2:-1])
+    assert by[broken]["status"] == "bad-input" and "payload_kg" in by[broken]["reason"]
+    assert not (out / broken).exists()
+    assert by[changed]["status"] == "GO" and by[changed]["energy_j"] > {r["id"]: r for r in first.rows}[changed]["energy_j"]
+    assert (out / ids[3] / "report.json").stat().st_mtime_ns == stamp  # untouched
+    assert (out / gone / "report.json").is_file()
+    assert not [p for p in out.iterdir() if p.name.startswith(".")]
+    keep = {"id", "status", "planner", "vehicle", "flight_height_m", "length_m", "duration_s", "energy_j",
+            "soc_end", "verdict", "reason"}
+    old = {r["id"]: r for r in first.rows}
+    for i in ids[2:-1]:
+        assert {k: by[i][k] for k in keep} == {k: old[i][k] for k in keep}
+
+
+def test_cli_exit_codes(tmp_path):
+    good = bundled_rows(2)
+    cols = list(good[0])
+    t_go = tmp_path / "go.csv"
+    with t_go.open("w", newline="") as f:
+        w = csv.DictWriter(f, cols)
+        w.writeheader()
+        w.writerows(good)
+    r = cli(t_go, "--out", tmp_path / "go", "--clearance", "5", "--workers", "1", "--no-progress")
+    assert r.exit_code == 0, r.output
+    assert "2 orders: 2 GO" in r.output
+    t_nogo = tmp_path / "nogo.csv"
+    t_nogo.write_text(t_go.read_text() + f"{NOGO},{','.join(good[0][c] for c in cols[1:-1])},1\n")
+    r = cli(t_nogo, "--out", tmp_path / "go", "--clearance", "5", "--workers", "2", "--no-progress")
+    assert r.exit_code == 1, r.output
+    assert "2 resumed, 1 planned" in r.output and f"{NOGO}: NO-GO" in r.output
+    bad = tmp_path / "bad.csv"
+    bad.write_text(t_nogo.read_text() + "x y,1,1,1,1,0,0,0,,,\n")
+    r = cli(bad, "--out", tmp_path / "go", "--clearance", "5", "--no-progress")
+    assert r.exit_code == 2, r.output
+    assert "row-5: bad-input: bad input:" in r.output
+    # a table that cannot be read: one-line error, exit 2, nothing planned
+    r = cli(tmp_path / "none.csv", "--out", tmp_path / "x")
+    assert r.exit_code == 2 and "no such file" in r.output and not (tmp_path / "x").exists()
+    r = cli(t_go, "--out", tmp_path / "x", "--dask", "local", "--scheduler", "tcp://127.0.0.1:1")
+    assert r.exit_code == 2 and "not both" in r.output
+
+
+def test_ctrl_c_stops_cleanly_and_the_rerun_resumes(tmp_path):
+    rows = bundled_rows(10)
+    cols = list(rows[0])
+    t = tmp_path / "orders.csv"
+    with t.open("w", newline="") as f:
+        w = csv.DictWriter(f, cols)
+        w.writeheader()
+        w.writerows(rows)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "groundplanner", "batch", str(t), "--out", str(out), "--clearance", "5",
+           "--workers", "2", "--chunk-size", "1"]
+    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    p = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and p.poll() is None:
+            if out.is_dir() and any((d / ROW_FILE).is_file() for d in out.iterdir() if d.is_dir()):
+                break
+            time.sleep(0.05)
+        assert p.poll() is None, "batch finished before it could be interrupted"
+        p.send_signal(signal.SIGINT)
+        stdout, stderr = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait(10)
+    assert p.returncode == 130, (stdout, stderr)
+    assert "interrupted" in stderr and "Traceback" not in stderr, stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["interrupted"] is True and summary["exit_code"] == 130
+    statuses = [r["status"] for r in summary["orders"]]
+    assert "not-run" in statuses and "GO" in statuses
+    folders = [d for d in out.iterdir() if d.is_dir()]
+    assert folders and not [d for d in folders if d.name.startswith(".")]
+    for d in folders:  # complete or absent, never half-written
+        assert sorted(x.name for x in d.iterdir()) == sorted([*OUTPUT_FILES, ROW_FILE])
+    done = len(folders)
+    r = subprocess.run(cmd + ["--no-progress"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert f"{done} resumed, {10 - done} planned" in r.stdout
