@@ -29,11 +29,38 @@ def test_zones_are_the_papers_plus_the_straight_line(route):
 
 
 def test_minimum_energy_zone_is_chosen(route):
-    totals = [r["total_energy_j"] for r in route.table]
+    totals = [r["route_energy_j"] for r in route.table]
     k = int(np.argmin(totals))
     assert route.flight_height_m == route.table[k]["height_m"] == 10.0
+    assert int(np.argmin([r["total_energy_j"] for r in route.table])) == k  # eqs. 5-8 alone agree
     assert route.table[k]["selected"] and sum(r["selected"] for r in route.table) == 1
     assert route.energy_j == pytest.approx(totals[k], rel=1e-12)
+    for r in route.table:
+        assert r["route_energy_j"] == pytest.approx(r["total_energy_j"] + r["ramp_energy_j"], rel=1e-12)
+        assert r["ramp_energy_j"] > 0 and r["ramp_time_s"] > 0
+
+
+def test_ramp_energy_matches_a_fine_integration_of_the_speed_profile(li2022):
+    """Trapezoidal profile at a = 2 m/s^2, integrated on 200,000 samples (independent of the
+    Gauss-Legendre ramps), minus the instant-speed energy."""
+    from groundplanner.planners.zones.route3d import ramp_energy_j, ramp_time_s
+
+    model = li2022.vehicle.energy(0.0)
+    for length, v in ((2387.0, 15.0), (40.0, 15.0), (10.0, 5.0)):
+        def power(s):
+            return model.power_w(s, np.zeros_like(s), 20.0)
+
+        a = 2.0
+        t_ramp = min(v / a, np.sqrt(length / a))
+        vpk = a * t_ramp
+        t_total = 2 * t_ramp + max(0.0, length - vpk * t_ramp) / v
+        t = np.linspace(0.0, t_total, 200_001)
+        speed = np.minimum(np.minimum(a * t, vpk), a * (t_total - t))
+        ramped = np.trapezoid(power(speed), t)
+        instant = length / v * float(power(np.array([v]))[0])
+        assert ramp_energy_j(power, length, v, a, breaks_mps=(10.0,)) == pytest.approx(ramped - instant, rel=1e-4,
+                                                                      abs=1e-3)
+        assert ramp_time_s(length, v, a) == pytest.approx(t_total - length / v, rel=1e-9)
 
 
 def test_table_rows_are_consistent_with_the_energy_module(li2022, route):
@@ -61,9 +88,10 @@ def test_route_shape_roles_times_speeds(li2022, route):
     assert np.allclose(p[1:-1, 2], 10.0)
     assert np.allclose(p[1, :2], START) and np.allclose(p[-2, :2], GOAL)
     assert np.all(np.diff(route.time_s) >= 0) and route.time_s[0] == 0
-    assert route.time_s[1] == pytest.approx(10.0 / 5.0)
+    # 10 m at 5 m/s with 2 m/s^2 never reaches 5 m/s: peak sqrt(2 * 10) = 4.47 m/s, 2 x 2.236 s
+    assert route.time_s[1] == pytest.approx(2 * np.sqrt(10.0 / 2.0))
     horiz = route.horizontal_length_m
-    assert route.duration_s == pytest.approx(2 + horiz / 15.0 + 2, rel=1e-9)
+    assert route.duration_s == pytest.approx(2 * route.time_s[1] + horiz / 15.0 + 15.0 / 2.0, rel=1e-9)
     assert route.speed_mps[0] == route.speed_mps[1] == route.speed_mps[-2] == route.speed_mps[-1] == 0
     assert np.all(route.speed_mps[2:-2] == 15.0)
     assert route.extras["selected_height_m"] == 10.0
@@ -129,7 +157,7 @@ def test_return_leg_and_winch_delivery():
     assert roles[-1] == "home" and roles.count("dropoff") == 1 and roles.count("climb") == 2
     k = r.index_of("dropoff")
     assert r.points_m[k, 2] == pytest.approx(8.0)
-    assert r.time_s[k + 1] - r.time_s[k] == pytest.approx(20.0 + (50.0 - 8.0) / 5.0)
+    assert r.time_s[k + 1] - r.time_s[k] == pytest.approx(20.0 + (50.0 - 8.0) / 5.0 + 5.0 / 2.0)
     row = r.table[0]
     full = sc.vehicle.energy(1.0)
     hover = float(full.power_w(0.0, 0.0, 18.0)) * 20.0
@@ -144,7 +172,8 @@ def test_return_leg_and_winch_delivery():
             + sum(cruise_energy_j(empty, float(L), 15.0, 60.0) for L in seg))
     assert row["return_energy_j"] == pytest.approx(back, rel=1e-9)
     assert row["return_energy_j"] < row["outbound_energy_j"]
-    assert r.energy_j == pytest.approx(row["outbound_energy_j"] + hover + row["return_energy_j"], rel=1e-12)
+    assert r.energy_j == pytest.approx(row["outbound_energy_j"] + hover + row["return_energy_j"]
+                                       + row["ramp_energy_j"], rel=1e-12)
     assert np.allclose(r.points_m[-1], (*START, 0.0))
 
 

@@ -31,7 +31,7 @@ from .circles import shortest_path_circles
 from .geometry import PlanarPath, circle_polygon
 from .heights import OBSTACLE_MODES, ZoneObstacles, zone_heights, zone_obstacles
 from .polygons import PolygonScene, shortest_path_polygons
-from .route3d import build_route, dropoff_height_m, hover_energy_j, leg_energy
+from .route3d import build_route, dropoff_height_m, hover_energy_j, leg_energy, leg_ramps
 from .voronoi import safe_nodes, shortest_path_voronoi
 
 __all__ = ["plan", "plot", "plan_zone", "ZonePlan", "METHODS", "OBSTACLE_MODES", "TABLE7_M"]
@@ -215,9 +215,12 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
             out = leg_energy(scenario, model_out, poly, z.height_m, zp_h, zd_h, length_scale=length_scale)
             hover = hover_energy_j(scenario, model_out, zd_h)
             back = 0.0
+            ramp_e, ramp_t = leg_ramps(scenario, model_out, poly, z.height_m, zp_h, zd_h)
             if model_back is not None:
                 back = leg_energy(scenario, model_back, poly[::-1], z.height_m, zd_h, zp_h,
                                   length_scale=length_scale).total_j
+                e2, t2 = leg_ramps(scenario, model_back, poly[::-1], z.height_m, zd_h, zp_h)
+                ramp_e, ramp_t = ramp_e + e2, ramp_t + t2
             total = out.total_j + hover + back
             row.update({
                 "horizontal_length_m": float(z.path.length_m * length_scale),
@@ -231,9 +234,12 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
                 "delivery_energy_j": hover,
                 "return_energy_j": back,
                 "total_energy_j": total,
+                "ramp_energy_j": ramp_e,
+                "ramp_time_s": ramp_t,
+                "route_energy_j": total + ramp_e,
                 "engine": z.path.engine,
             })
-            priced[k] = (total, poly)
+            priced[k] = (total + ramp_e, poly)
         else:
             row["reason"] = z.reason
         if length_scale != 1.0:
@@ -247,7 +253,7 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
     energy_j = priced[best][0]
     if length_scale != 1.0:  # the route itself is priced at its real length
         out = leg_energy(scenario, model_out, poly, zbest.height_m, zp_h, zd_h)
-        energy_j = out.total_j + hover_energy_j(scenario, model_out, zd_h)
+        energy_j = out.total_j + hover_energy_j(scenario, model_out, zd_h) + rows[best]["ramp_energy_j"]
         if model_back is not None:
             energy_j += leg_energy(scenario, model_back, poly[::-1], zbest.height_m, zd_h, zp_h).total_j
     for k, row in enumerate(rows):
