@@ -251,3 +251,17 @@ def test_plot_stays_a_function_after_use(li2022, route, tmp_path):
     zones.plot(li2022, route, tmp_path / "a.png")
     zones.plot(li2022, route, tmp_path / "b.png")
     assert callable(zones.plot) and (tmp_path / "b.png").stat().st_size > 0
+
+
+def test_pad_outside_the_flight_area_is_an_input_error():
+    sc = li2022_scenario(dropoff=dataclasses.replace(li2022_scenario().order.dropoff, x_m=2500.0))
+    with pytest.raises(InputError) as e:
+        zones.plan(sc)
+    assert "drop-off" in str(e.value) and "outside the flight area" in str(e.value)
+
+
+def test_no_buildings_flies_the_straight_line():
+    sc = dataclasses.replace(li2022_scenario(), buildings=())
+    r = zones.plan(sc)
+    assert len(r.table) == 1 and r.extras["horizontal_length_m"] == pytest.approx(np.hypot(2200, 730))
+    assert r.roles == ("pickup", "climb", "descend", "dropoff")

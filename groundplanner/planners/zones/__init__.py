@@ -153,6 +153,10 @@ def _check_args(scenario: Scenario, method, flight_height_m, obstacles, length_s
     if method == "voronoi" and obstacles == "footprints":
         raise InputError("method voronoi works on the external circles of Li & Liu 2022; use obstacles "
                          "'circles' or 'auto', or method exact for footprints", where="--obstacles")
+    area = scenario.flight_area.buffer(1e-6)
+    for label, pad in (("pickup", scenario.order.pickup), ("drop-off", scenario.order.dropoff)):
+        if not area.covers(pad.point()):
+            raise InputError(f"{label} ({pad.x_m:g}, {pad.y_m:g}) m is outside the flight area", where="order")
     if not (isinstance(length_scale, (int, float)) and math.isfinite(length_scale) and length_scale > 0):
         raise InputError(f"length scale must be a number > 0, got {length_scale!r}", where="--length-scale")
     if flight_height_m is not None:

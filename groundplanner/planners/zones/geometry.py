@@ -97,7 +97,10 @@ class PlanarPath:
                 pts.append(self.vertices[i + 1])
             else:
                 pts.extend(arc.circumscribed(max_offset_m)[1:])
-        return drop_collinear(np.asarray(pts, dtype=float))
+        out = drop_collinear(np.asarray(pts, dtype=float))
+        if len(out) < 2:  # start == goal: keep a (degenerate) leg so the route has both ends
+            out = np.vstack([out[0], out[-1]])
+        return out
 
     def reversed(self) -> "PlanarPath":
         arcs = tuple(
