@@ -132,6 +132,10 @@ def shortest_path_circles(start, goal, circles: np.ndarray, area) -> PlanarPath 
         order = np.lexsort((nang[ids], ncirc[ids]))
         ids = ids[order]
         circ_of = ncirc[ids]
+        # circles wholly inside the area need no arc samples
+        cpts = shapely.points(C)
+        whole_inside = (shapely.contains_xy(area_in, C[:, 0], C[:, 1])
+                        & (shapely.distance(area_in.boundary, cpts) >= R))
         starts = np.searchsorted(circ_of, np.arange(n), "left")
         ends = np.searchsorted(circ_of, np.arange(n), "right")
         for ci in range(n):
@@ -145,9 +149,11 @@ def shortest_path_circles(start, goal, circles: np.ndarray, area) -> PlanarPath 
             valid = _arcs_free(ci, a0, sweep, C, R, tol)
             for k in np.nonzero(valid)[0]:
                 arc = Arc(C[ci, 0], C[ci, 1], R[ci], float(a0[k]), float(sweep[k]))
-                samples = np.array([arc.point(t) for t in np.linspace(0, 1, max(3, int(sweep[k] / 0.03) + 2))])
-                if not np.all(points_in_area(area_in, samples)):
-                    continue
+                if not whole_inside[ci]:
+                    ang = arc.a0_rad + arc.dtheta_rad * np.linspace(0, 1, max(3, int(sweep[k] / 0.03) + 2))
+                    samples = np.column_stack([arc.cx_m + arc.r_m * np.cos(ang), arc.cy_m + arc.r_m * np.sin(ang)])
+                    if not np.all(points_in_area(area_in, samples)):
+                        continue
                 edge_u.append(np.array([on[k]]))
                 edge_v.append(np.array([nxt[k]]))
                 edge_w.append(np.array([arc.length_m]))
