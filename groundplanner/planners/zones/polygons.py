@@ -297,6 +297,7 @@ def _astar(scene: PolygonScene, start: np.ndarray, goal: np.ndarray, *, weight: 
         else:
             ids = vert_ids
         # --- candidates: tangent vertices, plus the goal
+        goal_ok = True
         blk = VPN[ids] - np.tile(p, 3)      # (k, 6): vertex, prev, next relative to p
         rx, ry = blk[:, 0], blk[:, 1]
         c_prev = rx * blk[:, 3] - ry * blk[:, 2]
@@ -309,10 +310,25 @@ def _astar(scene: PolygonScene, start: np.ndarray, goal: np.ndarray, *, weight: 
             ap = scene.prev[u] - p
             into = (bn[0] * rel[:, 1] - bn[1] * rel[:, 0] > 0) & (rel[:, 0] * ap[1] - rel[:, 1] * ap[0] > 0)
             tangent &= ~into
+            pu = parent[u]
+            if pu >= 0:
+                # taut at u: a shortest path bends round u's obstacle, so it turns to the side
+                # of the incoming line where the obstacle lies (else the corner could be cut)
+                ax, ay = p[0] - XY[pu, 0], p[1] - XY[pu, 1]
+                side = (ax * (scene.prev[u, 1] - p[1]) - ay * (scene.prev[u, 0] - p[0])
+                        + ax * (scene.next[u, 1] - p[1]) - ay * (scene.next[u, 0] - p[0]))
+                if side != 0.0:
+                    turn = (ax * ry - ay * rx) * math.copysign(1.0, side)
+                    tangent &= turn >= -1e-9 * math.hypot(ax, ay) * np.hypot(rx, ry)
+                    gx, gy = goal[0] - p[0], goal[1] - p[1]
+                    if (ax * gy - ay * gx) * math.copysign(1.0, side) < -1e-9 * math.hypot(ax, ay) * math.hypot(gx, gy):
+                        goal_ok = False
         d = np.append(np.hypot(rx[tangent], ry[tangent]), h[u])
         ids = np.append(ids[tangent], G)
         gn = g[u] + d
         keep = ~closed[ids] & (gn < g[ids] - 1e-9) & (gn + h[ids] <= bound + 1e-9)
+        if not goal_ok:
+            keep[-1] = False
         cand, d, gn = ids[keep], d[keep], gn[keep]
         if len(cand) == 0:
             continue
