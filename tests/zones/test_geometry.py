@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import LineString, Point, Polygon
 
@@ -31,6 +31,7 @@ def test_circumscribed_arc_chords_never_enter_the_circle(r, a0, sweep):
 @settings(max_examples=40, deadline=None)
 @given(c=st.floats(0.5, 20.0), w=st.floats(5, 60), h=st.floats(5, 60), rot=st.floats(0, 3.14),
        spike=st.floats(0.0, 80.0))
+@example(c=1.0, w=5.0, h=8.0, rot=0.0, spike=0.001953125)  # GEOS fell 5e-7 short on a tiny spike
 def test_buffered_footprint_chords_keep_the_clearance(c, w, h, rot, spike):
     # a rectangle with a sharp spike on one side: mitred and bevelled corners both occur
     corners = np.array([[-w / 2, -h / 2], [w / 2, -h / 2], [w / 2 + spike, 0.0], [w / 2, h / 2], [-w / 2, h / 2]])

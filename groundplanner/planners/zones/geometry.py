@@ -146,7 +146,8 @@ def buffer_footprint(footprint: BaseGeometry, clearance_m: float, mitre_limit: f
     """
     if clearance_m <= 0:
         return footprint
-    return footprint.buffer(clearance_m, join_style="mitre", mitre_limit=max(1.0, mitre_limit))
+    # + 1e-5 relative: GEOS's offset of nearly collinear vertices falls short by ~5e-7 relative
+    return footprint.buffer(clearance_m * (1 + 1e-5), join_style="mitre", mitre_limit=max(1.0, mitre_limit))
 
 
 def circle_polygon(cx: float, cy: float, r: float, max_offset_m: float = 0.05) -> Polygon:
