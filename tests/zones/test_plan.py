@@ -56,7 +56,7 @@ def test_ramp_energy_matches_a_fine_integration_of_the_speed_profile(li2022):
         t_total = 2 * t_ramp + max(0.0, length - vpk * t_ramp) / v
         t = np.linspace(0.0, t_total, 200_001)
         speed = np.minimum(np.minimum(a * t, vpk), a * (t_total - t))
-        ramped = np.trapezoid(power(speed), t)
+        ramped = (getattr(np, "trapezoid", None) or np.trapz)(power(speed), t)  # numpy < 2 has trapz
         instant = length / v * float(power(np.array([v]))[0])
         assert ramp_energy_j(power, length, v, a, breaks_mps=(10.0,)) == pytest.approx(ramped - instant, rel=1e-4,
                                                                       abs=1e-3)
