@@ -131,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
         "scene_load_s": scene_load_s,
         "scene_bytes": len(pickle.dumps(orders.scenes)),
         "job_bytes": len(pickle.dumps(orders.jobs[0])),
-        "statuses": runs["pool-1"]["statuses"],
+        "statuses": {k: v["statuses"] for k, v in runs.items()},
         "same_statuses_all_engines": len({json.dumps(v["statuses"], sort_keys=True) for v in runs.values()}) == 1,
         "machine": {**_machine(), "loadavg_at_start": load_start},
     }

@@ -3,10 +3,11 @@
 Every engine is a generator of ``list[Outcome]`` (one list per finished chunk, in completion
 order) that cleans up when closed early: close it (contextlib.closing) on Ctrl-C and the pool's
 workers are terminated / the Dask futures cancelled. The shared scenes go to each worker once:
-the process pool's initializer (inherited memory with fork, one pickle per worker with spawn), or
+the process pool's initializer (fork: the workers inherit it; spawn: one pickle per worker), or
 ``Client.scatter(..., broadcast=True)`` on Dask, whose tasks then receive the scattered object from
-the worker's memory. A chunk that dies with its worker (killed, out of memory) yields an "error"
-outcome for each of its orders, so every order still gets a row.
+the worker's memory. Chunks lost with a worker (killed, out of memory) yield an "error" outcome
+for each of their orders, so every order still gets a row: on Dask only the task that was retried
+too often, on a local pool every chunk not finished when the pool broke (BrokenProcessPool).
 """
 
 from __future__ import annotations
@@ -23,7 +24,8 @@ from typing import Iterator, Sequence
 
 from ..errors import InputError
 from .orders import OrderJob, Scene
-from .worker import STATUS_ERROR, BatchOptions, Outcome, empty_row, init_pool_worker, pool_chunk, run_chunk
+from .worker import (STATUS_ERROR, BatchOptions, Outcome, empty_row, init_pool_worker, pool_chunk,
+                     preload_pipeline, run_chunk)
 
 log = logging.getLogger(__name__)
 
@@ -63,7 +65,8 @@ def run_serial(scenes: Sequence[Scene], chunks: Sequence[Sequence[OrderJob]], op
 
 
 def _mp_context():
-    # fork: workers start in milliseconds with the scenes and imports already in memory.
+    # fork: workers start in milliseconds with the scenes and the pipeline (preload_pipeline)
+    # already in memory.
     methods = mp.get_all_start_methods()
     return mp.get_context("fork" if "fork" in methods else "spawn")
 
@@ -75,6 +78,8 @@ def run_pool(scenes: Sequence[Scene], chunks: Sequence[Sequence[OrderJob]], opti
         raise InputError(f"workers must be >= 1, got {workers}", where="--workers")
     if not chunks:
         return
+    if _mp_context().get_start_method() == "fork":
+        preload_pipeline()
     ex = ProcessPoolExecutor(max_workers=min(workers, max(1, len(chunks))), mp_context=_mp_context(),
                              initializer=init_pool_worker, initargs=(tuple(scenes),))
     futs = {ex.submit(pool_chunk, c, options): c for c in chunks}

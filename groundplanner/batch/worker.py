@@ -199,6 +199,26 @@ def run_chunk(scenes: Sequence[Scene], jobs: Sequence[OrderJob], options: BatchO
     return [run_order(j, scenes, options) for j in jobs]
 
 
+def preload_pipeline(planners: Sequence[str] = ("zones", "corridor")) -> None:
+    """Import what run_order uses (pipeline, planners, mission builder, check, formats, matplotlib).
+
+    Called in the coordinator before it forks the pool: the workers then start with all of it in
+    memory instead of each importing it on its first order, and every worker of a batch runs the
+    same code even if the sources change while the batch runs.
+    """
+    import importlib
+
+    _setup_process()
+    from .. import pipeline  # noqa: F401
+    from ..planners import get_planner
+
+    for mod in ("groundplanner.mission", "groundplanner.playback", "groundplanner.formats",
+                "matplotlib.pyplot"):
+        importlib.import_module(mod)
+    for name in planners:
+        get_planner(name)
+
+
 # ---- process-pool side: the scenes arrive once per worker through the initializer ---------------
 _SCENES: tuple[Scene, ...] | None = None
 
