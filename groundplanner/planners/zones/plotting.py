@@ -26,7 +26,9 @@ def _rings(geom):
 def plot_plan(scenario: Scenario, route: Route, path) -> None:
     ex = route.extras
     ignored = set(ex.get("ignored_buildings", []))
-    fig, ax = plt.subplots(figsize=(11, 5.5), dpi=110)
+    x0, y0, x1, y1 = scenario.flight_area.bounds
+    aspect = (y1 - y0) / max(x1 - x0, 1e-9)
+    fig, ax = plt.subplots(figsize=(11, float(np.clip(9.5 * aspect + 1.8, 4.0, 11.0))), dpi=110)
     heights = np.array([b.height_m for b in scenario.buildings]) if scenario.buildings else np.zeros(1)
     norm = plt.Normalize(vmin=float(heights.min()), vmax=float(max(heights.max(), heights.min() + 1)))
     cmap = plt.get_cmap("viridis")
@@ -53,13 +55,15 @@ def plot_plan(scenario: Scenario, route: Route, path) -> None:
     zones = ex.get("zones", [])
     zc = plt.get_cmap("tab10")
     sel = ex.get("selected_height_m")
-    for k, z in enumerate(zones):
-        if not z.get("path_xy") or z["height_m"] == sel:
-            continue
+    others = [z for z in zones if z.get("path_xy") and z["height_m"] != sel]
+    many = len(others) > 9  # one legend entry for all of them then
+    for k, z in enumerate(others):
         p = np.asarray(z["path_xy"])
-        ax.plot(p[:, 0], p[:, 1], color=zc(k % 10), lw=1.0, alpha=0.7, zorder=3, label=f"{z['height_m']:g} m")
+        label = (f"other zones ({len(others)})" if k == 0 else None) if many else f"{z['height_m']:g} m"
+        ax.plot(p[:, 0], p[:, 1], color="0.45" if many else zc(k % 10), lw=0.8 if many else 1.0,
+                alpha=0.5 if many else 0.7, zorder=3, label=label)
     sn = np.asarray(ex.get("safe_nodes", []))
-    if len(sn):
+    if 0 < len(sn) <= 400:
         ax.scatter(sn[:, 0], sn[:, 1], s=9, color="k", zorder=4, label="safe nodes (Voronoi)")
     xy = route.points_m[:, :2]
     e = route.energy_j / 1000.0
@@ -79,5 +83,5 @@ def plot_plan(scenario: Scenario, route: Route, path) -> None:
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), fontsize=7, ncol=6, framealpha=0.85)
     fig.tight_layout()
     with temp_path_for(path) as tmp:
-        fig.savefig(tmp, format="png")
+        fig.savefig(tmp, format="png", bbox_inches="tight")
     plt.close(fig)
