@@ -45,10 +45,11 @@ import numpy as np
 from ..errors import InfeasibleError, InputError
 from . import commands as C
 from .fence import build_fence, build_rally
-from .flown import Obstacles, flown_polyline
+from .flown import Obstacles, fillet, flown_polyline
 from .items import MAV_FRAME_GLOBAL_RELATIVE_ALT, Mission, MissionItem, deg_to_e7
 from .flown import CLEARANCE_EPS_M
 from .simplify import simplify_chain
+from .turns import acceptance_radii, speed_stretches
 
 log = logging.getLogger(__name__)
 
@@ -64,8 +65,8 @@ class _Builder:
     speed_tol: float
     items: list = field(default_factory=list)
     src: list = field(default_factory=list)      # route vertex index per item (or None)
+    chains_xyz: list = field(default_factory=list)  # (points (K, 3) local, radii (K,)) per flown chain
     speed_now: float | None = None
-    chains_xyz: list = field(default_factory=list)  # flown chains (K, 3) local, for the checks
 
     def __post_init__(self):
         self.frame = self.scenario.frame
@@ -103,6 +104,24 @@ def _check_args(speed_tolerance_mps, max_items, simplify_tolerance_m) -> None:
     if max_items is not None and (isinstance(max_items, bool) or not isinstance(max_items, int) or max_items < 2):
         raise InputError(f"max items must be an integer >= 2 (home + one item), got {max_items}",
                          where="--max-items")
+
+
+def _ramp_cruise_speed(length_m: float, time_s: float, accel_mps2: float, ramps: int, mean: float) -> float:
+    """Cruise speed v of a leg of length L flown in time t from rest and/or to rest (ramps = 1 or
+    2) at acceleration a: the trapezoid profile t = L / v + ramps v / (2 a), i.e.
+    v = (a / ramps) (t - sqrt(t^2 - 2 ramps L / a)). The leg's mean L / t when the profile has no
+    cruise part (t^2 < 2 ramps L / a: the planner's own profile is finer than the ramp, as the
+    corridor's samples are) or the result is not above the mean."""
+    if accel_mps2 <= 0 or ramps <= 0:
+        return mean
+    disc = time_s * time_s - 2.0 * ramps * length_m / accel_mps2
+    if disc < 0:
+        return mean
+    v = accel_mps2 / ramps * (time_s - math.sqrt(disc))
+    # the profile must reach v within the leg: ramps v^2 / (2 a) <= L
+    if not (v > mean and ramps * v * v / (2 * accel_mps2) <= length_m * (1 + 1e-9)):
+        return mean
+    return float(v)
 
 
 def _hdist(p, q) -> float:
@@ -228,6 +247,11 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
             L = _hdist(P[i0], P[i1])
             if dt > 1e-9 and L > 1e-6:
                 legs[k] = L / dt
+                if k == 0 or k == len(C3) - 2:
+                    # a chain starts and ends at rest; a planner that prices the ramp into the
+                    # leg's time (zones) plans a cruise speed above the mean
+                    legs[k] = _ramp_cruise_speed(L, dt, float(veh.max_accel_mps2),
+                                                 ramps=(k == 0) + (k == len(C3) - 2), mean=legs[k])
         V = np.asarray(route.speed_mps, dtype=float)
         for k in range(len(C3) - 1):
             # a leg to or from an implied point (take-off column top, landing approach) flies at
@@ -241,20 +265,31 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
         simplified_vertices += len(sc.points)
         pts = sc.points
         hover_end = not on_ground[z]
+        sxyz = sc.xyz
+        leg_len = np.hypot(*np.diff(sxyz[:, :2], axis=0).T) if len(sxyz) > 1 else np.zeros(0)
+        cmd = speed_stretches(sc.leg_speed_mps, list(sc.leg_speed_range), leg_len,
+                              float(speed_tolerance_mps), b.speed_now)
+        fast = np.array([np.nanmax([c, hi, v]) if np.isfinite([c, hi, v]).any() else np.nan
+                         for c, (_, hi), v in zip(cmd, sc.leg_speed_range, sc.leg_speed_mps)], dtype=float)
+        if vtol:
+            # wing-borne chains: a plane's turn radius is set by its bank angle (L1 navigation),
+            # not by the acceptance radius, which only says when the waypoint counts as reached
+            radii = np.full(len(sxyz), R)
+        else:
+            radii = acceptance_radii(sxyz, fast, C3, R, float(veh.max_accel_mps2), obstacles, required,
+                                     search, float(simplify_tolerance_m))
         for k in range(1, len(pts)):
             is_last = k == len(pts) - 1
-            v_leg = sc.leg_speed_mps[k - 1]
-            lo, hi = sc.leg_speed_range[k - 1]
-            if np.isfinite(v_leg) and (b.speed_now is None or max(abs(lo - b.speed_now), abs(hi - b.speed_now))
-                                       > speed_tolerance_mps):
-                b.change_speed(v_leg)
+            v_cmd = cmd[k - 1]
+            if np.isfinite(v_cmd) and (b.speed_now is None or abs(v_cmd - b.speed_now) > 1e-9):
+                b.change_speed(v_cmd)
             src = chain_src[pts[k].src] if pts[k].src is not None else None
             if is_last and implied_end:
                 break
             if is_last and hover_end and vtol:
                 b.add(C.DO_VTOL_TRANSITION, params=(C.MAV_VTOL_STATE_MC, 0, 0, 0))
-            b.add(C.NAV_WAYPOINT, xyz=pts[k].xyz, params=(0.0, R, 0.0, 0.0), src=src)
-        b.chains_xyz.append(sc.xyz)
+            b.add(C.NAV_WAYPOINT, xyz=pts[k].xyz, params=(0.0, float(radii[k]), 0.0, 0.0), src=src)
+        b.chains_xyz.append((sxyz, radii))
         # the stop at z
         if on_ground[z]:
             pad = P[z]
@@ -292,6 +327,7 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
     hlat, hlon = scenario.frame.to_wgs84(pk.x_m, pk.y_m)
     home_lat, home_lon = deg_to_e7(float(hlat)) / 1e7, deg_to_e7(float(hlon)) / 1e7
     home_alt = float(scenario.frame.ground_elevation_m + pk.height_m)
+    radii_reset = _settle_radii(b, obstacles, required, R, search)
     flown = _flown_track(b, R)
     cruise_z = [P[i, 2] for i, r in enumerate(roles) if r == "cruise"] or [float(P[:, 2].max())]
     fence, fence_meta = build_fence(scenario, flown[:, :2], float(min(cruise_z)))
@@ -316,6 +352,7 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
         "speed_tolerance_mps": float(speed_tolerance_mps),
         "simplify_tolerance_m": float(simplify_tolerance_m),
         "acceptance_radius_m": R,
+        "turn_radii_reset": radii_reset,
         "clearance_h_m": o.clearance_h_m,
         "clearance_eps_m": CLEARANCE_EPS_M,
         "min_flown_distance_m": {obstacles.ids[i]: round(d, 3) for i, d in sorted(dist.items(), key=lambda t: t[1])[:10]},
@@ -336,45 +373,81 @@ def _item_local(b: _Builder, it: MissionItem) -> np.ndarray:
 
 
 def _flown_track(b: _Builder, R: float) -> np.ndarray:
-    parts = [flown_polyline(c, R) for c in b.chains_xyz if len(c)]
+    """Flown ground track of the chains as planned (unquantised; pads on the flight area's edge
+    stay on it), corners cut by each waypoint's acceptance radius."""
+    parts = [flown_polyline(c, r) for c, r in b.chains_xyz if len(c)]
     return np.vstack(parts) if parts else np.zeros((1, 3))
 
 
-def _verify(b: _Builder, obstacles: Obstacles, required: dict, R: float, search: float) -> dict[int, float]:
-    """Flown path of every chain from the final (degE7-quantised) items -> {building: distance};
-    InfeasibleError if a building is closer than required."""
-    # rebuild the chains from the emitted items: take-off top / hover start, waypoints, end
-    dists: dict[int, float] = {}
-    chains: list[list[np.ndarray]] = []
-    cur: list[np.ndarray] = []
-    for it in b.items:
+def _item_chains(b: _Builder, R: float) -> list[list[tuple[np.ndarray, float, int | None]]]:
+    """The chains flown between stops, rebuilt from the emitted (degE7-quantised) items: take-off
+    top / hover start, waypoints, end; (local point, acceptance radius, item index) each."""
+    chains: list[list[tuple[np.ndarray, float, int | None]]] = []
+    cur: list[tuple[np.ndarray, float, int | None]] = []
+    for k, it in enumerate(b.items):
         cmd = it.command
         if cmd in C.TAKEOFF:
-            cur = [_item_local(b, it)]
+            cur = [(_item_local(b, it), R, k)]
         elif cmd == C.NAV_WAYPOINT:
-            cur.append(_item_local(b, it))
+            cur.append((_item_local(b, it), float(it.param2) if it.param2 > 0 else R, k))
         elif cmd in C.LANDING:
             p = _item_local(b, it)
             if cur:
-                cur.append(np.array([p[0], p[1], cur[-1][2]]))
+                cur.append((np.array([p[0], p[1], cur[-1][0][2]]), R, None))
                 chains.append(cur)
             cur = []
         elif cmd == C.NAV_LOITER_TIME:
             p = _item_local(b, it)
-            cur.append(p)
+            cur.append((p, R, k))
             chains.append(cur)
-            cur = [p]
+            cur = [(p, R, k)]
         elif cmd == C.NAV_RETURN_TO_LAUNCH:
             if cur:
                 chains.append(cur)
             cur = []
     if len(cur) > 1:
         chains.append(cur)
-    bad: dict[str, float] = {}
+    out = []
     for ch in chains:
-        arr = np.array(ch)
-        keep = [0] + [k for k in range(1, len(arr)) if np.linalg.norm(arr[k] - arr[k - 1]) > 1e-6]
-        path = flown_polyline(arr[keep], R)
+        keep = [ch[0]]
+        for q in ch[1:]:
+            if np.linalg.norm(q[0] - keep[-1][0]) > 1e-6:
+                keep.append(q)
+        out.append(keep)
+    return out
+
+
+def _settle_radii(b: _Builder, obstacles: Obstacles, required: dict, R: float, search: float) -> int:
+    """Re-check every enlarged acceptance radius on the quantised items; a waypoint whose fillet
+    would now come too close to a building gets the default radius R back (always safe: simplify
+    made the R fillets clear). Returns the number of waypoints reset."""
+    reset = 0
+    for ch in _item_chains(b, R):
+        for j in range(1, len(ch) - 1):
+            (a, _, _), (p, r, k), (c, _, _) = ch[j - 1], ch[j], ch[j + 1]
+            if k is None or r <= R + 1e-9:
+                continue
+            arc = fillet(a, p, c, r)
+            if arc is None:
+                continue
+            if not all(obstacles.piece_ok(u, w, required, search) for u, w in zip(arc[:-1], arc[1:])):
+                it = b.items[k]
+                b.items[k] = MissionItem(command=it.command, frame=it.frame, param1=it.param1, param2=R,
+                                         param3=it.param3, param4=it.param4, x=it.x, y=it.y, z=it.z)
+                reset += 1
+    return reset
+
+
+def _verify(b: _Builder, obstacles: Obstacles, required: dict, R: float, search: float) -> dict[int, float]:
+    """Flown path of every chain from the final (degE7-quantised) items, each corner cut by its
+    waypoint's acceptance radius -> {building: distance}; InfeasibleError if a building is closer
+    than required."""
+    dists: dict[int, float] = {}
+    bad: dict[str, float] = {}
+    for ch in _item_chains(b, R):
+        arr = np.array([p for p, _, _ in ch])
+        rad = np.array([r for _, r, _ in ch])
+        path = flown_polyline(arr, rad)
         for p0, p1 in zip(path[:-1], path[1:]):
             for i in obstacles.violations(p0, p1, required, search):
                 d = float(obstacles.footprints[i].distance(obstacles.piece_geom(p0, p1)))
@@ -383,8 +456,9 @@ def _verify(b: _Builder, obstacles: Obstacles, required: dict, R: float, search:
             dists[i] = min(d, dists.get(i, math.inf))
     if bad:
         raise InfeasibleError(
-            f"the flown path (corners cut by the {R:g} m acceptance radius) would pass closer than the "
-            f"{obstacles.clearance_h_m:g} m clearance to building(s) {bad} (distance in m)", where="mission")
+            f"the flown path (corners cut by the waypoints' acceptance radii, default {R:g} m) would pass "
+            f"closer than the {obstacles.clearance_h_m:g} m clearance to building(s) {bad} (distance in m)",
+            where="mission")
     return dists
 
 

@@ -39,7 +39,8 @@ def test_multirotor_land_delivery_with_return():
     assert all(it.frame == 3 and it.mission_type == 0 for it in m.items)
     assert [it.seq for it in m.items] == list(range(len(m.items)))
     wp = [it for it in m.items if it.command == C.NAV_WAYPOINT]
-    assert wp and all(it.param2 == sc.vehicle.acceptance_radius_m for it in wp)
+    # the default acceptance radius, or a larger one where the turn is flown as planned (turns.py)
+    assert wp and all(it.param2 >= sc.vehicle.acceptance_radius_m for it in wp)
     # positions are where the route says (mapping in meta)
     for it, v in zip(m.items, m.meta["item_route_vertex"]):
         if it.command == C.NAV_WAYPOINT and v is not None:

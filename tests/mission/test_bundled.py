@@ -5,6 +5,7 @@ commands equal the planned speeds, the geofence holds every avoided building; wu
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from shapely.geometry import LineString, Polygon
 
 from groundplanner.formats import read_mission, write_mission
@@ -20,9 +21,12 @@ def _legs_in_force(m, route):
     """[(route leg i, commanded speed in force, planned ground speed)] for the route legs between
     consecutive waypoints. The legs before the first waypoint after a take-off are not counted:
     the take-off column replaces them (the corridor's planned acceleration from rest close to
-    the ground is flown by the autopilot's own take-off and acceleration)."""
+    the ground is flown by the autopilot's own take-off and acceleration). Nor are legs from or
+    to a stop (planned speed 0 at one end): their mean L / dt includes the ramp from or to rest
+    that the autopilot flies by itself at the commanded speed (the zones planner prices it into
+    the leg's time)."""
     vmap = m.meta["item_route_vertex"]
-    P, T = route.points_m, route.time_s
+    P, T, V = route.points_m, route.time_s, route.speed_mps
     out, v, prev = [], None, None
     for k, it in enumerate(m.items):
         if it.command in (C.NAV_TAKEOFF, C.NAV_VTOL_TAKEOFF):
@@ -34,7 +38,7 @@ def _legs_in_force(m, route):
                 for i in range(prev, vmap[k]):
                     dt = T[i + 1] - T[i]
                     L = float(np.hypot(*(P[i + 1, :2] - P[i, :2])))
-                    if dt > 1e-9 and L > 1.0:
+                    if dt > 1e-9 and L > 1.0 and V[i] > 0 and V[i + 1] > 0:
                         out.append((i, v, L / dt))
             prev = vmap[k]
     return out
@@ -95,3 +99,25 @@ def test_wu2025_corridor_speed_commands_follow_the_profile():
     sp = route.speed_mps
     assert max(abs(v - 0.5 * (sp[i] + sp[i + 1])) for i, v, _ in legs) <= TOL + 1.5
     assert len(m.items) + 1 <= sc.vehicle.max_mission_items
+
+
+def test_wu2025_corridor_flown_as_planned_within_3_percent():
+    """Issue 8 item 6 from the mission side: the playback (the independent judge) flies the built
+    items to the hover point in energy and time within 3 % of the corridor planner's prediction -
+    the gentle turns get acceptance radii r tan(phi/2) (turns.py) instead of 2 m corners flown at
+    ~5 m/s, and the speed commands are time-true stretch means."""
+    from groundplanner.playback import check
+
+    sc = load_mission("wu2025-corridor")
+    route = get_planner("corridor").plan(sc, slots=40, search=False)
+    m = build_mission(route, sc)
+    R = sc.vehicle.acceptance_radius_m
+    wp = [it for it in m.items if it.command == C.NAV_WAYPOINT]
+    assert any(it.param2 > 2 * R for it in wp) and all(it.param2 >= R for it in wp)
+    chk = check(m, sc)
+    assert chk.verdict == "GO", chk.reasons
+    last = len(route.points_m) - 1
+    seqs = [k for k, v in enumerate(m.meta["item_route_vertex"]) if v == last and chk.at_item(k) is not None]
+    row = chk.at_item(seqs[0])
+    assert row["energy_arrive_j"] == pytest.approx(route.energy_j, rel=0.03)
+    assert row["t_arrive_s"] == pytest.approx(route.duration_s, rel=0.03)

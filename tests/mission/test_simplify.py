@@ -18,26 +18,29 @@ from .scenarios import outbound_xy, route_from_xy, scenario
 
 
 def flown_track(m, sc, radius_m):
-    """Ground track of the mission's chains, from the items (degE7 -> local), corners cut."""
+    """Ground track of the mission's chains, from the items (degE7 -> local), each corner cut by
+    its waypoint's acceptance radius (param2; radius_m where an item carries none)."""
     chains, cur = [], []
     for it in m.items:
         if it.command in (C.NAV_TAKEOFF, C.NAV_VTOL_TAKEOFF, C.NAV_WAYPOINT, C.NAV_LOITER_TIME,
                           C.NAV_LAND, C.NAV_VTOL_LAND):
             x, y = sc.frame.to_local(it.lat_deg, it.lon_deg)
             p = np.array([x, y, it.z])
+            r = it.param2 if it.command == C.NAV_WAYPOINT and it.param2 > 0 else radius_m
             if it.command in (C.NAV_TAKEOFF, C.NAV_VTOL_TAKEOFF):
-                cur = [p]
+                cur = [(p, radius_m)]
             elif it.command in (C.NAV_LAND, C.NAV_VTOL_LAND):
-                cur.append(np.array([x, y, cur[-1][2]]))
+                cur.append((np.array([x, y, cur[-1][0][2]]), radius_m))
                 chains.append(cur)
                 cur = []
             else:
-                cur.append(p)
+                cur.append((p, r))
     tracks = []
     for ch in chains:
-        arr = np.array(ch)
+        arr = np.array([p for p, _ in ch])
+        rad = np.array([r for _, r in ch])
         keep = [0] + [k for k in range(1, len(arr)) if np.linalg.norm(arr[k] - arr[k - 1]) > 1e-6]
-        tracks.append(flown_polyline(arr[keep], radius_m))
+        tracks.append(flown_polyline(arr[keep], rad[keep]))
     return tracks
 
 

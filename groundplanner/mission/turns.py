@@ -1,0 +1,159 @@
+"""Per-waypoint acceptance radius (param2) so the flown fillet follows the planned turn, and the
+speed commands of a chain as time-true means over stretches.
+
+Turn radius. An autopilot cuts the corner at a pass-through waypoint b with a fillet tangent to both
+legs at the tangent distance T = min(param2, |ab|/2, |bc|/2) (the flown-path model of
+groundplanner.mission.flown and groundplanner.playback); the fillet's radius is T / tan(phi/2),
+phi the turning angle, and a vehicle with lateral acceleration a takes it at most at sqrt(a r).
+With the vehicle's default acceptance radius R (2 m) a gentle curve of the planned trajectory
+(the corridor planner's turns have r ~ v^2 / a_max ~ 75 m at 12 m/s) sampled by a few waypoints
+becomes corners of r = R / tan(phi/2) ~ 20 m, flown at ~6 m/s instead of 12. Giving the waypoint
+
+    param2 = T = r tan(phi / 2),   r = (1 + RADIUS_MARGIN) v^2 / a_max
+
+(v the planned / commanded ground speed on its legs, a_max = vehicle.max_accel_mps2) makes the
+fillet exactly the turn a vehicle takes at v with a_max, which is what the planner's trajectory
+does on its curves (its acceleration bound, eq. (28) of Wu et al. 2025, is the same a_max).
+
+Two bounds keep this honest, checked per corner (fillets of neighbouring corners do not overlap,
+T <= half of each leg):
+
+* faithfulness - every point of the new fillet stays within ``max(tol_m, deviation with R)`` of
+  the planned path (the unreduced chain): on a real sharp corner of a planner that turns in place
+  (Li & Liu's eqs. 5-8 change heading instantly) the radius stays near R;
+* clearance - the fillet keeps the required distance from every building (Obstacles.piece_ok).
+
+Where a bound fails, T is bisected between R and the wanted value (never below R, which
+simplify_chain has already made safe).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from shapely.geometry import LineString, Point
+
+from .flown import Obstacles, fillet
+
+RADIUS_MARGIN = 0.1      # fillet radius 10 % above v^2 / a_max: the vehicle never has to slow for it
+BISECT_STEPS = 8
+
+
+def _turn_angle(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
+    d1, d2 = b - a, c - b
+    l1, l2 = float(np.linalg.norm(d1)), float(np.linalg.norm(d2))
+    if l1 < 1e-6 or l2 < 1e-6:
+        return 0.0
+    return math.acos(float(np.clip(np.dot(d1, d2) / (l1 * l2), -1.0, 1.0)))
+
+
+def _deviation(arc: np.ndarray | None, planned: LineString, corner: np.ndarray) -> float:
+    """Largest 2D distance of the fillet's points from the planned path."""
+    if arc is None:
+        return float(planned.distance(Point(float(corner[0]), float(corner[1]))))
+    return max(float(planned.distance(Point(float(p[0]), float(p[1])))) for p in arc)
+
+
+def acceptance_radii(xyz: np.ndarray, speed_mps: np.ndarray, planned_xyz: np.ndarray, radius_m: float,
+                     accel_mps2: float, obstacles: Obstacles, required_m: dict, search_m: float,
+                     tol_m: float) -> np.ndarray:
+    """(K,) param2 for the K points of a reduced chain (K, 3): ``radius_m`` at both ends and
+    wherever no larger radius is wanted or allowed; r tan(phi/2) at the interior corners (module
+    docstring). speed_mps: (K-1,) ground speed per leg (the larger of planned and commanded; nan
+    unknown). planned_xyz: (M, 3) the unreduced chain the turn must stay close to."""
+    xyz = np.asarray(xyz, dtype=float)
+    K = len(xyz)
+    out = np.full(K, float(radius_m))
+    if K < 3 or accel_mps2 <= 0 or len(planned_xyz) < 2:
+        return out
+    planned = LineString([(float(p[0]), float(p[1])) for p in planned_xyz])
+    v = np.asarray(speed_mps, dtype=float)
+    for k in range(1, K - 1):
+        a, b, c = xyz[k - 1], xyz[k], xyz[k + 1]
+        phi = _turn_angle(a, b, c)
+        if phi < 1e-6 or phi > math.pi - 1e-3:
+            continue
+        vk = np.nanmax([v[k - 1], v[k]]) if np.isfinite(v[k - 1:k + 1]).any() else math.nan
+        if not np.isfinite(vk) or vk <= 0:
+            continue
+        r = (1.0 + RADIUS_MARGIN) * vk * vk / accel_mps2
+        half = 0.5 * min(float(np.linalg.norm(b - a)), float(np.linalg.norm(c - b)))
+        want = min(r * math.tan(0.5 * phi), half)
+        if want <= radius_m + 1e-3:
+            continue
+        dev_R = _deviation(fillet(a, b, c, radius_m), planned, b)
+        bound = max(float(tol_m), dev_R) + 1e-6
+
+        def ok(T: float) -> bool:
+            arc = fillet(a, b, c, T)
+            if arc is None:
+                return True
+            if _deviation(arc, planned, b) > bound:
+                return False
+            return all(obstacles.piece_ok(p, q, required_m, search_m) for p, q in zip(arc[:-1], arc[1:]))
+
+        if ok(want):
+            out[k] = want
+            continue
+        lo, hi = float(radius_m), want
+        for _ in range(BISECT_STEPS):
+            mid = 0.5 * (lo + hi)
+            if ok(mid):
+                lo = mid
+            else:
+                hi = mid
+        out[k] = lo
+    return out
+
+
+def speed_stretches(leg_speed_mps: np.ndarray, leg_range: list[tuple[float, float]], leg_len_m: np.ndarray,
+                    tol_mps: float, speed_now: float | None) -> list[float]:
+    """Commanded ground speed per leg (K-1,) (nan: keep what is in force): the legs are cut
+    greedily into stretches, each commanded at its time-true mean speed sum(L) / sum(L / v) such
+    that every planned speed under the stretch (leg_range: min, max per leg) is within tol_mps of
+    that command. A stretch's command is repeated on each of its legs; the builder emits
+    DO_CHANGE_SPEED only where the value changes. The first stretch keeps ``speed_now`` when that
+    already satisfies it (a chain continued after a hover)."""
+    n = len(leg_speed_mps)
+    out = [math.nan] * n
+    k = 0
+    first = True
+    while k < n:
+        if not (np.isfinite(leg_speed_mps[k]) and leg_speed_mps[k] > 0):
+            k += 1
+            continue
+        L_sum, t_sum = 0.0, 0.0
+        lo_all, hi_all = math.inf, -math.inf
+        j = k
+        members = []
+        while j < n:
+            vj = leg_speed_mps[j]
+            if not (np.isfinite(vj) and vj > 0):
+                members.append(j)
+                j += 1
+                continue
+            lo, hi = leg_range[j]
+            lo = vj if not np.isfinite(lo) else lo
+            hi = vj if not np.isfinite(hi) else hi
+            Lj = max(float(leg_len_m[j]), 1e-9)
+            L2, t2 = L_sum + Lj, t_sum + Lj / vj
+            m = L2 / t2
+            lo2, hi2 = min(lo_all, lo), max(hi_all, hi)
+            if t_sum > 0 and (hi2 - m > tol_mps or m - lo2 > tol_mps):
+                break
+            L_sum, t_sum, lo_all, hi_all = L2, t2, lo2, hi2
+            members.append(j)
+            j += 1
+        mean = L_sum / t_sum
+        if (first and speed_now is not None and hi_all - speed_now <= tol_mps
+                and speed_now - lo_all <= tol_mps and abs(mean - speed_now) < 0.05):
+            mean = speed_now
+        for q in members:
+            out[q] = mean
+        first = False
+        k = j
+    return out
+
+
+__all__ = ["acceptance_radii", "speed_stretches", "RADIUS_MARGIN"]
