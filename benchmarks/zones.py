@@ -202,7 +202,7 @@ def markdown(r: dict) -> str:
         L += [f"Target \"10,000 buildings < 5 s per zone\": met with clearance 0 (worst zone "
               f"{r['city_10000']['max_zone_s']:.2f} s); **not met with a 5 m clearance** (worst zone "
               f"{r['city_10000_clearance_5m']['max_zone_s']:.1f} s): the grown footprints close many streets, the",
-              "optimum is 5.6 % longer than the straight line and A* must expand ~13,500 vertices (about 1-2 ms",
+              "optimum is 5.6 % longer than the straight line and A* must expand ~13,300 vertices (about 1-2 ms",
               "each in numpy).\n"]
     L += ["## Side by side with extremitypathfinder 2.1.0 (same polygon environment, same start and goal)\n",
           "extremitypathfinder: `store` + `find_shortest_path` (it builds its visibility graph on the first query).",
