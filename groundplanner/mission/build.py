@@ -6,12 +6,18 @@ degE7 through scenario.frame) for each flight between two stops of the route:
 
 * take-off from a pad: NAV_TAKEOFF to the top of the route's vertical climb (multirotor), or
   NAV_VTOL_TAKEOFF + DO_VTOL_TRANSITION(FW) (vehicle.kind == "vtol");
-* the chain of pass-through NAV_WAYPOINTs (param2 = vehicle.acceptance_radius_m) after waypoint
-  reduction (groundplanner.mission.simplify), each preceded by DO_CHANGE_SPEED(ground speed,
-  param1 = 1) when the planned ground speed on the coming leg differs from the speed in force by
-  more than ``speed_tolerance_mps``. The planned ground speed of a leg is its horizontal length
-  over its planned time (time_s) - the time-true mean of the planner's profile whatever its
-  interpolation convention; a merged leg gets the length-weighted harmonic mean of its parts;
+* the chain of pass-through NAV_WAYPOINTs after waypoint reduction (groundplanner.mission.simplify);
+  param2 = vehicle.acceptance_radius_m, or on a multirotor's turns the larger r tan(phi/2),
+  r = 1.1 v^2 / a_max, that makes the flown fillet the planned turn (groundplanner.mission.turns;
+  kept within ``simplify_tolerance_m`` of the planned path and clear of buildings);
+* DO_CHANGE_SPEED(ground speed, param1 = 1) before a leg where the commanded speed changes: the
+  legs are cut into stretches, each commanded at its time-true mean speed (sum L / sum L/v), such
+  that every planned speed under the stretch is within ``speed_tolerance_mps`` of it
+  (turns.speed_stretches). The planned ground speed of a leg is its horizontal length over its
+  planned time (time_s) - the time-true mean of the planner's profile whatever its interpolation
+  convention; a merged leg gets the length-weighted harmonic mean of its parts; the first leg of
+  a chain (from rest) and the last (to rest) get the cruise speed of the trapezoid profile at
+  vehicle.max_accel_mps2 that takes the planned time, when the planner priced a ramp into it;
 * at the drop-off, per scenario.order.delivery.action:
     "land":  NAV_LAND (NAV_VTOL_LAND), DO_GRIPPER(release), NAV_DELAY(hover_s), then take off again;
     "winch": NAV_WAYPOINT at the hover point, DO_WINCH(lower winch_height_m), NAV_LOITER_TIME(hover_s),
@@ -26,8 +32,9 @@ degE7 through scenario.frame) for each flight between two stops of the route:
 Home is the pickup pad: lat/lon from the frame (rounded to degE7 so every format agrees), altitude
 AMSL = frame.ground_elevation_m + pickup.height_m.
 
-After building, the whole flown path (items converted back to the local frame, corners cut by the
-acceptance radius) is checked against every building with shapely; InfeasibleError (exit 1) if it
+After building, every enlarged acceptance radius is re-checked on the degE7-quantised items (reset
+to the default where its fillet would now come too close), and the whole flown path (items
+converted back to the local frame, each corner cut by its waypoint's acceptance radius) is checked against every building with shapely; InfeasibleError (exit 1) if it
 comes closer than the required clearance (see simplify), and InfeasibleError when the mission needs
 more items than ``max_items`` (default vehicle.max_mission_items; home counts as one, as it does
 on ArduPilot) - the route is well formed but too long for the vehicle.

@@ -21,7 +21,9 @@ T <= half of each leg):
 * faithfulness - every point of the new fillet stays within ``max(tol_m, deviation with R)`` of
   the planned path (the unreduced chain): on a real sharp corner of a planner that turns in place
   (Li & Liu's eqs. 5-8 change heading instantly) the radius stays near R;
-* clearance - the fillet keeps the required distance from every building (Obstacles.piece_ok).
+* clearance - the fillet keeps the required distance from every building (Obstacles.piece_ok)
+  plus TURN_CLEARANCE_MARGIN_M (2 cm: bisection puts it against the limit, and the degE7
+  quantisation moves it by ~1 cm; the builder re-checks the quantised items anyway).
 
 Where a bound fails, T is bisected between R and the wanted value (never below R, which
 simplify_chain has already made safe).
@@ -34,10 +36,11 @@ import math
 import numpy as np
 from shapely.geometry import LineString, Point
 
-from .flown import Obstacles, fillet
+from .flown import CLEARANCE_EPS_M, Obstacles, fillet
 
 RADIUS_MARGIN = 0.1      # fillet radius 10 % above v^2 / a_max: the vehicle never has to slow for it
 BISECT_STEPS = 8
+TURN_CLEARANCE_MARGIN_M = 0.02
 
 
 def _turn_angle(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
@@ -55,6 +58,15 @@ def _deviation(arc: np.ndarray | None, planned: LineString, corner: np.ndarray) 
     return max(float(planned.distance(Point(float(p[0]), float(p[1])))) for p in arc)
 
 
+def _piece_ok_strict(obstacles: Obstacles, p0, p1, strict: dict, default_req: float, search_m: float) -> bool:
+    """Obstacles.piece_ok with the margin also on buildings the required map does not list
+    (their requirement is the order's clearance)."""
+    g = obstacles.piece_geom(p0, p1)
+    idx = obstacles.relevant(obstacles.near(g, search_m + TURN_CLEARANCE_MARGIN_M), min(float(p0[2]), float(p1[2])))
+    req = {int(i): strict.get(int(i), default_req) for i in idx}
+    return obstacles.piece_ok(p0, p1, req, search_m + TURN_CLEARANCE_MARGIN_M)
+
+
 def acceptance_radii(xyz: np.ndarray, speed_mps: np.ndarray, planned_xyz: np.ndarray, radius_m: float,
                      accel_mps2: float, obstacles: Obstacles, required_m: dict, search_m: float,
                      tol_m: float) -> np.ndarray:
@@ -69,6 +81,12 @@ def acceptance_radii(xyz: np.ndarray, speed_mps: np.ndarray, planned_xyz: np.nda
         return out
     planned = LineString([(float(p[0]), float(p[1])) for p in planned_xyz])
     v = np.asarray(speed_mps, dtype=float)
+    # an enlarged fillet keeps TURN_CLEARANCE_MARGIN_M more than required: it is placed by
+    # bisection right against the limit, and the degE7 quantisation moves it by ~1 cm
+    strict = {i: (r + TURN_CLEARANCE_MARGIN_M if r is not None and r > 0 else r) for i, r in required_m.items()}
+    default_req = obstacles.clearance_h_m - CLEARANCE_EPS_M
+    if default_req > 0:
+        default_req += TURN_CLEARANCE_MARGIN_M
     for k in range(1, K - 1):
         a, b, c = xyz[k - 1], xyz[k], xyz[k + 1]
         phi = _turn_angle(a, b, c)
@@ -91,7 +109,8 @@ def acceptance_radii(xyz: np.ndarray, speed_mps: np.ndarray, planned_xyz: np.nda
                 return True
             if _deviation(arc, planned, b) > bound:
                 return False
-            return all(obstacles.piece_ok(p, q, required_m, search_m) for p, q in zip(arc[:-1], arc[1:]))
+            return all(_piece_ok_strict(obstacles, p, q, strict, default_req, search_m)
+                       for p, q in zip(arc[:-1], arc[1:]))
 
         if ok(want):
             out[k] = want
