@@ -126,3 +126,17 @@ def test_speed_stretch_keeps_the_speed_in_force_and_skips_unknown_legs():
     assert cmd == [12.0, 12.0, 12.0, 12.0]
     cmd = speed_stretches(np.array([np.nan, 5.0]), [(np.nan, np.nan), (5.0, 5.0)], np.ones(2), 0.5, None)
     assert math.isnan(cmd[0]) and cmd[1] == 5.0
+
+
+def test_ramp_legs_are_commanded_at_the_cruise_speed_of_their_trapezoid():
+    """A leg from rest planned with its acceleration ramp priced into its time (the zones planner)
+    is commanded at the cruise speed, not at its lower mean L / t; a leg the planner's own samples
+    already resolve (no cruise part at a_max fits) keeps its mean."""
+    from groundplanner.mission.build import _ramp_cruise_speed
+
+    a, v, L = 2.0, 15.0, 289.6
+    for ramps in (1, 2):
+        t = L / v + ramps * v / (2 * a)
+        assert _ramp_cruise_speed(L, t, a, ramps, mean=L / t) == pytest.approx(v, rel=1e-12)
+    # 0.21 m in 0.32 s at the end of the corridor's braking: no trapezoid at 2 m/s^2 fits
+    assert _ramp_cruise_speed(0.21, 0.32, 2.0, 1, mean=0.21 / 0.32) == 0.21 / 0.32
