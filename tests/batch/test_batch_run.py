@@ -1,6 +1,6 @@
-"""A batch of 20 orders through the real pipeline: process pool and a Dask LocalCluster on
+"""A batch of 19 orders through the real pipeline: process pool and a Dask LocalCluster on
 127.0.0.1 give the same summary rows, bad orders are reported, good ones are GO, resume skips
-finished orders, the CLI's exit codes, and Ctrl-C leaves complete folders or none."""
+finished orders, the CLI's exit codes; Ctrl-C and a killed worker leave complete folders or none."""
 
 import csv
 import json
@@ -246,3 +246,54 @@ def test_ctrl_c_stops_cleanly_and_the_rerun_resumes(tmp_path):
     r = subprocess.run(cmd + ["--no-progress"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     assert f"{done} resumed, {10 - done} planned" in r.stdout
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                stat = (d / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                out.append(int(d.name))
+    return out
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc to find the pool's workers")
+def test_a_killed_pool_worker_fails_the_unfinished_orders_not_the_batch(tmp_path):
+    rows = bundled_rows(8)
+    t = tmp_path / "orders.csv"
+    with t.open("w", newline="") as f:
+        w = csv.DictWriter(f, list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "groundplanner", "batch", str(t), "--out", str(out), "--clearance", "5",
+           "--workers", "2", "--chunk-size", "1", "--no-progress"]
+    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    p = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and p.poll() is None:
+            if out.is_dir() and any((d / ROW_FILE).is_file() for d in out.iterdir() if d.is_dir()):
+                break
+            time.sleep(0.05)
+        workers = _children(p.pid)
+        assert p.poll() is None and workers, "batch finished before a worker could be killed"
+        os.kill(workers[0], signal.SIGKILL)  # as the kernel's OOM killer would
+        stdout, stderr = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait(10)
+    assert p.returncode == 1, (stdout, stderr)
+    summary = json.loads((out / "summary.json").read_text())
+    statuses = {r["id"]: r["status"] for r in summary["orders"]}
+    lost = [r for r in summary["orders"] if r["status"] == "error"]
+    assert lost and all("worker lost: BrokenProcessPool" in r["reason"] for r in lost)
+    assert set(statuses.values()) <= {"GO", "error"} and "GO" in statuses.values()
+    for oid, st in statuses.items():  # finished orders complete, lost ones absent
+        assert (out / oid).is_dir() == (st == "GO")
+    assert not [d for d in out.iterdir() if d.name.startswith(".")]
