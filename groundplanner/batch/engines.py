@@ -5,9 +5,10 @@ order) that cleans up when closed early: close it (contextlib.closing) on Ctrl-C
 workers are terminated / the Dask futures cancelled. The shared scenes go to each worker once:
 the process pool's initializer (fork: the workers inherit it; spawn: one pickle per worker), or
 ``Client.scatter(..., broadcast=True)`` on Dask, whose tasks then receive the scattered object from
-the worker's memory. Chunks lost with a worker (killed, out of memory) yield an "error" outcome
-for each of their orders, so every order still gets a row: on Dask only the task that was retried
-too often, on a local pool every chunk not finished when the pool broke (BrokenProcessPool).
+the worker's memory. A worker that dies (killed, out of memory) costs only the work in flight: Dask
+retries the task on another worker, a local pool is restarted for its unfinished chunks (at most
+MAX_POOL_RESTARTS times); chunks lost beyond that yield an "error" outcome for each of their
+orders, so every order still gets a row.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import signal
 import threading
 import uuid
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from typing import Iterator, Sequence
 
@@ -71,35 +73,56 @@ def _mp_context():
     return mp.get_context("fork" if "fork" in methods else "spawn")
 
 
+#: A worker that dies (killed, out of memory) breaks a local pool; the unfinished chunks then run on
+#: a fresh pool, at most this many times per batch, before they are reported as lost.
+MAX_POOL_RESTARTS = 2
+
+
 def run_pool(scenes: Sequence[Scene], chunks: Sequence[Sequence[OrderJob]], options: BatchOptions, *,
-             workers: int) -> Iterator[list[Outcome]]:
-    """A local ProcessPoolExecutor of ``workers`` processes."""
+             workers: int, max_restarts: int = MAX_POOL_RESTARTS) -> Iterator[list[Outcome]]:
+    """A local ProcessPoolExecutor of ``workers`` processes (restarted if a worker dies)."""
     if workers < 1:
         raise InputError(f"workers must be >= 1, got {workers}", where="--workers")
     if not chunks:
         return
     if _mp_context().get_start_method() == "fork":
         preload_pipeline()
-    ex = ProcessPoolExecutor(max_workers=min(workers, max(1, len(chunks))), mp_context=_mp_context(),
-                             initializer=init_pool_worker, initargs=(tuple(scenes),))
-    futs = {ex.submit(pool_chunk, c, options): c for c in chunks}
-    finished = False
-    try:
-        for f in as_completed(futs):
-            try:
-                out = f.result()
-            except Exception as err:  # BrokenProcessPool when a worker died
-                out = _lost(futs[f], err)
-            yield out
-        finished = True
-    finally:
-        if not finished:
-            # The workers ignore SIGINT; stop them now rather than after their current chunk. The
-            # pool then fails the pending futures itself (cancelling them first races with that
-            # in CPython 3.11's management thread: InvalidStateError).
-            for p in list((getattr(ex, "_processes", None) or {}).values()):
-                p.terminate()
-        ex.shutdown(wait=True)
+    pending = [list(c) for c in chunks]
+    for attempt in range(max_restarts + 1):
+        broken: list[list[OrderJob]] = []
+        error: BaseException | None = None
+        ex = ProcessPoolExecutor(max_workers=min(workers, len(pending)), mp_context=_mp_context(),
+                                 initializer=init_pool_worker, initargs=(tuple(scenes),))
+        futs = {ex.submit(pool_chunk, c, options): c for c in pending}
+        finished = False
+        try:
+            for f in as_completed(futs):
+                try:
+                    out = f.result()
+                except BrokenProcessPool as err:  # a worker died: this chunk did not finish
+                    broken.append(futs[f])
+                    error = err
+                    continue
+                except Exception as err:  # e.g. an outcome that cannot be pickled back
+                    out = _lost(futs[f], err)
+                yield out
+            finished = True
+        finally:
+            if not finished:
+                # The workers ignore SIGINT; stop them now rather than after their current chunk.
+                # The pool then fails the pending futures itself (cancelling them first races
+                # with that in CPython 3.11's management thread: InvalidStateError).
+                for p in list((getattr(ex, "_processes", None) or {}).values()):
+                    p.terminate()
+            ex.shutdown(wait=True)
+        if not broken:
+            return
+        pending = broken
+        if attempt < max_restarts:
+            log.warning("a pool worker died (%s); restarting the pool for %d unfinished orders",
+                        error, sum(map(len, pending)))
+    for c in pending:
+        yield _lost(c, error)
 
 
 def run_dask(scenes: Sequence[Scene], chunks: Sequence[Sequence[OrderJob]], options: BatchOptions, *,

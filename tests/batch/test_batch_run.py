@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+from contextlib import closing
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -262,7 +263,7 @@ def _children(pid: int) -> list[int]:
 
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc to find the pool's workers")
-def test_a_killed_pool_worker_fails_the_unfinished_orders_not_the_batch(tmp_path):
+def test_a_killed_pool_worker_costs_only_its_order_the_pool_restarts(tmp_path):
     rows = bundled_rows(8)
     t = tmp_path / "orders.csv"
     with t.open("w", newline="") as f:
@@ -288,12 +289,28 @@ def test_a_killed_pool_worker_fails_the_unfinished_orders_not_the_batch(tmp_path
         if p.poll() is None:
             p.kill()
             p.wait(10)
-    assert p.returncode == 1, (stdout, stderr)
+    assert p.returncode == 0, (stdout, stderr)
+    assert "restarting the pool" in stderr
     summary = json.loads((out / "summary.json").read_text())
-    statuses = {r["id"]: r["status"] for r in summary["orders"]}
-    lost = [r for r in summary["orders"] if r["status"] == "error"]
-    assert lost and all("worker lost: BrokenProcessPool" in r["reason"] for r in lost)
-    assert set(statuses.values()) <= {"GO", "error"} and "GO" in statuses.values()
-    for oid, st in statuses.items():  # finished orders complete, lost ones absent
-        assert (out / oid).is_dir() == (st == "GO")
-    assert not [d for d in out.iterdir() if d.name.startswith(".")]
+    assert [r["status"] for r in summary["orders"]] == ["GO"] * 8
+    assert sorted(d.name for d in out.iterdir() if d.is_dir()) == sorted(r["id"] for r in rows)
+
+
+def test_orders_still_unfinished_after_the_last_restart_are_reported_lost(orders):
+    from groundplanner.batch import chunk_jobs
+    from groundplanner.batch.engines import run_pool
+
+    good = [j for j in orders.jobs if j.order is not None][:4]
+    before = set(_children(os.getpid()))
+    gen = run_pool(orders.scenes, chunk_jobs(good, 1, 1), OPTIONS, workers=1, max_restarts=0)
+    with closing(gen):
+        first = next(gen)
+        assert [oc.row["status"] for oc in first] == ["GO"]
+        (worker,) = set(_children(os.getpid())) - before
+        os.kill(worker, signal.SIGKILL)
+        rest = [oc for outs in gen for oc in outs]
+    assert len(rest) == 3
+    # the order in flight (if any) and the rest: lost, with the reason; never silently dropped
+    lost = [oc for oc in rest if oc.row["status"] == "error"]
+    assert lost and all("worker lost: BrokenProcessPool" in oc.row["reason"] and oc.files is None for oc in lost)
+    assert {oc.id for oc in rest} == {j.id for j in good[1:]}
