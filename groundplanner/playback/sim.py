@@ -576,17 +576,31 @@ class Simulator:
     def _accel(self) -> float:
         return self.vehicle.max_accel_mps2
 
-    def _arc_speed(self, r_m: float) -> float:
+    def _arc_speed(self, r_m: float, arc: "_Arc | None" = None) -> float:
         """Speed limit on a fillet of radius r_m: sqrt(a_lat r). Rotor-borne (a multirotor, or a
         VTOL in multicopter state) a_lat = max_accel_mps2, as ArduCopter's WPNAV_ACCEL bounds the
         cornering acceleration too; wing-borne (a VTOL after DO_VTOL_TRANSITION to FW)
-        a_lat = g tan 45 deg (ArduPlane's default roll limit), and never below the transition
-        speed: a plane widens the turn rather than slow below its wing-borne speed."""
+        a_lat = g tan 45 deg (ArduPlane's default roll limit), and never below the ground speed
+        that keeps the AIRSPEED at the transition speed along the arc: a plane widens the turn
+        rather than slow below its wing-borne airspeed (in a tailwind that is a higher ground
+        speed than in still air)."""
         if self._lateral_accel is not None:
             return math.sqrt(self._lateral_accel * r_m)
         if self.vtol_state == "fw" and self.vehicle.kind == "vtol":
-            return max(math.sqrt(_G * math.tan(math.radians(_FW_BANK_DEG)) * r_m),
-                       float(self.vehicle.transition_speed_mps))
+            v_t = float(self.vehicle.transition_speed_mps)
+            floor = v_t
+            if arc is not None and v_t > 0:
+                w = self.wind.vector_mps(float(arc.point(0.0)[2]))
+                for f in (0.0, 0.25, 0.5, 0.75, 1.0):
+                    t = arc.tangent(f * arc.length)
+                    h = math.hypot(t[0], t[1])
+                    if h < 1e-9:
+                        continue
+                    ew = (t[0] * w[0] + t[1] * w[1]) / h
+                    disc = v_t * v_t - float(w[0] ** 2 + w[1] ** 2) + ew * ew
+                    if disc >= 0:
+                        floor = max(floor, ew + math.sqrt(disc))
+            return max(math.sqrt(_G * math.tan(math.radians(_FW_BANK_DEG)) * r_m), floor)
         return math.sqrt(self._accel() * r_m)
 
     def _air_limited_ground_speed(self, e_xy: np.ndarray, z: float) -> float:
@@ -615,7 +629,7 @@ class Simulator:
 
     def _piece_cap(self, piece) -> float:
         if isinstance(piece, _Arc):
-            lat = self._arc_speed(piece.r)
+            lat = self._arc_speed(piece.r, piece)
             return min(lat, self._dir_cap(piece.tangent(0.0), piece.point(0.0)[2]),
                        self._dir_cap(piece.tangent(piece.length), piece.point(piece.length)[2]))
         return self._dir_cap(piece.tangent(0.0), min(piece.p0[2], piece.p1[2]))
@@ -825,7 +839,7 @@ class Simulator:
         if isinstance(piece, _Arc):
             # the tangent turns during the step: respect the limits along it
             s_end = min(piece.length, s_in + (max(v0, 0.0) + a * dt) * dt)
-            cap = self._arc_speed(piece.r)
+            cap = self._arc_speed(piece.r, piece)
             for f in (0.0, 0.25, 0.5, 0.75, 1.0):
                 cap = min(cap, self._dir_cap(piece.tangent(s_in + f * (s_end - s_in)), z))
         else:

@@ -54,7 +54,7 @@ def test_go_on_every_bundled_mission(name, windy):
     assert chk.reserve_margin_j > 0
     # the pipeline reports the playback-vs-planner difference
     pvp = res.report["playback_vs_planner"]
-    assert pvp["playback_energy_j"] == pytest.approx(chk.energy_j)
+    assert pvp["playback_energy_j"] == pytest.approx(_comparable(res)[0])
     assert pvp["planner_energy_j"] == pytest.approx(res.route.energy_j)
 
 
@@ -72,16 +72,15 @@ def test_bundled_no_go_when_battery_cut_below_need(name):
 def test_wind_changes_the_bill_same_ground_track(name):
     still, windy = planned(name, False).check, planned(name, True).check
     assert windy.energy_j != pytest.approx(still.energy_j, rel=1e-3)
-    # ground-speed convention: the wind leaves the timing of the same items alone
-    if planned(name, False).mission.items == planned(name, True).mission.items:
+    # ground-speed convention: the wind leaves the timing of the same items alone (a VTOL in
+    # wing-borne flight is the exception: it holds its transition airspeed in the corners)
+    if (planned(name, False).mission.items == planned(name, True).mission.items
+            and planned(name, False).scenario.vehicle.kind != "vtol"):
         assert windy.duration_s == pytest.approx(still.duration_s, rel=1e-9)
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "not yet within 3 % (measured: li2022-urban +28 % energy, wu2025-corridor +5 %): the planners "
-    "leave out acceleration ramps and cornering; see docs/playback.md, 'Consistency'"))
 @pytest.mark.parametrize("windy", [False, True], ids=["still", "wind"])
-@pytest.mark.parametrize("name", ["li2022-urban", "wu2025-corridor"])
+@pytest.mark.parametrize("name", ["li2022-urban", "li2022-urban-highland", "wu2025-corridor"])
 def test_playback_matches_planner_within_3_percent(name, windy):
     res = planned(name, windy)
     e, t = _comparable(res)

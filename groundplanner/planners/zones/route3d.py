@@ -93,48 +93,82 @@ def ramp_time_s(length_m: float, speed_mps: float, accel_mps2: float) -> float:
     return 2.0 * math.sqrt(length_m / accel_mps2) - length_m / speed_mps
 
 
-def ramp_energy_j(power, length_m: float, speed_mps: float, accel_mps2: float, breaks_mps=()) -> float:
+def ramp_energy_j(power, length_m: float, speed_mps: float, accel_mps2: float, breaks_mps=(),
+                  power_brake=None) -> float:
     """Extra energy of a rest-to-rest trapezoidal profile over the instant one.
 
-    ``power(v)`` is the battery power (W) at speed v (vectorised); both profiles cover length_m,
+    ``power(v)`` is the battery power (W) at ground speed v while accelerating (vectorised),
+    ``power_brake(v)`` while braking (default: the same; they differ in wind, where the airspeed
+    depends on the direction of the first and the last stretch). Both profiles cover length_m,
     the instant one at speed_mps throughout, the ramped one accelerating and braking at
-    accel_mps2 (peak speed sqrt(a L) when the leg is too short to reach speed_mps). The ramp is
-    integrated piecewise (Gauss-Legendre) between the speeds ``breaks_mps`` where the power jumps
-    (a VTOL's transition speed)."""
+    accel_mps2 (peak speed sqrt(a L) when the leg is too short to reach speed_mps). The ramps are
+    integrated with a dense midpoint rule, which is robust to the power jump at a VTOL's
+    transition AIRspeed wherever the wind puts it (``breaks_mps`` is kept for callers; unused)."""
     if accel_mps2 <= 0 or length_m <= 0:
         return 0.0
+    power_brake = power if power_brake is None else power_brake
     v = speed_mps
-    if length_m >= v * v / accel_mps2:
-        t_ramp = v / accel_mps2
-        cruise_m = length_m - v * v / accel_mps2
-    else:
-        t_ramp = math.sqrt(length_m / accel_mps2)
-        cruise_m = 0.0
-    cuts = [0.0] + sorted(b / accel_mps2 for b in breaks_mps if 0.0 < b / accel_mps2 < t_ramp) + [t_ramp]
-    ramps = 0.0
-    for t0, t1 in zip(cuts[:-1], cuts[1:]):
-        t = t0 + 0.5 * (t1 - t0) * (_GL_X + 1.0)
-        ramps += 2.0 * 0.5 * (t1 - t0) * float(np.dot(_GL_W, np.asarray(power(accel_mps2 * t), float)))
-    p_v = float(np.asarray(power(np.asarray([v])), float)[0])
-    return ramps + cruise_m / v * p_v - length_m / v * p_v
+    t_ramp = v / accel_mps2 if length_m >= v * v / accel_mps2 else math.sqrt(length_m / accel_mps2)
+    e_acc = _ramp_integral(power, t_ramp, accel_mps2)
+    e_brk = _ramp_integral(power_brake, t_ramp, accel_mps2)
+    # the same distance flown at speed v in the instant profile: half of it along each direction
+    d_ramp = 0.5 * accel_mps2 * t_ramp * t_ramp
+    p_a = float(np.asarray(power(np.asarray([v])), float)[0])
+    p_b = float(np.asarray(power_brake(np.asarray([v])), float)[0])
+    return e_acc + e_brk - d_ramp / v * (p_a + p_b)
+
+
+def _ramp_integral(power, t_ramp: float, accel_mps2: float, n: int = 256, refine: int = 512) -> float:
+    """Integral over [0, t_ramp] of power(a t) dt: midpoint rule on n cells, each cell where the
+    power jumps (a VTOL's transition) subdivided ``refine`` times, so a jump costs no accuracy."""
+    h = t_ramp / n
+    t = (np.arange(n) + 0.5) * h
+    p = np.asarray(power(accel_mps2 * t), float)
+    edges = np.asarray(power(accel_mps2 * np.arange(n + 1) * h), float)
+    jump = np.abs(np.diff(edges)) > 0.05 * max(float(np.max(np.abs(edges))), 1e-9)
+    total = float(np.sum(p[~jump])) * h
+    for i in np.nonzero(jump)[0]:
+        ts = i * h + (np.arange(refine) + 0.5) * (h / refine)
+        total += float(np.sum(np.asarray(power(accel_mps2 * ts), float))) * h / refine
+    return total
+
+
+def _unit(d) -> np.ndarray | None:
+    n = float(np.hypot(d[0], d[1]))
+    return None if n <= 0 else np.asarray(d[:2], float) / n
 
 
 def leg_ramps(scenario: Scenario, model, polyline: np.ndarray, height_m: float, z_from_m: float,
               z_to_m: float) -> tuple[float, float]:
-    """(extra energy J, extra time s) of the accelerations of one leg (climb, cruise, descent)."""
+    """(extra energy J, extra time s) of the accelerations of one leg (climb, cruise, descent).
+
+    Horizontal ramps are priced at AIRspeed: ground speed along the first stretch (accelerating)
+    or the last (braking) minus the order's wind at cruise height, as the playback prices them."""
     v = scenario.vehicle
     a = float(v.max_accel_mps2)
     h0 = scenario.frame.ground_elevation_m
     up, down = abs(height_m - z_from_m), abs(height_m - z_to_m)
-    length = float(np.sum(np.hypot(*np.diff(polyline, axis=0).T))) if len(polyline) > 1 else 0.0
+    seg = np.diff(polyline, axis=0) if len(polyline) > 1 else np.zeros((0, 2))
+    length = float(np.sum(np.hypot(*seg.T))) if len(seg) else 0.0
     alt = h0 + height_m
+    w = np.asarray(scenario.order.wind.vector_mps(height_m), float)
+    nz = [u for u in (_unit(d) for d in seg) if u is not None]
+    e_first = nz[0] if nz else np.array([1.0, 0.0])
+    e_last = nz[-1] if nz else e_first
+
+    def horizontal(e):
+        def p(s):
+            s = np.asarray(s, float)
+            air = np.hypot(s * e[0] - w[0], s * e[1] - w[1])
+            return model.power_w(air, np.zeros_like(s), alt)
+        return p
+
     e = (ramp_energy_j(lambda s: model.power_w(np.zeros_like(s), s, h0 + 0.5 * (z_from_m + height_m)),
                        up, v.climb_speed_mps, a)
          + ramp_energy_j(lambda s: model.power_w(np.zeros_like(s), -s, h0 + 0.5 * (z_to_m + height_m)),
                          down, v.descent_speed_mps, a)
-         + ramp_energy_j(lambda s: model.power_w(s, np.zeros_like(s), alt), length, v.cruise_speed_mps, a,
-                         breaks_mps=(float(getattr(model, "transition_speed_mps", 0.0) or 0.0),
-                                     float(v.transition_speed_mps or 0.0))))
+         + ramp_energy_j(horizontal(e_first), length, v.cruise_speed_mps, a,
+                         power_brake=horizontal(e_last)))
     t = (ramp_time_s(up, v.climb_speed_mps, a) + ramp_time_s(down, v.descent_speed_mps, a)
          + ramp_time_s(length, v.cruise_speed_mps, a))
     return float(e), float(t)
