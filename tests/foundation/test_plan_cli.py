@@ -1,0 +1,37 @@
+"""`groundplanner plan` end to end: the output contract and report.json."""
+
+import json
+
+from click.testing import CliRunner
+
+from groundplanner.cli import main
+from groundplanner.pipeline import OUTPUT_FILES
+
+
+def test_plan_default_writes_contract(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    r = CliRunner().invoke(main, ["plan"])
+    assert r.exit_code == 0, r.output
+    out = tmp_path / "groundplanner-out"
+    for name in OUTPUT_FILES:
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["planner"] == "zones" and rep["verdict"] == "GO"
+    assert rep["scenario"]["buildings"] == 20
+    assert rep["flight_height_m"] in [row["height_m"] for row in rep["table"]]
+    assert rep["energy_j"] > 0 and rep["duration_s"] > 0
+    v = rep["route"]
+    assert {"x_m", "y_m", "z_m", "lat_deg", "lon_deg", "time_s", "speed_mps"} <= set(v[0])
+    assert [p["time_s"] for p in v] == sorted(p["time_s"] for p in v)
+    assert len(rep["mission"]["items"]) >= 3
+    assert abs(rep["playback_vs_planner"]["energy_diff_pct"]) < 3.0
+    # the per-zone table is printed
+    assert "height_m" in r.output and "GO" in r.output
+
+
+def test_plan_json_is_the_report(tmp_path):
+    r = CliRunner().invoke(main, ["plan", "--out", str(tmp_path / "o"), "--json", "-q"] if False else
+                           ["plan", "--out", str(tmp_path / "o"), "--json"])
+    assert r.exit_code == 0, r.output
+    rep = json.loads(r.output)
+    assert rep == json.loads((tmp_path / "o" / "report.json").read_text())
