@@ -96,7 +96,7 @@ def command(ctx, orders, out_dir, buildings, base_order, mission, workers, dask_
       groundplanner batch missions/li2022-urban/orders.csv --out fleet/ --workers 2
       groundplanner batch today/*.toml --buildings city.geojson --out today-out/
       groundplanner batch orders.csv --base-order base.toml --out fleet/ --dask local
-      groundplanner batch orders.csv --mission li2022-urban --out fleet/ --scheduler tcp://10.0.0.5:8786
+      groundplanner batch orders.csv --mission li2022-urban --out fleet/ --scheduler tcp://scheduler.example.org:8786
     """
     from ..batch import BatchInterrupted, BatchOptions, dask_client, read_orders, run_batch
     from ..batch.orders import needs_base
