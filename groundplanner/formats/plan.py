@@ -34,6 +34,7 @@ from typing import Any
 
 from .. import atomic
 from ..errors import InputError
+from ..textfile import read_text
 from ..mission import commands as C
 from ..mission.items import (
     MAV_FRAME_GLOBAL, MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV_FRAME_MISSION, MISSION_TYPE_FENCE,
@@ -138,12 +139,7 @@ def write_plan(mission: Mission, path: str | os.PathLike) -> Path:
 
 def read_plan(path: str | os.PathLike) -> Mission:
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as err:
-        raise InputError(f"cannot read mission file: {err.strerror}", where=str(path)) from None
-    except UnicodeDecodeError:
-        raise InputError("not a text file (UTF-8 decoding failed)", where=str(path)) from None
+    text = read_text(path)
     return loads_plan(text, where=str(path))
 
 

@@ -19,6 +19,7 @@ from pathlib import Path
 
 from .. import atomic
 from ..errors import InputError
+from ..textfile import read_text
 from ..mission.items import MAV_FRAME_GLOBAL, MISSION_TYPE_MISSION, Mission, MissionItem
 from ._numbers import e7_text, float_text, text_e7
 
@@ -55,12 +56,7 @@ def write_waypoints(mission: Mission, path: str | os.PathLike) -> Path:
 def read_waypoints(path: str | os.PathLike) -> Mission:
     """Read a QGC WPL 110 file; InputError '<path>:<line>: ...' for anything malformed."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as err:
-        raise InputError(f"cannot read mission file: {err.strerror}", where=str(path)) from None
-    except UnicodeDecodeError:
-        raise InputError("not a text file (UTF-8 decoding failed)", where=str(path)) from None
+    text = read_text(path)
     return loads_waypoints(text, where=str(path))
 
 

@@ -25,6 +25,7 @@ from shapely.geometry import MultiPolygon, Point, Polygon, shape
 from shapely.validation import explain_validity
 
 from ..errors import InputError
+from ..textfile import read_text
 from ..frame import LocalFrame
 from .model import Building
 
@@ -35,12 +36,7 @@ CIRCLE_SEGMENTS = 64   # quarter-circle segments of the polygon standing in for 
 
 
 def read_json(path: Path) -> object:
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError("file not found", where=str(path)) from None
-    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as err:
-        raise InputError(f"cannot read: {err.__class__.__name__}", where=str(path)) from None
+    text = read_text(path)
     try:
         return json.loads(text)
     except json.JSONDecodeError as err:

@@ -13,16 +13,12 @@ from pathlib import Path
 from typing import Any, Iterable
 
 from ..errors import InputError
+from ..textfile import read_text
 
 
 def load_toml(path: Path) -> tuple[dict, str]:
     """Parse a TOML file; syntax errors become InputError with line:column."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError("file not found", where=str(path)) from None
-    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as err:
-        raise InputError(f"cannot read: {err.__class__.__name__}", where=str(path)) from None
+    text = read_text(path)
     try:
         return tomllib.loads(text), text
     except tomllib.TOMLDecodeError as err:
