@@ -103,9 +103,11 @@ def run_mavsdk(items, loss: float, seed: int, vt: float) -> tuple[bool, float]:
                 proxy.stop()
 
 
-def warm_lossless(items, reps: int, vt: float) -> tuple[list[float], list[float]]:
-    """Back-to-back uploads over links that stay up (one vehicle per client, interleaved): the
-    per-item cost without connection set-up, the steadier lossless figure on a busy machine."""
+def warm_lossless(items, reps: int, vt: float, warmup: int = 3) -> tuple[list[float], list[float]]:
+    """Back-to-back uploads over links that stay up: one MAVSDK vehicle per client, both created
+    and connected the same way, both warmed by ``warmup`` untimed uploads of the same items, then
+    ``reps`` timed uploads interleaved, alternating who goes first. The per-item cost without
+    connection set-up: the steadier lossless figure on a busy machine."""
     ours, theirs = [], []
     with MavsdkVehicle(timeout_s=vt) as va, MavsdkVehicle(timeout_s=vt) as vb:
         with Link(va.url) as link:
@@ -113,15 +115,25 @@ def warm_lossless(items, reps: int, vt: float) -> tuple[list[float], list[float]
             c = MissionClient(link)
             gs = MavsdkGroundStation(vb.port, timeout_s=vt, connect_timeout_s=10)
             try:
-                for _ in range(reps):
-                    t0 = time.perf_counter()
+                for _ in range(warmup):
                     c.upload(items, verify=False)
-                    ours.append(time.perf_counter() - t0)
-                    t0 = time.perf_counter()
                     gs.upload(items)
-                    theirs.append(time.perf_counter() - t0)
+                for r in range(reps):
+                    for who in ((0, 1) if r % 2 == 0 else (1, 0)):
+                        t0 = time.perf_counter()
+                        if who == 0:
+                            c.upload(items, verify=False)
+                            ours.append(time.perf_counter() - t0)
+                        else:
+                            gs.upload(items)
+                            theirs.append(time.perf_counter() - t0)
             finally:
                 gs.close()
+        # both vehicles must hold the items (a wrong list would make a fast time meaningless)
+        for v in (va, vb):
+            got = v.wait_successes(warmup + reps, timeout_s=2.0)
+            if len(got) < warmup + reps or compare_items(items, got[-1]):
+                raise RuntimeError("warm lossless: a vehicle did not receive every upload intact")
     return ours, theirs
 
 
@@ -152,6 +164,7 @@ def main() -> None:
     ap.add_argument("--warm-reps", type=int, default=30, help="back-to-back lossless uploads per client")
     a = ap.parse_args()
     quiet_mavsdk()
+    load_start = os.getloadavg()
     cases = []
     ratio, completion = {}, {}
     for n in a.items:
@@ -195,14 +208,17 @@ def main() -> None:
                 completion[n] = {"ours": ok_ours, "mavsdk": ok_theirs, "runs": runs}
     warm = {}
     for n in a.items:
+        load_before = os.getloadavg()
         o, t = warm_lossless(make_items(n), a.warm_reps, a.vehicle_timeout)
         warm[n] = {"ours_median_s": statistics.median(o), "mavsdk_median_s": statistics.median(t),
-                   "ratio": statistics.median(o) / statistics.median(t), "reps": a.warm_reps}
+                   "ratio": statistics.median(o) / statistics.median(t), "reps": a.warm_reps,
+                   "ours_times_s": [round(x, 5) for x in o], "mavsdk_times_s": [round(x, 5) for x in t],
+                   "load_average": [load_before, os.getloadavg()]}
     out = {"benchmark": "link", "machine": machine(),
            "config": {"vehicle_timeout_s": a.vehicle_timeout, "loss": a.loss, "runs": a.runs,
                       "loss_runs": a.loss_runs},
            "cases": cases, "lossless_ratio": ratio, "warm_lossless": warm, "completion_at_loss": completion,
-           "load_average": os.getloadavg()}
+           "load_average": {"start": load_start, "end": os.getloadavg()}}
     if a.json:
         print(json.dumps(out, indent=1))
         return
@@ -213,6 +229,7 @@ def main() -> None:
         print(f"{c['items']:>5} {c['loss']:>5.0%} {c['client']:<14} {c['completed']:>3}/{c['runs']:<2} {med:>9} {mean:>8}")
     print("lossless ratio (ours / MAVSDK):", {k: round(v, 3) for k, v in ratio.items()})
     print("warm lossless (ours / MAVSDK):", {k: round(v["ratio"], 3) for k, v in warm.items()})
+    print("load average (1, 5, 15 min) at start / end:", out["load_average"])
     print("completion at loss:", completion)
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import logging
 import os
 import select
+import sys
 import threading
 import time
 from dataclasses import dataclass
@@ -21,6 +22,7 @@ os.environ.setdefault("MAVLINK20", "1")  # before pymavlink picks its wire proto
 from pymavlink import mavutil  # noqa: E402
 
 from ..errors import InputError, LinkError  # noqa: E402
+from . import fastwire  # noqa: E402
 from .signing import enable_signing  # noqa: E402
 
 log = logging.getLogger(__name__)
@@ -98,6 +100,10 @@ class Link:
         self.signed = signing_key is not None
         if signing_key is not None:
             enable_signing(self.conn, signing_key)
+        dialect = sys.modules.get(type(self.mav).__module__)
+        # unsigned MAVLink 2 over UDP: mission packets may take fastwire's path (see there)
+        self.fast_wire = (self._is_udp and not self.signed
+                          and getattr(dialect, "WIRE_PROTOCOL_VERSION", "1.0") == "2.0")
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._hb_type = heartbeat_type
@@ -149,6 +155,27 @@ class Link:
             mav.total_packets_sent += 1
             mav.total_bytes_sent += len(buf)
 
+    def packet(self, msgid: int, payload: bytes) -> fastwire.Packet:
+        """A fastwire packet from us (our system/component) for send_packet (fast_wire only)."""
+        return fastwire.make_packet(msgid, payload, self.mav.srcSystem, self.mav.srcComponent)
+
+    def send_packet(self, pkt: fastwire.Packet) -> None:
+        """Send a fastwire packet stamped with the next MAVLink sequence number, as MAVLink.send
+        would (thread-safe; only when ``fast_wire``: unsigned MAVLink 2 over UDP)."""
+        with self._lock:
+            mav = self.mav
+            buf = fastwire.restamp(pkt, mav.seq)
+            try:
+                if self._connected_port is not None:
+                    self._connected_port.send(buf)
+                else:
+                    self.conn.write(buf)
+            except OSError as err:
+                log.debug("send failed: %s", err)
+            mav.seq = (mav.seq + 1) % 256
+            mav.total_packets_sent += 1
+            mav.total_bytes_sent += len(buf)
+
     def send_heartbeat(self) -> None:
         self.send(self.mav.heartbeat_encode(self._hb_type, self._hb_autopilot, 0, 0, 0))
 
@@ -162,9 +189,12 @@ class Link:
     def badsig_count(self) -> int:
         return int(getattr(self.mav.signing, "badsig_count", 0))
 
-    def _recv_udp(self, timeout_s: float):
-        """recv() for UDP: one datagram is one MAVLink packet; poll, read, parse."""
+    def _recv_udp(self, timeout_s: float, fast: bool = False):
+        """recv() for UDP: one datagram is one MAVLink packet; poll, read, parse. With ``fast``
+        (and fast_wire) the mission request / ACK packets are decoded by fastwire, the rest by
+        pymavlink."""
         mav, port, poll = self.mav, self.conn, self._poll.poll
+        fast = fast and self.fast_wire
         deadline = time.monotonic() + max(0.0, timeout_s)
         while True:
             if len(mav.buf) - mav.buf_index <= 0:
@@ -177,6 +207,13 @@ class Link:
                     data = port.recv()
                 except OSError as err:
                     raise LinkError(f"{self.url}: {err}") from err
+                if fast:
+                    msg = fastwire.decode_fast(data)
+                    if msg is not None:
+                        if msg is fastwire.BAD:
+                            self.bad_data_count += 1
+                            continue
+                        return msg
                 msg = self._decode_whole(data)
                 if msg is not None:
                     if msg is _BAD:
@@ -232,14 +269,15 @@ class Link:
         mav = self.mav
         return len(mav.buf) - mav.buf_index > 0
 
-    def recv(self, timeout_s: float) -> object | None:
+    def recv(self, timeout_s: float, *, fast: bool = False) -> object | None:
         """Next good message within ``timeout_s`` (None on timeout); BAD_DATA is counted, skipped.
+        ``fast``: mission requests and ACKs may come back as fastwire.FastMsg (fast_wire links).
 
         Waits in select() on the socket before reading, so an answer that is not there yet costs
         one select instead of an empty read plus a select (this is the per-item latency of an
         upload: the vehicle paces it)."""
         if self._poll is not None:
-            return self._recv_udp(timeout_s)
+            return self._recv_udp(timeout_s, fast)
         deadline = time.monotonic() + max(0.0, timeout_s)
         fd = getattr(self.conn, "fd", None)
         while True:

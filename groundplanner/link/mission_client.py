@@ -32,13 +32,14 @@ from ..errors import LinkError
 from ..mission.items import MISSION_TYPE_FENCE, MISSION_TYPE_MISSION, MISSION_TYPE_RALLY, Mission, MissionItem
 from . import results as R
 from .connection import Link, VehicleInfo
-from .wire import (compare_items, encode_item, item_from_msg, legacy_roundtrip, mission_from_wire, renumber,
-                   uses_home_item, wire_lists)
+from .wire import (compare_items, encode_item, item_from_msg, item_int_payload, legacy_roundtrip,
+                   mission_from_wire, renumber, uses_home_item, wire_lists)
 
 log = logging.getLogger(__name__)
 
 Progress = Callable[[int, int, int], None]   # (mission_type, items done, items total)
 MISSION_TYPE_ALL = 255
+MSG_ID_MISSION_ITEM_INT = 73
 
 
 @dataclass(frozen=True)
@@ -123,21 +124,44 @@ class MissionClient:
         st = TransferStats(mission_type, n)
         t0 = time.monotonic()
         deadline = t0 + pol.bound_s(n)
-        # built before the first MISSION_COUNT so that answering a request is only a send
-        int_msgs = [encode_item(self.mav, it, self.ts, self.tc) for it in items]
-        count_msg = self.mav.mission_count_encode(self.ts, self.tc, n, mission_type)
-        self.link.send(count_msg)
+        # Answering a request must be only a send: on unsigned UDP links (link.fast_wire) each
+        # item is one fastwire packet, built once, re-stamped with the sequence number and CRC
+        # per send; otherwise a pymavlink message (packed ahead when the link allows it).
+        link = self.link
+        fast = link.fast_wire
+        ts, tc = self.ts, self.tc
+        pkts: list = [None] * n
+        if fast:
+            def prep(k: int):
+                p = pkts[k]
+                if p is None:
+                    p = pkts[k] = link.packet(MSG_ID_MISSION_ITEM_INT, item_int_payload(items[k], ts, tc))
+                return p
+        else:
+            def prep(k: int):
+                m = pkts[k]
+                if m is None:
+                    m = pkts[k] = encode_item(self.mav, items[k], ts, tc)
+                return m
+        count_msg = self.mav.mission_count_encode(ts, tc, n, mission_type)
+        link.send(count_msg)
         last_heard = time.monotonic()
         requested = False            # vehicle has requested at least one item in this attempt
         answered: set[int] = set()
         sent_last = False
         count_resends = 0
         done_max = 0
+        shown = 0                    # items reported to ``progress`` (every ~1 % and the last)
+        step = max(1, n // 100)
         ok = False
-        ready, ready_seq = (self.link.prepare(int_msgs[0]), 0) if n else (None, -1)
-        recv = self.link.recv
+        if n:
+            ready, ready_seq = (prep(0) if fast else link.prepare(prep(0))), 0
+        else:
+            ready, ready_seq = None, -1
+        recv = link.recv
+        send_packet = link.send_packet
         while time.monotonic() < deadline:
-            msg = recv(0.02)
+            msg = recv(0.02, fast=True)
             if msg is not None and self._from_target(msg):
                 mt = msg.get_type()
                 if (mt == "MISSION_REQUEST_INT" or mt == "MISSION_REQUEST") and \
@@ -146,10 +170,12 @@ class MissionClient:
                     seq = msg.seq
                     legacy = mt == "MISSION_REQUEST"
                     if seq < n and not legacy:
-                        if ready is not None and ready_seq == seq:
-                            self.link.send_prepared(ready)
+                        if fast:
+                            send_packet(pkts[seq] or prep(seq))
+                        elif ready is not None and ready_seq == seq:
+                            link.send_prepared(ready)
                         else:
-                            self.link.send(int_msgs[seq])
+                            link.send(prep(seq))
                     last_heard = time.monotonic()
                     requested = True
                     if seq >= n:
@@ -161,19 +187,27 @@ class MissionClient:
                             st.legacy = True
                             log.warning("the vehicle uses the legacy MISSION_REQUEST: positions travel "
                                         "as float32 degrees (about 0.5 m resolution)")
-                        self.link.send(encode_item(self.mav, items[seq], self.ts, self.tc, legacy=True))
-                    # the vehicle will most likely ask for seq + 1 next: pack it while it does
-                    ready, ready_seq = ((self.link.prepare(int_msgs[seq + 1]), seq + 1)
-                                        if seq + 1 < n and not legacy else (None, -1))
+                        link.send(encode_item(self.mav, items[seq], ts, tc, legacy=True))
+                    # the vehicle will most likely ask for seq + 1 next: prepare it while it does
+                    if seq + 1 < n and not legacy:
+                        if fast:
+                            if pkts[seq + 1] is None:
+                                prep(seq + 1)
+                        else:
+                            ready, ready_seq = link.prepare(prep(seq + 1)), seq + 1
+                    else:
+                        ready, ready_seq = None, -1
                     st.requests += 1
                     if seq in answered:
                         st.duplicates += 1
                     answered.add(seq)
                     if seq == n - 1:
                         sent_last = True
-                    if progress is not None and seq + 1 > done_max:
+                    if seq + 1 > done_max:
                         done_max = seq + 1
-                        progress(mission_type, done_max, n)
+                        if progress is not None and (done_max - shown >= step or done_max == n):
+                            shown = done_max
+                            progress(mission_type, done_max, n)
                     continue
                 if mt == "MISSION_ACK" and getattr(msg, "mission_type", 0) == mission_type:
                     if msg.type == R.MAV_MISSION_ACCEPTED:
@@ -210,14 +244,14 @@ class MissionClient:
                     st.restarts += 1
                 log.debug("upload %s: vehicle silent %.2f s, MISSION_COUNT again",
                           R.MISSION_TYPE_NAMES.get(mission_type), silent_s)
-                self.link.send(count_msg)
+                link.send(count_msg)
                 last_heard = now
         st.seconds = time.monotonic() - t0
         if not ok:
             extra = (f" after item {max(answered) if answered else 0} of {n}" if requested
                      else ": the vehicle never requested an item")
             raise self._timeout("upload", mission_type, extra)
-        if progress is not None and done_max < n:
+        if progress is not None and shown < n:
             progress(mission_type, n, n)
         if verify and st.verified is None:
             got = self.download(mission_type)

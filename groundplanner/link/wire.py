@@ -122,6 +122,17 @@ def encode_item(mav, it: MissionItem, target_system: int, target_component: int,
                                        it.param4, it.x, it.y, it.z, it.mission_type)
 
 
+_ITEM_INT = struct.Struct("<ffffiifHHBBBBBB")   # MISSION_ITEM_INT payload, wire order
+
+
+def item_int_payload(it: MissionItem, target_system: int, target_component: int) -> bytes:
+    """The MISSION_ITEM_INT payload bytes of ``it`` (what encode_item(...).pack() carries, before
+    MAVLink 2 strips trailing zeros) for fastwire.make_packet."""
+    return _ITEM_INT.pack(it.param1, it.param2, it.param3, it.param4, it.x, it.y, it.z, it.seq,
+                          it.command, target_system, target_component, it.frame, it.current,
+                          it.autocontinue, it.mission_type)
+
+
 def legacy_roundtrip(it: MissionItem) -> MissionItem:
     """``it`` as it arrives through a legacy float MISSION_ITEM: lat/lon as float32 degrees
     (~1e-5 deg resolution, about 0.5 m), everything else unchanged."""
