@@ -126,9 +126,10 @@ class PolygonScene:
         self.centroid = np.nanmean(P, axis=1)
         self.ctree = cKDTree(self.centroid)
 
-    def cells(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def cells(self) -> tuple[np.ndarray, ...]:
         """Uniform grid over the vertices: (cell centres (c, 2), half-diagonal (c,), cell of each
-        vertex (V,)). Cached."""
+        vertex (V,), vertices sorted by cell (V,), first index of each cell in that order (c,),
+        vertices per cell (c,)). Cached."""
         if getattr(self, "_cells", None) is None:
             lo = self.V.min(axis=0)
             hi = self.V.max(axis=0)
@@ -139,7 +140,11 @@ class PolygonScene:
             gi, gj = np.meshgrid(np.arange(n[0]), np.arange(n[1]), indexing="ij")
             cc = lo + (np.column_stack([gi.ravel(), gj.ravel()]) + 0.5) * size
             cr = np.full(len(cc), size * math.sqrt(0.5))
-            self._cells = (cc, cr, cell_of)
+            order = np.argsort(cell_of, kind="stable")
+            count = np.bincount(cell_of, minlength=len(cc))
+            first = np.cumsum(count) - count
+            self._cells = (cc, cr, cell_of, order, first, count)
+            self.grid = (lo, size, n)  # lower corner, cell size, cells per axis (cell = i n[1] + j)
         return self._cells
 
     def within_ellipse(self, a: np.ndarray, b: np.ndarray, length_m: float) -> "PolygonScene":
@@ -199,12 +204,26 @@ class PolygonScene:
         cf = -(-first // _COARSE)            # first coarse bin wholly inside
         cl = (last + 1) // _COARSE - 1       # last coarse bin wholly inside
         # fine ranges: whole span for small polygons, the two ends for big ones
-        starts = [first[~big & (cnt > 0)], first[big], (cl[big] + 1) * _COARSE]
-        ends = [last[~big & (cnt > 0)], cf[big] * _COARSE - 1, last[big]]
-        vals = [far[~big & (cnt > 0)], far[big], far[big]]
-        _fill_min(fine, np.concatenate(starts), np.concatenate(ends), np.concatenate(vals))
+        small = ~big & (cnt > 0)
+        starts = [first[small], first[big], (cl[big] + 1) * _COARSE]
+        ends = [last[small], cf[big] * _COARSE - 1, last[big]]
+        vals = [far[small], far[big], far[big]]
         if big.any():
-            _fill_min(coarse, cf[big], cl[big], far[big])
+            # one pass over both buffers: coarse bin k is entry _BINS + k of the joint buffer
+            nc = _BINS // _COARSE
+            both = np.concatenate([fine, coarse])
+            st = np.concatenate(starts + [cf[big]])
+            en = np.concatenate(ends + [cl[big]])
+            vv = np.concatenate(vals + [far[big]])
+            cnt2 = np.maximum(en - st + 1, 0)
+            tot = int(cnt2.sum())
+            rep = np.repeat(np.arange(len(cnt2)), cnt2)
+            k = st[rep] + (np.arange(tot) - np.repeat(np.cumsum(cnt2) - cnt2, cnt2))
+            nf = len(st) - int(np.count_nonzero(big))  # entries before nf are fine ranges
+            k = np.where(rep < nf, k % _BINS, _BINS + k % nc)
+            np.minimum.at(both, k, vv[rep])
+            return both[:_BINS], both[_BINS:], w
+        _fill_min(fine, np.concatenate(starts), np.concatenate(ends), np.concatenate(vals))
         return fine, coarse, w
 
     def visible(self, p: np.ndarray, targets: np.ndarray) -> np.ndarray:
@@ -277,8 +296,13 @@ def _astar(scene: PolygonScene, start: np.ndarray, goal: np.ndarray, *, weight: 
     VPN = np.hstack([V, scene.prev, scene.next]) if nV else np.zeros((0, 6))
     use_cells = nV > _CELL_MIN_VERTICES
     if use_cells:
-        cc, cr, cell_of = scene.cells()
+        cc, cr, cell_of, cell_order, cell_first, cell_count = scene.cells()
         hc = np.hypot(cc[:, 0] - goal[0], cc[:, 1] - goal[1]) - 2.0 * cr
+        occupied = cell_count > 0
+        occupied_ids = np.nonzero(occupied)[0]
+        grid_lo, grid_size, grid_n = scene.grid
+        nbin = _BINS // _COARSE
+        levels = int(math.ceil(math.log2(nbin // 2 + 8))) + 1
     while heap and expansions < max_expansions:
         f, u = heapq.heappop(heap)
         if closed[u]:
@@ -291,9 +315,54 @@ def _astar(scene: PolygonScene, start: np.ndarray, goal: np.ndarray, *, weight: 
         bound = min(ub, g[G])
         # --- vertices that can still lie on a path no longer than the bound: |pv| + |v goal|
         # <= bound - g(u), tested per grid cell (2-Lipschitz bound) when the scene is large
-        if use_cells and np.isfinite(bound):
-            near = np.hypot(cc[:, 0] - p[0], cc[:, 1] - p[1]) + hc <= bound - g[u] + 1e-9
-            ids = np.nonzero(near[cell_of])[0]
+        depth = None
+        if use_cells:
+            # cells: within the bound ellipse, and not wholly hidden behind the angular depth
+            # buffer (a vertex v in bin b is visible only if |pv| <= depth[b]; a cell of centre c
+            # and half-diagonal r covers bearings within asin(r / |pc|) of c's bearing, so if the
+            # largest depth over those bins is below |pc| - r no vertex of the cell can be seen)
+            own = int(scene.owner[u]) if u < nV else -1
+            fine, coarse, w = scene.blocked_depth(p, own)
+            depth = np.minimum(fine, np.repeat(coarse, _COARSE))
+            reach = float(depth.max()) + scene.eps  # no vertex farther than this is visible
+            if reach < np.inf:
+                # only the cells of the grid window within reach of p
+                i0 = np.clip(np.floor((p - grid_lo - reach) / grid_size).astype(int), 0, grid_n - 1)
+                i1 = np.clip(np.floor((p - grid_lo + reach) / grid_size).astype(int), 0, grid_n - 1)
+                cs = (np.arange(i0[0], i1[0] + 1)[:, None] * grid_n[1]
+                      + np.arange(i0[1], i1[1] + 1)[None, :]).ravel()
+                cs = cs[occupied[cs]]
+            else:
+                cs = occupied_ids
+            dx, dy = cc[cs, 0] - p[0], cc[cs, 1] - p[1]
+            dc = np.hypot(dx, dy)
+            keepc = dc - cr[cs] <= reach
+            if np.isfinite(bound):
+                keepc &= dc + hc[cs] <= bound - g[u] + 1e-9
+            if not np.isinf(depth).all():
+                sel = np.nonzero(keepc & (dc > cr[cs] * 1.01))[0]
+                if len(sel):
+                    dcs, crs = dc[sel], cr[cs[sel]]
+                    th = np.arctan2(dy[sel], dx[sel])
+                    al = np.arcsin(np.minimum(crs / dcs, 1.0))
+                    # coarse bins (maxima of _COARSE fine bins) covering the cell's bearings
+                    wc = w * _COARSE
+                    lo = np.floor((th - al + math.pi) / wc).astype(np.int64) - 1 + nbin
+                    hi = np.floor((th + al + math.pi) / wc).astype(np.int64) + 1 + nbin
+                    # table of maxima over [i, i + 2^k - 1] of the coarse maxima (repeated
+                    # three times, inf beyond); a window of 2^k >= the range covers it
+                    tab = np.full((levels, 3 * nbin + (1 << levels)), np.inf)
+                    tab[0, :3 * nbin] = np.tile(depth.reshape(nbin, _COARSE).max(axis=1), 3)
+                    for k in range(1, levels):
+                        sh = 1 << (k - 1)
+                        np.maximum(tab[k - 1, :-sh], tab[k - 1, sh:], out=tab[k, :-sh])
+                    lv = np.ceil(np.log2(hi - lo + 1)).astype(np.int64)
+                    rmax = tab[lv, lo]
+                    keepc[sel[rmax + scene.eps < dcs - crs - 1e-9]] = False
+            cs = cs[keepc]
+            cnt = cell_count[cs]
+            tot = int(cnt.sum())
+            ids = cell_order[np.repeat(cell_first[cs] - (np.cumsum(cnt) - cnt), cnt) + np.arange(tot)]
         else:
             ids = vert_ids
         # --- candidates: tangent vertices, plus the goal
@@ -332,9 +401,10 @@ def _astar(scene: PolygonScene, start: np.ndarray, goal: np.ndarray, *, weight: 
         cand, d, gn = ids[keep], d[keep], gn[keep]
         if len(cand) == 0:
             continue
-        if len(cand) > _DEPTH_MIN_CANDIDATES:
+        if depth is not None or len(cand) > _DEPTH_MIN_CANDIDATES:
             own = int(scene.owner[u]) if u < nV else -1
-            fine, coarse, w = scene.blocked_depth(p, own)
+            if depth is None:
+                fine, coarse, w = scene.blocked_depth(p, own)
             bear = np.arctan2(XY[cand, 1] - p[1], XY[cand, 0] - p[0])
             b = np.clip(((bear + math.pi) / w).astype(np.int64), 0, _BINS - 1)
             keep = d <= np.minimum(fine[b], coarse[b // _COARSE]) + scene.eps
