@@ -124,6 +124,8 @@ class PolygonScene:
             P[k, counts[k]:] = P[k, 0]
         self.P = P
         self.centroid = np.nanmean(P, axis=1)
+        self.radius = np.max(np.hypot(P[..., 0] - self.centroid[:, None, 0], P[..., 1] - self.centroid[:, None, 1]),
+                             axis=1)
         self.ctree = cKDTree(self.centroid)
 
     def cells(self) -> tuple[np.ndarray, ...]:
@@ -163,7 +165,8 @@ class PolygonScene:
         return PolygonScene(list(self.polygons[keep]), self.area)
 
     # ------------------------------------------------------------------------------------
-    def blocked_depth(self, p: np.ndarray, own: int, local: bool = True) -> tuple[np.ndarray, np.ndarray, float]:
+    def blocked_depth(self, p: np.ndarray, own: int, local: bool = True,
+                      polys: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, float]:
         """Angular depth buffer around p: (fine, coarse, bin width). A bearing in fine bin b is
         blocked beyond min(fine[b], coarse[b // _COARSE]) metres.
 
@@ -175,7 +178,10 @@ class PolygonScene:
         w = 2 * math.pi / _BINS
         if self.n == 0:
             return fine, coarse, w
-        if local and self.n > _LOCAL_MIN:
+        if polys is not None:
+            # any subset of the polygons gives a valid (weaker) buffer
+            sel = polys
+        elif local and self.n > _LOCAL_MIN:
             # only the polygons near p: they block most bearings; what they leave open goes to
             # the exact check, so this is a cost choice, not an approximation
             sel = np.asarray(self.ctree.query_ball_point(p, _LOCAL_R_M), dtype=np.int64)
@@ -241,6 +247,26 @@ class PolygonScene:
             hit_line, _ = self.tree.query(lines[idx], predicate="intersects")
             ok[idx[np.unique(hit_line)]] = False
         return ok
+
+
+def _far_polygons(scene: PolygonScene, p: np.ndarray, bins: np.ndarray, dmax: float) -> np.ndarray:
+    """Indices of the polygons whose angular span from p may cover one of the fine ``bins`` and
+    whose nearest point may be closer than ``dmax``."""
+    nc = _BINS // _COARSE
+    wc = 2 * math.pi / nc
+    mark = np.zeros(nc, np.int64)
+    mark[bins // _COARSE] = 1
+    pref = np.concatenate([[0], np.cumsum(np.tile(mark, 3))])
+    c = scene.centroid
+    dv = np.hypot(c[:, 0] - p[0], c[:, 1] - p[1])
+    r = scene.radius
+    near = dv - r <= dmax + scene.eps
+    th = np.arctan2(c[:, 1] - p[1], c[:, 0] - p[0])
+    half = np.arcsin(np.minimum(r / np.maximum(dv, 1e-12), 1.0))
+    lo = np.floor((th - half + math.pi) / wc).astype(np.int64) - 1 + nc
+    hi = np.floor((th + half + math.pi) / wc).astype(np.int64) + 1 + nc
+    hit = pref[np.minimum(hi + 1, 3 * nc)] - pref[np.maximum(lo, 0)] > 0
+    return np.nonzero(near & (hit | (dv <= r * 1.01)))[0]
 
 
 def shortest_path_polygons(start, goal, scene: PolygonScene, *, max_expansions: int = 200_000,
@@ -411,9 +437,10 @@ def _astar(scene: PolygonScene, start: np.ndarray, goal: np.ndarray, *, weight: 
             cand, gn, d, b = cand[keep], gn[keep], d[keep], b[keep]
             far = d > _LOCAL_R_M
             if np.count_nonzero(far) > 8 and scene.n > _LOCAL_MIN:
-                # what the near polygons leave open far away: one full buffer is far cheaper
-                # than exact checks of long segments
-                fine, coarse, w = scene.blocked_depth(p, own, local=False)
+                # what the near polygons leave open far away: one buffer from the polygons
+                # that can cover the far candidates' bearings (centre bearing +- asin(r / dist),
+                # widened by a coarse bin; any subset is valid) and lie nearer than the farthest
+                fine, coarse, w = scene.blocked_depth(p, own, polys=_far_polygons(scene, p, b[far], d[far].max()))
                 keep = ~far | (d <= np.minimum(fine[b], coarse[b // _COARSE]) + scene.eps)
                 cand, gn = cand[keep], gn[keep]
             if len(cand) == 0:
