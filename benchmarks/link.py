@@ -18,7 +18,10 @@ take ~40 s a run); MAVSDK's client uses the same timeout, ours a policy scaled t
 (abandon/ACK wait 2.5x, download re-request 0.4x). Figures:
   cases[].{items, loss, client, runs, completed, median_s, mean_s, times_s}
   lossless_ratio[items]    our median / MAVSDK's median, fresh vehicle per run (acceptance: <= 1.10)
-  warm_lossless[items]     the same from --warm-reps back-to-back uploads on links that stay up
+  warm_lossless[items]     the same from --warm-reps back-to-back uploads on links that stay up: one
+                           vehicle per client, both warmed by 3 untimed uploads, timed uploads
+                           interleaved and alternating who goes first; times and load averages
+  load_average             {start, end}: os.getloadavg() (1, 5, 15 min), the machine is shared
   completion_at_loss[items] {ours, mavsdk}: completed runs out of --loss-runs (acceptance: ours >= MAVSDK's)
 """
 

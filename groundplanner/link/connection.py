@@ -102,8 +102,7 @@ class Link:
             enable_signing(self.conn, signing_key)
         dialect = sys.modules.get(type(self.mav).__module__)
         # unsigned MAVLink 2 over UDP: mission packets may take fastwire's path (see there)
-        self.fast_wire = (self._is_udp and not self.signed
-                          and getattr(dialect, "WIRE_PROTOCOL_VERSION", "1.0") == "2.0")
+        self._fast_capable = self._is_udp and getattr(dialect, "WIRE_PROTOCOL_VERSION", "1.0") == "2.0"
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._hb_type = heartbeat_type
@@ -114,6 +113,14 @@ class Link:
             self._period_s = 1.0 / heartbeat_hz
             self._thread = threading.Thread(target=self._heartbeat_loop, name="gcs-heartbeat", daemon=True)
             self._thread.start()
+
+    @property
+    def fast_wire(self) -> bool:
+        """Unsigned MAVLink 2 over UDP: mission packets may take fastwire's path. Read from
+        pymavlink's signing state each time, so signing set up on ``conn`` by anyone turns it off
+        (the fast path neither signs nor checks signatures)."""
+        sig = self.mav.signing
+        return self._fast_capable and sig.secret_key is None and not sig.sign_outgoing
 
     # -- sending -------------------------------------------------------------------------------
     def send(self, msg) -> None:
@@ -164,6 +171,8 @@ class Link:
         would (thread-safe; only when ``fast_wire``: unsigned MAVLink 2 over UDP)."""
         with self._lock:
             mav = self.mav
+            if mav.signing.sign_outgoing:
+                raise LinkError("internal: an unsigned fast-path packet on a signing link")
             buf = fastwire.restamp(pkt, mav.seq)
             try:
                 if self._connected_port is not None:

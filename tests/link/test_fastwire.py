@@ -91,3 +91,13 @@ def test_steps_aside_for_signed_other_and_partial_packets():
     signed = mav.mission_request_int_encode(255, 190, 3, 0).pack(mav)
     assert signed[2] & 0x01
     assert fastwire.decode_fast(signed) is None                   # signature checks stay pymavlink's
+
+
+def test_fast_path_only_on_unsigned_udp():
+    from groundplanner.link import Link
+    from groundplanner.link.mavsdk_peer import free_udp_port
+    url = f"udpout:127.0.0.1:{free_udp_port()}"
+    with Link(url, heartbeat_hz=0) as plain:
+        assert plain.fast_wire
+    with Link(url, heartbeat_hz=0, signing_key=bytes(range(32))) as signed:
+        assert not signed.fast_wire   # signed packets: pymavlink signs and checks
