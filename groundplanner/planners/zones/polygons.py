@@ -46,17 +46,6 @@ _DEPTH_MIN_CANDIDATES = 8  # fewer candidates go straight to the exact check
 TIGHT_EXCESS = 0.005  # first round: paths at most 0.5 % longer than the straight line
 
 
-def _fill_min(buf: np.ndarray, start: np.ndarray, end: np.ndarray, val: np.ndarray) -> None:
-    """buf[k mod len] = min(buf, val[i]) for every k in [start[i], end[i]] (inclusive ranges)."""
-    cnt = np.maximum(end - start + 1, 0)
-    tot = int(cnt.sum())
-    if not tot:
-        return
-    rep = np.repeat(np.arange(len(cnt)), cnt)
-    offs = np.arange(tot) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-    np.minimum.at(buf, (start[rep] + offs) % len(buf), val[rep])
-
-
 class PolygonScene:
     """Obstacles (list of shapely Polygons, clearance included) inside a flight area."""
 
@@ -189,17 +178,20 @@ class PolygonScene:
                 return fine, coarse, w
         else:
             sel = np.arange(self.n)
-        P = self.P[sel]
-        rel = P - p
-        dist = np.hypot(rel[..., 0], rel[..., 1])
-        cen = self.centroid[sel]
-        cdir = np.arctan2(cen[:, 1] - p[1], cen[:, 0] - p[0])
-        ang = np.arctan2(rel[..., 1], rel[..., 0]) - cdir[:, None]
-        ang = (ang + math.pi) % (2 * math.pi) - math.pi
-        lo = ang.min(axis=1) + cdir
-        hi = ang.max(axis=1) + cdir
-        far = dist.max(axis=1)
-        good = (hi - lo < math.pi * 0.95) & (dist.min(axis=1) > self.eps)
+        Pp = self.P[sel]
+        rx = Pp[..., 0] - p[0]
+        ry = Pp[..., 1] - p[1]
+        cx = (self.centroid[sel, 0] - p[0])[:, None]
+        cy = (self.centroid[sel, 1] - p[1])[:, None]
+        cdir = np.arctan2(cy[:, 0], cx[:, 0])
+        # bearing of every vertex relative to the centre's bearing, in [-pi, pi]
+        ang = np.arctan2(cx * ry - cy * rx, cx * rx + cy * ry)
+        # spans shrunk by 1e-12 rad so that rounding never marks a bin the span only touches
+        lo = ang.min(axis=1) + cdir + 1e-12
+        hi = ang.max(axis=1) + cdir - 1e-12
+        d2 = rx * rx + ry * ry
+        far = np.sqrt(d2.max(axis=1))
+        good = (hi - lo < math.pi * 0.95) & (d2.min(axis=1) > self.eps * self.eps)
         if own >= 0:
             good[sel == own] = False
         # fine bins wholly inside (lo, hi), unwrapped indices (may exceed _BINS; taken mod later)
@@ -207,30 +199,29 @@ class PolygonScene:
         last = np.floor((hi + math.pi) / w).astype(np.int64) - 1 + _BINS
         cnt = np.where(good, last - first + 1, 0)
         big = cnt > 3 * _COARSE
-        cf = -(-first // _COARSE)            # first coarse bin wholly inside
-        cl = (last + 1) // _COARSE - 1       # last coarse bin wholly inside
-        # fine ranges: whole span for small polygons, the two ends for big ones
         small = ~big & (cnt > 0)
-        starts = [first[small], first[big], (cl[big] + 1) * _COARSE]
-        ends = [last[small], cf[big] * _COARSE - 1, last[big]]
-        vals = [far[small], far[big], far[big]]
-        if big.any():
-            # one pass over both buffers: coarse bin k is entry _BINS + k of the joint buffer
-            nc = _BINS // _COARSE
-            both = np.concatenate([fine, coarse])
-            st = np.concatenate(starts + [cf[big]])
-            en = np.concatenate(ends + [cl[big]])
-            vv = np.concatenate(vals + [far[big]])
-            cnt2 = np.maximum(en - st + 1, 0)
-            tot = int(cnt2.sum())
-            rep = np.repeat(np.arange(len(cnt2)), cnt2)
-            k = st[rep] + (np.arange(tot) - np.repeat(np.cumsum(cnt2) - cnt2, cnt2))
-            nf = len(st) - int(np.count_nonzero(big))  # entries before nf are fine ranges
-            k = np.where(rep < nf, k % _BINS, _BINS + k % nc)
-            np.minimum.at(both, k, vv[rep])
-            return both[:_BINS], both[_BINS:], w
-        _fill_min(fine, np.concatenate(starts), np.concatenate(ends), np.concatenate(vals))
-        return fine, coarse, w
+        fb, lb, vb = first[big], last[big], far[big]
+        cf = -(-fb // _COARSE)            # first coarse bin wholly inside
+        cl = (lb + 1) // _COARSE - 1      # last coarse bin wholly inside
+        # fine ranges: whole span for small polygons, the two ends for big ones; then the coarse
+        # ranges of the big ones. One pass over both buffers: coarse bin k is entry _BINS + k
+        st = np.concatenate([first[small], fb, (cl + 1) * _COARSE, cf])
+        en = np.concatenate([last[small], cf * _COARSE - 1, lb, cl])
+        vv = np.concatenate([far[small], vb, vb, vb])
+        nf = len(st) - len(cf)  # entries before nf are fine ranges
+        cnt2 = np.maximum(en - st + 1, 0)
+        tot = int(cnt2.sum())
+        if not tot:
+            return fine, coarse, w
+        rep = np.repeat(np.arange(len(cnt2)), cnt2)
+        k = st[rep] + (np.arange(tot) - np.repeat(np.cumsum(cnt2) - cnt2, cnt2))
+        if len(cf):
+            k = np.where(rep < nf, k % _BINS, _BINS + k % (_BINS // _COARSE))
+        else:
+            k %= _BINS
+        both = np.concatenate([fine, coarse])
+        np.minimum.at(both, k, vv[rep])
+        return both[:_BINS], both[_BINS:], w
 
     def visible(self, p: np.ndarray, targets: np.ndarray) -> np.ndarray:
         """Exact: segments p -> targets[k] avoid every obstacle interior and stay in the area."""
