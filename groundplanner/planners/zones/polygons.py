@@ -42,6 +42,7 @@ _LOCAL_MIN = 200      # scenes with more polygons: depth buffer from the polygon
 _LOCAL_R_M = 250.0
 _CELL_MIN_VERTICES = 3000  # larger scenes prune candidate vertices by grid cell per expansion
 _CELLS_PER_SIDE = 64
+_SUPER = 4                 # super-cells of 4 x 4 cells for the open-bearing case
 _DEPTH_MIN_CANDIDATES = 8  # fewer candidates go straight to the exact check
 TIGHT_EXCESS = 0.005  # first round: paths at most 0.5 % longer than the straight line
 
@@ -316,8 +317,18 @@ def _astar(scene: PolygonScene, start: np.ndarray, goal: np.ndarray, *, weight: 
         cc, cr, cell_of, cell_order, cell_first, cell_count = scene.cells()
         hc = np.hypot(cc[:, 0] - goal[0], cc[:, 1] - goal[1]) - 2.0 * cr
         occupied = cell_count > 0
-        occupied_ids = np.nonzero(occupied)[0]
         grid_lo, grid_size, grid_n = scene.grid
+        # super-cells of _SUPER x _SUPER cells: centre, half-diagonal, occupied cells (CSR)
+        ns = -(-grid_n // _SUPER)
+        occ = np.nonzero(occupied)[0]
+        sup = (occ // grid_n[1]) // _SUPER * ns[1] + (occ % grid_n[1]) // _SUPER
+        sc_cells = occ[np.argsort(sup, kind="stable")]
+        sc_count = np.bincount(sup, minlength=int(ns[0] * ns[1]))
+        sc_first = np.cumsum(sc_count) - sc_count
+        si, sj = np.meshgrid(np.arange(ns[0]), np.arange(ns[1]), indexing="ij")
+        sc_c = grid_lo + (np.column_stack([si.ravel(), sj.ravel()]) + 0.5) * (_SUPER * grid_size)
+        sc_r = np.full(len(sc_c), _SUPER * grid_size * math.sqrt(0.5))
+        sc_h = np.hypot(sc_c[:, 0] - goal[0], sc_c[:, 1] - goal[1]) - 2.0 * sc_r
         nbin = _BINS // _COARSE
         levels = int(math.ceil(math.log2(nbin // 2 + 8))) + 1
     while heap and expansions < max_expansions:
@@ -342,6 +353,38 @@ def _astar(scene: PolygonScene, start: np.ndarray, goal: np.ndarray, *, weight: 
             fine, coarse, w = scene.blocked_depth(p, own)
             depth = np.minimum(fine, np.repeat(coarse, _COARSE))
             reach = float(depth.max()) + scene.eps  # no vertex farther than this is visible
+            tab = None
+            if not np.isinf(depth).all():
+                # table of maxima over [i, i + 2^k - 1] of the coarse maxima of the depth
+                # (repeated three times, inf beyond); a window of 2^k >= a range covers it
+                tab = np.full((levels, 3 * nbin + (1 << levels)), np.inf)
+                tab[0, :3 * nbin] = np.tile(depth.reshape(nbin, _COARSE).max(axis=1), 3)
+                for k in range(1, levels):
+                    sh = 1 << (k - 1)
+                    np.maximum(tab[k - 1, :-sh], tab[k - 1, sh:], out=tab[k, :-sh])
+
+            def cull(centres, radii, hcs):
+                """Mask of the regions (discs) that may hold a vertex within the bound and
+                within the depth buffer's reach along its bearings."""
+                dx, dy = centres[:, 0] - p[0], centres[:, 1] - p[1]
+                dc = np.hypot(dx, dy)
+                keepc = dc - radii <= reach
+                if np.isfinite(bound):
+                    keepc &= dc + hcs <= bound - g[u] + 1e-9
+                if tab is not None:
+                    sel = np.nonzero(keepc & (dc > radii * 1.01))[0]
+                    if len(sel):
+                        dcs, crs = dc[sel], radii[sel]
+                        th = np.arctan2(dy[sel], dx[sel])
+                        al = np.arcsin(np.minimum(crs / dcs, 1.0))
+                        # coarse bins (maxima of _COARSE fine bins) covering the bearings
+                        wc = w * _COARSE
+                        lo = np.floor((th - al + math.pi) / wc).astype(np.int64) - 1 + nbin
+                        hi = np.floor((th + al + math.pi) / wc).astype(np.int64) + 1 + nbin
+                        lv = np.ceil(np.log2(hi - lo + 1)).astype(np.int64)
+                        keepc[sel[tab[lv, lo] + scene.eps < dcs - crs - 1e-9]] = False
+                return keepc
+
             if reach < np.inf:
                 # only the cells of the grid window within reach of p
                 i0 = np.clip(np.floor((p - grid_lo - reach) / grid_size).astype(int), 0, grid_n - 1)
@@ -350,32 +393,12 @@ def _astar(scene: PolygonScene, start: np.ndarray, goal: np.ndarray, *, weight: 
                       + np.arange(i0[1], i1[1] + 1)[None, :]).ravel()
                 cs = cs[occupied[cs]]
             else:
-                cs = occupied_ids
-            dx, dy = cc[cs, 0] - p[0], cc[cs, 1] - p[1]
-            dc = np.hypot(dx, dy)
-            keepc = dc - cr[cs] <= reach
-            if np.isfinite(bound):
-                keepc &= dc + hc[cs] <= bound - g[u] + 1e-9
-            if not np.isinf(depth).all():
-                sel = np.nonzero(keepc & (dc > cr[cs] * 1.01))[0]
-                if len(sel):
-                    dcs, crs = dc[sel], cr[cs[sel]]
-                    th = np.arctan2(dy[sel], dx[sel])
-                    al = np.arcsin(np.minimum(crs / dcs, 1.0))
-                    # coarse bins (maxima of _COARSE fine bins) covering the cell's bearings
-                    wc = w * _COARSE
-                    lo = np.floor((th - al + math.pi) / wc).astype(np.int64) - 1 + nbin
-                    hi = np.floor((th + al + math.pi) / wc).astype(np.int64) + 1 + nbin
-                    # table of maxima over [i, i + 2^k - 1] of the coarse maxima (repeated
-                    # three times, inf beyond); a window of 2^k >= the range covers it
-                    tab = np.full((levels, 3 * nbin + (1 << levels)), np.inf)
-                    tab[0, :3 * nbin] = np.tile(depth.reshape(nbin, _COARSE).max(axis=1), 3)
-                    for k in range(1, levels):
-                        sh = 1 << (k - 1)
-                        np.maximum(tab[k - 1, :-sh], tab[k - 1, sh:], out=tab[k, :-sh])
-                    lv = np.ceil(np.log2(hi - lo + 1)).astype(np.int64)
-                    rmax = tab[lv, lo]
-                    keepc[sel[rmax + scene.eps < dcs - crs - 1e-9]] = False
+                # open bearings: first the super-cells (_SUPER x _SUPER cells), then the
+                # occupied cells of those that survive
+                ks = np.nonzero(cull(sc_c, sc_r, sc_h))[0]
+                cnt = sc_count[ks]
+                cs = sc_cells[np.repeat(sc_first[ks] - (np.cumsum(cnt) - cnt), cnt) + np.arange(int(cnt.sum()))]
+            keepc = cull(cc[cs], cr[cs], hc[cs])
             cs = cs[keepc]
             cnt = cell_count[cs]
             tot = int(cnt.sum())
