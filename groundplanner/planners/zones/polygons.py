@@ -262,7 +262,7 @@ def _far_polygons(scene: PolygonScene, p: np.ndarray, bins: np.ndarray, dmax: fl
 
 
 def shortest_path_polygons(start, goal, scene: PolygonScene, *, max_expansions: int = 200_000,
-                           weight: float = 1.2) -> PlanarPath | None:
+                           weight: float = 1.1) -> PlanarPath | None:
     """Exact shortest path from start to goal among the obstacles of ``scene``.
 
     A first exact A* pruned at (1 + TIGHT_EXCESS) |start goal| (below) settles open scenes.
@@ -356,12 +356,11 @@ def _astar(scene: PolygonScene, start: np.ndarray, goal: np.ndarray, *, weight: 
             tab = None
             if not np.isinf(depth).all():
                 # table of maxima over [i, i + 2^k - 1] of the coarse maxima of the depth
-                # (repeated three times, inf beyond); a window of 2^k >= a range covers it
+                # (repeated three times, inf beyond); a window of 2^k >= a range covers it.
+                # Levels are filled on demand (tab_levels[0] = levels filled so far).
                 tab = np.full((levels, 3 * nbin + (1 << levels)), np.inf)
                 tab[0, :3 * nbin] = np.tile(depth.reshape(nbin, _COARSE).max(axis=1), 3)
-                for k in range(1, levels):
-                    sh = 1 << (k - 1)
-                    np.maximum(tab[k - 1, :-sh], tab[k - 1, sh:], out=tab[k, :-sh])
+                tab_levels = [1]
 
             def cull(centres, radii, hcs):
                 """Mask of the regions (discs) that may hold a vertex within the bound and
@@ -382,6 +381,10 @@ def _astar(scene: PolygonScene, start: np.ndarray, goal: np.ndarray, *, weight: 
                         lo = np.floor((th - al + math.pi) / wc).astype(np.int64) - 1 + nbin
                         hi = np.floor((th + al + math.pi) / wc).astype(np.int64) + 1 + nbin
                         lv = np.ceil(np.log2(hi - lo + 1)).astype(np.int64)
+                        for k in range(tab_levels[0], int(lv.max()) + 1):
+                            sh = 1 << (k - 1)
+                            np.maximum(tab[k - 1, :-sh], tab[k - 1, sh:], out=tab[k, :-sh])
+                        tab_levels[0] = max(tab_levels[0], int(lv.max()) + 1)
                         keepc[sel[tab[lv, lo] + scene.eps < dcs - crs - 1e-9]] = False
                 return keepc
 
