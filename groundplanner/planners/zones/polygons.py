@@ -42,6 +42,8 @@ _LOCAL_MIN = 200      # scenes with more polygons: depth buffer from the polygon
 _LOCAL_R_M = 250.0
 _CELL_MIN_VERTICES = 3000  # larger scenes prune candidate vertices by grid cell per expansion
 _CELLS_PER_SIDE = 64
+_DEPTH_BATCH = 32          # depth buffers computed together (vertex + heap front)
+_DEPTH_CACHE = 1000        # buffers kept at most (about 35 kB each)
 _SUPER = 4                 # super-cells of 4 x 4 cells for the open-bearing case
 _DEPTH_MIN_CANDIDATES = 8  # fewer candidates go straight to the exact check
 TIGHT_EXCESS = 0.005  # first round: paths at most 0.5 % longer than the straight line
@@ -179,11 +181,41 @@ class PolygonScene:
                 return fine, coarse, w
         else:
             sel = np.arange(self.n)
+        both = self._depth_many(np.asarray(p, float)[None, :], np.array([own]), sel, np.zeros(len(sel), np.int64))
+        return both[0, :_BINS], both[0, _BINS:], w
+
+    def local_depth_many(self, points: np.ndarray, owns: np.ndarray) -> np.ndarray:
+        """blocked_depth(points[i], owns[i]) (local) for many points at once: (B, _BINS +
+        _BINS // _COARSE) rows, the fine buffer then the coarse one."""
+        B = len(points)
+        if self.n == 0:
+            return np.full((B, _BINS + _BINS // _COARSE), np.inf)
+        if self.n > _LOCAL_MIN:
+            lists = self.ctree.query_ball_point(points, _LOCAL_R_M)
+            lens = np.fromiter((len(x) for x in lists), np.int64, count=B)
+            sel = np.fromiter((i for x in lists for i in x), np.int64, count=int(lens.sum()))
+            pid = np.repeat(np.arange(B), lens)
+        else:
+            sel = np.tile(np.arange(self.n), B)
+            pid = np.repeat(np.arange(B), self.n)
+        return self._depth_many(points, owns, sel, pid)
+
+    def _depth_many(self, points: np.ndarray, owns: np.ndarray, sel: np.ndarray, pid: np.ndarray) -> np.ndarray:
+        """Depth buffers (B, _BINS + _BINS // _COARSE) of points[i] from the polygons sel[pid == i]."""
+        B = len(points)
+        nc = _BINS // _COARSE
+        width = _BINS + nc
+        out = np.full(B * width, np.inf)
+        if len(sel) == 0:
+            return out.reshape(B, width)
+        w = 2 * math.pi / _BINS
+        px = points[pid, 0][:, None]
+        py = points[pid, 1][:, None]
         Pp = self.P[sel]
-        rx = Pp[..., 0] - p[0]
-        ry = Pp[..., 1] - p[1]
-        cx = (self.centroid[sel, 0] - p[0])[:, None]
-        cy = (self.centroid[sel, 1] - p[1])[:, None]
+        rx = Pp[..., 0] - px
+        ry = Pp[..., 1] - py
+        cx = self.centroid[sel, 0][:, None] - px
+        cy = self.centroid[sel, 1][:, None] - py
         cdir = np.arctan2(cy[:, 0], cx[:, 0])
         # bearing of every vertex relative to the centre's bearing, in [-pi, pi]
         ang = np.arctan2(cx * ry - cy * rx, cx * rx + cy * ry)
@@ -192,37 +224,33 @@ class PolygonScene:
         hi = ang.max(axis=1) + cdir - 1e-12
         d2 = rx * rx + ry * ry
         far = np.sqrt(d2.max(axis=1))
-        good = (hi - lo < math.pi * 0.95) & (d2.min(axis=1) > self.eps * self.eps)
-        if own >= 0:
-            good[sel == own] = False
+        good = (hi - lo < math.pi * 0.95) & (d2.min(axis=1) > self.eps * self.eps) & (sel != owns[pid])
         # fine bins wholly inside (lo, hi), unwrapped indices (may exceed _BINS; taken mod later)
         first = np.ceil((lo + math.pi) / w).astype(np.int64) + _BINS
         last = np.floor((hi + math.pi) / w).astype(np.int64) - 1 + _BINS
         cnt = np.where(good, last - first + 1, 0)
         big = cnt > 3 * _COARSE
         small = ~big & (cnt > 0)
-        fb, lb, vb = first[big], last[big], far[big]
+        fb, lb, vb, pb = first[big], last[big], far[big], pid[big]
         cf = -(-fb // _COARSE)            # first coarse bin wholly inside
         cl = (lb + 1) // _COARSE - 1      # last coarse bin wholly inside
         # fine ranges: whole span for small polygons, the two ends for big ones; then the coarse
-        # ranges of the big ones. One pass over both buffers: coarse bin k is entry _BINS + k
+        # ranges of the big ones. One pass over all buffers: coarse bin k of point i is entry
+        # i * width + _BINS + k
         st = np.concatenate([first[small], fb, (cl + 1) * _COARSE, cf])
         en = np.concatenate([last[small], cf * _COARSE - 1, lb, cl])
         vv = np.concatenate([far[small], vb, vb, vb])
+        row = np.concatenate([pid[small], pb, pb, pb]) * width
         nf = len(st) - len(cf)  # entries before nf are fine ranges
         cnt2 = np.maximum(en - st + 1, 0)
         tot = int(cnt2.sum())
         if not tot:
-            return fine, coarse, w
+            return out.reshape(B, width)
         rep = np.repeat(np.arange(len(cnt2)), cnt2)
         k = st[rep] + (np.arange(tot) - np.repeat(np.cumsum(cnt2) - cnt2, cnt2))
-        if len(cf):
-            k = np.where(rep < nf, k % _BINS, _BINS + k % (_BINS // _COARSE))
-        else:
-            k %= _BINS
-        both = np.concatenate([fine, coarse])
-        np.minimum.at(both, k, vv[rep])
-        return both[:_BINS], both[_BINS:], w
+        k = np.where(rep < nf, k % _BINS, _BINS + k % nc) + row[rep]
+        np.minimum.at(out, k, vv[rep])
+        return out.reshape(B, width)
 
     def visible(self, p: np.ndarray, targets: np.ndarray) -> np.ndarray:
         """Exact: segments p -> targets[k] avoid every obstacle interior and stay in the area."""
@@ -331,6 +359,7 @@ def _astar(scene: PolygonScene, start: np.ndarray, goal: np.ndarray, *, weight: 
         sc_h = np.hypot(sc_c[:, 0] - goal[0], sc_c[:, 1] - goal[1]) - 2.0 * sc_r
         nbin = _BINS // _COARSE
         levels = int(math.ceil(math.log2(nbin // 2 + 8))) + 1
+    depth_cache: dict[int, np.ndarray] = {}
     while heap and expansions < max_expansions:
         f, u = heapq.heappop(heap)
         if closed[u]:
@@ -350,7 +379,25 @@ def _astar(scene: PolygonScene, start: np.ndarray, goal: np.ndarray, *, weight: 
             # and half-diagonal r covers bearings within asin(r / |pc|) of c's bearing, so if the
             # largest depth over those bins is below |pc| - r no vertex of the cell can be seen)
             own = int(scene.owner[u]) if u < nV else -1
-            fine, coarse, w = scene.blocked_depth(p, own)
+            row = depth_cache.pop(u, None)
+            if row is None:
+                # this vertex and the first unexpanded vertices of the heap (most of which A*
+                # expands soon): one batched computation of their depth buffers
+                if len(depth_cache) > _DEPTH_CACHE:
+                    depth_cache.clear()
+                batch = [u]
+                for _, x in heap[:3 * _DEPTH_BATCH]:
+                    if x < nV and not closed[x] and x not in depth_cache and x != u:
+                        batch.append(x)
+                        if len(batch) == _DEPTH_BATCH:
+                            break
+                batch = list(dict.fromkeys(batch))
+                owns = np.array([int(scene.owner[x]) if x < nV else -1 for x in batch])
+                rows = scene.local_depth_many(XY[batch], owns)
+                row = rows[0]
+                for x, r_ in zip(batch[1:], rows[1:]):
+                    depth_cache[x] = r_
+            fine, coarse, w = row[:_BINS], row[_BINS:], 2 * math.pi / _BINS
             depth = np.minimum(fine, np.repeat(coarse, _COARSE))
             reach = float(depth.max()) + scene.eps  # no vertex farther than this is visible
             tab = None
