@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import sys
 from pathlib import Path
 
 import click
@@ -65,7 +66,7 @@ class Bars:
         if mission_type != self._type:
             self.close()
             name = {0: "mission", 1: "fence", 2: "rally"}.get(mission_type, str(mission_type))
-            self._bar = click.progressbar(length=total, label=f"{self.label} {name}", file=click.get_text_stream("stderr"))
+            self._bar = click.progressbar(length=total, label=f"{self.label} {name}", file=sys.stderr)
             self._bar.__enter__()
             self._type, self._done = mission_type, 0
         self._bar.update(done - self._done)
