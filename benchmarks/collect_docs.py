@@ -1,0 +1,45 @@
+"""Rebuild docs/benchmarks.md from the per-area pages in docs/bench/ (each written from its own
+benchmark run by `python benchmarks/<name>.py`). Run after updating any of them:
+
+    python benchmarks/collect_docs.py
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+AREAS = [("zones", "Zones planner (issue 4)"), ("corridor", "Corridor planner (issue 5)"),
+         ("link", "MAVLink link (issue 7)"), ("batch", "Fleet batch (issue 9)")]
+
+HEADER = """# Benchmarks
+
+Every figure comes from `python benchmarks/<name>.py --json` (one JSON object per run, each
+comparison measured side by side in the same run); medians and ratios, because the machine is
+shared and noisy. Machine for all runs: 2 vCPU AMD EPYC, 24 GiB, Python 3.11.7, shared with other
+sessions (load average 1-6 during the runs; each page states its own). No test asserts a time.
+
+This page is assembled from `docs/bench/*.md` by `python benchmarks/collect_docs.py`.
+"""
+
+
+def section(name: str, title: str) -> str:
+    text = (ROOT / "docs" / "bench" / f"{name}.md").read_text(encoding="utf-8").strip()
+    lines = text.splitlines()
+    if lines and lines[0].startswith("#"):
+        lines = lines[1:]
+    body = "\n".join(re.sub(r"^(#+) ", lambda m: "#" * min(len(m.group(1)) + 1, 6) + " ", ln)
+                     if ln.startswith("#") else ln for ln in lines).strip()
+    return f"## {title}\n\n{body}\n"
+
+
+def main() -> None:
+    parts = [HEADER] + [section(n, t) for n, t in AREAS]
+    out = ROOT / "docs" / "benchmarks.md"
+    out.write_text("\n".join(parts), encoding="utf-8")
+    print(out)
+
+
+if __name__ == "__main__":
+    main()
