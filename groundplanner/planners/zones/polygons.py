@@ -43,7 +43,7 @@ _LOCAL_R_M = 250.0
 _CELL_MIN_VERTICES = 3000  # larger scenes prune candidate vertices by grid cell per expansion
 _CELLS_PER_SIDE = 64
 _DEPTH_BATCH = 32          # depth buffers computed together (vertex + heap front)
-_DEPTH_CACHE = 1000        # buffers kept at most (about 35 kB each)
+_DEPTH_CACHE = 600         # buffers kept at most (about 70 kB each)
 _SUPER = 4                 # super-cells of 4 x 4 cells for the open-bearing case
 _DEPTH_MIN_CANDIDATES = 8  # fewer candidates go straight to the exact check
 TIGHT_EXCESS = 0.005  # first round: paths at most 0.5 % longer than the straight line
@@ -394,19 +394,22 @@ def _astar(scene: PolygonScene, start: np.ndarray, goal: np.ndarray, *, weight: 
                 batch = list(dict.fromkeys(batch))
                 owns = np.array([int(scene.owner[x]) if x < nV else -1 for x in batch])
                 rows = scene.local_depth_many(XY[batch], owns)
-                row = rows[0]
-                for x, r_ in zip(batch[1:], rows[1:]):
-                    depth_cache[x] = r_
-            fine, coarse, w = row[:_BINS], row[_BINS:], 2 * math.pi / _BINS
-            depth = np.minimum(fine, np.repeat(coarse, _COARSE))
-            reach = float(depth.max()) + scene.eps  # no vertex farther than this is visible
+                # per row: fine, coarse, their combination (fine bins) and its coarse maxima
+                dep = np.minimum(rows[:, :_BINS], np.repeat(rows[:, _BINS:], _COARSE, axis=1))
+                cmax = dep.reshape(len(batch), nbin, _COARSE).max(axis=2)
+                row = (rows[0], dep[0], cmax[0])
+                for i in range(1, len(batch)):
+                    depth_cache[batch[i]] = (rows[i], dep[i], cmax[i])
+            fine, coarse, w = row[0][:_BINS], row[0][_BINS:], 2 * math.pi / _BINS
+            depth, dmax_c = row[1], row[2]
+            reach = float(dmax_c.max()) + scene.eps  # no vertex farther than this is visible
             tab = None
-            if not np.isinf(depth).all():
+            if not np.isinf(dmax_c).all():
                 # table of maxima over [i, i + 2^k - 1] of the coarse maxima of the depth
                 # (repeated three times, inf beyond); a window of 2^k >= a range covers it.
                 # Levels are filled on demand (tab_levels[0] = levels filled so far).
                 tab = np.full((levels, 3 * nbin + (1 << levels)), np.inf)
-                tab[0, :3 * nbin] = np.tile(depth.reshape(nbin, _COARSE).max(axis=1), 3)
+                tab[0, :3 * nbin] = np.tile(dmax_c, 3)
                 tab_levels = [1]
 
             def cull(centres, radii, hcs):
