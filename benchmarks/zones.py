@@ -199,11 +199,17 @@ def markdown(r: dict) -> str:
     L.append(f"\nCity 1,000, all {a['zones']} zones through `plan()` (energy, route, safe nodes included): "
              f"{a['total_s']:.2f} s, worst zone search {a['max_zone_s']:.3f} s.\n")
     if "city_10000" in r:
-        L += [f"Target \"10,000 buildings < 5 s per zone\": met with clearance 0 (worst zone "
-              f"{r['city_10000']['max_zone_s']:.2f} s); **not met with a 5 m clearance** (worst zone "
-              f"{r['city_10000_clearance_5m']['max_zone_s']:.1f} s): the grown footprints close many streets, the",
-              "optimum is 5.6 % longer than the straight line and A* must expand ~13,300 vertices (about 1-2 ms",
-              "each in numpy).\n"]
+        c0, c5 = r["city_10000"], r["city_10000_clearance_5m"]
+        hard = max(c5["zones"], key=lambda z: z["time_s"])
+
+        def status(t: float) -> str:
+            return "met" if t < 5.0 else "**not met**"
+
+        L += [f"Target \"10,000 buildings < 5 s per zone\": {status(c0['max_zone_s'])} with clearance 0 (worst zone "
+              f"{c0['max_zone_s']:.2f} s); {status(c5['max_zone_s'])} with a 5 m clearance (worst zone "
+              f"{c5['max_zone_s']:.2f} s: zone {hard['zone_height_m']:g} m, {hard['expansions']} A* expansions; the grown",
+              f"footprints close many streets and the optimum is "
+              f"{(hard['length_m'] / c5['straight_m'] - 1) * 100:.1f} % longer than the straight line).\n"]
     L += ["## Side by side with extremitypathfinder 2.1.0 (same polygon environment, same start and goal)\n",
           "extremitypathfinder: `store` + `find_shortest_path` (it builds its visibility graph on the first query).",
           "Ours: `PolygonScene` + `shortest_path_polygons`.\n",
