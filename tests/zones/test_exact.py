@@ -149,17 +149,22 @@ def test_polygon_engine_matches_extremitypathfinder(seed):
         assert line.intersection(p.buffer(-1e-5)).is_empty
 
 
-@pytest.mark.parametrize("clearance_m", (0.0, 5.0))
-def test_city_scale_shortcuts_do_not_change_the_optimum(clearance_m, monkeypatch):
-    """900 buildings: the local depth buffer, the grid-cell filter and the bounded rounds give the
-    same length as the plain A* over the whole scene, and the path is collision-free."""
+@pytest.mark.parametrize("clearance_m, zone_m", ((0.0, 8.0), (5.0, 8.0), (5.0, 14.0)))
+def test_city_scale_shortcuts_do_not_change_the_optimum(clearance_m, zone_m, monkeypatch):
+    """900 buildings: the local depth buffer (batched), the grid-cell and super-cell culling, the
+    far-bearing buffers and the bounded rounds give the same length as the plain A* over the whole
+    scene, and the path is collision-free. The sparser zone (14 m) leaves many bearings open, so
+    the super-cell and far-buffer branches run; its thresholds are lowered to take the city path."""
     from groundplanner.planners.zones import polygons as pg
     from groundplanner.planners.zones.geometry import buffer_footprint
     from groundplanner.planners.zones.synthetic import synthetic_city
 
     polys, hts, area = synthetic_city(900, seed=3, keep_free=[(1.0, 1.0), (1499.0, 1499.0)])
-    keep = [buffer_footprint(p, clearance_m) for p in polys[hts > 8]]
+    keep = [buffer_footprint(p, clearance_m) for p in polys[hts > zone_m]]
     s, g = (1.0, 1.0), (1499.0, 1499.0)
+    if zone_m > 8:
+        monkeypatch.setattr(pg, "_CELL_MIN_VERTICES", 300)
+        monkeypatch.setattr(pg, "_LOCAL_MIN", 50)
     scene = PolygonScene(keep, area)
     assert scene.n > pg._LOCAL_MIN and len(scene.V) > pg._CELL_MIN_VERTICES
     fast = shortest_path_polygons(s, g, scene)
@@ -173,5 +178,5 @@ def test_city_scale_shortcuts_do_not_change_the_optimum(clearance_m, monkeypatch
     hits = shapely.STRtree(keep).query(line, predicate="intersects")
     for k in hits:
         assert line.intersection(keep[k].buffer(-1e-4)).is_empty
-    for p in polys[hts > 8]:
+    for p in polys[hts > zone_m]:
         assert line.distance(p) >= clearance_m - 1e-6
