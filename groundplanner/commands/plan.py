@@ -12,10 +12,18 @@ from ..pipeline import plan_scenario, with_clearance, write_outputs
 from ._common import resolve_scenario, scenario_options
 
 
+# the columns printed for the zones planner's per-zone table (all of them are in report.json)
+ZONE_COLUMNS = ("height_m", "feasible", "horizontal_length_m", "horizontal_power_w", "horizontal_energy_j",
+                "takeoff_energy_j", "landing_energy_j", "total_energy_j", "ramp_energy_j", "route_energy_j",
+                "paper_length_m", "selected")
+
+
 def _print_table(rows: list[dict]) -> None:
     if not rows:
         return
     cols = [c for c in rows[0] if not isinstance(rows[0][c], (dict, list))]
+    if all(c in rows[0] for c in ZONE_COLUMNS[:3]):
+        cols = [c for c in ZONE_COLUMNS if c in rows[0]]
     width = {c: max(len(c), *(len(_fmt(r.get(c))) for r in rows)) for c in cols}
     click.echo("  ".join(c.rjust(width[c]) for c in cols))
     for r in rows:
@@ -97,6 +105,10 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
             click.echo(f"check: {res.check.verdict}"
                        + (f" — playback {c.get('energy_j', 0) / 1000:.2f} kJ, {c.get('duration_s', 0):.1f} s"
                           if c.get("energy_j") is not None else ""))
+            pvp = res.report.get("playback_vs_planner")
+            if pvp:
+                click.echo(f"playback vs planner ({pvp['span']}): energy {pvp['energy_diff_pct']:+.2f} %, "
+                           f"duration {pvp['duration_diff_pct']:+.2f} %")
             for r in getattr(res.check, "reasons", []) or []:
                 click.echo(f"  - {r}")
         click.echo(f"wrote {', '.join(p.name for p in paths)} to {out_dir}/")
