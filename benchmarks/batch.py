@@ -31,11 +31,11 @@ import argparse
 import json
 import os
 import pickle
-import platform
 import sys
 import tempfile
 import time
 from pathlib import Path
+from _machine import machine_info  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -46,20 +46,7 @@ from groundplanner.scenario import load_mission  # noqa: E402
 
 
 def _machine() -> dict:
-    info = {"python": platform.python_version(), "platform": platform.platform(),
-            "cpus": os.cpu_count(), "affinity_cpus": len(os.sched_getaffinity(0))}
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                info["cpu"] = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    try:
-        info["loadavg_1_5_15"] = list(os.getloadavg())
-    except OSError:
-        pass
-    return info
+    return machine_info()
 
 
 def _run(orders, options, out: Path, **kw) -> dict:

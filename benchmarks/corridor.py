@@ -23,13 +23,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+from _machine import machine_info  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -50,21 +49,7 @@ def _machine() -> dict:
     import clarabel
     import cvxpy
 
-    info = {"python": platform.python_version(), "platform": platform.platform(),
-            "cpus": os.cpu_count(), "clarabel": clarabel.__version__, "cvxpy": cvxpy.__version__,
-            "numpy": np.__version__}
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                info["cpu"] = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    try:
-        info["load_avg_1min"] = os.getloadavg()[0]
-    except OSError:
-        pass
-    return info
+    return machine_info(clarabel=clarabel.__version__, cvxpy=cvxpy.__version__, numpy=np.__version__)
 
 
 def _say(msg: str) -> None:

@@ -30,11 +30,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import statistics
 import sys
 import time
 from pathlib import Path
+from _machine import machine_info  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -141,19 +141,10 @@ def warm_lossless(items, reps: int, vt: float, warmup: int = 3) -> tuple[list[fl
 
 
 def machine() -> dict:
-    cpu = platform.processor()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
     import mavsdk
     import pymavlink
-    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
-            "platform": platform.platform(), "mavsdk": mavsdk.__version__,
-            "pymavlink": getattr(pymavlink, "__version__", "?")}
+
+    return machine_info(mavsdk=mavsdk.__version__, pymavlink=getattr(pymavlink, "__version__", "?"))
 
 
 def main() -> None:
