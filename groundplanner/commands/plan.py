@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 from pathlib import Path
 
 import click
@@ -85,6 +86,10 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
         for k, v in (("slots", slots), ("mission_time_s", mission_time), ("solver", solver)):
             if v is not None:
                 opts[k] = v
+        # stage-by-stage progress on stderr (the solve and time searches take seconds); with -v
+        # the same lines come through logging, with -q or --json nothing extra is printed
+        if not as_json and logging.INFO < logging.getLogger().getEffectiveLevel() <= logging.WARNING:
+            opts["progress"] = lambda msg: click.echo(f"  {msg}", err=True)
     mopts = {"speed_tolerance_mps": speed_tolerance, "simplify_tolerance_m": simplify_tolerance}
     if max_items is not None:
         mopts["max_items"] = max_items
