@@ -340,12 +340,14 @@ def _astar(scene: PolygonScene, start: np.ndarray, goal: np.ndarray, *, weight: 
     expansions = checks = 0
     vert_ids = np.arange(nV)
     VPN = np.hstack([V, scene.prev, scene.next]) if nV else np.zeros((0, 6))
+    XY3 = np.tile(XY, 3)  # each point repeated three times (vertex, prev, next offsets)
     use_cells = nV > _CELL_MIN_VERTICES
     if use_cells:
         cc, cr, cell_of, cell_order, cell_first, cell_count = scene.cells()
         hc = np.hypot(cc[:, 0] - goal[0], cc[:, 1] - goal[1]) - 2.0 * cr
         occupied = cell_count > 0
         grid_lo, grid_size, grid_n = scene.grid
+        gn0, gn1 = int(grid_n[0]), int(grid_n[1])
         # super-cells of _SUPER x _SUPER cells: centre, half-diagonal, occupied cells (CSR)
         ns = -(-grid_n // _SUPER)
         occ = np.nonzero(occupied)[0]
@@ -359,6 +361,10 @@ def _astar(scene: PolygonScene, start: np.ndarray, goal: np.ndarray, *, weight: 
         sc_h = np.hypot(sc_c[:, 0] - goal[0], sc_c[:, 1] - goal[1]) - 2.0 * sc_r
         nbin = _BINS // _COARSE
         levels = int(math.ceil(math.log2(nbin // 2 + 8))) + 1
+        # the range-maximum table below, allocated once: the tail of row k (last 2^(k-1)
+        # entries) is never written so stays inf, and every row read in an expansion is
+        # rewritten in that expansion first (rows are filled in increasing order from 1)
+        tab_buf = np.full((levels, 3 * nbin + (1 << levels)), np.inf)
     depth_cache: dict[int, np.ndarray] = {}
     while heap and expansions < max_expansions:
         f, u = heapq.heappop(heap)
@@ -397,19 +403,22 @@ def _astar(scene: PolygonScene, start: np.ndarray, goal: np.ndarray, *, weight: 
                 # per row: fine, coarse, their combination (fine bins) and its coarse maxima
                 dep = np.minimum(rows[:, :_BINS], np.repeat(rows[:, _BINS:], _COARSE, axis=1))
                 cmax = dep.reshape(len(batch), nbin, _COARSE).max(axis=2)
-                row = (rows[0], dep[0], cmax[0])
+                # per row: the reach (no vertex farther than this is visible) and whether
+                # any bearing is blocked at all
+                rmax = (cmax.max(axis=1) + scene.eps).tolist()
+                some = (~np.isinf(cmax).all(axis=1)).tolist()
+                row = (rows[0], dep[0], cmax[0], rmax[0], some[0])
                 for i in range(1, len(batch)):
-                    depth_cache[batch[i]] = (rows[i], dep[i], cmax[i])
+                    depth_cache[batch[i]] = (rows[i], dep[i], cmax[i], rmax[i], some[i])
             fine, coarse, w = row[0][:_BINS], row[0][_BINS:], 2 * math.pi / _BINS
-            depth, dmax_c = row[1], row[2]
-            reach = float(dmax_c.max()) + scene.eps  # no vertex farther than this is visible
+            depth, dmax_c, reach = row[1], row[2], row[3]
             tab = None
-            if not np.isinf(dmax_c).all():
+            if row[4]:
                 # table of maxima over [i, i + 2^k - 1] of the coarse maxima of the depth
                 # (repeated three times, inf beyond); a window of 2^k >= a range covers it.
                 # Levels are filled on demand (tab_levels[0] = levels filled so far).
-                tab = np.full((levels, 3 * nbin + (1 << levels)), np.inf)
-                tab[0, :3 * nbin] = np.tile(dmax_c, 3)
+                tab = tab_buf
+                tab[0, :3 * nbin].reshape(3, nbin)[:] = dmax_c
                 tab_levels = [1]
 
             def cull(centres, radii, hcs):
@@ -440,10 +449,11 @@ def _astar(scene: PolygonScene, start: np.ndarray, goal: np.ndarray, *, weight: 
 
             if reach < np.inf:
                 # only the cells of the grid window within reach of p
-                i0 = np.clip(np.floor((p - grid_lo - reach) / grid_size).astype(int), 0, grid_n - 1)
-                i1 = np.clip(np.floor((p - grid_lo + reach) / grid_size).astype(int), 0, grid_n - 1)
-                cs = (np.arange(i0[0], i1[0] + 1)[:, None] * grid_n[1]
-                      + np.arange(i0[1], i1[1] + 1)[None, :]).ravel()
+                ix0 = min(max(math.floor((p[0] - grid_lo[0] - reach) / grid_size), 0), gn0 - 1)
+                ix1 = min(max(math.floor((p[0] - grid_lo[0] + reach) / grid_size), 0), gn0 - 1)
+                iy0 = min(max(math.floor((p[1] - grid_lo[1] - reach) / grid_size), 0), gn1 - 1)
+                iy1 = min(max(math.floor((p[1] - grid_lo[1] + reach) / grid_size), 0), gn1 - 1)
+                cs = (np.arange(ix0, ix1 + 1)[:, None] * gn1 + np.arange(iy0, iy1 + 1)[None, :]).ravel()
                 cs = cs[occupied[cs]]
             else:
                 # open bearings: first the super-cells (_SUPER x _SUPER cells), then the
@@ -460,7 +470,7 @@ def _astar(scene: PolygonScene, start: np.ndarray, goal: np.ndarray, *, weight: 
             ids = vert_ids
         # --- candidates: tangent vertices, plus the goal
         goal_ok = True
-        blk = VPN[ids] - np.tile(p, 3)      # (k, 6): vertex, prev, next relative to p
+        blk = VPN[ids] - XY3[u]             # (k, 6): vertex, prev, next relative to p
         rx, ry = blk[:, 0], blk[:, 1]
         c_prev = rx * blk[:, 3] - ry * blk[:, 2]
         c_next = rx * blk[:, 5] - ry * blk[:, 4]
