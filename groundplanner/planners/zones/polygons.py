@@ -27,6 +27,7 @@ Circles enter this engine as circumscribed regular polygons (geometry.circle_pol
 from __future__ import annotations
 
 import heapq
+import itertools
 import math
 
 import numpy as np
@@ -115,6 +116,9 @@ class PolygonScene:
         for k in range(n):  # pad with the first vertex (closing vertex repeats it anyway)
             P[k, counts[k]:] = P[k, 0]
         self.P = P
+        # the last column repeats the first (closing vertex or padding): the depth buffer
+        # takes minima and maxima over the vertices only, so it reads the columns before it
+        self.P_open = np.ascontiguousarray(P[:, :-1]) if kmax > 1 else P
         self.centroid = np.nanmean(P, axis=1)
         self.radius = np.max(np.hypot(P[..., 0] - self.centroid[:, None, 0], P[..., 1] - self.centroid[:, None, 1]),
                              axis=1)
@@ -193,7 +197,7 @@ class PolygonScene:
         if self.n > _LOCAL_MIN:
             lists = self.ctree.query_ball_point(points, _LOCAL_R_M)
             lens = np.fromiter((len(x) for x in lists), np.int64, count=B)
-            sel = np.fromiter((i for x in lists for i in x), np.int64, count=int(lens.sum()))
+            sel = np.fromiter(itertools.chain.from_iterable(lists), np.int64, count=int(lens.sum()))
             pid = np.repeat(np.arange(B), lens)
         else:
             sel = np.tile(np.arange(self.n), B)
@@ -211,7 +215,7 @@ class PolygonScene:
         w = 2 * math.pi / _BINS
         px = points[pid, 0][:, None]
         py = points[pid, 1][:, None]
-        Pp = self.P[sel]
+        Pp = self.P_open[sel]
         rx = Pp[..., 0] - px
         ry = Pp[..., 1] - py
         cx = self.centroid[sel, 0][:, None] - px
