@@ -42,6 +42,15 @@ def bundled_rows(n: int) -> list[dict]:
     return list(csv.DictReader(lines))[:n]
 
 
+def write_rows(path: Path, rows: list[dict]) -> Path:
+    """rows as a plain CSV order table (header from the first row)."""
+    with path.open("w", newline="") as f:
+        w = csv.DictWriter(f, list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    return path
+
+
 def write_table(path: Path, good: list[dict]) -> Path:
     cols = list(good[0])
     with path.open("w", newline="") as f:
@@ -182,11 +191,7 @@ def test_resume_skips_finished_orders_and_replans_changed_ones(pool_run, orders,
 def test_cli_exit_codes(tmp_path):
     good = bundled_rows(2)
     cols = list(good[0])
-    t_go = tmp_path / "go.csv"
-    with t_go.open("w", newline="") as f:
-        w = csv.DictWriter(f, cols)
-        w.writeheader()
-        w.writerows(good)
+    t_go = write_rows(tmp_path / "go.csv", good)
     r = cli(t_go, "--out", tmp_path / "go", "--clearance", "5", "--workers", "1", "--no-progress")
     assert r.exit_code == 0, r.output
     assert "2 orders: 2 GO" in r.output
@@ -209,12 +214,7 @@ def test_cli_exit_codes(tmp_path):
 
 def test_ctrl_c_stops_cleanly_and_the_rerun_resumes(tmp_path):
     rows = bundled_rows(10)
-    cols = list(rows[0])
-    t = tmp_path / "orders.csv"
-    with t.open("w", newline="") as f:
-        w = csv.DictWriter(f, cols)
-        w.writeheader()
-        w.writerows(rows)
+    t = write_rows(tmp_path / "orders.csv", rows)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "groundplanner", "batch", str(t), "--out", str(out), "--clearance", "5",
            "--workers", "2", "--chunk-size", "1"]
@@ -265,11 +265,7 @@ def _children(pid: int) -> list[int]:
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc to find the pool's workers")
 def test_a_killed_pool_worker_costs_only_its_order_the_pool_restarts(tmp_path):
     rows = bundled_rows(8)
-    t = tmp_path / "orders.csv"
-    with t.open("w", newline="") as f:
-        w = csv.DictWriter(f, list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    t = write_rows(tmp_path / "orders.csv", rows)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "groundplanner", "batch", str(t), "--out", str(out), "--clearance", "5",
            "--workers", "2", "--chunk-size", "1", "--no-progress"]
