@@ -60,6 +60,14 @@ class PolygonScene:
                 continue
             polys.extend(list(p.geoms) if hasattr(p, "geoms") else [p])
         polys = [p for p in polys if p.area > 0]
+        if not is_convex_polygon(area):
+            # a shortest path may bend round a reflex corner of the area: the area's complement
+            # in a box around it enters as obstacles (their corners are those reflex corners)
+            x0, y0, x1, y1 = area.bounds
+            pad = 0.01 * max(x1 - x0, y1 - y0, 1.0)
+            outer = shapely.box(x0 - pad, y0 - pad, x1 + pad, y1 + pad)
+            polys += [q for q in shapely.get_parts(outer.difference(area)) if q.area > 0]
+            area = outer
         self.polygons = np.array(polys, dtype=object)
         bounds = np.array([area.bounds] + [p.bounds for p in polys])
         self.scale = max(1.0, float(np.max(np.abs(bounds))))

@@ -1,0 +1,378 @@
+"""Exact shortest path among polygons on a triangulated free space (Polyanya).
+
+Polyanya (Cui, Harabor and Grastien, "Compromise-free pathfinding on a navigation mesh", IJCAI
+2017) finds the Euclidean shortest path in a polygonal domain without a visibility graph. The free
+space is a mesh of convex cells (here triangles); a search node is an interval I of a mesh edge
+together with a root r (the start or an obstacle corner) that sees all of I, and its cost is
+f = g(r) + the shortest distance from r through I to the goal (the goal reflected across I's line
+when it lies on r's side). Expanding a node pushes the cone from r through I across the triangle
+behind I: the parts of the far edges inside the cone keep the root ("observable" successors); the
+parts only seen round an interval end that is a convex obstacle corner get that corner as their
+root ("non-observable" successors). f never decreases along a successor, so the first goal node
+taken off the heap is optimal. A corner is kept as a root only with the least g found for it
+("root-level pruning").
+
+Mesh: free space = flight area minus the union of the obstacles, cut into square tiles (the
+union and the constrained Delaunay triangulation, GEOS through shapely, grow faster than linearly
+with the number of holes), each tile triangulated; tiles share the vertices on their common
+sides, so the triangles are stitched by their shared edges. A vertex is a corner when it lies on
+the boundary of free space and the free angle around it exceeds pi: only there can a shortest
+path turn.
+
+Paths may touch obstacle boundaries (the obstacles are closed sets of the clearance already, as
+in the visibility engine of ``polygons``).
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import math
+
+import numpy as np
+import shapely
+from scipy.spatial import cKDTree
+
+from .geometry import PlanarPath
+
+_POLYS_PER_TILE = 40     # obstacles per tile on average
+_MAX_TILES_PER_SIDE = 64
+
+
+def _union(polys: np.ndarray):
+    """Union of polygons: GEOS's disjoint-subset union (shapely >= 2.1) unites each group of
+    mutually touching obstacles on its own, several times faster than union_all here."""
+    return shapely.disjoint_subset_union_all(polys)
+
+
+class NavMesh:
+    """Triangulated free space of ``area`` minus the ``polygons`` (clearance included)."""
+
+    def __init__(self, polygons, area):
+        polys = []
+        for p in polygons:
+            if p is None or p.is_empty:
+                continue
+            polys.extend(list(p.geoms) if hasattr(p, "geoms") else [p])
+        polys = np.array([p for p in polys if p.area > 0], dtype=object)
+        self.n_obstacles = len(polys)
+        bounds = np.vstack([np.array(area.bounds)[None, :], shapely.bounds(polys).reshape(-1, 4)])
+        self.scale = max(1.0, float(np.max(np.abs(bounds))))
+        self.tol = 1e-9 * self.scale
+        self.area = area
+        parts = self._free_tiles(polys, area)
+        tris = shapely.constrained_delaunay_triangles(parts) if len(parts) else np.zeros(0, object)
+        cells = shapely.get_parts(tris)
+        cells = cells[shapely.get_type_id(cells) == 3]
+        if len(cells) == 0:
+            self._empty()
+            return
+        # triangles have no holes: their coordinates are the closed exterior ring, 4 points each
+        ring = shapely.get_coordinates(cells).reshape(len(cells), 4, 2)[:, :3]
+        self._build(ring)
+
+    # ---------------------------------------------------------------------------------
+    @staticmethod
+    def _free_tiles(polys: np.ndarray, area) -> np.ndarray:
+        """Free space cut into tiles: array of (Multi)Polygons."""
+        x0, y0, x1, y1 = area.bounds
+        k = int(min(_MAX_TILES_PER_SIDE, max(1, math.ceil(math.sqrt(len(polys) / _POLYS_PER_TILE)))))
+        xs = np.linspace(x0, x1, k + 1)
+        ys = np.linspace(y0, y1, k + 1)
+        # tile sides at the exact same coordinates for both neighbours
+        xs[-1], ys[-1] = x1, y1
+        ii, jj = np.meshgrid(np.arange(k), np.arange(k), indexing="ij")
+        ii, jj = ii.ravel(), jj.ravel()
+        boxes = shapely.box(xs[ii], ys[jj], xs[ii + 1], ys[jj + 1])
+        pieces = shapely.intersection(area, boxes) if k > 1 else np.array([area], dtype=object)
+        if len(polys) == 0:
+            return pieces[~shapely.is_empty(pieces)]
+        tree = shapely.STRtree(polys)
+        bi, oi = tree.query(boxes, predicate="intersects")
+        first = np.searchsorted(bi, np.arange(len(boxes) + 1))
+        out = []
+        for t in range(len(boxes)):
+            piece = pieces[t]
+            if piece.is_empty:
+                continue
+            idx = oi[first[t]:first[t + 1]]
+            if len(idx):
+                local = shapely.clip_by_rect(polys[idx], xs[ii[t]], ys[jj[t]], xs[ii[t] + 1], ys[jj[t] + 1])
+                piece = piece.difference(_union(local))
+            if piece.geom_type == "GeometryCollection":  # slivers of a degenerate difference
+                piece = shapely.union_all([q for q in shapely.get_parts(piece) if q.geom_type == "Polygon"])
+            if not piece.is_empty:
+                out.append(piece)
+        return np.array(out, dtype=object)
+
+    def _empty(self):
+        self.nt = 0
+        self.X = self.Y = []
+        self.tv = self.nb = self.nk = []
+        self.corner = []
+        self.V = np.zeros((0, 2))
+        self.tri = np.zeros((0, 3), np.int64)
+        self.n_corners = 0
+
+    def _build(self, ring: np.ndarray):
+        """Vertices, triangles (CCW), neighbours and corners from (t, 3, 2) triangle corners."""
+        flat = np.ascontiguousarray(ring.reshape(-1, 2))
+        # unique points: one complex key per point sorts in one pass (faster than axis=0)
+        keys, inv = np.unique(flat.view(np.complex128).ravel(), return_inverse=True)
+        V = np.column_stack([keys.real, keys.imag])
+        inv = inv.ravel()
+        # tiles computed apart may place a shared vertex a rounding error apart: merge
+        pairs = cKDTree(V).query_pairs(self.tol, output_type="ndarray")
+        if len(pairs):
+            root = np.arange(len(V))
+
+            def find(i):
+                while root[i] != i:
+                    root[i] = root[root[i]]
+                    i = root[i]
+                return i
+
+            for i, j in pairs:
+                a, b = find(i), find(j)
+                if a != b:
+                    root[max(a, b)] = min(a, b)
+            rep = np.array([find(i) for i in range(len(V))])
+            keepv, newid = np.unique(rep, return_inverse=True)
+            V = V[keepv]
+            inv = newid[inv]
+        tri = inv.reshape(-1, 3)
+        P = V[tri]
+        cross = ((P[:, 1, 0] - P[:, 0, 0]) * (P[:, 2, 1] - P[:, 0, 1])
+                 - (P[:, 1, 1] - P[:, 0, 1]) * (P[:, 2, 0] - P[:, 0, 0]))
+        ok = (np.abs(cross) > self.tol * self.tol) & (tri[:, 0] != tri[:, 1]) & (tri[:, 1] != tri[:, 2]) \
+            & (tri[:, 0] != tri[:, 2])
+        tri, cross = tri[ok], cross[ok]
+        neg = cross < 0
+        tri[neg] = tri[neg][:, [0, 2, 1]]
+        nt, nv = len(tri), len(V)
+        # directed edges k = (v_k, v_{k+1}); neighbour across = the triangle holding (v_{k+1}, v_k)
+        a = tri.ravel()
+        b = tri[:, [1, 2, 0]].ravel()
+        key = a.astype(np.int64) * nv + b
+        order = np.argsort(key)
+        skey = key[order]
+        rkey = b.astype(np.int64) * nv + a
+        pos = np.minimum(np.searchsorted(skey, rkey), len(skey) - 1)
+        hit = skey[pos] == rkey
+        nb = np.where(hit, order[pos] // 3, -1)
+        nk = np.where(hit, order[pos] % 3, -1)
+        # corners: on the boundary of free space (an edge without neighbour) with a free angle > pi
+        P = V[tri]
+        ang = np.zeros(nv)
+        for k in range(3):
+            u = P[:, (k + 1) % 3] - P[:, k]
+            w = P[:, (k + 2) % 3] - P[:, k]
+            np.add.at(ang, tri[:, k], np.arctan2(np.abs(u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]),
+                                                  u[:, 0] * w[:, 0] + u[:, 1] * w[:, 1]))
+        boundary = np.zeros(nv, bool)
+        boundary[a[~hit]] = True
+        boundary[b[~hit]] = True
+        corner = boundary & (ang > math.pi + 1e-9)
+        self.nt = nt
+        self.V = V
+        self.tri = tri
+        self.X = V[:, 0].tolist()
+        self.Y = V[:, 1].tolist()
+        self.tv = tri.ravel().tolist()
+        self.nb = nb.tolist()
+        self.nk = nk.tolist()
+        self.corner = corner.tolist()
+        self.n_corners = int(corner.sum())
+
+    # ---------------------------------------------------------------------------------
+    def triangles_at(self, p) -> list[int]:
+        """Triangles that contain the point p (boundary included)."""
+        if self.nt == 0:
+            return []
+        P = self.V[self.tri]
+        x, y = float(p[0]), float(p[1])
+        eps = self.tol * self.scale
+        inside = np.ones(self.nt, bool)
+        for k in range(3):
+            a, b = P[:, k], P[:, (k + 1) % 3]
+            inside &= (b[:, 0] - a[:, 0]) * (y - a[:, 1]) - (b[:, 1] - a[:, 1]) * (x - a[:, 0]) >= -eps
+        return np.nonzero(inside)[0].tolist()
+
+
+def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5_000_000) -> PlanarPath | None:
+    """Exact Euclidean shortest path from start to goal in the mesh's free space, or None."""
+    sx, sy = float(start[0]), float(start[1])
+    gx, gy = float(goal[0]), float(goal[1])
+    st_tris = mesh.triangles_at((sx, sy))
+    goal_tris = set(mesh.triangles_at((gx, gy)))
+    stats = {"triangles": int(mesh.nt), "corners": mesh.n_corners,
+             "expansions": 0, "pushed": 0}
+    if not st_tris or not goal_tris:
+        return None
+    X, Y, TV, NB, NK, CORNER = mesh.X, mesh.Y, mesh.tv, mesh.nb, mesh.nk, mesh.corner
+    tol = mesh.tol
+    tol2 = tol * tol
+    otol = tol * mesh.scale       # orientation tolerance (an area: length x length)
+    hypot = math.hypot
+    heap: list = []
+    push = heapq.heappush
+    pop = heapq.heappop
+    best: dict[int, float] = {}
+    pred: dict[int, int] = {}
+    seq = itertools.count()
+
+    def hval(rx, ry, ax, ay, bx, by):
+        """Shortest distance from r through the interval [a, b] to the goal."""
+        dx, dy = bx - ax, by - ay
+        ox, oy = gx, gy
+        s = dx * (gy - ay) - dy * (gx - ax)
+        if s < 0.0:  # the goal is on the root's side: reflect it across the interval's line
+            f = 2.0 * s / (dx * dx + dy * dy)
+            ox, oy = gx + f * dy, gy - f * dx
+        ux, uy = ox - rx, oy - ry
+        oa = ux * (ay - ry) - uy * (ax - rx)
+        ob = ux * (by - ry) - uy * (bx - rx)
+        if oa * ob <= 0.0:
+            return hypot(ux, uy)
+        return min(hypot(ax - rx, ay - ry) + hypot(ox - ax, oy - ay),
+                   hypot(bx - rx, by - ry) + hypot(ox - bx, oy - by))
+
+    def turn(v, cx, cy, gc, parent, in_goal, nodes):
+        """Corner v at (cx, cy), reached with g = gc from ``parent``, becomes a root unless a
+        shorter way to it is known: push the goal if v sees it and the intervals ``nodes``
+        (triangle, edge, left end, right end) round the corner."""
+        old = best.get(v)
+        if old is not None and (gc > old + tol or (gc >= old - tol and pred[v] == parent)):
+            return
+        if old is None or gc < old:
+            best[v] = gc
+            pred[v] = parent
+        if in_goal:
+            push(heap, (gc + hypot(gx - cx, gy - cy), next(seq), gc, v, cx, cy, gx, gy, gx, gy, -1, 0))
+        for n, kk, lx, ly, ux, uy in nodes:
+            push(heap, (gc + hval(cx, cy, lx, ly, ux, uy), next(seq), gc, v, cx, cy, lx, ly, ux, uy, n, kk))
+
+    # start: the three edges of every triangle holding it
+    if goal_tris.intersection(st_tris):
+        d = hypot(gx - sx, gy - sy)
+        push(heap, (d, next(seq), d, -1, sx, sy, gx, gy, gx, gy, -1, 0))
+    for t in st_tris:
+        for k in range(3):
+            vp, vq = TV[3 * t + k], TV[3 * t + (k + 1) % 3]
+            n = NB[3 * t + k]
+            if n < 0:
+                continue
+            px, py, qx, qy = X[vp], Y[vp], X[vq], Y[vq]
+            if (qx - px) * (sy - py) - (qy - py) * (sx - px) <= otol:
+                continue  # start on this edge: the neighbour holds the start too
+            # in the neighbour the edge runs q -> p: q is the left end seen from the start
+            push(heap, (hval(sx, sy, qx, qy, px, py), next(seq), 0.0, -1, sx, sy, qx, qy, px, py, n, NK[3 * t + k]))
+    expansions = 0
+    found = None
+    while heap and expansions < max_expansions:
+        node = pop(heap)
+        f, _, g, root, rx, ry, ax, ay, bx, by, t, k = node
+        if root >= 0 and g > best[root] + tol:
+            continue  # a better way to this root was found after the node was pushed
+        if t < 0:
+            found = node
+            break
+        expansions += 1
+        b3 = 3 * t
+        k1 = (k + 1) % 3
+        k2 = (k + 2) % 3
+        vp, vq, vo = TV[b3 + k], TV[b3 + k1], TV[b3 + k2]
+        px, py, qx, qy, ox, oy = X[vp], Y[vp], X[vq], Y[vq], X[vo], Y[vo]
+        r_is_a = (ax - rx) ** 2 + (ay - ry) ** 2 <= tol2
+        r_is_b = (bx - rx) ** 2 + (by - ry) ** 2 <= tol2
+        a_is_p = (ax - px) ** 2 + (ay - py) ** 2 <= tol2
+        b_is_q = (bx - qx) ** 2 + (by - qy) ** 2 <= tol2
+        if t in goal_tris:
+            if ((r_is_a or (ax - rx) * (gy - ry) - (ay - ry) * (gx - rx) <= otol)
+                    and (r_is_b or (bx - rx) * (gy - ry) - (by - ry) * (gx - rx) >= -otol)):
+                d = g + hypot(gx - rx, gy - ry)
+                push(heap, (d, next(seq), g, root, rx, ry, gx, gy, gx, gy, -1, 0))
+        # where the cone's left ray (r -> a) meets the far boundary q -> o -> p:
+        # side 0 on edge q-o, 1 at o, 2 on edge o-p
+        if r_is_a:
+            sa, Ax, Ay, s_left = 2, px, py, 0.0
+        else:
+            s_left = (ax - rx) * (oy - ry) - (ay - ry) * (ox - rx)
+            if s_left > otol:
+                c1 = (ax - rx) * (qy - ry) - (ay - ry) * (qx - rx)
+                u = c1 / (c1 - s_left)
+                u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
+                sa, Ax, Ay = 0, qx + u * (ox - qx), qy + u * (oy - qy)
+            elif s_left < -otol:
+                if a_is_p:
+                    sa, Ax, Ay = 2, px, py
+                else:
+                    c2 = (ax - rx) * (py - ry) - (ay - ry) * (px - rx)
+                    u = s_left / (s_left - c2)
+                    u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
+                    sa, Ax, Ay = 2, ox + u * (px - ox), oy + u * (py - oy)
+            else:
+                sa, Ax, Ay = 1, ox, oy
+        # the right ray (r -> b)
+        if r_is_b:
+            sb, Bx, By, s_right = 0, qx, qy, 0.0
+        else:
+            s_right = (bx - rx) * (oy - ry) - (by - ry) * (ox - rx)
+            if s_right < -otol:
+                c2 = (bx - rx) * (py - ry) - (by - ry) * (px - rx)
+                u = s_right / (s_right - c2)
+                u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
+                sb, Bx, By = 2, ox + u * (px - ox), oy + u * (py - oy)
+            elif s_right > otol:
+                if b_is_q:
+                    sb, Bx, By = 0, qx, qy
+                else:
+                    c1 = (bx - rx) * (qy - ry) - (by - ry) * (qx - rx)
+                    u = c1 / (c1 - s_right)
+                    u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
+                    sb, Bx, By = 0, qx + u * (ox - qx), qy + u * (oy - qy)
+            else:
+                sb, Bx, By = 1, ox, oy
+        # observable successors (same root)
+        nR, nL = NB[b3 + k1], NB[b3 + k2]
+        if sb == 0 and nR >= 0:
+            # on edge q -> o; in the neighbour it runs o -> q: left end near o
+            lx, ly = (Ax, Ay) if sa == 0 else (ox, oy)
+            if (lx - Bx) ** 2 + (ly - By) ** 2 > tol2:
+                push(heap, (g + hval(rx, ry, lx, ly, Bx, By), next(seq), g, root, rx, ry, lx, ly, Bx, By,
+                            nR, NK[b3 + k1]))
+        if sa == 2 and nL >= 0:
+            # on edge o -> p; in the neighbour it runs p -> o: left end near p
+            rx2, ry2 = (Bx, By) if sb == 2 else (ox, oy)
+            if (Ax - rx2) ** 2 + (Ay - ry2) ** 2 > tol2:
+                push(heap, (g + hval(rx, ry, Ax, Ay, rx2, ry2), next(seq), g, root, rx, ry, Ax, Ay, rx2, ry2,
+                            nL, NK[b3 + k2]))
+        # non-observable successors: round the corner p (left) or q (right)
+        if not r_is_a and a_is_p and CORNER[vp] and s_left >= -otol:
+            nodes = []
+            if sa == 0 and nR >= 0 and (Ax - ox) ** 2 + (Ay - oy) ** 2 > tol2:
+                nodes.append((nR, NK[b3 + k1], ox, oy, Ax, Ay))
+            if nL >= 0:
+                nodes.append((nL, NK[b3 + k2], px, py, ox, oy))
+            turn(vp, px, py, g + hypot(px - rx, py - ry), root, t in goal_tris, nodes)
+        if not r_is_b and b_is_q and CORNER[vq] and s_right <= otol:
+            nodes = []
+            if sb == 2 and nL >= 0 and (Bx - ox) ** 2 + (By - oy) ** 2 > tol2:
+                nodes.append((nL, NK[b3 + k2], Bx, By, ox, oy))
+            if nR >= 0:
+                nodes.append((nR, NK[b3 + k1], ox, oy, qx, qy))
+            turn(vq, qx, qy, g + hypot(qx - rx, qy - ry), root, t in goal_tris, nodes)
+    stats.update(expansions=expansions, pushed=next(seq), roots=len(best))
+    if found is None:
+        return None
+    pts = [(gx, gy)]
+    r = found[3]
+    seen = set()
+    while r >= 0 and r not in seen:
+        seen.add(r)
+        pts.append((X[r], Y[r]))
+        r = pred[r]
+    pts.append((sx, sy))
+    xy = np.array(pts[::-1])
+    stats["optimal"] = True
+    return PlanarPath(xy, engine="navmesh", stats=stats)

@@ -1,0 +1,154 @@
+"""Polyanya on the triangulated free space (zones/navmesh.py): the default polygon engine.
+
+Checked against the other exact polygon engine (the tangent visibility graph of polygons.py, a
+different algorithm), against closed-form lengths, and with shapely on the paths it returns."""
+
+import math
+
+import numpy as np
+import pytest
+import shapely
+from shapely import affinity
+from shapely.geometry import LineString, Polygon, box
+
+from groundplanner.planners.zones.navmesh import NavMesh, shortest_path_navmesh
+from groundplanner.planners.zones.polygons import PolygonScene, shortest_path_polygons
+
+
+def _assert_clear(path, polys, area):
+    line = LineString(path.vertices)
+    assert area.buffer(1e-6).covers(line)
+    for p in polys:
+        assert line.intersection(p.buffer(-1e-5, join_style="mitre")).is_empty
+
+
+def _random_scene(seed):
+    rng = np.random.default_rng(seed)
+    W, H = rng.uniform(200, 1200, 2)
+    kind = seed % 3
+    if kind == 0:
+        area = box(0, 0, W, H)
+    elif kind == 1:  # a notch: reflex corner of the area
+        area = Polygon([(0, 0), (W, 0), (W, 0.4 * H), (0.5 * W, 0.5 * H), (W, 0.6 * H), (W, H), (0, H)])
+    else:  # a hole in the area (a no-fly block inside the flight area)
+        area = box(0, 0, W, H).difference(box(0.3 * W, 0.3 * H, 0.45 * W, 0.8 * H))
+    polys = []
+    for _ in range(int(rng.integers(1, 40))):
+        cx, cy = rng.uniform(0, W), rng.uniform(0, H)
+        a, b = rng.uniform(5, 100, 2)
+        t = rng.integers(0, 3)
+        if t == 0:
+            p = box(cx - a / 2, cy - b / 2, cx + a / 2, cy + b / 2)
+        elif t == 1:  # L-shaped (non-convex)
+            p = box(cx - a / 2, cy - b / 2, cx + a / 2, cy + b / 2).difference(box(cx, cy, cx + a, cy + b))
+        else:
+            ang = np.sort(rng.uniform(0, 2 * np.pi, int(rng.integers(3, 9))))
+            p = Polygon(np.c_[cx + a * np.cos(ang), cy + b * np.sin(ang)])
+            if not p.is_valid:
+                p = p.convex_hull
+        p = affinity.rotate(p, rng.uniform(0, 90))
+        if rng.random() < 0.5:
+            p = p.buffer(rng.uniform(1, 10), join_style="mitre")
+        polys.append(p)  # overlapping obstacles are allowed
+    union = shapely.union_all(polys)
+    pts = []
+    for _ in range(400):
+        q = (float(rng.uniform(0, W)), float(rng.uniform(0, H)))
+        if area.contains(shapely.Point(q)) and not union.intersects(shapely.Point(q)):
+            pts.append(q)
+            if len(pts) == 2:
+                break
+    return polys, area, pts
+
+
+@pytest.mark.parametrize("seed", range(45))
+def test_equals_the_visibility_graph_engine_on_random_scenes(seed):
+    polys, area, pts = _random_scene(seed)
+    if len(pts) < 2:
+        pytest.skip("no free start/goal drawn")  # pragma: no cover (seeds chosen to draw them)
+    s, g = pts
+    vis = shortest_path_polygons(s, g, PolygonScene(polys, area))
+    nav = shortest_path_navmesh(s, g, NavMesh(polys, area))
+    assert (vis is None) == (nav is None)
+    if nav is not None:
+        assert nav.length_m == pytest.approx(vis.length_m, rel=1e-9, abs=1e-6)
+        assert nav.stats["optimal"]
+        assert np.allclose(nav.vertices[0], s) and np.allclose(nav.vertices[-1], g)
+        _assert_clear(nav, polys, area)
+
+
+def test_bends_round_a_reflex_corner_of_the_area():
+    """A wall from the bottom edge of the area (the area itself is non-convex): the path climbs
+    over its top corners (40, 80) and (60, 80). Closed form 2 hypot(30, 70) + 20."""
+    area = box(0, 0, 100, 100).difference(box(40, 0, 60, 80))
+    s, g = (10.0, 10.0), (90.0, 10.0)
+    want = 2 * math.hypot(30, 70) + 20
+    nav = shortest_path_navmesh(s, g, NavMesh([], area))
+    vis = shortest_path_polygons(s, g, PolygonScene([], area))
+    assert nav.length_m == pytest.approx(want, rel=1e-12)
+    assert vis.length_m == pytest.approx(want, rel=1e-12)
+    assert np.allclose(nav.vertices, [s, (40, 80), (60, 80), g])
+
+
+def test_slides_along_aligned_edges_and_touches_corners():
+    """Degenerate geometry: start, goal and the tops of three aligned boxes on one line (the path
+    runs along their edges and along the bottom of a fourth box above the line), start on an
+    obstacle boundary, start = goal."""
+    polys = [box(10, 0, 20, 10), box(30, 0, 40, 10), box(50, 0, 60, 10), box(21, 10, 25, 15)]
+    area = box(0, -20, 70, 30)
+    for s, g, want in [((0.0, 10.0), (70.0, 10.0), 70.0), ((10.0, 5.0), (60.0, 5.0), None),
+                       ((5.0, 5.0), (65.0, 5.0), None), ((0.0, 0.0), (0.0, 0.0), 0.0)]:
+        nav = shortest_path_navmesh(s, g, NavMesh(polys, area))
+        vis = shortest_path_polygons(s, g, PolygonScene(polys, area))
+        assert nav is not None and vis is not None
+        assert nav.length_m == pytest.approx(vis.length_m, rel=1e-9, abs=1e-9)
+        if want is not None:
+            assert nav.length_m == pytest.approx(want, abs=1e-9)
+        _assert_clear(nav, polys, area)
+
+
+def test_two_obstacles_touching_at_a_point_close_the_passage():
+    """Boxes meeting at one corner leave a gap of width zero: not flyable, so the path goes round
+    (the visibility graph engine, whose obstacles are open sets, slips through the point)."""
+    polys = [box(10, 0, 20, 10), box(20, 10, 25, 15)]
+    area = box(0, -20, 70, 30)
+    nav = shortest_path_navmesh((0.0, 10.0), (70.0, 10.0), NavMesh(polys, area))
+    assert nav.length_m > 70.5
+    _assert_clear(nav, polys, area)
+
+
+def test_walled_goal_has_no_path():
+    ring = box(400, 100, 600, 300).difference(box(420, 120, 580, 280))
+    mesh = NavMesh([ring], box(0, 0, 1000, 400))
+    assert shortest_path_navmesh((10.0, 10.0), (500.0, 200.0), mesh) is None
+    assert shortest_path_navmesh((10.0, 10.0), (990.0, 390.0), mesh) is not None
+
+
+def test_city_tiles_stitch_into_one_mesh():
+    """900 buildings grown by 5 m: the free space is triangulated in tiles; the tiles' triangles
+    join along the tile sides, so every mesh edge without a neighbour lies on an obstacle or on
+    the area's boundary, and the triangles cover exactly the free area. The optimum equals the
+    visibility graph engine's."""
+    from groundplanner.planners.zones.geometry import buffer_footprint
+    from groundplanner.planners.zones.synthetic import synthetic_city
+
+    polys, hts, area = synthetic_city(900, seed=3, keep_free=[(1.0, 1.0), (1499.0, 1499.0)])
+    keep = [buffer_footprint(p, 5.0) for p in polys[hts > 8.0]]
+    mesh = NavMesh(keep, area)
+    nb = np.array(mesh.nb).reshape(-1, 3)
+    t, k = np.nonzero(nb < 0)
+    mid = (mesh.V[mesh.tri[t, k]] + mesh.V[mesh.tri[t, (k + 1) % 3]]) / 2
+    union = shapely.union_all(keep)
+    walls = shapely.union_all([union.boundary, area.boundary])
+    assert shapely.distance(walls, shapely.points(mid)).max() < 1e-6
+    P = mesh.V[mesh.tri]
+    tri_area = 0.5 * np.sum((P[:, 1, 0] - P[:, 0, 0]) * (P[:, 2, 1] - P[:, 0, 1])
+                            - (P[:, 1, 1] - P[:, 0, 1]) * (P[:, 2, 0] - P[:, 0, 0]))
+    assert tri_area == pytest.approx(area.difference(union).area, rel=1e-9)
+    s, g = (1.0, 1.0), (1499.0, 1499.0)
+    nav = shortest_path_navmesh(s, g, mesh)
+    vis = shortest_path_polygons(s, g, PolygonScene(keep, area))
+    assert nav.length_m == pytest.approx(vis.length_m, rel=1e-9)
+    line = LineString(nav.vertices)
+    for p in polys[hts > 8.0]:
+        assert line.distance(p) >= 5.0 - 1e-6
