@@ -111,7 +111,7 @@ def test_route_keeps_clearance_from_buffered_footprints_with_shapely():
     for bb in b[1:]:  # rect 0 (40 m) is below 45 m: ignored
         assert flown.distance(bb.footprint) >= 5.0 - 1e-6
     assert flown.distance(b[0].footprint) < 5.0  # and the ignored one is flown over / near
-    assert r.extras["engine"] == "polygons"
+    assert r.extras["engine"] == "navmesh"
     assert line.length > 0
 
 
@@ -265,3 +265,24 @@ def test_no_buildings_flies_the_straight_line():
     r = zones.plan(sc)
     assert len(r.table) == 1 and r.extras["horizontal_length_m"] == pytest.approx(np.hypot(2200, 730))
     assert r.roles == ("pickup", "climb", "descend", "dropoff")
+
+
+def test_non_convex_flight_area_bends_at_its_reflex_corners(li2022):
+    """A flight area with a notch cut from its bottom edge (x 1000-1010 m, up to 600 m): the
+    circles engine's tangent graph has no vertex at the notch's corners, so with a non-convex area
+    the planner takes the mesh engine (circles as circumscribed polygons). The route stays in the
+    area and is as long as the visibility graph engine's on the same obstacles (complement of
+    the area as obstacles there)."""
+    from groundplanner.planners.zones.geometry import circle_polygon
+    from groundplanner.planners.zones.polygons import PolygonScene, shortest_path_polygons
+
+    area = li2022.flight_area.difference(box(1000, -1, 1010, 600))
+    sc = dataclasses.replace(li2022, flight_area=area)
+    zp = zones.plan_zone(sc, 30.0)
+    assert zp.feasible and zp.path.engine == "navmesh"
+    assert area.buffer(1e-6).covers(LineString(zp.polyline()))
+    circles = [circle_polygon(*c, max_offset_m=zones.ARC_OFFSET_M) for c in zp.obstacles.circles]
+    vis = shortest_path_polygons(START, GOAL, PolygonScene(circles, area))
+    assert zp.path.length_m == pytest.approx(vis.length_m, rel=1e-9)
+    straight = zones.plan_zone(li2022, 30.0).path.length_m
+    assert zp.path.length_m > straight + 1.0  # the notch is in the way

@@ -7,8 +7,9 @@ minimum total energy (section 4.2), with the per-zone table (like Table 8) in ``
 
 Methods:
   "exact"   (default) the globally shortest collision-free path in the plane: a tangent
-            visibility graph with true arcs among circles (``circles``, Dijkstra) or the lazily
-            built tangent visibility graph among polygons (``polygons``, A* with ellipse bounds);
+            visibility graph with true arcs among circles (``circles``, Dijkstra) or, among
+            polygons, Polyanya on the triangulated free space (``navmesh``); the lazily built
+            tangent visibility graph (``polygons``) is the second exact polygon engine;
   "voronoi" the paper's method: Voronoi safe nodes, eq. (9) bypasses, Floyd (``voronoi``).
 
 Public API: ``plan(scenario, ...) -> Route`` and ``plot(scenario, route, path)``.
@@ -28,9 +29,9 @@ from ...errors import InfeasibleError, InputError
 from ...scenario.model import Scenario
 from ..route import Route
 from .circles import shortest_path_circles
-from .geometry import PlanarPath, circle_polygon
+from .geometry import PlanarPath, circle_polygon, is_convex_polygon
 from .heights import OBSTACLE_MODES, ZoneObstacles, zone_heights, zone_obstacles
-from .polygons import PolygonScene, shortest_path_polygons
+from .navmesh import NavMesh, shortest_path_navmesh
 from .route3d import build_route, dropoff_height_m, hover_energy_j, leg_energy, leg_ramps
 from .voronoi import safe_nodes, shortest_path_voronoi
 
@@ -87,10 +88,12 @@ def _endpoint_conflict(p: np.ndarray, obs: ZoneObstacles, label: str) -> str:
 
 
 def _exact(start, goal, obs: ZoneObstacles, area) -> PlanarPath | None:
-    if not obs.polygons and len(obs.circles) <= CIRCLE_ENGINE_MAX:
+    if not obs.polygons and len(obs.circles) <= CIRCLE_ENGINE_MAX and is_convex_polygon(area):
         return shortest_path_circles(start, goal, obs.circles, area)
+    # (a non-convex area: a shortest path may bend at its reflex corners, which the circle
+    # engine's tangent graph does not hold; the mesh does)
     polys = list(obs.polygons) + [circle_polygon(*c, max_offset_m=ARC_OFFSET_M) for c in obs.circles]
-    return shortest_path_polygons(start, goal, PolygonScene(polys, area))
+    return shortest_path_navmesh(start, goal, NavMesh(polys, area))
 
 
 def _voronoi_circles(obs: ZoneObstacles) -> np.ndarray:
