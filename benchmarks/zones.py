@@ -4,10 +4,13 @@ Figures, each comparison measured side by side in the same run:
   li2022_urban      plan() over all zones (exact and voronoi), time per zone and in total,
                     lengths beside Table 7 of Li & Liu 2022;
   city_1000/10000   synthetic cities (groundplanner.planners.zones.synthetic): time of the planar
-                    search per zone at several zone heights (the lowest zone is the hardest);
+                    search per zone at several zone heights (the lowest zone is the hardest),
+                    both exact polygon engines side by side: Polyanya on the triangulated free
+                    space (navmesh, the default; mesh build + search) and the tangent visibility
+                    graph (polygons; scene build + search), with both lengths;
   vs_extremitypathfinder  the same polygon environment solved by extremitypathfinder 2.x
-                    (store + prepare + query) and by our polygon engine (scene + search):
-                    lengths and the time ratio.
+                    (store + prepare + query) and by our polygon engines: lengths and the time
+                    ratio.
 Times are wall-clock seconds, best of ``repeat`` runs.
 """
 
@@ -29,6 +32,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from groundplanner.planners import zones  # noqa: E402
 from groundplanner.planners.zones.geometry import circle_polygon  # noqa: E402
+from groundplanner.planners.zones.navmesh import NavMesh, shortest_path_navmesh  # noqa: E402
 from groundplanner.planners.zones.polygons import PolygonScene, shortest_path_polygons  # noqa: E402
 from groundplanner.planners.zones.synthetic import synthetic_city  # noqa: E402
 
@@ -66,8 +70,15 @@ def bench_li2022(repeat: int) -> dict:
     return out
 
 
-def bench_city(n: int, heights, repeat: int, clearance_m: float = 0.0) -> dict:
-    """Planar search per zone (obstacles = footprints grown by clearance_m, mitred)."""
+def _navmesh(s, g, polys, area):
+    t = time.perf_counter()
+    mesh = NavMesh(polys, area)
+    t_mesh = time.perf_counter() - t
+    return shortest_path_navmesh(s, g, mesh), t_mesh
+
+
+def bench_city(n: int, heights, repeat: int, clearance_m: float = 0.0, visibility: bool = True) -> dict:
+    """Planar search per zone (obstacles = footprints grown by clearance_m, mitred), both engines."""
     from groundplanner.planners.zones.geometry import buffer_footprint
 
     side = int(np.ceil(np.sqrt(n))) * 50.0
@@ -76,11 +87,17 @@ def bench_city(n: int, heights, repeat: int, clearance_m: float = 0.0) -> dict:
     rows = []
     for h in heights:
         keep = [buffer_footprint(p, clearance_m) for p in polys[hts > h]]
-        t, path = best_of(lambda: shortest_path_polygons(s, g, PolygonScene(list(keep), area)), repeat)
-        rows.append({"zone_height_m": h, "obstacles": int(len(keep)), "time_s": t,
-                     "length_m": None if path is None else path.length_m,
-                     "expansions": None if path is None else path.stats.get("expansions"),
-                     "obstacles_searched": None if path is None else path.stats.get("obstacles_searched")})
+        t, (path, t_mesh) = best_of(lambda: _navmesh(s, g, keep, area), repeat)
+        row = {"zone_height_m": h, "obstacles": int(len(keep)), "time_s": t, "mesh_s": t_mesh,
+               "length_m": None if path is None else path.length_m,
+               "expansions": None if path is None else path.stats.get("expansions"),
+               "triangles": None if path is None else path.stats.get("triangles")}
+        if visibility:
+            tv, pv = best_of(lambda: shortest_path_polygons(s, g, PolygonScene(list(keep), area)), repeat)
+            row.update(visibility_s=tv, visibility_length_m=None if pv is None else pv.length_m,
+                       visibility_expansions=None if pv is None else pv.stats.get("expansions"),
+                       ratio=tv / t)
+        rows.append(row)
     n_zones = int(len(np.unique(hts)))
     return {"buildings": int(len(polys)), "clearance_m": clearance_m, "area_m": [side, side],
             "distinct_heights": n_zones,
@@ -88,8 +105,9 @@ def bench_city(n: int, heights, repeat: int, clearance_m: float = 0.0) -> dict:
             "max_zone_s": max(r["time_s"] for r in rows)}
 
 
-def bench_city_all_zones(n: int) -> dict:
-    """Every zone of a synthetic city through plan(): building list -> Scenario -> Route."""
+def bench_city_all_zones(n: int, clearance_m: float | None = None) -> dict:
+    """Every zone of a synthetic city through plan(): building list -> Scenario -> Route
+    (horizontal clearance of li2022-urban, 0 m, unless ``clearance_m``)."""
     import dataclasses
 
     from groundplanner.scenario import load_mission
@@ -102,9 +120,12 @@ def bench_city_all_zones(n: int) -> dict:
     b = tuple(Building(id=str(k), footprint=p, height_m=float(h), index=k) for k, (p, h) in enumerate(zip(polys, hts)))
     sc = dataclasses.replace(base, name=f"city-{n}", buildings=b, flight_area=area)
     sc = sc.with_order(pickup=Pad(*s), dropoff=Pad(*g))
+    if clearance_m is not None:
+        sc = sc.with_order(clearance_h_m=clearance_m)
     t, route = best_of(lambda: zones.plan(sc), 1)
     times = [r["plan_time_s"] for r in route.table]
-    return {"buildings": len(b), "zones": len(route.table), "total_s": t, "max_zone_s": max(times),
+    return {"buildings": len(b), "clearance_m": sc.order.clearance_h_m, "zones": len(route.table),
+            "total_s": t, "max_zone_s": max(times),
             "mean_zone_s": float(np.mean(times)), "selected_height_m": route.flight_height_m}
 
 
@@ -126,13 +147,15 @@ def bench_vs_epf(cases) -> list[dict]:
     for name, polys, bounds, s, g in cases:
         area = box(*bounds)
         t_e, L_e = best_of(lambda: _epf(polys, bounds, s, g), 1)
-        t_o, path = best_of(lambda: shortest_path_polygons(s, g, PolygonScene(polys, area)), 3)
+        t_o, (path, _) = best_of(lambda: _navmesh(s, g, polys, area), 3)
+        t_v, pv = best_of(lambda: shortest_path_polygons(s, g, PolygonScene(polys, area)), 3)
         out.append({"case": name, "polygons": len(polys),
                     "vertices": int(sum(len(p.exterior.coords) - 1 for p in polys)),
                     "extremitypathfinder_version": getattr(extremitypathfinder, "__version__", "2.x"),
                     "extremitypathfinder_s": t_e, "extremitypathfinder_length_m": L_e,
                     "ours_s": t_o, "ours_length_m": path.length_m, "speedup": t_e / t_o,
-                    "length_diff_m": path.length_m - L_e})
+                    "length_diff_m": path.length_m - L_e,
+                    "visibility_s": t_v, "visibility_length_m": pv.length_m, "visibility_speedup": t_e / t_v})
     return out
 
 
@@ -160,8 +183,10 @@ def markdown(r: dict) -> str:
          "`python benchmarks/zones.py --json` (one JSON object; `--markdown` writes this page's tables,",
          "`--quick` for a smoke run). Each comparison is measured side by side in the same run; wall-clock",
          "seconds, best of 5 (li2022), 3 (city 1,000) or 1 (city 10,000, extremitypathfinder) runs.\n",
-         f"Machine: {m['cpu']}, {m['cores']} cores shared with ~7 other sessions (load average 2-6 during the",
-         f"runs, so times vary by up to ~2x), Python {m['python']}, numpy {m['numpy']}, scipy {m['scipy']},",
+         f"Machine: {m['cpu']}, {m['cores']} cores shared with other sessions (load average "
+         + (" / ".join(f"{x:.2f}" for x in m["loadavg_1_5_15"]) if "loadavg_1_5_15" in m else "?")
+         + " over 1 / 5 / 15 min at the start;",
+         f"times vary by up to ~2x with the load), Python {m['python']}, numpy {m['numpy']}, scipy {m['scipy']},",
          f"shapely {m['shapely']}, extremitypathfinder 2.1.0, {m['platform']}.\n",
          "## li2022-urban (20 circles, 6 zones, clearance 0)\n",
          "| method | all zones through `plan()` (s) | planar search per zone 10 / 20 / 30 / 40 / 50 / 60 m (ms) | target |",
@@ -174,10 +199,13 @@ def markdown(r: dict) -> str:
     L += ["\n`plan()` includes per zone the other method's length for the table, the Voronoi safe nodes, the",
           "energy of every zone and the 3D route.\n",
           "## Synthetic cities (footprints, `groundplanner.planners.zones.synthetic`, start and goal at opposite corners)\n",
-          "Planar search of one zone (scene build + exact A*); the lowest zone keeps almost every building and is",
-          "the hardest.\n",
-          "| city | clearance (m) | zone (m) | obstacles | time (s) | length (m) | straight line (m) | A* expansions |",
-          "|---|---|---|---|---|---|---|---|"]
+          "Planar search of one zone by both exact polygon engines, side by side in the same run: Polyanya on",
+          "the triangulated free space (`navmesh`, the default: mesh build + search; the mesh column is the",
+          "build alone) and the tangent visibility graph (`polygons`: scene build + A*). The lowest zone keeps",
+          "almost every building and is the hardest.\n",
+          "| city | clearance (m) | zone (m) | obstacles | navmesh (s) | of which mesh (s) | visibility graph (s) "
+          "| ratio | length navmesh (m) | length visibility (m) | straight line (m) | Polyanya nodes / A* expansions |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for key, name in (("city_1000", "1,000"), ("city_1000_clearance_5m", "1,000"), ("city_10000", "10,000"),
                       ("city_10000_clearance_5m", "10,000")):
         c = r.get(key)
@@ -185,11 +213,18 @@ def markdown(r: dict) -> str:
             continue
         for z in c["zones"]:
             L.append(f"| {name} ({c['area_m'][0] / 1000:g} x {c['area_m'][1] / 1000:g} km) | {c['clearance_m']:g} | "
-                     f"{z['zone_height_m']:g} | {z['obstacles']} | {z['time_s']:.3f} | {z['length_m']:.2f} | "
-                     f"{c['straight_m']:.2f} | {z['expansions']} |")
+                     f"{z['zone_height_m']:g} | {z['obstacles']} | {z['time_s']:.3f} | {z['mesh_s']:.3f} | "
+                     f"{z['visibility_s']:.3f} | {z['ratio']:.1f}x | {z['length_m']:.2f} | "
+                     f"{z['visibility_length_m']:.2f} | {c['straight_m']:.2f} | "
+                     f"{z['expansions']} / {z['visibility_expansions']} |")
     a = r["city_1000_all_zones"]
-    L.append(f"\nCity 1,000, all {a['zones']} zones through `plan()` (energy, route, safe nodes included): "
-             f"{a['total_s']:.2f} s, worst zone search {a['max_zone_s']:.3f} s.\n")
+    L.append(f"\nCity 1,000, all {a['zones']} zones through `plan()` (energy, route, safe nodes included, clearance "
+             f"{a['clearance_m']:g} m): {a['total_s']:.2f} s, worst zone {a['max_zone_s']:.3f} s.")
+    a = r.get("city_10000_all_zones_clearance_5m")
+    if a:
+        L.append(f"City 10,000, all {a['zones']} zones through `plan()` (clearance {a['clearance_m']:g} m): "
+                 f"{a['total_s']:.1f} s, worst zone {a['max_zone_s']:.2f} s, mean {a['mean_zone_s']:.2f} s.")
+    L.append("")
     if "city_10000" in r:
         c0, c5 = r["city_10000"], r["city_10000_clearance_5m"]
         hard = max(c5["zones"], key=lambda z: z["time_s"])
@@ -199,18 +234,20 @@ def markdown(r: dict) -> str:
 
         L += [f"Target \"10,000 buildings < 5 s per zone\": {status(c0['max_zone_s'])} with clearance 0 (worst zone "
               f"{c0['max_zone_s']:.2f} s); {status(c5['max_zone_s'])} with a 5 m clearance (worst zone "
-              f"{c5['max_zone_s']:.2f} s: zone {hard['zone_height_m']:g} m, {hard['expansions']} A* expansions; the grown",
-              f"footprints close many streets and the optimum is "
-              f"{(hard['length_m'] / c5['straight_m'] - 1) * 100:.1f} % longer than the straight line).\n"]
+              f"{c5['max_zone_s']:.2f} s: zone {hard['zone_height_m']:g} m, {hard['expansions']} Polyanya nodes; the "
+              f"visibility graph engine took {hard['visibility_s']:.2f} s there; the grown footprints close many "
+              f"streets and the optimum is {(hard['length_m'] / c5['straight_m'] - 1) * 100:.1f} % longer than the "
+              f"straight line).\n"]
     L += ["## Side by side with extremitypathfinder 2.1.0 (same polygon environment, same start and goal)\n",
           "extremitypathfinder: `store` + `find_shortest_path` (it builds its visibility graph on the first query).",
-          "Ours: `PolygonScene` + `shortest_path_polygons`.\n",
-          "| case | polygons | vertices | extremitypathfinder (s) | ours (s) | speed-up | length epf (m) | length ours (m) |",
-          "|---|---|---|---|---|---|---|---|"]
+          "Ours: `NavMesh` + `shortest_path_navmesh` (default), and `PolygonScene` + `shortest_path_polygons`.\n",
+          "| case | polygons | vertices | extremitypathfinder (s) | navmesh (s) | speed-up | visibility graph (s) "
+          "| speed-up | length epf (m) | length navmesh (m) | length visibility (m) |",
+          "|---|---|---|---|---|---|---|---|---|---|---|"]
     for e in r["vs_extremitypathfinder"]:
         L.append(f"| {e['case']} | {e['polygons']} | {e['vertices']} | {e['extremitypathfinder_s']:.2f} | "
-                 f"{e['ours_s']:.4f} | {e['speedup']:.0f}x | {e['extremitypathfinder_length_m']:.3f} | "
-                 f"{e['ours_length_m']:.3f} |")
+                 f"{e['ours_s']:.4f} | {e['speedup']:.0f}x | {e['visibility_s']:.4f} | {e['visibility_speedup']:.0f}x | "
+                 f"{e['extremitypathfinder_length_m']:.3f} | {e['ours_length_m']:.3f} | {e['visibility_length_m']:.3f} |")
     ok = all(e["speedup"] >= 10 and e["length_diff_m"] <= 1e-6 for e in r["vs_extremitypathfinder"])
     L.append("\nTarget \">= 10x faster at equal or shorter length\": "
              + ("met in every case." if ok else "NOT met in every case (see the table)."))
@@ -240,6 +277,7 @@ def main(argv=None) -> int:
     if not args.quick:
         res["city_10000"] = bench_city(10000, (4.0, 10.0, 15.0, 20.0, 30.0, 50.0), 1)
         res["city_10000_clearance_5m"] = bench_city(10000, (4.0, 15.0, 30.0), 1, clearance_m=5.0)
+        res["city_10000_all_zones_clearance_5m"] = bench_city_all_zones(10000, clearance_m=5.0)
     res["vs_extremitypathfinder"] = bench_vs_epf(epf_cases(args.quick))
     if args.markdown:
         from groundplanner.atomic import write_text
