@@ -166,13 +166,14 @@ def compare_with_playback(res: PlanResult) -> dict[str, Any] | None:
         pe, pd, span = chk.energy_j, chk.duration_s, "whole mission"
     if pe is None:
         return None
+    # the zones planner prices braking for corners apart from its timing (route.extras)
+    dur = route.duration_s + float(route.extras.get("corner_time_s", 0.0) or 0.0)
     return {
         "span": span,
         "playback_energy_j": pe, "planner_energy_j": float(route.energy_j),
         "energy_diff_pct": 100.0 * (pe - route.energy_j) / route.energy_j,
-        "playback_duration_s": pd, "planner_duration_s": route.duration_s,
-        "duration_diff_pct": (100.0 * (pd - route.duration_s) / route.duration_s
-                              if pd is not None and route.duration_s > 0 else None),
+        "playback_duration_s": pd, "planner_duration_s": dur,
+        "duration_diff_pct": (100.0 * (pd - dur) / dur if pd is not None and dur > 0 else None),
     }
 
 

@@ -32,7 +32,7 @@ from .circles import shortest_path_circles
 from .geometry import PlanarPath, circle_polygon, is_convex_polygon
 from .heights import OBSTACLE_MODES, ZoneObstacles, zone_heights, zone_obstacles
 from .navmesh import NavMesh, shortest_path_navmesh
-from .route3d import build_route, dropoff_height_m, hover_energy_j, leg_energy, leg_ramps
+from .route3d import build_route, corner_cost, dropoff_height_m, hover_energy_j, leg_energy, leg_ramps
 from .voronoi import safe_nodes, shortest_path_voronoi
 
 __all__ = ["plan", "plot", "plan_zone", "ZonePlan", "METHODS", "OBSTACLE_MODES", "TABLE7_M"]
@@ -223,11 +223,15 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
             hover = hover_energy_j(scenario, model_out, zd_h)
             back = 0.0
             ramp_e, ramp_t = leg_ramps(scenario, model_out, poly, z.height_m, zp_h, zd_h)
+            feet = [scenario.buildings[i].footprint for i in z.obstacles.kept]
+            corner_e, corner_t, corners = corner_cost(scenario, model_out, poly, z.height_m, feet)
             if model_back is not None:
                 back = leg_energy(scenario, model_back, poly[::-1], z.height_m, zd_h, zp_h,
                                   length_scale=length_scale).total_j
                 e2, t2 = leg_ramps(scenario, model_back, poly[::-1], z.height_m, zd_h, zp_h)
                 ramp_e, ramp_t = ramp_e + e2, ramp_t + t2
+                e2, t2, _ = corner_cost(scenario, model_back, poly[::-1], z.height_m, feet)
+                corner_e, corner_t = corner_e + e2, corner_t + t2
             total = out.total_j + hover + back
             row.update({
                 "horizontal_length_m": float(z.path.length_m * length_scale),
@@ -243,10 +247,13 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
                 "total_energy_j": total,
                 "ramp_energy_j": ramp_e,
                 "ramp_time_s": ramp_t,
-                "route_energy_j": total + ramp_e,
+                "corners_slowed": corners,
+                "corner_energy_j": corner_e,
+                "corner_time_s": corner_t,
+                "route_energy_j": total + ramp_e + corner_e,
                 "engine": z.path.engine,
             })
-            priced[k] = (total + ramp_e, poly)
+            priced[k] = (total + ramp_e + corner_e, poly)
         else:
             row["reason"] = z.reason
         if length_scale != 1.0:
@@ -260,7 +267,8 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
     energy_j = priced[best][0]
     if length_scale != 1.0:  # the route itself is priced at its real length
         out = leg_energy(scenario, model_out, poly, zbest.height_m, zp_h, zd_h)
-        energy_j = out.total_j + hover_energy_j(scenario, model_out, zd_h) + rows[best]["ramp_energy_j"]
+        energy_j = (out.total_j + hover_energy_j(scenario, model_out, zd_h) + rows[best]["ramp_energy_j"]
+                    + rows[best]["corner_energy_j"])
         if model_back is not None:
             energy_j += leg_energy(scenario, model_back, poly[::-1], zbest.height_m, zd_h, zp_h).total_j
     for k, row in enumerate(rows):
@@ -272,6 +280,9 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
         "length_scale": length_scale,
         "selected_height_m": zbest.height_m,
         "horizontal_length_m": float(zbest.path.length_m),
+        # braking for corners, priced in the energy; not in the route's timing, whose leg times
+        # set the commanded speeds (the vehicle brakes near a corner, not along the whole leg)
+        "corner_time_s": rows[best]["corner_time_s"],
         "engine": zbest.path.engine,
         "engine_stats": zbest.path.stats,
         "ignored_buildings": [b[i].id for i in zbest.obstacles.ignored],

@@ -14,8 +14,13 @@ Phases (all heights above ground, AMSL = height + frame.ground_elevation_m):
 Beyond the paper (whose eqs. 5-8 change speed instantly): ``ramp_energy_j`` / ``ramp_time_s``
 price the accelerations at vehicle.max_accel_mps2 from rest to each segment's speed and back
 (trapezoidal speed profiles: every vertical segment, each horizontal leg from the top of the climb
-to the top of the descent), as extra energy and time over the instant model. Corners are not
-slowed (the arc polylines turn a few degrees per vertex) and the ramps are priced in calm air.
+to the top of the descent), as extra energy and time over the instant model.
+
+Corners (``corner_cost``): a pass-through waypoint is flown as a fillet of radius T / tan(phi/2)
+(T the tangent distance, phi the turning angle), at most at sqrt(a_lat r); on a route hugging
+buildings (footprints, dense cities) the vehicle brakes before every corner and accelerates after
+it. The zones are compared with that cost, priced from the speed profile it forces, so a low
+zone with many corners no longer wins on length alone.
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
+import shapely
 
 from ...scenario.model import Scenario
 from ..route import Route
@@ -172,6 +178,124 @@ def leg_ramps(scenario: Scenario, model, polyline: np.ndarray, height_m: float, 
     t = (ramp_time_s(up, v.climb_speed_mps, a) + ramp_time_s(down, v.descent_speed_mps, a)
          + ramp_time_s(length, v.cruise_speed_mps, a))
     return float(e), float(t)
+
+
+CORNER_RADIUS_MARGIN = 0.1   # as mission.turns.RADIUS_MARGIN: fillets 10 % above v^2 / a_max
+CORNER_TOLERANCE_M = 1.0     # as the mission builder's default simplify_tolerance_m
+FW_BANK_DEG = 45.0           # a wing-borne VTOL's bank limit (as the playback's)
+_GV = 9.80665
+_PX, _PW = np.polynomial.legendre.leggauss(12)
+
+
+def corner_tangents(scenario: Scenario, polyline: np.ndarray, footprints=()) -> np.ndarray:
+    """Tangent distance T (m) of the fillet at each interior vertex, as the mission builder can
+    give it (mission.turns): a multirotor gets r tan(phi/2) with r = 1.1 v^2 / a_max, kept within
+    the builder's tolerance of the planned path and clear of the buildings (the fillet's inward
+    deviation T tan(phi/4) at most the vertex's distance to the nearest footprint minus the
+    clearance), never below the acceptance radius R; a VTOL gets R. T is at most half of each
+    leg (fillets of neighbours do not overlap)."""
+    v = scenario.vehicle
+    seg = np.diff(polyline, axis=0)
+    L = np.hypot(seg[:, 0], seg[:, 1])
+    n = len(polyline)
+    if n < 3:
+        return np.zeros(0)
+    d1, d2 = seg[:-1], seg[1:]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cosphi = np.clip((d1 * d2).sum(axis=1) / (L[:-1] * L[1:]), -1.0, 1.0)
+    phi = np.where((L[:-1] > 1e-9) & (L[1:] > 1e-9), np.arccos(cosphi), 0.0)
+    R = float(v.acceptance_radius_m)
+    if v.kind == "multirotor" and v.max_accel_mps2 > 0:
+        r_plan = (1 + CORNER_RADIUS_MARGIN) * v.cruise_speed_mps ** 2 / v.max_accel_mps2
+        q = np.tan(phi / 4)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            want = np.minimum(r_plan * np.tan(phi / 2), np.where(q > 0, CORNER_TOLERANCE_M / q, np.inf))
+            if len(footprints):
+                tree = shapely.STRtree(list(footprints))
+                pts = shapely.points(polyline[1:-1])
+                _, dist = tree.query_nearest(pts, return_distance=True, all_matches=False)
+                slack = np.maximum(dist - scenario.order.clearance_h_m, 0.0)
+                want = np.minimum(want, np.where(q > 0, slack / q, np.inf))
+        T = np.maximum(want, R)
+    else:
+        T = np.full(n - 2, R)
+    return np.minimum(T, np.minimum(L[:-1], L[1:]) / 2)
+
+
+def corner_cost(scenario: Scenario, model, polyline: np.ndarray, height_m: float,
+                footprints=()) -> tuple[float, float, int]:
+    """(extra energy J, extra time s, corners that slow the vehicle) of the corners of one
+    cruise leg over the same leg with rest-to-rest ramps only (``leg_ramps``).
+
+    Speed profile along the polyline: rest at both ends, at most the cruise speed, at each
+    interior vertex at most the fillet speed sqrt(a_lat r), r = T / tan(phi/2) (a multirotor's
+    a_lat = max_accel_mps2; a wing-borne VTOL's g tan 45 deg, never below its transition speed),
+    accelerations at max_accel_mps2 (forward and backward passes). Energy = sum over segments
+    of the integral of power(airspeed) dt, the airspeed from the segment's direction and the
+    order's wind at cruise height; both profiles (with and without corner limits) are priced by
+    the same rule, so straight legs and gentle arcs cost exactly 0."""
+    v = scenario.vehicle
+    a = float(v.max_accel_mps2)
+    if len(polyline) < 3 or a <= 0:
+        return 0.0, 0.0, 0
+    seg = np.diff(polyline, axis=0)
+    L = np.hypot(seg[:, 0], seg[:, 1])
+    keep = L > 1e-9
+    seg, L = seg[keep], L[keep]
+    pts = np.vstack([polyline[:1], polyline[1:][keep]])
+    if len(L) < 2:
+        return 0.0, 0.0, 0
+    T = corner_tangents(scenario, pts, footprints)
+    d1, d2 = seg[:-1], seg[1:]
+    cosphi = np.clip((d1 * d2).sum(axis=1) / (L[:-1] * L[1:]), -1.0, 1.0)
+    half = np.tan(np.arccos(cosphi) / 2)
+    with np.errstate(divide="ignore"):
+        r = np.where(half > 1e-12, T / half, np.inf)
+    V = float(v.cruise_speed_mps)
+    if v.kind == "vtol":
+        lim = np.maximum(np.sqrt(_GV * math.tan(math.radians(FW_BANK_DEG)) * r), float(v.transition_speed_mps))
+    else:
+        lim = np.sqrt(a * r)
+    lim = np.minimum(lim, V)
+    if not np.any(lim < V * (1 - 1e-9)):
+        return 0.0, 0.0, 0
+    w = np.asarray(scenario.order.wind.vector_mps(height_m), float)
+    e = seg / L[:, None]
+    alt = scenario.frame.ground_elevation_m + height_m
+
+    def priced(vmax_at_vertices):
+        vv = np.concatenate([[0.0], vmax_at_vertices, [0.0]])
+        for i in range(1, len(vv)):          # forward: reachable from the previous vertex
+            vv[i] = min(vv[i], math.sqrt(vv[i - 1] ** 2 + 2 * a * L[i - 1]))
+        for i in range(len(vv) - 2, -1, -1):  # backward: can still brake for the next one
+            vv[i] = min(vv[i], math.sqrt(vv[i + 1] ** 2 + 2 * a * L[i]))
+        u, x = vv[:-1], vv[1:]
+        peak = np.minimum(V, np.sqrt(a * L + 0.5 * (u * u + x * x)))
+        peak = np.maximum(peak, np.maximum(u, x))
+        d_acc = (peak ** 2 - u ** 2) / (2 * a)
+        d_dec = (peak ** 2 - x ** 2) / (2 * a)
+        d_cru = np.maximum(L - d_acc - d_dec, 0.0)
+
+        def power(speed):  # (k, m) ground speeds along each segment's direction
+            ax_ = speed * e[:, 0:1] - w[0]
+            ay_ = speed * e[:, 1:2] - w[1]
+            air = np.hypot(ax_, ay_)
+            return np.asarray(model.power_w(air, np.zeros_like(air), alt), float)
+
+        def ramp(v0, v1):  # integral of power dt from speed v0 to v1 at acceleration a
+            mid, rad = 0.5 * (v0 + v1), 0.5 * (v1 - v0)
+            sp = mid[:, None] + rad[:, None] * _PX[None, :]
+            return (power(sp) * _PW[None, :]).sum(axis=1) * rad / a
+
+        with np.errstate(invalid="ignore", divide="ignore"):
+            p_cru = power(peak[:, None])[:, 0]
+            energy = ramp(u, peak) + ramp(x, peak) + np.where(peak > 0, p_cru * d_cru / peak, 0.0)
+            time_ = (peak - u) / a + (peak - x) / a + np.where(peak > 0, d_cru / peak, 0.0)
+        return float(np.sum(energy)), float(np.sum(time_))
+
+    e1, t1 = priced(lim)
+    e0, t0 = priced(np.full(len(lim), V))
+    return e1 - e0, t1 - t0, int(np.count_nonzero(lim < V * (1 - 1e-9)))
 
 
 def hover_energy_j(scenario: Scenario, model, height_m: float) -> float:
