@@ -84,6 +84,12 @@ class Delivery:
     hover_s: float = 10.0
     winch_height_m: float = 10.0  # hover height above the pad while winching / dropping
 
+    @property
+    def hovers(self) -> bool:
+        """True when the vehicle hovers for hover_s (winch, drop); after 'land' it waits on the
+        pad with the motors stopped, which costs no flight energy."""
+        return self.action in ("winch", "drop")
+
 
 @dataclass(frozen=True)
 class Vehicle:

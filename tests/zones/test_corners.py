@@ -36,7 +36,8 @@ def test_straight_legs_and_gentle_arcs_cost_nothing(quad_scenario):
 def test_right_angle_corners_cost_the_braking_time_in_closed_form(quad_scenario):
     """A staircase of 90-degree corners 200 m apart (no buildings): the fillet's tangent length is
     T = min(1.1 v^2 / a tan 45, tolerance / tan 22.5) = 2.41 m, r = T, the corner speed
-    sqrt(a r); braking from V to v_c and back costs (V - v_c)^2 / (a V) of time per corner."""
+    sqrt(a r); braking from V to v_c and back costs (V - v_c)^2 / (a V) of time per corner, and
+    the quarter circle of the fillet (r pi / 2) is flown at v_c instead of V."""
     sc = quad_scenario
     v = sc.vehicle
     model = sc.vehicle.energy(0.0)
@@ -47,7 +48,8 @@ def test_right_angle_corners_cost_the_braking_time_in_closed_form(quad_scenario)
     V, a = v.cruise_speed_mps, v.max_accel_mps2
     e, t, n = corner_cost(sc, model, pts, 30.0)
     assert n == 4
-    assert t == pytest.approx(4 * (V - vc) ** 2 / (a * V), rel=1e-9)
+    arc = T[0] * math.pi / 2
+    assert t == pytest.approx(4 * ((V - vc) ** 2 / (a * V) + arc / vc - arc / V), rel=1e-9)
     assert e > 0
 
 
@@ -67,7 +69,7 @@ def _city(n, vehicle="wu2025-multirotor"):
 def test_dense_city_height_is_chosen_with_its_corners():
     """600 buildings, 5 m clearance, a quad: the lowest zone threads the streets with dozens of
     corners. The planner's energy of each zone, corners included, agrees with the playback of the
-    zone's mission to within 12 %, and the zone chosen flies cheaper than the lowest zone (which
+    zone's mission to within 3 %, and the zone chosen flies cheaper than the lowest zone (which
     the length-only energy of the paper's eqs. 5-8 ranks first)."""
     from groundplanner.pipeline import compare_with_playback, plan_scenario
 
@@ -82,6 +84,6 @@ def test_dense_city_height_is_chosen_with_its_corners():
     for h in (low, route.flight_height_m):
         res = plan_scenario(sc, planner_options={"flight_height_m": h})
         cmp = compare_with_playback(res)
-        assert abs(cmp["energy_diff_pct"]) < 12.0
+        assert abs(cmp["energy_diff_pct"]) < 3.0
         played[h] = cmp["playback_energy_j"]
     assert played[route.flight_height_m] < played[low]

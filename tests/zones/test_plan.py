@@ -286,3 +286,13 @@ def test_non_convex_flight_area_bends_at_its_reflex_corners(li2022):
     assert zp.path.length_m == pytest.approx(vis.length_m, rel=1e-9)
     straight = zones.plan_zone(li2022, 30.0).path.length_m
     assert zp.path.length_m > straight + 1.0  # the notch is in the way
+
+
+def test_waiting_on_the_pad_after_landing_costs_no_hover_energy():
+    """A land delivery waits hover_s on the drop-off pad, motors stopped (the playback prices
+    the ground at 0 W): no delivery energy; a winch delivery hovers for it."""
+    land = zones.plan(li2022_scenario(delivery=Delivery(action="land", hover_s=30.0)), flight_height_m=30.0)
+    winch = zones.plan(li2022_scenario(delivery=Delivery(action="winch", hover_s=30.0, winch_height_m=8.0)),
+                       flight_height_m=30.0)
+    assert land.table[0]["delivery_energy_j"] == 0.0
+    assert winch.table[0]["delivery_energy_j"] > 0.0

@@ -397,7 +397,8 @@ def _with_return_leg(scenario, out: Route, **options) -> Route:
     """Append the return leg (return_to_launch): a second corridor and QCP from the drop-off
     point back to the pickup pad, empty (payload 0), with the same mission time, after the
     delivery hover of delivery.hover_s at the drop-off point. Its energy is added, and so is the
-    hover energy at the drop-off (the model's power at rest, with the payload)."""
+    hover energy at the drop-off (the model's power at rest, with the payload) for a hover
+    delivery; after landing the vehicle waits on the pad with its motors stopped."""
     from ...scenario.model import Delivery, Pad
 
     o = scenario.order
@@ -409,7 +410,7 @@ def _with_return_leg(scenario, out: Route, **options) -> Route:
     hover_s = float(o.delivery.hover_s)
     model = scenario.vehicle.energy(o.payload_kg)
     alt = float(scenario.frame.ground_elevation_m + end[2])
-    hover_j = float(model.power_w(0.0, 0.0, alt)) * hover_s
+    hover_j = float(model.power_w(0.0, 0.0, alt)) * hover_s if o.delivery.hovers else 0.0
     t0 = out.time_s[-1] + hover_s
     pts = np.vstack([out.points_m, ret.points_m])
     t = np.concatenate([out.time_s, t0 + ret.time_s])

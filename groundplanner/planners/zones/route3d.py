@@ -8,7 +8,8 @@ Phases (all heights above ground, AMSL = height + frame.ground_elevation_m):
              energy.cruise_energy_j;
   landing    vertical descent at vehicle.descent_speed_mps to the drop-off pad, or to pad height +
              delivery.winch_height_m for "winch"/"drop", eq. (7);
-  delivery   hover power (v_h = v_z = 0) at the drop-off vertex for delivery.hover_s;
+  delivery   hover power (v_h = v_z = 0) at the drop-off vertex for delivery.hover_s ("winch",
+             "drop"; after "land" the vehicle waits on the pad, motors stopped: 0);
   return     when order.return_to_launch: the same zone back, with payload 0.
 
 Beyond the paper (whose eqs. 5-8 change speed instantly): ``ramp_energy_j`` / ``ramp_time_s``
@@ -227,13 +228,15 @@ def corner_cost(scenario: Scenario, model, polyline: np.ndarray, height_m: float
     """(extra energy J, extra time s, corners that slow the vehicle) of the corners of one
     cruise leg over the same leg with rest-to-rest ramps only (``leg_ramps``).
 
-    Speed profile along the polyline: rest at both ends, at most the cruise speed, at each
-    interior vertex at most the fillet speed sqrt(a_lat r), r = T / tan(phi/2) (a multirotor's
-    a_lat = max_accel_mps2; a wing-borne VTOL's g tan 45 deg, never below its transition speed),
-    accelerations at max_accel_mps2 (forward and backward passes). Energy = sum over segments
-    of the integral of power(airspeed) dt, the airspeed from the segment's direction and the
-    order's wind at cruise height; both profiles (with and without corner limits) are priced by
-    the same rule, so straight legs and gentle arcs cost exactly 0."""
+    The leg as flown: straight pieces and, at each interior vertex, the fillet (radius
+    r = T / tan(phi/2), length r phi) the mission's waypoint cuts, flown at most at the fillet
+    speed sqrt(a_lat r) (a multirotor's a_lat = max_accel_mps2; a wing-borne VTOL's g tan 45 deg,
+    never below its transition speed). Speed profile: rest at both ends, at most the cruise
+    speed, accelerations at max_accel_mps2 (forward and backward passes over the pieces' ends).
+    Energy = sum over pieces of the integral of power(airspeed) dt, the airspeed from the piece's
+    direction (a fillet's: its chord) and the order's wind at cruise height. The excess is over
+    the same pieces flown without the corner limits, so straight legs and gentle arcs cost
+    exactly 0 (and the metres a fillet saves are not counted: centimetres per corner)."""
     v = scenario.vehicle
     a = float(v.max_accel_mps2)
     if len(polyline) < 3 or a <= 0:
@@ -247,10 +250,11 @@ def corner_cost(scenario: Scenario, model, polyline: np.ndarray, height_m: float
         return 0.0, 0.0, 0
     T = corner_tangents(scenario, pts, footprints)
     d1, d2 = seg[:-1], seg[1:]
-    cosphi = np.clip((d1 * d2).sum(axis=1) / (L[:-1] * L[1:]), -1.0, 1.0)
-    half = np.tan(np.arccos(cosphi) / 2)
-    with np.errstate(divide="ignore"):
+    phi = np.arccos(np.clip((d1 * d2).sum(axis=1) / (L[:-1] * L[1:]), -1.0, 1.0))
+    half = np.tan(phi / 2)
+    with np.errstate(divide="ignore", invalid="ignore"):
         r = np.where(half > 1e-12, T / half, np.inf)
+        arc = np.where(half > 1e-12, r * phi, 2 * T)
     V = float(v.cruise_speed_mps)
     if v.kind == "vtol":
         lim = np.maximum(np.sqrt(_GV * math.tan(math.radians(FW_BANK_DEG)) * r), float(v.transition_speed_mps))
@@ -259,34 +263,46 @@ def corner_cost(scenario: Scenario, model, polyline: np.ndarray, height_m: float
     lim = np.minimum(lim, V)
     if not np.any(lim < V * (1 - 1e-9)):
         return 0.0, 0.0, 0
-    w = np.asarray(scenario.order.wind.vector_mps(height_m), float)
+    # pieces: straight 0, fillet 1, straight 1, ..., fillet n-2, straight n-2
+    m = len(L)
+    Tpad = np.concatenate([[0.0], T, [0.0]])
+    straight = L - Tpad[:-1] - Tpad[1:]
     e = seg / L[:, None]
+    chord = e[:-1] + e[1:]
+    chord /= np.maximum(np.hypot(chord[:, 0], chord[:, 1]), 1e-12)[:, None]
+    P_len = np.empty(2 * m - 1)
+    P_len[0::2], P_len[1::2] = np.maximum(straight, 0.0), arc
+    P_dir = np.empty((2 * m - 1, 2))
+    P_dir[0::2], P_dir[1::2] = e, chord
+    w = np.asarray(scenario.order.wind.vector_mps(height_m), float)
     alt = scenario.frame.ground_elevation_m + height_m
 
-    def priced(vmax_at_vertices):
-        vv = np.concatenate([[0.0], vmax_at_vertices, [0.0]])
-        for i in range(1, len(vv)):          # forward: reachable from the previous vertex
-            vv[i] = min(vv[i], math.sqrt(vv[i - 1] ** 2 + 2 * a * L[i - 1]))
+    def power(speed):  # (k, j) ground speeds along each piece's direction
+        ax_ = speed * P_dir[:, 0:1] - w[0]
+        ay_ = speed * P_dir[:, 1:2] - w[1]
+        air = np.hypot(ax_, ay_)
+        return np.asarray(model.power_w(air, np.zeros_like(air), alt), float)
+
+    def ramp(v0, v1):  # integral of power dt from speed v0 to v1 at acceleration a, per piece
+        mid, rad = 0.5 * (v0 + v1), 0.5 * (v1 - v0)
+        sp = mid[:, None] + rad[:, None] * _PX[None, :]
+        return (power(sp) * _PW[None, :]).sum(axis=1) * rad / a
+
+    def priced(fillet_cap):
+        cap = np.full(2 * m - 1, V)
+        cap[1::2] = fillet_cap
+        # speed at the pieces' ends: rest at both ends of the leg, at most each touching cap
+        vv = np.concatenate([[0.0], np.minimum(cap[:-1], cap[1:]), [0.0]])
+        for i in range(1, len(vv)):          # forward: reachable from the previous end
+            vv[i] = min(vv[i], math.sqrt(vv[i - 1] ** 2 + 2 * a * P_len[i - 1]))
         for i in range(len(vv) - 2, -1, -1):  # backward: can still brake for the next one
-            vv[i] = min(vv[i], math.sqrt(vv[i + 1] ** 2 + 2 * a * L[i]))
+            vv[i] = min(vv[i], math.sqrt(vv[i + 1] ** 2 + 2 * a * P_len[i]))
         u, x = vv[:-1], vv[1:]
-        peak = np.minimum(V, np.sqrt(a * L + 0.5 * (u * u + x * x)))
+        peak = np.minimum(cap, np.sqrt(a * P_len + 0.5 * (u * u + x * x)))
         peak = np.maximum(peak, np.maximum(u, x))
         d_acc = (peak ** 2 - u ** 2) / (2 * a)
         d_dec = (peak ** 2 - x ** 2) / (2 * a)
-        d_cru = np.maximum(L - d_acc - d_dec, 0.0)
-
-        def power(speed):  # (k, m) ground speeds along each segment's direction
-            ax_ = speed * e[:, 0:1] - w[0]
-            ay_ = speed * e[:, 1:2] - w[1]
-            air = np.hypot(ax_, ay_)
-            return np.asarray(model.power_w(air, np.zeros_like(air), alt), float)
-
-        def ramp(v0, v1):  # integral of power dt from speed v0 to v1 at acceleration a
-            mid, rad = 0.5 * (v0 + v1), 0.5 * (v1 - v0)
-            sp = mid[:, None] + rad[:, None] * _PX[None, :]
-            return (power(sp) * _PW[None, :]).sum(axis=1) * rad / a
-
+        d_cru = np.maximum(P_len - d_acc - d_dec, 0.0)
         with np.errstate(invalid="ignore", divide="ignore"):
             p_cru = power(peak[:, None])[:, 0]
             energy = ramp(u, peak) + ramp(x, peak) + np.where(peak > 0, p_cru * d_cru / peak, 0.0)
@@ -299,8 +315,9 @@ def corner_cost(scenario: Scenario, model, polyline: np.ndarray, height_m: float
 
 
 def hover_energy_j(scenario: Scenario, model, height_m: float) -> float:
+    """Hover power x delivery.hover_s for a hover delivery (winch, drop); 0 after landing."""
     o = scenario.order
-    if o.delivery.hover_s <= 0:
+    if o.delivery.hover_s <= 0 or not o.delivery.hovers:
         return 0.0
     p = float(model.power_w(0.0, 0.0, scenario.frame.ground_elevation_m + height_m))
     return p * o.delivery.hover_s
