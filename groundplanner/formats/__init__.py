@@ -9,6 +9,7 @@ Every write is atomic (groundplanner.atomic). Readers raise InputError saying wh
 from __future__ import annotations
 
 import json
+import math
 import os
 from pathlib import Path
 
@@ -125,6 +126,8 @@ def mission_from_json(root, where: str = "<json>") -> Mission:
                 if f in ("x", "y", "seq", "command", "frame", "current", "autocontinue", "mission_type"):
                     if isinstance(v, bool) or not isinstance(v, int):
                         raise InputError(f"{jp}.{key}[{i}].{f}: expected an integer", where=where)
+                elif f.startswith("param") and v is None:
+                    it[f] = math.nan  # JSON null: NaN (yaw as the autopilot's yaw mode)
                 elif f.startswith("param") or f == "z":
                     if isinstance(v, bool) or not isinstance(v, (int, float)):
                         raise InputError(f"{jp}.{key}[{i}].{f}: expected a number", where=where)

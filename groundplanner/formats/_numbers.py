@@ -16,6 +16,13 @@ import numpy as np
 _E7 = Decimal(10) ** 7
 
 
+def json_number(v: float) -> float | None:
+    """A mission float for JSON: NaN (e.g. yaw "as the autopilot's yaw mode") as null, which
+    JSON readers accept (QGroundControl's .plan convention); JSON has no NaN."""
+    v = float(v)
+    return None if math.isnan(v) else v
+
+
 def e7_text(value_e7: int) -> str:
     """degE7 integer -> degrees with exactly 7 decimals, e.g. -900000000 -> '-90.0000000'."""
     sign = "-" if value_e7 < 0 else ""

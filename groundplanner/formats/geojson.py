@@ -23,6 +23,7 @@ from pathlib import Path
 from .. import atomic
 from ..mission.commands import command_name
 from ..mission.items import Mission
+from ._numbers import json_number
 from ._view import building_rings, fence_shapes, mission_path, route_view
 
 
@@ -75,7 +76,8 @@ def route_geojson(mission: Mission, route=None, scenario=None) -> dict:
             "geometry": {"type": "Point", "coordinates": [it.lon_deg, it.lat_deg, _r(mission.home_alt_m + it.z, 3)]},
             "properties": {"kind": "item", "seq": it.seq, "command": it.command,
                            "command_name": command_name(it.command), "frame": it.frame,
-                           "params": [it.param1, it.param2, it.param3, it.param4], "z_m": it.z},
+                           "params": [json_number(v) for v in (it.param1, it.param2, it.param3, it.param4)],
+                           "z_m": it.z},
         })
     for shape in fence_shapes(mission):
         props = {"kind": "fence", "inclusion": shape.inclusion}
@@ -101,4 +103,5 @@ def route_geojson(mission: Mission, route=None, scenario=None) -> dict:
 def write_route_geojson(path: str | os.PathLike, mission: Mission, route=None, scenario=None) -> Path:
     """Write the GeoJSON view of ``mission`` (and optionally the planner ``route`` with its
     ``scenario``'s frame and buildings) to ``path`` atomically."""
-    return atomic.write_text(path, json.dumps(route_geojson(mission, route, scenario), indent=1) + "\n")
+    return atomic.write_text(path, json.dumps(route_geojson(mission, route, scenario), indent=1,
+                                              allow_nan=False) + "\n")

@@ -40,15 +40,10 @@ from ..mission.items import (
     MAV_FRAME_GLOBAL, MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV_FRAME_MISSION, MISSION_TYPE_FENCE,
     MISSION_TYPE_MISSION, MISSION_TYPE_RALLY, Mission, MissionItem,
 )
-from ._numbers import float_e7
+from ._numbers import float_e7, json_number
 
 _POLY = (C.FENCE_POLYGON_VERTEX_INCLUSION, C.FENCE_POLYGON_VERTEX_EXCLUSION)
 _CIRCLE = (C.FENCE_CIRCLE_INCLUSION, C.FENCE_CIRCLE_EXCLUSION)
-
-
-def _num(v: float) -> float | None:
-    v = float(v)
-    return None if math.isnan(v) else v
 
 
 def _deg(v_e7: int) -> float:
@@ -69,7 +64,7 @@ def plan_dict(mission: Mission) -> dict[str, Any]:
             "command": int(it.command),
             "doJumpId": k + 1,
             "frame": int(it.frame),
-            "params": [_num(it.param1), _num(it.param2), _num(it.param3), _num(it.param4), x, y, _num(it.z)],
+            "params": [json_number(it.param1), json_number(it.param2), json_number(it.param3), json_number(it.param4), x, y, json_number(it.z)],
         })
     polygons, circles = _fence_groups(mission.fence)
     return {

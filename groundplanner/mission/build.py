@@ -63,6 +63,8 @@ log = logging.getLogger(__name__)
 VERTICAL_EPS_M = 0.5   # horizontal offset below which consecutive vertices count as a vertical climb/descent
 MIN_TAKEOFF_HEIGHT_M = 2.0  # lowest take-off target / landing approach height above the pad
 GROUND_STOPS = ("pickup", "home")
+#: commands whose param4 is a yaw angle where NaN means "the autopilot's yaw mode" (common.xml)
+YAW_PARAM4 = (C.NAV_WAYPOINT, C.NAV_TAKEOFF, C.NAV_LAND, C.NAV_VTOL_TAKEOFF, C.NAV_VTOL_LAND)
 
 
 @dataclass
@@ -90,6 +92,8 @@ class _Builder:
             x, y = self.pos(xyz[0], xyz[1])
             z = float(xyz[2]) - self.z_home
         p = [float(v) for v in params]
+        if command in YAW_PARAM4 and p[3] == 0.0:
+            p[3] = math.nan  # "use the current system yaw heading mode" (0 would turn to north)
         self.items.append(MissionItem(command=command, frame=MAV_FRAME_GLOBAL_RELATIVE_ALT, param1=p[0],
                                       param2=p[1], param3=p[2], param4=p[3], x=x, y=y, z=z))
         self.src.append(src)

@@ -12,6 +12,7 @@ and link modules add or strip it at their edge. ``home_alt_m`` is AMSL.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -50,6 +51,19 @@ class MissionItem:
 
     def to_dict(self) -> dict:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+    def _key(self) -> tuple:
+        # NaN params (yaw "as the autopilot's yaw mode") compare equal to NaN
+        return tuple(("nan" if isinstance(v, float) and math.isnan(v) else v)
+                     for v in (getattr(self, k) for k in self.__dataclass_fields__))
+
+    def __eq__(self, other) -> bool:
+        if other.__class__ is not self.__class__:
+            return NotImplemented
+        return self._key() == other._key()
+
+    def __hash__(self) -> int:
+        return hash(self._key())
 
     @classmethod
     def from_dict(cls, d: dict) -> "MissionItem":

@@ -38,11 +38,17 @@ def _f32(v: float) -> float:
     return float(np.float32(v))
 
 
+def _same_f32(theirs: float, ours: float) -> bool:
+    """Equal as float32; NaN (yaw "as the autopilot's yaw mode") must arrive as NaN."""
+    a, b = _f32(theirs), _f32(ours)
+    return bool(np.isnan(a)) if np.isnan(b) else a == b
+
+
 def _same(ours, theirs, what: str) -> None:
     assert theirs.command == ours.command, what
     assert theirs.frame == ours.frame, what
     for k in ("param1", "param2", "param3", "param4"):
-        assert getattr(theirs, k) == _f32(getattr(ours, k)), f"{what}: {k}"
+        assert _same_f32(getattr(theirs, k), getattr(ours, k)), f"{what}: {k}"
     assert (theirs.x, theirs.y) == (ours.x, ours.y), f"{what}: lat/lon degE7"
     assert abs(theirs.z - ours.z) <= ALT_TOL_M, f"{what}: altitude"
 
@@ -96,7 +102,7 @@ def check_mavwp_reads(m: Mission, tmp_path) -> None:
         w = loader.wp(ours.seq + 1)
         assert (w.command, w.frame, w.autocontinue) == (ours.command, ours.frame, ours.autocontinue)
         for k in ("param1", "param2", "param3", "param4"):
-            assert _f32(getattr(w, k)) == _f32(getattr(ours, k))
+            assert _same_f32(getattr(w, k), getattr(ours, k)), k
         assert (round(w.x * 1e7), round(w.y * 1e7)) == (ours.x, ours.y)
         assert abs(w.z - ours.z) <= ALT_TOL_M
 

@@ -121,3 +121,27 @@ def test_wu2025_corridor_flown_as_planned_within_3_percent():
     row = chk.at_item(seqs[0])
     assert row["energy_arrive_j"] == pytest.approx(route.energy_j, rel=0.03)
     assert row["t_arrive_s"] == pytest.approx(route.duration_s, rel=0.03)
+
+
+def test_yaw_is_left_to_the_autopilot_and_every_json_output_is_strict(tmp_path):
+    """param4 (yaw) of the waypoints, take-offs and landings is NaN, "the current system yaw
+    heading mode" - 0 would make PX4 turn north at each of them. The JSON files carry it as null
+    (JSON has no NaN), and each file reads back to the same mission."""
+    import json
+    import math
+
+    from groundplanner.pipeline import plan_scenario, write_outputs
+
+    res = plan_scenario(load_mission("li2022-urban"))
+    yaw_cmds = (C.NAV_WAYPOINT, C.NAV_TAKEOFF, C.NAV_LAND, C.NAV_VTOL_TAKEOFF, C.NAV_VTOL_LAND)
+    nav = [it for it in res.mission.items if it.command in yaw_cmds]
+    assert len(nav) > 10 and all(math.isnan(it.param4) for it in nav)
+    write_outputs(res, tmp_path)
+
+    def no_constants(c):
+        raise AssertionError(f"non-JSON constant {c}")
+
+    for name in ("report.json", "route.geojson", "mission.plan"):
+        json.loads((tmp_path / name).read_text(), parse_constant=no_constants)
+    for name in ("report.json", "mission.plan", "mission.waypoints"):
+        assert read_mission(tmp_path / name).items == res.mission.items, name
