@@ -71,3 +71,15 @@ def test_random_city_zero_clearance(rects):
     except InfeasibleError:
         return
     check_route(sc, r)
+
+
+def test_hover_point_beside_a_building_inside_its_clearance_is_refused():
+    """Found by test_random_city: the winch hover point (800, 100, 10) is 4.47 m from the corner
+    of a 10 m building (clearance 5 m). A point's plan view is a point, not a zero-area polygon
+    (GEOS's STRtree misses every neighbour of one): the pad check names the building."""
+    import pytest
+
+    for end_z in (10.0, 5.0):
+        sc = make([(676.0, 0.0, 120.0, 98.0, 10.0)], end_z, 20.0)
+        with pytest.raises(InfeasibleError, match=r"end pad at \(800\.0, 100\.0, .*clearance of B0"):
+            cor.plan(sc, slots=20, search=False, resolution_m=10.0)

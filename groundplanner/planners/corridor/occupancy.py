@@ -17,6 +17,17 @@ from shapely.geometry.base import BaseGeometry
 
 from ...errors import InfeasibleError, InputError
 
+
+def _footprint_of_box(lo: np.ndarray, hi: np.ndarray) -> BaseGeometry:
+    """The box's plan view: a rectangle, or a segment / point when it has no width (a pad point,
+    a vertical column). GEOS's STRtree "dwithin" query misses every obstacle near a zero-area
+    polygon, so a degenerate box must not be a polygon."""
+    if hi[0] > lo[0] and hi[1] > lo[1]:
+        return shapely_box(lo[0], lo[1], hi[0], hi[1])
+    if hi[0] > lo[0] or hi[1] > lo[1]:
+        return shapely.linestrings([(lo[0], lo[1]), (hi[0], hi[1])])
+    return shapely.points(lo[0], lo[1])
+
 GAP_TOL_M = 1e-6  # distances within this of the clearance count as free (float round-off)
 
 
@@ -63,7 +74,7 @@ class Airspace:
             out.append("ground")
         if hi[2] > self.ceiling_m + GAP_TOL_M:
             out.append("ceiling")
-        rect = shapely_box(lo[0], lo[1], hi[0], hi[1])
+        rect = _footprint_of_box(lo, hi)
         if self._area_tol is not None and not self._area_tol.covers(rect):
             out.append("flight area")
         if self._tree is not None:
