@@ -237,6 +237,10 @@ def clearance_violations(pb: Playback, scenario: Scenario, *, tol_m: float = DEF
     feet = [b.footprint for b in scenario.buildings]
     if feet and len(z) >= 2:
         segs = shapely.linestrings(np.stack([xy[:-1], xy[1:]], axis=1))
+        # a vertical piece (climb, descent, hover) is a point in plan: GEOS's STRtree "dwithin"
+        # query misses every building near a zero-length segment
+        still = np.all(xy[:-1] == xy[1:], axis=1)
+        segs[still] = shapely.points(xy[:-1][still])
         zmin = np.minimum(z[:-1], z[1:])
         seg_pad = near_pad[:-1] | near_pad[1:]
         tree = STRtree(feet)
@@ -282,6 +286,10 @@ def clearance_violations(pb: Playback, scenario: Scenario, *, tol_m: float = DEF
     out += _events(below, "below ground", pb, tr, worst=-z[below])
     if len(z) >= 2:
         segs = shapely.linestrings(np.stack([xy[:-1], xy[1:]], axis=1))
+        # a vertical piece (climb, descent, hover) is a point in plan: GEOS's STRtree "dwithin"
+        # query misses every building near a zero-length segment
+        still = np.all(xy[:-1] == xy[1:], axis=1)
+        segs[still] = shapely.points(xy[:-1][still])
         zlo, zhi = np.minimum(z[:-1], z[1:]), np.maximum(z[:-1], z[1:])
         for nf in scenario.no_fly:
             hit = shapely.intersects(segs, shapely.buffer(nf.polygon, -tol_m)) & (zhi >= nf.floor_m) & (zlo <= nf.ceiling_m)

@@ -395,3 +395,18 @@ def test_relative_altitudes_count_from_the_ground_at_home(sc):
     assert b.playback.pos_m[:, 2].max() == pytest.approx(50.0)
     assert any("home altitude is +176.0 m" in w for w in b.warnings)
     assert not any("home altitude" in w for w in a.warnings)
+
+
+def test_a_vertical_descent_beside_a_wall_is_no_go():
+    """Cruise at 60 m (above B1's 40 m + 5 m clearance), then land straight down 3 m from B1's
+    south wall: every piece of that track is vertical (a point in plan), and the part below 45 m
+    breaks the 5 m clearance."""
+    sc = scenario(clearance_m=5.0)
+    ms = mission([item(M.MAV_CMD_NAV_TAKEOFF, z=60), item(M.MAV_CMD_NAV_WAYPOINT, 420, -23, 60),
+                  item(M.MAV_CMD_NAV_LAND, 420, -23, 0)])
+    res = check(ms, sc)
+    assert res.verdict == "NO-GO"
+    v = [x for x in res.violations if x["kind"] == "clearance"]
+    assert v and {x["building_id"] for x in v} == {"B1"}
+    assert all(x["x_m"] == pytest.approx(420.0, abs=0.5) for x in v)
+    assert max(x["worst_m"] for x in v) == pytest.approx(2.0, abs=0.05)
