@@ -176,6 +176,34 @@ def epf_cases(quick: bool):
     return cases
 
 
+HISTORY = """
+## How the hardest zone got under the target (10,000 buildings, 5 m clearance, zone 4 m)
+
+The optimum there is 5.6 % longer than the straight line, spread over thousands of small detours,
+so any search guided by the straight-line distance must settle a wide band of the city.
+
+| engine, 2026-12-14 | time (s) | work |
+|---|---|---|
+| visibility graph A*, first version | 17-26 | 13,292 vertex expansions |
+| + depth-buffer cell culling, batched buffers (same process: 17.10 -> 7.69) | 7.0-7.7 | 13,292 |
+| + constant-factor pass (CPU, quiet machine) | 4.9-5.5 | 13,292, ~0.4 ms of numpy each |
+| **Polyanya on the tiled triangulation (`navmesh`, table above)** | **1.3** (mesh 0.54 + search 0.74) | 180,977 interval nodes, ~4 us of Python each |
+
+Both engines return 7466.38 m. Tried on the visibility graph engine and not kept: a front-to-end
+bidirectional bound (traded forward for reverse expansions one for one) and a coarse-grid
+hop-distance lower bound (admissible — split a path into pieces shorter than the cell size s,
+each stays in a 2 x 2 block of pairwise 8-adjacent free cells, so h = s (D - 1) — but the hop
+metric is Chebyshev-like: 0.74-0.81 of the straight-line distance at the start, above it at 0.05 %
+of the vertices). Polyanya removes the visibility computation instead: a node costs a few
+orientation tests and one heap push.
+
+Mesh build (10,000 obstacles): the union of a 10,000-hole free space and its constrained Delaunay
+triangulation take 0.74 s and 2.6 s in one piece; in 256 tiles with GEOS's disjoint-subset union
+(`shapely.disjoint_subset_union_all`, shapely >= 2.1) 0.03 s of unions and 0.18 s of
+triangulations, 0.5-0.6 s for the whole mesh. With `union_all` per tile it was 0.9 s.
+"""
+
+
 def markdown(r: dict) -> str:
     """docs/bench/zones.md from the figures (python benchmarks/zones.py --markdown)."""
     m, li = r["machine"], r["li2022_urban"]
@@ -251,7 +279,7 @@ def markdown(r: dict) -> str:
     ok = all(e["speedup"] >= 10 and e["length_diff_m"] <= 1e-6 for e in r["vs_extremitypathfinder"])
     L.append("\nTarget \">= 10x faster at equal or shorter length\": "
              + ("met in every case." if ok else "NOT met in every case (see the table)."))
-    return "\n".join(L) + "\n"
+    return "\n".join(L) + "\n" + HISTORY
 
 
 def main(argv=None) -> int:

@@ -152,3 +152,28 @@ def test_city_tiles_stitch_into_one_mesh():
     line = LineString(nav.vertices)
     for p in polys[hts > 8.0]:
         assert line.distance(p) >= 5.0 - 1e-6
+
+
+def test_planner_falls_back_to_the_visibility_graph_when_geos_refuses_the_mesh(monkeypatch, caplog):
+    """If GEOS cannot triangulate a zone's free space, the zone is still solved exactly by the
+    other polygon engine (logged), not lost."""
+    from shapely.errors import GEOSException
+
+    from groundplanner.planners import zones
+    from groundplanner.planners.zones.geometry import buffer_footprint
+    from groundplanner.planners.zones.synthetic import synthetic_city
+
+    polys, hts, area = synthetic_city(100, seed=2, keep_free=[(1.0, 1.0), (499.0, 499.0)])
+    keep = [buffer_footprint(p, 3.0) for p in polys[hts > 10.0]]
+    obs = zones.ZoneObstacles(height_m=10.0, circles=np.zeros((0, 3)), circle_ids=(), polygons=tuple(keep),
+                              polygon_ids=tuple(str(k) for k in range(len(keep))), kept=(), ignored=())
+    want = zones._exact((1.0, 1.0), (499.0, 499.0), obs, area)
+
+    def refuse(*args, **kwargs):
+        raise GEOSException("IllegalArgumentException: simulated")
+
+    monkeypatch.setattr(zones, "NavMesh", refuse)
+    got = zones._exact((1.0, 1.0), (499.0, 499.0), obs, area)
+    assert want.engine == "navmesh" and got.engine == "polygons"
+    assert got.length_m == pytest.approx(want.length_m, rel=1e-9)
+    assert "visibility graph engine" in caplog.text

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import shapely
+from shapely.errors import GEOSException
 
 from ...errors import InfeasibleError, InputError
 from ...scenario.model import Scenario
@@ -32,6 +33,7 @@ from .circles import shortest_path_circles
 from .geometry import PlanarPath, circle_polygon, is_convex_polygon
 from .heights import OBSTACLE_MODES, ZoneObstacles, zone_heights, zone_obstacles
 from .navmesh import NavMesh, shortest_path_navmesh
+from .polygons import PolygonScene, shortest_path_polygons
 from .route3d import build_route, corner_cost, dropoff_height_m, hover_energy_j, leg_energy, leg_ramps
 from .voronoi import safe_nodes, shortest_path_voronoi
 
@@ -93,7 +95,12 @@ def _exact(start, goal, obs: ZoneObstacles, area) -> PlanarPath | None:
     # (a non-convex area: a shortest path may bend at its reflex corners, which the circle
     # engine's tangent graph does not hold; the mesh does)
     polys = list(obs.polygons) + [circle_polygon(*c, max_offset_m=ARC_OFFSET_M) for c in obs.circles]
-    return shortest_path_navmesh(start, goal, NavMesh(polys, area))
+    try:
+        mesh = NavMesh(polys, area)
+    except GEOSException as err:  # a triangulation GEOS refuses: the other exact engine
+        log.warning("zones: free-space mesh failed (%s); using the visibility graph engine", err)
+        return shortest_path_polygons(start, goal, PolygonScene(polys, area))
+    return shortest_path_navmesh(start, goal, mesh)
 
 
 def _voronoi_circles(obs: ZoneObstacles) -> np.ndarray:
