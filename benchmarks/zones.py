@@ -38,11 +38,14 @@ from groundplanner.planners.zones.synthetic import synthetic_city  # noqa: E402
 
 
 def best_of(fn, repeat: int):
+    """(least wall time of ``repeat`` runs, that run's result)."""
     best, out = float("inf"), None
     for _ in range(repeat):
         t = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t)
+        res = fn()
+        dt = time.perf_counter() - t
+        if dt < best:
+            best, out = dt, res
     return best, out
 
 
@@ -187,7 +190,7 @@ so any search guided by the straight-line distance must settle a wide band of th
 | visibility graph A*, first version | 17-26 | 13,292 vertex expansions |
 | + depth-buffer cell culling, batched buffers (same process: 17.10 -> 7.69) | 7.0-7.7 | 13,292 |
 | + constant-factor pass (CPU, quiet machine) | 4.9-5.5 | 13,292, ~0.4 ms of numpy each |
-| **Polyanya on the tiled triangulation (`navmesh`, table above)** | **1.3** (mesh 0.54 + search 0.74) | 180,977 interval nodes, ~4 us of Python each |
+| **Polyanya on the tiled triangulation (`navmesh`, table above)** | **1.2-1.3** (mesh ~0.5 + search ~0.7) | 180,977 interval nodes, ~4 us of Python each |
 
 Both engines return 7466.38 m. Tried on the visibility graph engine and not kept: a front-to-end
 bidirectional bound (traded forward for reverse expansions one for one) and a coarse-grid
