@@ -219,7 +219,10 @@ def test_ctrl_c_stops_cleanly_and_the_rerun_resumes(tmp_path):
     cmd = [sys.executable, "-m", "groundplanner", "batch", str(t), "--out", str(out), "--clearance", "5",
            "--workers", "2", "--chunk-size", "1"]
     env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    p = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # a shell starts background jobs with SIGINT ignored, and Python then keeps it ignored: the
+    # batch must see Ctrl-C however the test run itself was started
+    p = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and p.poll() is None:
@@ -270,7 +273,10 @@ def test_a_killed_pool_worker_costs_only_its_order_the_pool_restarts(tmp_path):
     cmd = [sys.executable, "-m", "groundplanner", "batch", str(t), "--out", str(out), "--clearance", "5",
            "--workers", "2", "--chunk-size", "1", "--no-progress"]
     env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    p = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # a shell starts background jobs with SIGINT ignored, and Python then keeps it ignored: the
+    # batch must see Ctrl-C however the test run itself was started
+    p = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and p.poll() is None:
