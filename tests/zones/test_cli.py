@@ -6,6 +6,8 @@ import json
 import math
 from pathlib import Path
 
+import pytest
+
 from click.testing import CliRunner
 
 from groundplanner.cli import main
@@ -43,10 +45,11 @@ def _walled_order(tmp_path: Path) -> Path:
     return path
 
 
-def test_walled_in_goal_exits_1_naming_the_zones_and_writes_nothing(tmp_path):
+@pytest.mark.parametrize("obstacles", ("auto", "footprints"))  # circle engine / navmesh
+def test_walled_in_goal_exits_1_naming_the_zones_and_writes_nothing(tmp_path, obstacles):
     order = _walled_order(tmp_path)
     out = tmp_path / "out"
-    r = CliRunner().invoke(main, ["plan", "--order", str(order), "--out", str(out)])
+    r = CliRunner().invoke(main, ["plan", "--order", str(order), "--out", str(out), "--obstacles", obstacles])
     assert r.exit_code == 1, r.output
     assert "no route at any height zone tried (10, 20, 30, 40, 50, 60 m)" in r.output
     assert not out.exists() or not any(out.iterdir())
