@@ -45,6 +45,13 @@ def _union(polys: np.ndarray):
     return shapely.disjoint_subset_union_all(polys)
 
 
+def _polygonal(g):
+    """The polygons of g: a clip or difference can leave lines and points where shapes only touch."""
+    if g.geom_type in ("Polygon", "MultiPolygon") or g.is_empty:
+        return g
+    return shapely.union_all([q for q in shapely.get_parts(g) if q.geom_type == "Polygon"])
+
+
 class NavMesh:
     """Triangulated free space of ``area`` minus the ``polygons`` (clearance included)."""
 
@@ -86,21 +93,20 @@ class NavMesh:
         boxes = shapely.box(xs[ii], ys[jj], xs[ii + 1], ys[jj + 1])
         pieces = shapely.intersection(area, boxes) if k > 1 else np.array([area], dtype=object)
         if len(polys) == 0:
+            pieces = np.array([_polygonal(q) for q in pieces], dtype=object)
             return pieces[~shapely.is_empty(pieces)]
         tree = shapely.STRtree(polys)
         bi, oi = tree.query(boxes, predicate="intersects")
         first = np.searchsorted(bi, np.arange(len(boxes) + 1))
         out = []
         for t in range(len(boxes)):
-            piece = pieces[t]
+            piece = _polygonal(pieces[t])
             if piece.is_empty:
                 continue
             idx = oi[first[t]:first[t + 1]]
             if len(idx):
                 local = shapely.clip_by_rect(polys[idx], xs[ii[t]], ys[jj[t]], xs[ii[t] + 1], ys[jj[t] + 1])
-                piece = piece.difference(_union(local))
-            if piece.geom_type == "GeometryCollection":  # slivers of a degenerate difference
-                piece = shapely.union_all([q for q in shapely.get_parts(piece) if q.geom_type == "Polygon"])
+                piece = _polygonal(piece.difference(_union(local)))
             if not piece.is_empty:
                 out.append(piece)
         return np.array(out, dtype=object)
