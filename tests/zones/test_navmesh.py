@@ -177,3 +177,16 @@ def test_planner_falls_back_to_the_visibility_graph_when_geos_refuses_the_mesh(m
     assert want.engine == "navmesh" and got.engine == "polygons"
     assert got.length_m == pytest.approx(want.length_m, rel=1e-9)
     assert "visibility graph engine" in caplog.text
+
+
+def test_tile_pieces_keep_only_their_polygons():
+    """A clip or difference can return a GeometryCollection with the lines where shapes touch;
+    the triangulation takes polygons only."""
+    from shapely.geometry import GeometryCollection
+
+    from groundplanner.planners.zones.navmesh import _polygonal
+
+    g = GeometryCollection([box(0, 0, 1, 1), LineString([(1, 0), (2, 0)]), shapely.Point(3, 3)])
+    assert _polygonal(g).equals(box(0, 0, 1, 1))
+    assert _polygonal(box(0, 0, 1, 1)).equals(box(0, 0, 1, 1))
+    assert _polygonal(LineString([(0, 0), (1, 1)])).is_empty
