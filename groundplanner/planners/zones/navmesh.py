@@ -243,6 +243,27 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
         return min(hypot(ax - rx, ay - ry) + hypot(ox - ax, oy - ay),
                    hypot(bx - rx, by - ry) + hypot(ox - bx, oy - by))
 
+    def hit(rx, ry, ex, ey, s, px, py, qx, qy, ox, oy, at_p, at_q):
+        """Where the ray r -> e (through an interval end e on edge p-q) meets the far boundary
+        q -> o -> p of the triangle: (side, x, y), side 0 on edge q-o, 1 at o, 2 on edge o-p.
+        s = orient(r, e, o): o left of the ray means edge q-o. An end e that is the vertex p
+        (at_p) or q (at_q) meets its own edge there."""
+        if s > otol:
+            if at_q:
+                return 0, qx, qy
+            c = (ex - rx) * (qy - ry) - (ey - ry) * (qx - rx)
+            u = c / (c - s)
+            u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
+            return 0, qx + u * (ox - qx), qy + u * (oy - qy)
+        if s < -otol:
+            if at_p:
+                return 2, px, py
+            c = (ex - rx) * (py - ry) - (ey - ry) * (px - rx)
+            u = s / (s - c)
+            u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
+            return 2, ox + u * (px - ox), oy + u * (py - oy)
+        return 1, ox, oy
+
     def turn(v, cx, cy, gc, parent, in_goal, nodes):
         """Corner v at (cx, cy), reached with g = gc from ``parent``, becomes a root unless a
         shorter way to it is known: push the goal if v sees it and the intervals ``nodes``
@@ -298,47 +319,17 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
                     and (r_is_b or (bx - rx) * (gy - ry) - (by - ry) * (gx - rx) >= -otol)):
                 d = g + hypot(gx - rx, gy - ry)
                 push(heap, (d, next(seq), g, root, rx, ry, gx, gy, gx, gy, -1, 0))
-        # where the cone's left ray (r -> a) meets the far boundary q -> o -> p:
-        # side 0 on edge q-o, 1 at o, 2 on edge o-p
+        # where the cone's rays r -> a (left) and r -> b (right) meet the far boundary q -> o -> p
         if r_is_a:
             sa, Ax, Ay, s_left = 2, px, py, 0.0
         else:
             s_left = (ax - rx) * (oy - ry) - (ay - ry) * (ox - rx)
-            if s_left > otol:
-                c1 = (ax - rx) * (qy - ry) - (ay - ry) * (qx - rx)
-                u = c1 / (c1 - s_left)
-                u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
-                sa, Ax, Ay = 0, qx + u * (ox - qx), qy + u * (oy - qy)
-            elif s_left < -otol:
-                if a_is_p:
-                    sa, Ax, Ay = 2, px, py
-                else:
-                    c2 = (ax - rx) * (py - ry) - (ay - ry) * (px - rx)
-                    u = s_left / (s_left - c2)
-                    u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
-                    sa, Ax, Ay = 2, ox + u * (px - ox), oy + u * (py - oy)
-            else:
-                sa, Ax, Ay = 1, ox, oy
-        # the right ray (r -> b)
+            sa, Ax, Ay = hit(rx, ry, ax, ay, s_left, px, py, qx, qy, ox, oy, a_is_p, False)
         if r_is_b:
             sb, Bx, By, s_right = 0, qx, qy, 0.0
         else:
             s_right = (bx - rx) * (oy - ry) - (by - ry) * (ox - rx)
-            if s_right < -otol:
-                c2 = (bx - rx) * (py - ry) - (by - ry) * (px - rx)
-                u = s_right / (s_right - c2)
-                u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
-                sb, Bx, By = 2, ox + u * (px - ox), oy + u * (py - oy)
-            elif s_right > otol:
-                if b_is_q:
-                    sb, Bx, By = 0, qx, qy
-                else:
-                    c1 = (bx - rx) * (qy - ry) - (by - ry) * (qx - rx)
-                    u = c1 / (c1 - s_right)
-                    u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
-                    sb, Bx, By = 0, qx + u * (ox - qx), qy + u * (oy - qy)
-            else:
-                sb, Bx, By = 1, ox, oy
+            sb, Bx, By = hit(rx, ry, bx, by, s_right, px, py, qx, qy, ox, oy, False, b_is_q)
         # observable successors (same root)
         nR, nL = NB[b3 + k1], NB[b3 + k2]
         if sb == 0 and nR >= 0:
