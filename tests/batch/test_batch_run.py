@@ -212,12 +212,13 @@ def test_cli_exit_codes(tmp_path):
     assert r.exit_code == 2 and "not both" in r.output
 
 
-def test_ctrl_c_stops_cleanly_and_the_rerun_resumes(tmp_path):
-    rows = bundled_rows(10)
+def _batch_started(tmp_path: Path, rows: list[dict], *extra: str):
+    """``groundplanner batch`` on ``rows`` in a child process, returned (process, command, env,
+    out dir) once its first order's folder has a row file (or after 120 s)."""
     t = write_rows(tmp_path / "orders.csv", rows)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "groundplanner", "batch", str(t), "--out", str(out), "--clearance", "5",
-           "--workers", "2", "--chunk-size", "1"]
+           "--workers", "2", "--chunk-size", "1", *extra]
     env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
     # a shell starts background jobs with SIGINT ignored, and Python then keeps it ignored: the
     # batch must see Ctrl-C however the test run itself was started
@@ -229,6 +230,16 @@ def test_ctrl_c_stops_cleanly_and_the_rerun_resumes(tmp_path):
             if out.is_dir() and any((d / ROW_FILE).is_file() for d in out.iterdir() if d.is_dir()):
                 break
             time.sleep(0.05)
+    except BaseException:
+        p.kill()
+        p.wait(10)
+        raise
+    return p, cmd, env, out
+
+
+def test_ctrl_c_stops_cleanly_and_the_rerun_resumes(tmp_path):
+    p, cmd, env, out = _batch_started(tmp_path, bundled_rows(10))
+    try:
         assert p.poll() is None, "batch finished before it could be interrupted"
         p.send_signal(signal.SIGINT)
         stdout, stderr = p.communicate(timeout=60)
@@ -268,21 +279,8 @@ def _children(pid: int) -> list[int]:
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc to find the pool's workers")
 def test_a_killed_pool_worker_costs_only_its_order_the_pool_restarts(tmp_path):
     rows = bundled_rows(8)
-    t = write_rows(tmp_path / "orders.csv", rows)
-    out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "groundplanner", "batch", str(t), "--out", str(out), "--clearance", "5",
-           "--workers", "2", "--chunk-size", "1", "--no-progress"]
-    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    # a shell starts background jobs with SIGINT ignored, and Python then keeps it ignored: the
-    # batch must see Ctrl-C however the test run itself was started
-    p = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    p, _, _, out = _batch_started(tmp_path, rows, "--no-progress")
     try:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and p.poll() is None:
-            if out.is_dir() and any((d / ROW_FILE).is_file() for d in out.iterdir() if d.is_dir()):
-                break
-            time.sleep(0.05)
         workers = _children(p.pid)
         assert p.poll() is None and workers, "batch finished before a worker could be killed"
         os.kill(workers[0], signal.SIGKILL)  # as the kernel's OOM killer would
