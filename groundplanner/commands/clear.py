@@ -12,7 +12,8 @@ from ..link.cli_options import MISSION_TYPE_CHOICES, link_options, mission_type_
 @link_options
 @click.option("--type", "mtype", type=click.Choice(list(MISSION_TYPE_CHOICES)), default="all",
               show_default=True, help="Which list to clear.")
-def command(connect, baud, target_system, target_component, signing_key, heartbeat_timeout,
+def command(connect, baud, target_system, target_component, source_system, source_component,
+            signing_key, heartbeat_timeout,
             home_item, mtype) -> None:
     """Send MISSION_CLEAR_ALL for the chosen list and wait for the vehicle's MISSION_ACK.
 
@@ -21,7 +22,8 @@ def command(connect, baud, target_system, target_component, signing_key, heartbe
       groundplanner clear --connect udpout:127.0.0.1:14550 --type fence
     """
     secret = signing_secret(signing_key)
-    with Link(connect, baud=baud, signing_key=secret) as link:
+    with Link(connect, baud=baud, signing_key=secret, source_system=source_system,
+              source_component=source_component) as link:
         info = clear_mission(link, target_system=target_system, target_component=target_component,
                              mission_type=mission_type_of(mtype), heartbeat_timeout_s=heartbeat_timeout)
     click.echo(f"cleared {mtype} on system {info.system_id}")

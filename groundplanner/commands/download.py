@@ -19,7 +19,8 @@ from ..link.cli_options import Bars, link_options, signing_secret
 @click.option("-o", "--output", "output", required=True, type=click.Path(dir_okay=False, path_type=Path),
               help="Output file: .waypoints, .plan or .json (Mission JSON).")
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
-def command(connect, baud, target_system, target_component, signing_key, heartbeat_timeout,
+def command(connect, baud, target_system, target_component, source_system, source_component,
+            signing_key, heartbeat_timeout,
             home_item, output, no_progress) -> None:
     """Download the vehicle's mission, geofence and rally points and write them to a file
     (format from the suffix; home from item 0 on ArduPilot-style vehicles).
@@ -30,7 +31,8 @@ def command(connect, baud, target_system, target_component, signing_key, heartbe
     """
     secret = signing_secret(signing_key)
     bars = Bars(enabled=not no_progress and logging.getLogger().level <= logging.WARNING, label="download")
-    with Link(connect, baud=baud, signing_key=secret) as link:
+    with Link(connect, baud=baud, signing_key=secret, source_system=source_system,
+              source_component=source_component) as link:
         try:
             mission = download_mission(link, target_system=target_system, target_component=target_component,
                                        home_item0=home_item, progress=bars, heartbeat_timeout_s=heartbeat_timeout)

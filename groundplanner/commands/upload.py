@@ -18,7 +18,8 @@ from ..link.results import MISSION_TYPE_NAMES
 @link_options
 @click.option("--no-verify", is_flag=True, help="Skip the download-and-compare after each upload.")
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
-def command(file, connect, baud, target_system, target_component, signing_key, heartbeat_timeout,
+def command(file, connect, baud, target_system, target_component, source_system, source_component,
+            signing_key, heartbeat_timeout,
             home_item, no_verify, no_progress) -> None:
     """Upload FILE (.waypoints, .plan or report.json) over MAVLink: mission, then geofence and
     rally points when the file has them, each with the mission protocol's retries, then
@@ -32,7 +33,8 @@ def command(file, connect, baud, target_system, target_component, signing_key, h
     mission = read_mission(file)
     secret = signing_secret(signing_key)
     bars = Bars(enabled=not no_progress and logging.getLogger().level <= logging.WARNING)
-    with Link(connect, baud=baud, signing_key=secret) as link:
+    with Link(connect, baud=baud, signing_key=secret, source_system=source_system,
+              source_component=source_component) as link:
         try:
             rep = upload_mission(link, mission, target_system=target_system, target_component=target_component,
                                  home_item0=home_item, verify=not no_verify, progress=bars,

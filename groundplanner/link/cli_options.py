@@ -15,7 +15,8 @@ MISSION_TYPE_CHOICES = {"mission": 0, "fence": 1, "rally": 2, "all": 255}
 
 
 def link_options(f):
-    """--connect URL, --baud, --target-system/--target-component, --signing-key,
+    """--connect URL, --baud, --target-system/--target-component, --source-system/--source-component,
+    --signing-key,
     --heartbeat-timeout, --home-item/--no-home-item."""
     @click.option("--connect", "connect", required=True, metavar="URL",
                   help="pymavlink connection: udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, "
@@ -25,6 +26,10 @@ def link_options(f):
                   help="Vehicle MAVLink system id (0 = the first vehicle heard).")
     @click.option("--target-component", type=click.IntRange(0, 255), default=1, show_default=True,
                   help="Vehicle component id (1 = autopilot; 0 = any).")
+    @click.option("--source-system", type=click.IntRange(1, 255), default=255, show_default=True,
+                  help="Our own MAVLink system id (give each ground station its own).")
+    @click.option("--source-component", type=click.IntRange(1, 255), default=190, show_default=True,
+                  help="Our own MAVLink component id (190 = MAV_COMP_ID_MISSIONPLANNER).")
     @click.option("--signing-key", type=click.Path(dir_okay=False, path_type=Path), default=None,
                   help="MAVLink 2 signing key file: 64 hex characters, or a passphrase "
                        "(secret = SHA-256 of it, as MAVProxy). See docs/link.md.")

@@ -233,6 +233,11 @@ class Link:
                 data = b""
             msg = mav.parse_char(data)
             if msg is None:
+                # Over UDP a datagram is whole: bytes still buffered that make no message are a
+                # partial or corrupt frame no later datagram completes. Drop them, or every later
+                # datagram would wait behind them (three bytes FD FF 00 deafened the link for good).
+                if self._buffered():
+                    self._drop_partial()
                 if time.monotonic() >= deadline:
                     return None
                 continue
@@ -240,6 +245,14 @@ class Link:
                 self.bad_data_count += 1
                 continue
             return msg
+
+    def _drop_partial(self) -> None:
+        """Forget pymavlink's unparsed bytes (a frame cut short) and count them as bad data."""
+        mav = self.mav
+        mav.buf = bytearray()
+        mav.buf_index = 0
+        mav.expected_length = 8   # HEADER_LEN_V1 + 2: what a fresh parser waits for
+        self.bad_data_count += 1
 
     def _decode_whole(self, data):
         """A datagram holding exactly one MAVLink packet is decoded directly (CRC and signature

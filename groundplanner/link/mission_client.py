@@ -28,7 +28,9 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
-from ..errors import LinkError
+from ..errors import InputError, LinkError
+from ..mission.checks import item_problem
+from ..mission.commands import command_name
 from ..mission.items import MISSION_TYPE_FENCE, MISSION_TYPE_MISSION, MISSION_TYPE_RALLY, Mission, MissionItem
 from . import results as R
 from .connection import Link, VehicleInfo
@@ -380,6 +382,17 @@ def connect_vehicle(link: Link, *, target_system: int = 1, target_component: int
                              timeout_s=heartbeat_timeout_s)
 
 
+def check_sendable(mission: Mission) -> None:
+    """InputError naming the first item that no vehicle should receive (mission.checks), before
+    anything is sent. Items are numbered as ground stations show them: home 0, first item 1."""
+    for kind, items in (("mission", mission.items), ("fence", mission.fence), ("rally", mission.rally)):
+        for i, it in enumerate(items):
+            bad = item_problem(it)
+            if bad is not None:
+                raise InputError(f"{kind} item {i + 1} ({command_name(it.command)}): {bad[1]}; "
+                                 "nothing was sent")
+
+
 def upload_mission(link: Link, mission: Mission, *, target_system: int = 1, target_component: int = 1,
                    home_item0: bool | None = None, verify: bool = True,
                    types: Sequence[int] | None = None, policy: TransferPolicy | None = None,
@@ -390,6 +403,7 @@ def upload_mission(link: Link, mission: Mission, *, target_system: int = 1, targ
     ``types`` defaults to the mission list always plus fence/rally when non-empty (a vehicle's
     existing fence/rally stays otherwise; ``clear`` removes it). ``home_item0`` as in wire.py.
     """
+    check_sendable(mission)
     info = connect_vehicle(link, target_system=target_system, target_component=target_component,
                            heartbeat_timeout_s=heartbeat_timeout_s)
     client = MissionClient(link, target_system=info.system_id, target_component=info.component_id,

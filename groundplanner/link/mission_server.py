@@ -17,6 +17,12 @@ Upload (the vehicle drives retries, so the retry policy here is ours):
   the client now expects k), (k, k). A Monte Carlo of MAVSDK's counter at 20 % loss each way
   gives ~2e-5 failures per lost item with this, 1.6e-3 with plain re-requests of k (a 700-item
   upload then fails about one time in three).
+* One transfer at a time: while an upload from one ground station (system, component) is in
+  progress, another's MISSION_COUNT or MISSION_CLEAR_ALL gets MAV_MISSION_DENIED (a stalled upload
+  frees the vehicle when it is cancelled after its retries).
+* An item that is not usable (mission.checks.item_problem: a parameter the command needs is NaN,
+  anything infinite, a position off the globe) ends the upload with MAV_MISSION_INVALID_PARAMn;
+  the stored list stays as it was.
 * Duplicate and out-of-order items are dropped; the final MISSION_ACK is repeated a few times
   over ``ack_repeat_s`` (a lost final ACK fails MAVSDK's upload) and re-sent whenever a late
   duplicate of the finished transfer arrives.
@@ -32,6 +38,8 @@ import time
 from dataclasses import dataclass, replace
 from typing import Callable
 
+from ..errors import InputError
+from ..mission.checks import INVALID_RESULT, item_problem
 from ..mission.items import MissionItem
 from . import results as R
 from .wire import encode_item, item_from_msg
@@ -71,12 +79,14 @@ class MissionServer:
 
     def __init__(self, mav, send: Callable, *, capacity: dict[int, int] | None = None,
                  policy: ServerPolicy | None = None,
-                 on_stored: Callable[[int, tuple[MissionItem, ...]], None] | None = None):
+                 on_stored: Callable[[int, tuple[MissionItem, ...]], None] | None = None,
+                 on_refused: Callable[[str], None] | None = None):
         self.mav = mav
         self.send = send
         self.capacity = capacity or {0: 700, 1: 100, 2: 20}
         self.policy = policy or ServerPolicy()
         self.on_stored = on_stored
+        self.on_refused = on_refused
         self.lists: dict[int, tuple[MissionItem, ...]] = {t: () for t in SUPPORTED_TYPES}
         self._rx: _Rx | None = None
         self._acks: list[tuple[float, tuple[int, int], int]] = []   # (due, peer, type)
@@ -95,6 +105,9 @@ class MissionServer:
         peer = (msg.get_srcSystem(), msg.get_srcComponent())
         mtype = getattr(msg, "mission_type", 0)
         if t == "MISSION_COUNT":
+            if self._busy_for_other(peer, now):
+                self._ack(peer, mtype, R.MAV_MISSION_DENIED)
+                return True
             self._on_count(msg.count, mtype, peer, now)
         elif t in ("MISSION_ITEM_INT", "MISSION_ITEM"):
             self._on_item(msg, mtype, peer, now)
@@ -116,6 +129,9 @@ class MissionServer:
                 self._rx = None
                 self.stats["cancelled"] += 1
         elif t == "MISSION_CLEAR_ALL":
+            if self._busy_for_other(peer, now):
+                self._ack(peer, mtype, R.MAV_MISSION_DENIED)
+                return True
             types = SUPPORTED_TYPES if mtype == MAV_MISSION_TYPE_ALL else (mtype,)
             if any(x not in SUPPORTED_TYPES for x in types):
                 self._ack(peer, mtype, R.MAV_MISSION_UNSUPPORTED)
@@ -161,7 +177,16 @@ class MissionServer:
             self._rx = None
             self._ack(peer, mtype, R.MAV_MISSION_UNSUPPORTED_FRAME)
             return
-        rx.items.append(replace(item_from_msg(msg, mtype), seq=rx.next_seq))
+        try:
+            item = replace(item_from_msg(msg, mtype), seq=rx.next_seq)
+        except InputError as err:       # a legacy float item whose position is not a number
+            self._refuse(rx, str(err), R.MAV_MISSION_INVALID_PARAM5_X)
+            return
+        bad = item_problem(item)
+        if bad is not None:
+            self._refuse(rx, bad[1], INVALID_RESULT.get(bad[0], R.MAV_MISSION_INVALID))
+            return
+        rx.items.append(item)
         rx.next_seq += 1
         rx.retries = 0
         rx.saw_prev_dup = False
@@ -173,6 +198,22 @@ class MissionServer:
             self._schedule_acks(peer, mtype, now)
         else:
             self._request(rx, now)
+
+    def _busy_for_other(self, peer, now: float) -> bool:
+        """An upload from another ground station is in progress: one transfer at a time (MAVLink
+        mission protocol), so a second station's COUNT or CLEAR_ALL is denied, never spliced in."""
+        rx = self._rx
+        return rx is not None and rx.peer != peer
+
+    def _refuse(self, rx: _Rx, why: str, result: int) -> None:
+        """End the upload on an unusable item (what ArduPilot does): the stored list is unchanged."""
+        log.warning("upload of %s refused at item %d: %s", R.MISSION_TYPE_NAMES.get(rx.mission_type),
+                    rx.next_seq, why)
+        self._rx = None
+        self.stats["refused"] = self.stats.get("refused", 0) + 1
+        if self.on_refused is not None:
+            self.on_refused(f"item {rx.next_seq} refused: {why}")
+        self._ack(rx.peer, rx.mission_type, result)
 
     # -- timers --------------------------------------------------------------------------------
     def poll(self, now: float | None = None) -> None:

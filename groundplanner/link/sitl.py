@@ -33,7 +33,7 @@ import math
 import threading
 import time
 
-from ..errors import InputError
+from ..errors import GroundPlannerError, InputError
 from ..mission.items import MISSION_TYPE_FENCE, MISSION_TYPE_MISSION, MISSION_TYPE_RALLY, Mission
 from ..scenario.model import Scenario
 from .connection import Link
@@ -53,6 +53,9 @@ MISSION_STATE_PAUSED, MISSION_STATE_COMPLETE = 4, 5
 
 CMD_ARM_DISARM, CMD_DO_SET_MODE, CMD_MISSION_START = 400, 176, 300
 CMD_DO_SET_MISSION_CURRENT, CMD_REQUEST_MESSAGE, CMD_REQUEST_CAPABILITIES = 224, 512, 520
+#: the parameters (0-based) each handled command reads; anything else is UNSUPPORTED
+_USED_PARAMS = {CMD_ARM_DISARM: (0,), CMD_DO_SET_MODE: (0, 1), CMD_MISSION_START: (0,),
+                CMD_DO_SET_MISSION_CURRENT: (0,), CMD_REQUEST_MESSAGE: (0,), CMD_REQUEST_CAPABILITIES: ()}
 MSG_AUTOPILOT_VERSION, MSG_HOME_POSITION = 148, 242
 
 COPTER_TYPES = frozenset({2, 3, 4, 13, 14, 15})
@@ -109,13 +112,14 @@ class Sitl:
         self.server = MissionServer(self.mav, self.link.send, policy=server_policy,
                                     capacity={MISSION_TYPE_MISSION: cap, MISSION_TYPE_FENCE: 100,
                                               MISSION_TYPE_RALLY: 20},
-                                    on_stored=self._on_stored)
+                                    on_stored=self._on_stored, on_refused=self._statustext)
         self._gcs: tuple[int, int] = (255, 190)
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._reached_sent = 0
         self._last_current = -1
         self._done_landed_s: float | None = None
+        self._faulted = False
         self.t0 = time.monotonic()
 
     # -- wire <-> simulator ---------------------------------------------------------------------
@@ -130,11 +134,19 @@ class Sitl:
         if mtype != MISSION_TYPE_MISSION:
             return
         home = None if items else self.home
-        m = mission_from_wire({MISSION_TYPE_MISSION: items}, home_item0=True, home=home,
-                              cruise_speed_mps=self.vehicle.cruise_speed_mps,
-                              mav_type=self.vehicle.mav_type, autopilot=MAV_AUTOPILOT_ARDUPILOTMEGA)
+        try:
+            m = mission_from_wire({MISSION_TYPE_MISSION: items}, home_item0=True, home=home,
+                                  cruise_speed_mps=self.vehicle.cruise_speed_mps,
+                                  mav_type=self.vehicle.mav_type, autopilot=MAV_AUTOPILOT_ARDUPILOTMEGA)
+            self.sim.set_mission(m)
+        except GroundPlannerError as err:   # stored, but not something the simulator can fly
+            log.warning("mission stored but not flyable: %s", err)
+            self._statustext(f"mission not flyable: {err}")
+            m = Mission(*self.home, cruise_speed_mps=self.vehicle.cruise_speed_mps,
+                        mav_type=self.vehicle.mav_type, autopilot=MAV_AUTOPILOT_ARDUPILOTMEGA)
+            self.sim.set_mission(m)
         self.mission = m
-        self.sim.set_mission(m)
+        self._faulted = False
         self._reached_sent = 0
         self._last_current = -1
         log.info("mission stored: %d items (+ home)", len(m.items))
@@ -161,6 +173,16 @@ class Sitl:
         return MAV_RESULT_ACCEPTED
 
     def _command(self, cmd: int, p: list[float]) -> int:
+        """Run one COMMAND_LONG / COMMAND_INT; every parameter a command reads is checked first
+        (a NaN or infinite value is MAV_RESULT_DENIED with a STATUSTEXT, never a crash)."""
+        used = _USED_PARAMS.get(cmd)
+        if used is None:
+            return MAV_RESULT_UNSUPPORTED
+        for k in used:
+            v = p[k]
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and abs(v) < 2 ** 31):
+                self._statustext(f"command {cmd}: param{k + 1} {v} is not a usable number")
+                return MAV_RESULT_DENIED
         sim = self.sim
         if cmd == CMD_ARM_DISARM:
             if p[0] >= 0.5:
@@ -213,6 +235,15 @@ class Sitl:
         return ok
 
     def _handle(self, msg) -> None:
+        """One message from a ground station. Input never stops the vehicle: a failure handling
+        a message is logged and reported with a STATUSTEXT, and the vehicle flies on."""
+        try:
+            self._dispatch(msg)
+        except Exception as err:   # noqa: BLE001 - the last line of defence of a running vehicle
+            log.exception("message %s not handled", msg.get_type())
+            self._statustext(f"{msg.get_type()} not handled: {type(err).__name__}")
+
+    def _dispatch(self, msg) -> None:
         t = msg.get_type()
         if t == "HEARTBEAT":
             if msg.type == 6:   # a GCS: remember whom to stream to
@@ -332,9 +363,14 @@ class Sitl:
             self.server.poll(now)
             target = sim_t0 + (now - t_start) * self.speedup
             for _ in range(2000):           # bounded catch-up per loop
-                if sim_t + 1e-9 >= target:
+                if sim_t + 1e-9 >= target or self._faulted:
                     break
-                self.sim.step(self.dt_s)
+                try:
+                    self.sim.step(self.dt_s)
+                except Exception:   # noqa: BLE001 - a vehicle does not exit on a bad mission
+                    log.exception("simulator step failed: the vehicle holds where it is")
+                    self._statustext("simulator fault: holding position", severity=2)
+                    self._faulted = True
                 sim_t += self.dt_s
             self._flush_reached()
             if self.mission.items and self._wire_seq(self.sim.current_seq) != self._last_current:

@@ -23,6 +23,7 @@ import struct
 from dataclasses import replace
 from typing import Iterable, Sequence
 
+from ..errors import InputError
 from ..mission.items import (
     MAV_FRAME_GLOBAL,
     MISSION_TYPE_FENCE,
@@ -99,6 +100,8 @@ def item_from_msg(msg, mission_type: int | None = None) -> MissionItem:
     """MissionItem from a pymavlink MISSION_ITEM_INT or (legacy, float) MISSION_ITEM."""
     x, y = msg.x, msg.y
     if msg.get_type() == "MISSION_ITEM":
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise InputError(f"mission item {msg.seq}: position ({x}, {y}) is not a number")
         if msg.frame in GLOBAL_FRAMES:
             x, y = deg_to_e7(x), deg_to_e7(y)
         else:
