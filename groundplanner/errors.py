@@ -3,6 +3,7 @@
 exit 1: InfeasibleError (no route, mission time too short, NO-GO verdict)
 exit 2: InputError (bad file, field, geometry, parameter, usage)
 exit 3: LinkError (MAVLink connection, timeout, rejected transfer)
+exit 4: anything else reaching the CLI: a bug (cli.py prints one line asking for a report)
 """
 
 from __future__ import annotations

@@ -45,7 +45,9 @@ def test_help_has_examples():
     runner = CliRunner()
     r = runner.invoke(main, ["--help"])
     assert r.exit_code == 0 and "Example" in r.output
-    for name in main.commands:
+    names = main.list_commands(None)
+    assert {"plan", "check", "upload", "sitl"} <= set(names)
+    for name in names:
         r = runner.invoke(main, [name, "--help"])
         assert r.exit_code == 0, name
         assert "Example" in r.output, f"{name} --help has no example"
