@@ -216,3 +216,15 @@ def test_source_system_option_lets_two_stations_coexist(tmp_path, scenario, sitl
                                     "--source-system", "42", "--no-progress"])
     assert res.exit_code == 0, res.output
     assert sitl._gcs[0] == 42                       # the vehicle saw us as system 42
+
+
+def test_a_serial_device_that_is_not_there_is_a_link_failure(tmp_path):
+    from click.testing import CliRunner
+
+    from groundplanner.cli import main
+    out = tmp_path / "onboard.plan"
+    res = CliRunner().invoke(main, ["download", "--connect", "/dev/ttyGP-not-there", "-o", str(out),
+                                    "--no-progress"])
+    assert res.exit_code == 3, res.output
+    assert "cannot open /dev/ttyGP-not-there" in res.output and "Traceback" not in res.output
+    assert not out.exists()
