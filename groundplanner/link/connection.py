@@ -9,6 +9,8 @@ station heartbeats from the moment it opens the link.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import logging
 import os
 import select
@@ -76,12 +78,18 @@ class Link:
                  signing_key: bytes | None = None, heartbeat_hz: float = 1.0,
                  heartbeat_type: int = MAV_TYPE_GCS, heartbeat_autopilot: int = MAV_AUTOPILOT_INVALID):
         self.url = check_url(url)
+        noise = io.StringIO()
         try:
-            self.conn = mavutil.mavlink_connection(
-                self.url, baud=baud, source_system=source_system, source_component=source_component,
-                dialect="ardupilotmega", autoreconnect=False)
+            # pymavlink prints its TCP connect retries on stdout; stdout is the commands' output
+            with contextlib.redirect_stdout(noise):
+                self.conn = mavutil.mavlink_connection(
+                    self.url, baud=baud, source_system=source_system, source_component=source_component,
+                    dialect="ardupilotmega", autoreconnect=False)
         except (OSError, ValueError) as err:
             raise LinkError(f"cannot open {self.url}: {err}") from err
+        finally:
+            if noise.getvalue():
+                log.debug("pymavlink: %s", noise.getvalue().strip())
         self.mav = self.conn.mav
         self._is_udp = isinstance(self.conn, mavutil.mavudp)
         self._connected_port = None

@@ -228,3 +228,16 @@ def test_a_serial_device_that_is_not_there_is_a_link_failure(tmp_path):
     assert res.exit_code == 3, res.output
     assert "cannot open /dev/ttyGP-not-there" in res.output and "Traceback" not in res.output
     assert not out.exists()
+
+
+def test_a_refused_tcp_connection_is_one_line_on_stderr_and_nothing_on_stdout(tmp_path):
+    import subprocess
+    import sys
+    with socket.socket() as s:          # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    r = subprocess.run([sys.executable, "-m", "groundplanner", "download", "--connect", f"tcp:127.0.0.1:{port}",
+                        "-o", str(tmp_path / "x.plan")], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 3
+    assert r.stdout == ""
+    assert r.stderr.strip().count("\n") == 0 and "Connection refused" in r.stderr
