@@ -171,6 +171,10 @@ def read_orders(paths: Iterable[str | Path], base: Scenario | None, *,
         else:
             jobs.append(_toml_job(f, buildings, scenes))
             continue
+        rows = list(rows)
+        if not rows:
+            raise InputError("the table has no orders" if suffix == ".json" else
+                             "the table has a header but no orders", where=str(f))
         for where, row in rows:
             jobs.append(_row_job(row, where, base, base_defaults_area, f.parent, vehicles))
     return OrderSet(tuple(_dedupe(jobs)), tuple(scenes))

@@ -104,6 +104,10 @@ def test_a_table_that_cannot_be_read_is_bad_input_for_the_whole_batch(tmp_path, 
         read_orders([write(tmp_path / "b.csv", "pickup_x_m,pickup_y_m\n1,2\n")], base)
     with pytest.raises(InputError, match="no header"):
         read_orders([write(tmp_path / "c.csv", "# only a comment\n")], base)
+    with pytest.raises(InputError, match="header but no orders"):
+        read_orders([write(tmp_path / "h.csv", "id,pickup_x_m,pickup_y_m\n")], base)
+    with pytest.raises(InputError, match="has no orders"):
+        read_orders([write(tmp_path / "h.json", "[]")], base)
     with pytest.raises(InputError, match="JSON syntax error"):
         read_orders([write(tmp_path / "d.json", "[{")], base)
     with pytest.raises(InputError, match="no such file"):
