@@ -250,8 +250,13 @@ class MissionClient:
                 last_heard = now
         st.seconds = time.monotonic() - t0
         if not ok:
-            extra = (f" after item {max(answered) if answered else 0} of {n}" if requested
-                     else ": the vehicle never requested an item")
+            if not requested:
+                extra = ": the vehicle never requested an item"
+            elif done_max == n:
+                extra = (f": all {n} items went out but the vehicle neither acknowledged the list "
+                         "nor sent it back when asked")
+            else:
+                extra = f" after {done_max} of {n} items"
             raise self._timeout("upload", mission_type, extra)
         if progress is not None and shown < n:
             progress(mission_type, n, n)

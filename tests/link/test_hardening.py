@@ -7,6 +7,7 @@ import math
 import random
 import socket
 import time
+from dataclasses import replace
 
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -241,3 +242,42 @@ def test_a_refused_tcp_connection_is_one_line_on_stderr_and_nothing_on_stdout(tm
     assert r.returncode == 3
     assert r.stdout == ""
     assert r.stderr.strip().count("\n") == 0 and "Connection refused" in r.stderr
+
+
+def test_an_upload_whose_ack_never_comes_says_every_item_went_out(scenario):
+    """A vehicle that requests every item and then goes silent (no ACK, no download answer)."""
+    import threading
+
+    from groundplanner.errors import LinkError
+    port = free_udp_port()
+    stop = threading.Event()
+
+    def mute_vehicle():
+        with Link(f"udpin:127.0.0.1:{port}", heartbeat_hz=0, source_system=1, source_component=1,
+                  heartbeat_type=2, heartbeat_autopilot=3) as v:
+            n, nxt, peer = 0, 0, None
+            t_end = time.monotonic() + 20
+            while not stop.is_set() and time.monotonic() < t_end:
+                v.send_heartbeat()
+                msg = v.recv(0.05)
+                if msg is None:
+                    continue
+                t = msg.get_type()
+                if t == "MISSION_COUNT" and peer is None:
+                    n, nxt, peer = msg.count, 0, (msg.get_srcSystem(), msg.get_srcComponent())
+                    v.send(v.mav.mission_request_int_encode(*peer, 0, 0))
+                elif t == "MISSION_ITEM_INT" and peer is not None and msg.seq == nxt:
+                    nxt += 1
+                    if nxt < n:
+                        v.send(v.mav.mission_request_int_encode(*peer, nxt, 0))
+
+    th = threading.Thread(target=mute_vehicle, daemon=True)
+    th.start()
+    m = flight_mission(scenario, n_waypoints=6)
+    try:
+        with Link(f"udpout:127.0.0.1:{port}") as link:
+            with pytest.raises(LinkError, match=rf"all {len(m.items) + 1} items went out"):
+                upload_mission(link, m, policy=replace(FAST, max_restarts=2), heartbeat_timeout_s=3.0)
+    finally:
+        stop.set()
+        th.join(5)
