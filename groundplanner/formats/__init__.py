@@ -14,6 +14,7 @@ import os
 from pathlib import Path
 
 from ..errors import InputError
+from ..mission.checks import mission_problem
 from ..mission.items import Mission
 from .geojson import route_geojson, write_route_geojson
 from .kml import route_kml, write_route_kml
@@ -66,8 +67,19 @@ def write_mission(mission: Mission, path: str | os.PathLike, fmt: str | None = N
 
 
 def read_mission(path: str | os.PathLike) -> Mission:
-    """Read a mission from .waypoints, .plan or JSON (report.json / Mission.to_dict())."""
-    path = Path(path)
+    """Read a mission from .waypoints, .plan or JSON (report.json / Mission.to_dict()).
+
+    The one input gate for mission files: whatever the format, the mission passes the same checks
+    (mission.checks.mission_problem: home on the globe, finite numbers, the parameters each command
+    needs, known enum ranges) or InputError names the file and the item as ground stations number it."""
+    m = _read_any(Path(path))
+    bad = mission_problem(m)
+    if bad is not None:
+        raise InputError(bad, where=str(path))
+    return m
+
+
+def _read_any(path: Path) -> Mission:
     if not path.is_file():
         raise InputError("mission file not found", where=str(path))
     suffix = path.suffix.lower()

@@ -71,3 +71,34 @@ def item_problem(it: MissionItem) -> tuple[str, str] | None:
         if not -1_800_000_000 <= it.y <= 1_800_000_000:
             return "y", f"longitude {it.y / 1e7:g} is outside [-180, 180]"
     return None
+
+
+def _number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def mission_problem(m) -> str | None:
+    """The first reason ``m`` (a Mission) cannot be used, as a sentence, or None. Items are named
+    as ground stations number them: home = 0, first item = 1 (fence and rally items from 1)."""
+    from .commands import command_name   # pymavlink's tables: only when a mission is judged
+
+    if not (_number(m.home_lat_deg) and -90 <= m.home_lat_deg <= 90):
+        return f"home latitude {m.home_lat_deg!s} is not a latitude in [-90, 90]"
+    if not (_number(m.home_lon_deg) and -180 <= m.home_lon_deg <= 180):
+        return f"home longitude {m.home_lon_deg!s} is not a longitude in [-180, 180]"
+    if not _number(m.home_alt_m):
+        return f"home altitude {m.home_alt_m!s} is not a number"
+    for name in ("cruise_speed_mps", "hover_speed_mps"):
+        v = getattr(m, name)
+        if not (_number(v) and v > 0):
+            return f"{name} {v!s} is not a positive number"
+    for name in ("mav_type", "autopilot"):
+        v = getattr(m, name)
+        if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 255:
+            return f"{name} {v!s} is not a MAVLink enum value"
+    for kind, items in (("mission", m.items), ("fence", m.fence), ("rally", m.rally)):
+        for i, it in enumerate(items):
+            bad = item_problem(it)
+            if bad is not None:
+                return f"{kind} item {i + 1} ({command_name(it.command)}): {bad[1]}"
+    return None
