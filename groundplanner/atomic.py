@@ -1,14 +1,43 @@
-"""Atomic file output: write to a temp file in the same folder, fsync, then rename over the target.
+"""Atomic output: files and whole folders.
 
-A failed or interrupted run never leaves a half-written file under the final name.
+A file is written to a temp file in the same folder, fsynced, then renamed over the target, so a
+failed or interrupted run never leaves a half-written file under the final name. A set of files
+that belong together (plan's output folder, a batch order's folder) is assembled in a temp folder
+beside the target, ``.<name>.partial-XXXXXXXX``, and swapped in with two renames (old folder
+aside as ``.<name>.old-XXXXXXXX``, new one into place), so a reader never sees two plans mixed.
+Files and folders get the modes the umask gives (mkstemp / mkdtemp would make them private).
+A kill leaves at most those clearly named temp entries; ``clean_partials`` removes them.
 """
 
 from __future__ import annotations
 
 import os
+import shutil
 import tempfile
+import uuid
 from contextlib import contextmanager
 from pathlib import Path
+
+PARTIAL, OLD = ".partial-", ".old-"
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def _fsync_dir(path: Path) -> None:
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
 
 
 def write_bytes(path: str | os.PathLike, data: bytes) -> Path:
@@ -16,6 +45,7 @@ def write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()
@@ -44,6 +74,7 @@ def temp_path_for(path: str | os.PathLike):
     os.close(fd)
     try:
         yield Path(tmp)
+        os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
     except BaseException:
         try:
@@ -51,3 +82,62 @@ def temp_path_for(path: str | os.PathLike):
         except FileNotFoundError:
             pass
         raise
+
+
+def clean_partials(parent: Path, name: str | None = None) -> list[Path]:
+    """Remove the temp folders an interrupted run left in ``parent`` (ours by name:
+    .<name>.partial-*, .<name>.old-*; any name when ``name`` is None)."""
+    removed: list[Path] = []
+    if not parent.is_dir():
+        return removed
+    for p in parent.iterdir():
+        n = p.name
+        if not (p.is_dir() and n.startswith(".") and (PARTIAL in n or OLD in n)):
+            continue
+        if name is not None and not (n.startswith(f".{name}{PARTIAL}") or n.startswith(f".{name}{OLD}")):
+            continue
+        shutil.rmtree(p, ignore_errors=True)
+        removed.append(p)
+    return removed
+
+
+def move_aside(final: Path) -> Path | None:
+    if not final.exists() and not final.is_symlink():
+        return None
+    old = final.parent / f".{final.name}{OLD}{uuid.uuid4().hex[:8]}"
+    os.rename(final, old)
+    return old
+
+
+def _our_temp(name: str) -> bool:
+    return name.startswith(".") and (name.endswith(".tmp") or PARTIAL in name or OLD in name)
+
+
+@contextmanager
+def folder(final: str | os.PathLike, *, owned: tuple[str, ...] | None = None):
+    """Assemble a folder's files in a temp folder beside ``final`` (yielded), then swap it into
+    place atomically when the block succeeds; on failure the temp folder is removed and ``final``
+    is untouched. ``owned=None``: the folder is wholly ours and replaced whole. Otherwise entries
+    of the old folder that are not ``owned`` output names and that the new folder does not have (a
+    user's own files) move into the new folder; owned names of the old plan never do (they would
+    mix two plans)."""
+    final = Path(final)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    clean_partials(final.parent, final.name)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}{PARTIAL}", dir=final.parent))
+    try:
+        os.chmod(tmp, 0o777 & ~_umask())
+        yield tmp
+        if owned is not None and final.is_dir() and not final.is_symlink():
+            for entry in final.iterdir():
+                if entry.name in owned or _our_temp(entry.name) or (tmp / entry.name).exists():
+                    continue
+                os.rename(entry, tmp / entry.name)
+        old = move_aside(final)
+        os.rename(tmp, final)
+        _fsync_dir(final.parent)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import json
 import logging
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -207,19 +207,17 @@ def build_report(res: PlanResult) -> dict[str, Any]:
 
 
 def write_outputs(res: PlanResult, out_dir: str | Path) -> list[Path]:
-    """Write the output contract into out_dir, each file atomically. Returns the paths."""
+    """Write the output contract into out_dir as one set: assembled beside it and swapped in
+    (atomic.folder), so out_dir never holds files of two plans. Returns the paths."""
     from .formats import write_mission, write_route_geojson, write_route_kml
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    paths = []
-    write_mission(res.mission, out / "mission.waypoints")
-    write_mission(res.mission, out / "mission.plan")
-    write_route_geojson(out / "route.geojson", res.mission, route=res.route, scenario=res.scenario)
-    write_route_kml(out / "route.kml", res.mission, route=res.route, scenario=res.scenario)
-    paths += [out / "mission.waypoints", out / "mission.plan", out / "route.geojson", out / "route.kml"]
-    get_planner(res.planner).plot(res.scenario, res.route, out / "plan.png")
-    paths.append(out / "plan.png")
-    atomic.write_text(out / "report.json", json.dumps(res.report, indent=1) + "\n")
-    paths.append(out / "report.json")
-    return paths
+    final = Path(out_dir)
+    with atomic.folder(final, owned=OUTPUT_FILES) as out:
+        write_mission(res.mission, out / "mission.waypoints")
+        write_mission(res.mission, out / "mission.plan")
+        write_route_geojson(out / "route.geojson", res.mission, route=res.route, scenario=res.scenario)
+        write_route_kml(out / "route.kml", res.mission, route=res.route, scenario=res.scenario)
+        get_planner(res.planner).plot(res.scenario, res.route, out / "plan.png")
+        atomic.write_text(out / "report.json", json.dumps(res.report, indent=1) + "\n")
+    return [final / name for name in ("mission.waypoints", "mission.plan", "route.geojson", "route.kml",
+                                      "plan.png", "report.json")]

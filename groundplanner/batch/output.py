@@ -14,10 +14,7 @@ import csv
 import io
 import json
 import math
-import os
 import shutil
-import tempfile
-import uuid
 from pathlib import Path
 from typing import Any, Iterable
 
@@ -26,7 +23,6 @@ from .. import atomic
 ROW_FILE = "batch-row.json"
 SUMMARY_COLUMNS = ("id", "status", "planner", "vehicle", "flight_height_m", "length_m", "duration_s",
                    "energy_j", "soc_end", "verdict", "reason", "wall_s", "resumed", "where")
-_PARTIAL, _OLD = ".partial-", ".old-"
 
 
 def output_files() -> tuple[str, ...]:
@@ -37,14 +33,7 @@ def output_files() -> tuple[str, ...]:
 
 def clean_partials(out_dir: Path) -> list[Path]:
     """Remove the temp folders an interrupted batch left in DIR (ours by name: .<id>.partial-*, .<id>.old-*)."""
-    removed = []
-    if not out_dir.is_dir():
-        return removed
-    for p in out_dir.iterdir():
-        if p.is_dir() and p.name.startswith(".") and (_PARTIAL in p.name or _OLD in p.name):
-            shutil.rmtree(p, ignore_errors=True)
-            removed.append(p)
-    return removed
+    return atomic.clean_partials(out_dir)
 
 
 def completed_row(out_dir: Path, oid: str, fingerprint: str) -> dict[str, Any] | None:
@@ -61,53 +50,20 @@ def completed_row(out_dir: Path, oid: str, fingerprint: str) -> dict[str, Any] |
     return meta["row"]
 
 
-def _fsync_dir(path: Path) -> None:
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
-
-
-def _move_aside(out_dir: Path, oid: str) -> Path | None:
-    final = out_dir / oid
-    if not final.exists() and not final.is_symlink():
-        return None
-    old = out_dir / f".{oid}{_OLD}{uuid.uuid4().hex[:8]}"
-    os.rename(final, old)
-    return old
-
-
 def write_order_folder(out_dir: Path, oid: str, files: dict[str, bytes], row: dict[str, Any],
                        fingerprint: str) -> Path:
     """Write DIR/<id>/ atomically: assemble a temp folder beside it, then rename it into place."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{oid}{_PARTIAL}", dir=out_dir))
-    try:
+    with atomic.folder(out_dir / oid) as tmp:
         for name, data in files.items():
             atomic.write_bytes(tmp / name, data)
         meta = {"fingerprint": fingerprint, "files": sorted(files), "row": row}
         atomic.write_text(tmp / ROW_FILE, json.dumps(_jsonable(meta), indent=1) + "\n")
-        os.chmod(tmp, 0o755)  # mkdtemp makes it 0700; the folder is a normal output
-        old = _move_aside(out_dir, oid)
-        os.rename(tmp, out_dir / oid)
-        _fsync_dir(out_dir)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
     return out_dir / oid
 
 
 def remove_order_folder(out_dir: Path, oid: str) -> None:
     """Remove a stale DIR/<id>/ (its order now has no plan), atomically (rename, then delete)."""
-    old = _move_aside(out_dir, oid)
+    old = atomic.move_aside(out_dir / oid)
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)
 
