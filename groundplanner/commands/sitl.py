@@ -22,9 +22,13 @@ from ._common import resolve_scenario, scenario_options
               help="MAVLink 2 signing key file; unsigned or wrongly signed messages are ignored.")
 @click.option("--system-id", type=click.IntRange(1, 254), default=1, show_default=True)
 @click.option("--telemetry-hz", type=click.FloatRange(0.1, 50), default=4.0, show_default=True)
+@click.option("--tlog", type=click.Path(dir_okay=False, path_type=Path), default=None, metavar="FILE",
+              help="Also write a MAVLink telemetry log (.tlog) stamped in simulated time, with position "
+                   "and battery at 10 Hz simulated whatever --speedup (off by default).")
 @click.option("--duration", type=click.FloatRange(0, None), default=None,
               help="Stop after this many wall-clock seconds (default: until SIGINT/SIGTERM).")
-def command(listen, speedup, mission, order, buildings, signing_key, system_id, telemetry_hz, duration) -> None:
+def command(listen, speedup, mission, order, buildings, signing_key, system_id, telemetry_hz, tlog,
+            duration) -> None:
     """Run a vehicle endpoint following ArduPilot's conventions (home = mission item 0, copter /
     plane mode numbers) that flies uploaded missions with the playback point-mass simulator of
     the scenario's vehicle, wind and payload, streaming position, mission progress and battery
@@ -37,7 +41,7 @@ def command(listen, speedup, mission, order, buildings, signing_key, system_id, 
     """
     scenario = resolve_scenario(mission, order, buildings)
     sitl = Sitl(scenario, listen=listen, speedup=speedup, signing_key=signing_secret(signing_key),
-                system_id=system_id, telemetry_hz=telemetry_hz)
+                system_id=system_id, telemetry_hz=telemetry_hz, tlog=tlog)
 
     def _stop(signum, _frame):
         sitl._stop.set()
@@ -51,4 +55,4 @@ def command(listen, speedup, mission, order, buildings, signing_key, system_id, 
     finally:
         for s, h in old.items():
             signal.signal(s, h)
-    click.echo("sitl: stopped", err=True)
+    click.echo("sitl: stopped" + (f"; telemetry log {tlog}" if tlog else ""), err=True)

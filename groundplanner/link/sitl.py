@@ -24,6 +24,12 @@ What a ground station sees (ArduPilot conventions):
 
 Time: the simulator is stepped (dt_s of simulated time) to keep up with wall time * ``speedup``.
 With a signing key every unsigned or wrongly signed message is dropped unseen.
+
+``tlog``: a MAVLink telemetry log (groundplanner.logs.tlog) stamped in simulated time (UNIX time
+at the start + simulated seconds): every message received and sent through the link, except
+the telemetry, which the log streams on its own every ``tlog_period_s`` of simulated time
+(GLOBAL_POSITION_INT, MISSION_CURRENT, BATTERY_STATUS, SYS_STATUS; HEARTBEAT every simulated
+second), so its rate does not depend on ``speedup``. Written atomically when the run ends.
 """
 
 from __future__ import annotations
@@ -78,11 +84,14 @@ class Sitl:
     def __init__(self, scenario: Scenario, *, listen: str = "udpin:127.0.0.1:14550",
                  speedup: float = 1.0, signing_key: bytes | None = None, system_id: int = 1,
                  component_id: int = 1, telemetry_hz: float = 4.0, dt_s: float = 0.1,
-                 server_policy: ServerPolicy | None = None, pack_voltage_v: float = 22.2):
+                 server_policy: ServerPolicy | None = None, pack_voltage_v: float = 22.2,
+                 tlog: str | None = None, tlog_period_s: float = 0.1):
         if not (speedup > 0 and math.isfinite(speedup)) or speedup > 1000:
             raise InputError(f"--speedup must be in (0, 1000], got {speedup}")
         if not telemetry_hz > 0:
             raise InputError(f"telemetry rate must be > 0 Hz, got {telemetry_hz}")
+        if not (tlog_period_s > 0 and math.isfinite(tlog_period_s)):
+            raise InputError(f"tlog period must be > 0 s, got {tlog_period_s}")
         from ..playback import make_simulator   # the playback engineer's steppable simulator
 
         self.scenario = scenario
@@ -103,6 +112,10 @@ class Sitl:
         self.sim = make_simulator(self.mission, scenario, dt_s=self.dt_s)
         self.link = Link(listen, source_system=system_id, source_component=component_id,
                          signing_key=signing_key, heartbeat_hz=0)
+        self._tlog = None
+        if tlog is not None:
+            self._tlog = _TlogRecorder(self, tlog, tlog_period_s, system_id, component_id)
+            self.link = _TlogTap(self.link, self._tlog)
         self.url = self.link.url
         self.mav = self.link.mav
         cap = self.vehicle.max_mission_items
@@ -336,6 +349,8 @@ class Sitl:
                     break
                 self.sim.step(self.dt_s)
                 sim_t += self.dt_s
+                if self._tlog is not None:
+                    self._tlog.step(self.dt_s)
             self._flush_reached()
             if self.mission.items and self._wire_seq(self.sim.current_seq) != self._last_current:
                 self._send_mission_current()
@@ -347,6 +362,8 @@ class Sitl:
                 self._send_telemetry(now)
                 next_tel = now + self.telemetry_period_s
         self.link.close()
+        if self._tlog is not None:
+            self._tlog.close()
 
     def _auto_disarm(self, now: float) -> None:
         sim = self.sim
@@ -375,3 +392,83 @@ class Sitl:
 
     def __exit__(self, *exc) -> None:
         self.stop()
+
+
+# -- the --tlog output ---------------------------------------------------------------------------
+# sent at wall-clock rate to the ground station, streamed into the log in simulated time instead
+# (HEARTBEATs are kept from both: the one that answers a command dates an arm / disarm exactly)
+_STREAMED = frozenset({"GLOBAL_POSITION_INT", "BATTERY_STATUS", "SYS_STATUS"})
+
+
+class _TlogRecorder:
+    """Writes the SITL's .tlog in simulated time. ``step`` after each simulator step streams the
+    telemetry into the log (the same messages ``_send_telemetry`` / ``_send_heartbeat`` build for
+    the ground station, routed to the log only); ``record`` logs a message of the link."""
+
+    def __init__(self, sitl: "Sitl", path, period_s: float, system_id: int, component_id: int):
+        from ..logs.tlog import TlogWriter
+
+        self.sitl = sitl
+        self.writer = TlogWriter(path, system_id=system_id, component_id=component_id)
+        self.period_s = float(period_s)
+        self.unix0 = time.time()
+        self.clock_s = 0.0              # simulated seconds since the start
+        self._next_tel = 0.0
+        self._next_hb = 0.0
+        self.send = self._to_log        # what _send_* call while the log's telemetry is built
+
+    @property
+    def stamp(self) -> float:
+        return self.unix0 + self.clock_s
+
+    def record(self, msg, *, sent: bool) -> None:
+        if sent and msg.get_type() in _STREAMED:
+            return                      # streamed in simulated time by step()
+        if callable(getattr(msg, "get_msgbuf", None)):
+            self.writer.write(self.stamp, msg)
+
+    def _to_log(self, msg) -> None:
+        self.writer.send(self.stamp, msg)
+
+    def step(self, dt_s: float) -> None:
+        self.clock_s += dt_s
+        sitl = self.sitl
+        due_tel, due_hb = self.clock_s + 1e-9 >= self._next_tel, self.clock_s + 1e-9 >= self._next_hb
+        if not (due_tel or due_hb):
+            return
+        link, sitl.link = sitl.link, self     # the _send_* helpers write into the log
+        try:
+            if due_hb:
+                sitl._send_heartbeat()
+                self._next_hb += 1.0
+            if due_tel:
+                last = sitl._last_current
+                sitl._send_telemetry(sitl.t0 + self.clock_s)
+                sitl._last_current = last     # the ground station has not seen this one
+                self._next_tel = max(self._next_tel + self.period_s, self.clock_s)
+        finally:
+            sitl.link = link
+
+    def close(self) -> None:
+        self.writer.close()
+
+
+class _TlogTap:
+    """The SITL's link, logging what goes through it (everything else passes to the Link)."""
+
+    def __init__(self, link: Link, recorder: _TlogRecorder):
+        self._link = link
+        self._rec = recorder
+
+    def __getattr__(self, name):
+        return getattr(self._link, name)
+
+    def send(self, msg) -> None:
+        self._link.send(msg)
+        self._rec.record(msg, sent=True)
+
+    def recv(self, timeout_s: float, **kw):
+        msg = self._link.recv(timeout_s, **kw)
+        if msg is not None:
+            self._rec.record(msg, sent=False)
+        return msg
