@@ -77,6 +77,7 @@ def read_dataflash(path: str | os.PathLike) -> FlightLog:
     rows: dict[str, list] = {k: [] for k in ("bat", "pos", "gps", "xkf1", "nkf1", "xkf2", "nkf2",
                                              "arsp", "arm", "ev")}
     cmds: dict[int, dict] = {}
+    other_batteries: set[int] = set()
     firmware = None
     with contextlib.redirect_stdout(chatter), contextlib.redirect_stderr(chatter):
         try:
@@ -97,6 +98,8 @@ def read_dataflash(path: str | os.PathLike) -> FlightLog:
                     if _first_instance(m, "Inst", "Instance"):
                         rows["bat"].append((t, _get(m, "Volt", default=np.nan),
                                             _get(m, "Curr", default=np.nan)))
+                    else:
+                        other_batteries.add(int(_get(m, "Inst", "Instance")))
                 elif name == "POS":
                     rows["pos"].append((t, m.Lat, m.Lng, m.Alt))
                 elif name == "GPS":
@@ -149,6 +152,9 @@ def read_dataflash(path: str | os.PathLike) -> FlightLog:
             warnings.append(f"{size - end_ok} bytes at the end of the file are not a record and "
                             "were not read")
 
+    if other_batteries:
+        warnings.append(f"the log has {1 + len(other_batteries)} batteries; only the first "
+                        "(BAT.Inst 0) is read")
     s = Streams(warnings=warnings, vehicle=firmware)
     bat = np.asarray(rows["bat"], float).reshape(-1, 3)
     s.bat_t_s, s.voltage_v, s.current_a = bat[:, 0], bat[:, 1], bat[:, 2]

@@ -137,6 +137,7 @@ def read_tlog(path: str | os.PathLike) -> FlightLog:
     firmware: str | None = None
     hb_t, hb_armed = [], []
     bat_id = None
+    other_batteries: set[int] = set()
     bat_rows, sys_rows, gpi_rows, gps_rows, wind_rows = [], [], [], [], []
     missions = _Missions()
     bad = 0
@@ -179,6 +180,8 @@ def read_tlog(path: str | os.PathLike) -> FlightLog:
                 if msg.id == bat_id:
                     cur = msg.current_battery
                     bat_rows.append((ts, _battery_volts(msg), cur / 100.0 if cur != -1 else np.nan))
+                else:
+                    other_batteries.add(msg.id)
             elif t == "SYS_STATUS":
                 v, cur = msg.voltage_battery, msg.current_battery
                 sys_rows.append((ts, v / 1000.0 if v != UINT16_MAX else np.nan,
@@ -208,6 +211,9 @@ def read_tlog(path: str | os.PathLike) -> FlightLog:
     if bad:
         warnings.append(f"{bad} corrupt MAVLink packets were skipped")
 
+    if other_batteries:
+        warnings.append(f"the log has {1 + len(other_batteries)} batteries; only the first seen "
+                        f"(BATTERY_STATUS.id {bat_id}) is read")
     s = Streams(warnings=warnings, vehicle=firmware or vehicle_name)
     s.mission = missions.result(warnings)
     b = np.asarray(bat_rows, float).reshape(-1, 3)

@@ -6,9 +6,12 @@ Topics and fields used (uORB names; multi-instance topics: instance 0):
 - battery: battery_status.voltage_v (older logs: voltage_filtered_v), current_a (A, positive
   discharging; -1 = not measured);
 - position: vehicle_global_position.lat, lon (deg), alt (m AMSL); else vehicle_local_position
-  x, y, z (NED m) placed on the globe through its ref_lat, ref_lon, ref_alt when xy_global;
+  x, y, z (NED m) placed on the globe through its ref_lat, ref_lon, ref_alt when xy_global; else
+  the GPS fixes with fix_type >= 3: vehicle_gps_position (older PX4: lat, lon degE7, alt mm) or
+  sensor_gps (newer: latitude_deg, longitude_deg, altitude_msl_m);
 - ground velocity: vehicle_local_position.vx, vy, vz (NED m/s), else vehicle_global_position
-  vel_n, vel_e, vel_d (older logs), else differentiated positions;
+  vel_n, vel_e, vel_d (older logs), else the GPS's vel_n_m_s, vel_e_m_s, vel_d_m_s, else
+  differentiated positions;
 - wind: wind (windspeed_north, windspeed_east; newer PX4) or wind_estimate (older), the air
   mass's velocity over ground;
 - airspeed: airspeed_validated.true_airspeed_m_s, else airspeed.true_airspeed_m_s into
@@ -37,10 +40,11 @@ from .model import FlightLog
 
 ARMING_STATE_ARMED = 2
 _HEADER = b"ULog\x01\x12\x35"
-_TOPICS = ["battery_status", "vehicle_global_position", "vehicle_local_position", "wind",
+_TOPICS = ["battery_status", "vehicle_global_position", "vehicle_local_position",
+           "vehicle_gps_position", "sensor_gps", "wind",
            "wind_estimate", "airspeed_validated", "airspeed", "vehicle_status", "actuator_armed"]
 _WHAT = {"battery": "battery_status.voltage_v", "current": "battery_status.current_a",
-         "position": "vehicle_global_position or vehicle_local_position",
+         "position": "vehicle_global_position, vehicle_local_position or vehicle_gps_position",
          "armed": "vehicle_status.arming_state or actuator_armed.armed"}
 
 
@@ -64,6 +68,33 @@ def _topic(ulog, name: str):
     for d in ulog.data_list:
         if d.name == name and d.multi_id == 0:
             return d.data
+    return None
+
+
+def _instances(ulog, name: str) -> int:
+    return len({d.multi_id for d in ulog.data_list if d.name == name})
+
+
+def _gps(ulog):
+    """(t_s, lat, lon, amsl, vel ENU or None) of the 3D fixes of the first GPS, or None."""
+    for name in ("vehicle_gps_position", "sensor_gps"):
+        g = _topic(ulog, name)
+        if g is None or "fix_type" not in g:
+            continue
+        ok = np.asarray(g["fix_type"]) >= 3
+        if "latitude_deg" in g:
+            lat, lon, alt = _col(g, "latitude_deg"), _col(g, "longitude_deg"), _col(g, "altitude_msl_m")
+        elif "lat" in g:
+            lat, lon, alt = _col(g, "lat") * 1e-7, _col(g, "lon") * 1e-7, _col(g, "alt") * 1e-3
+        else:
+            continue
+        vel = None
+        if all(c in g for c in ("vel_n_m_s", "vel_e_m_s", "vel_d_m_s")):
+            vel = np.column_stack([_col(g, "vel_e_m_s"), _col(g, "vel_n_m_s"), -_col(g, "vel_d_m_s")])
+            if "vel_ned_valid" in g:
+                vel[~np.asarray(g["vel_ned_valid"]).astype(bool)] = np.nan
+            vel = vel[ok]
+        return g["timestamp"][ok] * 1e-6, lat[ok], lon[ok], alt[ok], vel
     return None
 
 
@@ -104,6 +135,9 @@ def read_ulog(path: str | os.PathLike) -> FlightLog:
     s = Streams(warnings=warnings, vehicle=vehicle)
 
     bat = _topic(ulog, "battery_status")
+    if _instances(ulog, "battery_status") > 1:
+        warnings.append(f"the log has {_instances(ulog, 'battery_status')} batteries; only the "
+                        "first (battery_status instance 0) is read")
     if bat is not None:
         s.bat_t_s = bat["timestamp"] * 1e-6
         v = _col(bat, "voltage_v", "voltage_filtered_v")
@@ -127,12 +161,17 @@ def read_ulog(path: str | os.PathLike) -> FlightLog:
             s.pos_t_s = loc["timestamp"][ok] * 1e-6
             s.lat_deg, s.lon_deg = np.asarray(lat)[ok], np.asarray(lon)[ok]
             s.amsl_m = (float(loc["ref_alt"][k]) - np.asarray(loc["z"], float))[ok]
+    gps = _gps(ulog)
+    if s.pos_t_s is None and gps is not None:
+        s.pos_t_s, s.lat_deg, s.lon_deg, s.amsl_m, _v = gps
     if loc is not None and all(c in loc for c in ("vx", "vy", "vz")):
         s.vel_t_s = loc["timestamp"] * 1e-6
         s.vel_enu_mps = np.column_stack([_col(loc, "vy"), _col(loc, "vx"), -_col(loc, "vz")])
     elif glob is not None and all(c in glob for c in ("vel_n", "vel_e", "vel_d")):
         s.vel_t_s = glob["timestamp"] * 1e-6
         s.vel_enu_mps = np.column_stack([_col(glob, "vel_e"), _col(glob, "vel_n"), -_col(glob, "vel_d")])
+    elif gps is not None and gps[4] is not None:
+        s.vel_t_s, s.vel_enu_mps = gps[0], gps[4]
 
     for name in ("wind", "wind_estimate"):
         w = _topic(ulog, name)

@@ -91,6 +91,8 @@ def make_tlog(path, *, cut_at=None, battery=True, position=True, armed=True, sys
             mv, ca = int(round(F.volts(tk) * 1000)), int(round(F.amps(tk) * 100))
             if not sys_status_only:
                 f.add(ts, mav.battery_status_encode(0, 1, 3, 32767, [mv] + [65535] * 9, ca, -1, -1, 50))
+                # a second battery (e.g. the payload's), reported but not read
+                f.add(ts, mav.battery_status_encode(1, 1, 3, 32767, [1000] + [65535] * 9, 5000, -1, -1, 50))
             f.add(ts, mav.sys_status_encode(0, 0, 0, 0, mv, ca, 50, 0, 0, 0, 0, 0, 0))
     f.save(path, cut_at=cut_at)
     return path
@@ -107,7 +109,10 @@ ULOG_TOPICS = {
 }
 
 
-def make_ulog(path, *, cut_at=None, battery=True, position=True, armed=True, global_position=True):
+def make_ulog(path, *, cut_at=None, battery=True, position=True, armed=True, global_position=True,
+              gps_only=False):
+    """gps_only: older PX4 without a global position estimate: vehicle_gps_position (degE7, mm)
+    and a local position with no global reference."""
     t, lat, lon, amsl, pos = F.truth()
     ts = (F.BOOT_US + np.round(t * 1e6)).astype(np.uint64)
     n = t.size
@@ -133,6 +138,16 @@ def make_ulog(path, *, cut_at=None, battery=True, position=True, armed=True, glo
             rlat, rlon = LocalFrame(F.LAT0, F.LON0).to_wgs84(-50.0, -50.0)
             local["ref_lat"][:] = rlat
             local["ref_lon"][:] = rlon
+    if gps_only:
+        local["xy_global"][:] = False
+        local["z_global"][:] = False
+        del topics["vehicle_global_position"]
+        topics["vehicle_gps_position"] = (
+            "uint64_t timestamp;int32_t lat;int32_t lon;int32_t alt;uint8_t fix_type;",
+            {"timestamp": ts, "lat": np.round(lat * 1e7).astype(np.int32),
+             "lon": np.round(lon * 1e7).astype(np.int32),
+             "alt": np.round(amsl * 1e3).astype(np.int32),
+             "fix_type": np.where(t < 1.0, 2, 3).astype(np.uint8)})   # a 2D fix first: not used
     topics["vehicle_local_position"] = (ULOG_TOPICS["vehicle_local_position"], local)
     topics["wind"] = (ULOG_TOPICS["wind"], {"timestamp": ts[::5], "windspeed_north": np.full(ts[::5].size, F.WIND[1]),
                                             "windspeed_east": np.full(ts[::5].size, F.WIND[0])})
@@ -186,6 +201,7 @@ def test_reader_returns_the_flown_flight(tmp_path, ext):
 @pytest.mark.parametrize("ext", ["bin", "tlog"])
 def test_mission_and_vehicle_from_ardupilot_logs(tmp_path, ext):
     fl = read_log(MAKERS[ext](_path(tmp_path, ext)))
+    assert any("2 batteries; only the first" in w for w in fl.warnings), fl.warnings
     assert fl.vehicle.startswith("ArduCopter V4.5.7")
     assert [m["command"] for m in fl.mission] == [c for c, *_ in F.MISSION]
     assert [m["seq"] for m in fl.mission] == [0, 1, 2, 3]
@@ -207,6 +223,16 @@ def test_ulog_local_position_placed_on_the_globe_through_its_reference(tmp_path)
     assert fl.origin[2] == pytest.approx(F.AMSL0, abs=1e-3)
     t_log = fl.t_s + F.T_ON
     np.testing.assert_allclose(fl.pos_enu_m, t_log[:, None] * F.VEL[None, :], atol=0.05)
+
+
+def test_ulog_gps_fixes_when_no_global_position_estimate(tmp_path):
+    fl = read_log(make_ulog(_path(tmp_path, "ulg"), gps_only=True))
+    # the frame is at the first 3D fix (t = 1 s), so the vehicle is at VEL * (t_log - 1) there
+    lat1, lon1, amsl1 = F.truth()[1][10], F.truth()[2][10], F.truth()[3][10]
+    assert fl.origin == pytest.approx((lat1, lon1, amsl1), abs=1e-6)
+    t_log = fl.t_s + F.T_ON
+    np.testing.assert_allclose(fl.pos_enu_m, (t_log - 1.0)[:, None] * F.VEL[None, :], atol=0.05)
+    assert fl.vel_source == "log"
 
 
 def test_dataflash_arming_events_when_no_arm_message(tmp_path):
