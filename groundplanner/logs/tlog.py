@@ -18,12 +18,14 @@ Fields used (ardupilotmega dialect, MAVLink units):
   (velocity then differentiated).
 - wind: WIND (ArduPilot: direction the wind comes from, deg; speed m/s; speed_z m/s down) or
   WIND_COV (wind_x north, wind_y east, wind_z down, m/s), giving air-relative velocity.
-- mission: MISSION_COUNT + MISSION_ITEM_INT / MISSION_ITEM of mission_type 0 (an upload or a
-  download): the last complete transfer.
+- mission: MISSION_COUNT, MISSION_ITEM_INT / MISSION_ITEM, MISSION_ACK of mission_type 0 (an
+  upload or a download): the last complete transfer (see _Missions).
 - vehicle: the autopilot's firmware STATUSTEXT ("ArduCopter V4.5.1 ...") or else the
   HEARTBEAT's MAV_TYPE name.
 
-Time: the record stamps (seconds), the same clock for every message.
+Time: the record stamps (seconds), the same clock for every message. They are when the ground
+station received each packet, so a laggy link bunches them (the vehicle's time_boot_ms is not
+used: BATTERY_STATUS and SYS_STATUS carry no time of their own).
 """
 
 from __future__ import annotations
@@ -65,6 +67,8 @@ def _dialect():
 
 def _battery_volts(msg) -> float:
     cells = [v for v in msg.voltages if v != UINT16_MAX]
+    if not any(cells):
+        cells = []                  # all zero: no voltage measured
     ext = [v for v in getattr(msg, "voltages_ext", ()) or () if v not in (0, UINT16_MAX)]
     if not cells and not ext:
         return float("nan")
@@ -83,40 +87,66 @@ def _mission_dict(msg) -> dict:
 
 
 class _Missions:
-    """Follows mission transfers (MISSION_COUNT then items by seq); ``result`` is the last
-    complete one, or the items of an incomplete one with a warning."""
+    """Follows mission transfers as the mission protocol frames them: MISSION_COUNT from the
+    sender, items seq 0..count-1 from that same system, MISSION_ACK at the end. Items outside
+    a transfer (e.g. ArduPilot's guided-target MISSION_ITEM) or contradicting one already
+    received are not part of it. ``result``: the last complete transfer, else the items of an
+    incomplete one with a warning."""
 
     def __init__(self):
         self.count: int | None = None
+        self.src: int | None = None
+        self.kind: str | None = None
         self.items: dict[int, dict] = {}
         self.complete: list[dict] | None = None
+        self.incomplete: dict[int, dict] = {}
+        self.stray = 0
 
     def on_count(self, msg) -> None:
         if getattr(msg, "mission_type", 0) != 0:
             return
         self._close()
-        self.count, self.items = int(msg.count), {}
+        self.count, self.src, self.kind, self.items = int(msg.count), msg.get_srcSystem(), None, {}
+
+    def on_ack(self, msg) -> None:
+        if getattr(msg, "mission_type", 0) == 0:
+            self._close()
 
     def on_item(self, msg) -> None:
         if getattr(msg, "mission_type", 0) != 0:
             return
-        self.items[int(msg.seq)] = _mission_dict(msg)
-        self._close(final=False)
+        item, seq = _mission_dict(msg), int(msg.seq)
+        if (self.count is None or msg.get_srcSystem() != self.src or seq >= self.count
+                or (self.kind is not None and msg.get_type() != self.kind)
+                or (seq in self.items and self.items[seq] != item)):
+            self.stray += 1
+            return
+        self.kind = msg.get_type()
+        self.items[seq] = item
+        if len(self.items) == self.count:
+            self._close()
 
-    def _close(self, final: bool = True) -> None:
-        if self.count is not None and self.count > 0 and len(self.items) >= self.count \
-                and all(k in self.items for k in range(self.count)):
+    def _close(self) -> None:
+        if self.count is None:
+            return
+        if self.count > 0 and len(self.items) == self.count:
             self.complete = [self.items[k] for k in range(self.count)]
-            if final:
-                self.count, self.items = None, {}
+            self.incomplete = {}
+        elif self.items:
+            self.incomplete = dict(self.items)
+        self.count, self.src, self.kind, self.items = None, None, None, {}
 
     def result(self, warnings: list[str]) -> list[dict] | None:
+        self._close()
         if self.complete is not None:
+            if self.incomplete:
+                warnings.append("a later mission transfer in the log is incomplete; the last "
+                                "complete one is returned")
             return self.complete
-        if self.items:
-            warnings.append(f"the log carries {len(self.items)} mission items of an incomplete "
-                            "transfer; they are returned as they are")
-            return [self.items[k] for k in sorted(self.items)]
+        if self.incomplete:
+            warnings.append(f"the log carries {len(self.incomplete)} mission items of an "
+                            "incomplete transfer; they are returned as they are")
+            return [self.incomplete[k] for k in sorted(self.incomplete)]
         return None
 
 
@@ -166,8 +196,11 @@ def read_tlog(path: str | os.PathLike) -> FlightLog:
                     hb_t.append(ts)
                     hb_armed.append(bool(msg.base_mode & MAV_MODE_FLAG_SAFETY_ARMED))
                 continue
-            if t in ("MISSION_COUNT",):
+            if t == "MISSION_COUNT":
                 missions.on_count(msg)
+                continue
+            if t == "MISSION_ACK":
+                missions.on_ack(msg)
                 continue
             if t in ("MISSION_ITEM_INT", "MISSION_ITEM"):
                 missions.on_item(msg)
@@ -184,7 +217,7 @@ def read_tlog(path: str | os.PathLike) -> FlightLog:
                     other_batteries.add(msg.id)
             elif t == "SYS_STATUS":
                 v, cur = msg.voltage_battery, msg.current_battery
-                sys_rows.append((ts, v / 1000.0 if v != UINT16_MAX else np.nan,
+                sys_rows.append((ts, v / 1000.0 if 0 < v < UINT16_MAX else np.nan,
                                  cur / 100.0 if cur != -1 else np.nan))
             elif t == "GLOBAL_POSITION_INT":
                 if msg.lat == 0 and msg.lon == 0:

@@ -62,7 +62,9 @@ def make_bin(path, *, cut_at=None, battery=True, position=True, armed=True, arm_
     return path
 
 
-def make_tlog(path, *, cut_at=None, battery=True, position=True, armed=True, sys_status_only=False):
+def make_tlog(path, *, cut_at=None, battery=True, position=True, armed=True, sys_status_only=False,
+              items_sent=None):
+    """items_sent: how many mission items the GCS got through before giving up (all by default)."""
     t, lat, lon, amsl, _pos = F.truth()
     f = TlogFile(system_id=1, component_id=1)
     gcs = f.mod.MAVLink(None, srcSystem=255, srcComponent=190)
@@ -71,9 +73,10 @@ def make_tlog(path, *, cut_at=None, battery=True, position=True, armed=True, sys
     # a mission upload: the GCS sends the count and the items (the vehicle's requests omitted)
     f.add(t0, mav.heartbeat_encode(2, 3, 0, 0, 3))
     f.add(t0, gcs.mission_count_encode(1, 1, len(F.MISSION), 0), mav=gcs)
-    for k, (cmd, la, lo, alt) in enumerate(F.MISSION):
+    for k, (cmd, la, lo, alt) in enumerate(F.MISSION[:items_sent]):
         f.add(t0, gcs.mission_item_int_encode(1, 1, k, 3, cmd, 0, 1, 0, 0, 0, 0,
                                               int(round(la * 1e7)), int(round(lo * 1e7)), alt, 0), mav=gcs)
+    f.add(t0, mav.mission_ack_encode(255, 190, 0 if items_sent is None else 5, 0))   # ACCEPTED / CANCELLED
     f.add(t0, mav.statustext_encode(6, b"ArduCopter V4.5.7 (2a3dc4b7)"))
     d = np.degrees(np.arctan2(-F.WIND[0], -F.WIND[1])) % 360    # where the wind comes from
     for k, tk in enumerate(t):
@@ -87,6 +90,8 @@ def make_tlog(path, *, cut_at=None, battery=True, position=True, armed=True, sys
                 int(round(amsl[k] * 1000)), 0, int(round(F.VEL[1] * 100)),
                 int(round(F.VEL[0] * 100)), int(round(-F.VEL[2] * 100)), 0))
         f.add(ts, mav.wind_encode(float(d), float(np.hypot(F.WIND[0], F.WIND[1])), 0.0))
+        if k == 100:   # ArduPilot tells its guided target as a lone MISSION_ITEM: not a mission
+            f.add(ts, mav.mission_item_encode(255, 190, 1, 3, 17, 2, 1, 0, 0, 0, 0, 1.0, 2.0, 3.0, 0))
         if battery:
             mv, ca = int(round(F.volts(tk) * 1000)), int(round(F.amps(tk) * 100))
             if not sys_status_only:
@@ -207,6 +212,12 @@ def test_mission_and_vehicle_from_ardupilot_logs(tmp_path, ext):
     assert [m["seq"] for m in fl.mission] == [0, 1, 2, 3]
     for m, (_c, la, lo, alt) in zip(fl.mission, F.MISSION):
         assert (m["x"], m["y"], m["z"]) == pytest.approx((la, lo, alt), abs=1e-6)
+
+
+def test_tlog_incomplete_mission_transfer_is_returned_with_a_warning(tmp_path):
+    fl = read_log(make_tlog(_path(tmp_path, "tlog"), items_sent=2))
+    assert [m["command"] for m in fl.mission] == [22, 16]
+    assert any("2 mission items of an incomplete transfer" in w for w in fl.warnings), fl.warnings
 
 
 def test_ulog_vehicle_and_airspeed(tmp_path):
