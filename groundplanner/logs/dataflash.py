@@ -59,6 +59,19 @@ def _first_instance(m, *names) -> bool:
         return True
 
 
+def _last_record_end(reader) -> int:
+    """File offset just after the last complete record, from DFReader's index of record starts
+    (its read position is no guide: recv_match with a type filter jumps to the end)."""
+    last, mtype = -1, None
+    for t, offs in enumerate(reader.offsets):
+        if offs and offs[-1] > last:
+            last, mtype = offs[-1], t
+    if mtype is None:
+        return 0
+    n = reader.formats[mtype].len
+    return last + n if last + n <= reader.data_len else last
+
+
 def read_dataflash(path: str | os.PathLike) -> FlightLog:
     """Read an ArduPilot DataFlash .bin into a FlightLog (fields: see the module docstring).
     A file cut mid-record is read to its last complete record, with a warning. Raises
@@ -132,10 +145,8 @@ def read_dataflash(path: str | os.PathLike) -> FlightLog:
                     text = str(_get(m, "Message", default="")).strip()
                     if _FIRMWARE.match(text):
                         firmware = text
-            end_ok, size = reader.offset, reader.data_len
-            # DFReader stops 3 bytes into a record it cannot finish (past its header)
-            if end_ok < size and end_ok >= 3 and reader.data_map[end_ok - 3:end_ok - 1] == _HEAD:
-                end_ok -= 3
+            size = reader.data_len
+            end_ok = _last_record_end(reader)
             tail = bytes(reader.data_map[end_ok:end_ok + 2]) if end_ok < size else b""
         finally:
             with contextlib.suppress(Exception):

@@ -307,3 +307,14 @@ def test_log_without_arming_state_is_taken_whole_with_a_warning(tmp_path):
     assert fl.t_s[-1] == pytest.approx(F.T_END, abs=1e-6)
     assert any("does not say when the motors were on" in w for w in fl.warnings)
     assert "armed" not in fl.extra
+
+
+@pytest.mark.parametrize("tail", [b"\xa3\x95", b"\xa3\x95\x81\x00"])
+def test_dataflash_ending_inside_a_record_header_warns(tmp_path, tail):
+    """As a real ArduCopter log cut at 80 KiB ends: the first bytes of a record's header."""
+    p = make_bin(_path(tmp_path, "bin"))
+    whole = read_log(p)
+    p.write_bytes(p.read_bytes() + tail)
+    fl = read_log(p)
+    assert any(f"cut mid-record: the {len(tail)} bytes" in w for w in fl.warnings), fl.warnings
+    np.testing.assert_array_equal(fl.current_a, whole.current_a)
