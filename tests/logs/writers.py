@@ -21,6 +21,10 @@ _DF = {"Q": "Q", "q": "q", "f": "f", "d": "d", "i": "i", "I": "I", "L": "i", "e"
 _DF_SCALE = {"L": 1e7, "e": 100.0, "E": 100.0, "c": 100.0, "C": 100.0}
 
 
+# record starts of every whole file the writers saved (path -> offsets), for tests that cut
+RECORD_STARTS: dict[str, list[int]] = {}
+
+
 def cut_inside(data: bytes, starts: list[int], cut_at: float | None) -> bytes:
     """``data`` cut 5 bytes into the first record starting at or after ``cut_at`` of its length
     (as a log ends when the vehicle loses power mid-write); the whole of it for None."""
@@ -66,6 +70,7 @@ class DataFlashWriter:
 
     def save(self, path, cut_at: float | None = None) -> None:
         path.write_bytes(cut_inside(bytes(self.buf), self.starts, cut_at))
+        RECORD_STARTS[str(path)] = list(self.starts)
 
 
 def write_ulog(path, topics: dict[str, tuple[str, dict[str, np.ndarray]]],
@@ -122,3 +127,4 @@ class TlogFile:
 
     def save(self, path, cut_at: float | None = None) -> None:
         path.write_bytes(cut_inside(bytes(self.buf), self.starts, cut_at))
+        RECORD_STARTS[str(path)] = list(self.starts)
