@@ -402,7 +402,8 @@ _STREAMED = frozenset({"GLOBAL_POSITION_INT", "BATTERY_STATUS", "SYS_STATUS"})
 
 class _TlogRecorder:
     """Writes the SITL's .tlog in simulated time. ``step`` after each simulator step streams the
-    telemetry into the log (the same messages ``_send_telemetry`` / ``_send_heartbeat`` build for
+    telemetry into the log every ``period_s`` of simulated time (every step when the step is
+    longer) (the same messages ``_send_telemetry`` / ``_send_heartbeat`` build for
     the ground station, routed to the log only); ``record`` logs a message of the link."""
 
     def __init__(self, sitl: "Sitl", path, period_s: float, system_id: int, component_id: int):
