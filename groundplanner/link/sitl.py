@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import logging
 import math
+import os
 import threading
 import time
 
@@ -85,7 +86,7 @@ class Sitl:
                  speedup: float = 1.0, signing_key: bytes | None = None, system_id: int = 1,
                  component_id: int = 1, telemetry_hz: float = 4.0, dt_s: float = 0.1,
                  server_policy: ServerPolicy | None = None, pack_voltage_v: float = 22.2,
-                 tlog: str | None = None, tlog_period_s: float = 0.1):
+                 tlog: str | os.PathLike | None = None, tlog_period_s: float = 0.1):
         if not (speedup > 0 and math.isfinite(speedup)) or speedup > 1000:
             raise InputError(f"--speedup must be in (0, 1000], got {speedup}")
         if not telemetry_hz > 0:
@@ -401,10 +402,10 @@ _STREAMED = frozenset({"GLOBAL_POSITION_INT", "BATTERY_STATUS", "SYS_STATUS"})
 
 
 class _TlogRecorder:
-    """Writes the SITL's .tlog in simulated time. ``step`` after each simulator step streams the
-    telemetry into the log every ``period_s`` of simulated time (every step when the step is
-    longer) (the same messages ``_send_telemetry`` / ``_send_heartbeat`` build for
-    the ground station, routed to the log only); ``record`` logs a message of the link."""
+    """Writes the SITL's .tlog in simulated time. ``step``, after each simulator step, streams
+    the telemetry into the log every ``period_s`` of simulated time (every step when a step is
+    longer): the messages ``_send_telemetry`` / ``_send_heartbeat`` build for the ground
+    station, routed to the log only. ``record`` logs a message that went over the link."""
 
     def __init__(self, sitl: "Sitl", path, period_s: float, system_id: int, component_id: int):
         from ..logs.tlog import TlogWriter
