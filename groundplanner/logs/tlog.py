@@ -30,7 +30,6 @@ used: BATTERY_STATUS and SYS_STATUS carry no time of their own).
 
 from __future__ import annotations
 
-import logging
 import os
 import re
 import struct
@@ -42,8 +41,6 @@ import numpy as np
 from ..errors import InputError
 from .assemble import Streams, assemble, intervals_from_states
 from .model import FlightLog
-
-log = logging.getLogger(__name__)
 
 MAV_AUTOPILOT_INVALID = 8
 MAV_MODE_FLAG_SAFETY_ARMED = 128

@@ -11,8 +11,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from test_readers import make_bin, make_tlog, make_ulog
-from writers import RECORD_STARTS
+from test_log_readers import make_bin, make_tlog, make_ulog
+from logwriters import RECORD_STARTS
 
 from groundplanner.errors import InputError
 from groundplanner.logs import read_log

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from scipy.integrate import trapezoid
 
-import flight as F
-from writers import DataFlashWriter, TlogFile, write_ulog
+import known_flight as F
+from logwriters import DataFlashWriter, TlogFile, write_ulog
 
 from groundplanner.errors import InputError
 from groundplanner.logs import read_log
