@@ -4,6 +4,7 @@ energy and the mission it flew, whatever the speedup."""
 from __future__ import annotations
 
 import os
+import socket
 import sys
 import time
 
@@ -14,7 +15,6 @@ from scipy.integrate import trapezoid
 os.environ.setdefault("MAVLINK20", "1")
 
 from groundplanner.link import Link, upload_mission  # noqa: E402
-from groundplanner.link.mavsdk_peer import free_udp_port  # noqa: E402
 from groundplanner.link.mission_server import ServerPolicy  # noqa: E402
 from groundplanner.link.sitl import Sitl  # noqa: E402
 from groundplanner.logs import read_log  # noqa: E402
@@ -22,6 +22,12 @@ from groundplanner.scenario import load_mission  # noqa: E402
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "link"))
 from linktools import FAST, flight_mission  # noqa: E402
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
 
 
 @pytest.fixture(scope="module")
