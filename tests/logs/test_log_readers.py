@@ -17,9 +17,10 @@ from groundplanner.logs import read_log
 
 
 # -- writers of the known flight -------------------------------------------------------------
-def make_bin(path, *, cut_at=None, battery=True, position=True, armed=True, arm_msgs="ARM"):
+def make_bin(path, *, cut_at=None, battery=True, position=True, armed=True, arm_msgs="ARM", ekf="XKF"):
     """arm_msgs: "ARM" records, "EV" events, or None (the log does not say); armed=False: an
-    ARM record says disarmed at the start and the vehicle never arms."""
+    ARM record says disarmed at the start and the vehicle never arms. ekf: "XKF" (EKF3), "NKF"
+    (EKF2) or None (no EKF: position and velocity from the GPS records)."""
     t, lat, lon, amsl, _pos = F.truth()
     w = DataFlashWriter()
     w.fmt("MSG", "QZ", "TimeUS,Message")
@@ -27,6 +28,9 @@ def make_bin(path, *, cut_at=None, battery=True, position=True, armed=True, arm_
     w.fmt("POS", "QLLfff", "TimeUS,Lat,Lng,Alt,RelHomeAlt,RelOriginAlt")
     w.fmt("XKF1", "QBffffffff", "TimeUS,C,Roll,Pitch,Yaw,VN,VE,VD,dPD,PN")
     w.fmt("XKF2", "QBfffff", "TimeUS,C,AX,AY,AZ,VWN,VWE")
+    w.fmt("NKF1", "QBffffffff", "TimeUS,C,Roll,Pitch,Yaw,VN,VE,VD,dPD,PN")
+    w.fmt("NKF2", "QBfffff", "TimeUS,C,AX,AY,AZ,VWN,VWE")
+    w.fmt("GPS", "QBBIHBcLLeffffB", "TimeUS,I,Status,GMS,GWk,NSats,HDop,Lat,Lng,Alt,Spd,GCrs,VZ,Yaw,U")
     w.fmt("ARSP", "QBff", "TimeUS,I,Airspeed,DiffPress")
     w.fmt("CMD", "QHHHffffLLfB", "TimeUS,CTot,CNum,CId,Prm1,Prm2,Prm3,Prm4,Lat,Lng,Alt,Frame")
     w.fmt("ARM", "QBIBH", "TimeUS,ArmState,ArmChecks,Forced,Method")
@@ -44,11 +48,17 @@ def make_bin(path, *, cut_at=None, battery=True, position=True, armed=True, arm_
                 w.rec("ARM", TimeUS=us(tk), ArmState=1)
             else:
                 w.rec("EV", TimeUS=us(tk), Id=10)
-        if position:
+        if position and ekf:
             w.rec("POS", TimeUS=us(tk), Lat=lat[k], Lng=lon[k], Alt=amsl[k])
-        w.rec("XKF1", TimeUS=us(tk), C=0, VN=F.VEL[1], VE=F.VEL[0], VD=-F.VEL[2])
-        w.rec("XKF1", TimeUS=us(tk), C=1, VN=99.0, VE=99.0, VD=99.0)   # a second core, ignored
-        w.rec("XKF2", TimeUS=us(tk), C=0, VWN=F.WIND[1], VWE=F.WIND[0])
+        if position and ekf is None:
+            crs = np.degrees(np.arctan2(F.VEL[0], F.VEL[1])) % 360
+            w.rec("GPS", TimeUS=us(tk), I=0, Status=3 if tk >= 1.0 else 1, Lat=lat[k], Lng=lon[k],
+                  Alt=amsl[k], Spd=float(np.hypot(F.VEL[0], F.VEL[1])), GCrs=float(crs), VZ=-F.VEL[2])
+            w.rec("GPS", TimeUS=us(tk), I=1, Status=3, Lat=0.0, Lng=0.0, Alt=0.0)   # a second GPS, ignored
+        if ekf:
+            w.rec(f"{ekf}1", TimeUS=us(tk), C=0, VN=F.VEL[1], VE=F.VEL[0], VD=-F.VEL[2])
+            w.rec(f"{ekf}1", TimeUS=us(tk), C=1, VN=99.0, VE=99.0, VD=99.0)   # a second core, ignored
+            w.rec(f"{ekf}2", TimeUS=us(tk), C=0, VWN=F.WIND[1], VWE=F.WIND[0])
         w.rec("ARSP", TimeUS=us(tk), I=0, Airspeed=float(np.hypot(air[0], air[1])))
         if battery:
             w.rec("BAT", TimeUS=us(tk), Inst=0, Volt=F.volts(tk), Curr=F.amps(tk))
@@ -63,8 +73,9 @@ def make_bin(path, *, cut_at=None, battery=True, position=True, armed=True, arm_
 
 
 def make_tlog(path, *, cut_at=None, battery=True, position=True, armed=True, sys_status_only=False,
-              items_sent=None):
-    """items_sent: how many mission items the GCS got through before giving up (all by default)."""
+              items_sent=None, gps_raw=False, wind_cov=False):
+    """items_sent: how many mission items the GCS got through before giving up (all by default);
+    gps_raw: positions as GPS_RAW_INT only; wind_cov: wind as WIND_COV (PX4) instead of WIND."""
     t, lat, lon, amsl, _pos = F.truth()
     f = TlogFile(system_id=1, component_id=1)
     gcs = f.mod.MAVLink(None, srcSystem=255, srcComponent=190)
@@ -84,12 +95,20 @@ def make_tlog(path, *, cut_at=None, battery=True, position=True, armed=True, sys
         on = armed and F.T_ON <= tk + 1e-9 and tk < F.T_OFF - 1e-9
         if k % 5 == 0:      # 2 Hz; T_ON and T_OFF fall on these
             f.add(ts, mav.heartbeat_encode(2, 3, 128 if on else 0, 3, 4))
-        if position:
+        if position and gps_raw:
+            f.add(ts, mav.gps_raw_int_encode(int(tk * 1e6), 3 if tk >= 1.0 else 1, int(round(lat[k] * 1e7)),
+                                             int(round(lon[k] * 1e7)), int(round(amsl[k] * 1000)),
+                                             100, 100, 500, 0, 10))
+        elif position:
             f.add(ts, mav.global_position_int_encode(
                 int(tk * 1000), int(round(lat[k] * 1e7)), int(round(lon[k] * 1e7)),
                 int(round(amsl[k] * 1000)), 0, int(round(F.VEL[1] * 100)),
                 int(round(F.VEL[0] * 100)), int(round(-F.VEL[2] * 100)), 0))
-        f.add(ts, mav.wind_encode(float(d), float(np.hypot(F.WIND[0], F.WIND[1])), 0.0))
+        if wind_cov:
+            f.add(ts, mav.wind_cov_encode(int(tk * 1e6), F.WIND[1], F.WIND[0], -F.WIND[2],
+                                          0.1, 0.1, 50.0, 1.0, 1.0))
+        else:
+            f.add(ts, mav.wind_encode(float(d), float(np.hypot(F.WIND[0], F.WIND[1])), 0.0))
         if k == 100:   # ArduPilot tells its guided target as a lone MISSION_ITEM: not a mission
             f.add(ts, mav.mission_item_encode(255, 190, 1, 3, 17, 2, 1, 0, 0, 0, 0, 1.0, 2.0, 3.0, 0))
         if battery:
@@ -115,7 +134,7 @@ ULOG_TOPICS = {
 
 
 def make_ulog(path, *, cut_at=None, battery=True, position=True, armed=True, global_position=True,
-              gps_only=False):
+              gps_only=False, wind_topic="wind", arming_topic="vehicle_status"):
     """gps_only: older PX4 without a global position estimate: vehicle_gps_position (degE7, mm)
     and a local position with no global reference."""
     t, lat, lon, amsl, pos = F.truth()
@@ -154,7 +173,7 @@ def make_ulog(path, *, cut_at=None, battery=True, position=True, armed=True, glo
              "alt": np.round(amsl * 1e3).astype(np.int32),
              "fix_type": np.where(t < 1.0, 2, 3).astype(np.uint8)})   # a 2D fix first: not used
     topics["vehicle_local_position"] = (ULOG_TOPICS["vehicle_local_position"], local)
-    topics["wind"] = (ULOG_TOPICS["wind"], {"timestamp": ts[::5], "windspeed_north": np.full(ts[::5].size, F.WIND[1]),
+    topics[wind_topic] = (ULOG_TOPICS["wind"], {"timestamp": ts[::5], "windspeed_north": np.full(ts[::5].size, F.WIND[1]),
                                             "windspeed_east": np.full(ts[::5].size, F.WIND[0])})
     topics["airspeed_validated"] = (ULOG_TOPICS["airspeed_validated"],
                                     {"timestamp": ts, "true_airspeed_m_s": np.full(n, np.hypot(air[0], air[1]))})
@@ -163,9 +182,11 @@ def make_ulog(path, *, cut_at=None, battery=True, position=True, armed=True, glo
         st = np.array([1, 2, 2, 1], np.uint8)
     else:
         st_t, st = np.array([0.0, 20.0]), np.array([1, 1], np.uint8)
-    topics["vehicle_status"] = (ULOG_TOPICS["vehicle_status"],
-                                {"timestamp": (F.BOOT_US + np.round(st_t * 1e6)).astype(np.uint64),
-                                 "arming_state": st})
+    st_ts = (F.BOOT_US + np.round(st_t * 1e6)).astype(np.uint64)
+    if arming_topic == "vehicle_status":
+        topics["vehicle_status"] = (ULOG_TOPICS["vehicle_status"], {"timestamp": st_ts, "arming_state": st})
+    else:
+        topics["actuator_armed"] = ("uint64_t timestamp;bool armed;", {"timestamp": st_ts, "armed": st == 2})
     # the writer needs the topics' samples in time order: vehicle_status last is fine
     write_ulog(path, topics, info={"sys_name": "PX4", "ver_hw": "PX4_SITL"}, cut_at=cut_at)
     return path
@@ -244,6 +265,32 @@ def test_ulog_gps_fixes_when_no_global_position_estimate(tmp_path):
     t_log = fl.t_s + F.T_ON
     np.testing.assert_allclose(fl.pos_enu_m, (t_log - 1.0)[:, None] * F.VEL[None, :], atol=0.05)
     assert fl.vel_source == "log"
+
+
+@pytest.mark.parametrize("ext,kw", [
+    ("bin", {"ekf": "NKF"}), ("bin", {"ekf": None}), ("tlog", {"gps_raw": True}),
+    ("tlog", {"wind_cov": True}), ("ulg", {"wind_topic": "wind_estimate"}),
+    ("ulg", {"arming_topic": "actuator_armed"}),
+])
+def test_other_message_sets_give_the_same_flight(tmp_path, ext, kw):
+    """EKF2 names, GPS-only position and velocity, GPS_RAW_INT, WIND_COV, older PX4 topics."""
+    fl = read_log(MAKERS[ext](_path(tmp_path, ext), **kw))
+    assert fl.t_s[-1] == pytest.approx(F.T_OFF - F.T_ON, abs=1e-6)
+    t_log = fl.t_s + F.T_ON
+    gps_first = kw.get("ekf", "X") is None or kw.get("gps_raw")
+    t_fix0 = 1.0 if gps_first else 0.0            # the first 3D fix is the frame origin
+    np.testing.assert_allclose(fl.pos_enu_m, (t_log - t_fix0)[:, None] * F.VEL[None, :], atol=0.05)
+    if kw.get("gps_raw"):
+        assert fl.vel_source == "differentiated"   # GPS_RAW_INT positions only
+        np.testing.assert_allclose(fl.vel_enu_mps, np.broadcast_to(F.VEL, fl.vel_enu_mps.shape), atol=0.15)
+    else:
+        assert fl.vel_source == "log"
+        np.testing.assert_allclose(fl.vel_enu_mps, np.broadcast_to(F.VEL, fl.vel_enu_mps.shape), atol=2e-3)
+    if kw.get("ekf", "X") is None:
+        assert fl.air_enu_mps is None                # no wind estimate without an EKF
+    else:
+        np.testing.assert_allclose(fl.air_enu_mps, fl.vel_enu_mps - F.WIND[None, :], atol=1e-3)
+    assert trapezoid(fl.power_w, fl.t_s) == pytest.approx(F.energy_j(), rel=1e-4)
 
 
 def test_dataflash_arming_events_when_no_arm_message(tmp_path):
