@@ -1,6 +1,6 @@
 """One known flight, written by the tests in each log format and read back.
 
-The vehicle is armed from t = 2 s to t = 38 s of a 40 s log (10 Hz), flies at a constant ENU
+The vehicle is armed from t = 2 s to t = 38 s of a 40 s log (5 Hz), flies at a constant ENU
 ground velocity from the first fix, in a steady wind, on a battery whose voltage sags and whose
 current oscillates; a 4-item mission is carried where the format can carry one.
 """
@@ -16,7 +16,7 @@ LAT0, LON0, AMSL0 = 40.4406, -79.9959, 280.0
 VEL = np.array([4.0, 3.0, 0.5])            # ENU m/s
 WIND = np.array([2.0, -1.0, 0.0])          # air mass over ground, ENU m/s
 T_ON, T_OFF, T_END = 2.0, 38.0, 40.0
-DT = 0.1
+DT = 0.2
 BOOT_US = 5_000_000                        # the log clock at t = 0
 UNIX0 = 1_760_000_000.0
 

@@ -93,7 +93,7 @@ def make_tlog(path, *, cut_at=None, battery=True, position=True, armed=True, sys
     for k, tk in enumerate(t):
         ts = t0 + tk
         on = armed and F.T_ON <= tk + 1e-9 and tk < F.T_OFF - 1e-9
-        if k % 5 == 0:      # 2 Hz; T_ON and T_OFF fall on these
+        if abs(tk - round(tk)) < 1e-9:      # 1 Hz; T_ON and T_OFF fall on these
             f.add(ts, mav.heartbeat_encode(2, 3, 128 if on else 0, 3, 4))
         if position and gps_raw:
             f.add(ts, mav.gps_raw_int_encode(int(tk * 1e6), 3 if tk >= 1.0 else 1, int(round(lat[k] * 1e7)),
@@ -109,7 +109,7 @@ def make_tlog(path, *, cut_at=None, battery=True, position=True, armed=True, sys
                                           0.1, 0.1, 50.0, 1.0, 1.0))
         else:
             f.add(ts, mav.wind_encode(float(d), float(np.hypot(F.WIND[0], F.WIND[1])), 0.0))
-        if k == 100:   # ArduPilot tells its guided target as a lone MISSION_ITEM: not a mission
+        if abs(tk - 20.0) < 1e-9:   # ArduPilot tells its guided target as a lone MISSION_ITEM: not a mission
             f.add(ts, mav.mission_item_encode(255, 190, 1, 3, 17, 2, 1, 0, 0, 0, 0, 1.0, 2.0, 3.0, 0))
         if battery:
             mv, ca = int(round(F.volts(tk) * 1000)), int(round(F.amps(tk) * 100))
@@ -260,7 +260,8 @@ def test_ulog_local_position_placed_on_the_globe_through_its_reference(tmp_path)
 def test_ulog_gps_fixes_when_no_global_position_estimate(tmp_path):
     fl = read_log(make_ulog(_path(tmp_path, "ulg"), gps_only=True))
     # the frame is at the first 3D fix (t = 1 s), so the vehicle is at VEL * (t_log - 1) there
-    lat1, lon1, amsl1 = F.truth()[1][10], F.truth()[2][10], F.truth()[3][10]
+    k1 = int(np.argmin(np.abs(F.times() - 1.0)))
+    lat1, lon1, amsl1 = F.truth()[1][k1], F.truth()[2][k1], F.truth()[3][k1]
     assert fl.origin == pytest.approx((lat1, lon1, amsl1), abs=1e-6)
     t_log = fl.t_s + F.T_ON
     np.testing.assert_allclose(fl.pos_enu_m, (t_log - 1.0)[:, None] * F.VEL[None, :], atol=0.05)
@@ -313,7 +314,7 @@ def test_file_cut_mid_record_reads_to_the_last_complete_record(tmp_path, ext):
     assert any("cut mid-record" in w for w in cut.warnings), cut.warnings
     assert not any("cut mid-record" in w for w in whole.warnings)
     n = len(cut)
-    assert 100 < n < len(whole) - 50
+    assert 0.4 * len(whole) < n < 0.9 * len(whole)
     # everything before the cut is there, as in the whole file
     np.testing.assert_array_equal(cut.t_s, whole.t_s[:n])
     np.testing.assert_array_equal(cut.current_a, whole.current_a[:n])
