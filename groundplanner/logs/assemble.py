@@ -28,6 +28,9 @@ from ..frame import LocalFrame
 from .model import FlightLog
 
 
+MAX_FIX_GAP_S = 2.0     # a longer gap between fixes in flight is reported
+
+
 @dataclass
 class Streams:
     """What a reader found, as logged. Times are seconds on the log's own clock (any zero).
@@ -115,11 +118,27 @@ def assemble(source: str, s: Streams, *, what: dict[str, str]) -> FlightLog:
                              f"({what['armed']})", where=source)
         t_on, t_off = s.armed[0][0], s.armed[-1][1]
 
-    keep = (bt >= max(t_on, pt[0])) & (bt <= min(t_off, pt[-1]))
+    on = (bt >= t_on) & (bt <= t_off)
+    keep = on & (bt >= pt[0]) & (bt <= pt[-1])
     if not keep.any():
         raise InputError(f"no battery sample ({what['battery']}) falls in the motors-on span "
                          f"covered by position fixes ({what['position']})", where=source)
+    left_out = bt[on & ~keep]
+    if left_out.size:
+        # the energy of those seconds is not in the FlightLog: say so
+        before, after = left_out[left_out < pt[0]], left_out[left_out > pt[-1]]
+        parts = []
+        if before.size:
+            parts.append(f"{pt[0] - before[0]:.1f} s before the first position fix")
+        if after.size:
+            parts.append(f"{after[-1] - pt[-1]:.1f} s after the last one")
+        warnings.append(f"the motors-on span has battery samples {' and '.join(parts)}; "
+                        "they are left out")
     bt, volt, curr = bt[keep], volt[keep], curr[keep]
+    gaps = np.diff(pt[(pt >= bt[0]) & (pt <= bt[-1])])
+    if gaps.size and gaps.max() > MAX_FIX_GAP_S:
+        warnings.append(f"position fixes stop for up to {gaps.max():.1f} s in flight; positions "
+                        "there are interpolated in a straight line")
 
     frame = LocalFrame(float(lat[0]), float(lon[0]), ground_elevation_m=float(alt[0]))
     x, y = frame.to_local(lat, lon)

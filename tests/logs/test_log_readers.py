@@ -17,10 +17,12 @@ from groundplanner.logs import read_log
 
 
 # -- writers of the known flight -------------------------------------------------------------
-def make_bin(path, *, cut_at=None, battery=True, position=True, armed=True, arm_msgs="ARM", ekf="XKF"):
+def make_bin(path, *, cut_at=None, battery=True, position=True, armed=True, arm_msgs="ARM", ekf="XKF",
+             no_fix=((0.0, 1.0),)):
     """arm_msgs: "ARM" records, "EV" events, or None (the log does not say); armed=False: an
     ARM record says disarmed at the start and the vehicle never arms. ekf: "XKF" (EKF3), "NKF"
-    (EKF2) or None (no EKF: position and velocity from the GPS records)."""
+    (EKF2) or None (no EKF: position and velocity from the GPS records); no_fix: [a, b) spans
+    where the GPS has no 3D fix."""
     t, lat, lon, amsl, _pos = F.truth()
     w = DataFlashWriter()
     w.fmt("MSG", "QZ", "TimeUS,Message")
@@ -52,7 +54,8 @@ def make_bin(path, *, cut_at=None, battery=True, position=True, armed=True, arm_
             w.rec("POS", TimeUS=us(tk), Lat=lat[k], Lng=lon[k], Alt=amsl[k])
         if position and ekf is None:
             crs = np.degrees(np.arctan2(F.VEL[0], F.VEL[1])) % 360
-            w.rec("GPS", TimeUS=us(tk), I=0, Status=3 if tk >= 1.0 else 1, Lat=lat[k], Lng=lon[k],
+            fix = not any(a - 1e-9 <= tk < b - 1e-9 for a, b in no_fix)
+            w.rec("GPS", TimeUS=us(tk), I=0, Status=3 if fix else 1, Lat=lat[k], Lng=lon[k],
                   Alt=amsl[k], Spd=float(np.hypot(F.VEL[0], F.VEL[1])), GCrs=float(crs), VZ=-F.VEL[2])
             w.rec("GPS", TimeUS=us(tk), I=1, Status=3, Lat=0.0, Lng=0.0, Alt=0.0)   # a second GPS, ignored
         if ekf:
@@ -292,6 +295,18 @@ def test_other_message_sets_give_the_same_flight(tmp_path, ext, kw):
     else:
         np.testing.assert_allclose(fl.air_enu_mps, fl.vel_enu_mps - F.WIND[None, :], atol=1e-3)
     assert trapezoid(fl.power_w, fl.t_s) == pytest.approx(F.energy_j(), rel=1e-4)
+
+
+def test_motors_on_without_fix_and_gaps_in_fixes_are_reported(tmp_path):
+    """The seconds of flight the FlightLog leaves out, or bridges, are said."""
+    fl = read_log(make_bin(_path(tmp_path, "bin"), ekf=None, no_fix=[(0.0, 5.0), (20.0, 26.0)]))
+    assert fl.t_s[0] == 0.0 and fl.t_s[-1] == pytest.approx(F.T_OFF - 5.0, abs=1e-6)
+    assert any("3.0 s before the first position fix; they are left out" in w for w in fl.warnings), fl.warnings
+    assert any("stop for up to 6.2 s in flight" in w for w in fl.warnings), fl.warnings
+    # a straight line across the gap: right here, the vehicle flies one
+    np.testing.assert_allclose(fl.pos_enu_m, fl.t_s[:, None] * F.VEL[None, :], atol=0.05)   # origin: the 5 s fix
+    whole = read_log(make_bin(tmp_path / "whole.bin", ekf=None))
+    assert not any("position fix" in w for w in whole.warnings)
 
 
 def test_dataflash_arming_events_when_no_arm_message(tmp_path):
