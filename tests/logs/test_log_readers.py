@@ -381,3 +381,18 @@ def test_dataflash_ending_inside_a_record_header_warns(tmp_path, tail):
     fl = read_log(p)
     assert any(f"cut mid-record: the {len(tail)} bytes" in w for w in fl.warnings), fl.warnings
     np.testing.assert_array_equal(fl.current_a, whole.current_a)
+
+
+@pytest.mark.parametrize("name", ["flight.csv", "flight.csv.gz", "FLIGHT.CSV.GZ"])
+def test_csv_logs_go_to_the_dataset_reader_with_its_options(tmp_path, monkeypatch, name):
+    """The dispatch only (the CMU reader has its own tests): the path and keywords reach it."""
+    import sys
+    import types
+
+    calls = []
+    mod = types.ModuleType("groundplanner.logs.cmu_csv")
+    mod.read_cmu_csv = lambda path, **kw: calls.append((path, kw)) or "read"
+    monkeypatch.setitem(sys.modules, "groundplanner.logs.cmu_csv", mod)
+    p = tmp_path / name
+    assert read_log(p, parameters={"payload": 0.5}) == "read"
+    assert calls == [(p, {"parameters": {"payload": 0.5}})]
