@@ -8,7 +8,10 @@ Coordinates are WGS84 lon/lat, or local metres (x east, y north) when the order 
 ``buildings_crs = "local"``. The id is the feature's ``id``, else properties ``id``/``@id``/``name``,
 else ``#<index>``. Missing heights get ``default_height_m`` with one warning counting them.
 Invalid polygons (self-intersection, ...) are rejected unless ``repair=True``, which applies
-shapely.make_valid and warns.
+shapely.make_valid and warns. RFC 7946 is followed where a silent fix could mislead: a ring whose
+last position is not its first is an error (not closed for the user), and so is a ``crs`` member
+naming anything but WGS84 lon/lat (RFC 7946 section 4 removed ``crs``; GeoJSON 2008 files carry
+it, and a projected one means the coordinates are not degrees).
 """
 
 from __future__ import annotations
@@ -41,6 +44,55 @@ def read_json(path: Path) -> object:
         return json.loads(text)
     except json.JSONDecodeError as err:
         raise InputError(f"JSON syntax error: {err.msg}", where=f"{path}:{err.lineno}:{err.colno}") from None
+
+
+#: ``crs`` names that mean WGS84 longitude/latitude in GeoJSON (2008 spec and GDAL's output).
+#: EPSG:4326 is lat/lon in its definition, but GeoJSON positions are lon/lat whatever the member
+#: says (GDAL reads it so); a swapped file is caught by the scenario's geography check.
+WGS84_CRS_NAMES = frozenset({
+    "urn:ogc:def:crs:ogc:1.3:crs84", "urn:ogc:def:crs:ogc::crs84", "crs84", "ogc:crs84",
+    "epsg:4326", "urn:ogc:def:crs:epsg::4326", "urn:ogc:def:crs:epsg:6.6:4326",
+    "http://www.opengis.net/def/crs/ogc/1.3/crs84", "http://www.opengis.net/def/crs/epsg/0/4326",
+})
+
+
+def _crs_label(crs) -> str | None:
+    """A readable name of a GeoJSON 2008 ``crs`` member, or None when it means WGS84 lon/lat."""
+    if not isinstance(crs, dict):
+        return "null (an unknown coordinate reference system)" if crs is None else "a malformed crs member"
+    props = crs.get("properties") if isinstance(crs.get("properties"), dict) else {}
+    kind = crs.get("type")
+    if kind == "name" and isinstance(props.get("name"), str):
+        name = props["name"].strip()
+        return None if name.lower() in WGS84_CRS_NAMES else name
+    if kind == "EPSG" and props.get("code") is not None:  # pre-2008 drafts
+        return None if str(props["code"]).strip() == "4326" else f"EPSG:{props['code']}"
+    if kind == "link":
+        return f"a linked CRS ({props.get('href', 'no href')})"
+    return "a crs member of unknown form"
+
+
+def check_crs(data: dict, path: Path, *, local: bool = False) -> None:
+    """Reject a ``crs`` member (top level or on a feature) that is not WGS84 lon/lat.
+
+    With ``local`` (the order's ``buildings_crs = "local"``) any crs member contradicts the
+    order's statement that the coordinates are metres in its own frame.
+    """
+    holders = [("", data)] + [(f"feature {i}: ", f) for i, f in enumerate(data.get("features") or [])
+                              if isinstance(f, dict)]
+    for prefix, obj in holders:
+        if "crs" not in obj:
+            continue
+        label = _crs_label(obj["crs"])
+        where = f"{path}: {prefix}crs"
+        if local:
+            raise InputError(f"the file names a coordinate reference system ({label or 'WGS84'}) but the order "
+                             'says buildings_crs = "local" (metres in its own frame); remove one of the two',
+                             where=where)
+        if label is not None:
+            raise InputError(f"coordinate reference system {label} is not WGS84: RFC 7946 GeoJSON positions are "
+                             "WGS84 longitude, latitude; reproject the file (e.g. ogr2ogr -t_srs EPSG:4326)",
+                             where=where)
 
 
 def _parse_height(props: dict, storey_height_m: float, where: str) -> float | None:
@@ -77,6 +129,7 @@ def load_buildings(path: str | Path, frame: LocalFrame, *, crs: str = "wgs84",
     feats = data.get("features")
     if not isinstance(feats, list):
         raise InputError('"features" must be an array', where=str(path))
+    check_crs(data, path, local=crs == "local")
     out: list[Building] = []
     missing = 0
     seen_ids: set[str] = set()
@@ -127,38 +180,59 @@ def load_buildings(path: str | Path, frame: LocalFrame, *, crs: str = "wgs84",
     return tuple(out)
 
 
+def _out_of_range(lon: float, lat: float) -> str:
+    msg = f"longitude, latitude ({lon:g}, {lat:g}) out of range [-180, 180] x [-90, 90]"
+    if -90 <= lon <= 90 and -180 <= lat <= 180:
+        msg += "; the position looks like latitude, longitude: GeoJSON positions are [longitude, latitude]"
+    return msg
+
+
 def _xy(coords, frame: LocalFrame, crs: str, where: str) -> tuple[float, float]:
-    if (not isinstance(coords, (list, tuple)) or len(coords) < 2
-            or any(isinstance(c, bool) or not isinstance(c, (int, float)) or not math.isfinite(c) for c in coords[:2])):
-        raise InputError(f"bad coordinates {coords!r}", where=where)
-    a, b = float(coords[0]), float(coords[1])
+    a, b = _check_pos(coords, where)
+    a, b = float(a), float(b)
     if crs == "local":
         return a, b
     if not (-180 <= a <= 180 and -90 <= b <= 90):
-        raise InputError(f"lon/lat ({a}, {b}) out of range", where=where)
+        raise InputError(_out_of_range(a, b), where=where)
     x, y = frame.to_local(b, a)
     return float(x), float(y)
 
 
-def _ring(ring, frame, crs, where) -> list[tuple[float, float]]:
+def ring_positions(ring, where: str, label: str = "ring") -> np.ndarray:
+    """The (N, 2) positions of a GeoJSON linear ring, checked as RFC 7946 section 3.1.6 says: at
+    least 4 positions, the last identical to the first (an unclosed ring is an error, not closed
+    silently: a missing vertex may be a lost corner of the footprint)."""
     if not isinstance(ring, list) or len(ring) < 4:
-        raise InputError("a polygon ring needs at least 4 positions (closed)", where=where)
+        n = len(ring) if isinstance(ring, list) else 0
+        raise InputError(f"{label} has {n} positions; a closed ring needs at least 4 "
+                         "(RFC 7946 3.1.6)", where=where)
     arr = np.array([_check_pos(p, where) for p in ring], dtype=float)
+    first, last = ring[0], ring[-1]
+    if len(first) != len(last) or any(float(a) != float(b) for a, b in zip(first, last)):
+        raise InputError(f"{label} is not closed: its last position ({', '.join(f'{float(c):g}' for c in last)}) "
+                         f"differs from its first ({', '.join(f'{float(c):g}' for c in first)}); RFC 7946 3.1.6 "
+                         "requires the first position repeated at the end", where=where)
+    return arr
+
+
+def _ring(ring, frame, crs, where, label="ring") -> list[tuple[float, float]]:
+    arr = ring_positions(ring, where, label)
     if crs == "local":
         return [tuple(p) for p in arr]
     lon, lat = arr[:, 0], arr[:, 1]
     bad = (np.abs(lon) > 180) | (np.abs(lat) > 90)
     if bad.any():
         k = int(np.argmax(bad))
-        raise InputError(f"lon/lat ({lon[k]}, {lat[k]}) out of range", where=where)
+        raise InputError(_out_of_range(float(lon[k]), float(lat[k])), where=where)
     x, y = frame.to_local(lat, lon)
     return list(zip(np.asarray(x).tolist(), np.asarray(y).tolist()))
 
 
 def _check_pos(p, where):
     if (not isinstance(p, (list, tuple)) or len(p) < 2
-            or any(isinstance(c, bool) or not isinstance(c, (int, float)) or not math.isfinite(c) for c in p[:2])):
-        raise InputError(f"bad position {p!r}", where=where)
+            or any(isinstance(c, bool) or not isinstance(c, (int, float)) or not math.isfinite(c) for c in p)):
+        raise InputError("bad position: expected an array of 2 or 3 finite numbers [longitude, latitude(, altitude)]",
+                         where=where)
     return (p[0], p[1])
 
 
@@ -168,10 +242,12 @@ def _polygon(geom: dict, frame, crs, where, repair):
     if not isinstance(polys, list) or not polys:
         raise InputError("empty polygon coordinates", where=where)
     parts = []
-    for poly in polys:
+    multi = geom["type"] == "MultiPolygon"
+    for j, poly in enumerate(polys):
         if not isinstance(poly, list) or not poly:
             raise InputError("empty polygon coordinates", where=where)
-        rings = [_ring(r, frame, crs, where) for r in poly]
+        rings = [_ring(r, frame, crs, where, ("exterior ring" if k == 0 else f"hole {k}")
+                       + (f" of polygon {j}" if multi else "")) for k, r in enumerate(poly)]
         parts.append(Polygon(rings[0], rings[1:]))
     fp = parts[0] if len(parts) == 1 else MultiPolygon(parts)
     if not fp.is_valid:

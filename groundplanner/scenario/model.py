@@ -6,6 +6,8 @@ metres above the ground (the ground is flat at ``frame.ground_elevation_m`` AMSL
 
 from __future__ import annotations
 
+import datetime as dt
+import hashlib
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
@@ -157,11 +159,30 @@ class Order:
     ceiling_m: float = 120.0
     return_to_launch: bool = False
     planner: str = "zones"
+    departure: dt.datetime | None = None  # timezone-aware (UTC when the order gave no offset)
+
+
+@dataclass(frozen=True)
+class InputFile:
+    """One file a scenario was read from: its role ("order", "buildings", "no_fly", "vehicle"),
+    absolute path and the sha256 (hex) of its bytes as read."""
+
+    role: str
+    path: str
+    sha256: str
+
+    def to_dict(self) -> dict:
+        return {"role": self.role, "path": self.path, "sha256": self.sha256}
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """Everything a planner needs: frame, buildings, no-fly zones, flight area and the order."""
+    """Everything a planner needs: frame, buildings, no-fly zones, flight area and the order.
+
+    ``inputs`` lists the files it was read from (order first), so a report can name its scenario
+    by absolute path and content (``content_sha256``) and ``check`` can refuse a changed one.
+    ``flight_area_stated`` is False when the area is the default box around the pads.
+    """
 
     name: str
     frame: LocalFrame
@@ -170,13 +191,32 @@ class Scenario:
     flight_area: Polygon
     no_fly: tuple[NoFlyZone, ...] = ()
     description: str = ""
-    source: str = ""  # path of the order / mission the scenario came from
+    source: str = ""  # absolute path of the order the scenario came from (or a batch row's place)
+    inputs: tuple[InputFile, ...] = ()
+    flight_area_stated: bool = True
 
     @property
     def vehicle(self) -> Vehicle:
         return self.order.vehicle
 
+    @property
+    def content_sha256(self) -> str | None:
+        """sha256 over the roles and contents of ``inputs`` (None when there are none): the same
+        exactly when the order and every file it references hold the same bytes, wherever they are."""
+        return inputs_sha256(self.inputs)
+
     def with_order(self, **changes) -> "Scenario":
         from dataclasses import replace
 
         return replace(self, order=replace(self.order, **changes))
+
+
+def inputs_sha256(inputs) -> str | None:
+    """The content hash of a scenario's input files (see Scenario.content_sha256). Paths are left
+    out on purpose: a scenario moved to another folder unchanged keeps its hash."""
+    if not inputs:
+        return None
+    h = hashlib.sha256()
+    for f in inputs:
+        h.update(f"{f.role}\0{f.sha256}\n".encode())
+    return h.hexdigest()

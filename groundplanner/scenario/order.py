@@ -3,19 +3,21 @@
 from __future__ import annotations
 
 import datetime as dt
+import hashlib
 import logging
-from dataclasses import replace
+import math
 from pathlib import Path
 
+import numpy as np
 from shapely.geometry import Polygon, box
 from shapely.validation import explain_validity
 
 from ..energy.wind import Wind
 from ..errors import InputError
 from ..frame import LocalFrame, check_latlon
-from .buildings import load_buildings, read_json
+from .buildings import check_crs, load_buildings, read_json, ring_positions
 from .fields import Table, load_toml
-from .model import Delivery, NoFlyZone, Order, Pad, Scenario
+from .model import Delivery, InputFile, NoFlyZone, Order, Pad, Scenario
 
 log = logging.getLogger(__name__)
 
@@ -29,8 +31,10 @@ def load_order(path: str | Path, buildings: str | Path | None = None, *,
     """Read an order TOML and its buildings file into a validated Scenario.
 
     ``buildings`` overrides the order's ``buildings`` field (path relative to the CWD).
+    The scenario's ``source`` is the order's absolute path and ``inputs`` the files read, with
+    their sha256; the inputs are checked against each other (scenario.geography) before return.
     """
-    path = Path(path)
+    path = Path(path).absolute()
     data, text = load_toml(path)
     t = Table(data, file=path, text=text)
     base = path.parent
@@ -47,16 +51,17 @@ def load_order(path: str | Path, buildings: str | Path | None = None, *,
     mission_time = t.number("mission_time_s", None, min=0, strict_min=True, max=86400, unit="s")
     deadline = t.raw("deadline")
     departure = t.raw("departure")
+    if departure is not None:
+        departure = _datetime(t, "departure", departure)
     if deadline is not None:
         if mission_time is not None:
             raise t.error("deadline", "give mission_time_s or deadline, not both")
-        if not isinstance(deadline, dt.datetime) or not isinstance(departure, dt.datetime):
-            raise t.error("deadline", "deadline needs a TOML datetime and a departure datetime")
+        if departure is None:
+            raise t.error("deadline", "deadline needs a departure datetime too (the mission time is their difference)")
+        deadline = _datetime(t, "deadline", deadline)
         mission_time = (deadline - departure).total_seconds()
         if mission_time <= 0:
             raise t.error("deadline", "deadline must be after departure")
-    elif departure is not None:
-        raise t.error("departure", "departure is only used with deadline")
     ceiling = t.number("ceiling_m", 120.0, min=0, strict_min=True, max=10000, unit="m")
     rtl = t.boolean("return_to_launch", False)
 
@@ -93,7 +98,8 @@ def load_order(path: str | Path, buildings: str | Path | None = None, *,
         )
         dtab.finish()
 
-    vehicle = _vehicle(t, base)
+    inputs: list[InputFile] = [_input_file("order", path)]
+    vehicle = _vehicle(t, base, inputs)
 
     area = None
     at = t.table("flight_area")
@@ -102,8 +108,10 @@ def load_order(path: str | Path, buildings: str | Path | None = None, *,
     no_fly = tuple(_nfz(nt, frame, i) for i, nt in enumerate(t.tables("no_fly")))
     nfz_file = t.string("no_fly_file", None)
     t.finish()
+    inline_no_fly = len(no_fly)
     if nfz_file is not None:
         no_fly += _nfz_file(base / nfz_file, frame)
+        inputs.append(_input_file("no_fly", base / nfz_file))
 
     if buildings is not None:
         bpath = Path(buildings)
@@ -113,7 +121,9 @@ def load_order(path: str | Path, buildings: str | Path | None = None, *,
         raise t.error("buildings", "missing required field (the buildings GeoJSON, relative to the order)")
     blds = load_buildings(bpath, frame, crs=crs, storey_height_m=storey, default_height_m=default_h,
                           repair=repair)
+    inputs.append(_input_file("buildings", bpath))
 
+    stated = area is not None
     if area is None:
         xs = (pickup.x_m, dropoff.x_m)
         ys = (pickup.y_m, dropoff.y_m)
@@ -124,20 +134,52 @@ def load_order(path: str | Path, buildings: str | Path | None = None, *,
         id=oid, pickup=pickup, dropoff=dropoff, vehicle=vehicle, payload_kg=payload,
         mission_time_s=mission_time, clearance_h_m=ch, clearance_v_m=cv, wind=wind,
         delivery=delivery, ceiling_m=ceiling, return_to_launch=rtl, planner=planner,
+        departure=departure,
     )
     sc = Scenario(name=name or oid, frame=frame, buildings=blds, order=order, flight_area=area,
-                  no_fly=no_fly, description=desc, source=str(path))
+                  no_fly=no_fly, description=desc, source=str(path), inputs=tuple(inputs),
+                  flight_area_stated=stated)
+    from .geography import check_geography
+
+    check_geography(sc, buildings_where=str(bpath), order_where=str(path),
+                    no_fly_where=str(base / nfz_file) if nfz_file is not None else str(path),
+                    inline_no_fly=inline_no_fly, buildings_crs=crs)
     validate_scenario(sc, where=str(path))
     return sc
 
 
+def _datetime(t: Table, key: str, v) -> dt.datetime:
+    """A TOML datetime as an aware datetime; one without an offset is taken as UTC (said in
+    docs/inputs.md) so the same order gives the same times on every machine."""
+    if not isinstance(v, dt.datetime):
+        raise t.error(key, "expected a TOML datetime such as 2026-12-17T09:30:00Z")
+    return v if v.tzinfo is not None else v.replace(tzinfo=dt.timezone.utc)
+
+
+def _input_file(role: str, path: Path) -> InputFile:
+    """The file's absolute path and the sha256 of its bytes (it was just read: a failure here is
+    the file vanishing under us, reported as any unreadable input)."""
+    path = Path(path).absolute()
+    try:
+        digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError as err:
+        raise InputError(f"cannot read: {err.strerror or err.__class__.__name__}", where=str(path)) from None
+    return InputFile(role, str(path), digest)
+
+
 def validate_scenario(sc: Scenario, *, where: str) -> None:
-    """Checks that need the whole scenario: pads clear of buildings, inside the area, under the ceiling."""
+    """Checks that need the whole scenario: pads clear of buildings, inside the area, under the
+    ceiling, and not far from every building unless inside a stated flight area (geography)."""
+    from .geography import check_pads_near_buildings
+
     o = sc.order
     for label, pad in (("pickup", o.pickup), ("dropoff", o.dropoff)):
         p = pad.point()
         if not sc.flight_area.buffer(1e-6).contains(p):
             raise InputError(f"{label} ({pad.x_m:.1f}, {pad.y_m:.1f}) m is outside the flight area", where=where)
+    check_pads_near_buildings(sc, where=where)
+    for label, pad in (("pickup", o.pickup), ("dropoff", o.dropoff)):
+        p = pad.point()
         if pad.height_m > o.ceiling_m:
             raise InputError(f"{label} height {pad.height_m:g} m is above the ceiling {o.ceiling_m:g} m", where=where)
         for b in sc.buildings:
@@ -195,8 +237,8 @@ def _wind(t: Table | None) -> Wind:
     return Wind.steady(speed, frm % 360.0)
 
 
-def _vehicle(t: Table, base: Path):
-    from ..vehicles import load_vehicle  # late: vehicles imports this package
+def _vehicle(t: Table, base: Path, inputs: list[InputFile]):
+    from ..vehicles import load_vehicle, preset_names  # late: vehicles imports this package
 
     raw = t.raw("vehicle", "li2022-evtol")
     overrides = {}
@@ -216,7 +258,11 @@ def _vehicle(t: Table, base: Path):
                 bo[k] = bat.number(k, min=0, unit="Wh" if k == "capacity_wh" else "")
         bat.finish()
         overrides = {**overrides, "battery": {**overrides.get("battery", {}), **bo}}
-    return load_vehicle(name, overrides or None, base_dir=base, where=t._where("vehicle"))
+    vehicle = load_vehicle(name, overrides or None, base_dir=base, where=t._where("vehicle"))
+    if name not in preset_names():  # a file of the user's: part of the scenario's content
+        vpath = Path(name)
+        inputs.append(_input_file("vehicle", vpath if vpath.is_absolute() else base / vpath))
+    return vehicle
 
 
 def _ring_from(t: Table, frame: LocalFrame, key_local: str, key_ll: str) -> Polygon:
@@ -271,27 +317,59 @@ def _nfz(t: Table, frame: LocalFrame, i: int) -> NoFlyZone:
 
 
 def _nfz_file(path: Path, frame: LocalFrame) -> tuple[NoFlyZone, ...]:
-    """GeoJSON polygons (WGS84) with properties floor_m / ceiling_m (metres above ground)."""
-    from shapely.ops import transform
-
+    """GeoJSON Polygon / MultiPolygon features (WGS84 lon/lat, RFC 7946: closed rings, no other
+    crs) with properties floor_m / ceiling_m (metres above ground); a MultiPolygon gives one zone
+    per part, ids ``<id>.<k>``."""
     data = read_json(path)
     if not isinstance(data, dict) or data.get("type") != "FeatureCollection":
-        raise InputError("expected a GeoJSON FeatureCollection", where=str(path))
+        raise InputError('expected a GeoJSON FeatureCollection ("type": "FeatureCollection")', where=str(path))
+    feats = data.get("features")
+    if not isinstance(feats, list):
+        raise InputError('"features" must be an array', where=str(path))
+    check_crs(data, path)
     out = []
-    for i, f in enumerate(data.get("features") or []):
-        where = f"{path}: feature {i}"
-        try:
-            from shapely.geometry import shape
-            g = shape(f["geometry"])
-        except Exception as err:  # shapely raises several kinds for bad geometry
-            raise InputError(f"bad geometry ({err})", where=where) from None
-        if g.geom_type != "Polygon" or not g.is_valid:
-            raise InputError("no-fly zone must be a valid Polygon", where=where)
-        props = f.get("properties") or {}
-        g = transform(lambda lon, lat, z=None: frame.to_local(lat, lon), g)
-        floor = float(props.get("floor_m", 0.0))
-        ceil = float(props.get("ceiling_m", float("inf")))
+    for i, f in enumerate(feats):
+        props = (f.get("properties") if isinstance(f, dict) else None) or {}
+        if not isinstance(props, dict):
+            props = {}
+        zid = str((f.get("id") if isinstance(f, dict) else None) or props.get("id") or f"nfz-file-{i}")
+        where = f"{path}: feature {i} (id {zid})"
+        if not isinstance(f, dict) or f.get("type") != "Feature":
+            raise InputError('not a GeoJSON Feature ("type": "Feature")', where=where)
+        geom = f.get("geometry")
+        gtype = geom.get("type") if isinstance(geom, dict) else None
+        if gtype not in ("Polygon", "MultiPolygon"):
+            raise InputError(f"a no-fly zone must be a Polygon or MultiPolygon, got {gtype or 'no geometry'}",
+                             where=where)
+        coords = geom.get("coordinates")
+        polys = [coords] if gtype == "Polygon" else coords
+        if not isinstance(polys, list) or not polys or not all(isinstance(q, list) and q for q in polys):
+            raise InputError("empty polygon coordinates", where=where)
+        floor = _nfz_number(props, "floor_m", 0.0, where)
+        ceil = _nfz_number(props, "ceiling_m", math.inf, where)
         if ceil <= floor:
-            raise InputError("ceiling_m must be above floor_m", where=where)
-        out.append(NoFlyZone(str(f.get("id") or props.get("id") or f"nfz-file-{i}"), g, floor, ceil))
+            raise InputError(f"ceiling_m {ceil:g} m must be above floor_m {floor:g} m", where=where)
+        for j, poly in enumerate(polys):
+            multi = gtype == "MultiPolygon"
+            rings = []
+            for k, ring in enumerate(poly):
+                label = ("exterior ring" if k == 0 else f"hole {k}") + (f" of polygon {j}" if multi else "")
+                arr = ring_positions(ring, where, label)
+                lon, lat = arr[:, 0], arr[:, 1]
+                if ((np.abs(lon) > 180) | (np.abs(lat) > 90)).any():
+                    raise InputError(f"{label}: a position is outside longitude [-180, 180], latitude [-90, 90]",
+                                     where=where)
+                x, y = frame.to_local(lat, lon)
+                rings.append(list(zip(np.asarray(x).tolist(), np.asarray(y).tolist())))
+            g = Polygon(rings[0], rings[1:])
+            if not g.is_valid or g.area <= 0:
+                raise InputError(f"invalid no-fly polygon ({explain_validity(g)})", where=where)
+            out.append(NoFlyZone(f"{zid}.{j}" if multi else zid, g, floor, ceil))
     return tuple(out)
+
+
+def _nfz_number(props: dict, key: str, default: float, where: str) -> float:
+    v = props.get(key, default)
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v) or v < 0:
+        raise InputError(f"{key} must be a number of metres >= 0", where=where)
+    return float(v)

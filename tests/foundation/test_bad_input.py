@@ -178,7 +178,7 @@ def test_unknown_mission():
 
 
 def test_missing_height_uses_default_with_one_warning(tmp_path, caplog):
-    feats = [building(square(149.17 + 0.002 * i, -35.36), id=f"b{i}") for i in range(3)]
+    feats = [building(square(149.167 + 0.0015 * i, -35.3634), id=f"b{i}") for i in range(3)]  # in the area
     for f in feats:
         del f["properties"]["height"]
     feats[0]["properties"]["building:levels"] = 4
