@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import logging
 import time
+from datetime import datetime, timezone
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -109,12 +110,20 @@ def _jsonable(x: Any) -> Any:
 
 
 def scenario_summary(sc: Scenario) -> dict[str, Any]:
+    """The report's "scenario": what was planned against, named so that `check report.json` finds
+    the same scenario from any folder (``source``: the order's absolute path; ``inputs``: every
+    file read, absolute, with its sha256) and refuses it when changed (``sha256``: of the inputs,
+    Scenario.content_sha256). ``departure_utc``: the order's departure (ISO 8601) or None."""
     h = [b.height_m for b in sc.buildings]
     o = sc.order
     return {
         "name": sc.name,
         "description": sc.description,
         "source": sc.source,
+        "sha256": sc.content_sha256,
+        "inputs": [f.to_dict() for f in sc.inputs],
+        "departure_utc": (o.departure.astimezone(timezone.utc).isoformat().replace("+00:00", "Z")
+                          if o.departure is not None else None),
         "origin": {"lat_deg": sc.frame.lat0_deg, "lon_deg": sc.frame.lon0_deg,
                    "ground_elevation_m": sc.frame.ground_elevation_m},
         "buildings": len(sc.buildings),
@@ -181,6 +190,9 @@ def build_report(res: PlanResult) -> dict[str, Any]:
     sc, route = res.scenario, res.route
     rep: dict[str, Any] = {
         "groundplanner": __version__,
+        # when the plan was made: the start of the exported tracks' times when the order gives no
+        # departure (formats.view_start_time), so every export of this report is the same file
+        "planned_utc": datetime.now(timezone.utc).replace(microsecond=0).isoformat().replace("+00:00", "Z"),
         "planner": res.planner,
         "vehicle": sc.vehicle.to_dict(),
         "scenario": scenario_summary(sc),
@@ -215,8 +227,12 @@ def write_outputs(res: PlanResult, out_dir: str | Path) -> list[Path]:
     paths = []
     write_mission(res.mission, out / "mission.waypoints")
     write_mission(res.mission, out / "mission.plan")
-    write_route_geojson(out / "route.geojson", res.mission, route=res.route, scenario=res.scenario)
-    write_route_kml(out / "route.kml", res.mission, route=res.route, scenario=res.scenario)
+    from .formats.kml import report_start_time
+
+    write_route_geojson(out / "route.geojson", res.mission, route=res.route, scenario=res.scenario,
+                        start_time=report_start_time(res.report))
+    write_route_kml(out / "route.kml", res.mission, route=res.route, scenario=res.scenario,
+                    start_time=report_start_time(res.report))
     paths += [out / "mission.waypoints", out / "mission.plan", out / "route.geojson", out / "route.kml"]
     get_planner(res.planner).plot(res.scenario, res.route, out / "plan.png")
     paths.append(out / "plan.png")

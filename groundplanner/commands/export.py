@@ -12,20 +12,24 @@ from ..formats import FORMATS, format_of, read_mission, write_mission
 from ._common import resolve_scenario
 
 
-def _report_route(path: Path):
-    """The planned route table of a report.json, as a RouteView (None for other inputs)."""
+def _report_view(path: Path):
+    """(RouteView of the planned route or None, view settings) of a report.json: the tracks start
+    at the report's departure or planning time and heights are over its ground, so every export of
+    one report is the same file; ({}, None) for other inputs."""
     if path.suffix.lower() != ".json":
-        return None
-    from ..formats._view import route_view_from_table
+        return None, {}
+    from ..formats._view import report_view_settings, route_view_from_table
 
     try:
         root = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
-        return None
-    rows = root.get("route") if isinstance(root, dict) else None
-    if not isinstance(rows, list) or not rows:
-        return None
-    return route_view_from_table(rows, planner=str(root.get("planner", "")))
+        return None, {}
+    if not isinstance(root, dict):
+        return None, {}
+    rows = root.get("route")
+    route = (route_view_from_table(rows, planner=str(root.get("planner", "")))
+             if isinstance(rows, list) and rows else None)
+    return route, report_view_settings(root)
 
 
 @click.command("export")
@@ -58,15 +62,16 @@ def command(input_path: Path, fmt: str | None, output: Path, mission, order, bui
         raise InputError(f"cannot export to {output.suffix!r}; use --format {'|'.join(FORMATS)}", where=str(output))
     m = read_mission(input_path)
     route = scenario = None
+    view: dict = {}
     if buildings is not None and not (mission or order):
         raise InputError("--buildings needs --mission or --order (for the local frame)", where="options")
     if kind in ("geojson", "kml"):
-        route = _report_route(input_path)
+        route, view = _report_view(input_path)
         scenario = resolve_scenario(mission, order, buildings, default=False)
     elif mission or order or buildings:
         raise InputError("--mission/--order/--buildings only add buildings to geojson/kml output", where="options")
     if kind == "waypoints" and (m.fence or m.rally):
         click.echo(f"note: .waypoints carries no geofence ({len(m.fence)} items) or rally points "
                    f"({len(m.rally)}); use .plan to keep them", err=True)
-    write_mission(m, output, kind, route=route, scenario=scenario)
+    write_mission(m, output, kind, route=route, scenario=scenario, **view)
     click.echo(f"wrote {output} ({kind}: {len(m.items)} items, {len(m.fence)} fence, {len(m.rally)} rally)")

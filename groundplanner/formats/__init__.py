@@ -48,19 +48,20 @@ def format_of(path: str | os.PathLike, fmt: str | None = None) -> str:
 
 
 def write_mission(mission: Mission, path: str | os.PathLike, fmt: str | None = None, *,
-                  route=None, scenario=None) -> Path:
+                  route=None, scenario=None, **view) -> Path:
     """Write ``mission`` to ``path`` in ``fmt`` (default: from the suffix). ``route`` and
     ``scenario`` add the planned route (per-vertex altitude, speed, time) and buildings to the
-    GeoJSON and KML views; the MAVLink formats ignore them."""
+    GeoJSON and KML views; ``view`` (start_time, ground_elevation_m, vertical_speeds_mps) sets
+    their clock and heights (_view.view_settings); the MAVLink formats ignore them all."""
     kind = format_of(path, fmt)
     if kind == "waypoints":
         return write_waypoints(mission, path)
     if kind == "plan":
         return write_plan(mission, path)
     if kind == "geojson":
-        return write_route_geojson(path, mission, route=route, scenario=scenario)
+        return write_route_geojson(path, mission, route=route, scenario=scenario, **view)
     if kind == "kml":
-        return write_route_kml(path, mission, route=route, scenario=scenario)
+        return write_route_kml(path, mission, route=route, scenario=scenario, **view)
     raise InputError("JSON output of a bare mission is not a supported export format; use the "
                      "pipeline's report.json", where=str(path))
 

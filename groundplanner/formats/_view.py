@@ -1,15 +1,23 @@
 """What the viewing formats (GeoJSON, KML) draw: the mission's flight path, fence shapes, route.
 
 The mission path is the sequence of positions the items fly to, with altitude AMSL, the commanded
-ground speed in force on the leg into each vertex and an estimated time: legs flown at the
-commanded speed (the .plan hover/cruise speed until the first DO_CHANGE_SPEED), NAV_DELAY and
-NAV_LOITER_TIME add their time at the vertex. It is an estimate for display, not playback.
+ground speed in force on the leg into each vertex and an estimated time: a leg takes the longer of
+its horizontal length at the commanded speed (the .plan hover/cruise speed until the first
+DO_CHANGE_SPEED) and its height change at the vehicle's climb or descent speed (when the vehicle
+is known; else the 3D length at the commanded speed), so take-off and landing columns are timed at
+the vertical speeds; NAV_DELAY and NAV_LOITER_TIME add their time at the vertex. It is an estimate
+for display, not playback.
+
+Times are seconds from take-off; the views put them on a clock at ``start_time``:
+:func:`report_start_time` (the order's departure, else the planning time recorded in report.json),
+so every export of one report is the same file.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from datetime import datetime, timezone
 
 import numpy as np
 from pyproj import Geod
@@ -39,8 +47,76 @@ def _alt_amsl(mission: Mission, frame: int, z: float) -> float:
     return float(mission.home_alt_m + z)
 
 
-def mission_path(mission: Mission) -> list[PathVertex]:
-    """Positions the mission flies through, starting at home (see module docstring)."""
+#: the clock of views made without a departure or a report (a fixed date: the same file every time)
+DEFAULT_START = datetime(2000, 1, 1, tzinfo=timezone.utc)
+
+
+def parse_utc(text) -> datetime | None:
+    """An ISO 8601 time as written in report.json ("...Z" or with an offset), None if absent/bad."""
+    if not isinstance(text, str) or not text:
+        return None
+    try:
+        t = datetime.fromisoformat(text.replace("Z", "+00:00"))
+    except ValueError:
+        return None
+    return t if t.tzinfo is not None else t.replace(tzinfo=timezone.utc)
+
+
+def report_start_time(report) -> datetime:
+    """When the exported tracks start: the order's departure recorded in report.json
+    (``scenario.departure_utc``), else the planning time (``planned_utc``), else DEFAULT_START."""
+    if isinstance(report, dict):
+        sc = report.get("scenario") if isinstance(report.get("scenario"), dict) else {}
+        for t in (sc.get("departure_utc"), report.get("planned_utc")):
+            parsed = parse_utc(t)
+            if parsed is not None:
+                return parsed
+    return DEFAULT_START
+
+
+def report_view_settings(report) -> dict:
+    """The view settings a report.json carries: ``start_time`` (report_start_time),
+    ``ground_elevation_m`` (scenario.origin) and ``vertical_speeds_mps`` (the vehicle's climb and
+    descent speeds); keys the report lacks are left out."""
+    out: dict = {"start_time": report_start_time(report)}
+    if not isinstance(report, dict):
+        return out
+    origin = (report.get("scenario") or {}).get("origin") if isinstance(report.get("scenario"), dict) else None
+    g = origin.get("ground_elevation_m") if isinstance(origin, dict) else None
+    if isinstance(g, (int, float)) and not isinstance(g, bool) and math.isfinite(g):
+        out["ground_elevation_m"] = float(g)
+    veh = report.get("vehicle") if isinstance(report.get("vehicle"), dict) else {}
+    vs = (veh.get("climb_speed_mps"), veh.get("descent_speed_mps"))
+    if all(isinstance(x, (int, float)) and not isinstance(x, bool) and x > 0 for x in vs):
+        out["vertical_speeds_mps"] = (float(vs[0]), float(vs[1]))
+    return out
+
+
+def view_settings(mission: Mission, scenario=None, *, start_time: datetime | None = None,
+                  ground_elevation_m: float | None = None,
+                  vertical_speeds_mps: tuple[float, float] | None = None):
+    """(start_time, ground_elevation_m, vertical_speeds_mps) of a view: the values given, else the
+    scenario's (order departure, frame ground, vehicle climb/descent speeds), else DEFAULT_START,
+    the home altitude (heights are then above home) and None."""
+    if scenario is not None:
+        if start_time is None and scenario.order.departure is not None:
+            start_time = scenario.order.departure
+        if ground_elevation_m is None:
+            ground_elevation_m = scenario.frame.ground_elevation_m
+        if vertical_speeds_mps is None:
+            vertical_speeds_mps = (scenario.vehicle.climb_speed_mps, scenario.vehicle.descent_speed_mps)
+    if start_time is None:
+        start_time = DEFAULT_START
+    if ground_elevation_m is None:
+        ground_elevation_m = mission.home_alt_m
+    return start_time.astimezone(timezone.utc), float(ground_elevation_m), vertical_speeds_mps
+
+
+def mission_path(mission: Mission, vertical_speeds_mps: tuple[float, float] | None = None) -> list[PathVertex]:
+    """Positions the mission flies through, starting at home (see module docstring).
+
+    ``vertical_speeds_mps`` = (climb, descent) of the vehicle, both > 0, or None when unknown.
+    """
     lat, lon, alt = mission.home_lat_deg, mission.home_lon_deg, mission.home_alt_m
     speed = float(mission.hover_speed_mps if mission.mav_type != 1 else mission.cruise_speed_mps) or 1.0
     t = 0.0
@@ -49,8 +125,12 @@ def mission_path(mission: Mission) -> list[PathVertex]:
     def go(nlat, nlon, nalt, seq, cmd):
         nonlocal lat, lon, alt, t
         _, _, d_h = _GEOD.inv(lon, lat, nlon, nlat)
-        d = math.hypot(d_h, nalt - alt)
-        t += d / max(speed, 0.1)
+        dz = nalt - alt
+        if vertical_speeds_mps is not None:
+            vz = vertical_speeds_mps[0] if dz > 0 else vertical_speeds_mps[1]
+            t += max(d_h / max(speed, 0.1), abs(dz) / max(vz, 0.1))
+        else:
+            t += math.hypot(d_h, dz) / max(speed, 0.1)
         lat, lon, alt = nlat, nlon, nalt
         out.append(PathVertex(lat, lon, alt, speed, t, seq, cmd))
 

@@ -1,5 +1,12 @@
 """GeoJSON (RFC 7946) for viewing a mission: a FeatureCollection in WGS84, [lon, lat, alt AMSL].
 
+Altitudes: the third coordinate is metres above mean sea level (the scenario's ground, flat at
+``ground_elevation_m`` AMSL, plus the height above it) - not the WGS84 ellipsoidal height RFC 7946
+section 4 assumes (no geoid model is applied); the collection's ``properties`` say so
+(``altitude_datum``, ``ground_elevation_m``) and every altitude array is named ``..._m_amsl``
+beside a ``height_m`` above the ground. Times (``time_s``) are seconds from ``start_time_utc``
+(the order's departure, else the report's planning time: _view.report_start_time).
+
 Features (``properties.kind`` tells them apart):
   "mission_path"  LineString through the positions the items fly to; per-vertex arrays
                   ``altitude_m_amsl``, ``speed_mps`` (commanded ground speed on the leg into the
@@ -24,17 +31,26 @@ from .. import atomic
 from ..mission.commands import command_name
 from ..mission.items import Mission
 from ._numbers import json_number
-from ._view import building_rings, fence_shapes, mission_path, route_view
+from ._view import building_rings, fence_shapes, mission_path, route_view, view_settings
+
+ALTITUDE_DATUM = ("metres above mean sea level: the scenario's ground (flat, ground_elevation_m AMSL) plus the "
+                  "height above it; not WGS84 ellipsoidal height")
 
 
 def _r(v: float, nd: int) -> float:
     return round(float(v), nd)
 
 
-def route_geojson(mission: Mission, route=None, scenario=None) -> dict:
-    """The FeatureCollection described in the module docstring."""
+def route_geojson(mission: Mission, route=None, scenario=None, *, start_time=None,
+                  ground_elevation_m: float | None = None,
+                  vertical_speeds_mps: tuple[float, float] | None = None) -> dict:
+    """The FeatureCollection described in the module docstring; arguments not given come from
+    ``scenario`` (_view.view_settings)."""
+    start_time, ground, vspeeds = view_settings(mission, scenario, start_time=start_time,
+                                                ground_elevation_m=ground_elevation_m,
+                                                vertical_speeds_mps=vertical_speeds_mps)
     feats: list[dict] = []
-    path = mission_path(mission)
+    path = mission_path(mission, vspeeds)
     feats.append({
         "type": "Feature",
         "geometry": {"type": "LineString",
@@ -42,6 +58,7 @@ def route_geojson(mission: Mission, route=None, scenario=None) -> dict:
         "properties": {
             "kind": "mission_path",
             "altitude_m_amsl": [_r(v.alt_amsl_m, 3) for v in path],
+            "height_m": [_r(v.alt_amsl_m - ground, 3) for v in path],
             "speed_mps": [_r(v.speed_mps, 3) for v in path],
             "time_s": [_r(v.time_s, 3) for v in path],
             "item_seq": [v.item_seq for v in path],
@@ -95,13 +112,19 @@ def route_geojson(mission: Mission, route=None, scenario=None) -> dict:
                           "geometry": {"type": "Polygon",
                                        "coordinates": [[[_r(a, 8), _r(c, 8)] for a, c in ring] for ring in rings]},
                           "properties": {"kind": "building", "id": b.id, "height_m": b.height_m,
+                                         "base_m_amsl": _r(ground, 3), "top_m_amsl": _r(ground + b.height_m, 3),
                                          "circle": b.circle is not None}})
     return {"type": "FeatureCollection", "features": feats,
-            "properties": {"generator": "groundplanner", "altitude": "metres AMSL"}}
+            "properties": {"generator": "groundplanner", "altitude": "metres AMSL",
+                           "altitude_datum": ALTITUDE_DATUM, "ground_elevation_m": ground,
+                           "start_time_utc": start_time.isoformat().replace("+00:00", "Z")}}
 
 
-def write_route_geojson(path: str | os.PathLike, mission: Mission, route=None, scenario=None) -> Path:
+def write_route_geojson(path: str | os.PathLike, mission: Mission, route=None, scenario=None, *,
+                        start_time=None, ground_elevation_m: float | None = None,
+                        vertical_speeds_mps: tuple[float, float] | None = None) -> Path:
     """Write the GeoJSON view of ``mission`` (and optionally the planner ``route`` with its
     ``scenario``'s frame and buildings) to ``path`` atomically."""
-    return atomic.write_text(path, json.dumps(route_geojson(mission, route, scenario), indent=1,
-                                              allow_nan=False) + "\n")
+    doc = route_geojson(mission, route, scenario, start_time=start_time, ground_elevation_m=ground_elevation_m,
+                        vertical_speeds_mps=vertical_speeds_mps)
+    return atomic.write_text(path, json.dumps(doc, indent=1, allow_nan=False) + "\n")

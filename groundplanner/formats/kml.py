@@ -1,10 +1,18 @@
 """KML 2.2 for Google Earth: the mission path, the planner route, fence, rally and buildings.
 
 Per-vertex data rides on ``gx:Track`` elements (Google's extension, which Google Earth animates):
-``<when>`` = start_time + time_s, ``<gx:coord>`` = "lon lat alt" (altitudeMode absolute, AMSL) and
-``ExtendedData/SchemaData`` arrays ``speed_mps``, ``time_s`` and ``altitude_m_amsl`` (one
-``gx:value`` per vertex). A plain LineString copy of each track is drawn for viewers without gx.
-Buildings are extruded polygons at their height above ground (relativeToGround).
+``<when>`` = start_time + time_s, ``<gx:coord>`` = "lon lat height" and ``ExtendedData/SchemaData``
+arrays ``speed_mps``, ``time_s``, ``height_m`` and ``altitude_m_amsl`` (one ``gx:value`` per
+vertex). A plain LineString copy of each track is drawn for viewers without gx.
+
+Altitudes: every placemark - tracks, items, home, rally points and the extruded buildings - is
+``relativeToGround``, in metres above the scenario's ground (flat at ``ground_elevation_m`` AMSL).
+One mode for all, so the track stands over the roofs exactly as planned whatever Google Earth's
+terrain is under the scenario (the bundled missions put the papers' 10 m and 2260 m AMSL grounds
+at Canberra, 584 m: an absolute track sat underground there, beside buildings standing on the
+terrain). The AMSL altitude of every vertex is kept in ``altitude_m_amsl``. The fence is drawn
+clamped to the ground. start_time: the order's departure, else the report's planning time
+(_view.report_start_time), else 2000-01-01T00:00Z.
 """
 
 from __future__ import annotations
@@ -17,14 +25,17 @@ from xml.etree import ElementTree as ET
 from .. import atomic
 from ..mission.commands import command_name
 from ..mission.items import Mission
-from ._view import building_rings, fence_shapes, mission_path, route_view
+from ._view import (DEFAULT_START, building_rings, fence_shapes, mission_path, report_start_time, route_view,
+                    view_settings)
+
+__all__ = ["DEFAULT_START", "report_start_time", "route_kml", "write_route_kml", "ALTITUDE_MODE"]
 
 KML_NS = "http://www.opengis.net/kml/2.2"
 GX_NS = "http://www.google.com/kml/ext/2.2"
 ET.register_namespace("", KML_NS)
 ET.register_namespace("gx", GX_NS)
 
-DEFAULT_START = datetime(2000, 1, 1, tzinfo=timezone.utc)
+ALTITUDE_MODE = "relativeToGround"  # of every placemark but the fence (module docstring)
 
 
 def _k(tag: str) -> str:
@@ -42,6 +53,10 @@ def _sub(parent, tag, text=None, **attrib):
     return el
 
 
+def _when(start: datetime, t_s: float) -> str:
+    return (start + timedelta(seconds=float(t_s))).astimezone(timezone.utc).strftime("%Y-%m-%dT%H:%M:%S.%fZ")
+
+
 def _coords(points) -> str:
     return " ".join(f"{lon:.8f},{lat:.8f},{alt:.3f}" for lon, lat, alt in points)
 
@@ -51,9 +66,9 @@ def _track(folder, name, lon, lat, alt, time_s, arrays: dict, start: datetime, s
     _sub(pm, _k("name"), name)
     _sub(pm, _k("styleUrl"), f"#{style}")
     tr = _sub(pm, _g("Track"))
-    _sub(tr, _k("altitudeMode"), "absolute")
+    _sub(tr, _k("altitudeMode"), ALTITUDE_MODE)
     for t in time_s:
-        _sub(tr, _k("when"), (start + timedelta(seconds=float(t))).strftime("%Y-%m-%dT%H:%M:%S.%fZ"))
+        _sub(tr, _k("when"), _when(start, t))
     for a, b, c in zip(lon, lat, alt):
         _sub(tr, _g("coord"), f"{a:.8f} {b:.8f} {c:.3f}")
     ext = _sub(tr, _k("ExtendedData"))
@@ -66,15 +81,24 @@ def _track(folder, name, lon, lat, alt, time_s, arrays: dict, start: datetime, s
     _sub(line_pm, _k("name"), f"{name} (line)")
     _sub(line_pm, _k("styleUrl"), f"#{style}")
     ls = _sub(line_pm, _k("LineString"))
-    _sub(ls, _k("altitudeMode"), "absolute")
+    _sub(ls, _k("altitudeMode"), ALTITUDE_MODE)
     _sub(ls, _k("coordinates"), _coords(zip(lon, lat, alt)))
 
 
-def route_kml(mission: Mission, route=None, scenario=None, *, start_time: datetime = DEFAULT_START,
+def route_kml(mission: Mission, route=None, scenario=None, *, start_time: datetime | None = None,
+              ground_elevation_m: float | None = None, vertical_speeds_mps: tuple[float, float] | None = None,
               name: str = "groundplanner mission") -> ET.ElementTree:
+    """The KML document (module docstring); arguments not given come from ``scenario``
+    (view_settings)."""
+    start_time, ground, vspeeds = view_settings(mission, scenario, start_time=start_time,
+                                                ground_elevation_m=ground_elevation_m,
+                                                vertical_speeds_mps=vertical_speeds_mps)
     root = ET.Element(_k("kml"))
     doc = _sub(root, _k("Document"))
     _sub(doc, _k("name"), name)
+    _sub(doc, _k("description"),
+         f"Heights in metres above the ground (altitudeMode {ALTITUDE_MODE}); the scenario's ground is flat at "
+         f"{ground:g} m AMSL (altitude_m_amsl in the track data). Times from {_when(start_time, 0.0)}.")
     for sid, colour in (("mission", "ff00ffff"), ("route", "ff0000ff"), ("fence_in", "ff00ff00"),
                         ("fence_out", "ff0000ff"), ("building", "7f7f7f7f")):
         st = _sub(doc, _k("Style"), id=sid)
@@ -85,15 +109,16 @@ def route_kml(mission: Mission, route=None, scenario=None, *, start_time: dateti
         _sub(ps, _k("color"), "7f7f7f7f" if sid == "building" else "00ffffff")
     # KML 2.2 Document order: styles, then schemas, then features
     schema = _sub(doc, _k("Schema"), id="vertex", name="vertex")
-    for key in ("speed_mps", "time_s", "altitude_m_amsl"):
+    for key in ("speed_mps", "time_s", "height_m", "altitude_m_amsl"):
         _sub(schema, _g("SimpleArrayField"), name=key, type="float")
 
-    path = mission_path(mission)
+    path = mission_path(mission, vspeeds)
     f = _sub(doc, _k("Folder"))
     _sub(f, _k("name"), "Mission")
     _track(f, "mission path", [v.lon_deg for v in path], [v.lat_deg for v in path],
-           [v.alt_amsl_m for v in path], [v.time_s for v in path],
+           [v.alt_amsl_m - ground for v in path], [v.time_s for v in path],
            {"speed_mps": [v.speed_mps for v in path], "time_s": [v.time_s for v in path],
+            "height_m": [v.alt_amsl_m - ground for v in path],
             "altitude_m_amsl": [v.alt_amsl_m for v in path]}, start_time, "mission")
     for it in mission.items:
         if it.x == 0 and it.y == 0:
@@ -104,21 +129,21 @@ def route_kml(mission: Mission, route=None, scenario=None, *, start_time: dateti
              f"command {it.command} frame {it.frame} params {it.param1:g} {it.param2:g} {it.param3:g} "
              f"{it.param4:g} z {it.z:g} m above home")
         pt = _sub(pm, _k("Point"))
-        _sub(pt, _k("altitudeMode"), "absolute")
-        _sub(pt, _k("coordinates"), _coords([(it.lon_deg, it.lat_deg, mission.home_alt_m + it.z)]))
+        _sub(pt, _k("altitudeMode"), ALTITUDE_MODE)
+        _sub(pt, _k("coordinates"), _coords([(it.lon_deg, it.lat_deg, mission.home_alt_m + it.z - ground)]))
     hp = _sub(f, _k("Placemark"))
     _sub(hp, _k("name"), "home")
     pt = _sub(hp, _k("Point"))
-    _sub(pt, _k("altitudeMode"), "absolute")
-    _sub(pt, _k("coordinates"), _coords([(mission.home_lon_deg, mission.home_lat_deg, mission.home_alt_m)]))
+    _sub(pt, _k("altitudeMode"), ALTITUDE_MODE)
+    _sub(pt, _k("coordinates"), _coords([(mission.home_lon_deg, mission.home_lat_deg, mission.home_alt_m - ground)]))
 
     if route is not None:
         rv = route_view(route, scenario)
         rf = _sub(doc, _k("Folder"))
         _sub(rf, _k("name"), f"Route ({rv.planner})")
-        _track(rf, "planned route", rv.lon_deg, rv.lat_deg, rv.alt_amsl_m, rv.time_s,
-               {"speed_mps": rv.speed_mps, "time_s": rv.time_s, "altitude_m_amsl": rv.alt_amsl_m},
-               start_time, "route")
+        _track(rf, "planned route", rv.lon_deg, rv.lat_deg, rv.alt_amsl_m - ground, rv.time_s,
+               {"speed_mps": rv.speed_mps, "time_s": rv.time_s, "height_m": rv.alt_amsl_m - ground,
+                "altitude_m_amsl": rv.alt_amsl_m}, start_time, "route")
 
     ff = _sub(doc, _k("Folder"))
     _sub(ff, _k("name"), "Geofence and rally")
@@ -135,8 +160,8 @@ def route_kml(mission: Mission, route=None, scenario=None, *, start_time: dateti
         pm = _sub(ff, _k("Placemark"))
         _sub(pm, _k("name"), f"rally {r.seq}")
         pt = _sub(pm, _k("Point"))
-        _sub(pt, _k("altitudeMode"), "absolute")
-        _sub(pt, _k("coordinates"), _coords([(r.lon_deg, r.lat_deg, mission.home_alt_m + r.z)]))
+        _sub(pt, _k("altitudeMode"), ALTITUDE_MODE)
+        _sub(pt, _k("coordinates"), _coords([(r.lon_deg, r.lat_deg, mission.home_alt_m + r.z - ground)]))
 
     if scenario is not None:
         bf = _sub(doc, _k("Folder"))
@@ -147,7 +172,7 @@ def route_kml(mission: Mission, route=None, scenario=None, *, start_time: dateti
             _sub(pm, _k("styleUrl"), "#building")
             poly = _sub(pm, _k("Polygon"))
             _sub(poly, _k("extrude"), 1)
-            _sub(poly, _k("altitudeMode"), "relativeToGround")
+            _sub(poly, _k("altitudeMode"), ALTITUDE_MODE)
             for i, ring in enumerate(rings):
                 boundary = _sub(poly, _k("outerBoundaryIs" if i == 0 else "innerBoundaryIs"))
                 lr = _sub(boundary, _k("LinearRing"))
@@ -158,9 +183,11 @@ def route_kml(mission: Mission, route=None, scenario=None, *, start_time: dateti
 
 
 def write_route_kml(path: str | os.PathLike, mission: Mission, route=None, scenario=None, *,
-                    start_time: datetime = DEFAULT_START) -> Path:
+                    start_time: datetime | None = None, ground_elevation_m: float | None = None,
+                    vertical_speeds_mps: tuple[float, float] | None = None) -> Path:
     """Write the KML view of ``mission`` (optionally the planner ``route`` with its ``scenario``)
     to ``path`` atomically; track times are ``start_time`` + seconds from take-off."""
-    tree = route_kml(mission, route, scenario, start_time=start_time)
+    tree = route_kml(mission, route, scenario, start_time=start_time, ground_elevation_m=ground_elevation_m,
+                     vertical_speeds_mps=vertical_speeds_mps)
     data = ET.tostring(tree.getroot(), encoding="utf-8", xml_declaration=True)
     return atomic.write_bytes(path, data + b"\n")

@@ -87,7 +87,8 @@ def test_kml_tracks_carry_altitude_speed_time(built, tmp_path):
     n = len(r.points_m)
     assert len(when) == n and coords.shape == (n, 3)
     assert when[0] == "2000-01-01T00:00:00.000000Z"
-    assert np.allclose(coords[:, 2], r.points_m[:, 2] + GROUND_M, atol=1e-3)
+    assert np.allclose(coords[:, 2], r.points_m[:, 2], atol=1e-3)  # relativeToGround
+    assert np.allclose(arrays["height_m"], r.points_m[:, 2], atol=1e-3)
     assert np.allclose(arrays["speed_mps"], r.speed_mps, atol=1e-3)
     assert np.allclose(arrays["time_s"], r.time_s, atol=1e-3)
     assert np.allclose(arrays["altitude_m_amsl"], r.points_m[:, 2] + GROUND_M, atol=1e-3)
