@@ -9,12 +9,15 @@ import click
 
 from ..errors import InfeasibleError, InputError
 from ..formats import read_mission
-from ..scenario import load_order, mission_names
+from ..scenario import load_mission, load_order, mission_names
 from ._common import resolve_scenario
 
+# A report.json names its scenario by absolute path and content hash (pipeline.scenario_summary):
+# `check report.json` finds that scenario from any folder and refuses it when its files changed.
 
-def _report_scenario(path: Path, buildings: Path | None):
-    """The scenario a pipeline report.json names (bundled mission, else its order file), or None."""
+
+def _report_scenario_info(path: Path) -> dict | None:
+    """The "scenario" section of a pipeline report.json, or None for other mission files."""
     if path.suffix.lower() != ".json":
         return None
     try:
@@ -22,30 +25,75 @@ def _report_scenario(path: Path, buildings: Path | None):
     except (OSError, UnicodeDecodeError, json.JSONDecodeError):
         return None  # read_mission reports the file's own problem
     sc = root.get("scenario") if isinstance(root, dict) else None
-    if not isinstance(sc, dict):
-        return None
-    name, source = sc.get("name"), sc.get("source")
-    if isinstance(name, str) and name in mission_names():
-        return resolve_scenario(name, None, buildings)
-    if isinstance(source, str) and source:
-        src = Path(source)
-        if not src.is_absolute():
-            src = (path.parent / src) if (path.parent / src).is_file() else src
-        if src.is_file():
-            return load_order(src, buildings=buildings)
-    return None
+    return sc if isinstance(sc, dict) else None
 
 
-def load_inputs(mission_path: Path, order: Path | None, mission_name: str | None, buildings: Path | None):
-    """(Mission, Scenario) for the check and simulate commands: the mission file, and the scenario
-    from --order / --mission, or from the report.json itself."""
+def _changed_files(info: dict, scenario) -> str:
+    """Which of the report's input files now differ (by role and path), as one phrase."""
+    then = {(f.get("role"), f.get("path")): f.get("sha256") for f in info.get("inputs") or []
+            if isinstance(f, dict)}
+    now = {(f.role, f.path): f.sha256 for f in scenario.inputs}
+    changed = [f"{role} {p}" for (role, p), h in now.items() if then.get((role, p)) not in (None, h)]
+    changed += [f"{role} {p} (not in the report)" for (role, p) in now if (role, p) not in then]
+    changed += [f"{role} {p} (no longer read)" for (role, p) in then if (role, p) not in now]
+    return ", ".join(changed) or "the files' roles"
+
+
+def _scenario_from_report(info: dict, path: Path, buildings: Path | None):
+    """The scenario a report.json was planned against, found by the absolute path it records and
+    accepted only if its files still hash to the report's sha256 (else InputError: the verdict
+    would judge the mission against another scenario than the one it was planned in)."""
+    sha, source, name = info.get("sha256"), info.get("source"), info.get("name")
+    how = "give --order ORDER or --mission NAME to check against a scenario explicitly"
+    if not isinstance(sha, str) or not isinstance(source, str) or not Path(source).is_absolute():
+        raise InputError("the report names no scenario by absolute path and content hash (planned by an older "
+                         f"groundplanner or from a batch table); {how}", where=str(path))
+    src = Path(source)
+    recorded_b = next((f.get("path") for f in info.get("inputs") or []
+                       if isinstance(f, dict) and f.get("role") == "buildings" and isinstance(f.get("path"), str)),
+                      None)
+    if not src.is_file():
+        # a bundled mission whose package moved (reinstalled): the same content is the same scenario
+        if isinstance(name, str) and name in mission_names() and buildings is None:
+            sc = load_mission(name)
+            if sc.content_sha256 == sha:
+                return sc
+        raise InputError(f"the order this report was planned against, {src}, is gone (moved or deleted); "
+                         f"re-plan, or {how}", where=str(path))
+    b = buildings if buildings is not None else (Path(recorded_b) if recorded_b else None)
+    sc = load_order(src, buildings=b, name=name if isinstance(name, str) else None)
+    if sc.content_sha256 != sha:
+        raise InputError(f"the scenario changed since planning ({_changed_files(info, sc)} now differ from what "
+                         f"the report was planned with); re-plan, or {how}", where=str(path))
+    return sc
+
+
+def load_inputs_checked(mission_path: Path, order: Path | None, mission_name: str | None, buildings: Path | None):
+    """(Mission, Scenario, matches) for check and simulate: the mission file, and the scenario from
+    --order / --mission, or the one the report.json records (refused when changed, see
+    _scenario_from_report). ``matches``: whether the scenario is the report's (None when the
+    mission file is no report). An explicit scenario that differs is used, with a note on stderr."""
     mission = read_mission(mission_path)
+    info = _report_scenario_info(mission_path)
     scenario = resolve_scenario(mission_name, order, buildings, default=False)
-    if scenario is None:
-        scenario = _report_scenario(mission_path, buildings)
+    if scenario is None and info is not None:
+        scenario = _scenario_from_report(info, mission_path, buildings)
+        return mission, scenario, True
     if scenario is None:
         raise InputError("no scenario to check against: give --order ORDER or --mission NAME "
                          f"(bundled: {', '.join(mission_names())})", where=str(mission_path))
+    matches = None
+    if info is not None:
+        matches = isinstance(info.get("sha256"), str) and info["sha256"] == scenario.content_sha256
+        if not matches:
+            click.echo(f"note: {mission_path} was planned against another scenario than {scenario.source} "
+                       "(its content hash differs); judging the mission against the scenario given", err=True)
+    return mission, scenario, matches
+
+
+def load_inputs(mission_path: Path, order: Path | None, mission_name: str | None, buildings: Path | None):
+    """(Mission, Scenario): load_inputs_checked without the match flag."""
+    mission, scenario, _ = load_inputs_checked(mission_path, order, mission_name, buildings)
     return mission, scenario
 
 
@@ -97,13 +145,15 @@ def command(mission_path, order, mission_name, buildings, battery_wh, reserve, d
 
     if not (dt_s > 0 and dt_s <= 5):
         raise InputError(f"time step must be in (0, 5] s, got {dt_s}", where="--dt")
-    mission, scenario = load_inputs(mission_path, order, mission_name, buildings)
+    mission, scenario, matches = load_inputs_checked(mission_path, order, mission_name, buildings)
     battery = battery_for(scenario, battery_wh, reserve)
     res = check(mission, scenario, battery=battery, dt_s=dt_s)
     if plot_path is not None:
         plot_playback(res.playback, scenario, plot_path, check=res)
     if as_json:
-        click.echo(json.dumps({"mission": str(mission_path), "scenario": scenario.name, **res.to_dict()},
+        click.echo(json.dumps({"mission": str(mission_path), "scenario": scenario.name,
+                               "scenario_source": scenario.source, "scenario_sha256": scenario.content_sha256,
+                               "scenario_matches_report": matches, **res.to_dict()},
                               indent=1, default=float))
     else:
         click.echo(f"{mission_path}: {len(mission.items)} items in scenario {scenario.name} "

@@ -24,7 +24,9 @@ def _pad_clearance(sc, pad):
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def command(mission, order, buildings, as_json) -> None:
     """Load a scenario (order + buildings) and report what was found: building count and heights,
-    footprint area, origin, flight area and the clearance of pickup and drop-off.
+    footprint area, origin, flight area, the clearance of pickup and drop-off, and the files read
+    with their content hash. Inputs that contradict each other (buildings far from the flight
+    area, a pad far from every building, ...) are errors, exit 2 (docs/inputs.md).
 
     \b
     Example:
@@ -46,6 +48,7 @@ def command(mission, order, buildings, as_json) -> None:
     h = np.array([b.height_m for b in sc.buildings])
     click.echo(f"scenario   {sc.name}: {sc.description}")
     click.echo(f"source     {sc.source}")
+    click.echo(f"content    sha256 {sc.content_sha256} of {', '.join(f'{f.role} {f.path}' for f in sc.inputs)}")
     click.echo(f"origin     lat {sc.frame.lat0_deg:.7f}, lon {sc.frame.lon0_deg:.7f}, "
                f"ground {sc.frame.ground_elevation_m:g} m AMSL")
     click.echo(f"buildings  {len(sc.buildings)}; heights {h.min():g}-{h.max():g} m "
