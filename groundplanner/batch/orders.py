@@ -101,6 +101,8 @@ class OrderJob:
     description: str = ""
     source: str = ""
     error: str | None = None
+    flight_area_stated: bool = True   # False: the default box round the pads (scenario.geography)
+    inputs: tuple = ()                # a TOML order's files and their sha256 (Scenario.inputs)
 
     def scenario(self, scenes: Sequence[Scene]) -> Scenario:
         """The full Scenario of this order over its shared scene (no copy of the buildings)."""
@@ -109,7 +111,7 @@ class OrderJob:
         s = scenes[self.scene]
         return Scenario(name=self.name or self.id, frame=s.frame, buildings=s.buildings, order=self.order,
                         flight_area=self.flight_area, no_fly=s.no_fly, description=self.description,
-                        source=self.source)
+                        source=self.source, inputs=self.inputs, flight_area_stated=self.flight_area_stated)
 
 
 @dataclass(frozen=True)
@@ -382,7 +384,8 @@ def _row_job(row: dict[str, Any], where: str, base: Scenario, default_area: bool
     except ValueError as err:  # a cell's message, located here
         return OrderJob(id=oid, where=where, error=f"{where}: {err}")
     return OrderJob(id=oid, where=where, order=order, flight_area=area, scene=0, name=oid,
-                    description=base.description, source=where)
+                    description=base.description, source=where,
+                    flight_area_stated=not default_area and base.flight_area_stated)
 
 
 def _toml_job(path: Path, buildings: str | Path | None, scenes: list[Scene]) -> OrderJob:
@@ -402,4 +405,5 @@ def _toml_job(path: Path, buildings: str | Path | None, scenes: list[Scene]) -> 
         scenes.append(scene)
         i = len(scenes) - 1
     return OrderJob(id=oid, where=where, order=sc.order, flight_area=sc.flight_area, scene=i, name=sc.name,
-                    description=sc.description, source=sc.source)
+                    description=sc.description, source=sc.source, inputs=sc.inputs,
+                    flight_area_stated=sc.flight_area_stated)
