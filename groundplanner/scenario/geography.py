@@ -68,11 +68,11 @@ def _swap_note(sc: Scenario, geoms: np.ndarray, crs: str, what: str) -> str:
             f"it has {order} positions where GeoJSON wants {want}")
 
 
-def _offset(sc: Scenario, geoms: np.ndarray) -> str:
+def _offset(sc: Scenario, geoms: np.ndarray, what: str) -> str:
     gx0, gy0, gx1, gy1 = shapely.total_bounds(geoms)
     c = sc.flight_area.centroid
     dx, dy = (gx0 + gx1) / 2 - c.x, (gy0 + gy1) / 2 - c.y
-    return (f"their centre is {math.hypot(dx, dy) / 1000:.1f} km from the flight area's centre "
+    return (f"the centre of the {what} is {math.hypot(dx, dy) / 1000:.1f} km from the flight area's centre "
             f"({dx / 1000:+.1f} km east, {dy / 1000:+.1f} km north)")
 
 
@@ -91,7 +91,7 @@ def check_geography(sc: Scenario, *, buildings_where: str, order_where: str, no_
         b = sc.buildings[k]
         raise InputError(
             f"no building lies within {NEAR_M / 1000:g} km of the flight area: the nearest, {b.id} "
-            f"(feature {b.index}), is {d[k] / 1000:.1f} km away and {_offset(sc, fps)}"
+            f"(feature {b.index}), is {d[k] / 1000:.1f} km away and {_offset(sc, fps, 'buildings')}"
             + _swap_note(sc, fps, buildings_crs, "buildings"), where=buildings_where)
     outside = int(np.count_nonzero(~shapely.intersects(fps, area)))
     if outside > len(fps) / 2:
@@ -113,7 +113,7 @@ def check_geography(sc: Scenario, *, buildings_where: str, order_where: str, no_
             note = _swap_note(sc, polys, "wgs84", "no-fly zones")
             if note:
                 raise InputError(f"none of the {len(filed)} no-fly zones lies within {NEAR_M / 1000:g} km of the "
-                                 f"flight area ({_offset(sc, polys)}){note}", where=no_fly_where)
+                                 f"flight area ({_offset(sc, polys, 'zones')}){note}", where=no_fly_where)
             log.warning("%s: none of the %d no-fly zones lies within %g km of the flight area (nearest %.1f km)",
                         no_fly_where, len(filed), NEAR_M / 1000, float(dz.min()) / 1000)
 
