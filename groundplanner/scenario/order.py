@@ -238,7 +238,7 @@ def _wind(t: Table | None) -> Wind:
 
 
 def _vehicle(t: Table, base: Path, inputs: list[InputFile]):
-    from ..vehicles import load_vehicle, preset_names  # late: vehicles imports this package
+    from ..vehicles import _preset_path, load_vehicle, preset_names  # late: vehicles imports this package
 
     raw = t.raw("vehicle", "li2022-evtol")
     overrides = {}
@@ -259,7 +259,10 @@ def _vehicle(t: Table, base: Path, inputs: list[InputFile]):
         bat.finish()
         overrides = {**overrides, "battery": {**overrides.get("battery", {}), **bo}}
     vehicle = load_vehicle(name, overrides or None, base_dir=base, where=t._where("vehicle"))
-    if name not in preset_names():  # a file of the user's: part of the scenario's content
+    # the vehicle file (a preset's too: a changed preset changes the verdict) is scenario content
+    if name in preset_names():
+        inputs.append(_input_file("vehicle", Path(_preset_path(name))))
+    else:
         vpath = Path(name)
         inputs.append(_input_file("vehicle", vpath if vpath.is_absolute() else base / vpath))
     return vehicle

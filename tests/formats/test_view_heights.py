@@ -141,6 +141,13 @@ def test_departure_alone_is_accepted_and_sets_the_clock(tmp_path):
     sc = load_order(tmp_path / "order.toml")
     assert sc.order.departure == dt.datetime(2026, 12, 17, 9, 15, tzinfo=dt.timezone.utc)
     assert sc.order.mission_time_s is None
+    # the report records it, and the views of that report start there (not at the planning time)
+    from groundplanner.formats._view import report_start_time
+    from groundplanner.pipeline import scenario_summary
+
+    summary = scenario_summary(sc)
+    assert summary["departure_utc"] == "2026-12-17T09:15:00Z"
+    assert report_start_time({"scenario": summary, "planned_utc": "2027-01-01T00:00:00Z"}) == sc.order.departure
 
 
 @pytest.fixture(scope="module")

@@ -49,7 +49,8 @@ def test_report_names_scenario_by_absolute_path_and_hash(planned):
     sc = json.loads((planned / "out" / "report.json").read_text())["scenario"]
     assert sc["source"] == str(planned / "order.toml")
     roles = {f["role"]: f for f in sc["inputs"]}
-    assert set(roles) == {"order", "buildings"}
+    assert set(roles) == {"order", "vehicle", "buildings"}
+    assert roles["vehicle"]["path"].endswith("wu2025-multirotor.toml")
     assert roles["buildings"]["path"] == str(planned / "b.geojson")
     assert len(sc["sha256"]) == 64 and all(len(f["sha256"]) == 64 for f in sc["inputs"])
     assert sc["departure_utc"] is None
