@@ -214,3 +214,36 @@ def test_reader_accepts_exactly_closed_valid_rings(tmp_path, pts, close):
     else:
         assert ok
         assert b.footprint.area == pytest.approx(Polygon(xy).area, rel=1e-9)
+
+
+def _swapped_site(tmp_path):
+    (tmp_path / "order.toml").write_text(ZURICH_ORDER)
+    (tmp_path / "b.geojson").write_text(json.dumps(zurich_city(swap=True)))
+    return tmp_path / "order.toml"
+
+
+def test_check_and_simulate_refuse_the_swapped_scenario_before_writing(tmp_path):
+    from groundplanner.formats import write_mission
+    from groundplanner.mission import build_mission
+
+    from ..mission.scenarios import outbound_xy, route_from_xy, scenario
+
+    sc = scenario()
+    plan = write_mission(build_mission(route_from_xy(outbound_xy()), sc), tmp_path / "m.plan")
+    order = _swapped_site(tmp_path)
+    r = CliRunner().invoke(main, ["check", str(plan), "--order", str(order)])
+    assert r.exit_code == 2 and "[latitude, longitude]" in r.output, r.output
+    csv = tmp_path / "p.csv"
+    r = CliRunner().invoke(main, ["simulate", str(plan), "--order", str(order), "-o", str(csv), "--plot",
+                                  str(tmp_path / "p.png")])
+    assert r.exit_code == 2 and "[latitude, longitude]" in r.output, r.output
+    assert not csv.exists() and not (tmp_path / "p.png").exists()
+
+
+def test_batch_with_a_swapped_base_order_writes_nothing(tmp_path):
+    order = _swapped_site(tmp_path)
+    (tmp_path / "orders.csv").write_text("id,pickup_x_m,pickup_y_m,dropoff_x_m,dropoff_y_m\no1,0,0,900,200\n")
+    out = tmp_path / "fleet"
+    r = CliRunner().invoke(main, ["batch", str(tmp_path / "orders.csv"), "--base-order", str(order),
+                                  "--out", str(out), "--workers", "1", "--no-progress"])
+    assert_bad(r, out, "b.geojson", "[latitude, longitude]")
