@@ -17,6 +17,7 @@ from ..errors import InputError
 from ..frame import LocalFrame, check_latlon
 from .buildings import check_crs, load_buildings, read_json, ring_positions
 from .fields import Table, load_toml
+from .geography import check_geography, check_pads_near_buildings
 from .model import Delivery, InputFile, NoFlyZone, Order, Pad, Scenario
 
 log = logging.getLogger(__name__)
@@ -139,8 +140,6 @@ def load_order(path: str | Path, buildings: str | Path | None = None, *,
     sc = Scenario(name=name or oid, frame=frame, buildings=blds, order=order, flight_area=area,
                   no_fly=no_fly, description=desc, source=str(path), inputs=tuple(inputs),
                   flight_area_stated=stated)
-    from .geography import check_geography
-
     check_geography(sc, buildings_where=str(bpath), order_where=str(path),
                     no_fly_where=str(base / nfz_file) if nfz_file is not None else str(path),
                     inline_no_fly=inline_no_fly, buildings_crs=crs)
@@ -170,8 +169,6 @@ def _input_file(role: str, path: Path) -> InputFile:
 def validate_scenario(sc: Scenario, *, where: str) -> None:
     """Checks that need the whole scenario: pads clear of buildings, inside the area, under the
     ceiling, and not far from every building unless inside a stated flight area (geography)."""
-    from .geography import check_pads_near_buildings
-
     o = sc.order
     for label, pad in (("pickup", o.pickup), ("dropoff", o.dropoff)):
         p = pad.point()

@@ -150,6 +150,20 @@ def test_departure_alone_is_accepted_and_sets_the_clock(tmp_path):
     assert report_start_time({"scenario": summary, "planned_utc": "2027-01-01T00:00:00Z"}) == sc.order.departure
 
 
+def test_deadline_still_needs_a_departure(tmp_path):
+    from groundplanner.errors import InputError
+    from groundplanner.scenario import load_order
+
+    (tmp_path / "b.geojson").write_text(json.dumps(_b()))
+    (tmp_path / "order.toml").write_text(DEPARTURE_ORDER.replace(
+        "departure = 2026-12-17T10:15:00+01:00", "departure = 2026-12-17T10:15:00+01:00\ndeadline = 2026-12-17T10:25:00+01:00"))
+    assert load_order(tmp_path / "order.toml").order.mission_time_s == 600.0
+    (tmp_path / "order.toml").write_text(DEPARTURE_ORDER.replace(
+        "departure = 2026-12-17T10:15:00+01:00", "deadline = 2026-12-17T10:25:00+01:00"))
+    with pytest.raises(InputError, match="deadline needs a departure"):
+        load_order(tmp_path / "order.toml")
+
+
 @pytest.fixture(scope="module")
 def planned(tmp_path_factory):
     d = tmp_path_factory.mktemp("planned")
