@@ -184,6 +184,11 @@ def test_exports_of_one_report_are_byte_identical(planned, suffix):
         assert r.exit_code == 0, r.output
         outs.append(out.read_bytes())
     assert outs[0] == outs[1]
+    # with the scenario's buildings it is the file `plan` wrote, byte for byte
+    out = planned / f"export-buildings{suffix}"
+    r = CliRunner().invoke(main, ["export", str(rep), "--order", str(planned / "order.toml"), "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    assert out.read_bytes() == (planned / "out" / f"route{suffix}").read_bytes()
     planned_utc = json.loads(rep.read_text())["planned_utc"]
     if suffix == ".kml":
         root = ET.fromstring(outs[0])
