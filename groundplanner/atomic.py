@@ -141,3 +141,23 @@ def folder(final: str | os.PathLike, *, owned: tuple[str, ...] | None = None):
         raise
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)
+
+
+def check_output_dir(path: str | os.PathLike, where: str = "--out") -> Path:
+    """InputError unless ``path`` is (or can become) a folder we can write, checked before any work
+    is done: a file in the way, or an existing ancestor that is a file or not writable."""
+    from .errors import InputError
+
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise InputError(f"{path} is a file, not a folder", where=where)
+    probe = path
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if not probe.is_dir():
+        raise InputError(f"{path} cannot be created: {probe} is a file", where=where)
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise InputError(f"{path} cannot be written: no write permission on {probe}", where=where)
+    return path

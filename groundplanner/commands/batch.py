@@ -98,8 +98,11 @@ def command(ctx, orders, out_dir, buildings, base_order, mission, workers, dask_
       groundplanner batch orders.csv --base-order base.toml --out fleet/ --dask local
       groundplanner batch orders.csv --mission li2022-urban --out fleet/ --scheduler tcp://scheduler.example.org:8786
     """
+    from ..atomic import check_output_dir
     from ..batch import BatchInterrupted, BatchOptions, dask_client, read_orders, run_batch
     from ..batch.orders import needs_base
+
+    check_output_dir(out_dir)
 
     if dask_mode and scheduler:
         raise InputError("give --dask local or --scheduler, not both", where="options")

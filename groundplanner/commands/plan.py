@@ -8,6 +8,7 @@ from pathlib import Path
 
 import click
 
+from ..atomic import check_output_dir
 from ..errors import InfeasibleError
 from ..pipeline import plan_scenario, with_clearance, write_outputs
 from ._common import resolve_scenario, scenario_options
@@ -73,6 +74,7 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
       groundplanner plan --mission wu2025-corridor --planner corridor --slots 200 --json
       groundplanner plan --order order.toml --buildings city.geojson --out today/
     """
+    check_output_dir(out_dir)          # before the planning work, not after it
     sc = resolve_scenario(mission, order, buildings)
     sc = with_clearance(sc, clearance)
     name = planner or sc.order.planner
