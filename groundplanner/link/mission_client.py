@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
 from ..errors import InputError, LinkError
-from ..mission.checks import item_problem
+from ..mission.checks import item_problem, mission_problem
 from ..mission.commands import command_name
 from ..mission.items import MISSION_TYPE_FENCE, MISSION_TYPE_MISSION, MISSION_TYPE_RALLY, Mission, MissionItem
 from . import results as R
@@ -433,8 +433,15 @@ def download_mission(link: Link, *, target_system: int = 1, target_component: in
     client = MissionClient(link, target_system=info.system_id, target_component=info.component_id,
                            policy=policy)
     use_home = uses_home_item(info.autopilot, home_item0)
-    lists = {t: client.download(t, progress=progress) for t in types}
-    return mission_from_wire(lists, home_item0=use_home, mav_type=info.mav_type, autopilot=info.autopilot)
+    try:
+        lists = {t: client.download(t, progress=progress) for t in types}
+    except InputError as err:   # an item on the wire that is not a number where it must be one
+        raise LinkError(f"download: the vehicle sent an unusable item: {err}") from None
+    m = mission_from_wire(lists, home_item0=use_home, mav_type=info.mav_type, autopilot=info.autopilot)
+    bad = mission_problem(m)
+    if bad is not None:
+        raise LinkError(f"download: the vehicle holds a mission that cannot be used: {bad}; nothing written")
+    return m
 
 
 def clear_mission(link: Link, *, target_system: int = 1, target_component: int = 1,

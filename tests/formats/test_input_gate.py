@@ -11,6 +11,7 @@ from click.testing import CliRunner
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from tests.fuzzing import fuzz_examples
 from groundplanner.cli import main
 from groundplanner.formats import read_mission, write_mission
 from groundplanner.mission.items import Mission, MissionItem
@@ -118,7 +119,7 @@ _FIELDS = st.sampled_from(["command", "frame", "param1", "param2", "param3", "pa
                            "seq", "autocontinue"])
 
 
-@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=fuzz_examples(20), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.lists(st.tuples(st.integers(0, 4), _FIELDS, _VALUES), min_size=1, max_size=3),
        st.sampled_from(["check", "export"]))
 def test_random_mutations_end_in_a_verdict_or_one_line(tmp_path, mission, edits, command):

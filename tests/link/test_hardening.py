@@ -13,6 +13,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from tests.fuzzing import fuzz_examples
 from groundplanner.errors import InputError
 from groundplanner.link import Link, upload_mission
 from groundplanner.link import results as R
@@ -79,7 +80,7 @@ def test_a_cut_frame_does_not_deafen_the_ground_side():
         assert ground.bad_data_count >= 1
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=fuzz_examples(25), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.lists(st.binary(min_size=1, max_size=300), min_size=1, max_size=30))
 def test_random_datagrams_then_a_real_upload_succeeds(scenario, sitl, junk):
     # garbage, MAVLink-looking headers and cut frames, all at the vehicle's port
@@ -278,6 +279,64 @@ def test_an_upload_whose_ack_never_comes_says_every_item_went_out(scenario):
         with Link(f"udpout:127.0.0.1:{port}") as link:
             with pytest.raises(LinkError, match=rf"all {len(m.items) + 1} items went out"):
                 upload_mission(link, m, policy=replace(FAST, max_restarts=2), heartbeat_timeout_s=3.0)
+    finally:
+        stop.set()
+        th.join(5)
+
+
+_FLOATS = st.one_of(st.floats(allow_nan=True, allow_infinity=True, width=32), st.sampled_from([0.0, 30.0]))
+
+
+@settings(max_examples=fuzz_examples(12), deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 65535), st.integers(0, 12), _FLOATS, _FLOATS, _FLOATS,
+                          st.integers(-2 ** 31, 2 ** 31 - 1), st.integers(-2 ** 31, 2 ** 31 - 1)),
+                min_size=1, max_size=4),
+       st.booleans())
+def test_a_vehicle_sending_random_item_fields_never_crashes_a_download(fields, legacy):
+    """The ground side against a vehicle that answers a download with random field values: the
+    download gives a mission that passes the input gate, or a LinkError; nothing else."""
+    import threading
+
+    from groundplanner.errors import LinkError
+    from groundplanner.link import download_mission
+    from groundplanner.mission.checks import mission_problem
+    port = free_udp_port()
+    stop = threading.Event()
+
+    def vehicle():
+        with Link(f"udpin:127.0.0.1:{port}", heartbeat_hz=0, source_system=1, source_component=1,
+                  heartbeat_type=2, heartbeat_autopilot=0) as v:
+            t_end = time.monotonic() + 10
+            while not stop.is_set() and time.monotonic() < t_end:
+                v.send_heartbeat()
+                msg = v.recv(0.05)
+                if msg is None:
+                    continue
+                t, peer = msg.get_type(), (msg.get_srcSystem(), msg.get_srcComponent())
+                mtype = getattr(msg, "mission_type", 0)
+                if t == "MISSION_REQUEST_LIST":
+                    v.send(v.mav.mission_count_encode(*peer, len(fields) if mtype == 0 else 0, mtype))
+                elif t in ("MISSION_REQUEST_INT", "MISSION_REQUEST") and msg.seq < len(fields):
+                    cmd, frame, p1, z, p4, x, y = fields[msg.seq]
+                    if legacy:
+                        v.send(v.mav.mission_item_encode(*peer, msg.seq, frame, cmd, 0, 1, p1, 0, 0, p4,
+                                                         float(x) / 1e7 if frame != 2 else p1, float(y) / 1e7,
+                                                         z, 0))
+                    else:
+                        v.send(v.mav.mission_item_int_encode(*peer, msg.seq, frame, cmd, 0, 1, p1, 0, 0, p4,
+                                                             x, y, z, 0))
+                elif t == "MISSION_ACK":
+                    pass
+
+    th = threading.Thread(target=vehicle, daemon=True)
+    th.start()
+    try:
+        with Link(f"udpout:127.0.0.1:{port}") as link:
+            try:
+                m = download_mission(link, policy=FAST, heartbeat_timeout_s=3.0, home_item0=False)
+            except LinkError:
+                return
+            assert mission_problem(m) is None
     finally:
         stop.set()
         th.join(5)
