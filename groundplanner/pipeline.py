@@ -29,7 +29,8 @@ from .scenario.model import Scenario
 
 log = logging.getLogger(__name__)
 
-OUTPUT_FILES = ("mission.waypoints", "mission.plan", "route.geojson", "route.kml", "report.json", "plan.png")
+OUTPUT_FILES = ("mission.waypoints", "mission.plan", "route.geojson", "route.kml", "report.json", "plan.png",
+                "mission.html")
 
 
 @dataclass
@@ -222,4 +223,8 @@ def write_outputs(res: PlanResult, out_dir: str | Path) -> list[Path]:
     paths.append(out / "plan.png")
     atomic.write_text(out / "report.json", json.dumps(res.report, indent=1) + "\n")
     paths.append(out / "report.json")
+    from .formats.html import write_mission_html  # the map page (docs/pictures.md)
+
+    paths.append(write_mission_html(out / "mission.html", res.mission, scenario=res.scenario, check=res.check,
+                                    route=res.route, report=res.report))
     return paths

@@ -82,8 +82,11 @@ def mission_arguments(f):
 @click.option("--dt", "dt_s", type=float, default=0.1, show_default=True, help="Playback time step (s).")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False, path_type=Path),
               help="Also write the playback picture (PNG).")
+@click.option("--html", "html_path", type=click.Path(dir_okay=False, path_type=Path),
+              help="Also write the offline map page (mission.html, see docs/pictures.md).")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON instead of the table.")
-def command(mission_path, order, mission_name, buildings, battery_wh, reserve, dt_s, plot_path, as_json) -> None:
+def command(mission_path, order, mission_name, buildings, battery_wh, reserve, dt_s, plot_path, html_path,
+            as_json) -> None:
     """Fly MISSION (.waypoints, .plan or report.json) as an autopilot would and judge it: per-leg
     distance, time, energy and state of charge, totals, reserve margin, point of no return, and
     GO or NO-GO with every reason. Exit 0 for GO, 1 for NO-GO, 2 for bad input.
@@ -102,6 +105,10 @@ def command(mission_path, order, mission_name, buildings, battery_wh, reserve, d
     res = check(mission, scenario, battery=battery, dt_s=dt_s)
     if plot_path is not None:
         plot_playback(res.playback, scenario, plot_path, check=res)
+    if html_path is not None:
+        from .view import write_page
+
+        write_page(html_path, mission_path, mission, scenario, res)
     if as_json:
         click.echo(json.dumps({"mission": str(mission_path), "scenario": scenario.name, **res.to_dict()},
                               indent=1, default=float))

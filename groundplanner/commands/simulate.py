@@ -16,10 +16,13 @@ from .check import battery_for, load_inputs, mission_arguments
               help="CSV file for the time series.")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False, path_type=Path),
               help="PNG picture: map with the flown track, altitude, speed, power and SoC against time.")
+@click.option("--html", "html_path", type=click.Path(dir_okay=False, path_type=Path),
+              help="Also write the offline map page (mission.html, see docs/pictures.md).")
 @click.option("--battery-wh", type=float, help="Battery capacity in Wh (default: the vehicle preset's).")
 @click.option("--reserve", type=float, help="Reserve fraction of the capacity kept at landing.")
 @click.option("--dt", "dt_s", type=float, default=0.1, show_default=True, help="Time step (s).")
-def command(mission_path, order, mission_name, buildings, output, plot_path, battery_wh, reserve, dt_s) -> None:
+def command(mission_path, order, mission_name, buildings, output, plot_path, html_path, battery_wh, reserve,
+            dt_s) -> None:
     """Fly MISSION (.waypoints, .plan or report.json) with the point-mass playback and write the
     time series (t, position local and lat/lon, velocity, airspeed, power, energy, SoC, item).
 
@@ -41,4 +44,9 @@ def command(mission_path, order, mission_name, buildings, output, plot_path, bat
     if plot_path is not None:
         plot_playback(pb, scenario, plot_path, check=res)
         msg += f", {plot_path}"
+    if html_path is not None:
+        from .view import write_page
+
+        write_page(html_path, mission_path, mission, scenario, res)
+        msg += f", {html_path}"
     click.echo(msg)

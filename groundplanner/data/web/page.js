@@ -382,7 +382,8 @@
       " W, SoC " + fmt(100 * T.soc[k], 1) + " %";
     readout.setAttribute("data-k", k);
   }
-  window.gpHighlight = highlight;
+  // for scripts and tests driving the page: the Leaflet map and the track highlighter
+  window.groundplanner = { map: map, highlight: highlight, trackLatLngs: trackLL };
   if (T && T.t.length) {
     map.on("mousemove", function (ev) {
       var p = ev.containerPoint, best = -1, bd = 144;  // within 12 px
