@@ -121,14 +121,14 @@
   if (D.fence && D.fence.length) {
     var fg = L.featureGroup();
     D.fence.forEach(function (f, k) {
-      var opts = f.inclusion ? { color: "#ef6c00", weight: 2, dashArray: "2 5", fill: false }
-                             : { color: "#ef6c00", weight: 1, fillColor: "#ffb74d", fillOpacity: 0.3 };
-      var shape = L.polygon(dec(f.ring), opts);  // a circle's ring too: its bounds need no map
-      shape.bindTooltip("geofence " + (f.inclusion ? "inclusion" : "exclusion") +
-                        (f.circle ? " circle, radius " + fmt(f.circle[2], 1) + " m" : " polygon"), { sticky: true });
-      fg.addLayer(shape);
+      // not interactive: an exclusion covers the building it keeps the vehicle away from, whose
+      // id and height must stay readable on hover
+      var opts = f.inclusion ? { color: "#ef6c00", weight: 2, dashArray: "2 5", fill: false, interactive: false }
+                             : { color: "#ef6c00", weight: 1.2, dashArray: "3 3", fillColor: "#ffb74d", fillOpacity: 0.15, interactive: false };
+      fg.addLayer(L.polygon(dec(f.ring), opts));  // a circle's ring too: its bounds need no map
     });
-    addLayer("geofence (" + D.fence.length + " shapes)", fg, "border:2px dotted #ef6c00;background:rgba(255,183,77,0.3)");
+    var nin = D.fence.filter(function (f) { return f.inclusion; }).length;
+    addLayer("geofence: " + nin + " inclusion, " + (D.fence.length - nin) + " exclusion", fg, "border:2px dotted #ef6c00;background:rgba(255,183,77,0.3)");
     fg.eachLayer(function (l) { bounds.extend(l.getBounds()); });
   }
   if (D.route) {
@@ -272,7 +272,14 @@
       s += "<br>planner (" + esc(D.planner.name) + ") predicted " + kj(D.planner.energy_j) + ", " + fmt(D.planner.duration_s, 1) + " s" +
            (D.planner.flight_height_m !== null ? " at " + fmt(D.planner.flight_height_m, 1) + " m" : "");
     s += ' <span class="gp-note">(verdict from the ' + esc(V.source) + ")</span>";
-    if (V.reasons.length) s += '<ul id="gp-reasons">' + V.reasons.map(function (r) { return "<li>" + esc(r) + "</li>"; }).join("") + "</ul>";
+    if (V.pnr) s += "<br>point of no return at t = " + fmt(V.pnr.t_s, 1) + " s" +
+                   (V.pnr.at_dropoff ? " (the drop-off)" : (V.pnr.n !== null ? " (item " + V.pnr.n + ")" : "")) +
+                   ": the return from there needs " + kj(V.pnr.return_energy_j);
+    if (V.reasons.length) {
+      var li = V.reasons.map(function (r) { return "<li>" + esc(r) + "</li>"; });
+      s += '<ul id="gp-reasons">' + li.slice(0, 3).join("") + "</ul>";
+      if (li.length > 3) s += "<details><summary>" + (li.length - 3) + " more reasons</summary><ul>" + li.slice(3).join("") + "</ul></details>";
+    }
     if (V.warnings.length) s += "<ul>" + V.warnings.map(function (r) { return "<li>warning: " + esc(r) + "</li>"; }).join("") + "</ul>";
     vbox.innerHTML = s;
   } else {
