@@ -1,7 +1,7 @@
 """The batch's DIR: one folder per planned order, written atomically, and the summary tables.
 
 DIR/<id>/ holds plan's output contract (mission.waypoints, mission.plan, route.geojson,
-route.kml, report.json, plan.png) plus ``batch-row.json`` (the order's summary row and the
+route.kml, report.json, plan.png, mission.html) plus ``batch-row.json`` (the order's summary row and the
 fingerprint of its inputs). A folder is assembled as DIR/.<id>.partial-XXXX and renamed onto
 DIR/<id> only when every file is in it, so an interrupted batch never leaves a half-written
 order folder; a re-run removes leftover partial folders and skips every order whose folder is

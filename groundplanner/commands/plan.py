@@ -63,7 +63,8 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
     """Plan a delivery and write the mission files, report and picture into OUT.
 
     With no arguments it plans the bundled default (li2022-urban) into ./groundplanner-out/:
-    mission.waypoints, mission.plan, route.geojson, route.kml, report.json, plan.png.
+    mission.waypoints, mission.plan, route.geojson, route.kml, report.json, plan.png and
+    mission.html (the offline map page).
     Exit 0 GO, 1 infeasible or NO-GO (files are still written for a NO-GO), 2 bad input.
 
     \b

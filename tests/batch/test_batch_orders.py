@@ -209,7 +209,7 @@ def test_exit_code_rule():
     assert exit_code_of([]) == 0
 
 
-FILES = ("mission.waypoints", "mission.plan", "route.geojson", "route.kml", "report.json", "plan.png")
+FILES = ("mission.waypoints", "mission.plan", "route.geojson", "route.kml", "report.json", "plan.png", "mission.html")
 
 
 def test_order_folder_is_replaced_atomically_and_resume_checks_it(tmp_path):
