@@ -1,5 +1,7 @@
 """The playback picture: map of the flown track over the buildings (left), and altitude, speed,
-power and state of charge against time (right), with the point of no return and any violation."""
+power and state of charge against time (right), with the point of no return and any violation.
+Every layer drawn on the map has a legend entry; buildings carry their id where it is readable;
+the title gives the verdict with the energy, the budget and the reserve margin it was judged on."""
 
 from __future__ import annotations
 
@@ -12,6 +14,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection, PatchCollection  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
+from matplotlib.patches import Patch  # noqa: E402
 from matplotlib.patches import Polygon as MplPolygon  # noqa: E402
 
 from .. import atomic  # noqa: E402
@@ -67,12 +71,27 @@ def plot_playback(pb: Playback, scenario: Scenario, path: str | os.PathLike, che
         pc.set_clim(0, max(1.0, float(heights.max()) * 1.2))
         ax.add_collection(pc)
         fig.colorbar(pc, ax=ax, shrink=0.6, label="building height (m)", location=cbar_loc)
+        # ids where they can be read: a label needs about 1.5 % of the map's width
+        span = max(max(xs) - min(xs), max(ys) - min(ys), 1.0)
+        if len(scenario.buildings) <= 300:
+            for b in scenario.buildings:
+                x0, y0, x1, y1 = b.footprint.bounds
+                if min(x1 - x0, y1 - y0) >= 0.015 * span:
+                    ax.annotate(str(b.id), b.centre, ha="center", va="center", fontsize=6, color="0.1",
+                                zorder=3)
+    handles = []
+    if patches:
+        handles.append(Patch(facecolor="0.6", edgecolor="0.3", alpha=0.75,
+                             label=f"buildings ({len(scenario.buildings)}), shade = height"))
     if scenario.flight_area is not None and not scenario.flight_area.is_empty:
         for ring in _rings(scenario.flight_area):
-            ax.plot(ring[:, 0], ring[:, 1], color="tab:green", lw=0.8, ls="--", label="flight area")
+            ax.plot(ring[:, 0], ring[:, 1], color="tab:green", lw=0.8, ls="--")
+        handles.append(Line2D([], [], color="tab:green", lw=0.8, ls="--", label="flight area"))
     for nf in scenario.no_fly:
         for ring in _rings(nf.polygon):
             ax.fill(ring[:, 0], ring[:, 1], color="tab:red", alpha=0.15)
+    if scenario.no_fly:
+        handles.append(Patch(facecolor="tab:red", alpha=0.15, label=f"no-fly zones ({len(scenario.no_fly)})"))
     track = pb.track_m if pb.track_m is not None else pb.pos_m   # the path itself, not chords
     xy = track[:, :2]
     seg = np.stack([xy[:-1], xy[1:]], axis=1)
@@ -80,25 +99,40 @@ def plot_playback(pb: Playback, scenario: Scenario, path: str | os.PathLike, che
     lc.set_array(track[1:, 2])
     ax.add_collection(lc)
     fig.colorbar(lc, ax=ax, shrink=0.6, label="height above ground (m)", location=cbar_loc)
+    handles.append(Line2D([], [], color=plt.get_cmap("viridis")(0.6), lw=2, label="flown track, colour = height (bar)"))
+    rally = [it for it in pb.mission.rally if it.x or it.y]
+    if rally:
+        rx, ry = scenario.frame.to_local(np.array([it.x / 1e7 for it in rally]), np.array([it.y / 1e7 for it in rally]))
+        handles += ax.plot(rx, ry, "o", color="tab:purple", ms=7, mfc="white", mew=2, ls="none",
+                           label=f"rally points ({len(rally)})")
     o = scenario.order
-    ax.plot(o.pickup.x_m, o.pickup.y_m, "s", color="tab:blue", ms=9, label="pickup / home")
-    ax.plot(o.dropoff.x_m, o.dropoff.y_m, "D", color="tab:orange", ms=9, label="drop-off")
     pnr = check.point_of_no_return if check is not None else None
     if pnr is not None:
-        ax.plot(pnr["x_m"], pnr["y_m"], "*", color="tab:red", ms=16, label="point of no return")
+        # under the pads' markers: at a drop-off it must not hide the drop-off
+        handles += ax.plot(pnr["x_m"], pnr["y_m"], "*", color="tab:red", ms=20, ls="none", zorder=4,
+                           label="point of no return")
+    handles += ax.plot(o.pickup.x_m, o.pickup.y_m, "s", color="tab:blue", ms=9, ls="none", zorder=5,
+                       label="pickup / home")
+    handles += ax.plot(o.dropoff.x_m, o.dropoff.y_m, "D", color="tab:orange", ms=7, ls="none", zorder=5,
+                       label="drop-off")
     if check is not None and check.violations:
         vx = [v["x_m"] for v in check.violations]
         vy = [v["y_m"] for v in check.violations]
-        ax.plot(vx, vy, "x", color="red", ms=10, mew=2, label="violation")
+        handles += ax.plot(vx, vy, "x", color="red", ms=10, mew=2, ls="none", zorder=6,
+                           label=f"violations ({len(check.violations)})")
     ax.set_aspect("equal")
     ax.autoscale_view()
     ax.set_xlabel("east (m)")
     ax.set_ylabel("north (m)")
-    title = f"{scenario.name}: flown track"
+    ax.set_title(f"{scenario.name}: flown track")
     if check is not None:
-        title += f" - {check.verdict}"
-    ax.set_title(title)
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=6, fontsize=8, frameon=False)
+        # the verdict with the figures it was judged on
+        fig.suptitle(f"{check.verdict}: energy {check.energy_j / 1000:.1f} kJ of budget {check.budget_j / 1000:.1f} kJ "
+                     f"(reserve margin {check.reserve_margin_j / 1000:+.1f} kJ), {check.duration_s:.0f} s, "
+                     f"SoC end {100 * check.soc_end:.1f} %"
+                     + (f"; {len(check.reasons)} reason(s), first: {check.reasons[0]}" if check.reasons else ""),
+                     fontsize=11, color="tab:green" if check.verdict == "GO" else "tab:red", wrap=True)
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=4, fontsize=8, frameon=False)
 
     # --- time series
     t = pb.t_s
@@ -137,9 +171,6 @@ def plot_playback(pb: Playback, scenario: Scenario, path: str | os.PathLike, che
             a.tick_params(labelbottom=False)
     for a in axes:
         a.grid(alpha=0.3)
-    if check is not None:
-        axes[0].set_title(f"energy {check.energy_j / 1000:.1f} kJ of budget {check.budget_j / 1000:.1f} kJ, "
-                          f"{check.duration_s:.0f} s, SoC end {100 * check.soc_end:.1f} %", fontsize=10)
 
     out = Path(path)
     with atomic.temp_path_for(out) as tmp:
