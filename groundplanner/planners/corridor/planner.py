@@ -427,6 +427,7 @@ def _with_return_leg(scenario, out: Route, **options) -> Route:
     extras["delivery_hover_j"] = hover_j
     extras["delivery_leg_energy_j"] = out.energy_j
     extras["_return_trajectory"] = ret.extras.get("_trajectory")
+    extras["_return_slot_power_w"] = ret.extras.get("_slot_power_w")  # plan.png draws both legs
     return Route(planner="corridor", points_m=pts, time_s=t, speed_mps=spd, roles=roles,
                  energy_j=float(out.energy_j + hover_j + ret.energy_j), flight_height_m=None,
                  table=table, extras=extras)
