@@ -80,7 +80,20 @@ def plot_plan(scenario: Scenario, route: Route, path) -> None:
     ax.set_ylabel("y north (m)")
     ax.set_title(f"{scenario.name}: zones planner ({ex.get('method', '')}), min-energy height "
                  f"{route.flight_height_m:g} m")
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), fontsize=7, ncol=6, framealpha=0.85)
+    # the layers drawn without a line of their own get a legend entry too
+    from matplotlib.patches import Patch
+
+    handles, _ = ax.get_legend_handles_labels()
+    n_ign = sum(1 for b in scenario.buildings if b.id in ignored)
+    extra = [Patch(facecolor=cmap(0.5), edgecolor="k", alpha=0.75,
+                   label=f"buildings ({len(scenario.buildings) - n_ign}), colour = height")]
+    if n_ign:
+        extra.append(Patch(facecolor=cmap(0.5), alpha=0.15, label=f"flown over at {route.flight_height_m:g} m ({n_ign})"))
+    if scenario.no_fly:
+        extra.append(Patch(facecolor="red", alpha=0.12, edgecolor="red", hatch="//",
+                           label=f"no-fly zones ({len(scenario.no_fly)})"))
+    ax.legend(handles=extra + handles, loc="upper center", bbox_to_anchor=(0.5, -0.13), fontsize=7, ncol=6,
+              framealpha=0.85)
     fig.tight_layout()
     with temp_path_for(path) as tmp:
         fig.savefig(tmp, format="png", bbox_inches="tight")
