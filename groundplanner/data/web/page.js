@@ -359,7 +359,7 @@
     chartBox.appendChild(el("h2", {}, "Playback over time"));
     chartBox.appendChild(el("p", { "class": "gp-note" },
       "Point-mass playback of the mission items, " + T.samples + " samples every " + T.dt_s + " s" +
-      (T.stride > 1 ? " (every " + T.stride + "th drawn)" : "") + ". Hover to find the place on the map."));
+      (T.stride > 1 ? " (one in " + T.stride + " drawn)" : "") + ". Hover to find the place on the map."));
     chart("height above ground", "m", [{ name: "height", v: T.z, color: "#1565c0" }],
           [{ y: T.ceiling_m, label: "ceiling", color: "#c62828" }]);
     chart("speed", "m/s", [{ name: "ground speed", v: T.gs, color: "#1565c0" }, { name: "airspeed", v: T["as"], color: "#ef6c00" },
