@@ -285,9 +285,22 @@ def page_data(mission: Mission, *, scenario=None, check=None, route=None, report
     return data
 
 
+def _finite(obj):
+    """obj with every NaN / infinite float as None (JSON has neither; the page draws a gap)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {str(k): _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    if isinstance(obj, (np.floating, np.integer)):
+        return _finite(obj.item())
+    return obj
+
+
 def _script_json(obj) -> str:
-    # inside <script>: no "</" may close the element early
-    return json.dumps(obj, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
+    # inside <script>: no "<" at all, so no "</script>" or "<!--" in the data can end or alter it
+    return json.dumps(_finite(obj), separators=(",", ":"), allow_nan=False).replace("<", "\\u003c")
 
 
 def render_page(data: dict[str, Any]) -> str:
@@ -299,16 +312,14 @@ def render_page(data: dict[str, Any]) -> str:
     # page must ask for no file beside it, so those references go
     css = re.sub(r"url\(images/[^)]*\)", "none", _web("leaflet/leaflet.css")) + "\n" + _web("page.css")
     parts = {
-        "{{TITLE}}": escape(str(data.get("title", "mission"))),
-        "{{CSS}}": css,
-        "{{LEAFLET_JS}}": _web("leaflet/leaflet.js").replace("</script", "<\\/script"),
-        "{{PAGE_JS}}": _web("page.js"),
-        "{{DATA}}": _script_json(data),
+        "TITLE": escape(str(data.get("title", "mission"))),
+        "CSS": css,
+        "LEAFLET_JS": _web("leaflet/leaflet.js"),
+        "PAGE_JS": _web("page.js"),
+        "DATA": _script_json(data),
     }
-    out = template
-    for k, v in parts.items():
-        out = out.replace(k, v)
-    return out
+    # one pass: text put in (a title, the data) is never scanned for placeholders again
+    return re.sub(r"\{\{([A-Z_]+)\}\}", lambda m: parts[m.group(1)], template)
 
 
 def write_mission_html(path: str | os.PathLike, mission: Mission, *, scenario=None, check=None, route=None,

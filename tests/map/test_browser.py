@@ -9,6 +9,7 @@ installed; with CI=true that is a failure (.ci/run installs Chromium).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import shutil
@@ -18,7 +19,7 @@ import pytest
 
 from groundplanner.formats import read_mission
 from groundplanner.formats.html import write_mission_html
-from groundplanner.playback import command_name, fly
+from groundplanner.playback import check, command_name, fly
 from groundplanner.scenario import load_mission
 
 # an old popup fades out (200 ms) after a new one opens: read the newest
@@ -95,7 +96,7 @@ def test_default_mission_page_offline(browser, planned):
         # an item on the map: its number (home = 0, first item = 1) and command in the popup
         items = rep["mission"]["items"]
         k = next(i for i, it in enumerate(items) if command_name(it["command"]) == "NAV_WAYPOINT")
-        pg.evaluate(f"groundplanner.map.setView([{items[k]['x'] / 1e7}, {items[k]['y'] / 1e7}], 19)")
+        pg.evaluate(f"groundplanner.map.setView([{items[k]['x'] / 1e7}, {items[k]['y'] / 1e7}], 19, {{animate: false}})")
         pg.click(f"path.gp-item-{k + 1}", force=True)
         popup = pg.inner_text(POPUP)
         assert popup.startswith(f"{k + 1} NAV_WAYPOINT"), popup
@@ -112,7 +113,7 @@ def test_default_mission_page_offline(browser, planned):
         k_chart = int(pg.get_attribute("#gp-readout", "data-k"))
         assert 0 < k_chart < p.counts()["k"] - 1 and "t = " in pg.inner_text("#gp-readout")
         assert pg.query_selector_all("#gp-chart-0 line[visibility=visible]")
-        pg.evaluate("groundplanner.map.fitBounds(L.latLngBounds(groundplanner.trackLatLngs))")
+        pg.evaluate("groundplanner.map.fitBounds(L.latLngBounds(groundplanner.trackLatLngs), {animate: false})")
         mid = pg.evaluate("(() => { const m = groundplanner.map, ll = groundplanner.trackLatLngs;"
                           " const k = Math.floor(ll.length / 3), c = m.latLngToContainerPoint(ll[k]);"
                           " const r = m.getContainer().getBoundingClientRect();"
@@ -122,8 +123,6 @@ def test_default_mission_page_offline(browser, planned):
         t = pg.evaluate(f"JSON.parse(document.getElementById('gp-data').textContent).track.t")
         assert abs(t[k_map] - t[mid[0]]) < 2.0   # the track point under the mouse (within 12 px)
 
-        # a building's id and height on hover (one canvas layer)
-        pg.evaluate("groundplanner.map.fitBounds(groundplanner.map.getBounds())")
         ARTIFACTS.mkdir(parents=True, exist_ok=True)
         pg.evaluate("groundplanner.map.closePopup(); window.scrollTo(0, 0)")
         pg.screenshot(path=str(ARTIFACTS / "mission-page.png"), full_page=True)
@@ -139,12 +138,19 @@ def test_default_mission_page_offline(browser, planned):
         p.close()
 
 
-def test_building_hover_shows_id_and_height(browser, planned):
-    p = Page(browser, planned / "mission.html")
+def test_building_hover_shows_id_and_height(browser, planned, tmp_path):
+    # an id that would end the page's script or open markup if it were pasted in raw
+    sc = load_mission("li2022-urban")
+    b = max(sc.buildings, key=lambda b: b.footprint.area)
+    nasty = '</script><!--<script>"&x'
+    sc = dataclasses.replace(sc, buildings=tuple(dataclasses.replace(x, id=nasty) if x is b else x
+                                                 for x in sc.buildings))
+    m = read_mission(planned / "mission.plan")
+    page = write_mission_html(tmp_path / "nasty.html", m, scenario=sc, check=check(m, sc))
+    p = Page(browser, page)
     pg = p.page
     try:
-        sc = load_mission("li2022-urban")
-        b = max(sc.buildings, key=lambda b: b.footprint.area)
+        assert p.counts()["b"] == len(sc.buildings)
         c = b.footprint.representative_point()
         lat, lon = sc.frame.to_wgs84(c.x, c.y)
         xy = pg.evaluate(f"(() => {{ const m = groundplanner.map, c = m.latLngToContainerPoint([{float(lat)}, {float(lon)}]);"
@@ -152,7 +158,7 @@ def test_building_hover_shows_id_and_height(browser, planned):
         pg.mouse.move(xy[0] - 3, xy[1])
         pg.mouse.move(xy[0], xy[1])
         tip = pg.wait_for_selector(".leaflet-tooltip", timeout=3000).inner_text()
-        assert tip == f"building {b.id}: {b.height_m:.1f} m"
+        assert tip == f"building {nasty}: {b.height_m:.1f} m"
         assert p.errors == [] and p.requests == []
     finally:
         p.close()

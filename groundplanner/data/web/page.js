@@ -146,7 +146,12 @@
   var MODES = { gs: ["ground speed", "m/s"], p: ["power", "W"] };
   function rangeOf(a) {
     var lo = Infinity, hi = -Infinity;
-    for (var i = 0; i < a.length; i++) { if (a[i] < lo) lo = a[i]; if (a[i] > hi) hi = a[i]; }
+    for (var i = 0; i < a.length; i++) {
+      if (a[i] === null) continue;  // a value the playback could not give: a gap
+      if (a[i] < lo) lo = a[i];
+      if (a[i] > hi) hi = a[i];
+    }
+    if (lo === Infinity) return [0, 1];
     return [lo, hi > lo ? hi : lo + 1];
   }
   function drawTrack() {
@@ -307,7 +312,7 @@
     var W = Math.max(500, document.getElementById("gp-charts").clientWidth - 4), H = 150, ml = 56, mr = 150, mt = 16, mb = 22;
     var t = T.t, t0 = t[0], t1 = t[t.length - 1] > t0 ? t[t.length - 1] : t0 + 1;
     var lo = Infinity, hi = -Infinity;
-    series.forEach(function (s) { var r = rangeOf(s.v); lo = Math.min(lo, r[0]); hi = Math.max(hi, s.v.length ? Math.max.apply(null, s.v) : r[1]); });
+    series.forEach(function (s) { var r = rangeOf(s.v); lo = Math.min(lo, r[0]); hi = Math.max(hi, r[1]); });
     (hlines || []).forEach(function (h) { if (h.y !== null) { lo = Math.min(lo, h.y); hi = Math.max(hi, h.y); } });
     if (!(hi > lo)) hi = lo + 1;
     var pad = 0.05 * (hi - lo); lo -= pad; hi += pad;
@@ -329,8 +334,12 @@
     if (V && V.pnr && V.pnr.t_s !== null)
       g.appendChild(svg("line", { x1: X(V.pnr.t_s), x2: X(V.pnr.t_s), y1: mt, y2: H - mb, stroke: "#b71c1c", "stroke-dasharray": "6 3" }));
     series.forEach(function (s) {
-      var d = [];
-      for (var i = 0; i < t.length; i++) d.push((i ? "L" : "M") + X(t[i]).toFixed(1) + " " + Y(s.v[i]).toFixed(1));
+      var d = [], pen = false;
+      for (var i = 0; i < t.length; i++) {
+        if (s.v[i] === null) { pen = false; continue; }
+        d.push((pen ? "L" : "M") + X(t[i]).toFixed(1) + " " + Y(s.v[i]).toFixed(1));
+        pen = true;
+      }
       g.appendChild(svg("path", { d: d.join(""), fill: "none", stroke: s.color, "stroke-width": 1.5 }));
     });
     var legendItems = series.map(function (s) { return [s.name, s.color, ""]; })
