@@ -66,17 +66,38 @@ def decode_ring(code: list[int]) -> list[tuple[float, float]]:
     return [(float(p[0]), float(p[1])) for p in a]
 
 
-def _local_rings(geom, frame) -> list[list[int]]:
-    """Encoded rings (exterior then holes, of every polygon part) of a local-metre geometry."""
+def _ring_coords(geom) -> list[np.ndarray]:
+    """(n, 2) local coordinates of every ring (exterior then holes, of every polygon part),
+    without the closing point (the page closes rings itself)."""
     out = []
     for g in getattr(geom, "geoms", [geom]):
         if g.is_empty or g.geom_type != "Polygon":
             continue
-        for ring in [g.exterior, *g.interiors]:
-            xy = np.asarray(ring.coords)[:-1]  # the page closes rings itself
-            lat, lon = frame.to_wgs84(xy[:, 0], xy[:, 1])
-            out.append(encode_ring(np.atleast_1d(lat), np.atleast_1d(lon)))
+        out += [np.asarray(ring.coords)[:-1, :2] for ring in [g.exterior, *g.interiors]]
     return out
+
+
+def _encode_many(rings: list[np.ndarray], frame) -> list[list[int]]:
+    """Encoded rings, with one frame conversion for all of them (a city has ten thousand)."""
+    if not rings:
+        return []
+    xy = np.concatenate(rings)
+    lat, lon = frame.to_wgs84(xy[:, 0], xy[:, 1])
+    la, lo = _udeg(np.atleast_1d(lat)), _udeg(np.atleast_1d(lon))
+    ends = np.cumsum([len(r) for r in rings])
+    starts = np.concatenate([[0], ends[:-1]])
+    # encode_ring for all rings at once: differences, then each ring's first point absolute
+    dla, dlo = np.diff(la, prepend=0), np.diff(lo, prepend=0)
+    dla[starts], dlo[starts] = la[starts], lo[starts]
+    inter = np.empty(2 * len(la), dtype=np.int64)
+    inter[0::2], inter[1::2] = dla, dlo
+    flat = inter.tolist()
+    return [flat[2 * a:2 * b] for a, b in zip(starts, ends)]
+
+
+def _local_rings(geom, frame) -> list[list[int]]:
+    """Encoded rings of a local-metre geometry."""
+    return _encode_many(_ring_coords(geom), frame)
 
 
 def _num(v, nd: int = 3):
@@ -135,19 +156,24 @@ def _rally(mission: Mission) -> list[dict]:
 
 
 def _buildings(scenario) -> dict:
-    ids, hs, rings, circles = [], [], [], []
+    ids, hs, circles = [], [], []
     fr = scenario.frame
-    for b in scenario.buildings:
+    flat, owner = [], []     # every ring of every footprint, and the building it belongs to
+    for k, b in enumerate(scenario.buildings):
         ids.append(str(b.id))
         hs.append(_num(b.height_m, 2))
         if b.circle is not None:
             # the papers' external circles: the centre and radius say it exactly
             cx, cy, r = b.circle
             lat, lon = fr.to_wgs84(cx, cy)
-            circles.append([len(ids) - 1, round(float(lat), 7), round(float(lon), 7), round(float(r), 2)])
-            rings.append([])
+            circles.append([k, round(float(lat), 7), round(float(lon), 7), round(float(r), 2)])
         else:
-            rings.append(_local_rings(b.footprint, fr))
+            rs = _ring_coords(b.footprint)
+            flat += rs
+            owner += [k] * len(rs)
+    rings: list[list[list[int]]] = [[] for _ in ids]
+    for k, code in zip(owner, _encode_many(flat, fr)):
+        rings[k].append(code)
     return {"id": ids, "h": hs, "rings": rings, "circles": circles}
 
 
@@ -292,6 +318,8 @@ def _finite(obj):
     if isinstance(obj, dict):
         return {str(k): _finite(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
+        if all(type(v) is int for v in obj):  # the rings: nothing to clean
+            return obj
         return [_finite(v) for v in obj]
     if isinstance(obj, (np.floating, np.integer)):
         return _finite(obj.item())

@@ -122,9 +122,11 @@ def test_a_ten_thousand_building_city_stays_under_ten_megabytes(city_scenario, p
     assert page.stat().st_size < 10_000_000
     d = page_json(page)
     assert len(d["buildings"]["id"]) == len(city_scenario.buildings) > 9_000
-    # every footprint vertex is there, to 1 microdegree
-    b = city_scenario.buildings[123]
-    ring = decode_ring(d["buildings"]["rings"][123][0])
-    lat, lon = city_scenario.frame.to_wgs84(*b.footprint.exterior.xy)
-    assert len(ring) == len(lat) - 1
-    assert max(abs(a - c) for (a, _), c in zip(ring, lat)) < 1e-6
+    # every footprint vertex is there, to 1 microdegree (the rings are encoded all at once)
+    for k in (0, 123, len(city_scenario.buildings) - 1):
+        b = city_scenario.buildings[k]
+        ring = decode_ring(d["buildings"]["rings"][k][0])
+        lat, lon = city_scenario.frame.to_wgs84(*b.footprint.exterior.xy)
+        assert len(ring) == len(lat) - 1
+        assert max(abs(a - c) for (a, _), c in zip(ring, lat)) < 1e-6
+        assert max(abs(a - c) for (_, a), c in zip(ring, lon)) < 1e-6
