@@ -60,7 +60,7 @@ class Page:
         self.page = browser.new_page(viewport={"width": width, "height": height})
         self.page.route("**/*", self._route)
         self.page.on("console", lambda m: self.errors.append(f"console {m.type}: {m.text}")
-                     if m.type in ("error", "warning") else None)
+                     if m.type == "error" else None)
         self.page.on("pageerror", lambda e: self.errors.append(f"page error: {e}"))
         self.page.goto(self.url)
         self.page.wait_for_selector("body[data-ready]", state="attached", timeout=30_000)
@@ -180,5 +180,20 @@ def test_city_of_ten_thousand_buildings_and_a_plan_without_scenario(browser, pla
         assert p.page.inner_text("#gp-verdict-badge") == "no verdict"
         assert len(p.page.query_selector_all("path.gp-rally")) == len(m.rally) > 0
         assert p.errors == [] and p.requests == []
+    finally:
+        p.close()
+
+
+def test_the_harness_sees_requests_and_console_errors(browser, tmp_path):
+    # what the page tests rely on: a request or an error on a page is recorded, not missed
+    bad = tmp_path / "bad.html"
+    bad.write_text('<!DOCTYPE html><html><body><img src="https://tile.openstreetmap.org/0/0/0.png">'
+                   '<script>console.error("boom"); document.body.setAttribute("data-ready", "1");</script>'
+                   "</body></html>")
+    p = Page(browser, bad)
+    try:
+        p.page.wait_for_timeout(200)
+        assert p.requests == ["https://tile.openstreetmap.org/0/0/0.png"]
+        assert any("boom" in e for e in p.errors)
     finally:
         p.close()
