@@ -130,3 +130,16 @@ def test_a_ten_thousand_building_city_stays_under_ten_megabytes(city_scenario, p
         assert len(ring) == len(lat) - 1
         assert max(abs(a - c) for (a, _), c in zip(ring, lat)) < 1e-6
         assert max(abs(a - c) for (_, a), c in zip(ring, lon)) < 1e-6
+
+
+def test_a_missing_browser_skips_outside_ci_and_fails_in_ci(monkeypatch):
+    from _pytest.outcomes import Failed, Skipped
+
+    from .test_browser import _need
+
+    monkeypatch.delenv("CI", raising=False)
+    with pytest.raises(Skipped, match="no Chromium"):
+        _need("no Chromium installed")
+    monkeypatch.setenv("CI", "true")
+    with pytest.raises(Failed, match=r"\.ci/run installs Chromium"):
+        _need("no Chromium installed")
