@@ -100,6 +100,10 @@ def command(mission_path, order, mission_name, buildings, battery_wh, reserve, d
 
     if not (dt_s > 0 and dt_s <= 5):
         raise InputError(f"time step must be in (0, 5] s, got {dt_s}", where="--dt")
+    if html_path is not None:
+        from .view import refuse_overwrite
+
+        refuse_overwrite(html_path, mission_path)
     mission, scenario = load_inputs(mission_path, order, mission_name, buildings)
     battery = battery_for(scenario, battery_wh, reserve)
     res = check(mission, scenario, battery=battery, dt_s=dt_s)

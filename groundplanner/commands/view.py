@@ -64,8 +64,7 @@ def command(mission_path: Path, output: Path | None, mission_name, order, buildi
         scenario = _report_scenario(mission_path, None)
     # appended, not replaced: a default must never overwrite plan's own mission.html
     out = output if output is not None else mission_path.with_name(mission_path.name + ".html")
-    if out.resolve() == mission_path.resolve():
-        raise InputError("the page would overwrite its own input; give -o OUT", where=str(out))
+    refuse_overwrite(out, mission_path)
     chk = None
     if scenario is not None and m.items:
         from ..playback import check
@@ -79,6 +78,12 @@ def command(mission_path: Path, output: Path | None, mission_name, order, buildi
         import webbrowser
 
         webbrowser.open(out.resolve().as_uri())
+
+
+def refuse_overwrite(out: Path, mission_path: Path) -> None:
+    """InputError when the page would replace the mission file it is drawn from."""
+    if out.resolve() == mission_path.resolve():
+        raise InputError("the page would overwrite its own input mission; give another file name", where=str(out))
 
 
 def write_page(path: Path, mission_path: Path, mission, scenario, check_result) -> Path:

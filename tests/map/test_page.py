@@ -109,6 +109,14 @@ def test_check_and_simulate_write_the_page(planned, tmp_path, cmd):
             "--battery-wh", "150"]
     if cmd == "simulate":
         args += ["-o", str(tmp_path / "pb.csv")]
+    # the page must never replace the mission it is drawn from
+    src = tmp_path / "m.plan"
+    src.write_bytes((planned / "mission.plan").read_bytes())
+    bad = [a if a != str(page) else str(src) for a in args]
+    bad[1] = str(src)
+    r = CliRunner().invoke(main, bad)
+    assert r.exit_code == 2 and "overwrite its own input" in r.output, r.output
+    assert src.read_bytes() == (planned / "mission.plan").read_bytes() and not (tmp_path / "pb.csv").exists()
     r = CliRunner().invoke(main, args)
     assert r.exit_code == 0, r.output
     d = page_json(page)
