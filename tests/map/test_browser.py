@@ -62,8 +62,12 @@ class Page:
         self.page.on("console", lambda m: self.errors.append(f"console {m.type}: {m.text}")
                      if m.type == "error" else None)
         self.page.on("pageerror", lambda e: self.errors.append(f"page error: {e}"))
+        # a script error stops the drawing: wait for the page to be drawn or to fail, not for a timeout
+        self.page.add_init_script("addEventListener('error', () => { window.__gpFailed = true; });")
         self.page.goto(self.url)
-        self.page.wait_for_selector("body[data-ready]", state="attached", timeout=30_000)
+        self.page.wait_for_function("document.body && (document.body.dataset.ready || window.__gpFailed)",
+                                    timeout=30_000)
+        assert self.page.evaluate("!!document.body.dataset.ready"), f"the page was not drawn: {self.errors}"
 
     def _route(self, route):
         if route.request.url == self.url:
@@ -170,6 +174,20 @@ def test_city_of_ten_thousand_buildings_and_a_plan_without_scenario(browser, pla
     p = Page(browser, city)
     try:
         assert p.counts() == {"b": len(city_scenario.buildings), "i": len(m.items), "k": 0}
+        assert p.errors == [] and p.requests == []
+    finally:
+        p.close()
+    # a report.json whose scenario is not at hand: its route and stored verdict, with the
+    # figures the check reports under names the page does not know in advance
+    rep = json.loads((planned / "report.json").read_text())
+    rep["check"]["energy_confidence_j"] = [34_000.0, 37_000.0]
+    page = write_mission_html(tmp_path / "report-only.html", read_mission(planned / "report.json"), report=rep)
+    p = Page(browser, page)
+    try:
+        assert p.counts() == {"b": 0, "i": len(rep["mission"]["items"]), "k": 0}
+        assert p.page.inner_text("#gp-verdict-badge") == rep["verdict"]
+        text = p.page.inner_text("#gp-verdict")
+        assert "energy confidence: 34.00 kJ to 37.00 kJ" in text and "from the report.json" in text
         assert p.errors == [] and p.requests == []
     finally:
         p.close()

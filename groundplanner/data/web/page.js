@@ -22,6 +22,16 @@
     });
   }
   function fmt(v, nd) { return (v === null || v === undefined) ? "-" : Number(v).toFixed(nd); }
+  // a figure the check reports under a name we do not know in advance (e.g. a confidence band):
+  // energies (name ending in _j) in kJ, pairs as ranges, objects as "name value" lists
+  function figure(name, v) {
+    if (v === null || v === undefined) return "-";
+    if (typeof v === "number") return /_j$/.test(name) ? kj(v) : String(+v.toPrecision(4));
+    if (Array.isArray(v)) return v.map(function (x) { return figure(name, x); }).join(v.length === 2 ? " to " : ", ");
+    if (typeof v === "object") return Object.keys(v).map(function (k) { return label(k) + " " + figure(k, v[k]); }).join(", ");
+    return String(v);
+  }
+  function label(name) { return name.replace(/_(j|s|m|w)$/, "").replace(/_/g, " "); }
   function kj(j) { return (j === null || j === undefined) ? "-" : (j / 1000).toFixed(2) + " kJ"; }
   // rings travel as integer microdegrees: first point, then differences
   function dec(code) {
@@ -56,6 +66,8 @@
 
   // ------------------------------------------------------------------ map
   var map = L.map("map", { zoomSnap: 0.25, maxZoom: 22, preferCanvas: false });
+  // a view before any layer: layers are then drawn as they are added (fitBounds below)
+  map.setView(D.home.ll, 15);
   map.attributionControl.setPrefix("Leaflet");
   L.control.scale({ imperial: false }).addTo(map);
   var canvas = L.canvas({ padding: 0.3 });
@@ -237,8 +249,8 @@
   }
   var cursor = L.circleMarker([0, 0], { radius: 7, color: "#000", weight: 2, fillColor: "#ffeb3b", fillOpacity: 1, interactive: false });
 
-  if (bounds.isValid()) map.fitBounds(bounds.pad(0.05));
-  else map.setView(D.home.ll, 16);
+  if (bounds.isValid()) map.fitBounds(bounds.pad(0.05), { animate: false });
+  else map.setView(D.home.ll, 16, { animate: false });
 
   // ------------------------------------------------------------------ legend
   var legend = document.getElementById("gp-legend");
@@ -272,7 +284,7 @@
     s += "energy " + kj(V.energy_j) + " of budget " + kj(V.budget_j) + " (reserve margin " + kj(V.reserve_margin_j) +
          (V.capacity_wh !== null ? ", battery " + fmt(V.capacity_wh, 1) + " Wh, reserve " + kj(V.reserve_j) : "") +
          "), " + fmt(V.duration_s, 1) + " s, SoC at the end " + fmt(100 * V.soc_end, 1) + " %";
-    for (var ck in V.confidence || {}) s += "<br>" + esc(ck.replace(/_/g, " ")) + ": " + esc(JSON.stringify(V.confidence[ck]));
+    for (var ck in V.confidence || {}) s += "<br>" + esc(label(ck)) + ": " + esc(figure(ck, V.confidence[ck]));
     if (D.planner && D.planner.energy_j !== null)
       s += "<br>planner (" + esc(D.planner.name) + ") predicted " + kj(D.planner.energy_j) + ", " + fmt(D.planner.duration_s, 1) + " s" +
            (D.planner.flight_height_m !== null ? " at " + fmt(D.planner.flight_height_m, 1) + " m" : "");
