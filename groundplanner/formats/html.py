@@ -40,7 +40,8 @@ from ..mission.items import MAV_FRAME_GLOBAL, Mission
 #: the playback is drawn sample by sample up to this many samples, else every k-th sample
 MAX_TRACK_POINTS = 6000
 
-_FRAME_NAMES = {0: "AMSL", 3: "above home", 10: "above terrain"}
+_FRAME_NAMES = {0: "AMSL", 3: "above home", 5: "AMSL", 6: "above home", 10: "above terrain", 11: "above terrain"}
+_ABOVE_HOME = (3, 6)   # MAV_FRAME_GLOBAL_RELATIVE_ALT(_INT); 0 and 5 are AMSL already
 
 
 def _web(name: str) -> str:
@@ -120,15 +121,17 @@ def _item_rows(mission: Mission, items_log: list[dict] | None) -> list[dict]:
             lat, lon = it.x / 1e7, it.y / 1e7
         elif it.command == C.NAV_RETURN_TO_LAUNCH:
             lat, lon = mission.home_lat_deg, mission.home_lon_deg
-        alt = None
-        if it.command in C.POSITIONAL:
-            alt = it.z if it.frame == MAV_FRAME_GLOBAL else mission.home_alt_m + it.z
+        alt = None   # AMSL where the frame says it without terrain
+        if it.command in C.POSITIONAL and it.frame in (MAV_FRAME_GLOBAL, 5):
+            alt = it.z
+        elif it.command in C.POSITIONAL and it.frame in _ABOVE_HOME:
+            alt = mission.home_alt_m + it.z
         lg = log.get(k, {})
         rows.append({
             "n": k + 1, "cmd": command_name(it.command), "id": int(it.command),
             "frame": _FRAME_NAMES.get(int(it.frame), f"frame {int(it.frame)}"),
             "p": [_num(it.param1), _num(it.param2), _num(it.param3), _num(it.param4)],
-            "z": _num(it.z, 2), "alt": _num(alt, 2), "pos": positional,
+            "z": _num(it.z, 2) if it.command in C.POSITIONAL else None, "alt": _num(alt, 2), "pos": positional,
             "ll": [round(lat, 7), round(lon, 7)],
             "t": _num(lg.get("t_s"), 2), "e": _num(lg.get("energy_j"), 1), "soc": _num(lg.get("soc"), 4),
         })

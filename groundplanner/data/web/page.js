@@ -199,7 +199,8 @@
   var itemMarkers = {}, itemGroup = L.featureGroup();
   function itemPopup(it) {
     var s = "<b>" + it.n + " " + esc(it.cmd) + "</b> (MAV_CMD " + it.id + ")";
-    if (it.alt !== null) s += "<br>altitude " + fmt(it.z, 1) + " m " + esc(it.frame) + " (" + fmt(it.alt, 1) + " m AMSL)";
+    if (it.z !== null) s += "<br>altitude " + fmt(it.z, 1) + " m " + esc(it.frame) +
+                            (it.alt !== null && it.frame !== "AMSL" ? " (" + fmt(it.alt, 1) + " m AMSL)" : "");
     s += "<br>param1-4: " + it.p.map(function (x) { return x === null ? "NaN" : x; }).join(", ");
     if (it.pos) s += "<br>" + fmt(it.ll[0], 7) + ", " + fmt(it.ll[1], 7);
     if (it.t !== null) s += "<br>done at t = " + fmt(it.t, 1) + " s, " + kj(it.e) + " used, SoC " + fmt(100 * it.soc, 1) + " %";
@@ -437,7 +438,7 @@
   var lastSel = null;
   D.items.forEach(function (it) {
     var tr = el("tr", { "class": "gp-row", "data-n": it.n, id: "gp-row-" + it.n });
-    [it.n, it.cmd, it.frame, it.alt === null ? "" : fmt(it.z, 1), it.p[0], it.p[1], it.p[2], it.p[3],
+    [it.n, it.cmd, it.frame, it.z === null ? "" : fmt(it.z, 1), it.p[0], it.p[1], it.p[2], it.p[3],
      it.t === null ? "" : fmt(it.t, 1), it.soc === null ? "" : fmt(100 * it.soc, 1)].forEach(function (v, k) {
       tr.appendChild(el("td", k === 1 ? { "class": "gp-cmd" } : {}, v === null ? "NaN" : v));
     });
