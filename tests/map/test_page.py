@@ -151,3 +151,11 @@ def test_a_missing_browser_skips_outside_ci_and_fails_in_ci(monkeypatch):
     monkeypatch.setenv("CI", "true")
     with pytest.raises(Failed, match=r"\.ci/run installs Chromium"):
         _need("no Chromium installed")
+
+
+def test_plan_no_check_page_says_it_was_not_checked(tmp_path):
+    r = CliRunner().invoke(main, ["plan", "--no-check", "--out", str(tmp_path / "o")])
+    assert r.exit_code == 0, r.output
+    d = page_json(tmp_path / "o" / "mission.html")
+    assert d["verdict"] is None and d["track"] is None and len(d["buildings"]["id"]) == 20
+    assert d["route"] is not None and len(d["items"]) > 3

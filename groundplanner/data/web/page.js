@@ -302,7 +302,8 @@
     vbox.innerHTML = s;
   } else {
     vbox.innerHTML = '<span class="gp-badge gp-unknown" id="gp-verdict-badge">no verdict</span>' +
-      "no scenario was given, so the mission was not flown (give --mission or --order for the verdict, track and charts)";
+      (D.buildings ? "the mission was not checked (plan --no-check), so it was not flown: no verdict, track or charts"
+                   : "no scenario was given, so the mission was not flown (give --mission or --order for the verdict, track and charts)");
   }
 
   // ------------------------------------------------------------------ charts
@@ -390,7 +391,8 @@
     chart("state of charge", "%", [{ name: "state of charge", v: T.soc.map(function (x) { return 100 * x; }), color: "#1565c0" }],
           [{ y: 100 * T.floor_soc, label: "reserve floor " + fmt(100 * T.floor_soc, 0) + " %", color: "#c62828" }]);
   } else {
-    chartBox.appendChild(el("p", { "class": "gp-note" }, "No playback: the mission was not flown (no scenario was given)."));
+    chartBox.appendChild(el("p", { "class": "gp-note" }, "No playback: the mission was not flown" +
+      (D.buildings ? " (not checked)." : " (no scenario was given).")));
   }
 
   var readout = document.getElementById("gp-readout");
