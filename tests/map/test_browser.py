@@ -100,7 +100,8 @@ def test_default_mission_page_offline(browser, planned):
         # an item on the map: its number (home = 0, first item = 1) and command in the popup
         items = rep["mission"]["items"]
         k = next(i for i, it in enumerate(items) if command_name(it["command"]) == "NAV_WAYPOINT")
-        pg.evaluate(f"groundplanner.map.setView([{items[k]['x'] / 1e7}, {items[k]['y'] / 1e7}], 19, {{animate: false}})")
+        pg.evaluate("ll => groundplanner.map.setView(ll, 19, {animate: false})",
+                    [items[k]["x"] / 1e7, items[k]["y"] / 1e7])
         pg.click(f"path.gp-item-{k + 1}", force=True)
         popup = pg.inner_text(POPUP)
         assert popup.startswith(f"{k + 1} NAV_WAYPOINT"), popup
@@ -157,8 +158,9 @@ def test_building_hover_shows_id_and_height(browser, planned, tmp_path):
         assert p.counts()["b"] == len(sc.buildings)
         c = b.footprint.representative_point()
         lat, lon = sc.frame.to_wgs84(c.x, c.y)
-        xy = pg.evaluate(f"(() => {{ const m = groundplanner.map, c = m.latLngToContainerPoint([{float(lat)}, {float(lon)}]);"
-                         " const r = m.getContainer().getBoundingClientRect(); return [r.left + c.x, r.top + c.y]; })()")
+        xy = pg.evaluate("([lat, lon]) => { const m = groundplanner.map, c = m.latLngToContainerPoint([lat, lon]);"
+                         " const r = m.getContainer().getBoundingClientRect(); return [r.left + c.x, r.top + c.y]; }",
+                         [float(lat), float(lon)])
         pg.mouse.move(xy[0] - 3, xy[1])
         pg.mouse.move(xy[0], xy[1])
         tip = pg.wait_for_selector(".leaflet-tooltip", timeout=3000).inner_text()

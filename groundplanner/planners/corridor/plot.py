@@ -10,6 +10,12 @@ import numpy as np
 from ...atomic import temp_path_for
 
 _LEG_COLOUR = {"delivery": "tab:orange", "return": "tab:purple"}
+# the return flies the same corridor back: its blocks fainter and dashed, its lines thinner and
+# dashed over the outbound ones
+_BLOCK = {"delivery": dict(fc="tab:blue", ec="tab:blue", alpha=0.12, lw=0.8, ls="-"),
+          "return": dict(fc="tab:purple", ec="tab:purple", alpha=0.06, lw=0.8, ls="--")}
+_LINE = {"delivery": dict(lw=3, ls="-"), "return": dict(lw=1.5, ls="--")}
+_ASTAR = {"delivery": dict(color="tab:green", lw=1, ls="-"), "return": dict(color="tab:green", lw=1, ls="--")}
 
 
 def _legs(route):
@@ -53,19 +59,12 @@ def plot(scenario, route, path) -> None:
     for name, P, _, boxes, astar, _, _ in legs:
         c = _LEG_COLOUR[name]
         for (lo, hi) in boxes:
-            ax.add_patch(Rectangle((lo[0], lo[1]), hi[0] - lo[0], hi[1] - lo[1], fc="tab:blue" if name == "delivery"
-                                   else "tab:purple", alpha=0.12 if name == "delivery" else 0.06,
-                                   ec="tab:blue" if name == "delivery" else "tab:purple", lw=0.8,
-                                   ls="-" if name == "delivery" else "--"))
-        handles.append(Patch(fc="tab:blue" if name == "delivery" else "tab:purple", alpha=0.2,
-                             ec="tab:blue" if name == "delivery" else "tab:purple",
+            ax.add_patch(Rectangle((lo[0], lo[1]), hi[0] - lo[0], hi[1] - lo[1], **_BLOCK[name]))
+        handles.append(Patch(fc=_BLOCK[name]["fc"], ec=_BLOCK[name]["ec"], alpha=0.2,
                              label=f"flight blocks, {name} ({len(boxes)})" if two else f"flight blocks ({len(boxes)})"))
         if len(astar):
-            handles += ax.plot(astar[:, 0], astar[:, 1], color="tab:green", lw=1, ls="-" if name == "delivery" else "--",
-                               label=f"A* path, {name}" if two else "A* path")
-        # the return flies the same corridor back: a thinner dashed line over the wider outbound one
-        handles += ax.plot(P[:, 0], P[:, 1], color=c, lw=3 if name == "delivery" else 1.5,
-                           ls="-" if name == "delivery" else "--",
+            handles += ax.plot(astar[:, 0], astar[:, 1], **_ASTAR[name], label=f"A* path, {name}" if two else "A* path")
+        handles += ax.plot(P[:, 0], P[:, 1], color=c, **_LINE[name],
                            label=f"trajectory, {name}" if two else "trajectory")
     P = route.points_m
     J = P[:: max(1, int(ex.get("slots", 1)))]
@@ -76,7 +75,7 @@ def plot(scenario, route, path) -> None:
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x east (m)")
     ax.set_ylabel("y north (m)")
-    ax.set_title("plan view: " + ", ".join(f"{len(leg[3])} flight blocks {leg[0]}" if two else f"{len(leg[3])} flight blocks"
+    ax.set_title("plan view: " + ", ".join(f"{len(leg[3])} flight blocks" + (f" {leg[0]}" if two else "")
                                            for leg in legs))
     ax.legend(handles=handles, loc="upper center", fontsize=6.5, ncol=3, framealpha=0.85)
 
@@ -87,15 +86,10 @@ def plot(scenario, route, path) -> None:
     handles = [Patch(color="0.55", alpha=0.6, label="buildings (x-extent, height)")]
     for name, P, _, boxes, astar, _, _ in legs:
         for (lo, hi) in boxes:
-            ax.add_patch(Rectangle((lo[0], lo[2]), hi[0] - lo[0], hi[2] - lo[2], fc="tab:blue" if name == "delivery"
-                                   else "tab:purple", alpha=0.12 if name == "delivery" else 0.06,
-                                   ec="tab:blue" if name == "delivery" else "tab:purple", lw=0.8,
-                                   ls="-" if name == "delivery" else "--"))
+            ax.add_patch(Rectangle((lo[0], lo[2]), hi[0] - lo[0], hi[2] - lo[2], **_BLOCK[name]))
         if len(astar):
-            handles += ax.plot(astar[:, 0], astar[:, 2], color="tab:green", lw=1, ls="-" if name == "delivery" else "--",
-                               label=f"A* path, {name}" if two else "A* path")
-        handles += ax.plot(P[:, 0], P[:, 2], color=_LEG_COLOUR[name], lw=3 if name == "delivery" else 1.5,
-                           ls="-" if name == "delivery" else "--",
+            handles += ax.plot(astar[:, 0], astar[:, 2], **_ASTAR[name], label=f"A* path, {name}" if two else "A* path")
+        handles += ax.plot(P[:, 0], P[:, 2], color=_LEG_COLOUR[name], **_LINE[name],
                            label=f"trajectory, {name}" if two else "trajectory")
     handles.append(ax.axhline(scenario.order.ceiling_m, color="k", ls=":", lw=0.8,
                               label=f"ceiling {scenario.order.ceiling_m:g} m"))
