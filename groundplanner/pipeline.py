@@ -30,7 +30,8 @@ from .scenario.model import Scenario
 
 log = logging.getLogger(__name__)
 
-OUTPUT_FILES = ("mission.waypoints", "mission.plan", "route.geojson", "route.kml", "report.json", "plan.png")
+OUTPUT_FILES = ("mission.waypoints", "mission.plan", "route.geojson", "route.kml", "report.json", "plan.png",
+                "mission.html")
 
 
 @dataclass
@@ -236,5 +237,9 @@ def write_outputs(res: PlanResult, out_dir: str | Path) -> list[Path]:
                         start_time=start)
         get_planner(res.planner).plot(res.scenario, res.route, out / "plan.png")
         atomic.write_text(out / "report.json", json.dumps(res.report, indent=1) + "\n")
+        from .formats.html import write_mission_html  # the map page (docs/pictures.md)
+
+        write_mission_html(out / "mission.html", res.mission, scenario=res.scenario, check=res.check,
+                           route=res.route, report=res.report)
     return [final / name for name in ("mission.waypoints", "mission.plan", "route.geojson", "route.kml",
-                                      "plan.png", "report.json")]
+                                      "plan.png", "report.json", "mission.html")]
