@@ -53,15 +53,19 @@ def command(mission_path: Path, output: Path | None, mission_name, order, buildi
     from ..formats import read_mission
     from ..formats.html import write_mission_html
     from ._common import resolve_scenario
-    from .check import _report_scenario
+    from .check import _report_scenario_info, _scenario_from_report
 
     if buildings is not None and not (mission_name or order):
         raise InputError("--buildings needs --mission or --order (for the local frame)", where="options")
     m = read_mission(mission_path)
     report = _read_report(mission_path)
     scenario = resolve_scenario(mission_name, order, buildings, default=False)
-    if scenario is None:
-        scenario = _report_scenario(mission_path, None)
+    info = _report_scenario_info(mission_path) if scenario is None else None
+    if info is not None:
+        try:   # the report's own scenario, only while its files still hash the same
+            scenario = _scenario_from_report(info, mission_path, None)
+        except InputError as err:
+            click.echo(f"note: {err}; drawing the mission without its scenario", err=True)
     # appended, not replaced: a default must never overwrite plan's own mission.html
     out = output if output is not None else mission_path.with_name(mission_path.name + ".html")
     refuse_overwrite(out, mission_path)

@@ -16,6 +16,7 @@ from click.testing import CliRunner
 from groundplanner import atomic
 from groundplanner.cli import main
 from groundplanner.formats import read_mission
+from groundplanner.pipeline import OUTPUT_FILES
 
 
 def test_a_file_in_the_way_of_out_is_refused_before_planning(tmp_path):
@@ -83,8 +84,7 @@ def test_kill_9_during_plan_never_leaves_a_mixed_folder(tmp_path):
         p.send_signal(signal.SIGKILL)
         p.wait(30)
         assert _consistent(out)
-        assert sorted(x.name for x in out.iterdir()) == sorted(
-            ["mission.waypoints", "mission.plan", "route.geojson", "route.kml", "report.json", "plan.png"])
+        assert sorted(x.name for x in out.iterdir()) == sorted(OUTPUT_FILES)
     r = subprocess.run(base, capture_output=True, text=True, timeout=300)    # the next run cleans up
     assert r.returncode in (0, 1)
     assert sorted(x.name for x in tmp_path.iterdir()) == ["out"]
