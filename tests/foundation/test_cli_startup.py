@@ -42,6 +42,14 @@ def test_an_input_nested_too_deeply_is_exit_2_in_one_line(tmp_path):
     assert not (tmp_path / "x.kml").exists()
 
 
+def test_a_toml_order_nested_too_deeply_is_exit_2_in_one_line(tmp_path):
+    deep = tmp_path / "order.toml"
+    deep.write_text("x = " + "[" * 100_000 + "]" * 100_000 + "\n")
+    res = CliRunner().invoke(main, ["validate", "--order", str(deep)])
+    assert res.exit_code == 2, res.output
+    assert "Traceback" not in res.output and len(res.output.strip().splitlines()) == 1
+
+
 def test_a_bug_is_exit_4_with_one_line_never_exit_1():
     @click.command("boom")
     def boom():
