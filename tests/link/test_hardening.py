@@ -88,7 +88,8 @@ def test_random_datagrams_then_a_real_upload_succeeds(scenario, sitl, junk):
     frames = [bytes([rnd.choice((0xFD, 0xFE, 0x55))]) + j for j in junk]
     _raw(sitl.port, *frames)
     with Link(f"udpout:127.0.0.1:{sitl.port}", heartbeat_hz=5) as link:
-        rep = upload_mission(link, flight_mission(scenario, n_waypoints=2), policy=FAST)
+        # the default policy: this test is about bytes, not about how fast a loaded machine answers
+        rep = upload_mission(link, flight_mission(scenario, n_waypoints=2))
         assert rep.transfers[0].verified
 
 
