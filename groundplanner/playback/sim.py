@@ -46,6 +46,14 @@ from ..errors import InputError
 from ..frame import LocalFrame
 from ..mission.items import Mission, MissionItem
 from ..scenario.model import Vehicle
+from .path import Arc as _Arc
+from .path import CurveLine as _CurveLine
+from .path import Line as _Line
+from .path import Phase as _Phase
+from .path import Task as _Task
+from .path import fillet as _fillet
+from .path import hermite_pieces, loiter_circle
+from .path import phase_end as _phase_end
 
 _G = 9.80665
 _FW_BANK_DEG = 45.0   # ArduPlane LIM_ROLL_CD default
@@ -149,124 +157,6 @@ class Note:
     seq: int
     kind: str
     message: str
-
-
-# ----------------------------------------------------------------------------- path geometry
-
-
-@dataclass(frozen=True)
-class _Line:
-    p0: np.ndarray
-    p1: np.ndarray
-
-    @property
-    def length(self) -> float:
-        return float(np.linalg.norm(self.p1 - self.p0))
-
-    def point(self, s: float) -> np.ndarray:
-        L = self.length
-        return self.p0 + (self.p1 - self.p0) * (s / L if L > 0 else 0.0)
-
-    def tangent(self, s: float) -> np.ndarray:
-        d = self.p1 - self.p0
-        L = np.linalg.norm(d)
-        return d / L if L > 0 else np.zeros(3)
-
-
-@dataclass(frozen=True)
-class _Arc:
-    """Circular fillet: centre c, radius r, turning angle phi in the plane of (u1, n);
-    point(theta) = c + r (-n cos theta + u1 sin theta), starting tangent u1."""
-
-    c: np.ndarray
-    n: np.ndarray
-    u1: np.ndarray
-    r: float
-    phi: float
-
-    @property
-    def length(self) -> float:
-        return self.r * self.phi
-
-    def point(self, s: float) -> np.ndarray:
-        th = s / self.r
-        return self.c + self.r * (-self.n * math.cos(th) + self.u1 * math.sin(th))
-
-    def tangent(self, s: float) -> np.ndarray:
-        th = s / self.r
-        return self.n * math.sin(th) + self.u1 * math.cos(th)
-
-
-def _fillet(a: np.ndarray, b: np.ndarray, c: np.ndarray, radius_m: float):
-    """Corner at b between legs a->b and b->c: (tangent length T, arc or None).
-
-    T = min(radius, |ab|/2, |bc|/2); the arc is tangent to ab at b - T u1 and to bc at b + T u2,
-    of radius T / tan(phi/2) where phi is the turning angle. None when the legs are collinear
-    (no turn), and (0, None) when the corner cannot be cut (degenerate leg or a reversal)."""
-    d1, d2 = b - a, c - b
-    l1, l2 = float(np.linalg.norm(d1)), float(np.linalg.norm(d2))
-    if l1 < 1e-6 or l2 < 1e-6:
-        return 0.0, None
-    u1, u2 = d1 / l1, d2 / l2
-    cosphi = float(np.clip(np.dot(u1, u2), -1.0, 1.0))
-    phi = math.acos(cosphi)
-    T = min(radius_m, 0.5 * l1, 0.5 * l2)
-    if phi < 1e-6:
-        return T, None
-    if phi > math.pi - 1e-3 or T <= 1e-6:
-        return 0.0, None
-    perp = u2 - cosphi * u1
-    n = perp / np.linalg.norm(perp)
-    r = T / math.tan(0.5 * phi)
-    p = b - T * u1
-    return T, _Arc(c=p + r * n, n=n, u1=u1, r=r, phi=phi)
-
-
-def _phase_end(ph: "_Phase", default: np.ndarray) -> np.ndarray:
-    if not ph.pieces:
-        return default
-    last = ph.pieces[-1]
-    return last.point(last.length)
-
-
-@dataclass
-class _Phase:
-    """One part of an item: a path (pieces flown in order, stop or not at the end), a hold
-    (hover or wait on the ground for ``hold_s``)."""
-
-    kind: str                                   # "path" | "hold"
-    pieces: list = field(default_factory=list)  # path: _Line / _Arc
-    stop_at_end: bool = True                    # path
-    end_arc: _Arc | None = None                 # path: fillet handed to the next item
-    hold_s: float = 0.0                         # hold
-    landing: bool = False                       # path ends on the ground
-    s: float = 0.0                              # progress (m along path, s of hold)
-    starts: list = field(default_factory=list)  # cumulative piece start distances
-    length: float = 0.0
-    constraints: list = field(default_factory=list)  # (distance from phase start, v_cap)
-
-    def finalize(self) -> "_Phase":
-        self.pieces = [p for p in self.pieces if p.length > 1e-9]
-        self.starts, acc = [], 0.0
-        for p in self.pieces:
-            self.starts.append(acc)
-            acc += p.length
-        self.length = acc
-        return self
-
-    def piece_at(self, s: float):
-        k = 0
-        for i, s0 in enumerate(self.starts):
-            if s >= s0:
-                k = i
-        return self.pieces[k], s - self.starts[k]
-
-
-@dataclass
-class _Task:
-    seq: int
-    phases: list
-    on_done: str = ""           # "" | "landed" | "end" (mission stops here)
 
 
 # ----------------------------------------------------------------------------- simulator
