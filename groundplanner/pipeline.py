@@ -161,7 +161,7 @@ def compare_with_playback(res: PlanResult) -> dict[str, Any] | None:
     rows = [r for r in rows if r is not None]
     if rows:
         row = min(rows, key=lambda r: r["t_arrive_s"])
-        pe, pd, span = row["energy_arrive_j"], row["t_arrive_s"], f"to item {row['seq']} ({row['command']})"
+        pe, pd, span = row["energy_arrive_j"], row["t_arrive_s"], f"to item {row['item']} ({row['command']})"
     else:
         pe, pd, span = chk.energy_j, chk.duration_s, "whole mission"
     if pe is None:

@@ -70,6 +70,13 @@ class MissionItem:
         return cls(**{k: d[k] for k in cls.__dataclass_fields__ if k in d})
 
 
+def item_number(seq: int) -> int:
+    """The number QGroundControl and Mission Planner show for ``items[seq]``: home is 0 (row 0 of a
+    .waypoints file, ArduPilot's mission item 0), the first item is 1. Every message and report
+    that names a mission item uses this number."""
+    return int(seq) + 1
+
+
 def deg_to_e7(deg: float) -> int:
     return int(round(deg * 1e7))
 

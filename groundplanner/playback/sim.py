@@ -44,7 +44,7 @@ from ..energy.battery import Battery
 from ..energy.wind import Wind
 from ..errors import InputError
 from ..frame import LocalFrame
-from ..mission.items import Mission, MissionItem
+from ..mission.items import Mission, MissionItem, item_number
 from ..scenario.model import Vehicle
 from .path import Arc as _Arc
 from .path import CurveLine as _CurveLine
@@ -117,6 +117,15 @@ def command_name(command: int) -> str:
     """'NAV_WAYPOINT' for 16, etc. (pymavlink's enum name without the MAV_CMD_ prefix)."""
     entry = mavlink.enums["MAV_CMD"].get(int(command))
     return entry.name.removeprefix("MAV_CMD_") if entry is not None else f"CMD_{int(command)}"
+
+
+def item_ref(mission: Mission, seq: int) -> str:
+    """'item 54 (DO_WINCH)': mission item ``mission.items[seq]`` by the number a ground station
+    shows for it (home = 0, first item = 1; see ``mission.items.item_number``) and its command."""
+    items = mission.items
+    if 0 <= seq < len(items):
+        return f"item {item_number(seq)} ({command_name(items[seq].command)})"
+    return f"item {item_number(seq)}"
 
 
 @dataclass(frozen=True)
@@ -438,7 +447,7 @@ class Simulator:
             elif it.frame == _FRAME_MISSION:
                 z = None
             else:
-                raise InputError(f"mission item {i}: frame {it.frame} is not supported "
+                raise InputError(f"{item_ref(mission, i)}: frame {it.frame} is not supported "
                                  "(use a GLOBAL frame: 0, 3, 5, 6, 10 or 11)")
             if it.x == 0 and it.y == 0:
                 xy = None   # lat/lon 0 means "here", as ArduPilot reads it
@@ -446,7 +455,7 @@ class Simulator:
                 x, y = self.frame.to_local(it.lat_deg, it.lon_deg)
                 xy = (float(x), float(y))
             if not (z is None or math.isfinite(z)):
-                raise InputError(f"mission item {i}: altitude {it.z} is not finite")
+                raise InputError(f"{item_ref(mission, i)}: altitude {it.z} is not finite")
             out.append((xy, z))
         return out
 

@@ -22,7 +22,7 @@ from ..energy.battery import Battery
 from ..errors import InputError
 from ..mission.items import Mission
 from ..scenario.model import Scenario
-from .sim import Note, Simulator
+from .sim import Note, Simulator, item_ref
 
 #: hard bound on the simulated flight time of one playback (s)
 DEFAULT_MAX_DURATION_S = 4 * 3600.0
@@ -175,7 +175,7 @@ def fly(mission: Mission, scenario: Scenario, *, dt_s: float = 0.1, battery: Bat
             break
         stuck = [nt for nt in sim.notes if nt.kind == "stuck"]
         if stuck and st.t_s - stuck[0].t_s > STUCK_LIMIT_S:
-            stop_reason = f"no progress on item {stuck[0].seq} for {STUCK_LIMIT_S:g} s: {stuck[0].message}"
+            stop_reason = f"no progress on {item_ref(mission, stuck[0].seq)} for {STUCK_LIMIT_S:g} s: {stuck[0].message}"
             break
     else:
         stop_reason = f"not finished after {bound_s:g} s of flight"

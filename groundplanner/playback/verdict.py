@@ -33,7 +33,8 @@ from ..mission.items import Mission
 from ..scenario.model import Scenario
 from pymavlink.dialects.v20 import common as mavlink
 
-from .sim import NAV_COMMANDS, command_name
+from ..mission.items import item_number
+from .sim import NAV_COMMANDS, command_name, item_ref
 from .track import Playback, fly
 
 DEFAULT_TOL_M = 0.1
@@ -44,11 +45,15 @@ _MAX_LISTED = 20
 class CheckResult:
     """Verdict of one mission in one scenario.
 
-    legs: one row per flown item (seq, command, t_start_s, duration_s, distance_m, energy_j,
+    Item numbering: ``seq`` is the index into ``mission.items`` (home not counted); ``item`` is the
+    number QGroundControl and Mission Planner show, the .waypoints row (home = 0, first item = 1),
+    and the one every reason and warning prints, with the command's name.
+
+    legs: one row per flown item (seq, item, command, t_start_s, duration_s, distance_m, energy_j,
     soc_end, max_ground_speed_mps); energy_j / duration_s: totals of the flight; budget_j =
     usable - reserve; reserve_margin_j = budget_j - energy_j (>= 0 when the reserve is intact);
     violations: events (consecutive samples of one kind and building) with kind, building_id,
-    t_start_s, t_end_s, seq, command, x_m, y_m, z_m, worst_m; point_of_no_return: see
+    t_start_s, t_end_s, seq, item, command, x_m, y_m, z_m, worst_m; point_of_no_return: see
     ``point_of_no_return``.
     """
 
@@ -111,9 +116,10 @@ class CheckResult:
 
     def table(self) -> str:
         """The per-leg table, totals and verdict as text (what ``groundplanner check`` prints)."""
-        lines = [f"{'seq':>4} {'command':<22} {'dist m':>9} {'time s':>8} {'energy J':>10} {'SoC end':>8}"]
+        # "item": the number QGroundControl and Mission Planner show (home = 0, first item = 1)
+        lines = [f"{'item':>4} {'command':<22} {'dist m':>9} {'time s':>8} {'energy J':>10} {'SoC end':>8}"]
         for r in self.legs:
-            lines.append(f"{r['seq']:>4} {r['command']:<22} {r['distance_m']:>9.1f} {r['duration_s']:>8.1f} "
+            lines.append(f"{r['item']:>4} {r['command']:<22} {r['distance_m']:>9.1f} {r['duration_s']:>8.1f} "
                          f"{r['energy_j']:>10.0f} {100 * r['soc_end']:>7.1f}%")
         dist = sum(r["distance_m"] for r in self.legs)
         lines.append(f"{'':>4} {'total':<22} {dist:>9.1f} {self.duration_s:>8.1f} {self.energy_j:>10.0f} "
@@ -125,7 +131,7 @@ class CheckResult:
                      f"({100 * self.reserve_margin_j / b.capacity_j:+.1f} % of capacity)")
         p = self.point_of_no_return
         if p is not None:
-            where = "the drop-off" if p.get("at_dropoff") else f"item {p['seq']}"
+            where = "the drop-off" if p.get("at_dropoff") else f"item {p['item']} ({p['command']})"
             lines.append(f"point of no return: t = {p['t_s']:.1f} s ({where}, x {p['x_m']:.0f} m, "
                          f"y {p['y_m']:.0f} m, z {p['z_m']:.0f} m); return from there needs "
                          f"{p['return_energy_j']:.0f} J")
@@ -159,6 +165,7 @@ def leg_table(pb: Playback) -> list[dict]:
         seq = int(seqs[k])
         rows.append({
             "seq": seq,
+            "item": item_number(seq),
             "command": command_name(items[seq].command) if 0 <= seq < len(items) else "-",
             "t_start_s": float(pb.t_s[k]),
             "duration_s": float(step_t[k:j + 1].sum()),
@@ -208,7 +215,7 @@ def _events(mask_idx: np.ndarray, kind: str, pb: Playback, tr: _Track, *, buildi
         out.append({
             "kind": kind, "building_id": building_id,
             "t_start_s": float(tr.t_s[idx[0]]), "t_end_s": float(tr.t_s[idx[-1]]),
-            "t_s": float(tr.t_s[k]), "seq": seq,
+            "t_s": float(tr.t_s[k]), "seq": seq, "item": item_number(seq),
             "command": command_name(items[seq].command) if 0 <= seq < len(items) else "-",
             "x_m": float(tr.pos_m[k, 0]), "y_m": float(tr.pos_m[k, 1]), "z_m": float(tr.pos_m[k, 2]),
             "worst_m": wv,
@@ -361,7 +368,8 @@ def point_of_no_return(pb: Playback, scenario: Scenario, budget_j: float) -> dic
     home = pb.pos_m[0]
     ends_home = bool(np.hypot(*(pb.pos_m[-1, :2] - home[:2])) <= max(scenario.vehicle.acceptance_radius_m, 1.0) + 1.0)
     return {
-        "t_s": float(pb.t_s[k]), "index": k, "seq": seq,
+        "t_s": float(pb.t_s[k]), "index": k, "seq": seq, "item": item_number(seq),
+        "command": command_name(pb.mission.items[seq].command) if 0 <= seq < len(pb.mission.items) else "-",
         "x_m": float(pb.pos_m[k, 0]), "y_m": float(pb.pos_m[k, 1]), "z_m": float(pb.pos_m[k, 2]),
         "lat_deg": float(pb.lat_deg[k]), "lon_deg": float(pb.lon_deg[k]),
         "energy_used_j": float(pb.energy_j[k]),
@@ -414,7 +422,7 @@ def check(mission: Mission, scenario: Scenario, *, battery: Battery | None = Non
     viol = clearance_violations(pb, scenario, tol_m=tol_m)
     order = scenario.order
     for v in viol[:_MAX_LISTED]:
-        where = f"t = {v['t_s']:.1f} s, item {v['seq']} ({v['command']}), x {v['x_m']:.1f} y {v['y_m']:.1f} z {v['z_m']:.1f} m"
+        where = f"t = {v['t_s']:.1f} s, {item_ref(mission, v['seq'])}, x {v['x_m']:.1f} y {v['y_m']:.1f} z {v['z_m']:.1f} m"
         k = v["kind"]
         if k == "inside building":
             reasons.append(f"inside building {v['building_id']} by {v['worst_m']:.2f} m at {where}")
@@ -434,9 +442,9 @@ def check(mission: Mission, scenario: Scenario, *, battery: Battery | None = Non
         reasons.append(f"... and {len(viol) - _MAX_LISTED} more violations")
     for nt in pb.notes:
         if nt.kind == "speed":
-            reasons.append(f"speed above the vehicle's limit: item {nt.seq}: {nt.message}")
+            reasons.append(f"speed above the vehicle's limit: {item_ref(mission, nt.seq)}: {nt.message}")
         elif nt.kind in ("unsupported", "wind"):
-            warnings.append(f"item {nt.seq}: {nt.message}")
+            warnings.append(f"{item_ref(mission, nt.seq)}: {nt.message}")
     if not pb.end_landed:
         warnings.append("the mission ends in the air (no landing or return to launch at the end)")
     off = float(pb.meta.get("home_alt_offset_m", 0.0))
@@ -458,7 +466,8 @@ def check(mission: Mission, scenario: Scenario, *, battery: Battery | None = Non
     items_log = []
     for (t_s, seq), e_j in zip(pb.reached, pb.reached_energy_j):
         t_a, e_a = arrived.get(seq, (t_s, e_j))
-        items_log.append({"seq": int(seq), "command": command_name(mission.items[seq].command),
+        items_log.append({"seq": int(seq), "item": item_number(seq),
+                          "command": command_name(mission.items[seq].command),
                           "t_arrive_s": float(t_a), "energy_arrive_j": float(e_a),
                           "t_s": float(t_s), "energy_j": float(e_j), "soc": float(bat.soc(e_j))})
     return CheckResult(
