@@ -46,6 +46,7 @@ from ..errors import InputError
 from ..frame import LocalFrame
 from ..mission.items import Mission, MissionItem, item_number
 from ..scenario.model import Vehicle
+from .delivery import Payload
 from .path import Arc as _Arc
 from .path import CurveLine as _CurveLine
 from .path import Line as _Line
@@ -56,6 +57,7 @@ from .path import hermite_pieces, loiter_circle
 from .path import phase_end as _phase_end
 
 _G = 9.80665
+_CIRCLE_RATE_DEG_S = 20.0   # ArduCopter CIRCLE_RATE default: a radius-0 circle turns on the spot
 _FW_BANK_DEG = 45.0   # ArduPlane LIM_ROLL_CD default
 
 # Commands the simulator flies (everything else is an instantaneous no-op, noted if unknown).
@@ -159,7 +161,8 @@ class SimState:
 class Note:
     """Something the simulator met that a check should know: kind is 'speed' (a commanded speed
     above the vehicle's limit), 'unsupported' (a command it cannot fly faithfully), 'release'
-    (payload released), 'wind' (the maximum airspeed holds the ground speed below the commanded
+    (payload released), 'endless' (NAV_LOITER_UNLIM or a DO_JUMP repeating for ever: the mission
+    never ends by itself), 'not modelled' (a path the simulator cannot fly as the autopilot would), 'wind' (the maximum airspeed holds the ground speed below the commanded
     one), 'stuck' (no progress possible: e.g. headwind above max airspeed)."""
 
     t_s: float
@@ -372,7 +375,16 @@ class Simulator:
 
     @property
     def payload_kg(self) -> float:
-        return self._payload
+        return self._cargo.kg
+
+    @property
+    def _payload(self) -> float:
+        return self._cargo.kg
+
+    @property
+    def winch_log(self) -> list:
+        """(t_start_s, t_end_s, seq, 'lower' | 'raise', length_m) of every winch movement."""
+        return list(self._cargo.winch_log)
 
     # ---- set-up ------------------------------------------------------------------------------
 
@@ -410,7 +422,7 @@ class Simulator:
         self._air_acc = 0.0
         self._power = 0.0
         self._airspeed = 0.0
-        self._payload = self._initial_payload
+        self._cargo = Payload(self._initial_payload)
         self.mode = "idle"
         self.armed = False
         self.landed = True
@@ -531,6 +543,8 @@ class Simulator:
             lat = self._arc_speed(piece.r, piece)
             return min(lat, self._dir_cap(piece.tangent(0.0), piece.point(0.0)[2]),
                        self._dir_cap(piece.tangent(piece.length), piece.point(piece.length)[2]))
+        if isinstance(piece, _CurveLine):
+            return min(self._arc_speed(piece.radius_m), self._dir_cap(piece.tangent(0.0), min(piece.p0[2], piece.p1[2])))
         return self._dir_cap(piece.tangent(0.0), min(piece.p0[2], piece.p1[2]))
 
     def _radius(self, item: MissionItem) -> float:
@@ -564,22 +578,32 @@ class Simulator:
         cmd = it.command
         lead = [arc] if arc is not None else []
         start = arc.point(arc.length) if arc is not None else pos
-        if cmd in (CMD_WAYPOINT, CMD_SPLINE, CMD_LOITER_TIME, CMD_LOITER_TURNS, CMD_LOITER_UNLIM,
-                   CMD_LOITER_TO_ALT):
+        if cmd == CMD_SPLINE:
+            return self._spline_task(seq, start, lead)
+        if cmd in (CMD_LOITER_TIME, CMD_LOITER_TURNS, CMD_LOITER_UNLIM, CMD_LOITER_TO_ALT):
+            circle = self._loiter_task(seq, start, lead)
+            if circle is not None:
+                return circle
+        if cmd in (CMD_WAYPOINT, CMD_LOITER_TIME, CMD_LOITER_TURNS, CMD_LOITER_UNLIM, CMD_LOITER_TO_ALT):
             b = self._target_point(seq, start)
             hold = 0.0
-            if cmd in (CMD_WAYPOINT, CMD_SPLINE):
+            if cmd == CMD_WAYPOINT:
                 hold = max(0.0, float(it.param1))
             elif cmd == CMD_LOITER_TIME:
                 hold = max(0.0, float(it.param1))
             elif cmd == CMD_LOITER_TURNS:
-                # a point mass hovers instead of circling; time of the circles at the set speed
-                radius = abs(float(it.param3)) or 10.0
-                hold = abs(float(it.param1)) * 2 * math.pi * radius / max(self._v_h_cmd, 0.5)
+                # radius 0: ArduCopter turns on the spot at CIRCLE_RATE (default 20 deg/s)
+                hold = abs(float(it.param1)) * 360.0 / _CIRCLE_RATE_DEG_S
             path = _Phase("path", pieces=lead)
             end_arc = None
             nxt = self._next_nav(seq)
-            if (cmd in (CMD_WAYPOINT, CMD_SPLINE) and hold == 0.0 and nxt is not None
+            if (cmd == CMD_WAYPOINT and hold == 0.0 and nxt is not None
+                    and self.mission.items[nxt].command == CMD_SPLINE):
+                # into a spline: straight through the waypoint, the spline leaves along this leg
+                # (AC_WPNav: the origin vector of a spline after a straight leg is the leg's direction)
+                path.pieces.append(_Line(start, b))
+                path.stop_at_end = False
+            elif (cmd == CMD_WAYPOINT and hold == 0.0 and nxt is not None
                     and self.mission.items[nxt].command in _CUTTABLE_NEXT):
                 c = self._approach_point(nxt, b)
                 T, end_arc = _fillet(start, b, c, self._radius(it))
@@ -640,7 +664,121 @@ class Simulator:
         if cmd in (CMD_LAND, CMD_VTOL_LAND):
             xy, _ = self._targets[seq]
             return prev.copy() if xy is None else np.array([xy[0], xy[1], prev[2]])
+        geo = self._loiter_geometry(seq)
+        if geo is not None:
+            # the edge of the loiter circle nearest to prev, where the vehicle joins it
+            centre = self._target_point(seq, prev)
+            z0 = prev[2] if cmd == CMD_LOITER_TO_ALT else centre[2]
+            approach, _ = loiter_circle(centre, prev, geo[0], 0.0, geo[1], z0)
+            return approach.p1
         return self._target_point(seq, prev)
+
+    def _loiter_geometry(self, seq: int) -> tuple[float, bool] | None:
+        """(radius_m, clockwise) of a loiter item flown as a circle, None for a hover: MAVLink's
+        radius is NAV_LOITER_TURNS / _TIME / _UNLIM param3 and NAV_LOITER_TO_ALT param2, its sign
+        the direction (positive clockwise seen from above)."""
+        it = self.mission.items[seq]
+        if it.command in (CMD_LOITER_TURNS, CMD_LOITER_TIME, CMD_LOITER_UNLIM):
+            r = float(it.param3)
+        elif it.command == CMD_LOITER_TO_ALT:
+            r = float(it.param2)
+        else:
+            return None
+        if not math.isfinite(r) or abs(r) < 1e-6:
+            return None
+        return abs(r), r > 0
+
+    def _loiter_task(self, seq: int, start: np.ndarray, lead: list) -> _Task | None:
+        """A loiter flown as a circle (see ``path.loiter_circle``): NAV_LOITER_TURNS param1 turns;
+        NAV_LOITER_TIME circles for param1 s (at the circling speed sqrt(a_lat r) or the commanded
+        speed, whichever is lower); NAV_LOITER_TO_ALT joins the circle at its current height and
+        spirals to the item's altitude at the climb / descent speed; NAV_LOITER_UNLIM flies one
+        turn and the playback stops there. None when the item has no radius (a hover)."""
+        geo = self._loiter_geometry(seq)
+        if geo is None:
+            return None
+        radius, clockwise = geo
+        it = self.mission.items[seq]
+        centre = self._target_point(seq, start)
+        v_circle = max(0.5, min(self._v_h_cmd, self._arc_speed(radius)))
+        z_end = None
+        z0 = centre[2]
+        if it.command == CMD_LOITER_TURNS:
+            angle = 2 * math.pi * max(0.0, abs(float(it.param1)))
+        elif it.command == CMD_LOITER_TIME:
+            angle = max(0.0, float(it.param1)) * v_circle / radius
+        elif it.command == CMD_LOITER_UNLIM:
+            angle = 2 * math.pi
+        else:
+            z0, z_end = start[2], centre[2]
+            dz = z_end - z0
+            v_z = self._v_up if dz > 0 else self._v_down
+            angle = abs(dz) / max(v_z, 1e-3) * v_circle / radius
+        approach, circle = loiter_circle(centre, start, radius, angle, clockwise, z0, z_end)
+        pieces = lead + [approach] + ([circle] if circle is not None else [])
+        return _Task(seq, [_Phase("path", pieces=pieces).finalize()],
+                     "end" if it.command == CMD_LOITER_UNLIM else "")
+
+    def _spline_vectors(self, seq: int, origin: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+        """(origin vector, destination vector, stop at the end) of spline item seq from origin, by
+        ArduPilot's rules (AC_WPNav::set_spline_destination_NEU_m / _next_NEU_m): the origin vector
+        is the previous spline's destination vector, or the direction of the previous straight
+        leg, when the vehicle arrives passing through (zero after a stop); the destination vector
+        is (next destination - origin) when the next item is a spline too, (next destination -
+        destination) when it is another positional item, and zero (a stop) when there is none or
+        the spline waypoint holds (param1 > 0)."""
+        items = self.mission.items
+        dest = self._target_point(seq, origin)
+        prev = self._prev_nav(seq)
+        m0 = np.zeros(3)
+        if prev is not None and self._passes_through(prev):
+            p_prev = self._prev_nav(prev)
+            o_prev = self._target_point(p_prev, origin) if p_prev is not None else self.home_m
+            d_prev = self._target_point(prev, origin)
+            if items[prev].command == CMD_SPLINE:
+                m0 = self._spline_vectors(prev, o_prev)[1]
+            else:
+                m0 = d_prev - o_prev
+        nxt = self._next_nav(seq)
+        stop = (float(items[seq].param1) > 0 or nxt is None
+                or items[nxt].command not in (CMD_WAYPOINT, CMD_SPLINE))
+        if stop:
+            return m0, np.zeros(3), True
+        nd = self._target_point(nxt, dest)
+        m1 = nd - origin if items[nxt].command == CMD_SPLINE else nd - dest
+        return m0, m1, False
+
+    def _prev_nav(self, seq: int) -> int | None:
+        for j in range(seq - 1, -1, -1):
+            cmd = self.mission.items[j].command
+            if cmd in NAV_COMMANDS:
+                return j
+            if cmd == CMD_JUMP:
+                return None
+        return None
+
+    def _passes_through(self, seq: int) -> bool:
+        """Whether the vehicle leaves positional item seq at speed towards the next (a waypoint
+        or spline waypoint without hold time, followed by another one)."""
+        it = self.mission.items[seq]
+        if it.command not in (CMD_WAYPOINT, CMD_SPLINE) or float(it.param1) > 0:
+            return False
+        nxt = self._next_nav(seq)
+        return nxt is not None and self.mission.items[nxt].command in (CMD_WAYPOINT, CMD_SPLINE)
+
+    def _spline_task(self, seq: int, start: np.ndarray, lead: list) -> _Task:
+        """NAV_SPLINE_WAYPOINT: the cubic Hermite segment from where the vehicle is to the item,
+        with ArduPilot's end vectors (``_spline_vectors``), flown as short chords at the speed
+        the curvature allows (``path.hermite_pieces``); param1 > 0 holds there."""
+        it = self.mission.items[seq]
+        dest = self._target_point(seq, start)
+        m0, m1, stop = self._spline_vectors(seq, start)
+        path = _Phase("path", pieces=lead + hermite_pieces(start, dest, m0, m1), stop_at_end=stop)
+        phases = [path.finalize()]
+        hold = max(0.0, float(it.param1))
+        if hold > 0:
+            phases.append(_Phase("hold", hold_s=hold))
+        return _Task(seq, phases)
 
     def _lookahead(self, task: _Task, k: int) -> list:
         """Speed constraints (distance from the start of phase k, v_cap) for the path phase k of
@@ -696,9 +834,6 @@ class Simulator:
                 # last DO_CHANGE_SPEED, which may have been a slow approach
                 self._v_h_cmd = self._cruise_default
             self._task = self._build_task(self.current_seq, self._pos.copy(), arc)
-            if it.command == CMD_LOITER_TURNS:
-                self._note("unsupported", "NAV_LOITER_TURNS: the point mass hovers for the time of "
-                                          "the circles instead of flying them")
             self._phase_k = 0
             self._start_phase()
         task = self._task
@@ -735,7 +870,9 @@ class Simulator:
         with ds = (v0 + v1) dt / 2 the step's trapezoid distance, so that a constant deceleration
         a_max is reproduced exactly by the fixed-step integration."""
         a = self._accel()
-        if isinstance(piece, _Arc):
+        if isinstance(piece, _CurveLine):
+            cap = min(self._dir_cap(piece.tangent(s_in), z), self._arc_speed(piece.radius_m))
+        elif isinstance(piece, _Arc):
             # the tangent turns during the step: respect the limits along it
             s_end = min(piece.length, s_in + (max(v0, 0.0) + a * dt) * dt)
             cap = self._arc_speed(piece.r, piece)
@@ -866,7 +1003,8 @@ class Simulator:
             if self._next_nav_or_do(task.seq) is None:
                 self.armed = False
         if task.on_done == "end":
-            self._note("unsupported", "NAV_LOITER_UNLIM: the mission holds here for ever; playback ends")
+            self._note("endless", "NAV_LOITER_UNLIM holds here until someone takes over: the mission "
+                                  "never ends by itself (the playback stops here)")
             self.mode = "done"
             return dt
         self.current_seq = task.seq + 1
@@ -910,21 +1048,18 @@ class Simulator:
         elif cmd == CMD_VTOL_TRANSITION:
             self.vtol_state = "fw" if int(it.param1) == mavlink.MAV_VTOL_STATE_FW else "mc"
         elif cmd == CMD_GRIPPER:
-            if int(it.param2) == mavlink.GRIPPER_ACTION_RELEASE:
-                self._note("release", f"gripper release: payload {self._payload:g} kg -> 0")
-                self._payload = 0.0
+            self._events(self._cargo.gripper(it.param2, self._clock, seq))
         elif cmd == CMD_WINCH:
-            # lowering and raising the line are two DO_WINCH items: one delivery
-            if self._payload > 0 or not any(n.kind == "release" for n in self.notes):
-                self._note("release", f"winch delivery: payload {self._payload:g} kg -> 0")
-            self._payload = 0.0
+            # lowering: the payload hangs on the line until it is down (delivery.py)
+            self._events(self._cargo.winch(it.param2, it.param3, it.param4, self._clock, seq))
         elif cmd == CMD_JUMP:
             target, repeat = int(it.param1), int(it.param2)
             # ArduPilot numbers home as seq 0, so its item k is our index k - 1
             index = target - 1 if self.mission.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA else target
             done = self._jump_counts.get(seq, 0)
             if repeat < 0:
-                self._note("unsupported", "DO_JUMP repeating for ever is not simulated (ignored)")
+                self._note("endless", f"DO_JUMP to item {target} repeats for ever: the mission never "
+                                      "ends by itself (the playback flies the loop once)")
             elif done < repeat and 0 <= index < len(self.mission.items):
                 self._jump_counts[seq] = done + 1
                 next_seq = index
@@ -990,8 +1125,23 @@ class Simulator:
         self.reached.append(seq)
         self.reached_log.append((self._clock, seq, self._energy))
 
+    def _events(self, events) -> None:
+        for ev in events:
+            self.notes.append(Note(t_s=ev.t_s, seq=ev.seq, kind=ev.kind, message=ev.message))
+
     def _price(self, vel: np.ndarray, z: float, dt: float) -> None:
-        """Add the energy of flying ground velocity vel (3,) at height z for dt seconds."""
+        """Add the energy of flying ground velocity vel (3,) at height z for dt seconds; a winch
+        release falling inside the slice splits it (with the payload before, without after)."""
+        if dt <= 0:
+            return
+        first = self._cargo.release_due(self._clock, dt)
+        if first is not None:
+            self._price_slice(vel, z, first)
+            self._events([self._cargo.release_now(self._clock)])
+            dt -= first
+        self._price_slice(vel, z, dt)
+
+    def _price_slice(self, vel: np.ndarray, z: float, dt: float) -> None:
         if dt <= 0:
             return
         self._clock += dt

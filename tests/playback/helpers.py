@@ -65,7 +65,8 @@ def delivery_mission(height_m: float = 50.0, *, via=((420.0, -60.0),), speed_mps
                 item(M.MAV_CMD_NAV_TAKEOFF, z=height_m), speed(speed_mps)]
     else:
         out += [item(M.MAV_CMD_NAV_WAYPOINT, 1000.0, 0.0, height_m),
-                item(M.MAV_CMD_DO_WINCH, param1=1, param2=1, param3=height_m, param4=1.0),
+                # the line is down half-way through the 10 s hover, as the mission builder times it
+                item(M.MAV_CMD_DO_WINCH, param1=1, param2=1, param3=height_m, param4=height_m / 5.0),
                 item(M.MAV_CMD_NAV_LOITER_TIME, 1000.0, 0.0, height_m, param1=10.0)]
     for x, y in reversed(via):
         out.append(item(M.MAV_CMD_NAV_WAYPOINT, x, y, height_m))

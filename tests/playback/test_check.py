@@ -348,14 +348,16 @@ def test_cli_simulate_writes_csv_and_png(tmp_path, order_toml):
 
 
 def test_items_log_arrival_and_completion():
-    """A 10 s LOITER_TIME: arrival and completion 10 s apart, the hold priced at hover power."""
+    """A 10 s LOITER_TIME: arrival and completion 10 s apart, the hold priced at hover power, with
+    the payload until the winch has lowered it (5 s), without it after."""
     sc = scenario(payload_kg=0.5, delivery="winch")
     res = check(delivery_mission(50.0, release="winch"), sc)
     loiter = next(i for i, it in enumerate(res.playback.mission.items) if it.command == M.MAV_CMD_NAV_LOITER_TIME)
     row = res.at_item(loiter)
     assert row["t_s"] - row["t_arrive_s"] == pytest.approx(10.0, abs=1e-9)
-    p_hover = float(sc.vehicle.energy(0.0).power_w(0.0, 0.0, FRAME.ground_elevation_m + 50.0))
-    assert row["energy_j"] - row["energy_arrive_j"] == pytest.approx(10.0 * p_hover, rel=1e-9)
+    p_empty = float(sc.vehicle.energy(0.0).power_w(0.0, 0.0, FRAME.ground_elevation_m + 50.0))
+    p_loaded = float(sc.vehicle.energy(0.5).power_w(0.0, 0.0, FRAME.ground_elevation_m + 50.0))
+    assert row["energy_j"] - row["energy_arrive_j"] == pytest.approx(5.0 * p_loaded + 5.0 * p_empty, rel=1e-9)
     times = [r["t_s"] for r in res.items_log]
     assert times == sorted(times) and res.items_log[-1]["t_s"] == pytest.approx(res.duration_s)
     assert res.at_item(10_000) is None

@@ -181,11 +181,28 @@ def test_payload_release_lowers_power_and_is_booked():
     assert pb.payload_kg[-1] == 0.0 and any(n.kind == "release" for n in pb.notes)
 
 
-def test_winch_releases_payload():
+def test_winch_releases_payload_when_the_line_is_down():
+    """DO_WINCH lowering 15 m at 1.5 m/s: the payload hangs on the line for 10 s of the hover
+    that follows and is released then (not at the DO_WINCH); a land before the line is down
+    keeps it on board."""
     sc = scenario(payload_kg=1.0)
-    ms = mission([item(M.MAV_CMD_NAV_TAKEOFF, z=20), item(M.MAV_CMD_DO_WINCH, param1=1, param2=1, param3=15),
-                  item(M.MAV_CMD_NAV_LAND)])
-    assert fly(ms, sc).payload_kg[-1] == 0.0
+    winch = item(M.MAV_CMD_DO_WINCH, param1=1, param2=1, param3=15, param4=1.5)
+    ms = mission([item(M.MAV_CMD_NAV_TAKEOFF, z=20), winch,
+                  item(M.MAV_CMD_NAV_LOITER_TIME, 0, 0, 20, param1=20.0), item(M.MAV_CMD_NAV_LAND)])
+    pb = fly(ms, sc)
+    assert pb.payload_kg[-1] == 0.0
+    rel = [n for n in pb.notes if n.kind == "release"]
+    t_winch = next(t for t, s in pb.reached if s == 1)
+    assert len(rel) == 1 and rel[0].t_s == pytest.approx(t_winch + 10.0, abs=1e-9)
+    hover = pb.step_seq == 2
+    alt = FRAME.ground_elevation_m + 20
+    loaded = float(sc.vehicle.energy(1.0).power_w(0, 0, alt))
+    empty = float(sc.vehicle.energy(0.0).power_w(0, 0, alt))
+    e_hover = float(np.sum(np.diff(pb.energy_j)[hover[1:]]))
+    assert e_hover == pytest.approx(10.0 * loaded + 10.0 * empty, rel=1e-3)
+    slow = item(M.MAV_CMD_DO_WINCH, param1=1, param2=1, param3=15, param4=0.1)   # 150 s
+    short = mission([item(M.MAV_CMD_NAV_TAKEOFF, z=20), slow, item(M.MAV_CMD_NAV_LAND)])
+    assert fly(short, sc).payload_kg[-1] == 1.0
 
 
 def test_return_to_launch_flies_home_and_lands(sc):
