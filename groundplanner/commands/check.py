@@ -75,18 +75,31 @@ def mission_arguments(f):
     return f
 
 
+def verdict_options(f):
+    f = click.option("--allow-no-delivery", is_flag=True,
+                     help="Accept a mission that never lands on or releases over the order's drop-off "
+                          "(a warning instead of NO-GO).")(f)
+    f = click.option("--allow-open-end", is_flag=True,
+                     help="Accept a mission that ends in the air, holds for ever (NAV_LOITER_UNLIM) or "
+                          "loops for ever (DO_JUMP repeat -1), e.g. a survey (a warning instead of NO-GO).")(f)
+    return f
+
+
 @click.command("check")
 @mission_arguments
+@verdict_options
 @click.option("--battery-wh", type=float, help="Battery capacity in Wh (default: the vehicle preset's).")
 @click.option("--reserve", type=float, help="Reserve fraction of the capacity kept at landing (e.g. 0.2).")
 @click.option("--dt", "dt_s", type=float, default=0.1, show_default=True, help="Playback time step (s).")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False, path_type=Path),
               help="Also write the playback picture (PNG).")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON instead of the table.")
-def command(mission_path, order, mission_name, buildings, battery_wh, reserve, dt_s, plot_path, as_json) -> None:
+def command(mission_path, order, mission_name, buildings, allow_open_end, allow_no_delivery, battery_wh, reserve,
+            dt_s, plot_path, as_json) -> None:
     """Fly MISSION (.waypoints, .plan or report.json) as an autopilot would and judge it: per-leg
     distance, time, energy and state of charge, totals, reserve margin, point of no return, and
-    GO or NO-GO with every reason. Exit 0 for GO, 1 for NO-GO, 2 for bad input.
+    GO or NO-GO with every reason. Exit 0 for GO, 1 for NO-GO, 2 for bad input. Items are
+    numbered as QGroundControl and Mission Planner show them (home = 0, first item = 1).
 
     \b
     Example:
@@ -99,7 +112,8 @@ def command(mission_path, order, mission_name, buildings, battery_wh, reserve, d
         raise InputError(f"time step must be in (0, 5] s, got {dt_s}", where="--dt")
     mission, scenario = load_inputs(mission_path, order, mission_name, buildings)
     battery = battery_for(scenario, battery_wh, reserve)
-    res = check(mission, scenario, battery=battery, dt_s=dt_s)
+    res = check(mission, scenario, battery=battery, dt_s=dt_s, allow_open_end=allow_open_end,
+                allow_no_delivery=allow_no_delivery)
     if plot_path is not None:
         plot_playback(res.playback, scenario, plot_path, check=res)
     if as_json:

@@ -7,11 +7,12 @@ from pathlib import Path
 import click
 
 from ..errors import InputError
-from .check import battery_for, load_inputs, mission_arguments
+from .check import battery_for, load_inputs, mission_arguments, verdict_options
 
 
 @click.command("simulate")
 @mission_arguments
+@verdict_options
 @click.option("-o", "--output", "output", required=True, type=click.Path(dir_okay=False, path_type=Path),
               help="CSV file for the time series.")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False, path_type=Path),
@@ -19,7 +20,8 @@ from .check import battery_for, load_inputs, mission_arguments
 @click.option("--battery-wh", type=float, help="Battery capacity in Wh (default: the vehicle preset's).")
 @click.option("--reserve", type=float, help="Reserve fraction of the capacity kept at landing.")
 @click.option("--dt", "dt_s", type=float, default=0.1, show_default=True, help="Time step (s).")
-def command(mission_path, order, mission_name, buildings, output, plot_path, battery_wh, reserve, dt_s) -> None:
+def command(mission_path, order, mission_name, buildings, allow_open_end, allow_no_delivery, output, plot_path,
+            battery_wh, reserve, dt_s) -> None:
     """Fly MISSION (.waypoints, .plan or report.json) with the point-mass playback and write the
     time series (t, position local and lat/lon, velocity, airspeed, power, energy, SoC, item).
 
@@ -33,7 +35,8 @@ def command(mission_path, order, mission_name, buildings, output, plot_path, bat
         raise InputError(f"time step must be in (0, 5] s, got {dt_s}", where="--dt")
     mission, scenario = load_inputs(mission_path, order, mission_name, buildings)
     battery = battery_for(scenario, battery_wh, reserve)
-    res = check(mission, scenario, battery=battery, dt_s=dt_s)
+    res = check(mission, scenario, battery=battery, dt_s=dt_s, allow_open_end=allow_open_end,
+                allow_no_delivery=allow_no_delivery)
     pb = res.playback
     pb.to_csv(output)
     msg = (f"{len(pb)} samples, {pb.duration_s:.1f} s, {pb.energy_total_j:.0f} J, "

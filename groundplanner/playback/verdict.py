@@ -76,6 +76,7 @@ class CheckResult:
     completed: bool
     tol_m: float = DEFAULT_TOL_M
     items_log: tuple[dict, ...] = ()
+    delivery: dict | None = None
     playback: Playback | None = field(default=None, repr=False, compare=False)
 
     def at_item(self, seq: int) -> dict | None:
@@ -112,6 +113,7 @@ class CheckResult:
             "violations": [dict(v) for v in self.violations],
             "point_of_no_return": self.point_of_no_return,
             "items_log": [dict(r) for r in self.items_log],
+            "delivery": self.delivery,
         }
 
     def table(self) -> str:
@@ -234,7 +236,7 @@ def clearance_violations(pb: Playback, scenario: Scenario, *, tol_m: float = DEF
     pts = shapely.points(xy)
     out: list[dict] = []
     ch, cv = float(order.clearance_h_m), float(order.clearance_v_m)
-    r_pad = max(scenario.vehicle.acceptance_radius_m, 1.0) + 1.0
+    r_pad = _pad_radius_m(scenario)
     near_pad = np.zeros(len(z), dtype=bool)
     for pad in (order.pickup, order.dropoff):
         near_pad |= np.hypot(xy[:, 0] - pad.x_m, xy[:, 1] - pad.y_m) <= r_pad
@@ -341,6 +343,52 @@ def dropoff_index(pb: Playback, scenario: Scenario) -> int:
     return int(near[np.argmin(pb.pos_m[near, 2])])
 
 
+def _pad_radius_m(scenario: Scenario) -> float:
+    return max(scenario.vehicle.acceptance_radius_m, 1.0) + 1.0
+
+
+def delivery(pb: Playback, scenario: Scenario) -> dict:
+    """Where the flight delivers: the first payload release (DO_GRIPPER, or a winch's line down)
+    within the pad radius (acceptance radius + 1 m) of the order's drop-off, horizontally, else a
+    landing on the drop-off pad (within that radius, at most 0.5 m above the pad). Returns
+    {delivered, how ("release" | "landing" | None), t_s, seq, item, distance_m, x_m, y_m, z_m}: the
+    delivery, or when there is none the closest approach to the drop-off (and ``released_away``,
+    the distance of a release elsewhere, if any)."""
+    pad = scenario.order.dropoff
+    r_pad = _pad_radius_m(scenario)
+    t = pb.t_s
+    items = pb.mission.items
+
+    def at(t_s: float):
+        return np.array([np.interp(t_s, t, pb.pos_m[:, k]) for k in range(3)])
+
+    def row(how, t_s, seq, p, delivered):
+        return {"delivered": delivered, "how": how, "t_s": float(t_s), "seq": int(seq), "item": item_number(seq),
+                "command": command_name(items[seq].command) if 0 <= seq < len(items) else "-",
+                "distance_m": float(math.hypot(p[0] - pad.x_m, p[1] - pad.y_m)),
+                "x_m": float(p[0]), "y_m": float(p[1]), "z_m": float(p[2])}
+
+    away = None
+    for nt in pb.notes:
+        if nt.kind != "release":
+            continue
+        p = at(nt.t_s)
+        d = math.hypot(p[0] - pad.x_m, p[1] - pad.y_m)
+        if d <= r_pad:
+            return row("release", nt.t_s, nt.seq, p, True)
+        away = d if away is None else min(away, d)
+    d = np.hypot(pb.pos_m[:, 0] - pad.x_m, pb.pos_m[:, 1] - pad.y_m)
+    still = np.linalg.norm(pb.vel_mps, axis=1) < 1e-6
+    on_pad = np.nonzero((d <= r_pad) & (pb.pos_m[:, 2] <= pad.height_m + 0.5) & still & (pb.t_s > 0))[0]
+    if len(on_pad):
+        k = int(on_pad[0])
+        return row("landing", t[k], int(pb.step_seq[k]), pb.pos_m[k], True)
+    k = int(np.argmin(d))
+    out = row(None, t[k], int(pb.step_seq[k]), pb.pos_m[k], False)
+    out["released_away_m"] = away
+    return out
+
+
 def point_of_no_return(pb: Playback, scenario: Scenario, budget_j: float) -> dict | None:
     """The last point on the way to the drop-off from which a return to launch keeps the reserve.
 
@@ -389,13 +437,19 @@ def _fmt_kj(e_j: float) -> str:
 
 
 def check(mission: Mission, scenario: Scenario, *, battery: Battery | None = None, dt_s: float = 0.1,
-          tol_m: float = DEFAULT_TOL_M, playback: Playback | None = None) -> CheckResult:
+          tol_m: float = DEFAULT_TOL_M, playback: Playback | None = None, allow_open_end: bool = False,
+          allow_no_delivery: bool = False) -> CheckResult:
     """GO / NO-GO for ``mission`` in ``scenario`` with every reason.
 
     NO-GO reasons: energy beyond the budget (usable minus reserve), any clearance / building /
     ceiling / ground / no-fly / flight-area violation, a commanded speed above the vehicle's limit,
-    more items (home included) than the vehicle takes, a mission that does not finish. ``battery`` defaults to the
-    vehicle's (``scenario.vehicle.battery``); the wind and payload are the order's.
+    more items (home included) than the vehicle takes, a mission that does not finish, a path the
+    playback cannot fly as the autopilot would ("not modelled"), an open end - a mission that
+    ends in the air, holds for ever (NAV_LOITER_UNLIM) or loops for ever (DO_JUMP repeat -1) -
+    unless ``allow_open_end`` (then a warning: survey-type missions), and a mission that never
+    delivers at the order's drop-off (see ``delivery``) unless ``allow_no_delivery`` (a warning).
+    ``battery`` defaults to the vehicle's (``scenario.vehicle.battery``); the wind and payload are
+    the order's.
     """
     if not (tol_m >= 0 and math.isfinite(tol_m)):
         raise InputError(f"tolerance must be >= 0 m, got {tol_m}")
@@ -445,8 +499,32 @@ def check(mission: Mission, scenario: Scenario, *, battery: Battery | None = Non
             reasons.append(f"speed above the vehicle's limit: {item_ref(mission, nt.seq)}: {nt.message}")
         elif nt.kind in ("unsupported", "wind"):
             warnings.append(f"{item_ref(mission, nt.seq)}: {nt.message}")
-    if not pb.end_landed:
-        warnings.append("the mission ends in the air (no landing or return to launch at the end)")
+    for nt in pb.notes:
+        if nt.kind == "not modelled":
+            reasons.append(f"not modelled: {item_ref(mission, nt.seq)}: {nt.message}")
+    # open ends: a delivery flight must come down by itself
+    open_end = [f"{item_ref(mission, nt.seq)}: {nt.message}" for nt in pb.notes if nt.kind == "endless"]
+    if pb.completed and not pb.end_landed and not open_end:
+        open_end.append("the mission ends in the air (no landing or return to launch at the end)")
+    for msg in dict.fromkeys(open_end):
+        if allow_open_end:
+            warnings.append(f"{msg} (accepted: open end allowed)")
+        else:
+            reasons.append(f"open end: {msg}; a survey-type mission may be checked with --allow-open-end")
+    dl = delivery(pb, scenario)
+    if not dl["delivered"]:
+        dz = scenario.order.dropoff
+        if dl.get("released_away_m") is not None:
+            msg = (f"the payload is released {dl['released_away_m']:.0f} m from the order's drop-off "
+                   f"(x {dz.x_m:g} y {dz.y_m:g} m), not over it")
+        else:
+            msg = (f"the mission never reaches the order's drop-off (x {dz.x_m:g} y {dz.y_m:g} m): no "
+                   f"landing on it and no payload release over it; closest {dl['distance_m']:.0f} m "
+                   f"at t = {dl['t_s']:.1f} s, {item_ref(mission, dl['seq'])}, z {dl['z_m']:.1f} m")
+        if allow_no_delivery:
+            warnings.append(f"{msg} (accepted: no delivery required)")
+        else:
+            reasons.append(f"no delivery: {msg}")
     off = float(pb.meta.get("home_alt_offset_m", 0.0))
     if abs(off) > 1.0:
         warnings.append(f"the mission's home altitude is {off:+.1f} m from the ground at home in this "
@@ -479,7 +557,7 @@ def check(mission: Mission, scenario: Scenario, *, battery: Battery | None = Non
         battery=bat, n_items=n_items,
         max_ground_speed_mps=float(pb.ground_speed_mps.max()),
         max_airspeed_mps=float(pb.airspeed_mps.max()),
-        completed=pb.completed, tol_m=tol_m, items_log=tuple(items_log), playback=pb,
+        completed=pb.completed, tol_m=tol_m, items_log=tuple(items_log), delivery=dl, playback=pb,
     )
 
 

@@ -119,7 +119,7 @@ def test_clearance_band_and_tolerance():
         sc = scenario(clearance_m=clearance)
         ms = mission([item(M.MAV_CMD_NAV_TAKEOFF, z=30), item(M.MAV_CMD_NAV_WAYPOINT, 0, y, 30),
                       item(M.MAV_CMD_NAV_WAYPOINT, 800, y, 30), item(M.MAV_CMD_NAV_LAND, 800, y, 0)])
-        return check(ms, sc)
+        return check(ms, sc, allow_no_delivery=True)     # about clearance, not the drop-off
     near = at(-23.0, 5.0)
     assert near.verdict == "NO-GO"
     assert [v["kind"] for v in near.violations] == ["clearance"]
@@ -147,7 +147,7 @@ def test_no_go_on_too_many_items_and_speed_above_limit(sc):
     assert any(r.startswith("too many items") for r in res.reasons)
     four = mission([item(M.MAV_CMD_NAV_TAKEOFF, z=20), speed(5), item(M.MAV_CMD_NAV_WAYPOINT, 100, 0, 20),
                     item(M.MAV_CMD_NAV_LAND)])            # 4 items + home = 5: just fits
-    assert check(four, sc5).verdict == "GO"
+    assert check(four, sc5, allow_no_delivery=True).verdict == "GO"   # about the count, not the drop-off
     five = mission(list(four.items[:3]) + [item(M.MAV_CMD_NAV_DELAY, param1=1)] + [four.items[3]])
     assert any(r.startswith("too many items") for r in check(five, sc5).reasons)
     fast = delivery_mission(50.0, speed_mps=sc.vehicle.max_speed_mps + 5)
