@@ -38,11 +38,11 @@ def format_of(path: str | os.PathLike, fmt: str | None = None) -> str:
     if fmt is not None:
         fmt = fmt.lower().lstrip(".")
         if fmt not in FORMATS and fmt != "json":
-            raise InputError(f"unknown mission format {fmt!r}; choose one of {', '.join(FORMATS)}")
+            raise InputError(f'unknown mission format "{fmt}"; choose one of {", ".join(FORMATS)}')
         return fmt
     suffix = Path(path).suffix.lower()
     if suffix not in _SUFFIX:
-        raise InputError(f"cannot tell the mission format from suffix {suffix or '(none)'!r}; "
+        raise InputError(f"cannot tell the mission format from suffix {suffix or '(none)'}; "
                          f"use one of {', '.join(FORMATS.values())} or give the format", where=str(path))
     return _SUFFIX[suffix]
 
@@ -114,7 +114,7 @@ def mission_from_json(root, where: str = "<json>") -> Mission:
         raise InputError(f"{jp}: no \"home\" (neither a report.json nor a Mission JSON)", where=where)
     home = root["home"]
     if not isinstance(home, dict) or any(k not in home for k in ("lat_deg", "lon_deg", "alt_m")):
-        raise InputError(f"{jp}.home: expected {{lat_deg, lon_deg, alt_m}}", where=where)
+        raise InputError(f"{jp}.home: expected an object with lat_deg, lon_deg and alt_m", where=where)
     for key in ("items", "fence", "rally"):
         lst = root.get(key, [])
         if not isinstance(lst, list):

@@ -37,9 +37,9 @@ def text_e7(text: str) -> int:
     try:
         d = Decimal(text.strip())
     except InvalidOperation:
-        raise ValueError(f"not a number: {text!r}") from None
+        raise ValueError(f'not a number: "{text}"') from None
     if not d.is_finite():
-        raise ValueError(f"not a finite number: {text!r}")
+        raise ValueError(f'not a finite number: "{text}"')
     return int((d * _E7).to_integral_value(rounding=ROUND_HALF_EVEN))
 
 

@@ -224,7 +224,7 @@ def plan_from_dict(root: Any, where: str = "<plan>") -> Mission:
         r.check(js, jp, "dict")
         typ = r.get(js, "type", jp, "str")
         if typ != "SimpleItem":
-            r.fail(f"{jp}.type", f"{typ!r} not supported (only SimpleItem)")
+            r.fail(f"{jp}.type", f'"{typ}" not supported (only SimpleItem)')
         command = r.get(js, "command", jp, "int")
         frame = r.get(js, "frame", jp, "int")
         if not 0 <= command <= 65535:

@@ -65,7 +65,7 @@ def loads_waypoints(text: str, where: str = "<waypoints>") -> Mission:
     lines = text.splitlines()
     if not lines or lines[0].strip() != HEADER:
         got = lines[0].strip()[:40] if lines else "an empty file"
-        raise InputError(f"expected header {HEADER!r}, got {got!r}", where=f"{where}:1")
+        raise InputError(f'expected header "{HEADER}", got "{got}"', where=f"{where}:1")
     rows: list[tuple[int, list[str]]] = []
     for lineno, line in enumerate(lines[1:], start=2):
         if not line.strip():
@@ -125,9 +125,9 @@ def _int(text: str, name: str, where: str) -> int:
         try:
             v = float(text)
         except ValueError:
-            raise InputError(f"{name} {text!r} is not an integer", where=where) from None
+            raise InputError(f'{name} "{text}" is not an integer', where=where) from None
         if not v.is_integer():
-            raise InputError(f"{name} {text!r} is not an integer", where=where) from None
+            raise InputError(f'{name} "{text}" is not an integer', where=where) from None
         return int(v)
 
 
@@ -135,14 +135,14 @@ def _float(text: str, name: str, where: str) -> float:
     try:
         return float(text)
     except ValueError:
-        raise InputError(f"{name} {text!r} is not a number", where=where) from None
+        raise InputError(f'{name} "{text}" is not a number', where=where) from None
 
 
 def _coord(text: str, name: str, limit: int, where: str) -> int:
     try:
         v = text_e7(text)
     except ValueError:
-        raise InputError(f"{name} {text!r} is not a finite number", where=where) from None
+        raise InputError(f'{name} "{text}" is not a finite number', where=where) from None
     if abs(v) > limit * 10_000_000:
         raise InputError(f"{name} {text} outside [-{limit}, {limit}]", where=where)
     return v
