@@ -85,6 +85,8 @@ def plan_scenario(scenario: Scenario, *, planner: str | None = None,
         timings["check_s"] = time.perf_counter() - t0
     res = PlanResult(scenario=scenario, planner=name, route=route, mission=mission, check=result_check,
                      timings_s=timings)
+    if result_check is not None:
+        res.check = judge_with_planner(result_check, compare_with_playback(res))
     res.report = build_report(res)
     return res
 
@@ -148,33 +150,153 @@ def route_table(route: Route, sc: Scenario) -> list[dict[str, Any]]:
     ]
 
 
+#: planner and playback disagreeing by more than this (energy or duration, %) is a warning ...
+DISAGREE_WARN_PCT = 3.0
+#: ... and by more than this a NO-GO: one of the two models is wrong about this flight
+DISAGREE_NO_GO_PCT = 10.0
+
+
+def _route_hover_j(route: Route) -> float | None:
+    """The delivery hover energy the planner put in route.energy_j, or None when it left it out:
+    the corridor planner prices it with a return leg only (extras "delivery_hover_j"), the zones
+    planner always (the selected height zone's "delivery_energy_j")."""
+    if route.extras.get("delivery_hover_j") is not None:
+        return float(route.extras["delivery_hover_j"])
+    for row in route.table:
+        if row.get("selected") and row.get("delivery_energy_j") is not None:
+            return float(row["delivery_energy_j"])
+    return None
+
+
 def compare_with_playback(res: PlanResult) -> dict[str, Any] | None:
-    """Playback against the planner's own prediction over the span the route covers: from take-off
-    to the arrival at the mission item of the route's last vertex (a hold and landing after a
-    hover delivery are mission items the route does not plan)."""
-    route, chk = res.route, res.check
-    if chk is None or route.energy_j <= 0:
+    """Planner against playback over the same span: from take-off to the end of the mission - the
+    delivery done (hover over, winch back up) and the touchdown.
+
+    The planner's side is its route (``route.energy_j``, ``route.duration_s`` plus the zones
+    planner's corner braking time) plus what the mission flies but the route does not plan, priced
+    with the vehicle's energy model as the planners price a hover (``power_w(0, 0, alt)``): the
+    delivery hover of ``delivery.hover_s`` with the payload when the route left it out of its
+    energy or timeline, and after a one-way hover delivery the descent from the hover point onto
+    the drop-off pad (at the descent speed, empty). Both are listed in ``planner_added``. When the
+    mission ends with a return to launch after a one-way hover delivery (a flight the route does
+    not plan), both sides stop at the end of the delivery instead. ``span`` says which.
+
+    ``energy_diff_pct`` / ``duration_diff_pct`` = 100 (playback - planner) / planner;
+    ``verdict_energy_j`` / ``verdict_duration_s`` are the larger of the two, the figures the verdict
+    uses (``judge_with_planner``); ``warning`` is set above DISAGREE_WARN_PCT.
+    """
+    route, chk, sc = res.route, res.check, res.scenario
+    if chk is None or route.energy_j <= 0 or chk.playback is None:
         return None
-    src = (res.mission.meta or {}).get("item_route_vertex") or []
-    last = len(route.roles) - 1
-    rows = [chk.at_item(k) for k, v in enumerate(src) if v == last]
-    rows = [r for r in rows if r is not None]
-    if rows:
-        row = min(rows, key=lambda r: r["t_arrive_s"])
-        pe, pd, span = row["energy_arrive_j"], row["t_arrive_s"], f"to item {row['item']} ({row['command']})"
-    else:
-        pe, pd, span = chk.energy_j, chk.duration_s, "whole mission"
-    if pe is None:
-        return None
-    # the zones planner prices braking for corners apart from its timing (route.extras)
-    dur = route.duration_s + float(route.extras.get("corner_time_s", 0.0) or 0.0)
-    return {
+    from .mission.items import item_number
+    from .playback import command_name
+    from .playback.sim import CMD_LAND, CMD_RTL, CMD_VTOL_LAND
+
+    pb = chk.playback
+    o = sc.order
+    items = res.mission.items
+    veh = sc.vehicle
+    hover_s = float(o.delivery.hover_s) if o.delivery.hovers else 0.0
+    ends_hovering = route.roles[-1] == "dropoff" and o.delivery.hovers
+    hover_alt = float(sc.frame.ground_elevation_m + route.points_m[route.roles.index("dropoff")][2])
+    added: list[dict[str, Any]] = []
+    pe_plan = float(route.energy_j)
+    pd_plan = route.duration_s + float(route.extras.get("corner_time_s", 0.0) or 0.0)
+    if hover_s > 0:
+        in_energy = _route_hover_j(route)
+        # both planners put the hover in the timeline before a return leg, never at the route's end
+        in_time = not ends_hovering
+        e_h = float(veh.energy(o.payload_kg).power_w(0.0, 0.0, hover_alt)) * hover_s
+        if not in_energy or not in_time:
+            added.append({"what": "delivery hover", "energy_j": 0.0 if in_energy else e_h,
+                          "duration_s": 0.0 if in_time else hover_s})
+    last = items[-1].command if items else None
+    span = "take-off to touchdown (whole mission)"
+    pe_pb, pd_pb = float(chk.energy_j), float(chk.duration_s)
+    if ends_hovering and last in (CMD_LAND, CMD_VTOL_LAND):
+        h = float(route.points_m[-1][2] - o.dropoff.height_m)
+        if h > 0:
+            v_d, a = float(veh.descent_speed_mps), float(veh.max_accel_mps2)
+            t_d = h / v_d + v_d / a if h >= v_d * v_d / a else 2.0 * (h / a) ** 0.5
+            p_d = float(veh.energy(0.0).power_w(0.0, -v_d, hover_alt - 0.5 * h))
+            added.append({"what": "descent onto the drop-off pad", "energy_j": p_d * t_d, "duration_s": t_d})
+    elif ends_hovering and last == CMD_RTL:
+        # up to the end of the delivery: the hover item's completion, or the winch back up if later
+        src = (res.mission.meta or {}).get("item_route_vertex") or []
+        lv = len(route.roles) - 1
+        seqs = [k for k, v in enumerate(src) if v == lv and items[k].command in _hover_commands()]
+        rows = [r for r in (chk.at_item(k) for k in seqs) if r is not None]
+        if rows:
+            row = max(rows, key=lambda r: r["t_s"])
+            t_end = row["t_s"]
+            ups = [w[1] for w in pb.meta.get("winch_log", []) if w[3] == "raise"]
+            t_end = max([t_end] + ups)
+            pe_pb = float(np.interp(t_end, pb.t_s, pb.energy_j))
+            pd_pb = float(t_end)
+            span = (f"take-off to the end of the delivery at item {item_number(row['seq'])} "
+                    f"({command_name(items[row['seq']].command)}); the return to launch after it is not planned")
+    for a_ in added:
+        pe_plan += a_["energy_j"]
+        pd_plan += a_["duration_s"]
+    e_pct = 100.0 * (pe_pb - pe_plan) / pe_plan
+    d_pct = 100.0 * (pd_pb - pd_plan) / pd_plan if pd_plan > 0 else None
+    out: dict[str, Any] = {
         "span": span,
-        "playback_energy_j": pe, "planner_energy_j": float(route.energy_j),
-        "energy_diff_pct": 100.0 * (pe - route.energy_j) / route.energy_j,
-        "playback_duration_s": pd, "planner_duration_s": dur,
-        "duration_diff_pct": (100.0 * (pd - dur) / dur if pd is not None and dur > 0 else None),
+        "playback_energy_j": pe_pb, "planner_energy_j": pe_plan,
+        "energy_diff_pct": e_pct,
+        "playback_duration_s": pd_pb, "planner_duration_s": pd_plan,
+        "duration_diff_pct": d_pct,
+        "planner_route_energy_j": float(route.energy_j),
+        "planner_added": added,
+        "verdict_energy_j": max(pe_pb, pe_plan),
+        "verdict_duration_s": max(pd_pb, pd_plan),
     }
+    worst = max(abs(e_pct), abs(d_pct) if d_pct is not None else 0.0)
+    if worst > DISAGREE_WARN_PCT:
+        out["warning"] = _disagreement(out)
+    return out
+
+
+def _hover_commands() -> tuple[int, ...]:
+    from .playback.sim import CMD_LOITER_TIME, CMD_LOITER_TURNS, CMD_DELAY, CMD_WAYPOINT
+
+    return (CMD_LOITER_TIME, CMD_LOITER_TURNS, CMD_DELAY, CMD_WAYPOINT)
+
+
+def _disagreement(cmp_: dict[str, Any]) -> str:
+    d = cmp_.get("duration_diff_pct")
+    return (f"planner and playback disagree over {cmp_['span']}: energy planner "
+            f"{cmp_['planner_energy_j'] / 1000:.2f} kJ, playback {cmp_['playback_energy_j'] / 1000:.2f} kJ "
+            f"({cmp_['energy_diff_pct']:+.1f} %); duration planner {cmp_['planner_duration_s']:.1f} s, "
+            f"playback {cmp_['playback_duration_s']:.1f} s"
+            + (f" ({d:+.1f} %)" if d is not None else ""))
+
+
+def judge_with_planner(chk, cmp_: dict[str, Any] | None):
+    """The check's verdict with the planner's own prediction in it: never more optimistic than
+    the more pessimistic of the two. A disagreement above DISAGREE_NO_GO_PCT is a NO-GO reason
+    naming both figures, above DISAGREE_WARN_PCT a warning; the energy budget is judged on the
+    larger energy (the playback's whole flight plus what the planner predicts above it over the
+    span). Returns a new CheckResult."""
+    if chk is None or cmp_ is None:
+        return chk
+    reasons, warnings = list(chk.reasons), list(chk.warnings)
+    worst = max(abs(cmp_["energy_diff_pct"]), abs(cmp_.get("duration_diff_pct") or 0.0))
+    if worst > DISAGREE_NO_GO_PCT:
+        reasons.append(f"{_disagreement(cmp_)}: above {DISAGREE_NO_GO_PCT:g} %, one of the two models is "
+                       "wrong about this flight")
+    elif worst > DISAGREE_WARN_PCT:
+        warnings.append(f"{_disagreement(cmp_)} (above {DISAGREE_WARN_PCT:g} %)")
+    extra = max(0.0, cmp_["planner_energy_j"] - cmp_["playback_energy_j"])
+    energy = chk.energy_j + extra
+    bat = chk.battery
+    if extra > 0 and energy > chk.budget_j and chk.energy_j <= chk.budget_j:
+        reasons.append(
+            f"energy {energy / 1000:.1f} kJ (the planner predicts {extra / 1000:.1f} kJ more than the playback) "
+            f"exceeds the budget {chk.budget_j / 1000:.1f} kJ (usable {100 * bat.usable_fraction:g} % minus "
+            f"reserve {100 * bat.reserve_fraction:g} % of {bat.capacity_wh:g} Wh)")
+    return replace(chk, verdict="GO" if not reasons else "NO-GO", reasons=tuple(reasons),
+                   warnings=tuple(dict.fromkeys(warnings)))
 
 
 def build_report(res: PlanResult) -> dict[str, Any]:

@@ -114,6 +114,9 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
             if pvp:
                 click.echo(f"playback vs planner ({pvp['span']}): energy {pvp['energy_diff_pct']:+.2f} %, "
                            f"duration {pvp['duration_diff_pct']:+.2f} %")
+        if res.check is not None:
+            for w in getattr(res.check, "warnings", []) or []:
+                click.echo(f"warning: {w}", err=True)
             for r in getattr(res.check, "reasons", []) or []:
                 click.echo(f"  - {r}")
         click.echo(f"wrote {', '.join(p.name for p in paths)} to {out_dir}/")

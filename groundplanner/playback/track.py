@@ -220,5 +220,7 @@ def fly(mission: Mission, scenario: Scenario, *, dt_s: float = 0.1, battery: Bat
         notes=tuple(sim.notes),
         stop_reason=stop_reason,
         track_t_s=track[0], track_m=track[1], track_seq=track[2],
-        meta={"samples": n, "home_alt_offset_m": float(sim.home_alt_offset_m)},
+        meta={"samples": n, "home_alt_offset_m": float(sim.home_alt_offset_m),
+              # (t_start_s, t_end_s, seq, "lower" | "raise", length_m) of every winch movement
+              "winch_log": [tuple(w) for w in sim.winch_log]},
     )
