@@ -946,7 +946,9 @@ class Simulator:
         marks = []
         for s0, p in zip(ph.starts, ph.pieces):
             s1 = s0 + p.length
-            if s_old < s1 < s_new:
+            # a piece ending where this slice ends counts too: a phase's last vertex (a spline's
+            # waypoint) is otherwise lost when the next item starts inside the same step
+            if s_old < s1 <= s_new:
                 marks.append(s1)
             if isinstance(p, _Arc) and s1 > s_old and s0 < s_new:
                 step = p.r * min(math.radians(5.0), 2.0 * math.acos(max(-1.0, 1.0 - 0.01 / p.r)))

@@ -26,14 +26,9 @@ def planned(name: str, windy: bool):
 
 
 def _comparable(res):
-    """Playback energy and time over the part of the mission the planner's route covers: up to
-    the vehicle's arrival at the item of the route's last vertex (a hover delivery's hold and
-    anything after it are not in the route)."""
-    last_vertex = len(res.route.points_m) - 1
-    src = res.mission.meta.get("item_route_vertex", [])
-    seqs = [k for k, v in enumerate(src) if v == last_vertex and res.check.at_item(k) is not None]
-    row = res.check.at_item(seqs[0]) if seqs else res.check.items_log[-1]
-    return row["energy_arrive_j"], row["t_arrive_s"]
+    """Playback energy and time over the span the comparison covers: every bundled mission ends
+    on the ground, so take-off to touchdown, the whole playback."""
+    return res.check.energy_j, res.check.duration_s
 
 
 def test_every_bundled_mission_is_covered():
@@ -55,7 +50,7 @@ def test_go_on_every_bundled_mission(name, windy):
     # the pipeline reports the playback-vs-planner difference
     pvp = res.report["playback_vs_planner"]
     assert pvp["playback_energy_j"] == pytest.approx(_comparable(res)[0])
-    assert pvp["planner_energy_j"] == pytest.approx(res.route.energy_j)
+    assert pvp["planner_route_energy_j"] == pytest.approx(res.route.energy_j)
 
 
 @pytest.mark.parametrize("name", ["li2022-urban", "wu2025-corridor"])
@@ -83,9 +78,16 @@ def test_wind_changes_the_bill_same_ground_track(name):
 @pytest.mark.parametrize("name", ["li2022-urban", "li2022-urban-highland", "wu2025-corridor"])
 def test_playback_matches_planner_within_3_percent(name, windy):
     res = planned(name, windy)
+    pvp = res.report["playback_vs_planner"]
     e, t = _comparable(res)
-    assert e == pytest.approx(res.route.energy_j, rel=0.03)
-    assert t == pytest.approx(res.route.duration_s, rel=0.03)
+    assert pvp["span"] == "take-off to touchdown (whole mission)"
+    assert pvp["playback_energy_j"] == pytest.approx(e) and pvp["playback_duration_s"] == pytest.approx(t)
+    # the planner's figure is its route plus only what the route does not plan (listed)
+    added = sum(a["energy_j"] for a in pvp["planner_added"])
+    assert pvp["planner_energy_j"] == pytest.approx(res.route.energy_j + added)
+    assert e == pytest.approx(pvp["planner_energy_j"], rel=0.03)
+    assert t == pytest.approx(pvp["planner_duration_s"], rel=0.03)
+    assert "warning" not in pvp
 
 
 def test_check_reads_report_waypoints_and_plan_alike(tmp_path):

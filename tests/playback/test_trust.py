@@ -1,0 +1,239 @@
+"""Issue 13, "a GO you can trust": the check judges what will be flown (loiter circles, splines,
+open ends, the delivery), names items as ground stations number them, and is never more
+optimistic than the planner's own prediction."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from groundplanner.formats import read_mission
+from groundplanner.pipeline import DISAGREE_NO_GO_PCT, DISAGREE_WARN_PCT, plan_scenario
+from groundplanner.playback import check
+from groundplanner.scenario import load_mission
+from groundplanner.scenario.model import Delivery
+
+from .helpers import M, delivery_mission, item, mission, speed
+from .test_check import order_toml  # noqa: F401  (fixture)
+
+
+# ----------------------------------------------------------------------------- loiter circles
+
+
+def _loiter_mission(cmd: int, radius_m: float, **params):
+    """Cruise at 60 m (over B1) to (700, 0), loiter there at 20 m, land on the drop-off. A circle
+    of 100 m about (700, 0) passes through B3 (25 m, centre (700, -100))."""
+    if cmd == M.MAV_CMD_NAV_LOITER_TURNS:
+        loiter = item(cmd, 700, 0, 20, param1=1, param3=radius_m)
+    else:   # LOITER_TIME, radius in param3
+        loiter = item(cmd, 700, 0, 20, param1=params.get("time_s", 40.0), param3=radius_m)
+    return mission([item(M.MAV_CMD_NAV_TAKEOFF, z=60), speed(10), item(M.MAV_CMD_NAV_WAYPOINT, 700, 0, 60),
+                    loiter, item(M.MAV_CMD_NAV_WAYPOINT, 1000, 0, 20), item(M.MAV_CMD_NAV_LAND, 1000, 0, 0)])
+
+
+@pytest.mark.parametrize("cmd", [M.MAV_CMD_NAV_LOITER_TURNS, M.MAV_CMD_NAV_LOITER_TIME],
+                         ids=["LOITER_TURNS", "LOITER_TIME"])
+def test_a_loiter_circle_through_a_building_is_no_go(sc, cmd):
+    """The loiter is flown as the circle it is (it used to be a hover at the centre, GO with a
+    warning): through the 25 m building at 20 m it is NO-GO, naming the loiter item."""
+    res = check(_loiter_mission(cmd, 100.0), sc)
+    assert res.verdict == "NO-GO"
+    hits = [v for v in res.violations if v["building_id"] == "B3" and v["kind"] == "inside building"]
+    assert hits and hits[0]["item"] == 4
+    assert any(f"item 4 ({'NAV_LOITER_TURNS' if cmd == M.MAV_CMD_NAV_LOITER_TURNS else 'NAV_LOITER_TIME'})" in r
+               for r in res.reasons)
+    # a small circle about the same point is clear, and the flown circle has the item's radius
+    small = check(_loiter_mission(cmd, 20.0), sc)
+    assert small.verdict == "GO", small.reasons
+    pb = small.playback
+    on_circle = pb.track_m[pb.track_seq == 3]
+    r = ((on_circle[:, 0] - 700) ** 2 + on_circle[:, 1] ** 2) ** 0.5
+    assert r.max() == pytest.approx(20.0, abs=0.05)
+    assert not any("hovers" in w for w in small.warnings)
+
+
+def test_loiter_turns_direction_and_length(sc):
+    """LOITER_TURNS param1 = 2 turns of radius 20 m: about 2 x 2 pi 20 m flown on the circle;
+    positive radius clockwise, negative counter-clockwise (MAVLink's sign convention)."""
+    def first_move(r):
+        ms = mission([item(M.MAV_CMD_NAV_TAKEOFF, z=60), item(M.MAV_CMD_NAV_LOITER_TURNS, 0, 0, 60, param1=2, param3=r),
+                      item(M.MAV_CMD_NAV_LAND)])
+        pb = check(ms, sc, allow_no_delivery=True).playback
+        circ = pb.track_m[pb.track_seq == 1]
+        import numpy as np
+        length = float(np.sum(np.linalg.norm(np.diff(circ, axis=0), axis=1)))
+        k = next(i for i, p in enumerate(circ) if abs(p[0] - 20.0) < 1e-6)
+        return circ[k + 3][1] - circ[k][1], length
+
+    dy_cw, length = first_move(20.0)
+    dy_ccw, _ = first_move(-20.0)
+    assert dy_cw < 0 < dy_ccw          # from the east edge: clockwise heads south
+    assert length == pytest.approx(20.0 + 2 * 2 * 3.141592653589793 * 20.0, rel=0.01)
+
+
+# ----------------------------------------------------------------------------- splines
+
+
+def _spline_mission(cmd: int):
+    """A chain beside B3 (its corner 24 m from B3's centre, 9 m from its wall): as straight legs
+    clear by more than the 5 m clearance; as a spline the curve bulges through B3."""
+    return mission([item(M.MAV_CMD_NAV_TAKEOFF, z=20), speed(8), item(M.MAV_CMD_NAV_WAYPOINT, 500, -60, 20),
+                    item(cmd, 620, -60, 20), item(cmd, 676, -60, 20), item(cmd, 676, -150, 20),
+                    item(cmd, 600, -150, 20), item(M.MAV_CMD_NAV_WAYPOINT, 600, -250, 20),
+                    item(M.MAV_CMD_NAV_WAYPOINT, 1000, -250, 20), item(M.MAV_CMD_NAV_LAND, 1000, 0, 0)])
+
+
+def test_a_spline_that_bulges_into_a_building_is_no_go(sc):
+    straight = check(_spline_mission(M.MAV_CMD_NAV_WAYPOINT), sc)
+    assert straight.verdict == "GO", straight.reasons
+    spline = check(_spline_mission(M.MAV_CMD_NAV_SPLINE_WAYPOINT), sc)
+    assert spline.verdict == "NO-GO"
+    assert any(v["building_id"] == "B3" and v["kind"] == "inside building" for v in spline.violations)
+    assert any("NAV_SPLINE_WAYPOINT" in r and "B3" in r for r in spline.reasons)
+    # the spline passes through its waypoints, smoothly: no stop on the way
+    pb = spline.playback
+    for x, y in ((620, -60), (676, -60), (676, -150)):
+        d = ((pb.track_m[:, 0] - x) ** 2 + (pb.track_m[:, 1] - y) ** 2) ** 0.5
+        assert d.min() < 0.05
+    moving = (pb.step_seq >= 3) & (pb.step_seq <= 6)
+    assert pb.ground_speed_mps[moving][5:-5].min() > 1.0
+
+
+# ----------------------------------------------------------------------------- open ends
+
+
+def _open_missions():
+    base = list(delivery_mission(50.0).items)
+    in_air = base[:-1]                                                  # no final land
+    unlim = base[:-1] + [item(M.MAV_CMD_NAV_LOITER_UNLIM, 0, 0, 50)]
+    jump = base + [item(M.MAV_CMD_DO_JUMP, param1=1, param2=-1)]        # for ever, from item 1
+    return {"ends in the air": mission(in_air), "LOITER_UNLIM": mission(unlim), "DO_JUMP -1": mission(jump)}
+
+
+@pytest.mark.parametrize("kind", ["ends in the air", "LOITER_UNLIM", "DO_JUMP -1"])
+def test_a_mission_that_never_lands_is_no_go_unless_allowed(sc, kind):
+    ms = _open_missions()[kind]
+    res = check(ms, sc)
+    assert res.verdict == "NO-GO"
+    assert [r for r in res.reasons if r.startswith("open end")], res.reasons
+    relaxed = check(ms, sc, allow_open_end=True)
+    assert relaxed.verdict == "GO", relaxed.reasons
+    assert any("open end allowed" in w for w in relaxed.warnings)
+
+
+def test_a_mission_that_never_reaches_the_dropoff_is_no_go(sc):
+    items = [it if it.command != M.MAV_CMD_NAV_LAND or k == len(delivery_mission(50.0).items) - 1
+             else item(M.MAV_CMD_NAV_LAND, 900.0, 0.0, 0.0)
+             for k, it in enumerate(delivery_mission(50.0).items)]
+    res = check(mission(items), sc)
+    assert res.verdict == "NO-GO"
+    assert any(r.startswith("no delivery") and "100 m" in r for r in res.reasons), res.reasons
+    assert res.delivery["delivered"] is False
+    assert check(mission(items), sc, allow_no_delivery=True).verdict == "GO"
+    ok = check(delivery_mission(50.0), sc)
+    assert ok.verdict == "GO" and ok.delivery["how"] == "release"
+
+
+def test_cli_allow_open_end(tmp_path, order_toml):
+    from click.testing import CliRunner
+
+    from groundplanner.cli import main
+    from groundplanner.formats import write_mission
+
+    p = tmp_path / "open.waypoints"
+    write_mission(_open_missions()["LOITER_UNLIM"], p)
+    r = CliRunner().invoke(main, ["check", str(p), "--order", str(order_toml)])
+    assert r.exit_code == 1 and "open end" in r.output
+    r = CliRunner().invoke(main, ["check", str(p), "--order", str(order_toml), "--allow-open-end"])
+    assert r.exit_code == 0, r.output
+
+
+# ----------------------------------------------------------------------------- numbering
+
+
+def test_a_no_go_reason_names_the_waypoints_row_and_command(tmp_path, sc):
+    """A hand-written .waypoints whose row 3 (home = row 0) is a waypoint inside B1: the reasons,
+    the table and the JSON number items as the file's rows (as Mission Planner shows them), each
+    with the command that row holds."""
+    from .test_check import _hand_file
+
+    path = _hand_file(tmp_path, z=30.0, via=(420.0, 0.0))
+    rows = [ln.split("\t") for ln in path.read_text().splitlines()[1:]]
+    assert rows[3][0] == "3" and rows[3][3] == "16"          # row 3 is the NAV_WAYPOINT
+    res = check(read_mission(path), sc)
+    assert res.verdict == "NO-GO"
+    inside = [r for r in res.reasons if r.startswith("inside building B1")]
+    assert inside
+    # the number a reason prints is the file's row holding the command it names
+    import re
+
+    for r in res.reasons:
+        for num, name in re.findall(r"item (\d+) \(([A-Z_]+)\)", r):
+            assert int(rows[int(num)][3]) == getattr(M, "MAV_CMD_" + name), r
+    assert "item 4 (NAV_LAND)" in inside[0] or "item 3 (NAV_WAYPOINT)" in inside[0]
+    assert all("{" not in r and "[" not in r for r in res.reasons)      # text, never a repr
+    assert res.table().splitlines()[0].split()[0] == "item"
+    assert [r["item"] for r in res.legs][:3] == [1, 3, 4]     # item 2 (DO_CHANGE_SPEED) takes no time
+    assert all(int(rows[r["item"]][3]) == getattr(M, "MAV_CMD_" + r["command"]) for r in res.legs)
+    d = json.loads(json.dumps(res.to_dict()))
+    v = d["violations"][0]
+    assert v["item"] == v["seq"] + 1 and int(rows[v["item"]][3]) == getattr(M, "MAV_CMD_" + v["command"])
+
+
+# ----------------------------------------------------------------------------- planner vs playback
+
+
+def _winch_plan(payload_kg: float, hover_s: float, battery=None):
+    sc = load_mission("li2022-urban").with_order(
+        payload_kg=payload_kg, delivery=Delivery(action="winch", hover_s=hover_s, winch_height_m=20.0))
+    return plan_scenario(sc, battery=battery)
+
+
+def test_a_winch_delivery_is_priced_within_3_percent_of_the_planner():
+    """The payload hangs on the line through the lowering (here half of the 10 s hover), and both
+    sides cover take-off to touchdown (hover, winch back up, descent onto the pad)."""
+    res = _winch_plan(2.0, 10.0)
+    pvp = res.report["playback_vs_planner"]
+    assert pvp["span"] == "take-off to touchdown (whole mission)"
+    assert pvp["playback_energy_j"] == pytest.approx(res.check.energy_j)
+    assert abs(pvp["energy_diff_pct"]) < DISAGREE_WARN_PCT
+    assert abs(pvp["duration_diff_pct"]) < DISAGREE_WARN_PCT
+    assert res.verdict == "GO", res.check.reasons
+    pb = res.check.playback
+    release = next(n for n in pb.notes if n.kind == "release")
+    winch = next(t for t, s in pb.reached if res.mission.items[s].command == M.MAV_CMD_DO_WINCH)
+    assert release.t_s == pytest.approx(winch + 5.0, abs=1e-6)
+
+
+def test_planner_and_playback_disagreeing_warn_then_no_go():
+    """li2022's eVTOL hovers at 2.3 kW with 10 kg and 0.5 kW without: the planner prices the
+    whole hover with the payload, the playback only the lowering. 20 s of hover: between 3 and
+    10 % apart, a warning (GO); 120 s: more than 10 %, NO-GO naming both figures."""
+    warn = _winch_plan(10.0, 20.0)
+    pvp = warn.report["playback_vs_planner"]
+    assert DISAGREE_WARN_PCT < abs(pvp["energy_diff_pct"]) < DISAGREE_NO_GO_PCT
+    assert warn.verdict == "GO" and "warning" in pvp
+    assert any("planner and playback disagree" in w for w in warn.check.warnings)
+    far = _winch_plan(10.0, 120.0)
+    pvp = far.report["playback_vs_planner"]
+    assert abs(pvp["energy_diff_pct"]) > DISAGREE_NO_GO_PCT
+    reason = next(r for r in far.check.reasons if r.startswith("planner and playback disagree"))
+    assert f"{pvp['planner_energy_j'] / 1000:.2f} kJ" in reason and f"{pvp['playback_energy_j'] / 1000:.2f} kJ" in reason
+
+
+def test_the_verdict_uses_the_larger_energy():
+    """A battery between the playback's need and the planner's: the playback alone would say GO,
+    the verdict says NO-GO on the planner's figure."""
+    res = _winch_plan(10.0, 20.0)
+    pvp = res.report["playback_vs_planner"]
+    assert pvp["planner_energy_j"] > pvp["playback_energy_j"]
+    assert pvp["verdict_energy_j"] == pytest.approx(pvp["planner_energy_j"])
+    bat = res.scenario.vehicle.battery
+    frac = bat.usable_fraction - bat.reserve_fraction
+    mid = 0.5 * (pvp["planner_energy_j"] + pvp["playback_energy_j"])
+    cut = bat.replace(capacity_wh=mid / frac / 3600)
+    assert check(res.mission, res.scenario, battery=cut).verdict == "GO"        # playback alone
+    judged = _winch_plan(10.0, 20.0, battery=cut)
+    assert judged.verdict == "NO-GO"
+    assert any("the planner predicts" in r and "exceeds the budget" in r for r in judged.check.reasons)
