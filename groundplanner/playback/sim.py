@@ -26,6 +26,10 @@ Conventions (see docs/playback.md for the whole flight model):
   limited by the commanded speed, the climb / descent speeds, the lateral acceleration on each
   fillet (v <= sqrt(a_max r)) and the braking distance to every later speed limit or stop
   (v <= sqrt(v_c^2 + 2 a_max d)); it changes by at most a_max per second when accelerating.
+* Loiters with a radius are flown as circles (NAV_LOITER_TURNS / _TIME / _UNLIM param3,
+  NAV_LOITER_TO_ALT param2 as a helix; ``path.loiter_circle``), NAV_SPLINE_WAYPOINTs as
+  ArduPilot's cubic Hermite spline (``path.hermite_pieces``, ``_spline_vectors``), and a winch
+  delivery carries the payload until the line is down (``delivery.Payload``).
 * Fixed-step integration: positions advance by the trapezoid of the path speed, energy by
   power at the mid-step velocity times dt. Item completions inside a step carry the rest of the
   step on to the next item, so results do not depend on where a step boundary falls.
@@ -162,8 +166,10 @@ class Note:
     """Something the simulator met that a check should know: kind is 'speed' (a commanded speed
     above the vehicle's limit), 'unsupported' (a command it cannot fly faithfully), 'release'
     (payload released), 'endless' (NAV_LOITER_UNLIM or a DO_JUMP repeating for ever: the mission
-    never ends by itself), 'not modelled' (a path the simulator cannot fly as the autopilot would), 'wind' (the maximum airspeed holds the ground speed below the commanded
-    one), 'stuck' (no progress possible: e.g. headwind above max airspeed)."""
+    never ends by itself), 'not modelled' (a path it cannot fly as the autopilot would: a NO-GO),
+    'wind' (the maximum airspeed holds the ground speed below the commanded one), 'stuck' (no
+    progress possible: e.g. headwind above max airspeed). ``seq`` indexes ``mission.items``;
+    messages name items with ``item_ref`` (home = 0, first item = 1)."""
 
     t_s: float
     seq: int
