@@ -59,10 +59,9 @@ from .path import Task as _Task
 from .path import fillet as _fillet
 from .path import hermite_pieces, loiter_circle
 from .path import phase_end as _phase_end
+from .vtol import state_after_transition, wing_borne_turn_speed_mps
 
-_G = 9.80665
 _CIRCLE_RATE_DEG_S = 20.0   # ArduCopter CIRCLE_RATE default: a radius-0 circle turns on the spot
-_FW_BANK_DEG = 45.0   # ArduPlane LIM_ROLL_CD default
 
 # Commands the simulator flies (everything else is an instantaneous no-op, noted if unknown).
 CMD_WAYPOINT = mavlink.MAV_CMD_NAV_WAYPOINT
@@ -504,20 +503,14 @@ class Simulator:
         if self._lateral_accel is not None:
             return math.sqrt(self._lateral_accel * r_m)
         if self.vtol_state == "fw" and self.vehicle.kind == "vtol":
-            v_t = float(self.vehicle.transition_speed_mps)
-            floor = v_t
-            if arc is not None and v_t > 0:
-                w = self.wind.vector_mps(float(arc.point(0.0)[2]))
-                for f in (0.0, 0.25, 0.5, 0.75, 1.0):
-                    t = arc.tangent(f * arc.length)
-                    h = math.hypot(t[0], t[1])
-                    if h < 1e-9:
-                        continue
-                    ew = (t[0] * w[0] + t[1] * w[1]) / h
-                    disc = v_t * v_t - float(w[0] ** 2 + w[1] ** 2) + ew * ew
-                    if disc >= 0:
-                        floor = max(floor, ew + math.sqrt(disc))
-            return max(math.sqrt(_G * math.tan(math.radians(_FW_BANK_DEG)) * r_m), floor)
+            tangents, w = [], np.zeros(2)
+            if arc is not None:
+                w = self.wind.vector_mps(float(arc.point(0.0)[2]))[:2]
+                # whole loiter turns: sample the directions of one turn, not of the arc length
+                span = min(1.0, 2 * math.pi / arc.phi) if arc.phi > 0 else 1.0
+                k = 5 if span >= 1.0 else 9
+                tangents = [arc.tangent(f * span * arc.length) for f in np.linspace(0.0, 1.0, k)]
+            return wing_borne_turn_speed_mps(r_m, float(self.vehicle.transition_speed_mps), w, tangents)
         return math.sqrt(self._accel() * r_m)
 
     def _air_limited_ground_speed(self, e_xy: np.ndarray, z: float) -> float:
@@ -1054,7 +1047,7 @@ class Simulator:
                         self._note("speed", f"descent speed {speed:g} m/s above the vehicle's "
                                             f"{self.vehicle.descent_speed_mps:g} m/s (capped)")
         elif cmd == CMD_VTOL_TRANSITION:
-            self.vtol_state = "fw" if int(it.param1) == mavlink.MAV_VTOL_STATE_FW else "mc"
+            self.vtol_state = state_after_transition(it.param1)
         elif cmd == CMD_GRIPPER:
             self._events(self._cargo.gripper(it.param2, self._clock, seq))
         elif cmd == CMD_WINCH:
