@@ -190,7 +190,7 @@ def compare_with_playback(res: PlanResult) -> dict[str, Any] | None:
         return None
     from .mission.items import item_number
     from .playback import command_name
-    from .playback.sim import CMD_LAND, CMD_RTL, CMD_VTOL_LAND
+    from .playback.commands import CMD_LAND, CMD_RTL, CMD_VTOL_LAND
 
     pb = chk.playback
     o = sc.order
@@ -258,7 +258,7 @@ def compare_with_playback(res: PlanResult) -> dict[str, Any] | None:
 
 
 def _hover_commands() -> tuple[int, ...]:
-    from .playback.sim import CMD_LOITER_TIME, CMD_LOITER_TURNS, CMD_DELAY, CMD_WAYPOINT
+    from .playback.commands import CMD_DELAY, CMD_LOITER_TIME, CMD_LOITER_TURNS, CMD_WAYPOINT
 
     return (CMD_LOITER_TIME, CMD_LOITER_TURNS, CMD_DELAY, CMD_WAYPOINT)
 

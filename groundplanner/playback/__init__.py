@@ -6,12 +6,13 @@ clearance, and give GO / NO-GO. Reads only mission items and the scenario, never
     res = check(mission, scenario)           # CheckResult: verdict, reasons, legs, totals
 """
 
-from .sim import NAV_COMMANDS, Note, SimState, Simulator, command_name
+from .commands import NAV_COMMANDS, command_name, item_ref
+from .sim import Note, SimState, Simulator
 from .track import Playback, fly, make_simulator, scenario_surface
 from .verdict import CheckResult, check, clearance_violations, leg_table, point_of_no_return
 
 __all__ = [
-    "Simulator", "SimState", "Note", "NAV_COMMANDS", "command_name",
+    "Simulator", "SimState", "Note", "NAV_COMMANDS", "command_name", "item_ref",
     "Playback", "fly", "make_simulator", "scenario_surface",
     "CheckResult", "check", "clearance_violations", "leg_table", "point_of_no_return",
     "plot_playback",

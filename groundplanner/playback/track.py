@@ -22,7 +22,8 @@ from ..energy.battery import Battery
 from ..errors import InputError
 from ..mission.items import Mission
 from ..scenario.model import Scenario
-from .sim import Note, Simulator, item_ref
+from .commands import item_ref
+from .sim import Note, Simulator
 
 #: hard bound on the simulated flight time of one playback (s)
 DEFAULT_MAX_DURATION_S = 4 * 3600.0

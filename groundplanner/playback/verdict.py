@@ -34,7 +34,7 @@ from ..scenario.model import Scenario
 from pymavlink.dialects.v20 import common as mavlink
 
 from ..mission.items import item_number
-from .sim import NAV_COMMANDS, command_name, item_ref
+from .commands import NAV_COMMANDS, command_name, item_ref
 from .track import Playback, fly
 
 DEFAULT_TOL_M = 0.1

@@ -1,0 +1,300 @@
+"""Items -> tasks: the phases (paths and holds) the simulator flies for each navigation item.
+
+``TaskBuilder`` is the part of ``Simulator`` that turns ``mission.items[seq]`` into a ``path.Task``
+from where the vehicle is: straight legs with cut corners (fillets), take-off, landing, return to
+launch, delays, loiter circles and helices, ArduPilot's spline, and the speed limits ahead of a
+path phase (the lookahead that brakes in time). It reads the simulator's state (targets, speeds,
+surface, home) and never advances time. Conventions: see ``sim`` and ``path``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..mission.items import MissionItem
+from .commands import (
+    CMD_DELAY, CMD_JUMP, CMD_LAND, CMD_LOITER_TIME, CMD_LOITER_TO_ALT, CMD_LOITER_TURNS, CMD_LOITER_UNLIM,
+    CMD_RTL, CMD_SPLINE, CMD_TAKEOFF, CMD_VTOL_LAND, CMD_VTOL_TAKEOFF, CMD_WAYPOINT, NAV_COMMANDS,
+    _CUTTABLE_NEXT,
+)
+from .path import Arc as _Arc
+from .path import Line as _Line
+from .path import Phase as _Phase
+from .path import Task as _Task
+from .path import fillet as _fillet
+from .path import hermite_pieces, loiter_circle
+from .path import phase_end as _phase_end
+
+_CIRCLE_RATE_DEG_S = 20.0   # ArduCopter CIRCLE_RATE default: a radius-0 circle turns on the spot
+
+
+class TaskBuilder:
+    """Mixin of ``Simulator``: item -> task (see the module docstring)."""
+
+    def _radius(self, item: MissionItem) -> float:
+        if item.command in (CMD_WAYPOINT, CMD_SPLINE) and item.param2 > 0:
+            return float(item.param2)
+        return float(self.vehicle.acceptance_radius_m)
+
+    def _next_nav(self, seq: int) -> int | None:
+        """Index of the next navigation item after seq, skipping instantaneous items; None when
+        the mission ends or a DO_JUMP comes first (the corner is then not cut)."""
+        items = self.mission.items
+        for j in range(seq + 1, len(items)):
+            cmd = items[j].command
+            if cmd in NAV_COMMANDS:
+                return j
+            if cmd == CMD_JUMP:
+                return None
+        return None
+
+    def _target_point(self, seq: int, here: np.ndarray) -> np.ndarray:
+        xy, z = self._targets[seq]
+        x, y = (here[0], here[1]) if xy is None else xy
+        return np.array([x, y, here[2] if z is None else z], dtype=float)
+
+    # ---- item -> task ------------------------------------------------------------------------
+
+    def _build_task(self, seq: int, pos: np.ndarray, arc: _Arc | None) -> _Task:
+        """Phases of nav item ``seq`` started at ``pos`` (entering by ``arc`` if given: the fillet
+        of the previous corner, which the vehicle flies first)."""
+        it = self.mission.items[seq]
+        cmd = it.command
+        lead = [arc] if arc is not None else []
+        start = arc.point(arc.length) if arc is not None else pos
+        if cmd == CMD_SPLINE:
+            return self._spline_task(seq, start, lead)
+        if cmd in (CMD_LOITER_TIME, CMD_LOITER_TURNS, CMD_LOITER_UNLIM, CMD_LOITER_TO_ALT):
+            circle = self._loiter_task(seq, start, lead)
+            if circle is not None:
+                return circle
+        if cmd in (CMD_WAYPOINT, CMD_LOITER_TIME, CMD_LOITER_TURNS, CMD_LOITER_UNLIM, CMD_LOITER_TO_ALT):
+            b = self._target_point(seq, start)
+            hold = 0.0
+            if cmd == CMD_WAYPOINT:
+                hold = max(0.0, float(it.param1))
+            elif cmd == CMD_LOITER_TIME:
+                hold = max(0.0, float(it.param1))
+            elif cmd == CMD_LOITER_TURNS:
+                # radius 0: ArduCopter turns on the spot at CIRCLE_RATE (default 20 deg/s)
+                hold = abs(float(it.param1)) * 360.0 / _CIRCLE_RATE_DEG_S
+            path = _Phase("path", pieces=lead)
+            end_arc = None
+            nxt = self._next_nav(seq)
+            if (cmd == CMD_WAYPOINT and hold == 0.0 and nxt is not None
+                    and self.mission.items[nxt].command == CMD_SPLINE):
+                # into a spline: straight through the waypoint, the spline leaves along this leg
+                # (AC_WPNav: the origin vector of a spline after a straight leg is the leg's direction)
+                path.pieces.append(_Line(start, b))
+                path.stop_at_end = False
+            elif (cmd == CMD_WAYPOINT and hold == 0.0 and nxt is not None
+                    and self.mission.items[nxt].command in _CUTTABLE_NEXT):
+                c = self._approach_point(nxt, b)
+                T, end_arc = _fillet(start, b, c, self._radius(it))
+                if end_arc is not None:
+                    d = b - start
+                    L = float(np.linalg.norm(d))
+                    path.pieces.append(_Line(start, b - d / L * T) if L > 0 else _Line(start, b))
+                    path.stop_at_end = False
+                    path.end_arc = end_arc
+                elif T > 0:
+                    # collinear legs: straight on through the waypoint, no stop
+                    path.pieces.append(_Line(start, b))
+                    path.stop_at_end = False
+                else:
+                    path.pieces.append(_Line(start, b))
+            else:
+                path.pieces.append(_Line(start, b))
+            phases = [path.finalize()]
+            if hold > 0:
+                phases.append(_Phase("hold", hold_s=hold))
+            on_done = "end" if cmd == CMD_LOITER_UNLIM else ""
+            return _Task(seq, phases, on_done)
+        if cmd in (CMD_TAKEOFF, CMD_VTOL_TAKEOFF):
+            _, z = self._targets[seq]
+            z = start[2] if z is None else z
+            top = np.array([start[0], start[1], max(z, start[2])])
+            phases = [_Phase("path", pieces=lead).finalize()] if lead else []
+            return _Task(seq, phases + [_Phase("path", pieces=[_Line(start, top)]).finalize()])
+        if cmd in (CMD_LAND, CMD_VTOL_LAND):
+            xy, _ = self._targets[seq]
+            over = np.array([start[0], start[1], start[2]]) if xy is None else np.array([xy[0], xy[1], start[2]])
+            ground = np.array([over[0], over[1], self._surface_at(over[0], over[1])])
+            p1 = _Phase("path", pieces=lead + [_Line(start, over)]).finalize()
+            p2 = _Phase("path", pieces=[_Line(over, ground)], landing=True).finalize()
+            return _Task(seq, [p1, p2], "landed")
+        if cmd == CMD_RTL:
+            z_ret = start[2] if self.rtl_alt_m is None else max(start[2], self._home_rel_z + self.rtl_alt_m)
+            up = np.array([start[0], start[1], z_ret])
+            over = np.array([self._home[0], self._home[1], z_ret])
+            ground = self._home.copy()
+            phases = [_Phase("path", pieces=lead + [_Line(start, up)]).finalize(),
+                      _Phase("path", pieces=[_Line(up, over)]).finalize(),
+                      _Phase("path", pieces=[_Line(over, ground)], landing=True).finalize()]
+            return _Task(seq, phases, "landed")
+        if cmd == CMD_DELAY:
+            delay = float(it.param1)
+            if delay < 0:
+                self._note("unsupported", "NAV_DELAY until a time of day is not simulated (0 s)")
+                delay = 0.0
+            phases = [_Phase("path", pieces=lead).finalize()] if lead else []
+            return _Task(seq, phases + [_Phase("hold", hold_s=delay)])
+        raise AssertionError(cmd)  # pragma: no cover
+
+    def _approach_point(self, seq: int, prev: np.ndarray) -> np.ndarray:
+        """Where the first leg of nav item seq heads when started from prev (a land approaches
+        its spot at the current height)."""
+        cmd = self.mission.items[seq].command
+        if cmd in (CMD_LAND, CMD_VTOL_LAND):
+            xy, _ = self._targets[seq]
+            return prev.copy() if xy is None else np.array([xy[0], xy[1], prev[2]])
+        geo = self._loiter_geometry(seq)
+        if geo is not None:
+            # the edge of the loiter circle nearest to prev, where the vehicle joins it
+            centre = self._target_point(seq, prev)
+            z0 = prev[2] if cmd == CMD_LOITER_TO_ALT else centre[2]
+            approach, _ = loiter_circle(centre, prev, geo[0], 0.0, geo[1], z0)
+            return approach.p1
+        return self._target_point(seq, prev)
+
+    def _loiter_geometry(self, seq: int) -> tuple[float, bool] | None:
+        """(radius_m, clockwise) of a loiter item flown as a circle, None for a hover: MAVLink's
+        radius is NAV_LOITER_TURNS / _TIME / _UNLIM param3 and NAV_LOITER_TO_ALT param2, its sign
+        the direction (positive clockwise seen from above)."""
+        it = self.mission.items[seq]
+        if it.command in (CMD_LOITER_TURNS, CMD_LOITER_TIME, CMD_LOITER_UNLIM):
+            r = float(it.param3)
+        elif it.command == CMD_LOITER_TO_ALT:
+            r = float(it.param2)
+        else:
+            return None
+        if not math.isfinite(r) or abs(r) < 1e-6:
+            return None
+        return abs(r), r > 0
+
+    def _loiter_task(self, seq: int, start: np.ndarray, lead: list) -> _Task | None:
+        """A loiter flown as a circle (see ``path.loiter_circle``): NAV_LOITER_TURNS param1 turns;
+        NAV_LOITER_TIME circles for param1 s (at the circling speed sqrt(a_lat r) or the commanded
+        speed, whichever is lower); NAV_LOITER_TO_ALT joins the circle at its current height and
+        spirals to the item's altitude at the climb / descent speed; NAV_LOITER_UNLIM flies one
+        turn and the playback stops there. None when the item has no radius (a hover)."""
+        geo = self._loiter_geometry(seq)
+        if geo is None:
+            return None
+        radius, clockwise = geo
+        it = self.mission.items[seq]
+        centre = self._target_point(seq, start)
+        v_circle = max(0.5, min(self._v_h_cmd, self._arc_speed(radius)))
+        z_end = None
+        z0 = centre[2]
+        if it.command == CMD_LOITER_TURNS:
+            angle = 2 * math.pi * max(0.0, abs(float(it.param1)))
+        elif it.command == CMD_LOITER_TIME:
+            angle = max(0.0, float(it.param1)) * v_circle / radius
+        elif it.command == CMD_LOITER_UNLIM:
+            angle = 2 * math.pi
+        else:
+            z0, z_end = start[2], centre[2]
+            dz = z_end - z0
+            v_z = self._v_up if dz > 0 else self._v_down
+            angle = abs(dz) / max(v_z, 1e-3) * v_circle / radius
+        approach, circle = loiter_circle(centre, start, radius, angle, clockwise, z0, z_end)
+        pieces = lead + [approach] + ([circle] if circle is not None else [])
+        return _Task(seq, [_Phase("path", pieces=pieces).finalize()],
+                     "end" if it.command == CMD_LOITER_UNLIM else "")
+
+    def _spline_vectors(self, seq: int, origin: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+        """(origin vector, destination vector, stop at the end) of spline item seq from origin, by
+        ArduPilot's rules (AC_WPNav::set_spline_destination_NEU_m / _next_NEU_m): the origin vector
+        is the previous spline's destination vector, or the direction of the previous straight
+        leg, when the vehicle arrives passing through (zero after a stop); the destination vector
+        is (next destination - origin) when the next item is a spline too, (next destination -
+        destination) when it is another positional item, and zero (a stop) when there is none or
+        the spline waypoint holds (param1 > 0)."""
+        items = self.mission.items
+        dest = self._target_point(seq, origin)
+        prev = self._prev_nav(seq)
+        m0 = np.zeros(3)
+        if prev is not None and self._passes_through(prev):
+            p_prev = self._prev_nav(prev)
+            o_prev = self._target_point(p_prev, origin) if p_prev is not None else self.home_m
+            d_prev = self._target_point(prev, origin)
+            if items[prev].command == CMD_SPLINE:
+                m0 = self._spline_vectors(prev, o_prev)[1]
+            else:
+                m0 = d_prev - o_prev
+        nxt = self._next_nav(seq)
+        stop = (float(items[seq].param1) > 0 or nxt is None
+                or items[nxt].command not in (CMD_WAYPOINT, CMD_SPLINE))
+        if stop:
+            return m0, np.zeros(3), True
+        nd = self._target_point(nxt, dest)
+        m1 = nd - origin if items[nxt].command == CMD_SPLINE else nd - dest
+        return m0, m1, False
+
+    def _prev_nav(self, seq: int) -> int | None:
+        for j in range(seq - 1, -1, -1):
+            cmd = self.mission.items[j].command
+            if cmd in NAV_COMMANDS:
+                return j
+            if cmd == CMD_JUMP:
+                return None
+        return None
+
+    def _passes_through(self, seq: int) -> bool:
+        """Whether the vehicle leaves positional item seq at speed towards the next (a waypoint
+        or spline waypoint without hold time, followed by another one)."""
+        it = self.mission.items[seq]
+        if it.command not in (CMD_WAYPOINT, CMD_SPLINE) or float(it.param1) > 0:
+            return False
+        nxt = self._next_nav(seq)
+        return nxt is not None and self.mission.items[nxt].command in (CMD_WAYPOINT, CMD_SPLINE)
+
+    def _spline_task(self, seq: int, start: np.ndarray, lead: list) -> _Task:
+        """NAV_SPLINE_WAYPOINT: the cubic Hermite segment from where the vehicle is to the item,
+        with ArduPilot's end vectors (``_spline_vectors``), flown as short chords at the speed
+        the curvature allows (``path.hermite_pieces``); param1 > 0 holds there."""
+        it = self.mission.items[seq]
+        dest = self._target_point(seq, start)
+        m0, m1, stop = self._spline_vectors(seq, start)
+        path = _Phase("path", pieces=lead + hermite_pieces(start, dest, m0, m1), stop_at_end=stop)
+        phases = [path.finalize()]
+        hold = max(0.0, float(it.param1))
+        if hold > 0:
+            phases.append(_Phase("hold", hold_s=hold))
+        return _Task(seq, phases)
+
+    def _lookahead(self, task: _Task, k: int) -> list:
+        """Speed constraints (distance from the start of phase k, v_cap) for the path phase k of
+        task: the start of every later piece, the stop at its end, or, when it ends at a
+        pass-through corner, the pieces of the next items as they are predicted to be flown, up
+        to a braking horizon."""
+        ph = task.phases[k]
+        cons = [(s0, self._piece_cap(p)) for s0, p in zip(ph.starts, ph.pieces)][1:]
+        if ph.stop_at_end:
+            cons.append((ph.length, 0.0))
+            return cons
+        horizon = self.vehicle.max_speed_mps ** 2 / (2 * self._accel()) + 1.0
+        offset, seq, arc = ph.length, task.seq, ph.end_arc
+        pos = _phase_end(ph, self._pos)
+        for _ in range(64):
+            nxt = self._next_nav(seq)
+            if nxt is None:  # pragma: no cover - end_arc implies a next nav item
+                cons.append((offset, 0.0))
+                break
+            t = self._build_task(nxt, pos, arc)
+            p0 = t.phases[0]
+            for s0, p in zip(p0.starts, p0.pieces):
+                cons.append((offset + s0, self._piece_cap(p)))
+            offset += p0.length
+            if p0.stop_at_end or offset > ph.length + horizon:
+                cons.append((offset, 0.0) if p0.stop_at_end or not p0.pieces
+                            else (offset, self._piece_cap(p0.pieces[-1])))
+                break
+            seq, arc = nxt, p0.end_arc
+            pos = _phase_end(p0, pos)
+        else:
+            cons.append((offset, 0.0))   # beyond what was looked at: assume a stop
+        return cons
