@@ -133,6 +133,8 @@ def mission_from_json(root, where: str = "<json>") -> Mission:
                         raise InputError(f"{jp}.{key}[{i}].{f}: expected a number", where=where)
     try:
         m = Mission.from_dict(root)
-    except (KeyError, TypeError, ValueError) as err:
+    except KeyError as err:
+        raise InputError(f"{jp}: not a mission (no field {err.args[0]})", where=where) from None
+    except (TypeError, ValueError) as err:
         raise InputError(f"{jp}: not a mission ({err})", where=where) from None
     return m

@@ -14,7 +14,7 @@ from groundplanner.playback import check
 from groundplanner.scenario import load_mission
 from groundplanner.scenario.model import Delivery
 
-from .helpers import M, delivery_mission, item, mission, speed
+from .helpers import M, delivery_mission, item, mission, scenario, speed
 from .test_check import order_toml  # noqa: F401  (fixture)
 
 
@@ -237,3 +237,28 @@ def test_the_verdict_uses_the_larger_energy():
     judged = _winch_plan(10.0, 20.0, battery=cut)
     assert judged.verdict == "NO-GO"
     assert any("the planner predicts" in r and "exceeds the budget" in r for r in judged.check.reasons)
+
+
+def test_a_winch_still_lowering_when_the_vehicle_leaves_releases_away_and_is_no_go(sc):
+    """The hover ends (10 s) long before a 50 m line at 0.5 m/s is down (100 s): the payload
+    goes with the vehicle and comes off far from the drop-off - NO-GO, not a delivery."""
+    ms = delivery_mission(50.0, release="winch")
+    items = [item(M.MAV_CMD_DO_WINCH, param1=1, param2=1, param3=50.0, param4=0.5)
+             if it.command == M.MAV_CMD_DO_WINCH else it for it in ms.items]
+    res = check(mission(items), scenario(payload_kg=0.5, delivery="winch"))
+    assert res.verdict == "NO-GO"
+    assert any(r.startswith("no delivery: the payload is released") for r in res.reasons), res.reasons
+
+
+def test_loiter_to_alt_spirals_to_the_item_altitude(sc):
+    """NAV_LOITER_TO_ALT (radius param2 = 30 m): joins the circle at 60 m and spirals down to 20 m
+    on it at no more than the descent speed, then goes on."""
+    ms = mission([item(M.MAV_CMD_NAV_TAKEOFF, z=60), item(M.MAV_CMD_NAV_LOITER_TO_ALT, 0, 0, 20, param2=30.0),
+                  item(M.MAV_CMD_NAV_LAND)])
+    pb = check(ms, sc, allow_no_delivery=True).playback
+    on = pb.track_seq == 1
+    helix = pb.track_m[on]
+    r = (helix[:, 0] ** 2 + helix[:, 1] ** 2) ** 0.5
+    assert r[-1] == pytest.approx(30.0, abs=0.05) and helix[-1, 2] == pytest.approx(20.0, abs=0.05)
+    assert helix[:, 2].max() == pytest.approx(60.0, abs=1e-6)
+    assert float((-pb.vel_mps[pb.step_seq == 1, 2]).max()) <= sc.vehicle.descent_speed_mps + 1e-6
