@@ -15,6 +15,10 @@ from groundplanner.scenario import load_mission
 from groundplanner.scenario.model import Delivery
 
 from .helpers import M, delivery_mission, item, mission, scenario, speed
+
+#: coarse steps keep these tests fast: the track keeps the path's own vertices (fillets, circles,
+#: spline chords), so the clearance verdict does not depend on the step (test_bundled shows it)
+DT = 0.5
 from .test_check import order_toml  # noqa: F401  (fixture)
 
 
@@ -37,7 +41,7 @@ def _loiter_mission(cmd: int, radius_m: float, **params):
 def test_a_loiter_circle_through_a_building_is_no_go(sc, cmd):
     """The loiter is flown as the circle it is (it used to be a hover at the centre, GO with a
     warning): through the 25 m building at 20 m it is NO-GO, naming the loiter item."""
-    res = check(_loiter_mission(cmd, 100.0), sc)
+    res = check(_loiter_mission(cmd, 100.0), sc, dt_s=DT)
     assert res.verdict == "NO-GO"
     hits = [v for v in res.violations if v["building_id"] == "B3" and v["kind"] == "inside building"]
     assert hits and hits[0]["item"] == 4
@@ -85,9 +89,9 @@ def _spline_mission(cmd: int):
 
 
 def test_a_spline_that_bulges_into_a_building_is_no_go(sc):
-    straight = check(_spline_mission(M.MAV_CMD_NAV_WAYPOINT), sc)
+    straight = check(_spline_mission(M.MAV_CMD_NAV_WAYPOINT), sc, dt_s=DT)
     assert straight.verdict == "GO", straight.reasons
-    spline = check(_spline_mission(M.MAV_CMD_NAV_SPLINE_WAYPOINT), sc)
+    spline = check(_spline_mission(M.MAV_CMD_NAV_SPLINE_WAYPOINT), sc, dt_s=DT)
     assert spline.verdict == "NO-GO"
     assert any(v["building_id"] == "B3" and v["kind"] == "inside building" for v in spline.violations)
     assert any("NAV_SPLINE_WAYPOINT" in r and "B3" in r for r in spline.reasons)
@@ -114,10 +118,10 @@ def _open_missions():
 @pytest.mark.parametrize("kind", ["ends in the air", "LOITER_UNLIM", "DO_JUMP -1"])
 def test_a_mission_that_never_lands_is_no_go_unless_allowed(sc, kind):
     ms = _open_missions()[kind]
-    res = check(ms, sc)
+    res = check(ms, sc, dt_s=DT)
     assert res.verdict == "NO-GO"
     assert [r for r in res.reasons if r.startswith("open end")], res.reasons
-    relaxed = check(ms, sc, allow_open_end=True)
+    relaxed = check(ms, sc, allow_open_end=True, dt_s=DT)
     assert relaxed.verdict == "GO", relaxed.reasons
     assert any("open end allowed" in w for w in relaxed.warnings)
 
@@ -126,12 +130,12 @@ def test_a_mission_that_never_reaches_the_dropoff_is_no_go(sc):
     items = [it if it.command != M.MAV_CMD_NAV_LAND or k == len(delivery_mission(50.0).items) - 1
              else item(M.MAV_CMD_NAV_LAND, 900.0, 0.0, 0.0)
              for k, it in enumerate(delivery_mission(50.0).items)]
-    res = check(mission(items), sc)
+    res = check(mission(items), sc, dt_s=DT)
     assert res.verdict == "NO-GO"
     assert any(r.startswith("no delivery") and "100 m" in r for r in res.reasons), res.reasons
     assert res.delivery["delivered"] is False
-    assert check(mission(items), sc, allow_no_delivery=True).verdict == "GO"
-    ok = check(delivery_mission(50.0), sc)
+    assert check(mission(items), sc, allow_no_delivery=True, dt_s=DT).verdict == "GO"
+    ok = check(delivery_mission(50.0), sc, dt_s=DT)
     assert ok.verdict == "GO" and ok.delivery["how"] == "release"
 
 
@@ -143,9 +147,9 @@ def test_cli_allow_open_end(tmp_path, order_toml):
 
     p = tmp_path / "open.waypoints"
     write_mission(_open_missions()["LOITER_UNLIM"], p)
-    r = CliRunner().invoke(main, ["check", str(p), "--order", str(order_toml)])
+    r = CliRunner().invoke(main, ["check", str(p), "--order", str(order_toml), "--dt", "0.5"])
     assert r.exit_code == 1 and "open end" in r.output
-    r = CliRunner().invoke(main, ["check", str(p), "--order", str(order_toml), "--allow-open-end"])
+    r = CliRunner().invoke(main, ["check", str(p), "--order", str(order_toml), "--dt", "0.5", "--allow-open-end"])
     assert r.exit_code == 0, r.output
 
 
@@ -184,10 +188,16 @@ def test_a_no_go_reason_names_the_waypoints_row_and_command(tmp_path, sc):
 # ----------------------------------------------------------------------------- planner vs playback
 
 
+_PLANS: dict = {}
+
+
 def _winch_plan(payload_kg: float, hover_s: float, battery=None):
-    sc = load_mission("li2022-urban").with_order(
-        payload_kg=payload_kg, delivery=Delivery(action="winch", hover_s=hover_s, winch_height_m=20.0))
-    return plan_scenario(sc, battery=battery)
+    key = (payload_kg, hover_s, battery)
+    if key not in _PLANS:
+        sc = load_mission("li2022-urban").with_order(
+            payload_kg=payload_kg, delivery=Delivery(action="winch", hover_s=hover_s, winch_height_m=20.0))
+        _PLANS[key] = plan_scenario(sc, battery=battery)
+    return _PLANS[key]
 
 
 def test_a_winch_delivery_is_priced_within_3_percent_of_the_planner():
@@ -245,7 +255,7 @@ def test_a_winch_still_lowering_when_the_vehicle_leaves_releases_away_and_is_no_
     ms = delivery_mission(50.0, release="winch")
     items = [item(M.MAV_CMD_DO_WINCH, param1=1, param2=1, param3=50.0, param4=0.5)
              if it.command == M.MAV_CMD_DO_WINCH else it for it in ms.items]
-    res = check(mission(items), scenario(payload_kg=0.5, delivery="winch"))
+    res = check(mission(items), scenario(payload_kg=0.5, delivery="winch"), dt_s=DT)
     assert res.verdict == "NO-GO"
     assert any(r.startswith("no delivery: the payload is released") for r in res.reasons), res.reasons
 
