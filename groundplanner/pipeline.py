@@ -211,7 +211,7 @@ def compare_with_playback(res: PlanResult) -> dict[str, Any] | None:
             added.append({"what": "delivery hover", "energy_j": 0.0 if in_energy else e_h,
                           "duration_s": 0.0 if in_time else hover_s})
     last = items[-1].command if items else None
-    span = "take-off to touchdown (whole mission)"
+    span = "take-off to touchdown, the whole mission"
     pe_pb, pd_pb = float(chk.energy_j), float(chk.duration_s)
     if ends_hovering and last in (CMD_LAND, CMD_VTOL_LAND):
         h = float(route.points_m[-1][2] - o.dropoff.height_m)

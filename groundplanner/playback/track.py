@@ -93,11 +93,12 @@ class Playback:
         return len(self.t_s)
 
     def to_csv(self, path: str | os.PathLike) -> Path:
-        """Write the series as CSV (one header row), atomically."""
+        """Write the series as CSV (one header row), atomically. Column ``item`` is the item being
+        flown as ground stations number it (home = 0, first item = 1), as check prints it."""
         buf = io.StringIO()
         cols = ["t_s", "x_m", "y_m", "z_m", "lat_deg", "lon_deg", "alt_amsl_m", "vx_mps", "vy_mps",
                 "vz_mps", "ground_speed_mps", "airspeed_mps", "power_w", "energy_j", "soc",
-                "current_seq", "payload_kg", "mode"]
+                "item", "payload_kg", "mode"]
         buf.write(",".join(cols) + "\n")
         gs = self.ground_speed_mps
         for k in range(len(self.t_s)):
@@ -106,7 +107,7 @@ class Playback:
                 f"{self.t_s[k]:.3f},{p[0]:.3f},{p[1]:.3f},{p[2]:.3f},{self.lat_deg[k]:.8f},"
                 f"{self.lon_deg[k]:.8f},{self.alt_amsl_m[k]:.3f},{v[0]:.4f},{v[1]:.4f},{v[2]:.4f},"
                 f"{gs[k]:.4f},{self.airspeed_mps[k]:.4f},{self.power_w[k]:.3f},{self.energy_j[k]:.3f},"
-                f"{self.soc[k]:.6f},{int(self.current_seq[k])},{self.payload_kg[k]:g},{self.mode[k]}\n"
+                f"{self.soc[k]:.6f},{int(self.current_seq[k]) + 1},{self.payload_kg[k]:g},{self.mode[k]}\n"
             )
         return atomic.write_text(path, buf.getvalue())
 

@@ -80,7 +80,7 @@ def test_playback_matches_planner_within_3_percent(name, windy):
     res = planned(name, windy)
     pvp = res.report["playback_vs_planner"]
     e, t = _comparable(res)
-    assert pvp["span"] == "take-off to touchdown (whole mission)"
+    assert pvp["span"] == "take-off to touchdown, the whole mission"
     assert pvp["playback_energy_j"] == pytest.approx(e) and pvp["playback_duration_s"] == pytest.approx(t)
     # the planner's figure is its route plus only what the route does not plan (listed)
     added = sum(a["energy_j"] for a in pvp["planner_added"])

@@ -343,6 +343,9 @@ def test_cli_simulate_writes_csv_and_png(tmp_path, order_toml):
     data = np.loadtxt(out, delimiter=",", skiprows=1, usecols=range(len(header) - 1))
     t, e = data[:, 0], data[:, header.index("energy_j")]
     assert np.all(np.diff(t) > 0) and np.all(np.diff(e) >= -1e-6)
+    # items numbered as in the file (home = row 0): the hand file's rows 1..7
+    items = data[:, header.index("item")]
+    assert items.min() == 1 and items.max() == 7
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not list(tmp_path.glob(".*.tmp"))
 

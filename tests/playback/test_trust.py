@@ -205,7 +205,7 @@ def test_a_winch_delivery_is_priced_within_3_percent_of_the_planner():
     sides cover take-off to touchdown (hover, winch back up, descent onto the pad)."""
     res = _winch_plan(2.0, 10.0)
     pvp = res.report["playback_vs_planner"]
-    assert pvp["span"] == "take-off to touchdown (whole mission)"
+    assert pvp["span"] == "take-off to touchdown, the whole mission"
     assert pvp["playback_energy_j"] == pytest.approx(res.check.energy_j)
     assert abs(pvp["energy_diff_pct"]) < DISAGREE_WARN_PCT
     assert abs(pvp["duration_diff_pct"]) < DISAGREE_WARN_PCT
