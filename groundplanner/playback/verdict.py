@@ -352,8 +352,9 @@ def delivery(pb: Playback, scenario: Scenario) -> dict:
     within the pad radius (acceptance radius + 1 m) of the order's drop-off, horizontally, else a
     landing on the drop-off pad (within that radius, at most 0.5 m above the pad). Returns
     {delivered, how ("release" | "landing" | None), t_s, seq, item, distance_m, x_m, y_m, z_m}: the
-    delivery, or when there is none the closest approach to the drop-off (and ``released_away``,
-    the distance of a release elsewhere, if any)."""
+    delivery, or when there is none the closest approach to the drop-off (and ``released_away_m``,
+    the distance of a release elsewhere, if any: a payload let go away from the pad is not
+    delivered, whatever the vehicle does after)."""
     pad = scenario.order.dropoff
     r_pad = _pad_radius_m(scenario)
     t = pb.t_s
@@ -380,7 +381,8 @@ def delivery(pb: Playback, scenario: Scenario) -> dict:
     d = np.hypot(pb.pos_m[:, 0] - pad.x_m, pb.pos_m[:, 1] - pad.y_m)
     still = np.linalg.norm(pb.vel_mps, axis=1) < 1e-6
     on_pad = np.nonzero((d <= r_pad) & (pb.pos_m[:, 2] <= pad.height_m + 0.5) & still & (pb.t_s > 0))[0]
-    if len(on_pad):
+    # a payload let go elsewhere is not delivered by landing on the pad later
+    if len(on_pad) and away is None:
         k = int(on_pad[0])
         return row("landing", t[k], int(pb.step_seq[k]), pb.pos_m[k], True)
     k = int(np.argmin(d))
