@@ -14,6 +14,7 @@ import os
 from pathlib import Path
 
 from ..errors import InputError
+from ..mission.checks import mission_problem
 from ..mission.items import Mission
 from .geojson import route_geojson, write_route_geojson
 from .kml import route_kml, write_route_kml
@@ -48,26 +49,38 @@ def format_of(path: str | os.PathLike, fmt: str | None = None) -> str:
 
 
 def write_mission(mission: Mission, path: str | os.PathLike, fmt: str | None = None, *,
-                  route=None, scenario=None) -> Path:
+                  route=None, scenario=None, **view) -> Path:
     """Write ``mission`` to ``path`` in ``fmt`` (default: from the suffix). ``route`` and
     ``scenario`` add the planned route (per-vertex altitude, speed, time) and buildings to the
-    GeoJSON and KML views; the MAVLink formats ignore them."""
+    GeoJSON and KML views; ``view`` (start_time, ground_elevation_m, vertical_speeds_mps) sets
+    their clock and heights (_view.view_settings); the MAVLink formats ignore them all."""
     kind = format_of(path, fmt)
     if kind == "waypoints":
         return write_waypoints(mission, path)
     if kind == "plan":
         return write_plan(mission, path)
     if kind == "geojson":
-        return write_route_geojson(path, mission, route=route, scenario=scenario)
+        return write_route_geojson(path, mission, route=route, scenario=scenario, **view)
     if kind == "kml":
-        return write_route_kml(path, mission, route=route, scenario=scenario)
+        return write_route_kml(path, mission, route=route, scenario=scenario, **view)
     raise InputError("JSON output of a bare mission is not a supported export format; use the "
                      "pipeline's report.json", where=str(path))
 
 
 def read_mission(path: str | os.PathLike) -> Mission:
-    """Read a mission from .waypoints, .plan or JSON (report.json / Mission.to_dict())."""
-    path = Path(path)
+    """Read a mission from .waypoints, .plan or JSON (report.json / Mission.to_dict()).
+
+    The one input gate for mission files: whatever the format, the mission passes the same checks
+    (mission.checks.mission_problem: home on the globe, finite numbers, the parameters each command
+    needs, known enum ranges) or InputError names the file and the item as ground stations number it."""
+    m = _read_any(Path(path))
+    bad = mission_problem(m)
+    if bad is not None:
+        raise InputError(bad, where=str(path))
+    return m
+
+
+def _read_any(path: Path) -> Mission:
     if not path.is_file():
         raise InputError("mission file not found", where=str(path))
     suffix = path.suffix.lower()
