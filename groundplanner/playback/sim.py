@@ -60,7 +60,7 @@ from .path import CurveLine as _CurveLine
 from .path import Phase as _Phase
 from .path import Task as _Task
 from .tasks import TaskBuilder
-from .vtol import state_after_transition, wing_borne_turn_speed_mps
+from .vtol import FW_BANK_DEG, G_MPS2, state_after_transition, wing_borne_turn_speed_mps
 
 
 _FRAMES_RELATIVE = frozenset({mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT})
@@ -506,6 +506,7 @@ class Simulator(TaskBuilder):
                 # last DO_CHANGE_SPEED, which may have been a slow approach
                 self._v_h_cmd = self._cruise_default
             self._task = self._build_task(self.current_seq, self._pos.copy(), arc)
+            self._check_loiter_radius(self.current_seq)
             self._phase_k = 0
             self._start_phase()
         task = self._task
@@ -523,6 +524,20 @@ class Simulator(TaskBuilder):
             return dt - used
         used = self._run_path(ph, dt)
         return dt - used
+
+    def _check_loiter_radius(self, seq: int) -> None:
+        """A wing-borne loiter circle tighter than the plane can turn at its transition speed
+        (r < v_t^2 / (g tan 45 deg)) is flown wider than the item says: the playback's circle
+        would be an optimistic clearance, so it is 'not modelled' (a NO-GO of the check)."""
+        geo = self._loiter_geometry(seq)
+        if geo is None or self.vtol_state != "fw" or self.vehicle.kind != "vtol":
+            return
+        v_t = float(self.vehicle.transition_speed_mps)
+        r_min = v_t * v_t / (G_MPS2 * math.tan(math.radians(FW_BANK_DEG)))
+        if geo[0] < r_min - 1e-9:
+            self._note("not modelled", f"a wing-borne loiter of radius {geo[0]:g} m is tighter than the "
+                                       f"vehicle turns at its transition speed {v_t:g} m/s (at least "
+                                       f"{r_min:.0f} m at a 45 deg bank): the flown circle is wider")
 
     def _start_phase(self) -> None:
         task = self._task

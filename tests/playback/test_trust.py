@@ -272,3 +272,19 @@ def test_loiter_to_alt_spirals_to_the_item_altitude(sc):
     assert r[-1] == pytest.approx(30.0, abs=0.05) and helix[-1, 2] == pytest.approx(20.0, abs=0.05)
     assert helix[:, 2].max() == pytest.approx(60.0, abs=1e-6)
     assert float((-pb.vel_mps[pb.step_seq == 1, 2]).max()) <= sc.vehicle.descent_speed_mps + 1e-6
+
+
+def test_a_wing_borne_loiter_tighter_than_the_plane_turns_is_not_modelled():
+    """li2022's eVTOL after the transition to fixed wing cannot hold a 10 m circle at its
+    transition speed: the check says NO-GO "not modelled" instead of trusting the nominal circle."""
+    sc = scenario("li2022-evtol")
+    veh = sc.vehicle
+    r_min = veh.transition_speed_mps ** 2 / 9.80665          # tan 45 deg = 1
+    def loiter(r):
+        return mission([item(M.MAV_CMD_NAV_VTOL_TAKEOFF, z=60), item(M.MAV_CMD_DO_VTOL_TRANSITION, param1=4),
+                        item(M.MAV_CMD_NAV_LOITER_TURNS, 200, 200, 60, param1=1, param3=r),
+                        item(M.MAV_CMD_DO_VTOL_TRANSITION, param1=3), item(M.MAV_CMD_NAV_VTOL_LAND, 1000, 0, 0)])
+    tight = check(loiter(0.5 * r_min), sc, dt_s=DT)
+    assert any(r.startswith("not modelled: item 3 (NAV_LOITER_TURNS)") for r in tight.reasons), tight.reasons
+    wide = check(loiter(1.5 * r_min), sc, dt_s=DT)
+    assert not any(r.startswith("not modelled") for r in wide.reasons), wide.reasons
