@@ -29,8 +29,7 @@ from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
 from ..errors import InputError, LinkError
-from ..mission.checks import item_problem, mission_problem
-from ..mission.commands import command_name
+from ..mission.checks import mission_problem
 from ..mission.items import MISSION_TYPE_FENCE, MISSION_TYPE_MISSION, MISSION_TYPE_RALLY, Mission, MissionItem
 from . import results as R
 from .connection import Link, VehicleInfo
@@ -390,12 +389,9 @@ def connect_vehicle(link: Link, *, target_system: int = 1, target_component: int
 def check_sendable(mission: Mission) -> None:
     """InputError naming the first item that no vehicle should receive (mission.checks), before
     anything is sent. Items are numbered as ground stations show them: home 0, first item 1."""
-    for kind, items in (("mission", mission.items), ("fence", mission.fence), ("rally", mission.rally)):
-        for i, it in enumerate(items):
-            bad = item_problem(it)
-            if bad is not None:
-                raise InputError(f"{kind} item {i + 1} ({command_name(it.command)}): {bad[1]}; "
-                                 "nothing was sent")
+    bad = mission_problem(mission)
+    if bad is not None:
+        raise InputError(f"{bad}; nothing was sent")
 
 
 def upload_mission(link: Link, mission: Mission, *, target_system: int = 1, target_component: int = 1,
