@@ -152,6 +152,10 @@ def segment_flight(log: FlightLog) -> FlightSegments:
     if air_start or air_end:
         a = i_on if air_start else (i_lift if i_lift is not None else None)
         b = i_off if air_end else (i_td if i_td is not None else None)
+        if b is None and air_start:
+            # the height drifts a few metres over a hover test: land where the current drops
+            high = np.flatnonzero(cur[:i_off + 1] > AIRBORNE_A)
+            b = int(high[-1]) if len(high) else None
         if a is not None and b is not None and b > a:
             phases = _airborne_phases(t, vh, vz, v, a, b)
             if not air_start and a > i_on:
