@@ -23,6 +23,9 @@ Two ways to combine horizontal and vertical flight (``combination``):
   inflow with both velocities, v_i^2 (V^2 + (V_c + v_i)^2) = v0^4, which reduces exactly to
   eq. (6) at V = 0 and to eq. (20) at V_c = 0; power = P_pro,h + kf W v_i + W V_c + P_par.
   Hover = 79.86 + 88.63 = 168.48 W.
+Electrical side (not in 000, for calibrated vehicles; defaults keep the paper's model): battery
+power = ``ancillary_power_w`` + (rotor power) / ``efficiency``; ``descent_credit`` (single disc,
+rule "zero") credits that fraction of W |V_c| in descent (never below the profile power).
 Descent (``descent_rule``): ``"zero"`` (the paper, after eq. 11): the vertical contribution is 0 for
 V_c < 0; ``"momentum"``: eq. (11) evaluated for V_c < 0 (momentum theory outside its validity in
 the vortex-ring state; a rough credit), never below 0 (eq33) or below the profile power (single disc).
@@ -86,6 +89,17 @@ class Wu2025Multirotor:
                              source="eq33 = 000 eq. 33; single-disc = one rotor disc (docs/energy.md)")
     descent_rule: str = param("zero", check="choice", choices=("zero", "momentum"),
                               source="000 after eq. 11: P_v = 0 for V_c < 0")
+    efficiency: float = param(1.0, check="eff", unit="-",
+                              source="not in 000 (1 = rotor power is battery power); fitted by calibrate: "
+                                     "battery power = ancillary + rotor power / efficiency")
+    ancillary_power_w: float = param(0.0, check="nonneg", unit="W",
+                                     source="not in 000 (avionics and payload electronics); calibrate: ground tests")
+    descent_credit: float = param(0.0, check="frac", unit="-",
+                                  source="not in 000 (0 = its rule, P_v = 0 for V_c < 0); single-disc only: "
+                                         "the fraction of W |V_c| a descent gives back (fitted by calibrate)")
+    payload_flat_plate_area_m2: float = param(0.0, check="nonneg", unit="m^2",
+                                              source="not in 000: drag area added by a carried payload "
+                                                     "(its box) whenever payload_kg > 0 (fitted by calibrate)")
     max_speed_mps: float = param(30.0, check="pos", unit="m/s", source="000 Table 2 (V_max)")
     air_density_kg_m3: float | None = param(None, check="opt_pos", unit="kg/m^3",
                                             source="None: ISA from altitude (002 eqs. 3-4); 1.225 at 0 m = 000 Table 1")
@@ -103,6 +117,11 @@ class Wu2025Multirotor:
     @property
     def mass_kg(self) -> float:
         return self.weight_n / self.g_mps2
+
+    @property
+    def drag_area_m2(self) -> float:
+        """S_FP of the airframe plus the payload's drag area when a payload is carried."""
+        return self.flat_plate_area_m2 + (self.payload_flat_plate_area_m2 if self.payload_kg > 0 else 0.0)
 
     @property
     def tip_speed_mps(self) -> float:
@@ -135,7 +154,7 @@ class Wu2025Multirotor:
         # sqrt(1 + x^2) - x without cancellation at high speed
         ratio = 1.0 / (np.sqrt(1 + x**2) + x)
         induced = self.induced_factor * W**1.5 / np.sqrt(2 * rho * self.disc_area_m2) * np.sqrt(ratio)
-        return self._profile(rho, v), induced, 0.5 * rho * self.flat_plate_area_m2 * v**3
+        return self._profile(rho, v), induced, 0.5 * rho * self.drag_area_m2 * v**3
 
     def _vertical_parts(self, vc, rho):
         W = self.weight_n
@@ -152,35 +171,42 @@ class Wu2025Multirotor:
         """P_h(V), eq. (24) corrected: profile + induced + parasite power in level flight."""
         v = np.abs(np.asarray(v_mps, dtype=float))
         rho = self.density(np.broadcast_to(np.asarray(altitude_amsl_m, float), v.shape))
-        return out(sum(self._horizontal_parts(v, rho)), np.ndim(v_mps) == 0 and np.ndim(altitude_amsl_m) == 0)
+        p = self.ancillary_power_w + sum(self._horizontal_parts(v, rho)) / self.efficiency
+        return out(p, np.ndim(v_mps) == 0 and np.ndim(altitude_amsl_m) == 0)
 
     def vertical_power_w(self, v_z_mps, altitude_amsl_m=0.0):
         """P_v(V_c), eq. (11) with kf = 1 + kappa; descent per ``descent_rule``."""
         vc = np.asarray(v_z_mps, dtype=float)
         rho = self.density(np.broadcast_to(np.asarray(altitude_amsl_m, float), vc.shape))
-        return out(sum(self._vertical_parts(vc, rho)), np.ndim(v_z_mps) == 0 and np.ndim(altitude_amsl_m) == 0)
+        p = sum(self._vertical_parts(vc, rho)) / self.efficiency   # ancillary counted once, in P_h
+        return out(p, np.ndim(v_z_mps) == 0 and np.ndim(altitude_amsl_m) == 0)
 
     def components_w(self, v_h_mps, v_z_mps, altitude_amsl_m) -> dict[str, np.ndarray]:
         """Power split (W, arrays) whose sum is power_w; keys depend on ``combination``."""
         vh, vz, h, _ = flight_inputs(v_h_mps, v_z_mps, altitude_amsl_m)
         rho = self.density(h)
+        k = 1.0 / self.efficiency
+        anc = np.full(np.shape(vh), self.ancillary_power_w)
         if self.combination == "eq33":
             ph, ih, par = self._horizontal_parts(vh, rho)
             pv, iv, cl = self._vertical_parts(vz, rho)
-            return {"profile_h": ph, "induced_h": ih, "parasite": par,
-                    "profile_v": pv, "induced_v": iv, "climb": cl}
+            return {"profile_h": k * ph, "induced_h": k * ih, "parasite": k * par,
+                    "profile_v": k * pv, "induced_v": k * iv, "climb": k * cl, "ancillary": anc}
         W = self.weight_n
         v0 = np.sqrt(W / (2 * rho * self.disc_area_m2))
         vi = induced_velocity_mps(vh, vz, v0)
         prof = self._profile(rho, vh)
         ind = self.induced_factor * W * vi
-        par = 0.5 * rho * self.flat_plate_area_m2 * vh**3
+        par = 0.5 * rho * self.drag_area_m2 * vh**3
         climb = W * np.maximum(vz, 0.0)
         if self.descent_rule == "momentum":
             pv, iv, cl = self._vertical_parts(np.minimum(vz, 0.0), rho)
             credit = (pv + iv + cl) - (self._profile(rho, 0.0) + self.induced_factor * W * v0)
             climb = np.where(vz < 0, np.maximum(credit, -(ind + par)), climb)
-        return {"profile": prof, "induced": ind, "parasite": par, "climb": climb}
+        elif self.descent_credit > 0:
+            # a calibrated share of the potential energy given back, never below the profile power
+            climb = np.where(vz < 0, np.maximum(self.descent_credit * W * vz, -(ind + par)), climb)
+        return {"profile": k * prof, "induced": k * ind, "parasite": k * par, "climb": k * climb, "ancillary": anc}
 
     def power_w(self, v_h_mps, v_z_mps, altitude_amsl_m):
         """Battery power (W) at horizontal airspeed v_h and vertical speed v_z (module doc)."""

@@ -114,6 +114,11 @@ class Vehicle:
     max_mission_items: int = 700
     transition_speed_mps: float = 0.0  # vtol: below this airspeed it flies on its rotors
     description: str = ""
+    # How the vehicle was seen to fly (from `groundplanner calibrate`, [flown] of the vehicle file):
+    # climb/descent speed profile, accelerations, spool times, ground idle power. Empty = unknown.
+    flown: Mapping[str, Any] = field(default_factory=dict)
+    # Provenance and figures of a calibration ([calibration] of the vehicle file), kept for reports.
+    calibration: Mapping[str, Any] = field(default_factory=dict)
 
     def energy(self, payload_kg: float = 0.0):
         """The vehicle's energy model carrying payload_kg (an EnergyModel)."""

@@ -1,0 +1,717 @@
+"""Calibration of the physical multirotor model (Wu et al. 2025, 000) on real flight logs, and the
+kinematics replay (the model on a log's own trajectory).
+
+Model fitted (single rotor disc, ``combination = "single-disc"`` of wu2025.py; W = (m0 + payload) g):
+
+    P_batt = P_anc + (1/eta) [ sigma/8 rho s A Omega^3 R^3 (1 + 3 V^2 / U_tip^2)      profile (eq. 17)
+                               + kf W v_i(V, V_c, v0)                                 induced, Glauert inflow
+                                                                                     (eqs. 6, 20-21)
+                               + 1/2 rho S_FP V^3                                     parasite (eq. 24)
+                               + W max(V_c, 0) - c_d W max(-V_c, 0)                   climb / descent
+                               + m a . v ]                                            kinetic (kinematics only)
+
+with V the horizontal AIRSPEED (ground velocity minus the log's mean wind), V_c the vertical speed,
+rho from ISA at the logged altitude. For fixed geometry (A, R, Omega, s) and mass the terms are
+linear in theta = (sigma/eta, kf/eta, S_FP/eta, 1/eta, c_d/eta), fitted by
+``scipy.optimize.least_squares`` (soft-L1 loss, bounds theta >= 0) on time-weighted samples of all
+airborne phases; eta = 1/theta_4, kf = theta_2 eta (kappa = kf - 1), sigma = theta_1 eta,
+S_FP = theta_3 eta, c_d = theta_5 eta. Fixed (the data cannot separate them): rotor geometry and
+speed (A, R, Omega, s: sigma absorbs the profile magnitude), empty mass m0 (power scales with
+m^1.5 of the induced part only: ~5 % between 0 and 0.5 kg payload, too little to resolve m0),
+P_anc from the motors-off ground tests (A1).
+
+``predict_kinematics(log, vehicle)`` is replay mode (a): the vehicle's energy model along the logged
+trajectory (air-relative velocity, vertical speed, acceleration, altitude), motors-on..motors-off;
+the ground phases at the vehicle's ground idle power. It never reads the log's voltage or current
+except to find the motors-on span, which comes from the segmentation.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+
+from ..errors import InputError
+from .isa import isa_density
+
+log_ = logging.getLogger(__name__)
+
+G_MPS2 = 9.80665
+N_THETA = 6
+THETA_NAMES = ("profile", "induced", "parasite", "climb", "descent", "payload_parasite")
+
+# DJI Matrice 100: 4 x DJI 1345s propellers (13 in = 0.330 m diameter), 3510 motors.
+M100_GEOMETRY = {
+    "rotor_radius_m": 0.1651,         # 13 in propeller / 2
+    "disc_area_m2": 4 * math.pi * 0.1651**2,   # four discs
+    "omega_rad_s": 576.0,             # ~5,500 rpm in hover at ~3 kg (estimate; fixed)
+    "solidity": 0.116,                # 2 blades, ~3 cm mean chord: b c / (pi R) (estimate; fixed)
+}
+
+
+@dataclass(frozen=True)
+class Geometry:
+    rotor_radius_m: float
+    disc_area_m2: float
+    omega_rad_s: float
+    solidity: float
+
+    @property
+    def tip_speed_mps(self) -> float:
+        return self.omega_rad_s * self.rotor_radius_m
+
+
+@dataclass(frozen=True)
+class FlightSeries:
+    """One log prepared for fitting and replay: the motors-on span and its kinematics.
+
+    Arrays are (N,) over the samples of the predicted span [i0, i1] of the log.
+    """
+
+    flight_id: str
+    source: str
+    kind: str                  # "flight" (lift-off and touchdown or airborne part), "hover" (H), "ground"
+    route: str | None
+    date: str | None
+    payload_kg: float
+    t_s: np.ndarray
+    airborne: np.ndarray       # bool
+    v_air_h_mps: np.ndarray    # horizontal airspeed
+    v_z_mps: np.ndarray
+    a_dot_v_m2s3: np.ndarray   # acceleration . air-relative velocity
+    amsl_m: np.ndarray
+    power_w: np.ndarray        # measured V*I (for fitting and scoring only)
+    wind_en_mps: tuple[float, float]
+    measured_energy_j: float
+    span_s: tuple[float, float]
+    flown: dict = field(default_factory=dict)   # spool times, climb/descent profile samples
+
+
+def _smooth(t: np.ndarray, x: np.ndarray, half_s: float) -> np.ndarray:
+    from ..logs.segments import _window_mean
+
+    return _window_mean(t, x, half_s)
+
+
+def _trapz(y: np.ndarray, t: np.ndarray) -> float:
+    if len(t) < 2:
+        return 0.0
+    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
+
+
+def log_mean_wind(log, segs) -> tuple[float, float]:
+    """The log's mean wind (E, N m/s): mean over cruise of ground velocity minus air-relative velocity.
+
+    Time-weighted over the cruise phases; (0, 0) when the log has no air-relative velocity or no cruise.
+    """
+    if log.air_enu_mps is None:
+        return (0.0, 0.0)
+    m = segs.mask(len(log), "cruise")
+    diff = log.vel_enu_mps[:, :2] - log.air_enu_mps[:, :2]
+    m &= np.all(np.isfinite(diff), axis=1)
+    if m.sum() < 5:
+        return (0.0, 0.0)
+    dt = np.gradient(log.t_s)
+    w = np.sum(diff[m] * dt[m, None], axis=0) / np.sum(dt[m])
+    return (float(w[0]), float(w[1]))
+
+
+def prepare(log, payload_kg: float | None = None) -> FlightSeries:
+    """Segment a FlightLog and derive the kinematics on its motors-on span (InputError if unusable)."""
+    from ..logs.segments import segment_flight
+
+    segs = segment_flight(log)
+    fid = log.flight_id or log.source
+    if segs.i_on is None:
+        raise InputError("the motors never run in this log (motors-off ground test)", where=log.source)
+    payload = payload_kg if payload_kg is not None else (log.payload_kg if log.payload_kg is not None else None)
+    if payload is None:
+        raise InputError("the payload is unknown (give --parameters with this flight's row)", where=log.source)
+    i0, i1 = segs.i_on, segs.i_off
+    sl = slice(i0, i1 + 1)
+    t = log.t_s[sl]
+    airborne = np.zeros(len(log), bool)
+    for s in segs.phases:
+        if s.kind != "ground":
+            airborne[s.i0:s.i1 + 1] = True
+    # the boundary samples of ground phases belong to the ground
+    for s in segs.of_kind("ground"):
+        airborne[s.i0 + 1:s.i1] = False
+    airborne = airborne[sl]
+    kind = "flight" if (segs.flew or segs.of_kind("cruise")) else ("hover" if airborne.any() else "ground")
+    if kind != "ground" and not np.all(np.isfinite(log.amsl_m[sl][airborne])):
+        raise InputError("airborne samples without altitude", where=log.source)
+    wind = log_mean_wind(log, segs)
+    v = _smooth(log.t_s, log.vel_enu_mps, 0.5)[sl]
+    air = v.copy()
+    air[:, 0] -= wind[0]
+    air[:, 1] -= wind[1]
+    acc = np.gradient(_smooth(log.t_s, log.vel_enu_mps, 1.0), log.t_s, axis=0)[sl]
+    a_dot_v = np.sum(acc * air, axis=1)
+    p = log.power_w[sl]
+    if not np.all(np.isfinite(p)):
+        good = np.isfinite(p)
+        if good.mean() < 0.9:
+            raise InputError("more than 10 % of the motors-on samples have no battery reading", where=log.source)
+        p = np.interp(t, t[good], p[good])
+    amsl = np.nan_to_num(log.amsl_m[sl], nan=0.0)
+    flown = _flown_samples(log, segs)
+    return FlightSeries(
+        flight_id=str(fid), source=log.source, kind=kind, route=log.extra.get("route"), date=log.extra.get("date"),
+        payload_kg=float(payload), t_s=t, airborne=airborne, v_air_h_mps=np.hypot(air[:, 0], air[:, 1]),
+        v_z_mps=v[:, 2], a_dot_v_m2s3=np.where(airborne, a_dot_v, 0.0), amsl_m=amsl, power_w=p,
+        wind_en_mps=wind, measured_energy_j=_trapz(p, t), span_s=(float(t[0]), float(t[-1])), flown=flown,
+    )
+
+
+def _flown_samples(log, segs) -> dict:
+    """What the vehicle did (for the playback): spool times, vertical speed against height to go."""
+    out: dict[str, Any] = {}
+    if segs.spool_up_s is not None:
+        out["spool_up_s"] = segs.spool_up_s
+    if segs.spool_down_s is not None:
+        out["spool_down_s"] = segs.spool_down_s
+    vz = _smooth(log.t_s, log.vel_enu_mps[:, 2], 0.5)
+    vh = np.hypot(*_smooth(log.t_s, log.vel_enu_mps[:, :2], 0.5).T)
+    z = log.pos_enu_m[:, 2]
+    for kind in ("climb", "descent"):
+        ph = segs.of_kind(kind)
+        if not ph:
+            continue
+        s = max(ph, key=lambda p: p.duration_s)
+        idx = np.arange(s.i0, s.i1 + 1)
+        if kind == "climb":
+            togo = z[s.i1] - z[idx]
+        else:
+            ground = z[segs.i_touchdown] if segs.i_touchdown is not None else z[s.i1]
+            togo = z[idx] - ground
+        out[kind] = (togo, np.abs(vz[idx]), float(z[s.i1] - z[s.i0]))
+    cr = segs.of_kind("cruise")
+    if cr:
+        acc = np.gradient(_smooth(log.t_s, log.vel_enu_mps[:, :2], 1.0), log.t_s, axis=0)
+        m = segs.mask(len(log), "cruise")
+        a = np.linalg.norm(acc[m], axis=1)
+        out["cruise_accel"] = a
+        out["cruise_speed"] = vh[m]
+        # a stop at a waypoint: the vehicle slowed below 1 m/s between two legs (a hover phase)
+        out["stops"] = sum(1 for k in range(1, len(segs.phases) - 1)
+                           if segs.phases[k].kind == "hover" and segs.phases[k - 1].kind == "cruise"
+                           and segs.phases[k + 1].kind == "cruise")
+        out["turns"] = sum(1 for k in range(1, len(segs.phases))
+                           if segs.phases[k].kind == "cruise" and segs.phases[k - 1].kind == "cruise")
+    return out
+
+
+# --- the linear-in-theta design -----------------------------------------------------------------
+def design(fs: FlightSeries, m0_kg: float, geo: Geometry, *, kinetic: bool = True) -> np.ndarray:
+    """(N, 5) columns of theta for the airborne samples of fs (zeros on the ground)."""
+    from .wu2025 import induced_velocity_mps
+
+    m = m0_kg + fs.payload_kg
+    W = m * G_MPS2
+    rho = np.asarray(isa_density(fs.amsl_m), float)
+    V, vz = fs.v_air_h_mps, fs.v_z_mps
+    A = geo.disc_area_m2
+    prof = rho * geo.solidity * A * geo.omega_rad_s**3 * geo.rotor_radius_m**3 / 8 * (1 + 3 * (V / geo.tip_speed_mps) ** 2)
+    v0 = np.sqrt(W / (2 * rho * A))
+    ind = W * induced_velocity_mps(V, vz, v0)
+    par = 0.5 * rho * V**3
+    up = W * np.maximum(vz, 0.0) + (m * fs.a_dot_v_m2s3 if kinetic else 0.0)
+    dn = -W * np.maximum(-vz, 0.0)
+    box = par if fs.payload_kg > 0 else np.zeros_like(par)
+    X = np.stack([prof, ind, par, up, dn, box], axis=1)
+    X[~fs.airborne] = 0.0
+    return X
+
+
+PARAM_NAMES = ("profile_drag_coeff", "kappa", "flat_plate_area_m2", "inverse_efficiency", "descent_credit",
+               "payload_flat_plate_area_m2")
+# bounds of the physical parameters (module doc): sigma, kappa, S_FP >= 0, eta <= 1, c_d in [0, 1]
+_LO = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0])
+_HI = np.array([np.inf, np.inf, np.inf, np.inf, 1.0, np.inf])
+BIN_S = 1.0          # samples are averaged over 1 s bins before the fit (sensor noise, 5-10 Hz)
+
+
+@dataclass(frozen=True)
+class Fit:
+    params: np.ndarray                # (6,) PARAM_NAMES
+    sigma: np.ndarray                 # (6,) 1-sigma (filled by cross-validation; NaN until then)
+    ancillary_power_w: float
+    ground_idle_power_w: float
+    m0_kg: float
+    geometry: Geometry
+    r2_power: float
+    rmse_power_w: float
+    n_samples: int
+    flights: tuple[str, ...]
+    cost: float
+
+    @property
+    def efficiency(self) -> float:
+        return 1.0 / self.params[3]
+
+    def physical(self) -> dict[str, float]:
+        p = self.params
+        return {"profile_drag_coeff": p[0], "kappa": p[1], "flat_plate_area_m2": p[2], "efficiency": 1.0 / p[3],
+                "descent_credit": p[4], "payload_flat_plate_area_m2": p[5]}
+
+
+def _binned(fs: FlightSeries, X: np.ndarray, ancillary_power_w: float):
+    """Time-weighted means of X and power over BIN_S bins of the airborne samples: (Xb, yb, wb)."""
+    a = fs.airborne
+    if not a.any():
+        return None
+    t = fs.t_s
+    dt = np.gradient(t)
+    k = np.floor((t - t[0]) / BIN_S).astype(int)
+    k = np.where(a, k, -1)
+    keep = k >= 0
+    kk, inv = np.unique(k[keep], return_inverse=True)
+    w = np.bincount(inv, weights=dt[keep])
+    Xb = np.stack([np.bincount(inv, weights=X[keep, j] * dt[keep]) for j in range(X.shape[1])], axis=1) / w[:, None]
+    yb = np.bincount(inv, weights=(fs.power_w[keep] - ancillary_power_w) * dt[keep]) / w
+    return Xb, yb, w
+
+
+def _pred(p: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """Rotor power / eta from the physical parameters (module doc): eta^-1 (sigma X0 + (1+kappa) X1 + ...)."""
+    return p[3] * (p[0] * X[:, 0] + (1 + p[1]) * X[:, 1] + p[2] * X[:, 2] + X[:, 3] + p[4] * X[:, 4] + p[5] * X[:, 5])
+
+
+def _jac(p: np.ndarray, X: np.ndarray) -> np.ndarray:
+    inner = p[0] * X[:, 0] + (1 + p[1]) * X[:, 1] + p[2] * X[:, 2] + X[:, 3] + p[4] * X[:, 4] + p[5] * X[:, 5]
+    J = np.empty((len(X), 6))
+    J[:, 0], J[:, 1], J[:, 2] = p[3] * X[:, 0], p[3] * X[:, 1], p[3] * X[:, 2]
+    J[:, 3] = inner
+    J[:, 4], J[:, 5] = p[3] * X[:, 4], p[3] * X[:, 5]
+    return J
+
+
+def fit(series: Sequence[FlightSeries], m0_kg: float, geo: Geometry, ancillary_power_w: float,
+        *, p0: np.ndarray | None = None, f_scale_w: float = 25.0) -> Fit:
+    """Robust least squares (soft-L1) of the physical parameters on 1 s bins of the airborne samples."""
+    from scipy.optimize import least_squares
+
+    Xs, ys, ws, idle = [], [], [], []
+    for fs in series:
+        b = _binned(fs, design(fs, m0_kg, geo), ancillary_power_w)
+        if b is not None:
+            Xs.append(b[0])
+            ys.append(b[1])
+            ws.append(b[2])
+        g = ~fs.airborne
+        if g.sum() > 3:
+            dt = np.gradient(fs.t_s)
+            idle.append((fs.power_w[g] * dt[g]).sum() / dt[g].sum())
+    if not Xs:
+        raise InputError("no airborne samples to fit on")
+    X, y, w = np.concatenate(Xs), np.concatenate(ys), np.concatenate(ws)
+    sw = np.sqrt(w)
+    x0 = np.array([0.02, 0.15, 0.05, 1.5, 0.2, 0.02]) if p0 is None else np.clip(p0, _LO, _HI - 1e-9)
+    x0 = np.clip(x0, _LO + 1e-9, np.where(np.isfinite(_HI), _HI - 1e-9, np.inf))
+    res = least_squares(lambda p: sw * (_pred(p, X) - y), x0, jac=lambda p: sw[:, None] * _jac(p, X),
+                        bounds=(_LO, _HI), loss="soft_l1", f_scale=f_scale_w, method="trf", x_scale="jac",
+                        max_nfev=300)
+    pred = _pred(res.x, X)
+    r2 = 1.0 - float(np.sum(w * (y - pred) ** 2) / np.sum(w * (y - np.average(y, weights=w)) ** 2))
+    return Fit(params=res.x, sigma=np.full(6, np.nan), ancillary_power_w=ancillary_power_w,
+               ground_idle_power_w=float(np.median(idle)) if idle else ancillary_power_w,
+               m0_kg=m0_kg, geometry=geo, r2_power=r2, rmse_power_w=float(np.sqrt(np.average((y - pred) ** 2, weights=w))),
+               n_samples=int(len(y)), flights=tuple(fs.flight_id for fs in series), cost=float(res.cost))
+
+
+def energy_params(f: Fit) -> dict[str, float]:
+    """The [energy] parameters of a wu2025-multirotor vehicle file for a fit."""
+    ph = f.physical()
+    g = f.geometry
+    return {
+        "empty_weight_n": f.m0_kg * G_MPS2, "g_mps2": G_MPS2, "disc_area_m2": g.disc_area_m2,
+        "rotor_radius_m": g.rotor_radius_m, "omega_rad_s": g.omega_rad_s, "solidity": g.solidity,
+        "profile_drag_coeff": ph["profile_drag_coeff"], "kappa": ph["kappa"],
+        "kappa_reading": "incremental", "flat_plate_area_m2": ph["flat_plate_area_m2"],
+        "combination": "single-disc", "descent_rule": "zero", "efficiency": ph["efficiency"],
+        "ancillary_power_w": f.ancillary_power_w, "descent_credit": ph["descent_credit"],
+        "payload_flat_plate_area_m2": ph["payload_flat_plate_area_m2"],
+    }
+
+
+# --- kinematics replay (a) ------------------------------------------------------------------------
+@dataclass(frozen=True)
+class KinematicsResult:
+    predicted_energy_j: float
+    measured_energy_j: float
+    span_s: tuple[float, float]
+    airborne_s: float
+    wind_en_mps: tuple[float, float]
+
+    @property
+    def error_fraction(self) -> float:
+        return (self.predicted_energy_j - self.measured_energy_j) / self.measured_energy_j
+
+
+def predict_series(fs: FlightSeries, model, ground_idle_power_w: float) -> np.ndarray:
+    """(N,) predicted battery power on fs's span: model power + m a.v / efficiency in the air, idle on the ground."""
+    p_air = np.asarray(model.power_w(fs.v_air_h_mps, fs.v_z_mps, fs.amsl_m), float)
+    eta = float(getattr(model, "efficiency", 1.0))
+    p_air = p_air + model.mass_kg * fs.a_dot_v_m2s3 / eta
+    return np.where(fs.airborne, np.maximum(p_air, 0.0), ground_idle_power_w)
+
+
+def ground_idle_power_w(vehicle) -> float:
+    """Power with motors on on the ground: the vehicle's [flown] figure, else its hover power (cautious)."""
+    flown = getattr(vehicle, "flown", None) or {}
+    if "ground_idle_power_w" in flown:
+        return float(flown["ground_idle_power_w"])
+    return float(vehicle.energy(0.0).power_w(0.0, 0.0, 0.0))
+
+
+def predict_kinematics(log, vehicle, payload_kg: float | None = None) -> KinematicsResult:
+    """Replay (a): the vehicle's energy model on the logged trajectory, motors-on..motors-off.
+
+    measured_energy_j = trapezoid of V*I over the same span (the logged part when the log starts or
+    ends inside it); the prediction uses only the logged motion, altitude and the log's mean wind.
+    """
+    fs = prepare(log, payload_kg)
+    model = vehicle.energy(fs.payload_kg)
+    p = predict_series(fs, model, ground_idle_power_w(vehicle))
+    return KinematicsResult(predicted_energy_j=_trapz(p, fs.t_s), measured_energy_j=fs.measured_energy_j,
+                            span_s=fs.span_s, airborne_s=_trapz(fs.airborne.astype(float), fs.t_s),
+                            wind_en_mps=fs.wind_en_mps)
+
+
+# --- the whole calibration: logs in, a vehicle (parameters, flown behaviour, figures) out ---------
+@dataclass(frozen=True)
+class Calibration:
+    fit: Fit
+    cv_flight: list[dict]           # per held-out flight: flight, route, date, payload_kg, measured/predicted J, error
+    cv_day: list[dict]
+    notes: list[str]                # one line per log skipped or met with a problem
+    flown: dict
+    n_logs: int
+    used: dict                      # counts per kind
+    disc_area_search: dict
+
+
+def read_any_log(path, parameters: dict | None):
+    """A FlightLog from a path: the CMU CSV reader for .csv / .csv.gz, else logs.read_log if present."""
+    from pathlib import Path
+
+    p = Path(path)
+    name = p.name.lower()
+    fid = name.split(".")[0]
+    row = parameters.get(fid) if parameters else None
+    if name.endswith((".csv", ".csv.gz")):
+        from ..logs.cmu_csv import read_cmu_csv
+
+        return read_cmu_csv(p, row)
+    try:
+        from ..logs import read_log   # written by the logs helper (ULog, .bin, .tlog)
+    except ImportError:
+        raise InputError("no reader for this log format in this installation", where=str(p)) from None
+    return read_log(p)
+
+
+def _ground_ancillary(logs_power: list[np.ndarray]) -> float:
+    """Ancillary power from motors-off ground tests: median V*I, never below 0 (the sensor's offset)."""
+    if not logs_power:
+        return 0.0
+    return max(0.0, float(np.median(np.concatenate(logs_power))))
+
+
+def _search_area(series, m0, base: Geometry, anc, lo=0.08, hi=0.5) -> tuple[Geometry, dict]:
+    """Effective disc area of the Glauert inflow: bounded scalar search on the fit's robust cost."""
+    from dataclasses import replace as dc_replace
+
+    from scipy.optimize import minimize_scalar
+
+    seen: dict[float, float] = {}
+
+    def cost(log_a: float) -> float:
+        g = dc_replace(base, disc_area_m2=float(np.exp(log_a)))
+        c = fit(series, m0, g, anc).cost
+        seen[float(np.exp(log_a))] = c
+        return c
+
+    r = minimize_scalar(cost, bounds=(np.log(lo), np.log(hi)), method="bounded", options={"xatol": 0.03, "maxiter": 14})
+    a = float(np.exp(r.x))
+    return dc_replace(base, disc_area_m2=a), {"disc_area_m2": a, "evaluations": len(seen),
+                                              "bounds_m2": [lo, hi], "geometric_m2": base.disc_area_m2}
+
+
+def _vehicle_from_fit(f: Fit, base_vehicle, flown: dict):
+    from dataclasses import replace as dc_replace
+
+    params = {**dict(base_vehicle.energy_params), **energy_params(f)}
+    return dc_replace(base_vehicle, energy_model="wu2025-multirotor", energy_params=params,
+                      flown={**dict(base_vehicle.flown), **flown, "ground_idle_power_w": f.ground_idle_power_w})
+
+
+def _score(fs: FlightSeries, veh) -> dict:
+    model = veh.energy(fs.payload_kg)
+    p = predict_series(fs, model, ground_idle_power_w(veh))
+    pred = _trapz(p, fs.t_s)
+    return {"flight": fs.flight_id, "route": fs.route, "date": fs.date, "payload_kg": fs.payload_kg,
+            "measured_j": fs.measured_energy_j, "predicted_j": pred,
+            "error": (pred - fs.measured_energy_j) / fs.measured_energy_j}
+
+
+def summarise(rows: list[dict]) -> dict:
+    if not rows:
+        return {"n": 0}
+    e = np.array([r["error"] for r in rows])
+    a = np.abs(e)
+    return {"n": int(len(e)), "mean_abs": float(a.mean()), "p50_abs": float(np.median(a)),
+            "p95_abs": float(np.percentile(a, 95)), "max_abs": float(a.max()), "bias": float(e.mean())}
+
+
+def fit_flown(series: Sequence[FlightSeries], base_vehicle) -> dict:
+    """The flown behaviour the playback needs, from the flights' phases (medians over flights)."""
+    def med(xs):
+        xs = [x for x in xs if x is not None and np.isfinite(x)]
+        return float(np.median(xs)) if xs else None
+
+    fl = [fs for fs in series if fs.kind == "flight"]
+    out: dict[str, Any] = {}
+    up = med([fs.flown.get("spool_up_s") for fs in fl])
+    dn = med([fs.flown.get("spool_down_s") for fs in fl])
+    if up is not None:
+        out["spool_up_s"] = up
+    if dn is not None:
+        out["spool_down_s"] = dn
+    for kind in ("climb", "descent"):
+        fast, slow, knee = [], [], []
+        for fs in fl:
+            if kind not in fs.flown:
+                continue
+            togo, speed, _ = fs.flown[kind]
+            far = speed[togo > 25.0]
+            near = speed[(togo < 15.0) & (togo > 2.0)]
+            if len(far) > 5:
+                fast.append(np.median(far))
+            if len(near) > 5:
+                slow.append(np.median(near))
+            if len(far) > 5 and len(near) > 5 and np.median(near) < 0.8 * np.median(far):
+                mid = 0.5 * (np.median(far) + np.median(near))
+                below = togo[(speed < mid) & (togo < 40)]
+                if len(below):
+                    knee.append(float(np.max(below)))
+        if fast:
+            out[f"{kind}_speed_mps"] = float(np.median(fast))
+        if slow:
+            out[f"{kind}_final_speed_mps"] = float(np.median(slow))
+        if knee:
+            out[f"{kind}_slowdown_height_m"] = float(np.median(knee))
+    acc = [np.percentile(fs.flown["cruise_accel"], 90) for fs in fl if "cruise_accel" in fs.flown
+           and len(fs.flown["cruise_accel"]) > 10]
+    if acc:
+        out["accel_p90_mps2"] = float(np.median(acc))
+    stops = [fs.flown.get("stops", 0) for fs in fl if "stops" in fs.flown]
+    if stops:
+        out["waypoint_behaviour"] = "stop" if np.mean([s > 0 for s in stops]) > 0.5 else "cut"
+    return out
+
+
+def calibrate_logs(paths: Iterable, base_vehicle, *, parameters: dict | None = None,
+                   empty_mass_kg: float = 2.9, folds: int = 10, progress=None) -> Calibration:
+    """Read, segment and fit (module doc); never fails for one log (a one-line note instead)."""
+    from ..logs.model import FlightLog  # noqa: F401  (the reader contract)
+
+    if base_vehicle.energy_model != "wu2025-multirotor":
+        raise InputError(f"calibrate fits the physical multirotor model (wu2025-multirotor); the base vehicle "
+                         f"{base_vehicle.name!r} uses {base_vehicle.energy_model!r}")
+    notes: list[str] = []
+    vehicles_seen: set[str] = set()
+    series: list[FlightSeries] = []
+    ground_off: list[np.ndarray] = []
+    paths = list(paths)
+    for i, p in enumerate(paths):
+        if progress is not None:
+            progress(i, len(paths))
+        try:
+            log = read_any_log(p, parameters)
+            vehicles_seen.add(log.vehicle or "")
+            for w in log.warnings:
+                notes.append(w)
+            from ..logs.segments import segment_flight
+
+            if segment_flight(log).i_on is None:
+                ground_off.append(log.power_w[np.isfinite(log.power_w)])
+                continue
+            series.append(prepare(log))
+        except InputError as err:
+            notes.append(f"skipped {p}: {err.message if err.where else err}")
+        except Exception as err:   # one unusable log never fails the run  # noqa: BLE001
+            notes.append(f"skipped {p}: {type(err).__name__} while reading ({err})")
+    anc = _ground_ancillary(ground_off)
+    usable = [fs for fs in series if fs.kind in ("flight", "hover")]
+    if len(usable) < 3:
+        raise InputError(f"only {len(usable)} usable flight log(s) among {len(paths)}: need at least 3 to calibrate")
+    # rotor geometry is fixed (module doc): the M100's for its logs, else the base vehicle's
+    base_geo = Geometry(**M100_GEOMETRY) if vehicles_seen == {"dji-m100"} else _geometry_of(base_vehicle)
+    geo, area = _search_area(usable, empty_mass_kg, base_geo, anc)
+    full = fit(usable, empty_mass_kg, geo, anc)
+
+    ids = sorted({fs.flight_id for fs in usable})
+    rng = np.random.default_rng(0)
+    order = rng.permutation(len(ids))
+    k = max(2, min(folds, len(ids)))
+    fold_of = {ids[j]: n % k for n, j in enumerate(order)}
+    flown = fit_flown(series, base_vehicle)
+    cv_flight, fold_params = _cv(usable, lambda fs: fold_of[fs.flight_id], k, empty_mass_kg, geo, anc, base_vehicle,
+                                 flown, full.params)
+    days = sorted({fs.date for fs in usable if fs.date})
+    cv_day: list[dict] = []
+    if len(days) >= 2:
+        cv_day, _ = _cv(usable, lambda fs: days.index(fs.date) if fs.date in days else -1, len(days),
+                        empty_mass_kg, geo, anc, base_vehicle, flown, full.params)
+    P = np.array(fold_params)
+    jack = np.sqrt((k - 1) / k * np.sum((P - P.mean(axis=0)) ** 2, axis=0))   # grouped jackknife over folds
+    full = Fit(**{**full.__dict__, "sigma": jack})
+    used = {kd: sum(1 for fs in series if fs.kind == kd) for kd in ("flight", "hover", "ground")}
+    used["motors_off_ground_tests"] = len(ground_off)
+    return Calibration(fit=full, cv_flight=cv_flight, cv_day=cv_day, notes=notes, flown=flown,
+                       n_logs=len(paths), used=used, disc_area_search=area)
+
+
+def _geometry_of(vehicle) -> Geometry:
+    m = vehicle.energy(0.0)
+    return Geometry(rotor_radius_m=m.rotor_radius_m, disc_area_m2=m.disc_area_m2, omega_rad_s=m.omega_rad_s,
+                    solidity=m.solidity)
+
+
+def _cv(usable, group_of, k, m0, geo, anc, base_vehicle, flown, p0):
+    rows, params = [], []
+    for fold in range(k):
+        test = [fs for fs in usable if group_of(fs) == fold]
+        train = [fs for fs in usable if group_of(fs) != fold]
+        if not test or len(train) < 3:
+            continue
+        f = fit(train, m0, geo, anc, p0=p0)
+        params.append(f.params)
+        veh = _vehicle_from_fit(f, base_vehicle, flown)
+        rows.extend(_score(fs, veh) for fs in test if fs.kind == "flight")
+    return rows, params
+
+
+# DJI Matrice 100 spec sheet: 2,355 g with the TB47D battery; max take-off 3,600 g (the authors'
+# README). The CMU sensor kit (FT205 anemometer on a mast, 3DM-GX5-45 INS, Raspberry Pi, ADC, PL-200,
+# payload mount) is not weighed in the data set: ~0.55 kg is our estimate. The fit cannot identify
+# m0 (held-out error changes < 0.05 % between 1.8 and 3.4 kg), so it is fixed and stated.
+DEFAULT_EMPTY_MASS_KG = 2.9
+M100_BATTERY_WH = 99.9   # DJI TB47D: 4,500 mAh, 22.2 V (the data set's standard pack)
+
+
+def _fmt(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        return repr(round(float(v), 6)) if math.isfinite(v) else "nan"
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_fmt(x) for x in v) + "]"
+    raise TypeError(type(v))
+
+
+def render_report(cal: Calibration) -> str:
+    f = cal.fit
+    lines = [f"logs: {cal.n_logs} given; used {cal.used['flight']} flights, {cal.used['hover']} hover tests, "
+             f"{cal.used['ground']} motors-on ground tests, {cal.used['motors_off_ground_tests']} motors-off ground tests; "
+             f"{sum(1 for n in cal.notes if n.startswith('skipped'))} skipped",
+             f"fit on {f.n_samples} one-second bins: R^2 of power {f.r2_power:.3f}, RMSE {f.rmse_power_w:.1f} W",
+             "parameter                         value        1-sigma (grouped jackknife over CV folds)"]
+    for name, v, s in zip(PARAM_NAMES, f.params, f.sigma):
+        lines.append(f"  {name:<30}{v:>10.4f}   {s:>10.4f}")
+    lines.append(f"  {'efficiency (1 / inverse)':<30}{f.efficiency:>10.4f}")
+    lines.append(f"  {'disc_area_m2 (effective)':<30}{f.geometry.disc_area_m2:>10.4f}   (searched; geometric "
+                 f"{cal.disc_area_search['geometric_m2']:.4f})")
+    lines.append(f"fixed: empty mass {f.m0_kg:g} kg, rotor radius {f.geometry.rotor_radius_m:g} m, "
+                 f"Omega {f.geometry.omega_rad_s:g} rad/s, solidity {f.geometry.solidity:g}, "
+                 f"ancillary {f.ancillary_power_w:.1f} W (motors-off ground tests); ground idle "
+                 f"{f.ground_idle_power_w:.1f} W (median of motors-on ground phases)")
+    for label, rows in (("grouped by flight", cal.cv_flight), ("leave one day out", cal.cv_day)):
+        s = summarise(rows)
+        if s["n"]:
+            lines.append(f"held-out per-flight energy error ({label}, {s['n']} flights): mean |e| "
+                         f"{100 * s['mean_abs']:.2f} %, median {100 * s['p50_abs']:.2f} %, p95 "
+                         f"{100 * s['p95_abs']:.2f} %, max {100 * s['max_abs']:.2f} %, bias {100 * s['bias']:+.2f} %")
+    if cal.flown:
+        lines.append("flown: " + ", ".join(f"{k} {v:.2f}" if isinstance(v, float) else f"{k} {v}"
+                                           for k, v in cal.flown.items()))
+    return "\n".join(lines)
+
+
+def vehicle_toml(cal: Calibration, base_vehicle, *, name: str, battery_wh: float | None = None,
+                 sources: Sequence[str] = (), parameters_file: str | None = None,
+                 description: str | None = None, header: str = "") -> str:
+    """The calibrated vehicle as TOML text: base limits, fitted [energy], [flown] and [calibration]."""
+    f = cal.fit
+    fl = dict(cal.flown)
+    fl["ground_idle_power_w"] = f.ground_idle_power_w
+    climb = fl.get("climb_speed_mps", base_vehicle.climb_speed_mps)
+    descent = fl.get("descent_speed_mps", base_vehicle.descent_speed_mps)
+    accel = fl.get("accel_p90_mps2", base_vehicle.max_accel_mps2)
+    is_m100 = f.geometry.rotor_radius_m == M100_GEOMETRY["rotor_radius_m"]
+    cap = battery_wh if battery_wh is not None else (M100_BATTERY_WH if is_m100 else base_vehicle.battery.capacity_wh)
+    bsrc = ("DJI TB47D 4500 mAh 22.2 V (the CMU data set's standard pack)" if battery_wh is None and is_m100
+            else (f"given: --battery-wh {battery_wh:g}" if battery_wh is not None else base_vehicle.battery.source))
+    max_speed = 17.0 if is_m100 else base_vehicle.max_speed_mps
+    cruise = min(base_vehicle.cruise_speed_mps, max_speed) if not is_m100 else 10.0
+    out = [header.rstrip("\n")] if header else []
+    out += [
+        f"# Calibrated by `groundplanner calibrate` from {cal.n_logs} log(s) on base {base_vehicle.name!r}.",
+        f"name = {_fmt(name)}",
+        f"description = {_fmt(description or f'{name}: wu2025-multirotor calibrated on flight logs')}",
+        f"kind = {_fmt(base_vehicle.kind)}",
+        f"mav_type = {base_vehicle.mav_type}",
+        f"cruise_speed_mps = {_fmt(float(cruise))}",
+        f"max_speed_mps = {_fmt(float(max_speed))}",
+        f"climb_speed_mps = {_fmt(float(climb))}           # [flown] median far from the ground",
+        f"descent_speed_mps = {_fmt(float(descent))}",
+        f"max_accel_mps2 = {_fmt(float(accel))}            # [flown] p90 of cruise accelerations",
+        f"acceptance_radius_m = {_fmt(float(base_vehicle.acceptance_radius_m))}",
+        f"max_mission_items = {base_vehicle.max_mission_items}",
+        "",
+        "[energy]",
+        'model = "wu2025-multirotor"',
+    ]
+    for k, v in energy_params(f).items():
+        out.append(f"{k} = {_fmt(v)}")
+    out.append(f"max_speed_mps = {_fmt(float(max_speed))}")
+    out += ["", "[battery]", f"capacity_wh = {_fmt(float(cap))}",
+            f"usable_fraction = {_fmt(base_vehicle.battery.usable_fraction)}",
+            f"reserve_fraction = {_fmt(base_vehicle.battery.reserve_fraction)}", f"source = {_fmt(bsrc)}", "",
+            "[flown]"]
+    for k, v in fl.items():
+        out.append(f"{k} = {_fmt(v)}")
+    s1, s2 = summarise(cal.cv_flight), summarise(cal.cv_day)
+    out += ["", "[calibration]", f"base = {_fmt(base_vehicle.name)}", f"logs = {cal.n_logs}",
+            f"flights = {cal.used['flight']}", f"hover_tests = {cal.used['hover']}",
+            f"ground_tests = {cal.used['ground'] + cal.used['motors_off_ground_tests']}",
+            f"parameters_file = {_fmt(parameters_file or '')}",
+            f"empty_mass_kg = {_fmt(f.m0_kg)}",
+            'mass_rule = "take-off mass = empty_mass_kg + the flight\'s payload (the payload\'s box included)"',
+            'fitted = ["profile_drag_coeff", "kappa", "flat_plate_area_m2", "efficiency", "descent_credit", '
+            '"payload_flat_plate_area_m2", "disc_area_m2"]',
+            'fixed = ["empty_weight_n", "rotor_radius_m", "omega_rad_s", "solidity", "ancillary_power_w"]',
+            'method = "scipy.optimize.least_squares, soft_l1, 1 s bins of airborne samples; disc area by bounded '
+            'scalar search on the robust cost"',
+            f"r2_power = {_fmt(f.r2_power)}", f"rmse_power_w = {_fmt(f.rmse_power_w)}",
+            f"bins = {f.n_samples}"]
+    for n, v, s in zip(PARAM_NAMES, f.params, f.sigma):
+        out.append(f"{n} = [{_fmt(float(v))}, {_fmt(float(s))}]   # value, 1-sigma")
+    for label, s in (("cv_flight", s1), ("cv_day", s2)):
+        if s["n"]:
+            out.append(f"{label}_n = {s['n']}")
+            for k in ("mean_abs", "p50_abs", "p95_abs", "max_abs", "bias"):
+                out.append(f"{label}_{k} = {_fmt(s[k])}")
+    if cal.cv_flight:
+        errs = sorted(r["error"] for r in cal.cv_flight)
+        out.append(f"cv_flight_errors = {_fmt([round(e, 5) for e in errs])}")
+    return "\n".join(out) + "\n"
