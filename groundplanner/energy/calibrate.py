@@ -233,6 +233,10 @@ PARAM_NAMES = ("profile_drag_coeff", "kappa", "flat_plate_area_m2", "inverse_eff
 # bounds of the physical parameters (module doc): sigma, kappa, S_FP >= 0, eta <= 1, c_d in [0, 1]
 _LO = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0])
 _HI = np.array([np.inf, np.inf, np.inf, np.inf, 1.0, np.inf])
+# Fitted: sigma, S_FP, 1/eta, c_d (and the disc area, outside). Fixed: kappa at the base's value (it
+# trades one for one with the effective disc area and efficiency), the payload's drag area at 0
+# (fitted free it came out 0.000 +- 0.002 m^2 on the shared set: the box's drag is not visible).
+FREE = np.array([0, 2, 3, 4])
 BIN_S = 1.0          # samples are averaged over 1 s bins before the fit (sensor noise, 5-10 Hz)
 
 
@@ -292,7 +296,7 @@ def _jac(p: np.ndarray, X: np.ndarray) -> np.ndarray:
 
 
 def fit(series: Sequence[FlightSeries], m0_kg: float, geo: Geometry, ancillary_power_w: float,
-        *, p0: np.ndarray | None = None, f_scale_w: float = 25.0) -> Fit:
+        *, p0: np.ndarray | None = None, f_scale_w: float = 25.0, kappa: float = 0.1) -> Fit:
     """Robust least squares (soft-L1) of the physical parameters on 1 s bins of the airborne samples."""
     from scipy.optimize import least_squares
 
@@ -311,14 +315,25 @@ def fit(series: Sequence[FlightSeries], m0_kg: float, geo: Geometry, ancillary_p
         raise InputError("no airborne samples to fit on")
     X, y, w = np.concatenate(Xs), np.concatenate(ys), np.concatenate(ws)
     sw = np.sqrt(w)
-    x0 = np.array([0.02, 0.15, 0.05, 1.5, 0.2, 0.02]) if p0 is None else np.clip(p0, _LO, _HI - 1e-9)
-    x0 = np.clip(x0, _LO + 1e-9, np.where(np.isfinite(_HI), _HI - 1e-9, np.inf))
-    res = least_squares(lambda p: sw * (_pred(p, X) - y), x0, jac=lambda p: sw[:, None] * _jac(p, X),
-                        bounds=(_LO, _HI), loss="soft_l1", f_scale=f_scale_w, method="trf", x_scale="jac",
+    full0 = np.array([0.02, kappa, 0.05, 1.5, 0.2, 0.0])
+    if p0 is not None:
+        full0[FREE] = p0[FREE]
+    lo, hi = _LO[FREE], _HI[FREE]
+    x0 = np.clip(full0[FREE], lo + 1e-9, np.where(np.isfinite(hi), hi - 1e-9, np.inf))
+
+    def expand(q):
+        p = full0.copy()
+        p[FREE] = q
+        return p
+
+    res = least_squares(lambda q: sw * (_pred(expand(q), X) - y), x0,
+                        jac=lambda q: sw[:, None] * _jac(expand(q), X)[:, FREE],
+                        bounds=(lo, hi), loss="soft_l1", f_scale=f_scale_w, method="trf", x_scale="jac",
                         max_nfev=300)
-    pred = _pred(res.x, X)
+    params = expand(res.x)
+    pred = _pred(params, X)
     r2 = 1.0 - float(np.sum(w * (y - pred) ** 2) / np.sum(w * (y - np.average(y, weights=w)) ** 2))
-    return Fit(params=res.x, sigma=np.full(6, np.nan), ancillary_power_w=ancillary_power_w,
+    return Fit(params=params, sigma=np.full(6, np.nan), ancillary_power_w=ancillary_power_w,
                ground_idle_power_w=float(np.median(idle)) if idle else ancillary_power_w,
                m0_kg=m0_kg, geometry=geo, r2_power=r2, rmse_power_w=float(np.sqrt(np.average((y - pred) ** 2, weights=w))),
                n_samples=int(len(y)), flights=tuple(fs.flight_id for fs in series), cost=float(res.cost))
@@ -626,8 +641,8 @@ def render_report(cal: Calibration) -> str:
              f"{sum(1 for n in cal.notes if n.startswith('skipped'))} skipped",
              f"fit on {f.n_samples} one-second bins: R^2 of power {f.r2_power:.3f}, RMSE {f.rmse_power_w:.1f} W",
              "parameter                         value        1-sigma (grouped jackknife over CV folds)"]
-    for name, v, s in zip(PARAM_NAMES, f.params, f.sigma):
-        lines.append(f"  {name:<30}{v:>10.4f}   {s:>10.4f}")
+    for j, (name, v, s) in enumerate(zip(PARAM_NAMES, f.params, f.sigma)):
+        lines.append(f"  {name:<30}{v:>10.4f}   " + (f"{s:>10.4f}" if j in FREE else "     fixed"))
     lines.append(f"  {'efficiency (1 / inverse)':<30}{f.efficiency:>10.4f}")
     lines.append(f"  {'disc_area_m2 (effective)':<30}{f.geometry.disc_area_m2:>10.4f}   (searched; geometric "
                  f"{cal.disc_area_search['geometric_m2']:.4f})")
@@ -697,15 +712,18 @@ def vehicle_toml(cal: Calibration, base_vehicle, *, name: str, battery_wh: float
             f"parameters_file = {_fmt(parameters_file or '')}",
             f"empty_mass_kg = {_fmt(f.m0_kg)}",
             'mass_rule = "take-off mass = empty_mass_kg + the flight\'s payload (the payload\'s box included)"',
-            'fitted = ["profile_drag_coeff", "kappa", "flat_plate_area_m2", "efficiency", "descent_credit", '
-            '"payload_flat_plate_area_m2", "disc_area_m2"]',
-            'fixed = ["empty_weight_n", "rotor_radius_m", "omega_rad_s", "solidity", "ancillary_power_w"]',
+            'fitted = ["profile_drag_coeff", "flat_plate_area_m2", "efficiency", "descent_credit", "disc_area_m2"]',
+            'fixed = ["empty_weight_n", "rotor_radius_m", "omega_rad_s", "solidity", "kappa", '
+            '"payload_flat_plate_area_m2", "ancillary_power_w"]',
             'method = "scipy.optimize.least_squares, soft_l1, 1 s bins of airborne samples; disc area by bounded '
             'scalar search on the robust cost"',
             f"r2_power = {_fmt(f.r2_power)}", f"rmse_power_w = {_fmt(f.rmse_power_w)}",
             f"bins = {f.n_samples}"]
-    for n, v, s in zip(PARAM_NAMES, f.params, f.sigma):
-        out.append(f"{n} = [{_fmt(float(v))}, {_fmt(float(s))}]   # value, 1-sigma")
+    for j, (n, v, s) in enumerate(zip(PARAM_NAMES, f.params, f.sigma)):
+        if j in FREE:
+            out.append(f"{n} = [{_fmt(float(v))}, {_fmt(float(s))}]   # value, 1-sigma")
+    out.append(f"disc_area_m2 = {_fmt(f.geometry.disc_area_m2)}   # effective (searched), geometric "
+               f"{cal.disc_area_search['geometric_m2']:.4f}")
     for label, s in (("cv_flight", s1), ("cv_day", s2)):
         if s["n"]:
             out.append(f"{label}_n = {s['n']}")
