@@ -92,6 +92,9 @@ def _number_or_list(value: Any) -> float | tuple[float, ...] | None:
     """A parameters.csv value: one number, several joined by '-' (R7's 25-50-100-25), or None."""
     if value is None:
         return None
+    if isinstance(value, (tuple, list)):
+        vals = tuple(_number_or_list(v) for v in value)
+        return vals if vals and all(isinstance(v, float) for v in vals) else None
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         return float(value) if math.isfinite(float(value)) else None
     text = str(value).strip()

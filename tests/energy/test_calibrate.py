@@ -1,0 +1,118 @@
+"""Calibration on flight logs: the physics of the calibrated dji-m100, the kinematics replay, the CLI."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from groundplanner.energy.calibrate import FREE, PARAM_NAMES, predict_kinematics, summarise
+from groundplanner.logs.cmu_csv import read_cmu_csv, read_cmu_parameters
+from groundplanner.vehicles import load_vehicle
+
+DATA = Path(__file__).resolve().parents[1] / "data" / "cmu-m100"
+PARAMS = read_cmu_parameters(DATA / "parameters.csv")
+M100 = load_vehicle("dji-m100")
+RHO = 1.18
+
+
+def _model(payload_kg=0.0, rho=RHO):
+    return M100.energy(payload_kg).with_params(air_density_kg_m3=rho)
+
+
+def test_hover_induced_power_scales_with_mass_to_the_1_5_at_fixed_density():
+    base = _model(0.0)
+    for kg in (0.25, 0.5, 1.0, 1.5):
+        m = _model(kg)
+        ratio = m.components_w(0.0, 0.0, 0.0)["induced"] / base.components_w(0.0, 0.0, 0.0)["induced"]
+        assert ratio == pytest.approx((m.mass_kg / base.mass_kg) ** 1.5, rel=1e-9)
+        # profile power does not depend on mass, so the total rises, by less than m^1.5
+        assert base.power_w(0.0, 0.0, 0.0) < m.power_w(0.0, 0.0, 0.0) < base.power_w(0.0, 0.0, 0.0) * ratio
+
+
+def test_power_against_airspeed_is_u_shaped():
+    m = _model(0.5)
+    v = np.linspace(0.0, 25.0, 251)
+    p = m.power_w(v, np.zeros_like(v), np.zeros_like(v))
+    i = int(np.argmin(p))
+    assert 3.0 < v[i] < 15.0 and p[0] > p[i] and p[-1] > p[0]
+    assert np.all(np.diff(p[: i + 1]) <= 1e-9) and np.all(np.diff(p[i:]) >= -1e-9)
+
+
+def test_density_scaling_of_the_parts():
+    lo, hi = _model(0.5, 1.0), _model(0.5, 1.2)
+    a, b = lo.components_w(0.0, 0.0, 0.0), hi.components_w(0.0, 0.0, 0.0)
+    assert b["induced"] / a["induced"] == pytest.approx((1.2 / 1.0) ** -0.5, rel=1e-9)
+    assert b["profile"] / a["profile"] == pytest.approx(1.2, rel=1e-9)
+    a, b = lo.components_w(10.0, 0.0, 0.0), hi.components_w(10.0, 0.0, 0.0)
+    assert b["parasite"] / a["parasite"] == pytest.approx(1.2, rel=1e-9)
+
+
+def test_every_fitted_coefficient_positive_and_physical():
+    e = M100.energy_params
+    for k in ("profile_drag_coeff", "flat_plate_area_m2", "descent_credit", "disc_area_m2"):
+        assert e[k] > 0, k
+    assert 0 < e["efficiency"] <= 1 and 0 < e["descent_credit"] <= 1
+    cal = M100.calibration
+    for j in FREE:
+        value, sigma = cal[PARAM_NAMES[j]]
+        assert value > 0 and 0 <= sigma < value, PARAM_NAMES[j]
+    assert cal["cv_flight_n"] >= 100 and cal["cv_flight_mean_abs"] < 0.03
+
+
+def test_kinematics_never_reads_the_logs_voltage():
+    log = read_cmu_csv(DATA / "276.csv.gz", PARAMS["276"])
+    r = predict_kinematics(log, M100)
+    doubled = dataclasses.replace(log, voltage_v=2 * log.voltage_v)
+    r2 = predict_kinematics(doubled, M100)
+    assert r2.predicted_energy_j == r.predicted_energy_j
+    assert r2.measured_energy_j == pytest.approx(2 * r.measured_energy_j)
+    assert r.span_s[0] > 0 and r.span_s[1] < log.t_s[-1]      # motors-on..motors-off inside the log
+
+
+def test_kinematics_span_of_a_log_ending_inside_it():
+    log = read_cmu_csv(DATA / "86.csv.gz", PARAMS["86"])
+    r = predict_kinematics(log, M100)
+    assert r.span_s[1] == log.t_s[-1]                      # motors still on at the log's end
+    assert abs(r.error_fraction) < 0.1
+
+
+def test_calibrate_cli_on_a_folder_skips_a_bad_log(tmp_path):
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    for f in DATA.glob("*.csv.gz"):
+        (logs / f.name).write_bytes(f.read_bytes())
+    (logs / "999.csv").write_text("time,battery_voltage\n0,1\n")
+    out = tmp_path / "m.toml"
+    r = subprocess.run([sys.executable, "-m", "groundplanner", "calibrate", str(logs), "--parameters",
+                        str(DATA / "parameters.csv"), "--vehicle", "wu2025-multirotor", "--folds", "3", "-o", str(out)],
+                       capture_output=True, text=True, timeout=240)
+    assert r.returncode == 0, r.stderr
+    assert "skipped" in r.stderr and "999.csv" in r.stderr
+    assert "held-out per-flight energy error" in r.stdout
+    v = load_vehicle(out)
+    assert v.energy_model == "wu2025-multirotor" and v.flown["waypoint_behaviour"] in ("stop", "cut")
+    assert v.energy(0.5).power_w(5.0, 0.0, 300.0) > 0
+
+
+def test_calibrate_help_has_an_example():
+    r = subprocess.run([sys.executable, "-m", "groundplanner", "calibrate", "--help"], capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 0 and "Example:" in r.stdout and "--parameters" in r.stdout
+
+
+@pytest.mark.skipif(not os.environ.get("GROUNDPLANNER_CMU_M100"), reason="full CMU set not given "
+                    "(GROUNDPLANNER_CMU_M100)")
+def test_full_set_held_out_errors():
+    from groundplanner.energy.calibrate import calibrate_logs
+
+    root = Path(os.environ["GROUNDPLANNER_CMU_M100"])
+    cal = calibrate_logs(sorted((root / "flights").glob("*.csv.gz")), load_vehicle("wu2025-multirotor"),
+                         parameters=read_cmu_parameters(root / "parameters.csv"))
+    s = summarise(cal.cv_flight)
+    assert s["n"] >= 100 and s["mean_abs"] < 0.025 and s["p95_abs"] < 0.06
