@@ -120,6 +120,22 @@ def log_mean_wind(log, segs) -> tuple[float, float]:
     return (float(w[0]), float(w[1]))
 
 
+WIND_SHEAR_EXPONENT = 1.0 / 7.0   # power law of the wind over open ground (the 1/7 rule)
+
+
+def _shear(log, segs) -> np.ndarray:
+    """(N,) wind factor against height: (h / h_cruise)^(1/7), h above the take-off point (>= 1 m).
+
+    The log's mean wind is measured over cruise; near the ground in climb and descent it is weaker.
+    """
+    z = log.pos_enu_m[:, 2] - (log.pos_enu_m[segs.i_on, 2] if segs.i_on is not None else 0.0)
+    m = segs.mask(len(log), "cruise")
+    if WIND_SHEAR_EXPONENT == 0 or m.sum() < 5:
+        return np.ones(len(log))
+    h_ref = max(float(np.median(z[m])), 1.0)
+    return np.clip(np.maximum(z, 1.0) / h_ref, 0.0, 2.0) ** WIND_SHEAR_EXPONENT
+
+
 def prepare(log, payload_kg: float | None = None) -> FlightSeries:
     """Segment a FlightLog and derive the kinematics on its motors-on span (InputError if unusable)."""
     from ..logs.segments import segment_flight
@@ -148,8 +164,9 @@ def prepare(log, payload_kg: float | None = None) -> FlightSeries:
     wind = log_mean_wind(log, segs)
     v = _smooth(log.t_s, log.vel_enu_mps, 0.5)[sl]
     air = v.copy()
-    air[:, 0] -= wind[0]
-    air[:, 1] -= wind[1]
+    shear = _shear(log, segs)[sl]
+    air[:, 0] -= wind[0] * shear
+    air[:, 1] -= wind[1] * shear
     acc = np.gradient(_smooth(log.t_s, log.vel_enu_mps, 1.0), log.t_s, axis=0)[sl]
     a_dot_v = np.sum(acc * air, axis=1)
     p = log.power_w[sl]
@@ -518,7 +535,7 @@ def fit_flown(series: Sequence[FlightSeries], base_vehicle) -> dict:
             out[f"{kind}_speed_mps"] = float(np.median(fast))
         if slow:
             out[f"{kind}_final_speed_mps"] = float(np.median(slow))
-        if knee:
+        if knee and fast and slow and np.median(slow) < 0.8 * np.median(fast):
             out[f"{kind}_slowdown_height_m"] = float(np.median(knee))
     acc = [np.percentile(fs.flown["cruise_accel"], 90) for fs in fl if "cruise_accel" in fs.flown
            and len(fs.flown["cruise_accel"]) > 10]

@@ -23,11 +23,12 @@ docs/energy.md "Calibration from flight logs"):
   (degrees clockwise from magnetic north, NOT relative to the airframe) of the direction the flow
   comes FROM, i.e. the direction the vehicle moves through the air. With
   ``ANEMOMETER_OFFSET_DEG`` (magnetic declination at Pittsburgh plus mounting) the vehicle's
-  air-relative velocity is ``air = wind_speed * (sin a, cos a)``, a = wind_angle + offset, east/
+  air-relative velocity is ``air = ANEMOMETER_SCALE * wind_speed * (sin a, cos a)``, a = wind_angle + offset, east/
   north; its vertical part is taken from the ground velocity (the sensor is 2-D). Chosen by
   minimising the spread of ground velocity minus air velocity over the cruise legs of flights on
-  all headings (the wind is steady over a two-minute flight; the airframe-relative and "towards"
-  readings spread 2-3 times more).
+  all headings (the wind is steady over a two-minute flight): 10.3 m^2/s^2 against 61.7 for the
+  best airframe-relative reading and 43.9 with no anemometer at all (25 flights). "Towards" with
+  the offset turned by 180 deg is the same reading; the offset near the declination decides "from".
 
 ``read_cmu_parameters(path)`` reads the authors' parameters.csv; a row is passed to
 ``read_cmu_csv(path, parameters=row)`` for the commanded speed, payload (g -> kg, in a USPS Small

@@ -116,3 +116,21 @@ def test_full_set_held_out_errors():
                          parameters=read_cmu_parameters(root / "parameters.csv"))
     s = summarise(cal.cv_flight)
     assert s["n"] >= 100 and s["mean_abs"] < 0.025 and s["p95_abs"] < 0.06
+
+
+def test_electrical_parameters_of_the_model():
+    from groundplanner.energy import make_model
+
+    base = make_model("wu2025-multirotor")
+    assert base.power_w(5.0, 1.0, 0.0) == make_model("wu2025-multirotor", {"efficiency": 1.0}).power_w(5.0, 1.0, 0.0)
+    half = make_model("wu2025-multirotor", {"efficiency": 0.5, "ancillary_power_w": 10.0})
+    assert half.power_w(5.0, 1.0, 0.0) == pytest.approx(10.0 + 2 * base.power_w(5.0, 1.0, 0.0))
+    credit = make_model("wu2025-multirotor", {"descent_credit": 0.5})
+    assert base.power_w(0.0, -2.0, 0.0) == base.power_w(0.0, 0.0, 0.0)       # the paper's rule
+    assert credit.power_w(0.0, -2.0, 0.0) < base.power_w(0.0, -2.0, 0.0)
+    assert credit.power_w(0.0, -30.0, 0.0) >= credit.components_w(0.0, -30.0, 0.0)["profile"] - 1e-9
+    box = make_model("wu2025-multirotor", {"payload_flat_plate_area_m2": 0.05})
+    assert box.power_w(10.0, 0.0, 0.0) == base.power_w(10.0, 0.0, 0.0)      # no payload, no box
+    assert box.with_payload(0.5).power_w(10.0, 0.0, 0.0) > base.with_payload(0.5).power_w(10.0, 0.0, 0.0)
+    with pytest.raises(Exception, match="efficiency"):
+        make_model("wu2025-multirotor", {"efficiency": 1.5})

@@ -94,3 +94,24 @@ def test_hover_test_starts_in_air_and_ground_tests_never_lift_off():
     assert off.motors_on_s is None
     idle = segment_flight(_log("217"))
     assert idle.motors_on_s is not None and not idle.flew and [p.kind for p in idle.phases] == ["ground"]
+
+
+def test_anemometer_is_north_referenced_not_airframe_relative():
+    """Ground minus air velocity (the wind) stays steadier over the legs with the documented reading."""
+    from scipy.spatial.transform import Rotation
+
+    from groundplanner.logs.cmu_csv import ANEMOMETER_OFFSET_DEG, ANEMOMETER_SCALE
+
+    for fid in ("8", "276"):
+        log = _log(fid)
+        m = segment_flight(log).mask(len(log), "cruise")
+        wind_doc = log.vel_enu_mps[m, :2] - log.air_enu_mps[m, :2]
+        bx = Rotation.from_quat(log.extra["quaternion_xyzw"][m]).apply([1.0, 0.0, 0.0])
+        heading = np.degrees(np.arctan2(bx[:, 0], bx[:, 1]))
+        best_body = np.inf
+        for off in range(0, 360, 10):       # the airframe-relative reading at its best offset
+            a = np.radians(log.extra["wind_angle"][m] + heading + off)
+            air = ANEMOMETER_SCALE * log.extra["wind_speed"][m, None] * np.stack([np.sin(a), np.cos(a)], axis=1)
+            best_body = min(best_body, float(np.sum(np.var(log.vel_enu_mps[m, :2] - air, axis=0))))
+        assert float(np.sum(np.var(wind_doc, axis=0))) < 0.5 * best_body
+        assert ANEMOMETER_OFFSET_DEG == -18.0
