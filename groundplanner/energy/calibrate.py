@@ -454,7 +454,7 @@ def _ground_ancillary(logs_power: list[np.ndarray]) -> float:
     return max(0.0, float(np.median(np.concatenate(logs_power))))
 
 
-def _search_area(series, m0, base: Geometry, anc, lo=0.08, hi=0.5) -> tuple[Geometry, dict]:
+def _search_area(series, m0, base: Geometry, anc, lo=0.08, hi=0.5, p0=None, xatol=0.03) -> tuple[Geometry, dict]:
     """Effective disc area of the Glauert inflow: bounded scalar search on the fit's robust cost."""
     from dataclasses import replace as dc_replace
 
@@ -464,11 +464,11 @@ def _search_area(series, m0, base: Geometry, anc, lo=0.08, hi=0.5) -> tuple[Geom
 
     def cost(log_a: float) -> float:
         g = dc_replace(base, disc_area_m2=float(np.exp(log_a)))
-        c = fit(series, m0, g, anc).cost
+        c = fit(series, m0, g, anc, p0=p0).cost
         seen[float(np.exp(log_a))] = c
         return c
 
-    r = minimize_scalar(cost, bounds=(np.log(lo), np.log(hi)), method="bounded", options={"xatol": 0.03, "maxiter": 14})
+    r = minimize_scalar(cost, bounds=(np.log(lo), np.log(hi)), method="bounded", options={"xatol": xatol, "maxiter": 14})
     a = float(np.exp(r.x))
     return dc_replace(base, disc_area_m2=a), {"disc_area_m2": a, "evaluations": len(seen),
                                               "bounds_m2": [lo, hi], "geometric_m2": base.disc_area_m2}
@@ -491,7 +491,9 @@ def _score(fs: FlightSeries, veh) -> dict:
             "error": (pred - fs.measured_energy_j) / fs.measured_energy_j}
 
 
-def summarise(rows: list[dict]) -> dict:
+def summarise(rows: list[dict], kind: str = "flight") -> dict:
+    """Held-out error figures of the rows of one kind ("flight" deliveries by default, "hover" tests)."""
+    rows = [r for r in rows if r.get("kind", "flight") == kind]
     if not rows:
         return {"n": 0}
     e = np.array([r["error"] for r in rows])
@@ -622,10 +624,12 @@ def _cv(usable, group_of, k, m0, geo, anc, base_vehicle, flown, p0):
         train = [fs for fs in usable if group_of(fs) != fold]
         if not test or len(train) < 3:
             continue
-        f = fit(train, m0, geo, anc, p0=p0)
+        # the effective disc area is searched again on the training flights only (honest CV)
+        g, _ = _search_area(train, m0, geo, anc, p0=p0, xatol=0.05)
+        f = fit(train, m0, g, anc, p0=p0)
         params.append(f.params)
         veh = _vehicle_from_fit(f, base_vehicle, flown)
-        rows.extend(_score(fs, veh) for fs in test if fs.kind == "flight")
+        rows.extend({**_score(fs, veh), "kind": fs.kind} for fs in test)
     return rows, params
 
 
@@ -673,6 +677,9 @@ def render_report(cal: Calibration) -> str:
             lines.append(f"held-out per-flight energy error ({label}, {s['n']} flights): mean |e| "
                          f"{100 * s['mean_abs']:.2f} %, median {100 * s['p50_abs']:.2f} %, p95 "
                          f"{100 * s['p95_abs']:.2f} %, max {100 * s['max_abs']:.2f} %, bias {100 * s['bias']:+.2f} %")
+    h = summarise(cal.cv_flight, "hover")
+    if h["n"]:
+        lines.append(f"held-out hover tests ({h['n']}): mean |e| {100 * h['mean_abs']:.2f} %, max {100 * h['max_abs']:.2f} %")
     if cal.flown:
         lines.append("flown: " + ", ".join(f"{k} {v:.2f}" if isinstance(v, float) else f"{k} {v}"
                                            for k, v in cal.flown.items()))
@@ -746,7 +753,15 @@ def vehicle_toml(cal: Calibration, base_vehicle, *, name: str, battery_wh: float
             out.append(f"{label}_n = {s['n']}")
             for k in ("mean_abs", "p50_abs", "p95_abs", "max_abs", "bias"):
                 out.append(f"{label}_{k} = {_fmt(s[k])}")
+    h = summarise(cal.cv_flight, "hover")
+    if h["n"]:
+        out.append(f"cv_hover_n = {h['n']}")
+        out.append(f"cv_hover_mean_abs = {_fmt(h['mean_abs'])}")
+    from .. import __version__
+
+    out.append(f"groundplanner_version = {_fmt(__version__)}")
+    out.append(f"flight_ids = {_fmt(sorted(set(f.flights)))}")
     if cal.cv_flight:
-        errs = sorted(r["error"] for r in cal.cv_flight)
+        errs = sorted(r["error"] for r in cal.cv_flight if r.get("kind", "flight") == "flight")
         out.append(f"cv_flight_errors = {_fmt([round(e, 5) for e in errs])}")
     return "\n".join(out) + "\n"
