@@ -625,7 +625,7 @@ def _cv(usable, group_of, k, m0, geo, anc, base_vehicle, flown, p0):
         if not test or len(train) < 3:
             continue
         # the effective disc area is searched again on the training flights only (honest CV)
-        g, _ = _search_area(train, m0, geo, anc, p0=p0, xatol=0.05)
+        g, _ = _search_area(train, m0, geo, anc, p0=p0, xatol=0.08)
         f = fit(train, m0, g, anc, p0=p0)
         params.append(f.params)
         veh = _vehicle_from_fit(f, base_vehicle, flown)
