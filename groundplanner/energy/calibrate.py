@@ -22,7 +22,8 @@ P_anc from the motors-off ground tests (A1).
 
 ``predict_kinematics(log, vehicle)`` is replay mode (a): the vehicle's energy model along the logged
 trajectory (air-relative velocity, vertical speed, acceleration, altitude), motors-on..motors-off;
-the ground phases at the vehicle's ground idle power. It never reads the log's voltage or current
+the ground phases of a flight (spool-up before lift-off, spool-down after touchdown) at the
+vehicle's spool power, a log that never lifts off at its ground idle power. It never reads the log's voltage or current
 except to find the motors-on span, which comes from the segmentation.
 """
 
@@ -262,7 +263,7 @@ class Fit:
     params: np.ndarray                # (6,) PARAM_NAMES
     sigma: np.ndarray                 # (6,) 1-sigma (filled by cross-validation; NaN until then)
     ancillary_power_w: float
-    ground_idle_power_w: float
+    spool_power_w: float              # median power of the ground phases of flying logs
     m0_kg: float
     geometry: Geometry
     r2_power: float
@@ -351,7 +352,7 @@ def fit(series: Sequence[FlightSeries], m0_kg: float, geo: Geometry, ancillary_p
     pred = _pred(params, X)
     r2 = 1.0 - float(np.sum(w * (y - pred) ** 2) / np.sum(w * (y - np.average(y, weights=w)) ** 2))
     return Fit(params=params, sigma=np.full(6, np.nan), ancillary_power_w=ancillary_power_w,
-               ground_idle_power_w=float(np.median(idle)) if idle else ancillary_power_w,
+               spool_power_w=float(np.median(idle)) if idle else ancillary_power_w,
                m0_kg=m0_kg, geometry=geo, r2_power=r2, rmse_power_w=float(np.sqrt(np.average((y - pred) ** 2, weights=w))),
                n_samples=int(len(y)), flights=tuple(fs.flight_id for fs in series), cost=float(res.cost))
 
@@ -385,20 +386,26 @@ class KinematicsResult:
         return (self.predicted_energy_j - self.measured_energy_j) / self.measured_energy_j
 
 
-def predict_series(fs: FlightSeries, model, ground_idle_power_w: float) -> np.ndarray:
-    """(N,) predicted battery power on fs's span: model power + m a.v / efficiency in the air, idle on the ground."""
+def predict_series(fs: FlightSeries, model, spool_power_w: float, idle_power_w: float) -> np.ndarray:
+    """(N,) predicted battery power on fs's span: model power + m a.v / efficiency in the air; on the
+    ground the spool power in a log that flies, the idle power in one that never lifts off."""
     p_air = np.asarray(model.power_w(fs.v_air_h_mps, fs.v_z_mps, fs.amsl_m), float)
     eta = float(getattr(model, "efficiency", 1.0))
     p_air = p_air + model.mass_kg * fs.a_dot_v_m2s3 / eta
-    return np.where(fs.airborne, np.maximum(p_air, 0.0), ground_idle_power_w)
+    ground = spool_power_w if fs.kind != "ground" else idle_power_w
+    return np.where(fs.airborne, np.maximum(p_air, 0.0), ground)
 
 
-def ground_idle_power_w(vehicle) -> float:
-    """Power with motors on on the ground: the vehicle's [flown] figure, else its hover power (cautious)."""
+def ground_power_w(vehicle) -> tuple[float, float]:
+    """(spool, idle) power with motors on on the ground: the vehicle's [flown] figures, else its hover
+    power for both (cautious: never less than the air costs)."""
     flown = getattr(vehicle, "flown", None) or {}
-    if "ground_idle_power_w" in flown:
-        return float(flown["ground_idle_power_w"])
-    return float(vehicle.energy(0.0).power_w(0.0, 0.0, 0.0))
+    hover = None
+    if "spool_power_w" not in flown or "ground_idle_power_w" not in flown:
+        hover = float(vehicle.energy(0.0).power_w(0.0, 0.0, 0.0))
+    spool = float(flown.get("spool_power_w", hover if hover is not None else 0.0))
+    idle = float(flown.get("ground_idle_power_w", spool if "spool_power_w" in flown else hover))
+    return spool, idle
 
 
 def predict_kinematics(log, vehicle, payload_kg: float | None = None) -> KinematicsResult:
@@ -409,7 +416,7 @@ def predict_kinematics(log, vehicle, payload_kg: float | None = None) -> Kinemat
     """
     fs = prepare(log, payload_kg)
     model = vehicle.energy(fs.payload_kg)
-    p = predict_series(fs, model, ground_idle_power_w(vehicle))
+    p = predict_series(fs, model, *ground_power_w(vehicle))
     return KinematicsResult(predicted_energy_j=_trapz(p, fs.t_s), measured_energy_j=fs.measured_energy_j,
                             span_s=fs.span_s, airborne_s=_trapz(fs.airborne.astype(float), fs.t_s),
                             wind_en_mps=fs.wind_en_mps)
@@ -479,12 +486,12 @@ def _vehicle_from_fit(f: Fit, base_vehicle, flown: dict):
 
     params = {**dict(base_vehicle.energy_params), **energy_params(f)}
     return dc_replace(base_vehicle, energy_model="wu2025-multirotor", energy_params=params,
-                      flown={**dict(base_vehicle.flown), **flown, "ground_idle_power_w": f.ground_idle_power_w})
+                      flown={**dict(base_vehicle.flown), **flown, "spool_power_w": f.spool_power_w})
 
 
 def _score(fs: FlightSeries, veh) -> dict:
     model = veh.energy(fs.payload_kg)
-    p = predict_series(fs, model, ground_idle_power_w(veh))
+    p = predict_series(fs, model, *ground_power_w(veh))
     pred = _trapz(p, fs.t_s)
     return {"flight": fs.flight_id, "route": fs.route, "date": fs.date, "payload_kg": fs.payload_kg,
             "measured_j": fs.measured_energy_j, "predicted_j": pred,
@@ -595,6 +602,12 @@ def calibrate_logs(paths: Iterable, base_vehicle, *, parameters: dict | None = N
     k = max(2, min(folds, len(ids)))
     fold_of = {ids[j]: n % k for n, j in enumerate(order)}
     flown = fit_flown(series, base_vehicle)
+    ground = [fs for fs in series if fs.kind == "ground"]
+    # the vehicle's idle with propellers: the A3 tests when the parameters say which they are
+    props = [fs for fs in ground if fs.route == "A3"] or ground
+    if props:
+        flown["ground_idle_power_w"] = float(np.median([np.average(fs.power_w, weights=np.gradient(fs.t_s))
+                                                         for fs in props]))
     cv_flight, fold_params = _cv(usable, lambda fs: fold_of[fs.flight_id], k, empty_mass_kg, geo, anc, base_vehicle,
                                  flown, full.params)
     days = sorted({fs.date for fs in usable if fs.date})
@@ -669,8 +682,9 @@ def render_report(cal: Calibration) -> str:
                  f"{cal.disc_area_search['geometric_m2']:.4f})")
     lines.append(f"fixed: empty mass {f.m0_kg:g} kg, rotor radius {f.geometry.rotor_radius_m:g} m, "
                  f"Omega {f.geometry.omega_rad_s:g} rad/s, solidity {f.geometry.solidity:g}, "
-                 f"ancillary {f.ancillary_power_w:.1f} W (motors-off ground tests); ground idle "
-                 f"{f.ground_idle_power_w:.1f} W (median of motors-on ground phases)")
+                 f"ancillary {f.ancillary_power_w:.1f} W (motors-off ground tests); spool "
+                 f"{f.spool_power_w:.1f} W (median of the ground phases of flights); ground idle "
+                 f"{cal.flown.get('ground_idle_power_w', f.spool_power_w):.1f} W (motors-on ground tests)")
     for label, rows in (("grouped by flight", cal.cv_flight), ("leave one day out", cal.cv_day)):
         s = summarise(rows)
         if s["n"]:
@@ -692,7 +706,8 @@ def vehicle_toml(cal: Calibration, base_vehicle, *, name: str, battery_wh: float
     """The calibrated vehicle as TOML text: base limits, fitted [energy], [flown] and [calibration]."""
     f = cal.fit
     fl = dict(cal.flown)
-    fl["ground_idle_power_w"] = f.ground_idle_power_w
+    fl["spool_power_w"] = f.spool_power_w
+    fl.setdefault("ground_idle_power_w", f.spool_power_w)
     climb = fl.get("climb_speed_mps", base_vehicle.climb_speed_mps)
     descent = fl.get("descent_speed_mps", base_vehicle.descent_speed_mps)
     accel = fl.get("accel_p90_mps2", base_vehicle.max_accel_mps2)

@@ -134,3 +134,10 @@ def test_electrical_parameters_of_the_model():
     assert box.with_payload(0.5).power_w(10.0, 0.0, 0.0) > base.with_payload(0.5).power_w(10.0, 0.0, 0.0)
     with pytest.raises(Exception, match="efficiency"):
         make_model("wu2025-multirotor", {"efficiency": 1.5})
+
+
+def test_ground_test_replayed_at_idle_not_at_spool_power():
+    log = read_cmu_csv(DATA / "217.csv.gz", PARAMS["217"])
+    r = predict_kinematics(log, M100)
+    assert r.airborne_s == 0
+    assert r.predicted_energy_j < 0.2 * M100.flown["spool_power_w"] * (r.span_s[1] - r.span_s[0])
