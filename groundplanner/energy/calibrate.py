@@ -10,26 +10,28 @@ Model fitted (single rotor disc, ``combination = "single-disc"`` of wu2025.py; W
                                + W max(V_c, 0) - c_d W max(-V_c, 0)                   climb / descent
                                + m a . v ]                                            kinetic (kinematics only)
 
-with V the horizontal AIRSPEED (ground velocity minus the log's mean wind), V_c the vertical speed,
-rho from ISA at the logged altitude. For fixed geometry (A, R, Omega, s) and mass the terms are
-linear in theta = (sigma/eta, kf/eta, S_FP/eta, 1/eta, c_d/eta), fitted by
-``scipy.optimize.least_squares`` (soft-L1 loss, bounds theta >= 0) on time-weighted samples of all
-airborne phases; eta = 1/theta_4, kf = theta_2 eta (kappa = kf - 1), sigma = theta_1 eta,
-S_FP = theta_3 eta, c_d = theta_5 eta. Fixed (the data cannot separate them): rotor geometry and
-speed (A, R, Omega, s: sigma absorbs the profile magnitude), empty mass m0 (power scales with
-m^1.5 of the induced part only: ~5 % between 0 and 0.5 kg payload, too little to resolve m0),
-P_anc from the motors-off ground tests (A1).
+with V the horizontal AIRSPEED (ground velocity minus the log's mean wind, scaled with height by the
+1/7 power law), V_c the vertical speed, rho from ISA at the logged altitude, m a.v the rate of
+kinetic energy. The physical parameters are fitted directly, the prediction being bilinear in
+them: ``scipy.optimize.least_squares`` (soft-L1 loss, analytic Jacobian) on 1 s time-weighted bins of
+all airborne samples, with bounds sigma, S_FP >= 0, eta <= 1, c_d in [0, 1]. The effective disc area
+A of the Glauert inflow is found by a bounded scalar search on the robust cost (inside each
+cross-validation fold too). Fixed (the data cannot separate them, docs/energy.md section 9): the
+rotor radius, speed and solidity (sigma absorbs the profile magnitude), kappa (trades with A and
+eta), the payload's drag area (fitted free: 0), the empty mass m0 (power scales with m^1.5 of the
+induced part only: the held-out error hardly moves between 2 and 3.4 kg), P_anc from the
+motors-off ground tests (A1). 1-sigma: grouped jackknife over the cross-validation folds.
 
 ``predict_kinematics(log, vehicle)`` is replay mode (a): the vehicle's energy model along the logged
 trajectory (air-relative velocity, vertical speed, acceleration, altitude), motors-on..motors-off;
 the ground phases of a flight (spool-up before lift-off, spool-down after touchdown) at the
-vehicle's spool power, a log that never lifts off at its ground idle power. It never reads the log's voltage or current
-except to find the motors-on span, which comes from the segmentation.
+vehicle's spool power, a log that never lifts off at its ground idle power. It never reads the
+log's voltage or current except to find the motors-on span, which comes from the segmentation.
 """
 
 from __future__ import annotations
 
-import logging
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Sequence
@@ -39,11 +41,8 @@ import numpy as np
 from ..errors import InputError
 from .isa import isa_density
 
-log_ = logging.getLogger(__name__)
 
 G_MPS2 = 9.80665
-N_THETA = 6
-THETA_NAMES = ("profile", "induced", "parasite", "climb", "descent", "payload_parasite")
 
 # DJI Matrice 100: 4 x DJI 1345s propellers (13 in = 0.330 m diameter), 3510 motors.
 M100_GEOMETRY = {
@@ -559,8 +558,6 @@ def fit_flown(series: Sequence[FlightSeries], base_vehicle) -> dict:
 def calibrate_logs(paths: Iterable, base_vehicle, *, parameters: dict | None = None,
                    empty_mass_kg: float = 2.9, folds: int = 10, progress=None) -> Calibration:
     """Read, segment and fit (module doc); never fails for one log (a one-line note instead)."""
-    from ..logs.model import FlightLog  # noqa: F401  (the reader contract)
-
     if base_vehicle.energy_model != "wu2025-multirotor":
         raise InputError(f"calibrate fits the physical multirotor model (wu2025-multirotor); the base vehicle "
                          f"{base_vehicle.name!r} uses {base_vehicle.energy_model!r}")
@@ -617,7 +614,7 @@ def calibrate_logs(paths: Iterable, base_vehicle, *, parameters: dict | None = N
                         empty_mass_kg, geo, anc, base_vehicle, flown, full.params)
     P = np.array(fold_params)
     jack = np.sqrt((k - 1) / k * np.sum((P - P.mean(axis=0)) ** 2, axis=0))   # grouped jackknife over folds
-    full = Fit(**{**full.__dict__, "sigma": jack})
+    full = dataclasses.replace(full, sigma=jack)
     used = {kd: sum(1 for fs in series if fs.kind == kd) for kd in ("flight", "hover", "ground")}
     used["motors_off_ground_tests"] = len(ground_off)
     return Calibration(fit=full, cv_flight=cv_flight, cv_day=cv_day, notes=notes, flown=flown,
