@@ -646,7 +646,7 @@ def _cv(usable, group_of, k, m0, geo, anc, base_vehicle, flown, p0):
 # DJI Matrice 100 spec sheet: 2,355 g with the TB47D battery; max take-off 3,600 g (the authors'
 # README). The CMU sensor kit (FT205 anemometer on a mast, 3DM-GX5-45 INS, Raspberry Pi, ADC, PL-200,
 # payload mount) is not weighed in the data set: ~0.55 kg is our estimate. The fit cannot identify
-# m0 (held-out error changes < 0.05 % between 1.8 and 3.4 kg), so it is fixed and stated.
+# m0 (held-out mean error 2.09 % at 2.0 kg, 2.07 % at 2.9, 2.06 % at 3.4), so it is fixed and stated.
 DEFAULT_EMPTY_MASS_KG = 2.9
 M100_BATTERY_WH = 99.9   # DJI TB47D: 4,500 mAh, 22.2 V (the data set's standard pack)
 
