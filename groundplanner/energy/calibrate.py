@@ -587,7 +587,9 @@ def calibrate_logs(paths: Iterable, base_vehicle, *, parameters: dict | None = N
     anc = _ground_ancillary(ground_off)
     usable = [fs for fs in series if fs.kind in ("flight", "hover")]
     if len(usable) < 3:
-        raise InputError(f"only {len(usable)} usable flight log(s) among {len(paths)}: need at least 3 to calibrate")
+        first = next((n for n in notes if n.startswith("skipped")), None)
+        raise InputError(f"only {len(usable)} usable flight log(s) among {len(paths)}: need at least 3 to calibrate"
+                         + (f" (first problem: {first})" if first else ""))
     # rotor geometry is fixed (module doc): the M100's for its logs, else the base vehicle's
     base_geo = Geometry(**M100_GEOMETRY) if vehicles_seen == {"dji-m100"} else _geometry_of(base_vehicle)
     geo, area = _search_area(usable, empty_mass_kg, base_geo, anc)
@@ -614,7 +616,8 @@ def calibrate_logs(paths: Iterable, base_vehicle, *, parameters: dict | None = N
                         empty_mass_kg, geo, anc, base_vehicle, flown, full.params)
     P = np.array(fold_params)
     jack = np.sqrt((k - 1) / k * np.sum((P - P.mean(axis=0)) ** 2, axis=0))   # grouped jackknife over folds
-    full = dataclasses.replace(full, sigma=jack)
+    full = dataclasses.replace(full, sigma=jack[:-1])
+    area["sigma_m2"] = float(jack[-1])
     used = {kd: sum(1 for fs in series if fs.kind == kd) for kd in ("flight", "hover", "ground")}
     used["motors_off_ground_tests"] = len(ground_off)
     return Calibration(fit=full, cv_flight=cv_flight, cv_day=cv_day, notes=notes, flown=flown,
@@ -637,7 +640,7 @@ def _cv(usable, group_of, k, m0, geo, anc, base_vehicle, flown, p0):
         # the effective disc area is searched again on the training flights only (honest CV)
         g, _ = _search_area(train, m0, geo, anc, p0=p0, xatol=0.08)
         f = fit(train, m0, g, anc, p0=p0)
-        params.append(f.params)
+        params.append(np.append(f.params, g.disc_area_m2))
         veh = _vehicle_from_fit(f, base_vehicle, flown)
         rows.extend({**_score(fs, veh), "kind": fs.kind} for fs in test)
     return rows, params
@@ -675,7 +678,8 @@ def render_report(cal: Calibration) -> str:
     for j, (name, v, s) in enumerate(zip(PARAM_NAMES, f.params, f.sigma)):
         lines.append(f"  {name:<30}{v:>10.4f}   " + (f"{s:>10.4f}" if j in FREE else "     fixed"))
     lines.append(f"  {'efficiency (1 / inverse)':<30}{f.efficiency:>10.4f}")
-    lines.append(f"  {'disc_area_m2 (effective)':<30}{f.geometry.disc_area_m2:>10.4f}   (searched; geometric "
+    lines.append(f"  {'disc_area_m2 (effective)':<30}{f.geometry.disc_area_m2:>10.4f}   "
+                 f"{cal.disc_area_search.get('sigma_m2', math.nan):>10.4f}   (searched; geometric "
                  f"{cal.disc_area_search['geometric_m2']:.4f})")
     lines.append(f"fixed: empty mass {f.m0_kg:g} kg, rotor radius {f.geometry.rotor_radius_m:g} m, "
                  f"Omega {f.geometry.omega_rad_s:g} rad/s, solidity {f.geometry.solidity:g}, "
@@ -758,7 +762,8 @@ def vehicle_toml(cal: Calibration, base_vehicle, *, name: str, battery_wh: float
     for j, (n, v, s) in enumerate(zip(PARAM_NAMES, f.params, f.sigma)):
         if j in FREE:
             out.append(f"{n} = [{_fmt(float(v))}, {_fmt(float(s))}]   # value, 1-sigma")
-    out.append(f"disc_area_m2 = {_fmt(f.geometry.disc_area_m2)}   # effective (searched), geometric "
+    out.append(f"disc_area_m2 = [{_fmt(f.geometry.disc_area_m2)}, "
+               f"{_fmt(cal.disc_area_search.get('sigma_m2', math.nan))}]   # effective (searched), geometric "
                f"{cal.disc_area_search['geometric_m2']:.4f}")
     for label, s in (("cv_flight", s1), ("cv_day", s2)):
         if s["n"]:
