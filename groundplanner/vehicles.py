@@ -76,6 +76,10 @@ def vehicle_from_table(t: Table) -> Vehicle:
     if battery.reserve_fraction >= battery.usable_fraction:
         raise bt.error("reserve_fraction", "must be below usable_fraction")
     bt.finish()
+    from .scenario.flown import flown_from_table, margin_from_table
+
+    flown = flown_from_table(t.table("flown"))
+    margin = margin_from_table(t.table("margin"))
     v = Vehicle(
         name=name,
         kind=kind,
@@ -92,6 +96,8 @@ def vehicle_from_table(t: Table) -> Vehicle:
         max_mission_items=t.integer("max_mission_items", 700, min=2),
         transition_speed_mps=t.number("transition_speed_mps", 0.0, min=0, unit="m/s"),
         description=t.string("description", ""),
+        flown=flown,
+        margin=margin,
     )
     if v.cruise_speed_mps > v.max_speed_mps:
         raise t.error("cruise_speed_mps", f"cruise speed {v.cruise_speed_mps:g} m/s exceeds max_speed_mps {v.max_speed_mps:g}")

@@ -138,15 +138,43 @@ def turn_points(pos_m: np.ndarray, *, horizontal_tol_m: float = HORIZONTAL_TOL_M
             continue
         merged.append(q)
     merged.append(pts[-1])
-    return np.array(merged)
+    return _drop_straight(np.array(merged), vertical_tol_m, horizontal_tol_m)
+
+
+def _drop_straight(pts: np.ndarray, vertical_tol_m: float, horizontal_tol_m: float) -> np.ndarray:
+    """Drop interior vertices that lie on the way between their neighbours: within
+    ``horizontal_tol_m`` of the segment joining them in plan and within ``vertical_tol_m`` of its
+    altitude there (the two Douglas-Peucker views each keep vertices the other does not need: a
+    wobble along a straight leg, a climb that goes on while the leg starts, an overshoot past a
+    corner). A vehicle that stops at waypoints would stop at each of them."""
+    pts = [q for q in pts]
+    for _ in range(len(pts)):
+        drop = None
+        for k in range(1, len(pts) - 1):
+            a, b, c = pts[k - 1], pts[k], pts[k + 1]
+            d = c[:2] - a[:2]
+            L2 = float(d @ d)
+            f = 0.0 if L2 == 0 else min(1.0, max(0.0, float((b[:2] - a[:2]) @ d) / L2))
+            off_h = math.hypot(*(a[:2] + f * d - b[:2]))
+            off_v = abs(a[2] + f * (c[2] - a[2]) - b[2])
+            # a vertex straight above/below its neighbour is a climb or descent end: keep it
+            stacked = min(math.hypot(*(b[:2] - a[:2])), math.hypot(*(c[:2] - b[:2]))) < VERTICAL_STACK_M
+            if not stacked and off_h < horizontal_tol_m and off_v < vertical_tol_m:
+                drop = k
+                break
+        if drop is None:
+            break
+        pts.pop(drop)
+    return np.array(pts)
 
 
 def rebuild_mission(log: FlightLog, *, liftoff: int, touchdown: int, speed_mps: float | None = None,
-                    payload_kg: float | None = None, mav_type: int = 2,
+                    payload_kg: float | None = None, ground_z_m: float | None = None, mav_type: int = 2,
                     horizontal_tol_m: float = HORIZONTAL_TOL_M,
                     vertical_tol_m: float = VERTICAL_TOL_M) -> RebuiltMission:
     """The mission ``log`` flew between samples ``liftoff`` and ``touchdown`` (inclusive), from
-    its geometry only. ``speed_mps`` / ``payload_kg`` default to the log's metadata
+    its geometry only; altitudes count from ``ground_z_m`` (the log's z of the ground at lift-off;
+    default: its z at sample ``liftoff``). ``speed_mps`` / ``payload_kg`` default to the log's metadata
     (``commanded_speed_mps``, ``payload_kg``); InputError (a sentence) when the mission cannot be
     rebuilt: no commanded speed, no flight, a hover with no horizontal leg (its hover time is a
     duration, which the mission view does not read)."""
@@ -158,7 +186,7 @@ def rebuild_mission(log: FlightLog, *, liftoff: int, touchdown: int, speed_mps: 
     if not (0 <= liftoff < touchdown < len(log)):
         raise InputError(f"flight {name}: the log has no lift-off and touchdown to rebuild a mission from")
     seg = log.pos_enu_m[liftoff:touchdown + 1]
-    z0 = float(log.pos_enu_m[liftoff, 2])
+    z0 = float(log.pos_enu_m[liftoff, 2]) if ground_z_m is None else float(ground_z_m)
     rel = seg - np.array([0.0, 0.0, z0])
     if not np.nanmax(rel[:, 2]) >= MIN_FLIGHT_HEIGHT_M:
         raise InputError(f"flight {name}: the vehicle never rose {MIN_FLIGHT_HEIGHT_M:g} m above its "

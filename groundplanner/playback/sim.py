@@ -310,6 +310,8 @@ class Simulator:
             if not getattr(vehicle, name) > 0:
                 raise InputError(f"vehicle {vehicle.name}: {name} must be > 0")
         self.vehicle = vehicle
+        #: the vehicle's flown behaviour (stops at waypoints, climb / descent profiles) or None
+        self._flown = getattr(vehicle, "flown", None)
         self.frame = frame
         self.wind = wind if wind is not None else Wind.calm()
         self.battery = battery if battery is not None else vehicle.battery
@@ -622,16 +624,27 @@ class Simulator:
             e = np.array([u[0], u[1]]) / h
             cap = min(cap, self._v_h_cmd / h, self._air_limited_ground_speed(e, z) / h)
         if u[2] > 1e-9:
-            cap = min(cap, self._v_up / u[2])
+            cap = min(cap, self._vertical_cap(self._v_up, z, up=True) / u[2])
         elif u[2] < -1e-9:
-            cap = min(cap, self._v_down / -u[2])
+            cap = min(cap, self._vertical_cap(self._v_down, z, up=False) / -u[2])
         return cap
+
+    def _vertical_cap(self, v_cmd: float, z: float, *, up: bool) -> float:
+        """Climb / descent speed at height z: the commanded one, capped by the vehicle's flown
+        climb / descent profile at the height above the surface below it (scenario/flown.py)."""
+        if self._flown is None:
+            return v_cmd
+        h = z - self._surface_at(self._pos[0], self._pos[1])
+        return min(v_cmd, self._flown.climb_cap_mps(h) if up else self._flown.descent_cap_mps(h))
 
     def _piece_cap(self, piece) -> float:
         if isinstance(piece, _Arc):
             lat = self._arc_speed(piece.r, piece)
             return min(lat, self._dir_cap(piece.tangent(0.0), piece.point(0.0)[2]),
                        self._dir_cap(piece.tangent(piece.length), piece.point(piece.length)[2]))
+        if self._flown is not None and abs(piece.p1[2] - piece.p0[2]) > 1e-9:
+            # a height profile limits the speed where the piece starts (the cap's use)
+            return self._dir_cap(piece.tangent(0.0), piece.p0[2])
         return self._dir_cap(piece.tangent(0.0), min(piece.p0[2], piece.p1[2]))
 
     def _radius(self, item: MissionItem) -> float:
@@ -671,6 +684,8 @@ class Simulator:
             hold = 0.0
             if cmd in (CMD_WAYPOINT, CMD_SPLINE):
                 hold = max(0.0, float(it.param1))
+                if self._flown is not None and self._flown.stop_at_waypoints:
+                    hold += self._flown.waypoint_dwell_s
             elif cmd == CMD_LOITER_TIME:
                 hold = max(0.0, float(it.param1))
             elif cmd == CMD_LOITER_TURNS:
@@ -680,7 +695,8 @@ class Simulator:
             path = _Phase("path", pieces=lead)
             end_arc = None
             nxt = self._next_nav(seq)
-            if (cmd in (CMD_WAYPOINT, CMD_SPLINE) and hold == 0.0 and nxt is not None
+            stops = self._flown is not None and self._flown.stop_at_waypoints
+            if (cmd in (CMD_WAYPOINT, CMD_SPLINE) and hold == 0.0 and nxt is not None and not stops
                     and self.mission.items[nxt].command in _CUTTABLE_NEXT):
                 c = self._approach_point(nxt, b)
                 T, end_arc = _fillet(start, b, c, self._radius(it))

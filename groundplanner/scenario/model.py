@@ -114,6 +114,9 @@ class Vehicle:
     max_mission_items: int = 700
     transition_speed_mps: float = 0.0  # vtol: below this airspeed it flies on its rotors
     description: str = ""
+    # how it flies its missions and its calibrated energy margin (scenario/flown.py), or None
+    flown: Any = None           # FlownBehaviour | None
+    margin: Any = None          # EnergyMargin | None
 
     def energy(self, payload_kg: float = 0.0):
         """The vehicle's energy model carrying payload_kg (an EnergyModel)."""
@@ -137,6 +140,8 @@ class Vehicle:
             "acceptance_radius_m": self.acceptance_radius_m,
             "max_mission_items": self.max_mission_items,
             "transition_speed_mps": self.transition_speed_mps,
+            **({"flown": self.flown.to_dict()} if self.flown is not None else {}),
+            **({"margin": self.margin.to_dict()} if self.margin is not None else {}),
         }
 
 
