@@ -63,7 +63,7 @@ def with_clearance(scenario: Scenario, clearance_m: float | None) -> Scenario:
 def plan_scenario(scenario: Scenario, *, planner: str | None = None,
                   planner_options: dict[str, Any] | None = None, check: bool = True,
                   mission_options: dict[str, Any] | None = None,
-                  battery=None) -> PlanResult:
+                  battery=None, confidence: float = 0.95) -> PlanResult:
     """Plan, build the mission and (by default) check it. Raises InfeasibleError when no plan exists."""
     from .mission import build_mission
 
@@ -81,7 +81,7 @@ def plan_scenario(scenario: Scenario, *, planner: str | None = None,
         from .playback import check as run_check
 
         t0 = time.perf_counter()
-        result_check = run_check(mission, scenario, battery=battery)
+        result_check = run_check(mission, scenario, battery=battery, confidence=confidence)
         timings["check_s"] = time.perf_counter() - t0
     res = PlanResult(scenario=scenario, planner=name, route=route, mission=mission, check=result_check,
                      timings_s=timings)

@@ -82,8 +82,12 @@ def mission_arguments(f):
 @click.option("--dt", "dt_s", type=float, default=0.1, show_default=True, help="Playback time step (s).")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False, path_type=Path),
               help="Also write the playback picture (PNG).")
+@click.option("--confidence", type=float, default=0.95, show_default=True, metavar="P",
+              help="Decide on the energy at this confidence, from the vehicle's calibrated margin "
+                   "(groundplanner calibrate); without a calibration the margin is unknown.")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON instead of the table.")
-def command(mission_path, order, mission_name, buildings, battery_wh, reserve, dt_s, plot_path, as_json) -> None:
+def command(mission_path, order, mission_name, buildings, battery_wh, reserve, dt_s, plot_path, confidence,
+            as_json) -> None:
     """Fly MISSION (.waypoints, .plan or report.json) as an autopilot would and judge it: per-leg
     distance, time, energy and state of charge, totals, reserve margin, point of no return, and
     GO or NO-GO with every reason. Exit 0 for GO, 1 for NO-GO, 2 for bad input.
@@ -92,14 +96,17 @@ def command(mission_path, order, mission_name, buildings, battery_wh, reserve, d
     Example:
       groundplanner check groundplanner-out/mission.waypoints --mission li2022-urban
       groundplanner check groundplanner-out/report.json --battery-wh 5 --json
+      groundplanner check mission.plan --order m100-order.toml --confidence 0.99
     """
     from ..playback import check, plot_playback
+    from ..playback.margin import check_confidence
 
     if not (dt_s > 0 and dt_s <= 5):
         raise InputError(f"time step must be in (0, 5] s, got {dt_s}", where="--dt")
+    check_confidence(confidence)
     mission, scenario = load_inputs(mission_path, order, mission_name, buildings)
     battery = battery_for(scenario, battery_wh, reserve)
-    res = check(mission, scenario, battery=battery, dt_s=dt_s)
+    res = check(mission, scenario, battery=battery, dt_s=dt_s, confidence=confidence)
     if plot_path is not None:
         plot_playback(res.playback, scenario, plot_path, check=res)
     if as_json:

@@ -57,9 +57,11 @@ def _fmt(v) -> str:
 @click.option("--simplify-tolerance", type=float, metavar="M", default=1.0, show_default=True,
               help="Merge nearly collinear waypoints within this distance (never closer to a building).")
 @click.option("--no-check", is_flag=True, help="Skip the pre-flight playback check.")
+@click.option("--confidence", type=float, default=0.95, show_default=True, metavar="P",
+              help="Check: decide on the energy at this confidence (the vehicle's calibrated margin).")
 def command(mission, order, buildings, planner, clearance, out_dir, as_json, method, flight_height,
             obstacles, length_scale, slots, mission_time, solver, max_items, speed_tolerance,
-            simplify_tolerance, no_check) -> None:
+            simplify_tolerance, no_check, confidence) -> None:
     """Plan a delivery and write the mission files, report and picture into OUT.
 
     With no arguments it plans the bundled default (li2022-urban) into ./groundplanner-out/:
@@ -73,6 +75,9 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
       groundplanner plan --mission wu2025-corridor --planner corridor --slots 200 --json
       groundplanner plan --order order.toml --buildings city.geojson --out today/
     """
+    from ..playback.margin import check_confidence
+
+    check_confidence(confidence)
     sc = resolve_scenario(mission, order, buildings)
     sc = with_clearance(sc, clearance)
     name = planner or sc.order.planner
@@ -93,7 +98,8 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
     mopts = {"speed_tolerance_mps": speed_tolerance, "simplify_tolerance_m": simplify_tolerance}
     if max_items is not None:
         mopts["max_items"] = max_items
-    res = plan_scenario(sc, planner=name, planner_options=opts, check=not no_check, mission_options=mopts)
+    res = plan_scenario(sc, planner=name, planner_options=opts, check=not no_check, mission_options=mopts,
+                        confidence=confidence)
     paths = write_outputs(res, out_dir)
     if as_json:
         click.echo(json.dumps(res.report, indent=1))

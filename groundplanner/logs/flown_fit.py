@@ -11,8 +11,9 @@ properties of the vehicle and its autopilot, fitted once on many flights and nev
   (never slower higher up), so the playback slows near the ground as the vehicle did;
 - stops at waypoints: whether the vehicle came to a stop (horizontal speed below ``STOP_MPS``) at
   most turn points of the rebuilt missions, and the median time it stayed stopped there;
-- horizontal acceleration: the median of ``0.8 v / t`` over legs that start from a stop, t the
-  time from leaving the turn point to reaching 80 % of the leg's top speed.
+- horizontal acceleration: the median over legs flown from stop to stop of v / (T - L / v), v the
+  commanded speed, L the leg's length and T its time: the constant acceleration with which the
+  playback's leg (accelerate, cruise, brake) takes the time the vehicle took.
 """
 
 from __future__ import annotations
@@ -123,24 +124,28 @@ def fit_flown(logs: Sequence[FlightLog], segments: Sequence[FlightSegments] | No
             continue
         vh = np.hypot(v[:, 0], v[:, 1])
         xy = lg.pos_enu_m[:, :2]
+        halts: list[tuple[int, int] | None] = []   # (first, last) still sample at each turn point
         for q in pts[1:-1]:
             near = np.flatnonzero(np.hypot(*(xy[air] - q[:2]).T) < NEAR_M) + sg.i_liftoff
             if len(near) < 2 or math.hypot(*q[:2]) < NEAR_M:
-                continue   # above the pads: the climb / descent, not a waypoint
+                halts.append(None)   # above the pads: the climb / descent, not a waypoint
+                continue
             still = near[vh[near] < STOP_MPS]
             stops.append(len(still) > 0)
+            halts.append((int(still[0]), int(still[-1])) if len(still) else None)
             if len(still) >= 2:
                 dwell.append(float(t[still[-1]] - t[still[0]]))
-            # acceleration out of the turn point: time to 80 % of the next leg's top speed
-            k = int(near[-1])
-            ahead = np.flatnonzero(t[k:] <= t[k] + 30.0) + k
-            if len(ahead) > 5:
-                top = float(np.percentile(vh[ahead], 90))
-                if top > 2.0 and len(still):
-                    s0 = int(still[-1])
-                    reach = np.flatnonzero(vh[s0:ahead[-1]] >= 0.8 * top)
-                    if len(reach) and t[s0 + reach[0]] > t[s0]:
-                        accels.append(0.8 * top / float(t[s0 + reach[0]] - t[s0]))
+        # legs from stop to stop: T = L / v + v / a (accelerate and brake at a) gives the
+        # acceleration that makes the playback's leg time the flown one
+        v_cmd = lg.commanded_speed_mps
+        for k in range(len(halts) - 1):
+            h0, h1 = halts[k], halts[k + 1]
+            if h0 is None or h1 is None or not v_cmd or h1[0] <= h0[1]:
+                continue
+            L = math.hypot(*(pts[k + 2][:2] - pts[k + 1][:2]))
+            T = float(t[h1[0]] - t[h0[1]])
+            if L >= 4 * NEAR_M and T > L / v_cmd:
+                accels.append(v_cmd / (T - L / v_cmd))
     if flown_n == 0:
         raise InputError("no flight among the logs (no lift-off and touchdown) to fit the flown behaviour on")
     climb = _profile(np.concatenate(clh) if clh else np.zeros(0), np.concatenate(clv) if clv else np.zeros(0))

@@ -275,9 +275,12 @@ def replay_log(log: FlightLog, vehicle: Vehicle, *, dt_s: float = 0.1) -> Replay
     n = len(log)
     name = log.flight_id or log.source
     if seg.i_on is None:
-        i0, i1 = 0, n - 1
-    else:
-        i0, i1 = energy_span(seg, n)
+        # the motors never ran: the span is empty (what the avionics drew is not flight energy)
+        why = f"flight {name}: the motors never ran, there is no flight to predict"
+        return Replay(log=str(log.source), flight_id=name, measured_energy_j=0.0, kinematics_energy_j=None,
+                      mission_energy_j=None, flight_time_s=0.0, airborne_s=0.0, mission_error=why,
+                      kinematics_error=why, t_s=np.zeros(0), measured_power_w=np.zeros(0))
+    i0, i1 = energy_span(seg, n)
     t = log.t_s[i0:i1 + 1]
     pw = log.power_w[i0:i1 + 1]
     measured = trapezoid_energy_j(t, pw)
@@ -293,7 +296,7 @@ def replay_log(log: FlightLog, vehicle: Vehicle, *, dt_s: float = 0.1) -> Replay
     try:
         kin_e, kin_p = predict_kinematics(log, vehicle, i0, i1)
     except InputError as err:
-        kin_err = err.message if hasattr(err, "message") else str(err)
+        kin_err = str(err)
     mis_e = mis_err = None
     mt = mp = None
     rb = None
@@ -302,7 +305,7 @@ def replay_log(log: FlightLog, vehicle: Vehicle, *, dt_s: float = 0.1) -> Replay
     try:
         mis_e, mt, mp, rb, source, notes = predict_mission(log, vehicle, seg, dt_s=dt_s)
     except InputError as err:
-        mis_err = err.message if hasattr(err, "message") else str(err)
+        mis_err = str(err)
     return Replay(log=str(log.source), flight_id=name, measured_energy_j=measured, kinematics_energy_j=kin_e,
                   mission_energy_j=mis_e, flight_time_s=float(t[-1] - t[0]) if len(t) else 0.0,
                   airborne_s=airborne, mission_error=mis_err, kinematics_error=kin_err, mission_source=source,

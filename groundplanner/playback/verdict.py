@@ -33,6 +33,9 @@ from ..mission.items import Mission
 from ..scenario.model import Scenario
 from pymavlink.dialects.v20 import common as mavlink
 
+from .margin import BASIS_CONFIDENCE, BASIS_NOMINAL, DEFAULT_CONFIDENCE
+from .margin import assess as assess_margin
+from .margin import decide as decide_energy
 from .sim import NAV_COMMANDS, command_name
 from .track import Playback, fly
 
@@ -72,6 +75,11 @@ class CheckResult:
     tol_m: float = DEFAULT_TOL_M
     items_log: tuple[dict, ...] = ()
     playback: Playback | None = field(default=None, repr=False, compare=False)
+    #: the calibrated energy margin (playback/margin.py): confidence, energy_at_confidence_j,
+    #: p_exceed_usable, margin_source, ...; verdict_basis names the energy rule that decided
+    margin: dict = field(default_factory=dict)
+    verdict_basis: str = ""
+    ground_energy_j: float = 0.0
 
     def at_item(self, seq: int) -> dict | None:
         """{seq, command, t_arrive_s, energy_arrive_j, t_s, energy_j, soc} of item ``seq`` (its
@@ -107,6 +115,9 @@ class CheckResult:
             "violations": [dict(v) for v in self.violations],
             "point_of_no_return": self.point_of_no_return,
             "items_log": [dict(r) for r in self.items_log],
+            "ground_energy_j": self.ground_energy_j,
+            **self.margin,
+            "verdict_basis": self.verdict_basis,
         }
 
     def table(self) -> str:
@@ -123,6 +134,17 @@ class CheckResult:
                      f"{100 * b.reserve_fraction:g} % -> budget {self.budget_j:.0f} J; "
                      f"reserve margin {self.reserve_margin_j:.0f} J "
                      f"({100 * self.reserve_margin_j / b.capacity_j:+.1f} % of capacity)")
+        m = self.margin
+        if m.get("energy_at_confidence_j") is not None:
+            lines.append(f"energy at {100 * m['confidence']:g} % confidence {m['energy_at_confidence_j']:.0f} J "
+                         f"(margin {100 * m['margin_relative_error']:+.1f} % from {m['margin_source']}); "
+                         f"probability of exceeding the usable energy {100 * m['p_exceed_usable']:.1f} %")
+        elif m:
+            lines.append("energy margin unknown: " + ("no calibration from flight logs"
+                                                     if m.get("margin_source") is None else
+                                                     "too few held-out flights for this confidence"))
+        if self.ground_energy_j:
+            lines.append(f"energy includes {self.ground_energy_j:.0f} J of spool-up and spool-down on the ground")
         p = self.point_of_no_return
         if p is not None:
             where = "the drop-off" if p.get("at_dropoff") else f"item {p['seq']}"
@@ -381,7 +403,8 @@ def _fmt_kj(e_j: float) -> str:
 
 
 def check(mission: Mission, scenario: Scenario, *, battery: Battery | None = None, dt_s: float = 0.1,
-          tol_m: float = DEFAULT_TOL_M, playback: Playback | None = None) -> CheckResult:
+          tol_m: float = DEFAULT_TOL_M, playback: Playback | None = None,
+          confidence: float = DEFAULT_CONFIDENCE) -> CheckResult:
     """GO / NO-GO for ``mission`` in ``scenario`` with every reason.
 
     NO-GO reasons: energy beyond the budget (usable minus reserve), any clearance / building /
@@ -404,13 +427,27 @@ def check(mission: Mission, scenario: Scenario, *, battery: Battery | None = Non
                        f"most {veh.max_mission_items}")
     if not pb.completed:
         reasons.append(f"the mission does not finish: {pb.stop_reason or 'stopped early'}")
-    energy = pb.energy_total_j
+    # spool-up and spool-down on the ground, when the vehicle file says how it flies (scenario/flown.py)
+    flown = getattr(veh, "flown", None)
+    ground_j = float(flown.ground_energy_j) if flown is not None else 0.0
+    energy = pb.energy_total_j + ground_j
     budget = bat.budget_j
-    if energy > budget:
+    mres = assess_margin(energy, bat, getattr(veh, "margin", None), confidence)
+    if mres.known:
+        basis, e_rule, ok = decide_energy([(BASIS_CONFIDENCE, mres.energy_at_confidence_j)], budget)
+        what = f"energy at {100 * mres.confidence:g} % confidence {_fmt_kj(e_rule)} (playback {_fmt_kj(energy)})"
+    else:
+        basis, e_rule, ok = decide_energy([(BASIS_NOMINAL, energy)], budget)
+        what = f"energy {_fmt_kj(energy)}"
+        if mres.margin_source is not None:   # calibrated, but too few flights for this confidence
+            reasons.append(f"{mres.note}; the energy at that confidence is unknown")
+        else:
+            warnings.append(mres.note)
+    if not ok:
         reasons.append(
-            f"energy {_fmt_kj(energy)} exceeds the budget {_fmt_kj(budget)} (usable "
+            f"{what} exceeds the budget {_fmt_kj(budget)} (usable "
             f"{100 * bat.usable_fraction:g} % minus reserve {100 * bat.reserve_fraction:g} % of "
-            f"{bat.capacity_wh:g} Wh); short by {_fmt_kj(energy - budget)}")
+            f"{bat.capacity_wh:g} Wh); short by {_fmt_kj(e_rule - budget)}")
     viol = clearance_violations(pb, scenario, tol_m=tol_m)
     order = scenario.order
     for v in viol[:_MAX_LISTED]:
@@ -471,6 +508,7 @@ def check(mission: Mission, scenario: Scenario, *, battery: Battery | None = Non
         max_ground_speed_mps=float(pb.ground_speed_mps.max()),
         max_airspeed_mps=float(pb.airspeed_mps.max()),
         completed=pb.completed, tol_m=tol_m, items_log=tuple(items_log), playback=pb,
+        margin=mres.to_dict(), verdict_basis=basis, ground_energy_j=ground_j,
     )
 
 
