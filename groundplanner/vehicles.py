@@ -1,7 +1,9 @@
 """Vehicle presets (groundplanner/data/vehicles/*.toml) and user vehicle TOML files.
 
 A vehicle file holds the kinematic limits, an [energy] table (model name + parameter overrides of
-that model's preset) and a [battery] table; see docs/inputs.md for every field.
+that model's preset) and a [battery] table; optional [flown] (the flown behaviour a calibration
+measured: numbers whose names end in a unit) and [calibration] (provenance and figures) tables;
+see docs/inputs.md for every field.
 """
 
 from __future__ import annotations
@@ -76,10 +78,16 @@ def vehicle_from_table(t: Table) -> Vehicle:
     if battery.reserve_fraction >= battery.usable_fraction:
         raise bt.error("reserve_fraction", "must be below usable_fraction")
     bt.finish()
-    from .scenario.flown import flown_from_table, margin_from_table
-
-    flown = flown_from_table(t.table("flown"))
-    margin = margin_from_table(t.table("margin"))
+    flown: dict[str, Any] = {}
+    ft = t.table("flown")
+    if ft is not None:
+        for k in list(ft.data):
+            v = ft.raw(k)
+            if k.endswith(("_s", "_mps", "_mps2", "_m", "_w")):
+                ft.number(k, min=0, unit=k.rsplit("_", 1)[-1])
+            flown[k] = v
+    ct = t.table("calibration")
+    calibration = dict(ct.data) if ct is not None else {}
     v = Vehicle(
         name=name,
         kind=kind,
@@ -97,7 +105,7 @@ def vehicle_from_table(t: Table) -> Vehicle:
         transition_speed_mps=t.number("transition_speed_mps", 0.0, min=0, unit="m/s"),
         description=t.string("description", ""),
         flown=flown,
-        margin=margin,
+        calibration=calibration,
     )
     if v.cruise_speed_mps > v.max_speed_mps:
         raise t.error("cruise_speed_mps", f"cruise speed {v.cruise_speed_mps:g} m/s exceeds max_speed_mps {v.max_speed_mps:g}")

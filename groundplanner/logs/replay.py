@@ -147,7 +147,9 @@ def _replay_scenario(rb: RebuiltMission, vehicle: Vehicle, name: str):
 def _ground_phases(vehicle: Vehicle) -> tuple[float, float, float]:
     """(spool-up s, spool-down s, power on the ground with the motors on W) of the vehicle's
     flown behaviour (0 where the vehicle file gives none)."""
-    fb = getattr(vehicle, "flown", None)
+    from ..scenario.flown import flown_behaviour
+
+    fb = flown_behaviour(vehicle)
     if fb is None:
         return 0.0, 0.0, 0.0
     return float(fb.spool_up_s), float(fb.spool_down_s), float(fb.ground_idle_power_w)

@@ -45,6 +45,7 @@ from ..energy.wind import Wind
 from ..errors import InputError
 from ..frame import LocalFrame
 from ..mission.items import Mission, MissionItem
+from ..scenario.flown import flown_behaviour
 from ..scenario.model import Vehicle
 
 _G = 9.80665
@@ -311,7 +312,7 @@ class Simulator:
                 raise InputError(f"vehicle {vehicle.name}: {name} must be > 0")
         self.vehicle = vehicle
         #: the vehicle's flown behaviour (stops at waypoints, climb / descent profiles) or None
-        self._flown = getattr(vehicle, "flown", None)
+        self._flown = flown_behaviour(vehicle)
         self.frame = frame
         self.wind = wind if wind is not None else Wind.calm()
         self.battery = battery if battery is not None else vehicle.battery

@@ -30,6 +30,7 @@ from shapely.strtree import STRtree
 from ..energy.battery import Battery
 from ..errors import InputError
 from ..mission.items import Mission
+from ..scenario.flown import energy_margin, flown_behaviour
 from ..scenario.model import Scenario
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -428,11 +429,11 @@ def check(mission: Mission, scenario: Scenario, *, battery: Battery | None = Non
     if not pb.completed:
         reasons.append(f"the mission does not finish: {pb.stop_reason or 'stopped early'}")
     # spool-up and spool-down on the ground, when the vehicle file says how it flies (scenario/flown.py)
-    flown = getattr(veh, "flown", None)
+    flown = flown_behaviour(veh)
     ground_j = float(flown.ground_energy_j) if flown is not None else 0.0
     energy = pb.energy_total_j + ground_j
     budget = bat.budget_j
-    mres = assess_margin(energy, bat, getattr(veh, "margin", None), confidence)
+    mres = assess_margin(energy, bat, energy_margin(veh), confidence)
     if mres.known:
         basis, e_rule, ok = decide_energy([(BASIS_CONFIDENCE, mres.energy_at_confidence_j)], budget)
         what = f"energy at {100 * mres.confidence:g} % confidence {_fmt_kj(e_rule)} (playback {_fmt_kj(energy)})"

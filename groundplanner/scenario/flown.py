@@ -1,33 +1,35 @@
-"""How a vehicle actually flies its missions (the ``[flown]`` table of a vehicle file) and the
-calibrated energy margin (``[margin]``), both written by calibration from flight logs.
+"""How a vehicle actually flies its missions, read from the ``[flown]`` table of its vehicle file
+(``Vehicle.flown``, written by ``groundplanner calibrate``), and its calibrated energy margin
+(``[calibration.margin]``).
 
-``[flown]`` (all optional; a vehicle without the table flies the playback's default autopilot):
+Keys of ``[flown]`` the playback uses (all optional; a vehicle without them flies the playback's
+default autopilot):
 
-- ``stop_at_waypoints`` (bool): the autopilot stops at every waypoint instead of cutting the corner
-  by a fillet (DJI waypoint missions without curved turns do; ArduCopter and PX4 cut them).
-- ``waypoint_dwell_s`` (s): time spent stopped at each waypoint before the next leg (a DJI turns
-  to the next heading standing still).
+- ``waypoint_behaviour = "stop"`` (or ``"cut"``): the autopilot stops at every waypoint instead of
+  cutting the corner by a fillet (DJI waypoint missions without curved turns stop);
+- ``waypoint_dwell_s``: time spent stopped at each waypoint before the next leg (s);
 - ``climb_profile`` / ``descent_profile``: arrays of [height_m, speed_mps] pairs, height above the
   surface below the vehicle; the climb (descent) speed is capped by the profile interpolated
   linearly at the current height (nearest end outside it), e.g. the M100 slows its descent near
-  the ground: ``descent_profile = [[0, 1.0], [20, 1.0], [35, 3.0]]``.
-- ``spool_up_s`` / ``spool_down_s`` (s): motors running on the ground before lift-off and after
-  touchdown, at ``ground_idle_power_w`` (W).
+  the ground: ``descent_profile = [[2.5, 1.0], [17.5, 1.06], [42.5, 2.9], [102.5, 3.0]]``. Without
+  a profile, ``descent_slowdown_height_m`` with ``descent_final_speed_mps`` (and the climb
+  counterparts) cap the speed below that height;
+- ``spool_up_s`` / ``spool_down_s``: motors running on the ground before lift-off and after
+  touchdown (s), at ``ground_idle_power_w`` (W).
 
-``[margin]``: the held-out relative errors of the mission-view prediction,
-``relative_errors = [...]`` with e = (measured - predicted) / predicted per flight (logs the
-calibration did not fit), ``source`` saying where they come from. The check takes the energy at
-confidence P as the prediction times (1 + the P-quantile of e) (groundplanner.playback.margin).
+``[calibration.margin]``: ``relative_errors = [...]``, e = (measured - predicted) / predicted of
+the mission-view prediction on flights the calibration did not fit (groundplanner.logs.replay),
+and ``source`` saying where they come from. The check takes the energy at confidence P as the
+prediction times (1 + the conformal P-quantile of e) (groundplanner.playback.margin).
 """
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
-import numpy as np
-
-from .fields import Table
+from ..errors import InputError
 
 
 @dataclass(frozen=True)
@@ -42,22 +44,19 @@ class FlownBehaviour:
     spool_down_s: float = 0.0
     ground_idle_power_w: float = 0.0
 
-    def __contains__(self, key: str) -> bool:
-        """Read as a mapping too (key = field name), as calibration's helpers do."""
-        return key in self.__dataclass_fields__
-
-    def __getitem__(self, key: str):
-        if key not in self.__dataclass_fields__:
-            raise KeyError(key)
-        return getattr(self, key)
-
     @staticmethod
     def _cap(profile: tuple[tuple[float, float], ...], height_m: float) -> float:
+        # linear interpolation, nearest end outside (np.interp's rule; bisect: the playback asks
+        # at every step)
         if not profile:
             return math.inf
-        h = np.array([p[0] for p in profile])
-        v = np.array([p[1] for p in profile])
-        return float(np.interp(height_m, h, v))
+        if height_m <= profile[0][0]:
+            return profile[0][1]
+        if height_m >= profile[-1][0]:
+            return profile[-1][1]
+        k = bisect.bisect_right(profile, (height_m, math.inf))
+        (h0, v0), (h1, v1) = profile[k - 1], profile[k]
+        return v0 + (v1 - v0) * (height_m - h0) / (h1 - h0) if h1 > h0 else v1
 
     def climb_cap_mps(self, height_m: float) -> float:
         """Climb speed limit (m/s) at height_m above the surface (inf without a profile)."""
@@ -73,7 +72,9 @@ class FlownBehaviour:
         return self.ground_idle_power_w * (self.spool_up_s + self.spool_down_s)
 
     def to_dict(self) -> dict:
-        return {"stop_at_waypoints": self.stop_at_waypoints, "waypoint_dwell_s": self.waypoint_dwell_s,
+        """The [flown] keys that give this behaviour."""
+        return {"waypoint_behaviour": "stop" if self.stop_at_waypoints else "cut",
+                "waypoint_dwell_s": self.waypoint_dwell_s,
                 "climb_profile": [list(p) for p in self.climb_profile],
                 "descent_profile": [list(p) for p in self.descent_profile],
                 "spool_up_s": self.spool_up_s, "spool_down_s": self.spool_down_s,
@@ -92,44 +93,74 @@ class EnergyMargin:
         return {"relative_errors": list(self.relative_errors), "source": self.source}
 
 
-def _profile(t: Table, key: str) -> tuple[tuple[float, float], ...]:
-    if not t.has(key):
-        t.raw(key)
+def _profile_of(name: str, key: str, raw) -> tuple[tuple[float, float], ...]:
+    if raw is None:
         return ()
-    pts = sorted(t.points(key))
-    for h, v in pts:
-        if h < 0 or not v > 0:
-            raise t.error(key, f"each pair is [height_m >= 0, speed_mps > 0], got [{h:g}, {v:g}]")
-    return tuple(pts)
+    ok = isinstance(raw, (list, tuple)) and len(raw) >= 1
+    pts = []
+    for p in raw if ok else ():
+        if (not isinstance(p, (list, tuple)) or len(p) != 2
+                or any(isinstance(c, bool) or not isinstance(c, (int, float)) or not math.isfinite(c) for c in p)
+                or p[0] < 0 or not p[1] > 0):
+            ok = False
+            break
+        pts.append((float(p[0]), float(p[1])))
+    if not ok:
+        raise InputError(f"vehicle {name}: [flown].{key} must be an array of [height_m >= 0, speed_mps > 0] pairs")
+    return tuple(sorted(pts))
 
 
-def flown_from_table(t: Table | None) -> FlownBehaviour | None:
-    """The [flown] table of a vehicle file (None when absent); errors name the file and key."""
-    if t is None:
+def _number(name: str, flown, key: str) -> float:
+    v = flown.get(key, 0.0)
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+        raise InputError(f"vehicle {name}: [flown].{key} must be a number >= 0")
+    return float(v)
+
+
+def _knee_profile(flown, kind: str, fast_mps: float) -> tuple[tuple[float, float], ...]:
+    h, v = flown.get(f"{kind}_slowdown_height_m"), flown.get(f"{kind}_final_speed_mps")
+    if not isinstance(h, (int, float)) or not isinstance(v, (int, float)) or not (h > 0 and v > 0):
+        return ()
+    return ((0.0, float(v)), (float(h), float(v)), (float(h) + 1e-6, max(float(v), fast_mps)))
+
+
+def flown_behaviour(vehicle) -> FlownBehaviour | None:
+    """The vehicle's flown behaviour from its ``flown`` mapping (module docstring), None when it
+    has none; InputError naming the vehicle and key on a bad value."""
+    flown = getattr(vehicle, "flown", None)
+    if not flown:
         return None
-    fb = FlownBehaviour(
-        stop_at_waypoints=bool(t.boolean("stop_at_waypoints", False)),
-        waypoint_dwell_s=t.number("waypoint_dwell_s", 0.0, min=0, max=600, unit="s"),
-        climb_profile=_profile(t, "climb_profile"),
-        descent_profile=_profile(t, "descent_profile"),
-        spool_up_s=t.number("spool_up_s", 0.0, min=0, max=600, unit="s"),
-        spool_down_s=t.number("spool_down_s", 0.0, min=0, max=600, unit="s"),
-        ground_idle_power_w=t.number("ground_idle_power_w", 0.0, min=0, unit="W"),
+    name = getattr(vehicle, "name", "?")
+    wb = flown.get("waypoint_behaviour", "cut")
+    if wb not in ("stop", "cut"):
+        raise InputError(f"vehicle {name}: [flown].waypoint_behaviour must be \"stop\" or \"cut\", got {wb!r}")
+    climb = _profile_of(name, "climb_profile", flown.get("climb_profile"))
+    descent = _profile_of(name, "descent_profile", flown.get("descent_profile"))
+    if not climb:
+        climb = _knee_profile(flown, "climb", float(getattr(vehicle, "climb_speed_mps", 0.0)))
+    if not descent:
+        descent = _knee_profile(flown, "descent", float(getattr(vehicle, "descent_speed_mps", 0.0)))
+    return FlownBehaviour(
+        stop_at_waypoints=wb == "stop",
+        waypoint_dwell_s=_number(name, flown, "waypoint_dwell_s") if wb == "stop" else 0.0,
+        climb_profile=climb, descent_profile=descent,
+        spool_up_s=_number(name, flown, "spool_up_s"), spool_down_s=_number(name, flown, "spool_down_s"),
+        ground_idle_power_w=_number(name, flown, "ground_idle_power_w"),
     )
-    t.finish()
-    return fb
 
 
-def margin_from_table(t: Table | None) -> EnergyMargin | None:
-    """The [margin] table of a vehicle file (None when absent)."""
-    if t is None:
+def energy_margin(vehicle) -> EnergyMargin | None:
+    """The vehicle's calibrated margin (``[calibration.margin]``), None when it has none."""
+    cal = getattr(vehicle, "calibration", None) or {}
+    m = cal.get("margin") if hasattr(cal, "get") else None
+    if not m:
         return None
-    raw = t.raw("relative_errors")
+    name = getattr(vehicle, "name", "?")
+    raw = m.get("relative_errors") if hasattr(m, "get") else None
     if (not isinstance(raw, list) or len(raw) < 2
             or any(isinstance(e, bool) or not isinstance(e, (int, float)) or not math.isfinite(e) or e <= -1
                    for e in raw)):
-        raise t.error("relative_errors", "expected an array of at least 2 finite numbers > -1 "
-                                         "((measured - predicted) / predicted per held-out flight)")
-    m = EnergyMargin(relative_errors=tuple(float(e) for e in raw), source=t.string("source", ""))
-    t.finish()
-    return m
+        raise InputError(f"vehicle {name}: [calibration.margin].relative_errors must be an array of at least 2 "
+                         "finite numbers > -1 ((measured - predicted) / predicted per held-out flight)")
+    src = m.get("source", "")
+    return EnergyMargin(relative_errors=tuple(float(e) for e in raw), source=str(src))

@@ -114,9 +114,11 @@ class Vehicle:
     max_mission_items: int = 700
     transition_speed_mps: float = 0.0  # vtol: below this airspeed it flies on its rotors
     description: str = ""
-    # how it flies its missions and its calibrated energy margin (scenario/flown.py), or None
-    flown: Any = None           # FlownBehaviour | None
-    margin: Any = None          # EnergyMargin | None
+    # How the vehicle was seen to fly (from `groundplanner calibrate`, [flown] of the vehicle file):
+    # climb/descent speed profile, accelerations, spool times, ground idle power. Empty = unknown.
+    flown: Mapping[str, Any] = field(default_factory=dict)
+    # Provenance and figures of a calibration ([calibration] of the vehicle file), kept for reports.
+    calibration: Mapping[str, Any] = field(default_factory=dict)
 
     def energy(self, payload_kg: float = 0.0):
         """The vehicle's energy model carrying payload_kg (an EnergyModel)."""
@@ -140,8 +142,6 @@ class Vehicle:
             "acceptance_radius_m": self.acceptance_radius_m,
             "max_mission_items": self.max_mission_items,
             "transition_speed_mps": self.transition_speed_mps,
-            **({"flown": self.flown.to_dict()} if self.flown is not None else {}),
-            **({"margin": self.margin.to_dict()} if self.margin is not None else {}),
         }
 
 
