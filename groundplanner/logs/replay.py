@@ -48,6 +48,17 @@ def trapezoid_energy_j(t_s: np.ndarray, power_w: np.ndarray) -> float:
     return float(np.trapezoid(p[ok], t[ok]))
 
 
+def phase_energies(log: FlightLog, seg: FlightSegments, power_w: np.ndarray) -> dict:
+    """Energy (J) of power_w (N,) per phase of the segmentation: "ground" (motors on, on the
+    ground), "climb", "cruise" (the legs and the hovers between them), "descent"."""
+    out = {"ground": 0.0, "climb": 0.0, "cruise": 0.0, "descent": 0.0}
+    for ph in seg.phases:
+        kind = "cruise" if ph.kind == "hover" else ph.kind
+        sl = slice(ph.i0, ph.i1 + 1)
+        out[kind] = out.get(kind, 0.0) + trapezoid_energy_j(log.t_s[sl], power_w[sl])
+    return out
+
+
 def energy_span(seg: FlightSegments, n: int) -> tuple[int, int]:
     """Sample indices (i0, i1), inclusive, of motors-on .. motors-off, clipped to the log."""
     i0 = seg.i_on if seg.i_on is not None else 0
@@ -81,6 +92,9 @@ class Replay:
     mission_t_s: np.ndarray | None = field(default=None, repr=False, compare=False)
     mission_power_w: np.ndarray | None = field(default=None, repr=False, compare=False)
     rebuilt: RebuiltMission | None = field(default=None, repr=False, compare=False)
+    #: energy per phase (J): {"measured": {...}, "kinematics": {...}, "mission": {...}}, phases
+    #: "ground", "climb", "cruise" (legs and the stops between them), "descent"
+    segments_j: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {
@@ -99,6 +113,8 @@ class Replay:
             out["mission_source"] = self.mission_source
         if self.notes:
             out["notes"] = list(self.notes)
+        if self.segments_j:
+            out["segments_j"] = {k: dict(v) for k, v in self.segments_j.items()}
         return out
 
 
@@ -166,11 +182,26 @@ def _cut_index(z: np.ndarray, seq: np.ndarray, first_wp_seq: int, last_wp_seq: i
     return int(idx[0]) if len(idx) else len(z) - 1
 
 
+@dataclass(frozen=True)
+class MissionPrediction:
+    """(b) for one log: energy_j over the span; t_s / power_w (K,) the playback on its own clock
+    from motors-on (spool-up and spool-down included); phases_j: energy per phase ("ground"
+    = spool-up + spool-down, "climb" = the take-off item, "cruise" = the waypoints with their
+    stops, "descent" = the landing); the rebuilt mission, where it came from, notes."""
+
+    energy_j: float
+    t_s: np.ndarray
+    power_w: np.ndarray
+    phases_j: dict
+    rebuilt: RebuiltMission
+    source: str
+    notes: tuple[str, ...] = ()
+
+
 def predict_mission(log: FlightLog, vehicle: Vehicle, seg: FlightSegments | None = None, *,
-                    dt_s: float = 0.1) -> tuple[float, np.ndarray, np.ndarray, RebuiltMission, str, tuple[str, ...]]:
-    """(b): (energy J, playback t_s (K,), power_w (K,), the rebuilt mission, its source, notes)
-    over the log's energy span as the mission view sees it (module docstring). InputError (one
-    sentence) when the mission cannot be rebuilt."""
+                    dt_s: float = 0.1) -> MissionPrediction:
+    """(b) over the log's energy span as the mission view sees it (module docstring).
+    InputError (one sentence) when the mission cannot be rebuilt."""
     from ..playback import fly
     from ..mission.commands import NAV_WAYPOINT
 
@@ -179,6 +210,8 @@ def predict_mission(log: FlightLog, vehicle: Vehicle, seg: FlightSegments | None
     n = len(log)
     if seg.i_on is None:
         raise InputError(f"flight {name}: the motors never ran, there is no flight to predict")
+    if not any(ph.kind != "ground" for ph in seg.phases):
+        raise InputError(f"flight {name}: the vehicle never left the ground (a ground test), no mission to rebuild")
     air_start = seg.i_liftoff is None
     air_end = seg.i_touchdown is None
     if air_start and air_end:
@@ -240,6 +273,14 @@ def predict_mission(log: FlightLog, vehicle: Vehicle, seg: FlightSegments | None
         if not air_end:
             notes.append("the log ends with the motors on: the spool-down is left out of the prediction")
     energy = e_flight + ground_w * (up_s + down_s)
+    from ..mission.commands import NAV_LAND, NAV_TAKEOFF
+
+    phases = {"ground": ground_w * (up_s + down_s), "climb": 0.0, "cruise": 0.0, "descent": 0.0}
+    de = np.diff(pb.energy_j[k0:k1 + 1])
+    for seq_k, e_k in zip(sq[k0 + 1:k1 + 1], de):
+        cmd = items[int(seq_k)].command if int(seq_k) < len(items) else NAV_LAND
+        kind = "climb" if cmd == NAV_TAKEOFF else ("descent" if cmd == NAV_LAND else "cruise")
+        phases[kind] += float(e_k)
     tt = np.concatenate([[0.0], up_s + t[k0 + 1:k1 + 1] - t[k0]])
     pp = np.concatenate([[p[k0 + 1] if k1 > k0 else 0.0], p[k0 + 1:k1 + 1]])
     if up_s > 0:
@@ -248,7 +289,8 @@ def predict_mission(log: FlightLog, vehicle: Vehicle, seg: FlightSegments | None
     if down_s > 0:
         tt = np.concatenate([tt, [tt[-1], tt[-1] + down_s]])
         pp = np.concatenate([pp, [ground_w, ground_w]])
-    return energy, tt, pp, rb, source, tuple(dict.fromkeys(notes))
+    return MissionPrediction(energy_j=energy, t_s=tt, power_w=pp, phases_j=phases, rebuilt=rb, source=source,
+                             notes=tuple(dict.fromkeys(notes)))
 
 
 # ----------------------------------------------------------------------------- (a) kinematics
@@ -304,15 +346,25 @@ def replay_log(log: FlightLog, vehicle: Vehicle, *, dt_s: float = 0.1) -> Replay
     rb = None
     source = None
     notes: tuple[str, ...] = ()
+    mis_phases = None
     try:
-        mis_e, mt, mp, rb, source, notes = predict_mission(log, vehicle, seg, dt_s=dt_s)
+        mp_ = predict_mission(log, vehicle, seg, dt_s=dt_s)
+        mis_e, mt, mp, rb, source, notes, mis_phases = (mp_.energy_j, mp_.t_s, mp_.power_w, mp_.rebuilt,
+                                                        mp_.source, mp_.notes, mp_.phases_j)
     except InputError as err:
         mis_err = str(err)
+    seg_j = {"measured": phase_energies(log, seg, log.power_w)}
+    if kin_p is not None:
+        full = np.full(n, np.nan)
+        full[i0:i1 + 1] = kin_p
+        seg_j["kinematics"] = phase_energies(log, seg, full)
+    if mis_phases is not None:
+        seg_j["mission"] = mis_phases
     return Replay(log=str(log.source), flight_id=name, measured_energy_j=measured, kinematics_energy_j=kin_e,
                   mission_energy_j=mis_e, flight_time_s=float(t[-1] - t[0]) if len(t) else 0.0,
                   airborne_s=airborne, mission_error=mis_err, kinematics_error=kin_err, mission_source=source,
                   notes=notes, t_s=t - t[0] if len(t) else t, measured_power_w=pw, kinematics_power_w=kin_p,
-                  mission_t_s=mt, mission_power_w=mp, rebuilt=rb)
+                  mission_t_s=mt, mission_power_w=mp, rebuilt=rb, segments_j=seg_j)
 
 
 def relative_error(measured_j: float, predicted_j: float | None) -> float | None:
