@@ -4,10 +4,9 @@ tests/data/cmu-m100 and on logs made by flying a known mission in the playback."
 
 from __future__ import annotations
 
+import functools
 import json
 import math
-import subprocess
-import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -31,10 +30,12 @@ LAT0, LON0, AMSL0 = 40.4589, -79.7828, 260.0
 CORNERS = [(0.0, 0.0), (120.0, 60.0), (40.0, -110.0), (0.0, 0.0)]
 
 
+@functools.lru_cache(maxsize=None)
 def _cmu(fid: str):
     return read_cmu_csv(DATA / f"{fid}.csv.gz", PARAMS[fid])
 
 
+@functools.lru_cache(maxsize=None)
 def _flown_log(*, altitude_m=40.0, speed_mps=8.0, time_scale=1.0, current_scale=1.0, wind=(0.0, 0.0)) -> FlightLog:
     """A log made by flying a known triangle in the playback (dji-m100: stops at waypoints), with
     a battery reading of the playback's power plus 10 s on the ground at each end."""
@@ -206,14 +207,19 @@ def test_a_log_cut_in_the_air_is_matched_by_geometry():
 
 
 def _run(*args):
-    return subprocess.run([sys.executable, "-m", "groundplanner", *args], capture_output=True, text=True, timeout=300)
+    """The real CLI group in-process (click's CliRunner; stdout and stderr apart)."""
+    from click.testing import CliRunner
+
+    from groundplanner.cli import main
+
+    return CliRunner().invoke(main, list(args))
 
 
 def test_replay_json_one_object_per_log_and_a_null_mission(tmp_path):
     png = tmp_path / "replay.png"
     p = _run("replay", str(DATA / "276.csv.gz"), str(DATA / "221.csv.gz"), "--vehicle", "dji-m100",
              "--parameters", str(DATA / "parameters.csv"), "--json", "--plot", str(png))
-    assert p.returncode == 0, p.stderr
+    assert p.exit_code == 0, p.output
     out = json.loads(p.stdout)
     assert [o["flight"] for o in out] == ["276", "221"]
     for o in out:
@@ -226,11 +232,11 @@ def test_replay_json_one_object_per_log_and_a_null_mission(tmp_path):
 
 def test_replay_csv_without_parameters_is_exit_2_naming_the_flight():
     p = _run("replay", str(DATA / "276.csv.gz"), "--vehicle", "dji-m100")
-    assert p.returncode == 2
+    assert p.exit_code == 2
     assert "flight 276" in p.stderr and "--parameters" in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1
 
 
 def test_replay_help_has_an_example():
     p = _run("replay", "--help")
-    assert p.returncode == 0 and "Example:" in p.stdout and "--parameters" in p.stdout
+    assert p.exit_code == 0 and "Example:" in p.stdout and "--parameters" in p.stdout

@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 from dataclasses import replace
 
 import numpy as np
@@ -81,16 +79,23 @@ def test_check_decides_on_the_energy_at_confidence():
     assert r99.verdict == "NO-GO" and any("cannot support confidence 99 %" in x for x in r99.reasons)
 
 
+def _cli(*args):
+    from click.testing import CliRunner
+
+    from groundplanner.cli import main
+
+    return CliRunner().invoke(main, list(args))
+
+
 def test_confidence_outside_0_1_is_exit_2():
     for cmd in (["plan", "--confidence", "1.5"], ["check", "x.waypoints", "--confidence", "0"]):
-        p = subprocess.run([sys.executable, "-m", "groundplanner", *cmd], capture_output=True, text=True, timeout=120)
-        assert p.returncode == 2 and "confidence" in p.stderr, (cmd, p.stderr)
+        p = _cli(*cmd)
+        assert p.exit_code == 2 and "confidence" in p.stderr, (cmd, p.output)
 
 
 def test_report_json_check_keys(tmp_path):
-    p = subprocess.run([sys.executable, "-m", "groundplanner", "plan", "--out", str(tmp_path), "--confidence", "0.9"],
-                       capture_output=True, text=True, timeout=300)
-    assert p.returncode in (0, 1), p.stderr
+    p = _cli("plan", "--out", str(tmp_path), "--confidence", "0.9")
+    assert p.exit_code in (0, 1), p.output
     rep = json.loads((tmp_path / "report.json").read_text())
     c = rep["check"]
     for k in ("energy_at_confidence_j", "confidence", "p_exceed_usable", "margin_source", "verdict_basis"):
