@@ -17,8 +17,11 @@ wu2025-fitted) both ways, and a plain linear regression of power on the logged k
 (least squares on the training folds' airborne samples: 1, v, v^2, climb rate, descent rate,
 payload, a.v; the training folds' mean ground power on the ground).
 
+``--test-set DIR`` also replays the flights of DIR (routes R2-R7 the project has not seen), with
+the vehicle calibrated on the whole shared set and the margin from its held-out errors.
+
 Figures: per-flight absolute relative energy error |predicted - measured| / measured (mean,
-median, 95th percentile), per phase (ground, climb, cruise with its stops, descent), and the
+median, 95th percentile; bias = the mean of (predicted - measured) / measured), per phase (ground, climb, cruise with its stops, descent), and the
 coverage of the 95 % margin: for each held-out flight, the margin is the split-conformal
 95 % quantile of the (b) errors of the flights of the OTHER folds (playback/margin.py), and the
 flight is covered when measured <= predicted (1 + that quantile). ``margin.relative_errors``
@@ -150,7 +153,40 @@ def abs_err(measured: float, predicted: float | None) -> float | None:
     return (predicted - measured) / measured
 
 
-def run(folds: int, limit: int | None, progress) -> dict:
+def judge(approaches: dict, coverage: float | None) -> dict:
+    """Acceptance of issue 15 for the figures given (met or not)."""
+    def ok(name):
+        a = approaches.get(name, {})
+        return bool(a.get("n") and a["mean_abs"] <= TARGETS[name]["mean"] and a["p95_abs"] <= TARGETS[name]["p95"])
+
+    return {"kinematics": ok("kinematics"), "mission": ok("mission"),
+            "coverage_95": bool(coverage is not None and coverage >= TARGETS["coverage_95"])}
+
+
+def unseen(test_dir: Path, logs, base, cv_rel: list[float], progress) -> dict:
+    """Flights the project has not seen (e.g. routes R2-R7): calibrated on the whole shared set,
+    the margin from its held-out (b) errors."""
+    test = [lg for lg in load_set(test_dir, None) if lg.extra.get("route", "").startswith("R")]
+    veh = calibrate_on(logs, base)
+    q = conformal_quantile(cv_rel, 0.95)
+    rows, covered = [], []
+    for lg in test:
+        r = replay_log(lg, veh)
+        rows.append({"flight": r.flight_id, "route": lg.extra.get("route"), "measured_j": r.measured_energy_j,
+                     "kinematics_j": r.kinematics_energy_j, "mission_j": r.mission_energy_j,
+                     "mission_error": r.mission_error})
+        if r.mission_energy_j is not None and q is not None:
+            covered.append(r.measured_energy_j <= r.mission_energy_j * (1 + q))
+    progress(f"unseen set: {len(rows)} flights replayed")
+    approaches = {k: summary([abs_err(r["measured_j"], r[f"{k}_j"]) for r in rows]) for k in ("kinematics", "mission")}
+    cov = float(np.mean(covered)) if covered else None
+    routes = sorted({r["route"] for r in rows})
+    return {"folder": str(test_dir), "flights": len(rows), "routes": routes, "approaches": approaches,
+            "margin": {"coverage": cov, "n": len(covered), "quantile_95": q},
+            "met": judge(approaches, cov), "rows": rows}
+
+
+def run(folds: int, limit: int | None, progress, test_dir: Path | None = None) -> dict:
     folder = data_dir()
     if not (folder / "parameters.csv").exists():
         raise SystemExit(f"no CMU M100 set at {folder} (set GROUNDPLANNER_CMU_M100)")
@@ -228,14 +264,11 @@ def run(folds: int, limit: int | None, progress) -> dict:
                     e.append((sj[src][ph] - sj["measured"][ph]) / sj["measured"][ph])
             per_phase[src][ph] = summary(e)
     cov = float(np.mean(covered)) if covered else None
-    met = {
-        "kinematics": bool(approaches["kinematics"].get("mean_abs", 1) <= TARGETS["kinematics"]["mean"]
-                           and approaches["kinematics"].get("p95_abs", 1) <= TARGETS["kinematics"]["p95"]),
-        "mission": bool(approaches["mission"].get("mean_abs", 1) <= TARGETS["mission"]["mean"]
-                        and approaches["mission"].get("p95_abs", 1) <= TARGETS["mission"]["p95"]),
-        "coverage_95": bool(cov is not None and cov >= TARGETS["coverage_95"]),
-    }
+    met = judge(approaches, cov)
     all_rel = sorted(round(x, 5) for x in rel.values() if x is not None)
+    extra = {}
+    if test_dir is not None:
+        extra["unseen"] = unseen(test_dir, logs, base, [x for x in rel.values() if x is not None], progress)
     return {
         "benchmark": "energy_logs",
         "data": {"folder": str(folder), "logs": len(logs), "flights_scored": len(rows),
@@ -249,6 +282,7 @@ def run(folds: int, limit: int | None, progress) -> dict:
         "targets": TARGETS,
         "met": met,
         "flights": [{k: v for k, v in r.items() if k != "segments_j"} for r in rows],
+        **extra,
         "time_s": time.perf_counter() - t0,
         "machine": machine_info(numpy=np.__version__),
     }
@@ -259,8 +293,11 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--folds", type=int, default=5, help="folds of campaign days (default 5)")
     ap.add_argument("--limit", type=int, default=None, help="only the first N logs (a quick look)")
+    ap.add_argument("--test-set", type=Path, default=None, metavar="DIR",
+                    help="also replay the flights of DIR (parameters.csv + flights/), calibrated on the whole "
+                         "shared set: flights the project has not seen (routes R2-R7)")
     args = ap.parse_args(argv)
-    res = run(args.folds, args.limit, lambda m: print(m, file=sys.stderr))
+    res = run(args.folds, args.limit, lambda m: print(m, file=sys.stderr), args.test_set)
     if args.json:
         print(json.dumps(res, indent=1, default=float))
         return 0
@@ -272,6 +309,13 @@ def main(argv=None) -> int:
     print(f"coverage of the 95 % margin: {100 * cov:.1f} % of {res['margin']['n']}" if cov is not None else
           "coverage: none")
     print("met:", ", ".join(f"{k} {'yes' if v else 'no'}" for k, v in res["met"].items()))
+    if "unseen" in res:
+        u = res["unseen"]
+        for name, s in u["approaches"].items():
+            if s.get("n"):
+                print(f"unseen {name:<27} n {s['n']:>3}  mean {100 * s['mean_abs']:6.2f} %  "
+                      f"p95 {100 * s['p95_abs']:6.2f} %")
+        print("unseen met:", ", ".join(f"{k} {'yes' if v else 'no'}" for k, v in u["met"].items()))
     return 0
 
 

@@ -36,7 +36,8 @@ def _cmu(fid: str):
 
 
 @functools.lru_cache(maxsize=None)
-def _flown_log(*, altitude_m=40.0, speed_mps=8.0, time_scale=1.0, current_scale=1.0, wind=(0.0, 0.0)) -> FlightLog:
+def _flown_log(*, altitude_m=40.0, speed_mps=8.0, time_scale=1.0, current_scale=1.0, wind=(0.0, 0.0),
+               corner_altitudes_m: tuple | None = None) -> FlightLog:
     """A log made by flying a known triangle in the playback (dji-m100: stops at waypoints), with
     a battery reading of the playback's power plus 10 s on the ground at each end."""
     from groundplanner.logs.replay import _replay_scenario
@@ -53,8 +54,9 @@ def _flown_log(*, altitude_m=40.0, speed_mps=8.0, time_scale=1.0, current_scale=
     hx, hy = ll(0.0, 0.0)
     items = [MissionItem(C.NAV_TAKEOFF, 3, 0, 0, 0, math.nan, hx, hy, altitude_m),
              MissionItem(C.DO_CHANGE_SPEED, 3, 1.0, speed_mps, -1.0, 0.0)]
-    for x, y in CORNERS[1:-1]:
-        items.append(MissionItem(C.NAV_WAYPOINT, 3, 0, 0, 0, math.nan, *ll(x, y), altitude_m))
+    alts = corner_altitudes_m or (altitude_m,) * (len(CORNERS) - 2)
+    for (x, y), z in zip(CORNERS[1:-1], alts):
+        items.append(MissionItem(C.NAV_WAYPOINT, 3, 0, 0, 0, math.nan, *ll(x, y), z))
     items.append(MissionItem(C.NAV_LAND, 3, 0, 0, 0, math.nan, hx, hy, 0.0))
     mission = Mission(hx / 1e7, hy / 1e7, AMSL0, items=tuple(items)).renumbered()
     w = Wind.steady(math.hypot(*wind), math.degrees(math.atan2(-wind[0], -wind[1])) % 360) if any(wind) else Wind.calm()
@@ -91,6 +93,24 @@ def test_turn_points_of_a_flown_triangle_are_its_waypoints():
         assert np.min(np.hypot(xy[:, 0] - cx, xy[:, 1] - cy)) < 1.0
     assert len(pts) == 6
     assert np.all(np.abs(pts[1:-1, 2] - 40.0) < 0.5)
+
+
+def test_altitude_steps_between_legs_are_rebuilt():
+    """Routes R2-R7 change altitude during the cruise (R7: 25-50-100-25 m): the rebuilt waypoints
+    carry each leg's altitude, and the mission view flies what was flown."""
+    log = _flown_log(altitude_m=25.0, corner_altitudes_m=(50.0, 100.0))
+    seg = segment_flight(log)
+    rb = rebuild_mission(log, liftoff=seg.i_liftoff, touchdown=seg.i_touchdown)
+    wps = [it for it in rb.mission.items if it.command == C.NAV_WAYPOINT]
+    take = rb.mission.items[0]
+    assert take.command == C.NAV_TAKEOFF and take.z == pytest.approx(25.0, abs=0.5)
+    zs = [it.z for it in wps]
+    assert any(abs(z - 50.0) < 1.0 for z in zs) and any(abs(z - 100.0) < 1.0 for z in zs)
+    r = replay_log(log, load_vehicle("dji-m100"))
+    measured = r.segments_j["measured"]
+    mission = r.segments_j["mission"]
+    assert sum(mission[k] for k in ("climb", "cruise", "descent")) == pytest.approx(
+        sum(measured[k] for k in ("climb", "cruise", "descent")), rel=0.03)
 
 
 def test_rebuilt_mission_is_takeoff_speed_waypoints_land():
