@@ -11,7 +11,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 AREAS = [("zones", "Zones planner (issue 4)"), ("corridor", "Corridor planner (issue 5)"),
-         ("link", "MAVLink link (issue 7)"), ("batch", "Fleet batch (issue 9)")]
+         ("link", "MAVLink link (issue 7)"), ("batch", "Fleet batch (issue 9)"),
+         ("energy_logs", "Energy on real flights (issue 15)")]
 
 HEADER = """# Benchmarks
 
