@@ -116,6 +116,11 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
             click.echo(f"check: {res.check.verdict}"
                        + (f" — playback {c.get('energy_j', 0) / 1000:.2f} kJ, {c.get('duration_s', 0):.1f} s"
                           if c.get("energy_j") is not None else ""))
+            if c.get("energy_at_confidence_j") is not None:
+                click.echo(f"  energy at {100 * c['confidence']:g} % confidence "
+                           f"{c['energy_at_confidence_j'] / 1000:.2f} kJ ({c['margin_source']})")
+            elif c.get("confidence") is not None:
+                click.echo("  energy margin unknown (the vehicle has no calibration from flight logs)")
             pvp = res.report.get("playback_vs_planner")
             if pvp:
                 click.echo(f"playback vs planner ({pvp['span']}): energy {pvp['energy_diff_pct']:+.2f} %, "

@@ -160,3 +160,26 @@ def test_check_counts_the_spool_up_and_down_of_a_vehicle_that_says_so():
     assert spun.ground_energy_j == pytest.approx(1500.0)
     assert spun.energy_j == pytest.approx(base.energy_j + 1500.0, rel=1e-9)
     assert math.isfinite(spun.reserve_margin_j)
+
+
+def test_check_of_a_rebuilt_m100_mission_uses_the_presets_margin():
+    """The dji-m100 preset carries its held-out errors: the check of the mission a real log flew
+    judges the energy at 95 % confidence, above the playback's own figure."""
+    from pathlib import Path
+
+    from groundplanner.logs.cmu_csv import read_cmu_csv, read_cmu_parameters
+    from groundplanner.logs.rebuild import rebuild_mission
+    from groundplanner.logs.replay import _replay_scenario
+    from groundplanner.logs.segments import segment_flight
+
+    data = Path(__file__).resolve().parents[1] / "data" / "cmu-m100"
+    log = read_cmu_csv(data / "276.csv.gz", read_cmu_parameters(data / "parameters.csv")["276"])
+    seg = segment_flight(log)
+    rb = rebuild_mission(log, liftoff=seg.i_liftoff, touchdown=seg.i_touchdown)
+    veh = load_vehicle("dji-m100")
+    r = check(rb.mission, _replay_scenario(rb, veh, "276"))
+    assert r.verdict_basis == "energy_at_confidence"
+    assert r.margin["margin_flights"] == len(veh.calibration["margin"]["relative_errors"]) >= 100
+    assert r.margin["energy_at_confidence_j"] > r.energy_j
+    assert 0 < r.margin["p_exceed_usable"] < 0.05       # a 2-minute delivery on a 100 Wh pack
+
