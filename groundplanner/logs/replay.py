@@ -8,7 +8,7 @@ item 5).
   integrated over exactly the same samples (groundplanner.energy.kinematics).
 - (b) mission: what ``check`` would have predicted before the flight. The mission is rebuilt from
   the log's geometry (groundplanner.logs.rebuild) or taken from the log when it carries one, the
-  wind is the log's mean wind, the speed and payload come from the log's metadata; it is flown by
+  wind is the log's mean wind (with the kinematics' 1/7 shear towards the ground), the speed and payload come from the log's metadata; it is flown by
   the check's own playback (groundplanner.playback.fly) with the vehicle's flown behaviour and
   priced with the vehicle's energy model, plus the vehicle's spool-up and spool-down on the ground.
   It covers the same interval by geometry, never by the log's clock: a log that starts (ends) in
@@ -24,17 +24,18 @@ in the position series).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 from shapely.geometry import Polygon
 
+from ..energy.wind import Wind
 from ..errors import GroundPlannerError, InputError
 from ..mission.items import Mission
 from ..scenario.model import Vehicle
 from .model import FlightLog
-from .rebuild import RebuiltMission, mean_wind, rebuild_mission
+from .rebuild import RebuiltMission, rebuild_mission
 from .segments import FlightSegments, segment_flight
 
 
@@ -171,6 +172,28 @@ def _ground_phases(vehicle: Vehicle) -> tuple[float, float, float]:
     return float(fb.spool_up_s), float(fb.spool_down_s), float(fb.ground_idle_power_w)
 
 
+def mission_wind(log: FlightLog, seg: FlightSegments, ground_z_m: float) -> tuple[Wind, str | None]:
+    """The wind the mission view flies in: the log's mean wind over its cruise legs (the same
+    figure the kinematics use, energy/calibrate.py ``log_mean_wind``) at the cruise height,
+    weaker towards the ground by the same 1/7 power law (``WIND_SHEAR_EXPONENT``, constant above
+    twice the cruise height), as Wind layers every few metres (Wind interpolates between them)."""
+    from ..energy.calibrate import WIND_SHEAR_EXPONENT, log_mean_wind
+
+    if log.air_enu_mps is None:
+        return Wind.calm(), "the log has no air data: calm air assumed"
+    we, wn = log_mean_wind(log, seg)
+    speed = math.hypot(we, wn)
+    if speed == 0:
+        return Wind.calm(), None
+    from_deg = math.degrees(math.atan2(-we, -wn)) % 360.0
+    cruise = seg.mask(len(log), "cruise")
+    z = log.pos_enu_m[:, 2] - ground_z_m
+    h_ref = max(float(np.median(z[cruise])), 1.0) if cruise.sum() >= 5 else 1.0
+    heights = np.geomspace(1.0, 2.0 * h_ref, 16) if h_ref > 1.0 else np.array([1.0])
+    layers = tuple((float(h), speed * (float(h) / h_ref) ** WIND_SHEAR_EXPONENT, from_deg) for h in heights)
+    return Wind(((0.0, layers[0][1], from_deg),) + layers), None
+
+
 def _cut_index(z: np.ndarray, seq: np.ndarray, first_wp_seq: int, last_wp_seq: int, z_cut: float,
                *, at_start: bool) -> int:
     """Playback sample where the vehicle passes height z_cut: on the climb before the first
@@ -227,7 +250,7 @@ def predict_mission(log: FlightLog, vehicle: Vehicle, seg: FlightSegments | None
 
         lat0, lon0, amsl0 = log.origin
         frame = LocalFrame(float(lat0), float(lon0), ground_elevation_m=float(amsl0) + z_ground)
-        wind, wnote = mean_wind(log, slice(i_lift, i_td + 1))
+        wind, wnote = mission_wind(log, seg, z_ground)
         carried = Mission(home_lat_deg=carried.home_lat_deg, home_lon_deg=carried.home_lon_deg,
                           home_alt_m=frame.ground_elevation_m, items=carried.items)
         pts = np.array([[0.0, 0.0, 0.0], [*log.pos_enu_m[i_td, :2], 0.0]])
@@ -238,6 +261,8 @@ def predict_mission(log: FlightLog, vehicle: Vehicle, seg: FlightSegments | None
         source = "log"
     else:
         rb = rebuild_mission(log, liftoff=i_lift, touchdown=i_td, ground_z_m=z_ground, mav_type=vehicle.mav_type)
+        wind, wnote = mission_wind(log, seg, z_ground)
+        rb = replace(rb, wind=wind, notes=tuple(n for n in rb.notes if "air data" not in n) + ((wnote,) if wnote else ()))
         source = "geometry"
     notes.extend(rb.notes)
     scenario = _replay_scenario(rb, vehicle, str(name))

@@ -167,8 +167,12 @@ def test_mission_view_takes_the_logs_mean_wind():
     veh = load_vehicle("dji-m100")
     calm = replay_log(_flown_log(), veh)
     windy = replay_log(_flown_log(wind=(6.0, 0.0)), veh)
-    assert windy.rebuilt.wind.layers[0][1] == pytest.approx(6.0, abs=1e-6)
-    assert windy.rebuilt.wind.layers[0][2] == pytest.approx(270.0, abs=1e-6)   # blowing east = from the west
+    w = windy.rebuilt.wind
+    # at the cruise height the log's mean wind, blowing east (from the west); weaker near the
+    # ground by the 1/7 power law the kinematics use
+    assert w.vector_mps(40.0) == pytest.approx([6.0, 0.0], abs=0.05)
+    assert w.layers[-1][2] == pytest.approx(270.0, abs=1e-6)
+    assert w.vector_mps(5.0)[0] == pytest.approx(6.0 * (5.0 / 40.0) ** (1 / 7), rel=0.02)
     assert calm.rebuilt.wind.is_calm
     assert windy.mission_energy_j != pytest.approx(calm.mission_energy_j, rel=1e-3)
 
