@@ -25,8 +25,13 @@ def read_logs(paths: list[Path], parameters: Path | None):
     for p in paths:
         name = p.name.lower()
         if not name.endswith(_CSV_SUFFIXES):
-            raise InputError("unsupported flight log format (the replay reads the CMU M100 CSV logs, "
-                             ".csv or .csv.gz)", where=str(p))
+            try:
+                from ..logs import read_log   # ULog / .bin / .tlog readers, where installed
+            except ImportError:
+                raise InputError("unsupported flight log format (this installation reads the CMU M100 CSV "
+                                 "logs, .csv or .csv.gz)", where=str(p)) from None
+            logs.append(read_log(p))
+            continue
         fid = _flight_id(p)
         if fid not in rows:
             why = "give --parameters FILE with its row" if parameters is None else f"no row for it in {parameters}"
