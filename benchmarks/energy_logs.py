@@ -99,7 +99,7 @@ def calibrate_on(train_logs, base):
     ov = ff.vehicle_overrides()
     return replace(veh, max_accel_mps2=ov["max_accel_mps2"], climb_speed_mps=ov["climb_speed_mps"],
                    descent_speed_mps=ov["descent_speed_mps"],
-                   flown={**dict(veh.flown), **ov["flown"], "ground_idle_power_w": f.ground_idle_power_w})
+                   flown={**dict(veh.flown), **ov["flown"], "spool_power_w": f.spool_power_w})
 
 
 FEATURES = ("1", "v", "v^2", "climb", "descent", "payload", "a.v")

@@ -10,25 +10,28 @@ Model fitted (single rotor disc, ``combination = "single-disc"`` of wu2025.py; W
                                + W max(V_c, 0) - c_d W max(-V_c, 0)                   climb / descent
                                + m a . v ]                                            kinetic (kinematics only)
 
-with V the horizontal AIRSPEED (ground velocity minus the log's mean wind), V_c the vertical speed,
-rho from ISA at the logged altitude. For fixed geometry (A, R, Omega, s) and mass the terms are
-linear in theta = (sigma/eta, kf/eta, S_FP/eta, 1/eta, c_d/eta), fitted by
-``scipy.optimize.least_squares`` (soft-L1 loss, bounds theta >= 0) on time-weighted samples of all
-airborne phases; eta = 1/theta_4, kf = theta_2 eta (kappa = kf - 1), sigma = theta_1 eta,
-S_FP = theta_3 eta, c_d = theta_5 eta. Fixed (the data cannot separate them): rotor geometry and
-speed (A, R, Omega, s: sigma absorbs the profile magnitude), empty mass m0 (power scales with
-m^1.5 of the induced part only: ~5 % between 0 and 0.5 kg payload, too little to resolve m0),
-P_anc from the motors-off ground tests (A1).
+with V the horizontal AIRSPEED (ground velocity minus the log's mean wind, scaled with height by the
+1/7 power law), V_c the vertical speed, rho from ISA at the logged altitude, m a.v the rate of
+kinetic energy. The physical parameters are fitted directly, the prediction being bilinear in
+them: ``scipy.optimize.least_squares`` (soft-L1 loss, analytic Jacobian) on 1 s time-weighted bins of
+all airborne samples, with bounds sigma, S_FP >= 0, eta <= 1, c_d in [0, 1]. The effective disc area
+A of the Glauert inflow is found by a bounded scalar search on the robust cost (inside each
+cross-validation fold too). Fixed (the data cannot separate them, docs/energy.md section 9): the
+rotor radius, speed and solidity (sigma absorbs the profile magnitude), kappa (trades with A and
+eta), the payload's drag area (fitted free: 0), the empty mass m0 (power scales with m^1.5 of the
+induced part only: the held-out error hardly moves between 2 and 3.4 kg), P_anc from the
+motors-off ground tests (A1). 1-sigma: grouped jackknife over the cross-validation folds.
 
 ``predict_kinematics(log, vehicle)`` is replay mode (a): the vehicle's energy model along the logged
 trajectory (air-relative velocity, vertical speed, acceleration, altitude), motors-on..motors-off;
-the ground phases at the vehicle's ground idle power. It never reads the log's voltage or current
-except to find the motors-on span, which comes from the segmentation.
+the ground phases of a flight (spool-up before lift-off, spool-down after touchdown) at the
+vehicle's spool power, a log that never lifts off at its ground idle power. It never reads the
+log's voltage or current except to find the motors-on span, which comes from the segmentation.
 """
 
 from __future__ import annotations
 
-import logging
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Sequence
@@ -38,11 +41,8 @@ import numpy as np
 from ..errors import InputError
 from .isa import isa_density
 
-log_ = logging.getLogger(__name__)
 
 G_MPS2 = 9.80665
-N_THETA = 6
-THETA_NAMES = ("profile", "induced", "parasite", "climb", "descent", "payload_parasite")
 
 # DJI Matrice 100: 4 x DJI 1345s propellers (13 in = 0.330 m diameter), 3510 motors.
 M100_GEOMETRY = {
@@ -262,7 +262,7 @@ class Fit:
     params: np.ndarray                # (6,) PARAM_NAMES
     sigma: np.ndarray                 # (6,) 1-sigma (filled by cross-validation; NaN until then)
     ancillary_power_w: float
-    ground_idle_power_w: float
+    spool_power_w: float              # median power of the ground phases of flying logs
     m0_kg: float
     geometry: Geometry
     r2_power: float
@@ -351,7 +351,7 @@ def fit(series: Sequence[FlightSeries], m0_kg: float, geo: Geometry, ancillary_p
     pred = _pred(params, X)
     r2 = 1.0 - float(np.sum(w * (y - pred) ** 2) / np.sum(w * (y - np.average(y, weights=w)) ** 2))
     return Fit(params=params, sigma=np.full(6, np.nan), ancillary_power_w=ancillary_power_w,
-               ground_idle_power_w=float(np.median(idle)) if idle else ancillary_power_w,
+               spool_power_w=float(np.median(idle)) if idle else ancillary_power_w,
                m0_kg=m0_kg, geometry=geo, r2_power=r2, rmse_power_w=float(np.sqrt(np.average((y - pred) ** 2, weights=w))),
                n_samples=int(len(y)), flights=tuple(fs.flight_id for fs in series), cost=float(res.cost))
 
@@ -385,20 +385,26 @@ class KinematicsResult:
         return (self.predicted_energy_j - self.measured_energy_j) / self.measured_energy_j
 
 
-def predict_series(fs: FlightSeries, model, ground_idle_power_w: float) -> np.ndarray:
-    """(N,) predicted battery power on fs's span: model power + m a.v / efficiency in the air, idle on the ground."""
+def predict_series(fs: FlightSeries, model, spool_power_w: float, idle_power_w: float) -> np.ndarray:
+    """(N,) predicted battery power on fs's span: model power + m a.v / efficiency in the air; on the
+    ground the spool power in a log that flies, the idle power in one that never lifts off."""
     p_air = np.asarray(model.power_w(fs.v_air_h_mps, fs.v_z_mps, fs.amsl_m), float)
     eta = float(getattr(model, "efficiency", 1.0))
     p_air = p_air + model.mass_kg * fs.a_dot_v_m2s3 / eta
-    return np.where(fs.airborne, np.maximum(p_air, 0.0), ground_idle_power_w)
+    ground = spool_power_w if fs.kind != "ground" else idle_power_w
+    return np.where(fs.airborne, np.maximum(p_air, 0.0), ground)
 
 
-def ground_idle_power_w(vehicle) -> float:
-    """Power with motors on on the ground: the vehicle's [flown] figure, else its hover power (cautious)."""
+def ground_power_w(vehicle) -> tuple[float, float]:
+    """(spool, idle) power with motors on on the ground: the vehicle's [flown] figures, else its hover
+    power for both (cautious: never less than the air costs)."""
     flown = getattr(vehicle, "flown", None) or {}
-    if "ground_idle_power_w" in flown:
-        return float(flown["ground_idle_power_w"])
-    return float(vehicle.energy(0.0).power_w(0.0, 0.0, 0.0))
+    hover = None
+    if "spool_power_w" not in flown or "ground_idle_power_w" not in flown:
+        hover = float(vehicle.energy(0.0).power_w(0.0, 0.0, 0.0))
+    spool = float(flown.get("spool_power_w", hover if hover is not None else 0.0))
+    idle = float(flown.get("ground_idle_power_w", spool if "spool_power_w" in flown else hover))
+    return spool, idle
 
 
 def predict_kinematics(log, vehicle, payload_kg: float | None = None) -> KinematicsResult:
@@ -409,7 +415,7 @@ def predict_kinematics(log, vehicle, payload_kg: float | None = None) -> Kinemat
     """
     fs = prepare(log, payload_kg)
     model = vehicle.energy(fs.payload_kg)
-    p = predict_series(fs, model, ground_idle_power_w(vehicle))
+    p = predict_series(fs, model, *ground_power_w(vehicle))
     return KinematicsResult(predicted_energy_j=_trapz(p, fs.t_s), measured_energy_j=fs.measured_energy_j,
                             span_s=fs.span_s, airborne_s=_trapz(fs.airborne.astype(float), fs.t_s),
                             wind_en_mps=fs.wind_en_mps)
@@ -454,7 +460,7 @@ def _ground_ancillary(logs_power: list[np.ndarray]) -> float:
     return max(0.0, float(np.median(np.concatenate(logs_power))))
 
 
-def _search_area(series, m0, base: Geometry, anc, lo=0.08, hi=0.5) -> tuple[Geometry, dict]:
+def _search_area(series, m0, base: Geometry, anc, lo=0.08, hi=0.5, p0=None, xatol=0.03) -> tuple[Geometry, dict]:
     """Effective disc area of the Glauert inflow: bounded scalar search on the fit's robust cost."""
     from dataclasses import replace as dc_replace
 
@@ -464,11 +470,11 @@ def _search_area(series, m0, base: Geometry, anc, lo=0.08, hi=0.5) -> tuple[Geom
 
     def cost(log_a: float) -> float:
         g = dc_replace(base, disc_area_m2=float(np.exp(log_a)))
-        c = fit(series, m0, g, anc).cost
+        c = fit(series, m0, g, anc, p0=p0).cost
         seen[float(np.exp(log_a))] = c
         return c
 
-    r = minimize_scalar(cost, bounds=(np.log(lo), np.log(hi)), method="bounded", options={"xatol": 0.03, "maxiter": 14})
+    r = minimize_scalar(cost, bounds=(np.log(lo), np.log(hi)), method="bounded", options={"xatol": xatol, "maxiter": 14})
     a = float(np.exp(r.x))
     return dc_replace(base, disc_area_m2=a), {"disc_area_m2": a, "evaluations": len(seen),
                                               "bounds_m2": [lo, hi], "geometric_m2": base.disc_area_m2}
@@ -479,19 +485,21 @@ def _vehicle_from_fit(f: Fit, base_vehicle, flown: dict):
 
     params = {**dict(base_vehicle.energy_params), **energy_params(f)}
     return dc_replace(base_vehicle, energy_model="wu2025-multirotor", energy_params=params,
-                      flown={**dict(base_vehicle.flown), **flown, "ground_idle_power_w": f.ground_idle_power_w})
+                      flown={**dict(base_vehicle.flown), **flown, "spool_power_w": f.spool_power_w})
 
 
 def _score(fs: FlightSeries, veh) -> dict:
     model = veh.energy(fs.payload_kg)
-    p = predict_series(fs, model, ground_idle_power_w(veh))
+    p = predict_series(fs, model, *ground_power_w(veh))
     pred = _trapz(p, fs.t_s)
     return {"flight": fs.flight_id, "route": fs.route, "date": fs.date, "payload_kg": fs.payload_kg,
             "measured_j": fs.measured_energy_j, "predicted_j": pred,
             "error": (pred - fs.measured_energy_j) / fs.measured_energy_j}
 
 
-def summarise(rows: list[dict]) -> dict:
+def summarise(rows: list[dict], kind: str = "flight") -> dict:
+    """Held-out error figures of the rows of one kind ("flight" deliveries by default, "hover" tests)."""
+    rows = [r for r in rows if r.get("kind", "flight") == kind]
     if not rows:
         return {"n": 0}
     e = np.array([r["error"] for r in rows])
@@ -550,8 +558,6 @@ def fit_flown(series: Sequence[FlightSeries], base_vehicle) -> dict:
 def calibrate_logs(paths: Iterable, base_vehicle, *, parameters: dict | None = None,
                    empty_mass_kg: float = 2.9, folds: int = 10, progress=None) -> Calibration:
     """Read, segment and fit (module doc); never fails for one log (a one-line note instead)."""
-    from ..logs.model import FlightLog  # noqa: F401  (the reader contract)
-
     if base_vehicle.energy_model != "wu2025-multirotor":
         raise InputError(f"calibrate fits the physical multirotor model (wu2025-multirotor); the base vehicle "
                          f"{base_vehicle.name!r} uses {base_vehicle.energy_model!r}")
@@ -593,6 +599,12 @@ def calibrate_logs(paths: Iterable, base_vehicle, *, parameters: dict | None = N
     k = max(2, min(folds, len(ids)))
     fold_of = {ids[j]: n % k for n, j in enumerate(order)}
     flown = fit_flown(series, base_vehicle)
+    ground = [fs for fs in series if fs.kind == "ground"]
+    # the vehicle's idle with propellers: the A3 tests when the parameters say which they are
+    props = [fs for fs in ground if fs.route == "A3"] or ground
+    if props:
+        flown["ground_idle_power_w"] = float(np.median([np.average(fs.power_w, weights=np.gradient(fs.t_s))
+                                                         for fs in props]))
     cv_flight, fold_params = _cv(usable, lambda fs: fold_of[fs.flight_id], k, empty_mass_kg, geo, anc, base_vehicle,
                                  flown, full.params)
     days = sorted({fs.date for fs in usable if fs.date})
@@ -602,7 +614,7 @@ def calibrate_logs(paths: Iterable, base_vehicle, *, parameters: dict | None = N
                         empty_mass_kg, geo, anc, base_vehicle, flown, full.params)
     P = np.array(fold_params)
     jack = np.sqrt((k - 1) / k * np.sum((P - P.mean(axis=0)) ** 2, axis=0))   # grouped jackknife over folds
-    full = Fit(**{**full.__dict__, "sigma": jack})
+    full = dataclasses.replace(full, sigma=jack)
     used = {kd: sum(1 for fs in series if fs.kind == kd) for kd in ("flight", "hover", "ground")}
     used["motors_off_ground_tests"] = len(ground_off)
     return Calibration(fit=full, cv_flight=cv_flight, cv_day=cv_day, notes=notes, flown=flown,
@@ -622,10 +634,12 @@ def _cv(usable, group_of, k, m0, geo, anc, base_vehicle, flown, p0):
         train = [fs for fs in usable if group_of(fs) != fold]
         if not test or len(train) < 3:
             continue
-        f = fit(train, m0, geo, anc, p0=p0)
+        # the effective disc area is searched again on the training flights only (honest CV)
+        g, _ = _search_area(train, m0, geo, anc, p0=p0, xatol=0.08)
+        f = fit(train, m0, g, anc, p0=p0)
         params.append(f.params)
         veh = _vehicle_from_fit(f, base_vehicle, flown)
-        rows.extend(_score(fs, veh) for fs in test if fs.kind == "flight")
+        rows.extend({**_score(fs, veh), "kind": fs.kind} for fs in test)
     return rows, params
 
 
@@ -665,14 +679,18 @@ def render_report(cal: Calibration) -> str:
                  f"{cal.disc_area_search['geometric_m2']:.4f})")
     lines.append(f"fixed: empty mass {f.m0_kg:g} kg, rotor radius {f.geometry.rotor_radius_m:g} m, "
                  f"Omega {f.geometry.omega_rad_s:g} rad/s, solidity {f.geometry.solidity:g}, "
-                 f"ancillary {f.ancillary_power_w:.1f} W (motors-off ground tests); ground idle "
-                 f"{f.ground_idle_power_w:.1f} W (median of motors-on ground phases)")
+                 f"ancillary {f.ancillary_power_w:.1f} W (motors-off ground tests); spool "
+                 f"{f.spool_power_w:.1f} W (median of the ground phases of flights); ground idle "
+                 f"{cal.flown.get('ground_idle_power_w', f.spool_power_w):.1f} W (motors-on ground tests)")
     for label, rows in (("grouped by flight", cal.cv_flight), ("leave one day out", cal.cv_day)):
         s = summarise(rows)
         if s["n"]:
             lines.append(f"held-out per-flight energy error ({label}, {s['n']} flights): mean |e| "
                          f"{100 * s['mean_abs']:.2f} %, median {100 * s['p50_abs']:.2f} %, p95 "
                          f"{100 * s['p95_abs']:.2f} %, max {100 * s['max_abs']:.2f} %, bias {100 * s['bias']:+.2f} %")
+    h = summarise(cal.cv_flight, "hover")
+    if h["n"]:
+        lines.append(f"held-out hover tests ({h['n']}): mean |e| {100 * h['mean_abs']:.2f} %, max {100 * h['max_abs']:.2f} %")
     if cal.flown:
         lines.append("flown: " + ", ".join(f"{k} {v:.2f}" if isinstance(v, float) else f"{k} {v}"
                                            for k, v in cal.flown.items()))
@@ -685,7 +703,8 @@ def vehicle_toml(cal: Calibration, base_vehicle, *, name: str, battery_wh: float
     """The calibrated vehicle as TOML text: base limits, fitted [energy], [flown] and [calibration]."""
     f = cal.fit
     fl = dict(cal.flown)
-    fl["ground_idle_power_w"] = f.ground_idle_power_w
+    fl["spool_power_w"] = f.spool_power_w
+    fl.setdefault("ground_idle_power_w", f.spool_power_w)
     climb = fl.get("climb_speed_mps", base_vehicle.climb_speed_mps)
     descent = fl.get("descent_speed_mps", base_vehicle.descent_speed_mps)
     accel = fl.get("accel_p90_mps2", base_vehicle.max_accel_mps2)
@@ -746,7 +765,15 @@ def vehicle_toml(cal: Calibration, base_vehicle, *, name: str, battery_wh: float
             out.append(f"{label}_n = {s['n']}")
             for k in ("mean_abs", "p50_abs", "p95_abs", "max_abs", "bias"):
                 out.append(f"{label}_{k} = {_fmt(s[k])}")
+    h = summarise(cal.cv_flight, "hover")
+    if h["n"]:
+        out.append(f"cv_hover_n = {h['n']}")
+        out.append(f"cv_hover_mean_abs = {_fmt(h['mean_abs'])}")
+    from .. import __version__
+
+    out.append(f"groundplanner_version = {_fmt(__version__)}")
+    out.append(f"flight_ids = {_fmt(sorted(set(f.flights)))}")
     if cal.cv_flight:
-        errs = sorted(r["error"] for r in cal.cv_flight)
+        errs = sorted(r["error"] for r in cal.cv_flight if r.get("kind", "flight") == "flight")
         out.append(f"cv_flight_errors = {_fmt([round(e, 5) for e in errs])}")
     return "\n".join(out) + "\n"

@@ -157,7 +157,7 @@ def fit_flown(logs: Sequence[FlightLog], segments: Sequence[FlightSegments] | No
         climb_profile=climb, descent_profile=descent,
         spool_up_s=float(np.median(ups)) if ups else 0.0,
         spool_down_s=float(np.median(downs)) if downs else 0.0,
-        ground_idle_power_w=g_e / g_t if g_t > 0 else 0.0,
+        spool_power_w=g_e / g_t if g_t > 0 else 0.0,
     )
     return FlownFit(flown=fb,
                     max_accel_mps2=float(np.median(accels)) if accels else 2.0,

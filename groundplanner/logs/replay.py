@@ -169,7 +169,7 @@ def _ground_phases(vehicle: Vehicle) -> tuple[float, float, float]:
     fb = flown_behaviour(vehicle)
     if fb is None:
         return 0.0, 0.0, 0.0
-    return float(fb.spool_up_s), float(fb.spool_down_s), float(fb.ground_idle_power_w)
+    return float(fb.spool_up_s), float(fb.spool_down_s), float(fb.spool_power_w)
 
 
 def mission_wind(log: FlightLog, seg: FlightSegments, ground_z_m: float) -> tuple[Wind, str | None]:
@@ -325,10 +325,10 @@ def predict_kinematics(log: FlightLog, vehicle: Vehicle, i0: int, i1: int) -> tu
     """(a): (energy J, power_w (i1 - i0 + 1,)) of the vehicle's energy model on the logged
     trajectory and air-relative velocity over samples i0..i1, the motors-on span
     (groundplanner.energy.calibrate: ``prepare`` and ``predict_series``)."""
-    from ..energy.calibrate import ground_idle_power_w, predict_series, prepare
+    from ..energy.calibrate import ground_power_w, predict_series, prepare
 
     fs = prepare(log)
-    p = np.asarray(predict_series(fs, vehicle.energy(fs.payload_kg), ground_idle_power_w(vehicle)), dtype=float)
+    p = np.asarray(predict_series(fs, vehicle.energy(fs.payload_kg), *ground_power_w(vehicle)), dtype=float)
     if len(p) != i1 - i0 + 1:   # pragma: no cover - both take the span from segment_flight
         raise InputError(f"flight {log.flight_id or log.source}: the kinematics span differs from the energy span")
     return trapezoid_energy_j(log.t_s[i0:i1 + 1], p), p

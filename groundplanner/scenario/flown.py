@@ -15,7 +15,8 @@ default autopilot):
   a profile, ``descent_slowdown_height_m`` with ``descent_final_speed_mps`` (and the climb
   counterparts) cap the speed below that height;
 - ``spool_up_s`` / ``spool_down_s``: motors running on the ground before lift-off and after
-  touchdown (s), at ``ground_idle_power_w`` (W).
+  touchdown (s), at ``spool_power_w`` (W; ``ground_idle_power_w``, the power idling without
+  taking off, when the file has no spool power).
 
 ``[calibration.margin]``: ``relative_errors = [...]``, e = (measured - predicted) / predicted of
 the mission-view prediction on flights the calibration did not fit (groundplanner.logs.replay),
@@ -42,7 +43,7 @@ class FlownBehaviour:
     descent_profile: tuple[tuple[float, float], ...] = ()
     spool_up_s: float = 0.0
     spool_down_s: float = 0.0
-    ground_idle_power_w: float = 0.0
+    spool_power_w: float = 0.0   # the power of the spool-up and spool-down (W)
 
     @staticmethod
     def _cap(profile: tuple[tuple[float, float], ...], height_m: float) -> float:
@@ -69,7 +70,7 @@ class FlownBehaviour:
     @property
     def ground_energy_j(self) -> float:
         """Energy of the spool-up and spool-down on the ground (J)."""
-        return self.ground_idle_power_w * (self.spool_up_s + self.spool_down_s)
+        return self.spool_power_w * (self.spool_up_s + self.spool_down_s)
 
     def to_dict(self) -> dict:
         """The [flown] keys that give this behaviour."""
@@ -78,7 +79,7 @@ class FlownBehaviour:
                 "climb_profile": [list(p) for p in self.climb_profile],
                 "descent_profile": [list(p) for p in self.descent_profile],
                 "spool_up_s": self.spool_up_s, "spool_down_s": self.spool_down_s,
-                "ground_idle_power_w": self.ground_idle_power_w}
+                "spool_power_w": self.spool_power_w}
 
 
 @dataclass(frozen=True)
@@ -145,7 +146,8 @@ def flown_behaviour(vehicle) -> FlownBehaviour | None:
         waypoint_dwell_s=_number(name, flown, "waypoint_dwell_s") if wb == "stop" else 0.0,
         climb_profile=climb, descent_profile=descent,
         spool_up_s=_number(name, flown, "spool_up_s"), spool_down_s=_number(name, flown, "spool_down_s"),
-        ground_idle_power_w=_number(name, flown, "ground_idle_power_w"),
+        spool_power_w=_number(name, flown, "spool_power_w" if "spool_power_w" in flown
+                                    else "ground_idle_power_w"),
     )
 
 

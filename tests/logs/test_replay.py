@@ -194,7 +194,7 @@ def test_measured_and_both_predictions_cover_motors_on_to_motors_off():
     fb = veh.flown
     assert r.mission_t_s[0] == 0.0
     assert r.segments_j["mission"]["ground"] == pytest.approx(
-        fb["ground_idle_power_w"] * (fb["spool_up_s"] + fb["spool_down_s"]))
+        fb["spool_power_w"] * (fb["spool_up_s"] + fb["spool_down_s"]))
 
 
 def test_a_log_ending_with_motors_on_leaves_the_spool_down_out():
@@ -204,7 +204,7 @@ def test_a_log_ending_with_motors_on_leaves_the_spool_down_out():
     veh = load_vehicle("dji-m100")
     r = replay_log(log, veh)
     fb = veh.flown
-    assert r.segments_j["mission"]["ground"] == pytest.approx(fb["ground_idle_power_w"] * fb["spool_up_s"])
+    assert r.segments_j["mission"]["ground"] == pytest.approx(fb["spool_power_w"] * fb["spool_up_s"])
     assert any("ends in the air" in n for n in r.notes)
     # matched where the playback's descent passes the last logged height: about the whole descent
     assert r.segments_j["mission"]["descent"] == pytest.approx(r.segments_j["measured"]["descent"], rel=0.25)

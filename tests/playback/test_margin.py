@@ -156,7 +156,7 @@ def test_check_counts_the_spool_up_and_down_of_a_vehicle_that_says_so():
     mission = _corner_mission(sc)
     base = check(mission, sc)
     spun = check(mission, sc.with_order(vehicle=replace(sc.vehicle, flown={
-        "spool_up_s": 4.0, "spool_down_s": 1.0, "ground_idle_power_w": 300.0})))
+        "spool_up_s": 4.0, "spool_down_s": 1.0, "spool_power_w": 300.0})))
     assert spun.ground_energy_j == pytest.approx(1500.0)
     assert spun.energy_j == pytest.approx(base.energy_j + 1500.0, rel=1e-9)
     assert math.isfinite(spun.reserve_margin_j)
