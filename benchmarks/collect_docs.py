@@ -12,6 +12,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 AREAS = [("zones", "Zones planner (issue 4)"), ("corridor", "Corridor planner (issue 5)"),
          ("link", "MAVLink link (issue 7)"), ("batch", "Fleet batch (issue 9)"),
+         ("map", "Map page (issue 18)"),
          ("calibration", "Calibration on real flights (issue 15)"),
          ("energy_logs", "Energy on real flights: replay and margin (issue 15)")]
 

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import click
 
+from ..atomic import check_output_dir
 from ..errors import InfeasibleError
 from ..pipeline import plan_scenario, with_clearance, write_outputs
 from ._common import resolve_scenario, scenario_options
@@ -65,7 +66,8 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
     """Plan a delivery and write the mission files, report and picture into OUT.
 
     With no arguments it plans the bundled default (li2022-urban) into ./groundplanner-out/:
-    mission.waypoints, mission.plan, route.geojson, route.kml, report.json, plan.png.
+    mission.waypoints, mission.plan, route.geojson, route.kml, report.json, plan.png and
+    mission.html (the offline map page).
     Exit 0 GO, 1 infeasible or NO-GO (files are still written for a NO-GO), 2 bad input.
 
     \b
@@ -78,6 +80,7 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
     from ..playback.margin import check_confidence
 
     check_confidence(confidence)
+    check_output_dir(out_dir)          # before the planning work, not after it
     sc = resolve_scenario(mission, order, buildings)
     sc = with_clearance(sc, clearance)
     name = planner or sc.order.planner
@@ -125,6 +128,9 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
             if pvp:
                 click.echo(f"playback vs planner ({pvp['span']}): energy {pvp['energy_diff_pct']:+.2f} %, "
                            f"duration {pvp['duration_diff_pct']:+.2f} %")
+        if res.check is not None:
+            for w in getattr(res.check, "warnings", []) or []:
+                click.echo(f"warning: {w}", err=True)
             for r in getattr(res.check, "reasons", []) or []:
                 click.echo(f"  - {r}")
         click.echo(f"wrote {', '.join(p.name for p in paths)} to {out_dir}/")

@@ -33,6 +33,8 @@ DEFAULT_CONFIDENCE = 0.95
 #: names of the energy rules (``verdict_basis``)
 BASIS_CONFIDENCE = "energy_at_confidence"
 BASIS_NOMINAL = "nominal_energy_margin_unknown"
+#: the planner predicts more than the playback (pipeline.judge_with_planner): that energy decides
+BASIS_MISMATCH = "planner_playback_mismatch"
 
 
 def check_confidence(p: float, where: str = "--confidence") -> float:

@@ -26,6 +26,10 @@ Conventions (see docs/playback.md for the whole flight model):
   limited by the commanded speed, the climb / descent speeds, the lateral acceleration on each
   fillet (v <= sqrt(a_max r)) and the braking distance to every later speed limit or stop
   (v <= sqrt(v_c^2 + 2 a_max d)); it changes by at most a_max per second when accelerating.
+* Loiters with a radius are flown as circles (NAV_LOITER_TURNS / _TIME / _UNLIM param3,
+  NAV_LOITER_TO_ALT param2 as a helix; ``path.loiter_circle``), NAV_SPLINE_WAYPOINTs as
+  ArduPilot's cubic Hermite spline (``path.hermite_pieces``, ``_spline_vectors``), and a winch
+  delivery carries the payload until the line is down (``delivery.Payload``).
 * Fixed-step integration: positions advance by the trapezoid of the path speed, energy by
   power at the mid-step velocity times dt. Item completions inside a step carry the rest of the
   step on to the next item, so results do not depend on where a step boundary falls.
@@ -34,7 +38,7 @@ Conventions (see docs/playback.md for the whole flight model):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
@@ -47,55 +51,18 @@ from ..frame import LocalFrame
 from ..mission.items import Mission, MissionItem
 from ..scenario.flown import flown_behaviour
 from ..scenario.model import Vehicle
-
-_G = 9.80665
-_FW_BANK_DEG = 45.0   # ArduPlane LIM_ROLL_CD default
-
-# Commands the simulator flies (everything else is an instantaneous no-op, noted if unknown).
-CMD_WAYPOINT = mavlink.MAV_CMD_NAV_WAYPOINT
-CMD_SPLINE = mavlink.MAV_CMD_NAV_SPLINE_WAYPOINT
-CMD_LOITER_UNLIM = mavlink.MAV_CMD_NAV_LOITER_UNLIM
-CMD_LOITER_TURNS = mavlink.MAV_CMD_NAV_LOITER_TURNS
-CMD_LOITER_TIME = mavlink.MAV_CMD_NAV_LOITER_TIME
-CMD_LOITER_TO_ALT = mavlink.MAV_CMD_NAV_LOITER_TO_ALT
-CMD_RTL = mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH
-CMD_LAND = mavlink.MAV_CMD_NAV_LAND
-CMD_TAKEOFF = mavlink.MAV_CMD_NAV_TAKEOFF
-CMD_VTOL_TAKEOFF = mavlink.MAV_CMD_NAV_VTOL_TAKEOFF
-CMD_VTOL_LAND = mavlink.MAV_CMD_NAV_VTOL_LAND
-CMD_DELAY = mavlink.MAV_CMD_NAV_DELAY
-CMD_CHANGE_SPEED = mavlink.MAV_CMD_DO_CHANGE_SPEED
-CMD_VTOL_TRANSITION = mavlink.MAV_CMD_DO_VTOL_TRANSITION
-CMD_GRIPPER = mavlink.MAV_CMD_DO_GRIPPER
-CMD_WINCH = mavlink.MAV_CMD_DO_WINCH
-CMD_JUMP = mavlink.MAV_CMD_DO_JUMP
-
-#: navigation commands: they move or hold the vehicle and take time
-NAV_COMMANDS = frozenset({
-    CMD_WAYPOINT, CMD_SPLINE, CMD_LOITER_UNLIM, CMD_LOITER_TURNS, CMD_LOITER_TIME,
-    CMD_LOITER_TO_ALT, CMD_RTL, CMD_LAND, CMD_TAKEOFF, CMD_VTOL_TAKEOFF, CMD_VTOL_LAND, CMD_DELAY,
-})
-#: commands that have no effect on a point mass's flight or energy (cameras, servos, ROI, fences, ...)
-_NOOP_COMMANDS = frozenset(
-    getattr(mavlink, name) for name in (
-        "MAV_CMD_CONDITION_DELAY", "MAV_CMD_CONDITION_DISTANCE", "MAV_CMD_CONDITION_YAW",
-        "MAV_CMD_CONDITION_CHANGE_ALT", "MAV_CMD_DO_SET_SERVO", "MAV_CMD_DO_SET_RELAY",
-        "MAV_CMD_DO_REPEAT_SERVO", "MAV_CMD_DO_REPEAT_RELAY", "MAV_CMD_DO_DIGICAM_CONTROL",
-        "MAV_CMD_DO_DIGICAM_CONFIGURE", "MAV_CMD_DO_SET_CAM_TRIGG_DIST", "MAV_CMD_DO_SET_ROI",
-        "MAV_CMD_DO_SET_ROI_LOCATION", "MAV_CMD_DO_SET_ROI_NONE", "MAV_CMD_DO_MOUNT_CONTROL",
-        "MAV_CMD_DO_MOUNT_CONFIGURE", "MAV_CMD_DO_SET_HOME", "MAV_CMD_DO_FENCE_ENABLE",
-        "MAV_CMD_DO_LAND_START", "MAV_CMD_DO_AUX_FUNCTION", "MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW",
-        "MAV_CMD_IMAGE_START_CAPTURE", "MAV_CMD_IMAGE_STOP_CAPTURE", "MAV_CMD_VIDEO_START_CAPTURE",
-        "MAV_CMD_VIDEO_STOP_CAPTURE", "MAV_CMD_DO_SET_MODE", "MAV_CMD_DO_SET_CAM_TRIGG_INTERVAL",
-        "MAV_CMD_DO_ENGINE_CONTROL", "MAV_CMD_DO_SET_RESUME_REPEAT_DIST", "MAV_CMD_DO_SPRAYER",
-        "MAV_CMD_DO_PARACHUTE", "MAV_CMD_DO_AUTOTUNE_ENABLE", "MAV_CMD_DO_GUIDED_LIMITS",
-    ) if hasattr(mavlink, name)
+from .commands import (  # NAV_COMMANDS, command_name and item_ref are re-exported
+    CMD_CHANGE_SPEED, CMD_DELAY, CMD_GRIPPER, CMD_JUMP, CMD_RTL, CMD_VTOL_TRANSITION, CMD_WINCH,
+    NAV_COMMANDS, _NOOP_COMMANDS, command_name, item_ref,
 )
-#: pass-through corners may be cut only towards these (they start with a horizontal leg)
-_CUTTABLE_NEXT = frozenset({
-    CMD_WAYPOINT, CMD_SPLINE, CMD_LOITER_UNLIM, CMD_LOITER_TURNS, CMD_LOITER_TIME,
-    CMD_LOITER_TO_ALT, CMD_LAND, CMD_VTOL_LAND,
-})
+from .delivery import Payload
+from .path import Arc as _Arc
+from .path import CurveLine as _CurveLine
+from .path import Phase as _Phase
+from .path import Task as _Task
+from .tasks import TaskBuilder
+from .vtol import FW_BANK_DEG, G_MPS2, state_after_transition, wing_borne_turn_speed_mps
+
 
 _FRAMES_RELATIVE = frozenset({mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT})
 _FRAMES_AMSL = frozenset({mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT})
@@ -104,12 +71,6 @@ _FRAME_MISSION = mavlink.MAV_FRAME_MISSION
 
 MODES = ("idle", "auto", "paused", "done")
 _MAX_EVENTS_PER_STEP = 10_000   # bound on item transitions inside one step (DO_JUMP loops)
-
-
-def command_name(command: int) -> str:
-    """'NAV_WAYPOINT' for 16, etc. (pymavlink's enum name without the MAV_CMD_ prefix)."""
-    entry = mavlink.enums["MAV_CMD"].get(int(command))
-    return entry.name.removeprefix("MAV_CMD_") if entry is not None else f"CMD_{int(command)}"
 
 
 @dataclass(frozen=True)
@@ -143,8 +104,11 @@ class SimState:
 class Note:
     """Something the simulator met that a check should know: kind is 'speed' (a commanded speed
     above the vehicle's limit), 'unsupported' (a command it cannot fly faithfully), 'release'
-    (payload released), 'wind' (the maximum airspeed holds the ground speed below the commanded
-    one), 'stuck' (no progress possible: e.g. headwind above max airspeed)."""
+    (payload released), 'endless' (NAV_LOITER_UNLIM or a DO_JUMP repeating for ever: the mission
+    never ends by itself), 'not modelled' (a path it cannot fly as the autopilot would: a NO-GO),
+    'wind' (the maximum airspeed holds the ground speed below the commanded one), 'stuck' (no
+    progress possible: e.g. headwind above max airspeed). ``seq`` indexes ``mission.items``;
+    messages name items with ``item_ref`` (home = 0, first item = 1)."""
 
     t_s: float
     seq: int
@@ -152,128 +116,10 @@ class Note:
     message: str
 
 
-# ----------------------------------------------------------------------------- path geometry
-
-
-@dataclass(frozen=True)
-class _Line:
-    p0: np.ndarray
-    p1: np.ndarray
-
-    @property
-    def length(self) -> float:
-        return float(np.linalg.norm(self.p1 - self.p0))
-
-    def point(self, s: float) -> np.ndarray:
-        L = self.length
-        return self.p0 + (self.p1 - self.p0) * (s / L if L > 0 else 0.0)
-
-    def tangent(self, s: float) -> np.ndarray:
-        d = self.p1 - self.p0
-        L = np.linalg.norm(d)
-        return d / L if L > 0 else np.zeros(3)
-
-
-@dataclass(frozen=True)
-class _Arc:
-    """Circular fillet: centre c, radius r, turning angle phi in the plane of (u1, n);
-    point(theta) = c + r (-n cos theta + u1 sin theta), starting tangent u1."""
-
-    c: np.ndarray
-    n: np.ndarray
-    u1: np.ndarray
-    r: float
-    phi: float
-
-    @property
-    def length(self) -> float:
-        return self.r * self.phi
-
-    def point(self, s: float) -> np.ndarray:
-        th = s / self.r
-        return self.c + self.r * (-self.n * math.cos(th) + self.u1 * math.sin(th))
-
-    def tangent(self, s: float) -> np.ndarray:
-        th = s / self.r
-        return self.n * math.sin(th) + self.u1 * math.cos(th)
-
-
-def _fillet(a: np.ndarray, b: np.ndarray, c: np.ndarray, radius_m: float):
-    """Corner at b between legs a->b and b->c: (tangent length T, arc or None).
-
-    T = min(radius, |ab|/2, |bc|/2); the arc is tangent to ab at b - T u1 and to bc at b + T u2,
-    of radius T / tan(phi/2) where phi is the turning angle. None when the legs are collinear
-    (no turn), and (0, None) when the corner cannot be cut (degenerate leg or a reversal)."""
-    d1, d2 = b - a, c - b
-    l1, l2 = float(np.linalg.norm(d1)), float(np.linalg.norm(d2))
-    if l1 < 1e-6 or l2 < 1e-6:
-        return 0.0, None
-    u1, u2 = d1 / l1, d2 / l2
-    cosphi = float(np.clip(np.dot(u1, u2), -1.0, 1.0))
-    phi = math.acos(cosphi)
-    T = min(radius_m, 0.5 * l1, 0.5 * l2)
-    if phi < 1e-6:
-        return T, None
-    if phi > math.pi - 1e-3 or T <= 1e-6:
-        return 0.0, None
-    perp = u2 - cosphi * u1
-    n = perp / np.linalg.norm(perp)
-    r = T / math.tan(0.5 * phi)
-    p = b - T * u1
-    return T, _Arc(c=p + r * n, n=n, u1=u1, r=r, phi=phi)
-
-
-def _phase_end(ph: "_Phase", default: np.ndarray) -> np.ndarray:
-    if not ph.pieces:
-        return default
-    last = ph.pieces[-1]
-    return last.point(last.length)
-
-
-@dataclass
-class _Phase:
-    """One part of an item: a path (pieces flown in order, stop or not at the end), a hold
-    (hover or wait on the ground for ``hold_s``)."""
-
-    kind: str                                   # "path" | "hold"
-    pieces: list = field(default_factory=list)  # path: _Line / _Arc
-    stop_at_end: bool = True                    # path
-    end_arc: _Arc | None = None                 # path: fillet handed to the next item
-    hold_s: float = 0.0                         # hold
-    landing: bool = False                       # path ends on the ground
-    s: float = 0.0                              # progress (m along path, s of hold)
-    starts: list = field(default_factory=list)  # cumulative piece start distances
-    length: float = 0.0
-    constraints: list = field(default_factory=list)  # (distance from phase start, v_cap)
-
-    def finalize(self) -> "_Phase":
-        self.pieces = [p for p in self.pieces if p.length > 1e-9]
-        self.starts, acc = [], 0.0
-        for p in self.pieces:
-            self.starts.append(acc)
-            acc += p.length
-        self.length = acc
-        return self
-
-    def piece_at(self, s: float):
-        k = 0
-        for i, s0 in enumerate(self.starts):
-            if s >= s0:
-                k = i
-        return self.pieces[k], s - self.starts[k]
-
-
-@dataclass
-class _Task:
-    seq: int
-    phases: list
-    on_done: str = ""           # "" | "landed" | "end" (mission stops here)
-
-
 # ----------------------------------------------------------------------------- simulator
 
 
-class Simulator:
+class Simulator(TaskBuilder):
     """Point-mass vehicle flying ``mission`` as an autopilot would (see the module docstring).
 
     The vehicle starts disarmed and landed at home (mode "idle"). ``arm()`` then ``start()`` begin
@@ -476,7 +322,16 @@ class Simulator:
 
     @property
     def payload_kg(self) -> float:
-        return self._payload
+        return self._cargo.kg
+
+    @property
+    def _payload(self) -> float:
+        return self._cargo.kg
+
+    @property
+    def winch_log(self) -> list:
+        """(t_start_s, t_end_s, seq, 'lower' | 'raise', length_m) of every winch movement."""
+        return list(self._cargo.winch_log)
 
     # ---- set-up ------------------------------------------------------------------------------
 
@@ -514,7 +369,7 @@ class Simulator:
         self._air_acc = 0.0
         self._power = 0.0
         self._airspeed = 0.0
-        self._payload = self._initial_payload
+        self._cargo = Payload(self._initial_payload)
         self.mode = "idle"
         self.armed = False
         self.landed = True
@@ -551,7 +406,7 @@ class Simulator:
             elif it.frame == _FRAME_MISSION:
                 z = None
             else:
-                raise InputError(f"mission item {i}: frame {it.frame} is not supported "
+                raise InputError(f"{item_ref(mission, i)}: frame {it.frame} is not supported "
                                  "(use a GLOBAL frame: 0, 3, 5, 6, 10 or 11)")
             if it.x == 0 and it.y == 0:
                 xy = None   # lat/lon 0 means "here", as ArduPilot reads it
@@ -559,7 +414,7 @@ class Simulator:
                 x, y = self.frame.to_local(it.lat_deg, it.lon_deg)
                 xy = (float(x), float(y))
             if not (z is None or math.isfinite(z)):
-                raise InputError(f"mission item {i}: altitude {it.z} is not finite")
+                raise InputError(f"{item_ref(mission, i)}: altitude {it.z} is not finite")
             out.append((xy, z))
         return out
 
@@ -590,20 +445,14 @@ class Simulator:
         if self._lateral_accel is not None:
             return math.sqrt(self._lateral_accel * r_m)
         if self.vtol_state == "fw" and self.vehicle.kind == "vtol":
-            v_t = float(self.vehicle.transition_speed_mps)
-            floor = v_t
-            if arc is not None and v_t > 0:
-                w = self.wind.vector_mps(float(arc.point(0.0)[2]))
-                for f in (0.0, 0.25, 0.5, 0.75, 1.0):
-                    t = arc.tangent(f * arc.length)
-                    h = math.hypot(t[0], t[1])
-                    if h < 1e-9:
-                        continue
-                    ew = (t[0] * w[0] + t[1] * w[1]) / h
-                    disc = v_t * v_t - float(w[0] ** 2 + w[1] ** 2) + ew * ew
-                    if disc >= 0:
-                        floor = max(floor, ew + math.sqrt(disc))
-            return max(math.sqrt(_G * math.tan(math.radians(_FW_BANK_DEG)) * r_m), floor)
+            tangents, w = [], np.zeros(2)
+            if arc is not None:
+                w = self.wind.vector_mps(float(arc.point(0.0)[2]))[:2]
+                # whole loiter turns: sample the directions of one turn, not of the arc length
+                span = min(1.0, 2 * math.pi / arc.phi) if arc.phi > 0 else 1.0
+                k = 5 if span >= 1.0 else 9
+                tangents = [arc.tangent(f * span * arc.length) for f in np.linspace(0.0, 1.0, k)]
+            return wing_borne_turn_speed_mps(r_m, float(self.vehicle.transition_speed_mps), w, tangents)
         return math.sqrt(self._accel() * r_m)
 
     def _air_limited_ground_speed(self, e_xy: np.ndarray, z: float) -> float:
@@ -643,155 +492,12 @@ class Simulator:
             lat = self._arc_speed(piece.r, piece)
             return min(lat, self._dir_cap(piece.tangent(0.0), piece.point(0.0)[2]),
                        self._dir_cap(piece.tangent(piece.length), piece.point(piece.length)[2]))
+        if isinstance(piece, _CurveLine):
+            return min(self._arc_speed(piece.radius_m), self._dir_cap(piece.tangent(0.0), min(piece.p0[2], piece.p1[2])))
         if self._flown is not None and abs(piece.p1[2] - piece.p0[2]) > 1e-9:
             # a height profile limits the speed where the piece starts (the cap's use)
             return self._dir_cap(piece.tangent(0.0), piece.p0[2])
         return self._dir_cap(piece.tangent(0.0), min(piece.p0[2], piece.p1[2]))
-
-    def _radius(self, item: MissionItem) -> float:
-        if item.command in (CMD_WAYPOINT, CMD_SPLINE) and item.param2 > 0:
-            return float(item.param2)
-        return float(self.vehicle.acceptance_radius_m)
-
-    def _next_nav(self, seq: int) -> int | None:
-        """Index of the next navigation item after seq, skipping instantaneous items; None when
-        the mission ends or a DO_JUMP comes first (the corner is then not cut)."""
-        items = self.mission.items
-        for j in range(seq + 1, len(items)):
-            cmd = items[j].command
-            if cmd in NAV_COMMANDS:
-                return j
-            if cmd == CMD_JUMP:
-                return None
-        return None
-
-    def _target_point(self, seq: int, here: np.ndarray) -> np.ndarray:
-        xy, z = self._targets[seq]
-        x, y = (here[0], here[1]) if xy is None else xy
-        return np.array([x, y, here[2] if z is None else z], dtype=float)
-
-    # ---- item -> task ------------------------------------------------------------------------
-
-    def _build_task(self, seq: int, pos: np.ndarray, arc: _Arc | None) -> _Task:
-        """Phases of nav item ``seq`` started at ``pos`` (entering by ``arc`` if given: the fillet
-        of the previous corner, which the vehicle flies first)."""
-        it = self.mission.items[seq]
-        cmd = it.command
-        lead = [arc] if arc is not None else []
-        start = arc.point(arc.length) if arc is not None else pos
-        if cmd in (CMD_WAYPOINT, CMD_SPLINE, CMD_LOITER_TIME, CMD_LOITER_TURNS, CMD_LOITER_UNLIM,
-                   CMD_LOITER_TO_ALT):
-            b = self._target_point(seq, start)
-            hold = 0.0
-            if cmd in (CMD_WAYPOINT, CMD_SPLINE):
-                hold = max(0.0, float(it.param1))
-                if self._flown is not None and self._flown.stop_at_waypoints:
-                    hold += self._flown.waypoint_dwell_s
-            elif cmd == CMD_LOITER_TIME:
-                hold = max(0.0, float(it.param1))
-            elif cmd == CMD_LOITER_TURNS:
-                # a point mass hovers instead of circling; time of the circles at the set speed
-                radius = abs(float(it.param3)) or 10.0
-                hold = abs(float(it.param1)) * 2 * math.pi * radius / max(self._v_h_cmd, 0.5)
-            path = _Phase("path", pieces=lead)
-            end_arc = None
-            nxt = self._next_nav(seq)
-            stops = self._flown is not None and self._flown.stop_at_waypoints
-            if (cmd in (CMD_WAYPOINT, CMD_SPLINE) and hold == 0.0 and nxt is not None and not stops
-                    and self.mission.items[nxt].command in _CUTTABLE_NEXT):
-                c = self._approach_point(nxt, b)
-                T, end_arc = _fillet(start, b, c, self._radius(it))
-                if end_arc is not None:
-                    d = b - start
-                    L = float(np.linalg.norm(d))
-                    path.pieces.append(_Line(start, b - d / L * T) if L > 0 else _Line(start, b))
-                    path.stop_at_end = False
-                    path.end_arc = end_arc
-                elif T > 0:
-                    # collinear legs: straight on through the waypoint, no stop
-                    path.pieces.append(_Line(start, b))
-                    path.stop_at_end = False
-                else:
-                    path.pieces.append(_Line(start, b))
-            else:
-                path.pieces.append(_Line(start, b))
-            phases = [path.finalize()]
-            if hold > 0:
-                phases.append(_Phase("hold", hold_s=hold))
-            on_done = "end" if cmd == CMD_LOITER_UNLIM else ""
-            return _Task(seq, phases, on_done)
-        if cmd in (CMD_TAKEOFF, CMD_VTOL_TAKEOFF):
-            _, z = self._targets[seq]
-            z = start[2] if z is None else z
-            top = np.array([start[0], start[1], max(z, start[2])])
-            phases = [_Phase("path", pieces=lead).finalize()] if lead else []
-            return _Task(seq, phases + [_Phase("path", pieces=[_Line(start, top)]).finalize()])
-        if cmd in (CMD_LAND, CMD_VTOL_LAND):
-            xy, _ = self._targets[seq]
-            over = np.array([start[0], start[1], start[2]]) if xy is None else np.array([xy[0], xy[1], start[2]])
-            ground = np.array([over[0], over[1], self._surface_at(over[0], over[1])])
-            p1 = _Phase("path", pieces=lead + [_Line(start, over)]).finalize()
-            p2 = _Phase("path", pieces=[_Line(over, ground)], landing=True).finalize()
-            return _Task(seq, [p1, p2], "landed")
-        if cmd == CMD_RTL:
-            z_ret = start[2] if self.rtl_alt_m is None else max(start[2], self._home_rel_z + self.rtl_alt_m)
-            up = np.array([start[0], start[1], z_ret])
-            over = np.array([self._home[0], self._home[1], z_ret])
-            ground = self._home.copy()
-            phases = [_Phase("path", pieces=lead + [_Line(start, up)]).finalize(),
-                      _Phase("path", pieces=[_Line(up, over)]).finalize(),
-                      _Phase("path", pieces=[_Line(over, ground)], landing=True).finalize()]
-            return _Task(seq, phases, "landed")
-        if cmd == CMD_DELAY:
-            delay = float(it.param1)
-            if delay < 0:
-                self._note("unsupported", "NAV_DELAY until a time of day is not simulated (0 s)")
-                delay = 0.0
-            phases = [_Phase("path", pieces=lead).finalize()] if lead else []
-            return _Task(seq, phases + [_Phase("hold", hold_s=delay)])
-        raise AssertionError(cmd)  # pragma: no cover
-
-    def _approach_point(self, seq: int, prev: np.ndarray) -> np.ndarray:
-        """Where the first leg of nav item seq heads when started from prev (a land approaches
-        its spot at the current height)."""
-        cmd = self.mission.items[seq].command
-        if cmd in (CMD_LAND, CMD_VTOL_LAND):
-            xy, _ = self._targets[seq]
-            return prev.copy() if xy is None else np.array([xy[0], xy[1], prev[2]])
-        return self._target_point(seq, prev)
-
-    def _lookahead(self, task: _Task, k: int) -> list:
-        """Speed constraints (distance from the start of phase k, v_cap) for the path phase k of
-        task: the start of every later piece, the stop at its end, or, when it ends at a
-        pass-through corner, the pieces of the next items as they are predicted to be flown, up
-        to a braking horizon."""
-        ph = task.phases[k]
-        cons = [(s0, self._piece_cap(p)) for s0, p in zip(ph.starts, ph.pieces)][1:]
-        if ph.stop_at_end:
-            cons.append((ph.length, 0.0))
-            return cons
-        horizon = self.vehicle.max_speed_mps ** 2 / (2 * self._accel()) + 1.0
-        offset, seq, arc = ph.length, task.seq, ph.end_arc
-        pos = _phase_end(ph, self._pos)
-        for _ in range(64):
-            nxt = self._next_nav(seq)
-            if nxt is None:  # pragma: no cover - end_arc implies a next nav item
-                cons.append((offset, 0.0))
-                break
-            t = self._build_task(nxt, pos, arc)
-            p0 = t.phases[0]
-            for s0, p in zip(p0.starts, p0.pieces):
-                cons.append((offset + s0, self._piece_cap(p)))
-            offset += p0.length
-            if p0.stop_at_end or offset > ph.length + horizon:
-                cons.append((offset, 0.0) if p0.stop_at_end or not p0.pieces
-                            else (offset, self._piece_cap(p0.pieces[-1])))
-                break
-            seq, arc = nxt, p0.end_arc
-            pos = _phase_end(p0, pos)
-        else:
-            cons.append((offset, 0.0))   # beyond what was looked at: assume a stop
-        return cons
 
     # ---- stepping ----------------------------------------------------------------------------
 
@@ -814,9 +520,7 @@ class Simulator:
                 # last DO_CHANGE_SPEED, which may have been a slow approach
                 self._v_h_cmd = self._cruise_default
             self._task = self._build_task(self.current_seq, self._pos.copy(), arc)
-            if it.command == CMD_LOITER_TURNS:
-                self._note("unsupported", "NAV_LOITER_TURNS: the point mass hovers for the time of "
-                                          "the circles instead of flying them")
+            self._check_loiter_radius(self.current_seq)
             self._phase_k = 0
             self._start_phase()
         task = self._task
@@ -834,6 +538,20 @@ class Simulator:
             return dt - used
         used = self._run_path(ph, dt)
         return dt - used
+
+    def _check_loiter_radius(self, seq: int) -> None:
+        """A wing-borne loiter circle tighter than the plane can turn at its transition speed
+        (r < v_t^2 / (g tan 45 deg)) is flown wider than the item says: the playback's circle
+        would be an optimistic clearance, so it is 'not modelled' (a NO-GO of the check)."""
+        geo = self._loiter_geometry(seq)
+        if geo is None or self.vtol_state != "fw" or self.vehicle.kind != "vtol":
+            return
+        v_t = float(self.vehicle.transition_speed_mps)
+        r_min = v_t * v_t / (G_MPS2 * math.tan(math.radians(FW_BANK_DEG)))
+        if geo[0] < r_min - 1e-9:
+            self._note("not modelled", f"a wing-borne loiter of radius {geo[0]:g} m is tighter than the "
+                                       f"vehicle turns at its transition speed {v_t:g} m/s (at least "
+                                       f"{r_min:.0f} m at a 45 deg bank): the flown circle is wider")
 
     def _start_phase(self) -> None:
         task = self._task
@@ -853,7 +571,9 @@ class Simulator:
         with ds = (v0 + v1) dt / 2 the step's trapezoid distance, so that a constant deceleration
         a_max is reproduced exactly by the fixed-step integration."""
         a = self._accel()
-        if isinstance(piece, _Arc):
+        if isinstance(piece, _CurveLine):
+            cap = min(self._dir_cap(piece.tangent(s_in), z), self._arc_speed(piece.radius_m))
+        elif isinstance(piece, _Arc):
             # the tangent turns during the step: respect the limits along it
             s_end = min(piece.length, s_in + (max(v0, 0.0) + a * dt) * dt)
             cap = self._arc_speed(piece.r, piece)
@@ -927,7 +647,9 @@ class Simulator:
         marks = []
         for s0, p in zip(ph.starts, ph.pieces):
             s1 = s0 + p.length
-            if s_old < s1 < s_new:
+            # a piece ending where this slice ends counts too: a phase's last vertex (a spline's
+            # waypoint) is otherwise lost when the next item starts inside the same step
+            if s_old < s1 <= s_new:
                 marks.append(s1)
             if isinstance(p, _Arc) and s1 > s_old and s0 < s_new:
                 step = p.r * min(math.radians(5.0), 2.0 * math.acos(max(-1.0, 1.0 - 0.01 / p.r)))
@@ -984,7 +706,8 @@ class Simulator:
             if self._next_nav_or_do(task.seq) is None:
                 self.armed = False
         if task.on_done == "end":
-            self._note("unsupported", "NAV_LOITER_UNLIM: the mission holds here for ever; playback ends")
+            self._note("endless", "NAV_LOITER_UNLIM holds here until someone takes over: the mission "
+                                  "never ends by itself (the playback stops here)")
             self.mode = "done"
             return dt
         self.current_seq = task.seq + 1
@@ -1026,23 +749,20 @@ class Simulator:
                         self._note("speed", f"descent speed {speed:g} m/s above the vehicle's "
                                             f"{self.vehicle.descent_speed_mps:g} m/s (capped)")
         elif cmd == CMD_VTOL_TRANSITION:
-            self.vtol_state = "fw" if int(it.param1) == mavlink.MAV_VTOL_STATE_FW else "mc"
+            self.vtol_state = state_after_transition(it.param1)
         elif cmd == CMD_GRIPPER:
-            if int(it.param2) == mavlink.GRIPPER_ACTION_RELEASE:
-                self._note("release", f"gripper release: payload {self._payload:g} kg -> 0")
-                self._payload = 0.0
+            self._events(self._cargo.gripper(it.param2, self._clock, seq))
         elif cmd == CMD_WINCH:
-            # lowering and raising the line are two DO_WINCH items: one delivery
-            if self._payload > 0 or not any(n.kind == "release" for n in self.notes):
-                self._note("release", f"winch delivery: payload {self._payload:g} kg -> 0")
-            self._payload = 0.0
+            # lowering: the payload hangs on the line until it is down (delivery.py)
+            self._events(self._cargo.winch(it.param2, it.param3, it.param4, self._clock, seq))
         elif cmd == CMD_JUMP:
             target, repeat = int(it.param1), int(it.param2)
             # ArduPilot numbers home as seq 0, so its item k is our index k - 1
             index = target - 1 if self.mission.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA else target
             done = self._jump_counts.get(seq, 0)
             if repeat < 0:
-                self._note("unsupported", "DO_JUMP repeating for ever is not simulated (ignored)")
+                self._note("endless", f"DO_JUMP to item {target} repeats for ever: the mission never "
+                                      "ends by itself (the playback flies the loop once)")
             elif done < repeat and 0 <= index < len(self.mission.items):
                 self._jump_counts[seq] = done + 1
                 next_seq = index
@@ -1108,8 +828,23 @@ class Simulator:
         self.reached.append(seq)
         self.reached_log.append((self._clock, seq, self._energy))
 
+    def _events(self, events) -> None:
+        for ev in events:
+            self.notes.append(Note(t_s=ev.t_s, seq=ev.seq, kind=ev.kind, message=ev.message))
+
     def _price(self, vel: np.ndarray, z: float, dt: float) -> None:
-        """Add the energy of flying ground velocity vel (3,) at height z for dt seconds."""
+        """Add the energy of flying ground velocity vel (3,) at height z for dt seconds; a winch
+        release falling inside the slice splits it (with the payload before, without after)."""
+        if dt <= 0:
+            return
+        first = self._cargo.release_due(self._clock, dt)
+        if first is not None:
+            self._price_slice(vel, z, first)
+            self._events([self._cargo.release_now(self._clock)])
+            dt -= first
+        self._price_slice(vel, z, dt)
+
+    def _price_slice(self, vel: np.ndarray, z: float, dt: float) -> None:
         if dt <= 0:
             return
         self._clock += dt
