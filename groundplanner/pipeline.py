@@ -65,7 +65,7 @@ def with_clearance(scenario: Scenario, clearance_m: float | None) -> Scenario:
 def plan_scenario(scenario: Scenario, *, planner: str | None = None,
                   planner_options: dict[str, Any] | None = None, check: bool = True,
                   mission_options: dict[str, Any] | None = None,
-                  battery=None) -> PlanResult:
+                  battery=None, confidence: float = 0.95) -> PlanResult:
     """Plan, build the mission and (by default) check it. Raises InfeasibleError when no plan exists."""
     from .mission import build_mission
 
@@ -83,7 +83,7 @@ def plan_scenario(scenario: Scenario, *, planner: str | None = None,
         from .playback import check as run_check
 
         t0 = time.perf_counter()
-        result_check = run_check(mission, scenario, battery=battery)
+        result_check = run_check(mission, scenario, battery=battery, confidence=confidence)
         timings["check_s"] = time.perf_counter() - t0
     res = PlanResult(scenario=scenario, planner=name, route=route, mission=mission, check=result_check,
                      timings_s=timings)
@@ -300,13 +300,23 @@ def judge_with_planner(chk, cmp_: dict[str, Any] | None):
     extra = max(0.0, cmp_["planner_energy_j"] - cmp_["playback_energy_j"])
     energy = chk.energy_j + extra
     bat = chk.battery
-    if extra > 0 and energy > chk.budget_j and chk.energy_j <= chk.budget_j:
+    # the check's own energy rule (the energy at confidence when calibrated, playback/margin.py)
+    # and this one: the stricter decides, and verdict_basis names it
+    from .playback.margin import BASIS_MISMATCH, decide
+
+    e_conf = (chk.margin or {}).get("energy_at_confidence_j")
+    own = e_conf if e_conf is not None else chk.energy_j
+    candidates = [(chk.verdict_basis or "nominal_energy", own)]
+    if extra > 0:
+        candidates.append((BASIS_MISMATCH, energy))
+    basis, _, _ = decide(candidates, chk.budget_j)
+    if extra > 0 and energy > chk.budget_j and own <= chk.budget_j:
         reasons.append(
             f"energy {energy / 1000:.1f} kJ (the planner predicts {extra / 1000:.1f} kJ more than the playback) "
             f"exceeds the budget {chk.budget_j / 1000:.1f} kJ (usable {100 * bat.usable_fraction:g} % minus "
             f"reserve {100 * bat.reserve_fraction:g} % of {bat.capacity_wh:g} Wh)")
     return replace(chk, verdict="GO" if not reasons else "NO-GO", reasons=tuple(reasons),
-                   warnings=tuple(dict.fromkeys(warnings)))
+                   warnings=tuple(dict.fromkeys(warnings)), verdict_basis=basis)
 
 
 def build_report(res: PlanResult) -> dict[str, Any]:

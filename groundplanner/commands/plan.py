@@ -58,9 +58,11 @@ def _fmt(v) -> str:
 @click.option("--simplify-tolerance", type=float, metavar="M", default=1.0, show_default=True,
               help="Merge nearly collinear waypoints within this distance (never closer to a building).")
 @click.option("--no-check", is_flag=True, help="Skip the pre-flight playback check.")
+@click.option("--confidence", type=float, default=0.95, show_default=True, metavar="P",
+              help="Check: decide on the energy at this confidence (the vehicle's calibrated margin).")
 def command(mission, order, buildings, planner, clearance, out_dir, as_json, method, flight_height,
             obstacles, length_scale, slots, mission_time, solver, max_items, speed_tolerance,
-            simplify_tolerance, no_check) -> None:
+            simplify_tolerance, no_check, confidence) -> None:
     """Plan a delivery and write the mission files, report and picture into OUT.
 
     With no arguments it plans the bundled default (li2022-urban) into ./groundplanner-out/:
@@ -75,6 +77,9 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
       groundplanner plan --mission wu2025-corridor --planner corridor --slots 200 --json
       groundplanner plan --order order.toml --buildings city.geojson --out today/
     """
+    from ..playback.margin import check_confidence
+
+    check_confidence(confidence)
     check_output_dir(out_dir)          # before the planning work, not after it
     sc = resolve_scenario(mission, order, buildings)
     sc = with_clearance(sc, clearance)
@@ -96,7 +101,8 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
     mopts = {"speed_tolerance_mps": speed_tolerance, "simplify_tolerance_m": simplify_tolerance}
     if max_items is not None:
         mopts["max_items"] = max_items
-    res = plan_scenario(sc, planner=name, planner_options=opts, check=not no_check, mission_options=mopts)
+    res = plan_scenario(sc, planner=name, planner_options=opts, check=not no_check, mission_options=mopts,
+                        confidence=confidence)
     paths = write_outputs(res, out_dir)
     if as_json:
         click.echo(json.dumps(res.report, indent=1))
@@ -113,6 +119,11 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
             click.echo(f"check: {res.check.verdict}"
                        + (f" — playback {c.get('energy_j', 0) / 1000:.2f} kJ, {c.get('duration_s', 0):.1f} s"
                           if c.get("energy_j") is not None else ""))
+            if c.get("energy_at_confidence_j") is not None:
+                click.echo(f"  energy at {100 * c['confidence']:g} % confidence "
+                           f"{c['energy_at_confidence_j'] / 1000:.2f} kJ ({c['margin_source']})")
+            elif c.get("confidence") is not None:
+                click.echo("  energy margin unknown (the vehicle has no calibration from flight logs)")
             pvp = res.report.get("playback_vs_planner")
             if pvp:
                 click.echo(f"playback vs planner ({pvp['span']}): energy {pvp['energy_diff_pct']:+.2f} %, "

@@ -49,6 +49,7 @@ from ..energy.wind import Wind
 from ..errors import InputError
 from ..frame import LocalFrame
 from ..mission.items import Mission, MissionItem
+from ..scenario.flown import flown_behaviour
 from ..scenario.model import Vehicle
 from .commands import (  # NAV_COMMANDS, command_name and item_ref are re-exported
     CMD_CHANGE_SPEED, CMD_DELAY, CMD_GRIPPER, CMD_JUMP, CMD_RTL, CMD_VTOL_TRANSITION, CMD_WINCH,
@@ -156,6 +157,8 @@ class Simulator(TaskBuilder):
             if not getattr(vehicle, name) > 0:
                 raise InputError(f"vehicle {vehicle.name}: {name} must be > 0")
         self.vehicle = vehicle
+        #: the vehicle's flown behaviour (stops at waypoints, climb / descent profiles) or None
+        self._flown = flown_behaviour(vehicle)
         self.frame = frame
         self.wind = wind if wind is not None else Wind.calm()
         self.battery = battery if battery is not None else vehicle.battery
@@ -471,10 +474,18 @@ class Simulator(TaskBuilder):
             e = np.array([u[0], u[1]]) / h
             cap = min(cap, self._v_h_cmd / h, self._air_limited_ground_speed(e, z) / h)
         if u[2] > 1e-9:
-            cap = min(cap, self._v_up / u[2])
+            cap = min(cap, self._vertical_cap(self._v_up, z, up=True) / u[2])
         elif u[2] < -1e-9:
-            cap = min(cap, self._v_down / -u[2])
+            cap = min(cap, self._vertical_cap(self._v_down, z, up=False) / -u[2])
         return cap
+
+    def _vertical_cap(self, v_cmd: float, z: float, *, up: bool) -> float:
+        """Climb / descent speed at height z: the commanded one, capped by the vehicle's flown
+        climb / descent profile at the height above the surface below it (scenario/flown.py)."""
+        if self._flown is None:
+            return v_cmd
+        h = z - self._surface_at(self._pos[0], self._pos[1])
+        return min(v_cmd, self._flown.climb_cap_mps(h) if up else self._flown.descent_cap_mps(h))
 
     def _piece_cap(self, piece) -> float:
         if isinstance(piece, _Arc):
@@ -483,6 +494,9 @@ class Simulator(TaskBuilder):
                        self._dir_cap(piece.tangent(piece.length), piece.point(piece.length)[2]))
         if isinstance(piece, _CurveLine):
             return min(self._arc_speed(piece.radius_m), self._dir_cap(piece.tangent(0.0), min(piece.p0[2], piece.p1[2])))
+        if self._flown is not None and abs(piece.p1[2] - piece.p0[2]) > 1e-9:
+            # a height profile limits the speed where the piece starts (the cap's use)
+            return self._dir_cap(piece.tangent(0.0), piece.p0[2])
         return self._dir_cap(piece.tangent(0.0), min(piece.p0[2], piece.p1[2]))
 
     # ---- stepping ----------------------------------------------------------------------------

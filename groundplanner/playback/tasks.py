@@ -73,8 +73,11 @@ class TaskBuilder:
         if cmd in (CMD_WAYPOINT, CMD_LOITER_TIME, CMD_LOITER_TURNS, CMD_LOITER_UNLIM, CMD_LOITER_TO_ALT):
             b = self._target_point(seq, start)
             hold = 0.0
+            stops = self._flown is not None and self._flown.stop_at_waypoints
             if cmd == CMD_WAYPOINT:
                 hold = max(0.0, float(it.param1))
+                if stops:   # the vehicle's flown behaviour (scenario/flown.py): stop and dwell
+                    hold += self._flown.waypoint_dwell_s
             elif cmd == CMD_LOITER_TIME:
                 hold = max(0.0, float(it.param1))
             elif cmd == CMD_LOITER_TURNS:
@@ -89,7 +92,7 @@ class TaskBuilder:
                 # (AC_WPNav: the origin vector of a spline after a straight leg is the leg's direction)
                 path.pieces.append(_Line(start, b))
                 path.stop_at_end = False
-            elif (cmd == CMD_WAYPOINT and hold == 0.0 and nxt is not None
+            elif (cmd == CMD_WAYPOINT and hold == 0.0 and nxt is not None and not stops
                     and self.mission.items[nxt].command in _CUTTABLE_NEXT):
                 c = self._approach_point(nxt, b)
                 T, end_arc = _fillet(start, b, c, self._radius(it))
