@@ -47,9 +47,11 @@ def test_file_roundtrip_through_paths(tmp_path_factory, m: Mission):
 
 def test_generated_missions_use_every_command():
     """The strategy reaches every command (guards the 'every command used' requirement)."""
-    from hypothesis import find
+    from hypothesis import Phase, find, settings
 
-    m = find(missions(), lambda m: {it.command for it in m.items} >= set(COMMANDS))
+    # generate only: shrinking the example found to a minimal one took minutes and proves nothing
+    m = find(missions(), lambda m: {it.command for it in m.items} >= set(COMMANDS),
+             settings=settings(phases=[Phase.generate], max_examples=500, database=None))
     assert {it.command for it in m.items} >= set(COMMANDS)
 
 
