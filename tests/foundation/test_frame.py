@@ -14,17 +14,22 @@ def frame(lat, lon):
     return FRAMES[key]
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=80, deadline=None)
 @given(
     lat0=st.floats(-80, 80), lon0=st.floats(-179.5, 179.5),
     r=st.floats(0, 20_000), theta=st.floats(0, 2 * math.pi),
 )
 def test_round_trip_within_1mm_over_20km(lat0, lon0, r, theta):
+    # one frame per example (building its projection is the slow part), a ring of points in it
+    import numpy as np
+
     f = frame(lat0, lon0)
-    x, y = r * math.cos(theta), r * math.sin(theta)
+    ang = theta + np.linspace(0, 2 * math.pi, 16, endpoint=False)
+    rad = np.r_[r, np.linspace(0, 20_000, 15)]
+    x, y = rad * np.cos(ang), rad * np.sin(ang)
     lat, lon = f.to_wgs84(x, y)
     x2, y2 = f.to_local(lat, lon)
-    assert math.hypot(x2 - x, y2 - y) < 1e-3
+    assert np.hypot(np.asarray(x2) - x, np.asarray(y2) - y).max() < 1e-3
 
 
 def test_axes_are_east_and_north():
