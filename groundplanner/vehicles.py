@@ -92,9 +92,15 @@ def vehicle_from_table(t: Table) -> Vehicle:
         max_mission_items=t.integer("max_mission_items", 700, min=2),
         transition_speed_mps=t.number("transition_speed_mps", 0.0, min=0, unit="m/s"),
         description=t.string("description", ""),
+        min_speed_mps=t.number("min_speed_mps", 1.0, min=0, strict_min=True, max=100, unit="m/s"),
+        max_vertical_accel_mps2=t.number("max_vertical_accel_mps2", None, min=0, strict_min=True, max=50,
+                                         unit="m/s^2"),
     )
     if v.cruise_speed_mps > v.max_speed_mps:
         raise t.error("cruise_speed_mps", f"cruise speed {v.cruise_speed_mps:g} m/s exceeds max_speed_mps {v.max_speed_mps:g}")
+    if v.min_speed_mps > v.cruise_speed_mps:
+        raise t.error("min_speed_mps", f"minimum speed {v.min_speed_mps:g} m/s exceeds cruise_speed_mps "
+                                       f"{v.cruise_speed_mps:g}")
     t.finish()
     try:
         v.energy(0.0)

@@ -74,6 +74,7 @@ class _Builder:
     speed_tol: float
     items: list = field(default_factory=list)
     src: list = field(default_factory=list)      # route vertex index per item (or None)
+    src_offset: int = 0                          # route vertices dropped in front (a pad wait)
     chains_xyz: list = field(default_factory=list)  # (points (K, 3) local, radii (K,)) per flown chain
     speed_now: float | None = None
 
@@ -96,7 +97,7 @@ class _Builder:
             p[3] = math.nan  # "use the current system yaw heading mode" (0 would turn to north)
         self.items.append(MissionItem(command=command, frame=MAV_FRAME_GLOBAL_RELATIVE_ALT, param1=p[0],
                                       param2=p[1], param3=p[2], param4=p[3], x=x, y=y, z=z))
-        self.src.append(src)
+        self.src.append(None if src is None else src + self.src_offset)
 
     def change_speed(self, speed_mps: float) -> None:
         self.add(C.DO_CHANGE_SPEED, params=(C.SPEED_TYPE_GROUNDSPEED, float(speed_mps), -1.0, 0.0))
@@ -148,7 +149,14 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
     vtol = veh.kind == "vtol"
     P = np.asarray(route.points_m, dtype=float)
     T = np.asarray(route.time_s, dtype=float)
+    V = np.asarray(route.speed_mps, dtype=float)
     roles = tuple(route.roles)
+    # a wait on the pickup pad before take-off (two "pickup" vertices at one point, e.g. the
+    # corridor planner's --fill-time pad): a NAV_DELAY on the ground, then the flight
+    pad_wait_s = 0.0
+    if len(P) > 2 and roles[:2] == ("pickup", "pickup") and np.linalg.norm(P[1] - P[0]) < 1e-6:
+        pad_wait_s = float(T[1] - T[0])
+        P, T, V, roles = P[1:], T[1:], V[1:], roles[1:]
     n = len(P)
     if n < 2:
         raise InputError(f"route has {n} vertex; a mission needs at least a pickup and a drop-off", where="route")
@@ -178,6 +186,9 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
                     sorted(obstacles.ids[i] for i in entered))
 
     b = _Builder(scenario, route, float(speed_tolerance_mps))
+    if pad_wait_s > 0:
+        b.add(C.NAV_DELAY, params=(pad_wait_s, -1, -1, -1), src=None)
+        b.src_offset = 1
     stops = [i for i, r in enumerate(roles) if r in ("pickup", "dropoff", "home")]
     if stops[-1] != n - 1:
         raise InputError(f"route must end at a stop (dropoff or home), ends with {roles[-1]!r}", where="route")
@@ -263,7 +274,6 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
                     # leg's time (zones) plans a cruise speed above the mean
                     legs[k] = _ramp_cruise_speed(L, dt, float(veh.max_accel_mps2),
                                                  ramps=(k == 0) + (k == len(C3) - 2), mean=legs[k])
-        V = np.asarray(route.speed_mps, dtype=float)
         for k in range(len(C3) - 1):
             # a leg to or from an implied point (take-off column top, landing approach) flies at
             # the planned speed of its route vertex
@@ -358,7 +368,7 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
         "item_route_vertex": item_src,
         "route_vertex_item": {int(v): k for k, v in enumerate(item_src) if v is not None and
                               b.items[k].command in C.POSITIONAL},
-        "route_vertices": n,
+        "route_vertices": n + b.src_offset,
         "chain_points": simplified_vertices,
         "speed_tolerance_mps": float(speed_tolerance_mps),
         "simplify_tolerance_m": float(simplify_tolerance_m),

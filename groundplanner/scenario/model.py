@@ -114,6 +114,16 @@ class Vehicle:
     max_mission_items: int = 700
     transition_speed_mps: float = 0.0  # vtol: below this airspeed it flies on its rotors
     description: str = ""
+    #: slowest ground speed a mission may command (DO_CHANGE_SPEED) and a planner may cruise at
+    min_speed_mps: float = 1.0
+    #: vertical acceleration limit; None = max_accel_mps2 (the corridor QCP bounds |a_z| by it)
+    max_vertical_accel_mps2: float | None = None
+
+    @property
+    def vertical_accel_mps2(self) -> float:
+        """The vertical acceleration limit: max_vertical_accel_mps2, else max_accel_mps2."""
+        v = self.max_vertical_accel_mps2
+        return float(self.max_accel_mps2 if v is None else v)
 
     def energy(self, payload_kg: float = 0.0):
         """The vehicle's energy model carrying payload_kg (an EnergyModel)."""
@@ -137,6 +147,8 @@ class Vehicle:
             "acceptance_radius_m": self.acceptance_radius_m,
             "max_mission_items": self.max_mission_items,
             "transition_speed_mps": self.transition_speed_mps,
+            "min_speed_mps": self.min_speed_mps,
+            "max_vertical_accel_mps2": self.vertical_accel_mps2,
         }
 
 

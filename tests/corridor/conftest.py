@@ -7,7 +7,7 @@ import pytest
 
 from groundplanner.planners.corridor import build_leg_corridor
 from groundplanner.planners.corridor.occupancy import airspace_from_scenario, default_resolution_m
-from groundplanner.planners.corridor.planner import pad_point
+from groundplanner.planners.corridor.planner import leg_endpoints, takeoff_height_m
 from groundplanner.scenario import load_mission
 
 
@@ -18,10 +18,10 @@ def scenario():
 
 @pytest.fixture(scope="session")
 def corridor(scenario):
-    o = scenario.order
-    air = airspace_from_scenario(scenario)
-    return build_leg_corridor(air, pad_point(o.pickup), pad_point(o.dropoff, o.delivery),
-                              default_resolution_m(air))
+    start, end, _, _ = leg_endpoints(scenario)
+    air = airspace_from_scenario(scenario, extra_clearance_h_m=scenario.vehicle.acceptance_radius_m,
+                                 floor_m=min(takeoff_height_m(scenario.order), start[2], end[2]))
+    return build_leg_corridor(air, start, end, default_resolution_m(air))
 
 
 @pytest.fixture(scope="session")

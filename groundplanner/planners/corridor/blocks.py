@@ -72,7 +72,7 @@ def expand_box(airspace: Airspace, lo, hi, step_m: float, max_rounds: int = 64) 
     if not airspace.box_free(lo, hi):
         raise InfeasibleError("corridor: a seed block is not free")
     xmin, ymin, xmax, ymax = airspace.bounds_xy
-    dom_lo = np.array([xmin, ymin, 0.0])
+    dom_lo = np.array([xmin, ymin, airspace.floor_m])
     dom_hi = np.array([xmax, ymax, airspace.ceiling_m])
     steps = np.full(6, float(step_m))
     done = np.zeros(6, bool)

@@ -51,6 +51,9 @@ class Airspace:
     ceiling_m: float
     flight_area: BaseGeometry | None
     bounds_xy: tuple[float, float, float, float]   # (xmin, ymin, xmax, ymax) of the search domain
+    #: lowest height the blocks may reach (m above ground): the cruise stays off the ground, the
+    #: take-off and landing are vertical columns outside the blocks
+    floor_m: float = 0.0
 
     def __post_init__(self) -> None:
         geoms = np.array([o.footprint for o in self.obstacles], dtype=object)
@@ -70,7 +73,7 @@ class Airspace:
         lo = np.asarray(lo, float)
         hi = np.asarray(hi, float)
         out: list[str] = []
-        if lo[2] < -GAP_TOL_M:
+        if lo[2] < self.floor_m - GAP_TOL_M:
             out.append("ground")
         if hi[2] > self.ceiling_m + GAP_TOL_M:
             out.append("ceiling")
@@ -96,11 +99,14 @@ class Airspace:
         return not self.blocking(lo, hi)
 
 
-def airspace_from_scenario(scenario, margin_m: float | None = None) -> Airspace:
+def airspace_from_scenario(scenario, margin_m: float | None = None, *, extra_clearance_h_m: float = 0.0,
+                           floor_m: float = 0.0) -> Airspace:
     """Buildings and no-fly zones of a Scenario, with the order's clearances and ceiling.
 
     The search domain is the bounding box of the pads grown by ``margin_m`` (default: 25 % of
-    their distance, at least 200 m), clipped to the flight area's bounds.
+    their distance, at least 200 m), clipped to the flight area's bounds. ``extra_clearance_h_m``
+    is added to the horizontal clearance (the planner adds the acceptance radius: an autopilot
+    cuts each corner by up to that much); ``floor_m`` is the lowest height of the blocks.
     """
     order = scenario.order
     if order.clearance_h_m < 0 or order.clearance_v_m < 0:
@@ -123,9 +129,10 @@ def airspace_from_scenario(scenario, margin_m: float | None = None) -> Airspace:
         xmin, ymin, xmax, ymax = max(xmin, fx0), max(ymin, fy0), min(xmax, fx1), min(ymax, fy1)
     if not (xmax > xmin and ymax > ymin):
         raise InputError("the pads lie outside the flight area", where=f"order {order.id}")
-    return Airspace(tuple(obs), float(order.clearance_h_m), float(order.clearance_v_m),
-                    float(order.ceiling_m), fa if fa is not None and not fa.is_empty else None,
-                    (xmin, ymin, xmax, ymax))
+    return Airspace(tuple(obs), float(order.clearance_h_m) + float(extra_clearance_h_m),
+                    float(order.clearance_v_m), float(order.ceiling_m),
+                    fa if fa is not None and not fa.is_empty else None, (xmin, ymin, xmax, ymax),
+                    float(floor_m))
 
 
 @dataclass(frozen=True)
@@ -190,6 +197,7 @@ def build_grid(airspace: Airspace, resolution_m: float) -> VoxelGrid:
         inside = shapely.covers(airspace._area_tol, cells).reshape(nx, ny)
         occ[~inside] = True
     occ[:, :, z0 + r > airspace.ceiling_m + tol] = True
+    occ[:, :, z0 < airspace.floor_m - tol] = True
     if xmin + nx * r > xmax + tol or ymin + ny * r > ymax + tol:
         # cells beyond the search domain: outside the region the blocks may grow into
         occ[np.nonzero(x0 + r > xmax + tol)[0], :, :] = True

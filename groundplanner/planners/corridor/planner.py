@@ -160,10 +160,95 @@ def _segment_table(traj: Trajectory, corridor: Corridor, p: np.ndarray):
     return tuple(rows)
 
 
+FILL_MODES = ("pad", "hover", "early", "paper")
+MIN_TAKEOFF_HEIGHT_M = 2.0   # the mission builder's lowest take-off target (mission.build)
+MIN_TIME_TOL_S = 0.05        # Algorithm 2 bisection tolerance: the minimum is printed to 0.1 s
+
+
+def takeoff_height_m(order) -> float:
+    """Height of the vertical take-off / landing column above a ground pad: the order's vertical
+    clearance (the cruise stays that far off the ground), at least the mission builder's
+    MIN_TAKEOFF_HEIGHT_M."""
+    return max(MIN_TAKEOFF_HEIGHT_M, float(order.clearance_v_m))
+
+
+def leg_endpoints(scenario, *, start_airborne: bool = False):
+    """(start, end, pickup pad or None, drop-off pad or None) of the QCP leg: the tops of the
+    vertical take-off and landing columns over ground pads (the QCP flies between them, at rest
+    at both), the hover point of a winch / drop delivery, or ``start_airborne``: the pickup is
+    already a point in the air (the return leg after a hover delivery)."""
+    order = scenario.order
+    h = takeoff_height_m(order)
+    pk = pad_point(order.pickup)
+    dp = pad_point(order.dropoff, order.delivery)
+    pickup_pad = None if start_airborne else pk
+    start = pk if start_airborne else pk + np.array([0.0, 0.0, h])
+    if order.delivery.action in ("winch", "drop"):
+        end, drop_pad = dp, None
+    else:
+        end, drop_pad = dp + np.array([0.0, 0.0, h]), dp
+    return start, end, pickup_pad, drop_pad
+
+
+def vertical_profile(z0_m: float, z1_m: float, v_mps: float, a_mps2: float, samples: int = 64):
+    """Rest-to-rest vertical move z0 -> z1 at speed <= v and acceleration <= a (the trapezoid an
+    autopilot flies for NAV_TAKEOFF / NAV_LAND, as the playback does): (duration_s, t (S,),
+    v_z (S,)) with v_z sampled at the midpoints of S equal time steps."""
+    L = abs(float(z1_m) - float(z0_m))
+    if L <= 1e-9:
+        return 0.0, np.zeros(0), np.zeros(0)
+    vp = min(v_mps, math.sqrt(L * a_mps2))
+    t_acc = vp / a_mps2
+    T = 2 * t_acc + (L - vp * vp / a_mps2) / vp
+    t = (np.arange(samples) + 0.5) * (T / samples)
+    vz = np.minimum(vp, np.minimum(a_mps2 * t, a_mps2 * (T - t)))
+    vz *= np.sign(z1_m - z0_m)
+    return float(T), t, vz
+
+
+def _column_energy_j(power, z0_m: float, z1_m: float, v_mps: float, a_mps2: float) -> tuple[float, float]:
+    """(duration_s, energy_j) of a vertical column flown as vertical_profile; power(vz, z) in W."""
+    T, t, vz = vertical_profile(z0_m, z1_m, v_mps, a_mps2, samples=200)
+    if T == 0.0:
+        return 0.0, 0.0
+    z = z0_m + np.cumsum(vz) * (T / len(t)) - 0.5 * vz * (T / len(t))
+    return T, float(np.sum(power(vz, z)) * (T / len(t)))
+
+
+def min_time_search(base: CorridorQCP, solve, geo_len: np.ndarray, t_lb_s: float, slots: int):
+    """Algorithm 2 made independent of the requested mission time (so the same input gives the
+    same figure): bisection to MIN_TIME_TOL_S with the corridor's reference-length proportions
+    from a bracket found by doubling up from the kinematic lower bound, then once more with the
+    Algorithm 1 proportions of that solution (the smaller is kept). Returns (T_min, trajectory,
+    proportions)."""
+    sp_ = base.with_slots(min(int(slots), SEARCH_SLOTS))
+    ratios = allocation_from_lengths(geo_len, 1.0)
+    hi = max(2.0 * t_lb_s, t_lb_s + 10.0)
+    for _ in range(12):
+        try:
+            solve(sp_.with_durations(ratios * hi))
+            break
+        except InfeasibleError:
+            hi *= 2.0
+    else:
+        raise InfeasibleError(f"no feasible mission time was found up to {hi:.0f} s for this corridor")
+    t_min, tr = min_feasible_time(sp_, solve, ratios, t_lo_s=t_lb_s, t_hi_s=hi, tol_s=MIN_TIME_TOL_S)
+    P = tr.junctions_m()
+    r2 = allocation_from_lengths(np.linalg.norm(np.diff(P, axis=0), axis=1), 1.0)
+    try:
+        t2, tr2 = min_feasible_time(sp_, solve, r2, t_lo_s=t_lb_s, t_hi_s=t_min, tol_s=MIN_TIME_TOL_S)
+        if t2 < t_min - 1e-9:
+            t_min, tr, ratios = t2, tr2, r2
+    except InfeasibleError:
+        pass
+    return float(t_min), tr, ratios / ratios.sum()
+
+
 def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
          solver: str = "clarabel", resolution_m: float | None = None, reallocate: bool = True,
-         sca: bool | None = None, window_s: tuple[float, float] | None = None, search: bool = True, corridor: Corridor | None = None,
-         progress: Callable[[str], None] | None = None) -> Route:
+         sca: bool | None = None, window_s: tuple[float, float] | None = None, search: bool = True,
+         corridor: Corridor | None = None, progress: Callable[[str], None] | None = None,
+         fill_time: str = "pad", _start_airborne: bool = False) -> Route:
     """Plan the delivery leg of ``scenario`` with the corridor method (Wu et al. 2025, 2.2-3).
 
     slots: N per segment; mission_time_s: T_t (default: the order's); solver: "clarabel"
@@ -175,7 +260,11 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
     energy-optimal time (default [T_min, T_t]); search: run Algorithm 2 and the energy-optimal
     search (at N = 100); corridor: a prebuilt Corridor for this scenario (skips A* and blocks);
     progress: called with a one-line message after each stage (corridor, QCP, searches, SCA),
-    for a CLI progress display (the stages are also logged at INFO).
+    for a CLI progress display (the stages are also logged at INFO); fill_time: what to do with
+    a mission time longer than the energy-optimal one (docs/corridor.md): "pad" (default: fly
+    the energy-optimal profile after waiting on the pickup pad, motors stopped), "hover" (fly it,
+    then hover at the end point), "early" (fly it and arrive early), "paper" (Wu et al.'s
+    fixed-time QCP over the whole mission time).
     InfeasibleError when T_t is below the minimum feasible time (the message names it).
     """
     t_start = time.perf_counter()
@@ -183,6 +272,9 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
     veh = scenario.vehicle
     if isinstance(slots, bool) or not isinstance(slots, (int, np.integer)) or slots < 2:
         raise InputError(f"slots must be an integer >= 2, got {slots!r}", where="--slots")
+    if fill_time not in FILL_MODES:
+        raise InputError(f"unknown fill-time mode {fill_time!r}; choose one of {', '.join(FILL_MODES)}",
+                         where="--fill-time")
     T = mission_time_s if mission_time_s is not None else order.mission_time_s
     if T is None:
         raise InputError("the corridor planner needs a mission time: set mission_time_s in the order "
@@ -206,16 +298,33 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
     v_max, a_max = float(veh.max_speed_mps), float(veh.max_accel_mps2)
     if not (v_max > 0 and a_max > 0):
         raise InputError("vehicle max_speed_mps and max_accel_mps2 must be > 0", where=f"vehicle {veh.name}")
+    v_up, v_down, a_z = float(veh.climb_speed_mps), float(veh.descent_speed_mps), float(veh.vertical_accel_mps2)
 
-    start = pad_point(order.pickup)
-    end = pad_point(order.dropoff, order.delivery)
-    airspace = airspace_from_scenario(scenario)
+    start, end, pickup_pad, drop_pad = leg_endpoints(scenario, start_airborne=_start_airborne)
+    for name, pad in (("start", pickup_pad), ("end", drop_pad)):
+        if pad is not None:
+            check_pad_free(airspace_from_scenario(scenario), pad, name)
+    floor = float(min(takeoff_height_m(order), start[2], end[2]))
+    # the autopilot cuts every corner by up to its acceptance radius (mission.flown): the blocks
+    # keep that much more than the clearance, so the flown path keeps the clearance itself
+    margin = float(veh.acceptance_radius_m)
+    airspace = airspace_from_scenario(scenario, extra_clearance_h_m=margin, floor_m=floor)
+    if airspace.blocking(start, start) or airspace.blocking(end, end):
+        # a column top inside the widened clearance: plan at the order's clearance (the mission
+        # builder then checks the flown corners against it and may refuse)
+        log.warning("corridor: a pad column lies within the clearance plus the %.1f m acceptance "
+                    "radius of a building; planning without the corner margin", margin)
+        margin = 0.0
+        airspace = airspace_from_scenario(scenario, floor_m=floor)
     res = float(resolution_m) if resolution_m is not None else default_resolution_m(airspace)
     t0 = time.perf_counter()
     if corridor is None:
         corridor = build_leg_corridor(airspace, start, end, res)
     else:
         res = corridor.resolution_m
+        if not (np.allclose(corridor.start_m, start) and np.allclose(corridor.end_m, end)):
+            raise InputError("the prebuilt corridor does not join this scenario's leg end points "
+                             "(build it with leg_endpoints())", where="corridor")
     t_geom = time.perf_counter() - t0
     say = progress or (lambda msg: None)
     log.info("corridor: %d flight blocks from a %d-cell A* path (%.2f s)", len(corridor.boxes),
@@ -230,6 +339,19 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
     if sca and physical is None:
         raise InputError(f"--sca needs a physical energy model; {veh.energy_model!r} is already the "
                          "convex fit", where="--sca")
+    gm = float(scenario.frame.ground_elevation_m)
+
+    # the vertical columns, flown before and after the QCP leg
+    if physical is not None:
+        col_power = lambda vz, z: np.asarray(physical.power_w(0.0 * vz, vz, gm + z), float)  # noqa: E731
+    else:
+        col_power = lambda vz, z: h(0.0 * vz) + v(vz)  # noqa: E731
+    t_up, e_up = (0.0, 0.0) if pickup_pad is None else _column_energy_j(col_power, pickup_pad[2], start[2], v_up, a_z)
+    t_dn, e_dn = (0.0, 0.0) if drop_pad is None else _column_energy_j(col_power, end[2], drop_pad[2], v_down, a_z)
+    T_leg = T - t_up - t_dn
+    if T_leg <= 0:
+        raise InfeasibleError(f"mission time {T:.1f} s does not even cover the vertical take-off and "
+                              f"landing ({t_up + t_dn:.1f} s)")
 
     boxes = corridor.boxes
     M = len(boxes)
@@ -239,40 +361,95 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
     # physical energy use the wind at each slot's height)
     wind_vec = np.zeros(2) if calm else np.asarray(wind.vector_mps(0.5 * (start[2] + end[2])), float)
     base = CorridorQCP(np.array([b.lo for b in boxes]), np.array([b.hi for b in boxes]),
-                       np.full(M, T / M), int(slots), start, end, v_max, a_max, h, v, wind_vec)
+                       np.full(M, T_leg / M), int(slots), start, end, v_max, a_max, h, v, wind_vec,
+                       climb_mps=v_up, descent_mps=v_down, a_vertical_mps2=a_z)
     geo_len = corridor.reference_lengths_m()
-    t_lb = kinematic_lower_bound_s(float(np.linalg.norm(end - start)), v_max, a_max)
+    dz = float(end[2] - start[2])
+    t_lb = max(kinematic_lower_bound_s(float(np.linalg.norm(end - start)), v_max, a_max),
+               kinematic_lower_bound_s(abs(dz), v_up if dz > 0 else v_down, a_z))
+    score = None
+    if physical is not None:
+        from .sca import true_energy_j
+
+        score = lambda tr: true_energy_j(physical, tr, gm, wind)   # noqa: E731
+    extras: dict = {}
+    t_cols = t_up + t_dn
+
+    # Algorithm 2 (minimum time) and the energy-optimal time: before the plan, independent of the
+    # requested time, so the same input always gives the same figures
+    t_min = t_opt = None
+    ratios = None
+    if search:
+        t0 = time.perf_counter()
+        t_min, tr_min, ratios = min_time_search(base, search_solve, geo_len, t_lb, int(slots))
+        extras.update({"min_feasible_time_s": t_min + t_cols,
+                       "energy_at_min_time_j": (tr_min.energy_j if score is None else score(tr_min)) + e_up + e_dn})
+        if T_leg < t_min - 1e-9:
+            # the requested split may still fly below the bisection's proportions: try it
+            try:
+                if reallocate:
+                    _timing.reallocate(base, solve, geo_len)
+                else:
+                    solve(base)
+            except InfeasibleError:
+                raise InfeasibleError(
+                    f"mission time {T:.1f} s is below the minimum feasible time {t_min + t_cols:.1f} s "
+                    f"for this corridor (Algorithm 2, N = {min(int(slots), SEARCH_SLOTS)}, vertical "
+                    f"take-off and landing included); allow at least "
+                    f"{math.ceil((t_min + t_cols) * 10) / 10:.1f} s") from None
+        sp_ = base.with_slots(min(int(slots), SEARCH_SLOTS))
+        lo_w, hi_w = (t_min, max(T_leg, t_min)) if window_s is None else (window_s[0] - t_cols, window_s[1] - t_cols)
+        w_lo = max(t_min, lo_w)
+        w_hi = max(hi_w, w_lo + 1e-6)
+        t_opt, tr_opt, curve = energy_optimal_time(sp_, search_solve, ratios, t_lo_s=w_lo, t_hi_s=w_hi,
+                                                   score=score)
+        extras.update({
+            "energy_optimal_time_s": t_opt + t_cols,
+            "energy_optimal_j": (tr_opt.energy_j if score is None else score(tr_opt)) + e_up + e_dn,
+            "energy_search_model": "fitted QCP" if score is None else
+            "physical model on the fitted solutions (no SCA inside the search)",
+            "time_window_s": [w_lo + t_cols, w_hi + t_cols],
+            "energy_vs_time": [[float(a) + t_cols, float(b) + e_up + e_dn] for a, b in curve],
+            "search_slots": sp_.slots,
+            "search_solver": "clarabel (screened)" if polyhedral else solver,
+            "search_s": time.perf_counter() - t0,
+        })
+        say(f"corridor: minimum time {t_min + t_cols:.1f} s, energy-optimal time {t_opt + t_cols:.1f} s "
+            f"({time.perf_counter() - t0:.1f} s)")
+
+    # the time the QCP flies: the whole mission time (paper), or the energy-optimal one when the
+    # mission time is longer (the rest is waited on the pad, hovered, or not used)
+    fill_s = 0.0
+    T_fly = T_leg
+    if fill_time != "paper" and t_opt is not None and T_leg > t_opt + 0.5:
+        T_fly = float(t_opt)
+        fill_s = T_leg - T_fly
+    prob = base.with_durations(np.full(M, T_fly / M))
     t0 = time.perf_counter()
     try:
         if reallocate:
-            ra = _timing.reallocate(base, solve, geo_len)
+            ra = _timing.reallocate(prob, solve, geo_len)
             traj, durations, first = ra.final, ra.durations_s, ra.first
             fallback = ra.fallback
         else:
-            traj = solve(base)
-            durations, first, fallback = base.durations_s, None, False
+            traj = solve(prob)
+            durations, first, fallback = prob.durations_s, None, False
     except InfeasibleError:
-        # below the minimum: find it (Algorithm 2) for both first allocations plan() tries
-        # (equal split, then the geometric split) and name the smaller
-        search_p = base.with_slots(int(slots))
-        hi_T = max(4.0 * T, 2.0 * t_lb + 60.0)
-        found = []
-        for ratios in (np.full(M, 1.0 / M), allocation_from_lengths(geo_len, 1.0)):
-            try:
-                found.append(min_feasible_time(search_p, search_solve, ratios, t_lo_s=max(t_lb, T),
-                                               t_hi_s=hi_T, tol_s=0.5)[0])
-            except InfeasibleError:
-                pass
-        if not found:
-            raise InfeasibleError(f"mission time {T:.1f} s is infeasible for this corridor and no "
-                                  f"feasible time was found up to {hi_T:.0f} s") from None
-        t_min = min(found)
-        raise InfeasibleError(f"mission time {T:.1f} s is below the minimum feasible time "
-                              f"{t_min:.1f} s for this corridor (Algorithm 2, N = {slots}); allow at "
-                              f"least {math.ceil(t_min)} s") from None
+        if ratios is None:
+            ratios = allocation_from_lengths(geo_len, 1.0)
+        try:
+            traj = solve(prob.with_durations(ratios * T_fly))
+            durations, first, fallback = ratios * T_fly, None, True
+        except InfeasibleError:
+            if t_min is None:
+                t_min, _, _ = min_time_search(base, search_solve, geo_len, t_lb, int(slots))
+            raise InfeasibleError(
+                f"mission time {T:.1f} s is below the minimum feasible time {t_min + t_cols:.1f} s "
+                f"for this corridor (Algorithm 2, N = {min(int(slots), SEARCH_SLOTS)}, vertical take-off "
+                f"and landing included); allow at least {math.ceil((t_min + t_cols) * 10) / 10:.1f} s") from None
     if polyhedral:
         try:
-            conic = solve_screened(base.with_durations(durations))
+            conic = solve_screened(prob.with_durations(durations))
             traj.stats["conic_energy_j"] = conic.energy_j
             traj.stats["energy_difference_rel"] = (traj.energy_j - conic.energy_j) / conic.energy_j
         except InfeasibleError:
@@ -282,114 +459,140 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
              traj.energy_j / 1000.0)
     say(f"corridor: QCP M={M} N={int(slots)} solved ({t_qcp:.1f} s): {traj.energy_j / 1000.0:.2f} kJ")
 
-    extras: dict = {}
-    if search:
-        t0 = time.perf_counter()
-        ratios = durations / durations.sum()
-        sp_ = base.with_slots(min(int(slots), SEARCH_SLOTS))
-        lo_w, hi_w = (t_lb, T) if window_s is None else window_s
-        try:
-            t_min, tr_min = min_feasible_time(sp_, search_solve, ratios, t_lo_s=t_lb, t_hi_s=T)
-        except InfeasibleError:
-            # T is feasible at the plan's N but not at the coarser search N: search at N
-            sp_ = base.with_slots(int(slots))
-            t_min, tr_min = min_feasible_time(sp_, search_solve, ratios, t_lo_s=t_lb, t_hi_s=T)
-        w_lo = max(t_min, lo_w)
-        score = None
-        if physical is not None:
-            from .sca import true_energy_j
-
-            gm = float(scenario.frame.ground_elevation_m)
-            score = lambda tr: true_energy_j(physical, tr, gm, wind)   # noqa: E731
-        t_opt, tr_opt, curve = energy_optimal_time(sp_, search_solve, ratios, t_lo_s=w_lo,
-                                                   t_hi_s=max(hi_w, w_lo + 1e-6), score=score)
-        extras.update({
-            "min_feasible_time_s": t_min,
-            "energy_at_min_time_j": tr_min.energy_j if score is None else score(tr_min),
-            "energy_optimal_time_s": t_opt,
-            "energy_optimal_j": tr_opt.energy_j if score is None else score(tr_opt),
-            "energy_search_model": "fitted QCP" if score is None else
-            "physical model on the fitted solutions (no SCA inside the search)",
-            "time_window_s": [w_lo, max(hi_w, w_lo)],
-            "energy_vs_time": [[float(a), float(b)] for a, b in curve],
-            "search_slots": sp_.slots,
-            "search_solver": "clarabel (screened)" if polyhedral else solver,
-            "search_s": time.perf_counter() - t0,
-        })
-        say(f"corridor: minimum time {t_min:.1f} s, energy-optimal time {t_opt:.1f} s "
-            f"({time.perf_counter() - t0:.1f} s)")
-
     E = float(traj.energy_j)
     length = float(np.sum(np.linalg.norm(np.diff(traj.points_m, axis=0), axis=1)))
     lb, v_star = lower_bound_j(length, float(end[2] - start[2]), h, v, v_max)
-    baseline = constant_speed_energy_j(corridor.astar_path_m, T, h, v, wind_vec)
+    baseline = constant_speed_energy_j(corridor.astar_path_m, T_fly, h, v, wind_vec)
     extras.update({
         "mission_time_s": T,
+        "flight_time_s": T_fly + t_cols,
+        "leg_time_s": T_fly,
         "slots": int(slots),
         "segments": M,
         "segment_times_s": [float(x) for x in durations],
         "first_solve_energy_j": None if first is None else float(first.energy_j),
         "equal_split_infeasible": bool(fallback),
-        "energy_kj": E / 1000.0,
         "energy_recomputed_j": energy_j(traj, h, v, wind_vec),
         "wind_mps": wind_vec.tolist(),
         "lower_bound_j": lb,
         "lower_bound_speed_mps": v_star,
         "gap_to_lower_bound": (E - lb) / lb if lb > 0 else None,
         "constant_speed_baseline_j": baseline,
-        "peak_speed_mps": float(np.max(np.linalg.norm(traj.velocity_mps, axis=1))),
-        "peak_accel_mps2": float(np.max(traj.accel_mps2())),
         "trajectory_length_m": length,
         "astar_length_m": float(np.sum(np.linalg.norm(np.diff(corridor.astar_path_m, axis=0), axis=1))),
         "boxes": [b.to_list() for b in boxes],
         "astar_path_m": corridor.astar_path_m.tolist(),
         "corridor": corridor.info,
+        "corner_margin_m": margin,
         "resolution_m": res,
         "power_fit": {"horizontal": [h.c0, h.c1, h.c2], "vertical": [v.c0, v.c1, v.c2]},
         "solver": dict(traj.stats),
-        "timing_s": {"corridor": t_geom, "qcp": t_qcp, "total": time.perf_counter() - t_start},
-        "_trajectory": traj,
         "_corridor": corridor,
     })
     if sca:
         from .sca import sca_solve
 
         t0 = time.perf_counter()
-        res_sca = sca_solve(base.with_durations(durations), physical, traj,
-                            ground_m=float(scenario.frame.ground_elevation_m), wind=wind)
+        res_sca = sca_solve(prob.with_durations(durations), physical, traj, ground_m=gm, wind=wind)
         traj = res_sca.trajectory
         extras["sca"] = {**res_sca.report(), "wall_s": time.perf_counter() - t0}
         say(f"corridor: SCA {res_sca.iterations} subproblems, physical energy "
             f"{res_sca.energy_j / 1000.0:.2f} kJ ({time.perf_counter() - t0:.1f} s)")
+        if not res_sca.converged:
+            msg = (f"SCA did not converge in {res_sca.iterations} subproblems (last relative step "
+                   f"above {res_sca.tol:g}); the trajectory is feasible but its energy "
+                   f"{res_sca.energy_j / 1000.0:.2f} kJ may be above the optimum")
+            log.warning("corridor: %s", msg)
+            extras.setdefault("warnings", []).append(msg)
         extras["fitted_qcp_energy_j"] = E
-        extras["_trajectory"] = traj
         E = res_sca.energy_j
-        extras["energy_kj"] = E / 1000.0
-        extras["peak_speed_mps"] = float(np.max(np.linalg.norm(traj.velocity_mps, axis=1)))
-        extras["peak_accel_mps2"] = float(np.max(traj.accel_mps2()))
     if physical is not None:
         from .sca import slot_altitudes_m, slot_wind_mps, true_power_w
 
-        p_slot = true_power_w(physical, traj.velocity_mps,
-                              slot_altitudes_m(traj.points_m, float(scenario.frame.ground_elevation_m)),
+        p_slot = true_power_w(physical, traj.velocity_mps, slot_altitudes_m(traj.points_m, gm),
                               slot_wind_mps(wind, traj.points_m))
         extras["energy_model"] = getattr(physical, "name", "physical")
         extras["physical_energy_j"] = float(np.sum(p_slot * traj.dt_s))
     else:
         p_slot = slot_power_w(traj.velocity_mps, h, v, wind_vec)
     extras["_slot_power_w"] = p_slot
+    extras["_trajectory"] = traj
+    extras["qcp_energy_j"] = E
+    extras["peak_speed_mps"] = float(np.max(np.linalg.norm(traj.velocity_mps, axis=1)))
+    extras["peak_accel_mps2"] = float(np.max(traj.accel_mps2()))
+    extras["peak_climb_mps"] = float(max(0.0, np.max(traj.velocity_mps[:, 2])))
+    extras["peak_descent_mps"] = float(max(0.0, -np.min(traj.velocity_mps[:, 2])))
+    duz = np.diff(np.concatenate([[0.0], traj.velocity_mps[:, 2]])) / traj.dt_s
+    extras["peak_vertical_accel_mps2"] = float(np.max(np.abs(duz)))
 
-    n = len(traj.points_m)
-    roles = ("pickup",) + ("cruise",) * (n - 2) + ("dropoff",)
-    table = _segment_table(traj, corridor, p_slot)
-    route = Route(planner="corridor", points_m=traj.points_m.copy(), time_s=traj.time_s.copy(),
-                  speed_mps=traj.point_speed_mps(), roles=roles, energy_j=float(E),
-                  flight_height_m=None, table=table, extras=extras)
+    # the route: [pad wait] take-off column, the QCP points, [hover], landing column
+    pts = [traj.points_m]
+    tt = [traj.time_s]
+    spd = [traj.point_speed_mps()]
+    roles = ["cruise"] * len(traj.points_m)
+    roles[0] = "pickup" if pickup_pad is None else "climb"
+    roles[-1] = "dropoff" if drop_pad is None else "descend"
+    offset = 0.0
+    wait_s = fill_s if fill_time == "pad" else 0.0
+    hover_s = fill_s if fill_time == "hover" else 0.0
+    if pickup_pad is not None:
+        head_p = [pickup_pad[None, :]]
+        head_t = [np.zeros(1)]
+        head_r = ["pickup"]
+        if wait_s > 0:
+            head_p.append(pickup_pad[None, :])
+            head_t.append(np.array([wait_s]))
+            head_r.append("pickup")
+        offset = wait_s + t_up
+        pts.insert(0, np.vstack(head_p))
+        tt[0] = tt[0] + offset
+        tt.insert(0, np.concatenate(head_t))
+        spd.insert(0, np.zeros(len(head_r)))
+        roles = head_r + roles
+    elif fill_time == "pad" and fill_s > 0:
+        # an airborne start (the return leg after a hover delivery) has no pad to wait on
+        wait_s, hover_s = 0.0, 0.0
+    e_hover = 0.0
+    t_end = offset + T_fly
+    if hover_s > 0:
+        if physical is not None:
+            e_hover = float(physical.power_w(0.0, 0.0, gm + end[2])) * hover_s
+        else:
+            e_hover = float(h(0.0) + v(0.0)) * hover_s
+        pts.append(end[None, :])
+        tt.append(np.array([t_end + hover_s]))
+        spd.append(np.zeros(1))
+        roles.append(roles[-1])
+        roles[-2] = "cruise" if roles[-2] in ("dropoff", "descend") else roles[-2]
+        t_end += hover_s
+    if drop_pad is not None:
+        pts.append(drop_pad[None, :])
+        tt.append(np.array([t_end + t_dn]))
+        spd.append(np.zeros(1))
+        roles.append("dropoff")
+        t_end += t_dn
+    E_total = float(E + e_up + e_dn + e_hover)
+    extras.update({
+        "energy_kj": E_total / 1000.0,
+        "fill_time": {"mode": fill_time, "mission_time_s": T, "flight_time_s": T_fly + t_cols,
+                      "fill_s": fill_s, "pad_wait_s": wait_s, "pad_wait_energy_j": 0.0,
+                      "hover_s": hover_s, "hover_energy_j": e_hover,
+                      "arrival_s": float(t_end),
+                      "applied": t_opt is not None},
+        "takeoff": {"height_m": float(start[2] - pickup_pad[2]) if pickup_pad is not None else 0.0,
+                    "time_s": t_up, "energy_j": e_up},
+        "landing": {"height_m": float(end[2] - drop_pad[2]) if drop_pad is not None else 0.0,
+                    "time_s": t_dn, "energy_j": e_dn},
+        "timing_s": {"corridor": t_geom, "qcp": t_qcp, "total": time.perf_counter() - t_start},
+    })
+    route = Route(planner="corridor", points_m=np.vstack(pts), time_s=np.concatenate(tt),
+                  speed_mps=np.concatenate(spd), roles=tuple(roles), energy_j=E_total,
+                  flight_height_m=None, table=_segment_table(traj, corridor, p_slot), extras=extras)
     if order.return_to_launch:
         say("corridor: planning the return leg")
         route = _with_return_leg(scenario, route, slots=int(slots), mission_time_s=T, solver=solver,
                                  resolution_m=res, reallocate=reallocate, sca=sca, search=search,
-                                 progress=progress)
+                                 progress=progress, fill_time="paper" if fill_time == "paper" else "early")
     return route
 
 
@@ -406,7 +609,7 @@ def _with_return_leg(scenario, out: Route, **options) -> Route:
     back = scenario.with_order(pickup=Pad(float(end[0]), float(end[1]), float(end[2])),
                                dropoff=o.pickup, payload_kg=0.0, return_to_launch=False,
                                delivery=Delivery(action="land", hover_s=0.0))
-    ret = plan(back, **options)
+    ret = plan(back, _start_airborne=o.delivery.action in ("winch", "drop"), **options)
     hover_s = float(o.delivery.hover_s)
     model = scenario.vehicle.energy(o.payload_kg)
     alt = float(scenario.frame.ground_elevation_m + end[2])
@@ -415,7 +618,7 @@ def _with_return_leg(scenario, out: Route, **options) -> Route:
     pts = np.vstack([out.points_m, ret.points_m])
     t = np.concatenate([out.time_s, t0 + ret.time_s])
     spd = np.concatenate([out.speed_mps, ret.speed_mps])
-    roles = out.roles + ("cruise",) * (len(ret.roles) - 1) + ("home",)
+    roles = out.roles + ("cruise",) + tuple(ret.roles[1:-1]) + ("home",)
     table = out.table + tuple(dict(r, leg="return") for r in ret.table)
     extras = dict(out.extras)
     extras["return_leg"] = {k: v for k, v in ret.extras.items()

@@ -59,6 +59,10 @@ def solve_polyhedral(problem: CorridorQCP, solver: str = "OSQP", n_facets: int =
             u @ nrm.T <= problem.v_max_mps * shrink]
     du = cp.vstack([u[:1], u[1:] - u[:-1]])
     cons += [du @ nrm.T <= (problem.a_max_mps2 * shrink) * dt[:, None]]
+    lo_z, hi_z = problem.vz_bounds
+    cons += [u[:, 2] <= hi_z, u[:, 2] >= lo_z]                       # climb / descent (linear, exact)
+    if problem.has_az_bound:
+        cons += [cp.abs(du[:, 2]) <= problem.a_vertical_mps2 * dt]
     for i in range(M):
         seg = s[i * N:(i + 1) * N + 1]
         cons += [seg >= problem.lo_m[i][None, :], seg <= problem.hi_m[i][None, :]]

@@ -14,7 +14,10 @@ Indexing used throughout this package (global slots, which makes the continuity 
 
 Constraints: |u_k^a| <= V_max per axis (27) and ||u_k|| <= V_max (vehicle limit on the norm);
 ||u_k - u_{k-1}|| <= A_max dt_k (28, a second-order cone); lo_i <= s_p <= hi_i for the points
-of segment i (30, axis-aligned blocks). Objective (33)-(35): sum_k dt_k p(u_k) with
+of segment i (30, axis-aligned blocks). Beyond the paper (whose Table 2 has one V_max and one
+A_max for every axis), the vehicle's own vertical limits: -V_descent <= u_k^z <= V_climb and
+|u_k^z - u_{k-1}^z| <= A_z dt_k (linear rows; a multirotor climbs and descends far slower than it
+cruises, and a profile that ignores it cannot be flown). Objective (33)-(35): sum_k dt_k p(u_k) with
 p(u) = P_h(||u_xy||) + P_v(u_z), P(v) = c0 + c1 v + c2 v^2 (Table 2 fit).
 
 Two formulations of the same problem live here:
@@ -73,6 +76,10 @@ class CorridorQCP:
     horizontal: PowerFit
     vertical: PowerFit
     wind_mps: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    #: vertical limits (m/s, m/s^2): -descent <= u_z <= climb, |du_z| <= a_z dt; inf = none
+    climb_mps: float = float("inf")
+    descent_mps: float = float("inf")
+    a_vertical_mps2: float = float("inf")
 
     def __post_init__(self) -> None:
         lo = np.asarray(self.lo_m, dtype=float).reshape(-1, 3)
@@ -94,6 +101,8 @@ class CorridorQCP:
             raise InputError(f"--slots must be >= 2, got {self.slots}")
         if self.v_max_mps <= 0 or self.a_max_mps2 <= 0:
             raise InputError("corridor QCP: speed and acceleration limits must be > 0")
+        if not (self.climb_mps > 0 and self.descent_mps > 0 and self.a_vertical_mps2 > 0):
+            raise InputError("corridor QCP: climb, descent and vertical acceleration limits must be > 0")
         if self.horizontal.c2 < 0 or self.vertical.c2 < 0 or self.horizontal.c1 < 0:
             raise InputError(
                 "corridor QCP: the power fit must be convex (c2 >= 0) and, horizontally, "
@@ -121,6 +130,20 @@ class CorridorQCP:
 
     def with_slots(self, slots: int) -> "CorridorQCP":
         return replace(self, slots=int(slots))
+
+    @property
+    def vz_bounds(self) -> tuple[float, float]:
+        """(lo, hi) of u_z: the climb / descent limits where tighter than V_max."""
+        return (-min(self.descent_mps, self.v_max_mps), min(self.climb_mps, self.v_max_mps))
+
+    @property
+    def has_vz_bounds(self) -> bool:
+        return self.climb_mps < self.v_max_mps or self.descent_mps < self.v_max_mps
+
+    @property
+    def has_az_bound(self) -> bool:
+        """|du_z| <= a_z dt is implied by the cone (28) unless a_z < A_max."""
+        return self.a_vertical_mps2 < self.a_max_mps2
 
 
 @dataclass(frozen=True)
@@ -224,6 +247,10 @@ def build_cvxpy(problem: CorridorQCP):
     cons += [cp.norm(u, 2, axis=1) <= problem.v_max_mps]                           # vehicle
     du = cp.vstack([u[:1], u[1:] - u[:-1]])                                        # u_{-1} = 0
     cons += [cp.norm(du, 2, axis=1) <= problem.a_max_mps2 * dt]                    # (28)
+    lo_z, hi_z = problem.vz_bounds
+    cons += [u[:, 2] <= hi_z, u[:, 2] >= lo_z]                                     # climb / descent
+    if problem.has_az_bound:
+        cons += [cp.abs(du[:, 2]) <= problem.a_vertical_mps2 * dt]                 # vertical accel
     cons += [u[K - 1] == 0]                                                        # v_{M,N} = 0
     for i in range(M):                                                             # (30)
         seg = s[i * N:(i + 1) * N + 1]
@@ -395,6 +422,21 @@ def assemble(problem: CorridorQCP, *, per_axis: bool | None = None, weights: np.
         r0[0] += 3 * K
         add(rk, _idx_u(k[:, None], ax[None, :], K), -1.0, 3 * K, np.full(3 * K, problem.v_max_mps))
         r0[0] += 3 * K
+    if problem.has_vz_bounds:
+        # climb / descent: u_z <= climb, -u_z <= descent
+        lo_z, hi_z = problem.vz_bounds
+        add(k, _idx_u(k, 2, K), 1.0, K, np.full(K, hi_z))
+        r0[0] += K
+        add(k, _idx_u(k, 2, K), -1.0, K, np.full(K, -lo_z))
+        r0[0] += K
+    if problem.has_az_bound:
+        # |u_k^z - u_{k-1}^z| <= a_z dt_k (u_{-1} = 0)
+        az = problem.a_vertical_mps2 * dt
+        for sgn in (1.0, -1.0):
+            add(k, _idx_u(k, 2, K), sgn, K, None)
+            add(k[1:], _idx_u(k[1:] - 1, 2, K), -sgn, K, None)
+            bs.append(az)
+            r0[0] += K
     n_nonneg = r0[0] - n_zero
 
     # second-order cones, slot-major: per slot [V; u_k] (4 rows), [a dt; u_k - u_{k-1}] (4 rows),
@@ -622,6 +664,24 @@ def assemble_screened(problem: CorridorQCP, screen: Screen, row_groups: int = 32
         row += m
         R.append(row + np.arange(m)); C.append(cidx); Vv.append(-np.ones(m)); B.append(-lo[pa, a])
         row += m
+    if problem.has_vz_bounds:
+        # climb / descent on every group velocity (cheap, and exact: averaging keeps them)
+        lo_z, hi_z = problem.vz_bounds
+        R.append(row + g); C.append(3 * g + 2); Vv.append(np.ones(G)); B.append(np.full(G, hi_z))
+        row += G
+        R.append(row + g); C.append(3 * g + 2); Vv.append(-np.ones(G)); B.append(np.full(G, -lo_z))
+        row += G
+    ak_ = np.unique(np.asarray(screen.accel_slots, dtype=np.int64))
+    if problem.has_az_bound and len(ak_):
+        # |u_k^z - u_{k-1}^z| <= a_z dt_k on the kept acceleration slots (u_{-1} = 0)
+        nk = len(ak_)
+        prev = ak_ > 0
+        for sgn in (1.0, -1.0):
+            R.append(row + np.arange(nk)); C.append(3 * grp[ak_] + 2); Vv.append(np.full(nk, sgn))
+            R.append(row + np.nonzero(prev)[0]); C.append(3 * grp[ak_[prev] - 1] + 2)
+            Vv.append(np.full(int(prev.sum()), -sgn))
+            B.append(problem.a_vertical_mps2 * dt[ak_])
+            row += nk
     n_nonneg = row - n_zero
     cones = [clarabel.ZeroConeT(n_zero)]
     if n_nonneg:
@@ -677,10 +737,16 @@ def violations(problem: CorridorQCP, u: np.ndarray, tol: float = 1e-7) -> Screen
     bad = (s < lo - tol * scale) | (s > hi + tol * scale)
     box = tuple(np.nonzero(bad[:, a])[0] for a in range(3))
     sp_ = np.linalg.norm(u, axis=1)
-    bad_s = np.nonzero(sp_ > problem.v_max_mps * (1 + tol))[0]
+    lo_z, hi_z = problem.vz_bounds
+    ztol = tol * max(1.0, problem.v_max_mps)
+    bad_s = np.nonzero((sp_ > problem.v_max_mps * (1 + tol)) | (u[:, 2] > hi_z + ztol)
+                       | (u[:, 2] < lo_z - ztol))[0]
     du = np.diff(np.vstack([np.zeros((1, 3)), u]), axis=0)
     lim = problem.a_max_mps2 * dt
-    bad_a = np.nonzero(np.linalg.norm(du, axis=1) > lim * (1 + tol))[0]
+    bad = np.linalg.norm(du, axis=1) > lim * (1 + tol)
+    if problem.has_az_bound:
+        bad |= np.abs(du[:, 2]) > problem.a_vertical_mps2 * dt * (1 + tol)
+    bad_a = np.nonzero(bad)[0]
     return Screen(box, bad_a, bad_s)
 
 
@@ -704,6 +770,9 @@ def screen_from_coarse(problem: CorridorQCP, coarse: Trajectory, *, accel_ratio:
     ratio = N / Nc
     w = int(np.ceil(ratio)) + 1
     acc = coarse.accel_mps2() / problem.a_max_mps2
+    if problem.has_az_bound:
+        duz = np.diff(np.concatenate([[0.0], coarse.velocity_mps[:, 2]]))
+        acc = np.maximum(acc, np.abs(duz) / coarse.dt_s / problem.a_vertical_mps2)
     spd = np.linalg.norm(coarse.velocity_mps, axis=1) / problem.v_max_mps
     lo, hi = _point_bounds(problem.with_slots(Nc))
     step = np.abs(coarse.velocity_mps) * coarse.dt_s[:, None]           # (Kc, 3) per axis
