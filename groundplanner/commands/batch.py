@@ -71,6 +71,8 @@ class _Bar:
 @click.option("--obstacles", type=click.Choice(["auto", "circles", "footprints"]), help="zones: obstacle shape.")
 @click.option("--slots", type=int, metavar="N", help="corridor: time slots per segment.")
 @click.option("--solver", help="corridor: QCP solver.")
+@click.option("--fill-time", type=click.Choice(["pad", "hover", "early", "paper"]),
+              help="corridor: use of a mission time longer than the energy-optimal one (default pad).")
 @click.option("--max-items", type=int, metavar="N", help="Mission item limit (default: the vehicle's).")
 @click.option("--speed-tolerance", type=float, metavar="MPS",
               help="Emit DO_CHANGE_SPEED where the planned speed changes by more than this (as plan).")
@@ -80,7 +82,7 @@ class _Bar:
 @click.option("--no-progress", is_flag=True, help="No progress line on stderr.")
 @click.pass_context
 def command(ctx, orders, out_dir, buildings, base_order, mission, workers, dask_mode, scheduler, chunk_size,
-            no_resume, planner, clearance, method, flight_height, obstacles, slots, solver, max_items,
+            no_resume, planner, clearance, method, flight_height, obstacles, slots, solver, fill_time, max_items,
             speed_tolerance, simplify_tolerance, no_check, no_progress) -> None:
     """Plan, build and check every order of ORDERS, as `plan` does, in parallel.
 
@@ -111,7 +113,8 @@ def command(ctx, orders, out_dir, buildings, base_order, mission, workers, dask_
         base = load_order(base_path, buildings=buildings, name=None if base_order else (mission or DEFAULT_MISSION))
     zones_opts = {k: v for k, v in (("method", method), ("flight_height_m", flight_height),
                                     ("obstacles", obstacles)) if v is not None}
-    corr_opts = {k: v for k, v in (("slots", slots), ("solver", solver)) if v is not None}
+    corr_opts = {k: v for k, v in (("slots", slots), ("solver", solver), ("fill_time", fill_time))
+                 if v is not None}
     if clearance is not None and not (clearance >= 0):
         raise InputError(f"clearance must be a number >= 0 m, got {clearance}", where="--clearance")
     mission_opts = {k: v for k, v in (("max_items", max_items), ("speed_tolerance_mps", speed_tolerance),

@@ -51,6 +51,10 @@ def _fmt(v) -> str:
 @click.option("--slots", type=int, metavar="N", help="corridor: time slots per segment (default 100).")
 @click.option("--mission-time", type=float, metavar="S", help="corridor: mission time (overrides the order).")
 @click.option("--solver", help="corridor: QCP solver (clarabel, ecos, scs, osqp, piqp, ...).")
+@click.option("--fill-time", type=click.Choice(["pad", "hover", "early", "paper"]),
+              help="corridor: a mission time longer than the energy-optimal one: pad (default: wait on "
+                   "the pickup pad, then fly the energy-optimal profile), hover (fly it, then hover at the "
+                   "end point), early (fly it, arrive early), paper (Wu et al.'s fixed-time QCP).")
 @click.option("--max-items", type=int, metavar="N", help="Mission item limit (default: the vehicle's).")
 @click.option("--speed-tolerance", type=float, metavar="MPS", default=0.5, show_default=True,
               help="Emit DO_CHANGE_SPEED where the planned speed changes by more than this.")
@@ -58,7 +62,7 @@ def _fmt(v) -> str:
               help="Merge nearly collinear waypoints within this distance (never closer to a building).")
 @click.option("--no-check", is_flag=True, help="Skip the pre-flight playback check.")
 def command(mission, order, buildings, planner, clearance, out_dir, as_json, method, flight_height,
-            obstacles, length_scale, slots, mission_time, solver, max_items, speed_tolerance,
+            obstacles, length_scale, slots, mission_time, solver, fill_time, max_items, speed_tolerance,
             simplify_tolerance, no_check) -> None:
     """Plan a delivery and write the mission files, report and picture into OUT.
 
@@ -83,7 +87,8 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
             if v is not None:
                 opts[k] = v
     else:
-        for k, v in (("slots", slots), ("mission_time_s", mission_time), ("solver", solver)):
+        for k, v in (("slots", slots), ("mission_time_s", mission_time), ("solver", solver),
+                     ("fill_time", fill_time)):
             if v is not None:
                 opts[k] = v
         # stage-by-stage progress on stderr (the solve and time searches take seconds); with -v

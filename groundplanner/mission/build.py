@@ -100,6 +100,8 @@ class _Builder:
         self.src.append(None if src is None else src + self.src_offset)
 
     def change_speed(self, speed_mps: float) -> None:
+        # never below the vehicle's slowest commanded speed (an autopilot crawls, or ignores it)
+        speed_mps = max(float(speed_mps), float(getattr(self.scenario.order.vehicle, "min_speed_mps", 0.0)))
         self.add(C.DO_CHANGE_SPEED, params=(C.SPEED_TYPE_GROUNDSPEED, float(speed_mps), -1.0, 0.0))
         self.speed_now = float(speed_mps)
 

@@ -19,7 +19,7 @@ def physical_route(scenario, corridor):
 def test_sca_route_passes_checker_with_the_physical_energy(physical_route):
     sc, r = physical_route
     figs = check_route(sc, r)                  # energy recomputed with the physical power_w
-    assert r.energy_j == pytest.approx(figs["energy_j"], rel=1e-6)
+    assert r.extras["qcp_energy_j"] == pytest.approx(figs["energy_j"], rel=1e-6)
     s = r.extras["sca"]
     assert s["converged"] and s["iterations"] >= s["accepted_steps"] >= 1
     assert s["physical_energy_j"] <= s["start_physical_energy_j"]

@@ -18,7 +18,7 @@ def grid(scenario, corridor):
     for w in PAYLOADS_N:
         sc = scenario.with_order(payload_kg=w / g)
         for T in TIMES_S:
-            out[w, T] = cor.plan(sc, slots=50, mission_time_s=T, corridor=corridor, search=False)
+            out[w, T] = cor.plan(sc, slots=50, mission_time_s=T, corridor=corridor, search=False, fill_time="paper", accel_fraction=1.0)
     return out
 
 
@@ -29,14 +29,14 @@ def test_energy_rises_with_time_and_payload(grid):
 
 
 def test_optimised_beats_constant_speed_most_at_short_times(grid):
-    saving = np.array([grid[0.0, T].extras["constant_speed_baseline_j"] - grid[0.0, T].energy_j
+    saving = np.array([grid[0.0, T].extras["constant_speed_baseline_j"] - grid[0.0, T].extras["qcp_energy_j"]
                        for T in TIMES_S])
     assert np.all(saving > 0), saving                  # the yellow line lies above
     assert saving[0] == saving.max() and saving[0] > saving[-1], saving
 
 
 def test_algorithm2_min_time_below_350_with_less_energy(scenario, corridor):
-    r = cor.plan(scenario, slots=50, mission_time_s=350.0, corridor=corridor)
+    r = cor.plan(scenario, slots=50, mission_time_s=350.0, corridor=corridor, fill_time="paper", accel_fraction=1.0)
     ex = r.extras
     assert ex["min_feasible_time_s"] < 350.0
     assert ex["energy_at_min_time_j"] < r.energy_j

@@ -161,6 +161,10 @@ def _segment_table(traj: Trajectory, corridor: Corridor, p: np.ndarray):
 
 
 FILL_MODES = ("pad", "hover", "early", "paper")
+#: the QCP plans with this fraction of the vehicle's acceleration limit: the autopilot flies the
+#: planned turns as fillets at up to the full limit (mission.turns sizes them for 1.1 v^2 / a), so
+#: a profile at the limit itself would be flown slower than planned
+ACCEL_FRACTION = 0.7
 MIN_TAKEOFF_HEIGHT_M = 2.0   # the mission builder's lowest take-off target (mission.build)
 MIN_TIME_TOL_S = 0.05        # Algorithm 2 bisection tolerance: the minimum is printed to 0.1 s
 
@@ -248,7 +252,8 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
          solver: str = "clarabel", resolution_m: float | None = None, reallocate: bool = True,
          sca: bool | None = None, window_s: tuple[float, float] | None = None, search: bool = True,
          corridor: Corridor | None = None, progress: Callable[[str], None] | None = None,
-         fill_time: str = "pad", _start_airborne: bool = False) -> Route:
+         fill_time: str = "pad", accel_fraction: float = ACCEL_FRACTION,
+         _start_airborne: bool = False) -> Route:
     """Plan the delivery leg of ``scenario`` with the corridor method (Wu et al. 2025, 2.2-3).
 
     slots: N per segment; mission_time_s: T_t (default: the order's); solver: "clarabel"
@@ -299,6 +304,11 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
     if not (v_max > 0 and a_max > 0):
         raise InputError("vehicle max_speed_mps and max_accel_mps2 must be > 0", where=f"vehicle {veh.name}")
     v_up, v_down, a_z = float(veh.climb_speed_mps), float(veh.descent_speed_mps), float(veh.vertical_accel_mps2)
+    if not (0 < accel_fraction <= 1):
+        raise InputError(f"accel_fraction must be in (0, 1], got {accel_fraction}")
+    a_max = a_max * float(accel_fraction)
+    a_z_col = a_z      # the columns are flown straight up and down, at the full vertical limit
+    a_z = min(a_z, a_max)
 
     start, end, pickup_pad, drop_pad = leg_endpoints(scenario, start_airborne=_start_airborne)
     for name, pad in (("start", pickup_pad), ("end", drop_pad)):
@@ -346,8 +356,8 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
         col_power = lambda vz, z: np.asarray(physical.power_w(0.0 * vz, vz, gm + z), float)  # noqa: E731
     else:
         col_power = lambda vz, z: h(0.0 * vz) + v(vz)  # noqa: E731
-    t_up, e_up = (0.0, 0.0) if pickup_pad is None else _column_energy_j(col_power, pickup_pad[2], start[2], v_up, a_z)
-    t_dn, e_dn = (0.0, 0.0) if drop_pad is None else _column_energy_j(col_power, end[2], drop_pad[2], v_down, a_z)
+    t_up, e_up = (0.0, 0.0) if pickup_pad is None else _column_energy_j(col_power, pickup_pad[2], start[2], v_up, a_z_col)
+    t_dn, e_dn = (0.0, 0.0) if drop_pad is None else _column_energy_j(col_power, end[2], drop_pad[2], v_down, a_z_col)
     T_leg = T - t_up - t_dn
     if T_leg <= 0:
         raise InfeasibleError(f"mission time {T:.1f} s does not even cover the vertical take-off and "
@@ -378,25 +388,19 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
     # Algorithm 2 (minimum time) and the energy-optimal time: before the plan, independent of the
     # requested time, so the same input always gives the same figures
     t_min = t_opt = None
-    ratios = None
+    t0 = time.perf_counter()
+    # always searched (a few dozen solves at N <= 100): plan() accepts exactly the mission times
+    # from this minimum up, so the figure it names is the one it works by
+    t_min, tr_min, ratios = min_time_search(base, search_solve, geo_len, t_lb, int(slots))
+    extras.update({"min_feasible_time_s": t_min + t_cols,
+                   "energy_at_min_time_j": (tr_min.energy_j if score is None else score(tr_min)) + e_up + e_dn})
+    if T_leg < t_min - 1e-9:
+        raise InfeasibleError(
+            f"mission time {T:.1f} s is below the minimum feasible time {t_min + t_cols:.1f} s "
+            f"for this corridor (Algorithm 2, N = {min(int(slots), SEARCH_SLOTS)}, vertical "
+            f"take-off and landing included); allow at least "
+            f"{math.ceil((t_min + t_cols) * 10) / 10:.1f} s")
     if search:
-        t0 = time.perf_counter()
-        t_min, tr_min, ratios = min_time_search(base, search_solve, geo_len, t_lb, int(slots))
-        extras.update({"min_feasible_time_s": t_min + t_cols,
-                       "energy_at_min_time_j": (tr_min.energy_j if score is None else score(tr_min)) + e_up + e_dn})
-        if T_leg < t_min - 1e-9:
-            # the requested split may still fly below the bisection's proportions: try it
-            try:
-                if reallocate:
-                    _timing.reallocate(base, solve, geo_len)
-                else:
-                    solve(base)
-            except InfeasibleError:
-                raise InfeasibleError(
-                    f"mission time {T:.1f} s is below the minimum feasible time {t_min + t_cols:.1f} s "
-                    f"for this corridor (Algorithm 2, N = {min(int(slots), SEARCH_SLOTS)}, vertical "
-                    f"take-off and landing included); allow at least "
-                    f"{math.ceil((t_min + t_cols) * 10) / 10:.1f} s") from None
         sp_ = base.with_slots(min(int(slots), SEARCH_SLOTS))
         lo_w, hi_w = (t_min, max(T_leg, t_min)) if window_s is None else (window_s[0] - t_cols, window_s[1] - t_cols)
         w_lo = max(t_min, lo_w)
@@ -441,8 +445,6 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
             traj = solve(prob.with_durations(ratios * T_fly))
             durations, first, fallback = ratios * T_fly, None, True
         except InfeasibleError:
-            if t_min is None:
-                t_min, _, _ = min_time_search(base, search_solve, geo_len, t_lb, int(slots))
             raise InfeasibleError(
                 f"mission time {T:.1f} s is below the minimum feasible time {t_min + t_cols:.1f} s "
                 f"for this corridor (Algorithm 2, N = {min(int(slots), SEARCH_SLOTS)}, vertical take-off "
