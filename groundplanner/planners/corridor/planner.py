@@ -515,6 +515,9 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
                               slot_wind_mps(wind, traj.points_m))
         extras["energy_model"] = getattr(physical, "name", "physical")
         extras["physical_energy_j"] = float(np.sum(p_slot * traj.dt_s))
+        # the energy reported is always the vehicle's model (without SCA: of the fitted solution)
+        extras.setdefault("fitted_qcp_energy_j", E)
+        E = extras["physical_energy_j"]
     else:
         p_slot = slot_power_w(traj.velocity_mps, h, v, wind_vec)
     extras["_slot_power_w"] = p_slot
