@@ -219,7 +219,30 @@ def _column_energy_j(power, z0_m: float, z1_m: float, v_mps: float, a_mps2: floa
     return T, float(np.sum(power(vz, z)) * (T / len(t)))
 
 
-def min_time_search(base: CorridorQCP, solve, geo_len: np.ndarray, t_lb_s: float, slots: int):
+_MIN_TIME_CACHE: dict = {}
+
+
+def _problem_key(p: CorridorQCP, solve, extra) -> tuple:
+    """Everything of a CorridorQCP but its durations (and the solver): the minimum time of a
+    corridor does not depend on the mission time asked for."""
+    return (p.lo_m.tobytes(), p.hi_m.tobytes(), p.start_m.tobytes(), p.end_m.tobytes(), p.slots,
+            p.v_max_mps, p.a_max_mps2, p.horizontal, p.vertical, p.wind_mps.tobytes(), p.climb_mps,
+            p.descent_mps, p.a_vertical_mps2, getattr(solve, "__qualname__", repr(solve)), extra)
+
+
+def min_time_search(base: CorridorQCP, solve, geo_len: np.ndarray, t_lb_s: float, slots: int,
+                    solver_name: str = ""):
+    """Cached :func:`_min_time_search` (same problem and solver, same answer; a process keeps 64)."""
+    key = _problem_key(base.with_slots(min(int(slots), SEARCH_SLOTS)), solve,
+                       (np.asarray(geo_len, float).tobytes(), float(t_lb_s), solver_name))
+    if key not in _MIN_TIME_CACHE:
+        if len(_MIN_TIME_CACHE) >= 64:
+            _MIN_TIME_CACHE.pop(next(iter(_MIN_TIME_CACHE)))
+        _MIN_TIME_CACHE[key] = _min_time_search(base, solve, geo_len, t_lb_s, slots)
+    return _MIN_TIME_CACHE[key]
+
+
+def _min_time_search(base: CorridorQCP, solve, geo_len: np.ndarray, t_lb_s: float, slots: int):
     """Algorithm 2 made independent of the requested mission time (so the same input gives the
     same figure): bisection to MIN_TIME_TOL_S with the corridor's reference-length proportions
     from a bracket found by doubling up from the kinematic lower bound, then once more with the
@@ -391,7 +414,8 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
     t0 = time.perf_counter()
     # always searched (a few dozen solves at N <= 100): plan() accepts exactly the mission times
     # from this minimum up, so the figure it names is the one it works by
-    t_min, tr_min, ratios = min_time_search(base, search_solve, geo_len, t_lb, int(slots))
+    t_min, tr_min, ratios = min_time_search(base, search_solve, geo_len, t_lb, int(slots),
+                                            "clarabel" if polyhedral else solver.lower())
     extras.update({"min_feasible_time_s": t_min + t_cols,
                    "energy_at_min_time_j": (tr_min.energy_j if score is None else score(tr_min)) + e_up + e_dn})
     if T_leg < t_min - 1e-9:
