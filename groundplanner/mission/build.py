@@ -62,6 +62,7 @@ log = logging.getLogger(__name__)
 
 VERTICAL_EPS_M = 0.5   # horizontal offset below which consecutive vertices count as a vertical climb/descent
 MIN_TAKEOFF_HEIGHT_M = 2.0  # lowest take-off target / landing approach height above the pad
+MIN_HOLD_S = 1.0            # a route's pause at the end of a flight shorter than this is not a hold
 GROUND_STOPS = ("pickup", "home")
 #: commands whose param4 is a yaw angle where NaN means "the autopilot's yaw mode" (common.xml)
 YAW_PARAM4 = (C.NAV_WAYPOINT, C.NAV_TAKEOFF, C.NAV_LAND, C.NAV_VTOL_TAKEOFF, C.NAV_VTOL_LAND)
@@ -198,6 +199,9 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
     simplified_vertices = 0
     for a, z in zip(stops[:-1], stops[1:]):
         chain, chain_src = [], []
+        # a hold at the end of the flight (route vertices repeating the last point with a time
+        # gap, e.g. the corridor planner's --fill-time hover): param1 of the last waypoint
+        end_hold_s = 0.0
         if on_ground[a]:
             t = a
             while t + 1 < z and _hdist(P[t + 1], P[a]) <= VERTICAL_EPS_M:
@@ -238,6 +242,8 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
             if over_pad:
                 chain_idx = list(range(first, e)) + [over_pad[0]]
                 implied_end = False
+                end_hold_s = float(sum(T[j + 1] - T[j] for j in over_pad[:-1]
+                                       if j + 1 in over_pad and np.linalg.norm(P[j + 1] - P[j]) < 1e-6))
             else:
                 chain_idx = list(range(first, e))
                 implied_end = True
@@ -261,6 +267,8 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
             elif chain_src[k] is not None:
                 dep[-1] = chain_src[k]
         chain, chain_src = kc, ks
+        if not on_ground[z] and dep[-1] is not None and chain_src[-1] is not None:
+            end_hold_s = float(T[dep[-1]] - T[chain_src[-1]])
         C3 = np.array(chain)
         legs = np.full(len(C3) - 1, np.nan)
         for k in range(len(C3) - 1):
@@ -311,7 +319,9 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
                 break
             if is_last and hover_end and vtol:
                 b.add(C.DO_VTOL_TRANSITION, params=(C.MAV_VTOL_STATE_MC, 0, 0, 0))
-            b.add(C.NAV_WAYPOINT, xyz=pts[k].xyz, params=(0.0, float(radii[k]), 0.0, 0.0), src=src)
+            # shorter pauses are a planner's own stop (e.g. the corridor QCP's final slot at rest)
+            hold = end_hold_s if is_last and end_hold_s >= MIN_HOLD_S else 0.0
+            b.add(C.NAV_WAYPOINT, xyz=pts[k].xyz, params=(hold, float(radii[k]), 0.0, 0.0), src=src)
         b.chains_xyz.append((sxyz, radii))
         # the stop at z
         if on_ground[z]:

@@ -112,12 +112,17 @@ def city_times():
     return sc, cor.plan(sc, slots=20, mission_time_s=200.0, sca=False).extras
 
 
-@pytest.mark.parametrize("which", ["min", "opt", "2x"])
+@pytest.mark.parametrize("which", ["min", "opt", "2x", "2x-hover", "2x-early"])
 def test_city_planner_and_playback_agree(which, city_times):
     sc, ex = city_times
-    T = {"min": math.ceil(ex["min_feasible_time_s"] * 10) / 10, "opt": ex["energy_optimal_time_s"],
-         "2x": 2.0 * ex["energy_optimal_time_s"]}[which]
-    res = plan_scenario(sc.with_order(mission_time_s=T), planner="corridor", planner_options={"slots": 20})
+    T = {"min": math.ceil(ex["min_feasible_time_s"] * 10) / 10, "opt": ex["energy_optimal_time_s"]}.get(
+        which, 2.0 * ex["energy_optimal_time_s"])
+    fill = which.split("-")[1] if "-" in which else "pad"
+    res = plan_scenario(sc.with_order(mission_time_s=T), planner="corridor",
+                        planner_options={"slots": 20, "fill_time": fill})
+    if fill == "hover":
+        # the hover is a hold in the mission (NAV_WAYPOINT param1), flown and priced by the playback
+        assert any(it.command == 16 and it.param1 > 0.4 * T for it in res.mission.items)
     assert res.verdict == "GO"
     e, t = _agreement(res)
     assert e < 3.0 and t < 3.0, res.report["playback_vs_planner"]
