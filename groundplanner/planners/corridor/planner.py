@@ -21,7 +21,8 @@ from .occupancy import (Airspace, airspace_from_scenario, build_grid, check_pad_
 from .qcp import (CorridorQCP, PowerFit, Trajectory, energy_j, slot_power_w, solve_cvxpy, solve_direct,
                   solve_screened)
 from . import timing as _timing
-from .timing import allocation_from_lengths, energy_optimal_time, kinematic_lower_bound_s, min_feasible_time
+from .timing import (allocation_from_lengths, energy_optimal_time, kinematic_lower_bound_s, min_feasible_time,
+                     time_weights)
 
 log = logging.getLogger(__name__)
 
@@ -230,38 +231,55 @@ def _problem_key(p: CorridorQCP, solve, extra) -> tuple:
             p.descent_mps, p.a_vertical_mps2, getattr(solve, "__qualname__", repr(solve)), extra)
 
 
-def min_time_search(base: CorridorQCP, solve, geo_len: np.ndarray, t_lb_s: float, slots: int,
+def min_time_search(base: CorridorQCP, solve, ref_points_m: np.ndarray, t_lb_s: float, slots: int,
                     solver_name: str = ""):
     """Cached :func:`_min_time_search` (same problem and solver, same answer; a process keeps 64)."""
     key = _problem_key(base.with_slots(min(int(slots), SEARCH_SLOTS)), solve,
-                       (np.asarray(geo_len, float).tobytes(), float(t_lb_s), solver_name))
+                       (np.asarray(ref_points_m, float).tobytes(), float(t_lb_s), solver_name))
     if key not in _MIN_TIME_CACHE:
         if len(_MIN_TIME_CACHE) >= 64:
             _MIN_TIME_CACHE.pop(next(iter(_MIN_TIME_CACHE)))
-        _MIN_TIME_CACHE[key] = _min_time_search(base, solve, geo_len, t_lb_s, slots)
+        _MIN_TIME_CACHE[key] = _min_time_search(base, solve, ref_points_m, t_lb_s, slots)
     return _MIN_TIME_CACHE[key]
 
 
-def _min_time_search(base: CorridorQCP, solve, geo_len: np.ndarray, t_lb_s: float, slots: int):
+def _min_time_search(base: CorridorQCP, solve, ref_points_m: np.ndarray, t_lb_s: float, slots: int):
     """Algorithm 2 made independent of the requested mission time (so the same input gives the
-    same figure): bisection to MIN_TIME_TOL_S with the corridor's reference-length proportions
-    from a bracket found by doubling up from the kinematic lower bound, then once more with the
-    Algorithm 1 proportions of that solution (the smaller is kept). Returns (T_min, trajectory,
+    same figure). Candidate proportions from the corridor's reference points (start, overlap
+    centres, end): the paper's distances and timing.time_weights at V_max; each is bisected to 1 s from a bracket found by doubling up from the kinematic lower
+    bound, the best is refined to MIN_TIME_TOL_S, then once more with the Algorithm 1 proportions
+    (time_weights at V_max) of its solution; the smallest is kept. Returns (T_min, trajectory,
     proportions)."""
     sp_ = base.with_slots(min(int(slots), SEARCH_SLOTS))
-    ratios = allocation_from_lengths(geo_len, 1.0)
-    hi = max(2.0 * t_lb_s, t_lb_s + 10.0)
-    for _ in range(12):
-        try:
-            solve(sp_.with_durations(ratios * hi))
-            break
-        except InfeasibleError:
-            hi *= 2.0
-    else:
+    ref = np.asarray(ref_points_m, float)
+    cands = [np.linalg.norm(np.diff(ref, axis=0), axis=1),
+             time_weights(ref, base.v_max_mps, base.climb_mps, base.descent_mps)]
+    best = None
+    for w in cands:
+        ratios = allocation_from_lengths(w, 1.0)
+        hi = max(2.0 * t_lb_s, t_lb_s + 10.0) if best is None else best[0]
+        found = False
+        for _ in range(12):
+            try:
+                solve(sp_.with_durations(ratios * hi))
+                found = True
+                break
+            except InfeasibleError:
+                if best is not None:
+                    break          # not better than the best candidate
+                hi *= 2.0
+        if not found:
+            continue
+        t, tr = min_feasible_time(sp_, solve, ratios, t_lo_s=t_lb_s, t_hi_s=hi, tol_s=1.0)
+        if best is None or t < best[0]:
+            best = (t, tr, ratios)
+    if best is None:
         raise InfeasibleError(f"no feasible mission time was found up to {hi:.0f} s for this corridor")
-    t_min, tr = min_feasible_time(sp_, solve, ratios, t_lo_s=t_lb_s, t_hi_s=hi, tol_s=MIN_TIME_TOL_S)
-    P = tr.junctions_m()
-    r2 = allocation_from_lengths(np.linalg.norm(np.diff(P, axis=0), axis=1), 1.0)
+    t_min, tr, ratios = best
+    t_min, tr = min_feasible_time(sp_, solve, ratios, t_lo_s=max(t_lb_s, t_min - 1.0), t_hi_s=t_min,
+                                  tol_s=MIN_TIME_TOL_S)
+    r2 = allocation_from_lengths(time_weights(tr.junctions_m(), base.v_max_mps, base.climb_mps,
+                                              base.descent_mps), 1.0)
     try:
         t2, tr2 = min_feasible_time(sp_, solve, r2, t_lo_s=t_lb_s, t_hi_s=t_min, tol_s=MIN_TIME_TOL_S)
         if t2 < t_min - 1e-9:
@@ -396,7 +414,11 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
     base = CorridorQCP(np.array([b.lo for b in boxes]), np.array([b.hi for b in boxes]),
                        np.full(M, T_leg / M), int(slots), start, end, v_max, a_max, h, v, wind_vec,
                        climb_mps=v_up, descent_mps=v_down, a_vertical_mps2=a_z)
-    geo_len = corridor.reference_lengths_m()
+    # the splits weigh each segment by the time its climb, descent and horizontal run need
+    # (timing.time_weights; the paper's distance split when the vertical limits are V_max)
+    v_ref = min(float(veh.cruise_speed_mps), v_max)
+    geo_len = time_weights(corridor.reference_points_m(), v_ref, v_up, v_down)
+    weigh = lambda P: time_weights(P, v_ref, v_up, v_down)  # noqa: E731
     dz = float(end[2] - start[2])
     t_lb = max(kinematic_lower_bound_s(float(np.linalg.norm(end - start)), v_max, a_max),
                kinematic_lower_bound_s(abs(dz), v_up if dz > 0 else v_down, a_z))
@@ -414,7 +436,7 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
     t0 = time.perf_counter()
     # always searched (a few dozen solves at N <= 100): plan() accepts exactly the mission times
     # from this minimum up, so the figure it names is the one it works by
-    t_min, tr_min, ratios = min_time_search(base, search_solve, geo_len, t_lb, int(slots),
+    t_min, tr_min, ratios = min_time_search(base, search_solve, corridor.reference_points_m(), t_lb, int(slots),
                                             "clarabel" if polyhedral else solver.lower())
     extras.update({"min_feasible_time_s": t_min + t_cols,
                    "energy_at_min_time_j": (tr_min.energy_j if score is None else score(tr_min)) + e_up + e_dn})
@@ -456,7 +478,7 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
     t0 = time.perf_counter()
     try:
         if reallocate:
-            ra = _timing.reallocate(prob, solve, geo_len)
+            ra = _timing.reallocate(prob, solve, geo_len, weigh)
             traj, durations, first = ra.final, ra.durations_s, ra.first
             fallback = ra.fallback
         else:

@@ -47,13 +47,29 @@ class Reallocation:
     fallback: bool                  # True: the equal split was infeasible, geometric split used
 
 
-def reallocate(problem: CorridorQCP, solve: Solve, geometric_lengths_m: np.ndarray) -> Reallocation:
+def time_weights(points_m: np.ndarray, v_h_mps: float, climb_mps: float, descent_mps: float) -> np.ndarray:
+    """(M,) time each leg between consecutive points (M+1, 3) needs at speed v_h horizontally and
+    the climb / descent limits vertically, max(|dxy| / v_h, dz+ / climb, dz- / descent), in seconds.
+    Algorithm 1 allocates time in proportion to distance because the paper has one V_max on
+    every axis; with a multirotor's slow climbs a proportional split starves the climbing
+    segments (the minimum time is then set by one of them and every other segment gets time it
+    fills with loops), so the split here is in proportion to this time."""
+    d = np.diff(np.asarray(points_m, float), axis=0)
+    dh = np.hypot(d[:, 0], d[:, 1])
+    up = np.maximum(d[:, 2], 0.0)
+    dn = np.maximum(-d[:, 2], 0.0)
+    return np.maximum.reduce([dh / v_h_mps, up / climb_mps, dn / descent_mps])
+
+
+def reallocate(problem: CorridorQCP, solve: Solve, geometric_lengths_m: np.ndarray,
+               weigh=None) -> Reallocation:
     """Algorithm 1: solve with T_t split equally over the blocks, measure the distance between
     consecutive segment end points P_i (= J_{i,N}), reallocate T_t in proportion and solve again.
 
     If the equal split is infeasible (a long segment cannot be flown in T_t / M) the first solve
     uses the split in proportion to ``geometric_lengths_m`` (the corridor's reference path)
-    instead; this is reported as ``fallback``.
+    instead; this is reported as ``fallback``. ``weigh`` maps the junctions (M+1, 3) to the
+    (M,) weights of the split (default: their distances, as printed; see :func:`time_weights`).
     """
     M = problem.segments
     T = problem.mission_time_s
@@ -66,7 +82,7 @@ def reallocate(problem: CorridorQCP, solve: Solve, geometric_lengths_m: np.ndarr
         first_p = problem.with_durations(allocation_from_lengths(geometric_lengths_m, T))
         first = solve(first_p)       # raises InfeasibleError if this is infeasible too
     P = first.junctions_m()
-    d = np.linalg.norm(np.diff(P, axis=0), axis=1)
+    d = np.linalg.norm(np.diff(P, axis=0), axis=1) if weigh is None else weigh(P)
     durations = allocation_from_lengths(d, T)
     try:
         final = solve(problem.with_durations(durations))
