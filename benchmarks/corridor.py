@@ -15,6 +15,12 @@ Figures, measured side by side in one run on the bundled wu2025-corridor mission
                 acceleration, Algorithm 2 minimum time and its energy, energy-optimal time, the
                 lower bound and the constant-speed baseline (the paper's yellow line).
   figure14      energy (kJ) at 300..400 s for payloads 0, 5, 10 N, and the constant-speed line.
+  cities        issue 13: synthetic 2,000- and 10,000-building cities (--quick: 2,000 only),
+                wu2025-multirotor, 5 m clearances, mission time 1,200 s, N = 20: the whole
+                `plan` pipeline (plan, mission, playback check) with --fill-time pad (default)
+                and paper side by side: times, minimum and energy-optimal time, energy, flown
+                length against A* and the straight line, peak climb / descent, planner against
+                playback (energy, time), items, DO_CHANGE_SPEED count and slowest command.
   machine       CPU, cores, versions.
 Progress lines go to stderr for the slow solves.
 """
@@ -65,6 +71,55 @@ def _time(fn, repeat: int):
     return best, out
 
 
+def city_scenario(n: int, seed: int = 1, mission_time_s: float = 1200.0):
+    """A synthetic district of n buildings (groundplanner.planners.zones.synthetic), pads in two
+    opposite corners, wu2025-multirotor (climb 3, descent 2 m/s), 5 m clearances."""
+    import dataclasses
+
+    from groundplanner.planners.zones.synthetic import synthetic_city
+    from groundplanner.scenario.model import Building, Pad
+    from groundplanner.vehicles import load_vehicle
+
+    side = int(np.ceil(np.sqrt(n))) * 50.0
+    s, g = (30.0, 30.0), (side - 50.0, side - 90.0)
+    polys, hts, area = synthetic_city(n, seed=seed, keep_free=[s, g])
+    base = load_mission("li2022-urban")
+    b = tuple(Building(id=str(k), footprint=p, height_m=float(h), index=k)
+              for k, (p, h) in enumerate(zip(polys, hts)))
+    sc = dataclasses.replace(base, name=f"city-{n}", buildings=b, flight_area=area)
+    return sc.with_order(pickup=Pad(*s), dropoff=Pad(*g), vehicle=load_vehicle("wu2025-multirotor"),
+                         clearance_h_m=5.0, clearance_v_m=5.0, mission_time_s=mission_time_s,
+                         planner="corridor")
+
+
+def bench_city(n: int, fill: str, slots: int = 20) -> dict:
+    from groundplanner.pipeline import plan_scenario
+
+    sc = city_scenario(n)
+    t0 = time.perf_counter()
+    res = plan_scenario(sc, planner="corridor", planner_options={"slots": slots, "fill_time": fill})
+    wall = time.perf_counter() - t0
+    r, ex = res.route, res.route.extras
+    pvp = res.report.get("playback_vs_planner") or {}
+    cmd = [it.param2 for it in res.mission.items if it.command == 178]
+    P = r.points_m
+    return {"buildings": len(sc.buildings), "fill_time": fill, "mission_time_s": sc.order.mission_time_s,
+            "wall_s": wall, "timings_s": res.timings_s, "planner_timing_s": ex["timing_s"],
+            "segments": ex["segments"], "slots": slots, "verdict": res.verdict,
+            "min_feasible_time_s": ex["min_feasible_time_s"], "energy_optimal_time_s": ex.get("energy_optimal_time_s"),
+            "flight_time_s": ex["flight_time_s"], "pad_wait_s": ex["fill_time"]["pad_wait_s"],
+            "energy_kj": r.energy_j / 1000.0, "trajectory_length_m": ex["trajectory_length_m"],
+            "astar_length_m": ex["astar_length_m"],
+            "straight_line_m": float(np.linalg.norm(P[-1, :2] - P[0, :2])),
+            "peak_climb_mps": ex["peak_climb_mps"], "peak_descent_mps": ex["peak_descent_mps"],
+            "peak_speed_mps": ex["peak_speed_mps"], "peak_accel_mps2": ex["peak_accel_mps2"],
+            "sca_converged": (ex.get("sca") or {}).get("converged"),
+            "playback_energy_diff_pct": pvp.get("energy_diff_pct"),
+            "playback_duration_diff_pct": pvp.get("duration_diff_pct"),
+            "mission_items": len(res.mission.items), "change_speed_items": len(cmd),
+            "slowest_change_speed_mps": min(cmd) if cmd else None}
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true", help="print one JSON object")
@@ -74,7 +129,7 @@ def main(argv=None) -> dict:
 
     sc = load_mission("wu2025-corridor")
     t0 = time.perf_counter()
-    route = cor.plan(sc, slots=100)
+    route = cor.plan(sc, slots=100, fill_time="paper")
     plan_s = time.perf_counter() - t0
     ex = route.extras
     corridor = ex["_corridor"]
@@ -90,7 +145,10 @@ def main(argv=None) -> dict:
     def problem(N):
         return CorridorQCP(np.array([b.lo for b in boxes]), np.array([b.hi for b in boxes]),
                            durations, N, corridor.start_m, corridor.end_m, veh.max_speed_mps,
-                           veh.max_accel_mps2, h, v)
+                           veh.max_accel_mps2 * cor.planner.ACCEL_FRACTION, h, v,
+                           climb_mps=veh.climb_speed_mps, descent_mps=veh.descent_speed_mps,
+                           a_vertical_mps2=min(veh.vertical_accel_mps2,
+                                               veh.max_accel_mps2 * cor.planner.ACCEL_FRACTION))
 
     Ns = (100, 1000) if args.quick else (100, 1000, 10000)
     qcp = {}
@@ -147,13 +205,21 @@ def main(argv=None) -> dict:
         scw = sc.with_order(payload_kg=w / g)
         es = []
         for T in fig14["times_s"]:
-            r = cor.plan(scw, slots=100, mission_time_s=float(T), corridor=corridor, search=False)
+            r = cor.plan(scw, slots=100, mission_time_s=float(T), corridor=corridor, search=False,
+                         fill_time="paper")
             es.append(r.energy_j / 1000.0)
             if w == 0.0:
                 fig14["constant_speed_kj"].append(r.extras["constant_speed_baseline_j"] / 1000.0)
         fig14["energy_kj"][f"{w:g}N"] = es
+    cities = {}
+    for n in ((2000,) if args.quick else (2000, 10000)):
+        cities[str(n)] = {}
+        for fill in ("pad", "paper"):
+            _say(f"[corridor bench] {n}-building city, --fill-time {fill} ...")
+            cities[str(n)][fill] = bench_city(n, fill)
     out = {"benchmark": "corridor", "qcp": {str(k): v for k, v in qcp.items()}, "growth_ours": growth,
-           "growth_target_max": 12.0, "plan": plan, "figure14": fig14, "machine": _machine()}
+           "growth_target_max": 12.0, "plan": plan, "figure14": fig14, "cities": cities,
+           "machine": _machine()}
     if args.json:
         print(json.dumps(out, indent=1, default=float))
     else:

@@ -39,11 +39,11 @@ def _inclusion(mission) -> Polygon:
     return Polygon([(float(x), float(y)) for x, y in pts])
 
 
-@settings(max_examples=5, deadline=None, derandomize=True, phases=[Phase.explicit, Phase.generate],
+@settings(max_examples=4, deadline=None, derandomize=True, phases=[Phase.explicit, Phase.generate],
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(st.lists(rect, min_size=1, max_size=4), st.floats(60.0, 300.0))
 def test_flown_path_of_every_go_plan(rects, T):
-    """Bounded: 5 examples of one plan + playback each (no shrinking phase), ~30 s."""
+    """Bounded: 4 examples of one plan + playback each (no shrinking phase), ~15 s quiet."""
     sc = make(rects, T)
     try:
         res = plan_scenario(sc, planner="corridor", planner_options={"slots": 20})

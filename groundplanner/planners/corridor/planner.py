@@ -232,21 +232,23 @@ def _problem_key(p: CorridorQCP, solve, extra) -> tuple:
 
 
 def min_time_search(base: CorridorQCP, solve, ref_points_m: np.ndarray, t_lb_s: float, slots: int,
-                    solver_name: str = ""):
+                    solver_name: str = "", v_ref_mps: float | None = None):
     """Cached :func:`_min_time_search` (same problem and solver, same answer; a process keeps 64)."""
     key = _problem_key(base.with_slots(min(int(slots), SEARCH_SLOTS)), solve,
-                       (np.asarray(ref_points_m, float).tobytes(), float(t_lb_s), solver_name))
+                       (np.asarray(ref_points_m, float).tobytes(), float(t_lb_s), solver_name, v_ref_mps))
     if key not in _MIN_TIME_CACHE:
         if len(_MIN_TIME_CACHE) >= 64:
             _MIN_TIME_CACHE.pop(next(iter(_MIN_TIME_CACHE)))
-        _MIN_TIME_CACHE[key] = _min_time_search(base, solve, ref_points_m, t_lb_s, slots)
+        _MIN_TIME_CACHE[key] = _min_time_search(base, solve, ref_points_m, t_lb_s, slots, v_ref_mps)
     return _MIN_TIME_CACHE[key]
 
 
-def _min_time_search(base: CorridorQCP, solve, ref_points_m: np.ndarray, t_lb_s: float, slots: int):
+def _min_time_search(base: CorridorQCP, solve, ref_points_m: np.ndarray, t_lb_s: float, slots: int,
+                     v_ref_mps: float | None = None):
     """Algorithm 2 made independent of the requested mission time (so the same input gives the
     same figure). Candidate proportions from the corridor's reference points (start, overlap
-    centres, end): the paper's distances and timing.time_weights at V_max; each is bisected to 1 s from a bracket found by doubling up from the kinematic lower
+    centres, end): the paper's distances and timing.time_weights at V_max and at v_ref (the
+    cruise speed); each is bisected to 1 s from a bracket found by doubling up from the kinematic lower
     bound, the best is refined to MIN_TIME_TOL_S, then once more with the Algorithm 1 proportions
     (time_weights at V_max) of its solution; the smallest is kept. Returns (T_min, trajectory,
     proportions)."""
@@ -254,6 +256,8 @@ def _min_time_search(base: CorridorQCP, solve, ref_points_m: np.ndarray, t_lb_s:
     ref = np.asarray(ref_points_m, float)
     cands = [np.linalg.norm(np.diff(ref, axis=0), axis=1),
              time_weights(ref, base.v_max_mps, base.climb_mps, base.descent_mps)]
+    if v_ref_mps is not None:
+        cands.append(time_weights(ref, v_ref_mps, base.climb_mps, base.descent_mps))
     best = None
     for w in cands:
         ratios = allocation_from_lengths(w, 1.0)
@@ -437,7 +441,7 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
     # always searched (a few dozen solves at N <= 100): plan() accepts exactly the mission times
     # from this minimum up, so the figure it names is the one it works by
     t_min, tr_min, ratios = min_time_search(base, search_solve, corridor.reference_points_m(), t_lb, int(slots),
-                                            "clarabel" if polyhedral else solver.lower())
+                                            "clarabel" if polyhedral else solver.lower(), v_ref)
     extras.update({"min_feasible_time_s": t_min + t_cols,
                    "energy_at_min_time_j": (tr_min.energy_j if score is None else score(tr_min)) + e_up + e_dn})
     if T_leg < t_min - 1e-9:
