@@ -58,9 +58,13 @@ def test_tight_vertical_limits_are_kept():
 
 
 def test_minimum_time_is_deterministic_and_independent_of_the_mission_time():
+    from groundplanner.planners.corridor import planner as cp
+
     sc = city(20, seed=1)
-    figs = [cor.plan(sc, slots=20, mission_time_s=T, search=False, sca=False).extras["min_feasible_time_s"]
-            for T in (60.0, 90.0, 60.0)]
+    figs = []
+    for T in (60.0, 90.0, 60.0):
+        cp._MIN_TIME_CACHE.clear()          # searched afresh every time, not remembered
+        figs.append(cor.plan(sc, slots=20, mission_time_s=T, search=False, sca=False).extras["min_feasible_time_s"])
     assert max(figs) - min(figs) < 0.05, figs
     t_min = figs[0]
     with pytest.raises(Exception, match=rf"minimum feasible time {t_min:.1f} s"):
