@@ -18,6 +18,11 @@ degE7 through scenario.frame) for each flight between two stops of the route:
   convention; a merged leg gets the length-weighted harmonic mean of its parts; the first leg of
   a chain (from rest) and the last (to rest) get the cruise speed of the trapezoid profile at
   vehicle.max_accel_mps2 that takes the planned time, when the planner priced a ramp into it;
+* a wait on the pickup pad first when the route starts with two "pickup" vertices at one point
+  (the corridor planner's --fill-time pad): NAV_DELAY(wait) before the take-off; a pause of at
+  least MIN_HOLD_S at the end of a flight (the route repeating its last point, --fill-time
+  hover) is param1 (hold) of the flight's last NAV_WAYPOINT; no DO_CHANGE_SPEED is below
+  vehicle.min_speed_mps;
 * at the drop-off, per scenario.order.delivery.action:
     "land":  NAV_LAND (NAV_VTOL_LAND), DO_GRIPPER(release), NAV_DELAY(hover_s), then take off again;
     "winch": NAV_WAYPOINT at the hover point, DO_WINCH(lower winch_height_m), NAV_LOITER_TIME(hover_s),
