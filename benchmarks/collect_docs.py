@@ -11,14 +11,19 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 AREAS = [("zones", "Zones planner (issue 4)"), ("corridor", "Corridor planner (issue 5)"),
-         ("link", "MAVLink link (issue 7)"), ("batch", "Fleet batch (issue 9)")]
+         ("link", "MAVLink link (issue 7)"), ("batch", "Fleet batch (issue 9)"),
+         ("map", "Map page (issue 18)"),
+         ("calibration", "Calibration on real flights (issue 15)"),
+         ("energy_logs", "Energy on real flights: replay and margin (issue 15)")]
 
 HEADER = """# Benchmarks
 
 Every figure comes from `python benchmarks/<name>.py --json` (one JSON object per run, each
 comparison measured side by side in the same run); medians and ratios, because the machine is
-shared and noisy. Machine for all runs: 2 vCPU AMD EPYC, 24 GiB, Python 3.11.7, shared with other
-sessions (load average 1-6 during the runs; each page states its own). No test asserts a time.
+shared and noisy. Machines: 2 vCPU, 24 GiB, Python 3.11.7, shared with other sessions; the
+processor and the load average of each run are stated on its own page (earlier pages ran on an AMD
+EPYC, the pages of December 2026 on an Intel Xeon, mostly at load average 10-15: read their ratios,
+not their absolute times). No test asserts a time.
 
 This page is assembled from `docs/bench/*.md` by `python benchmarks/collect_docs.py`.
 """

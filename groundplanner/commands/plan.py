@@ -8,6 +8,7 @@ from pathlib import Path
 
 import click
 
+from ..atomic import check_output_dir
 from ..errors import InfeasibleError
 from ..pipeline import plan_scenario, with_clearance, write_outputs
 from ._common import resolve_scenario, scenario_options
@@ -61,13 +62,16 @@ def _fmt(v) -> str:
 @click.option("--simplify-tolerance", type=float, metavar="M", default=1.0, show_default=True,
               help="Merge nearly collinear waypoints within this distance (never closer to a building).")
 @click.option("--no-check", is_flag=True, help="Skip the pre-flight playback check.")
+@click.option("--confidence", type=float, default=0.95, show_default=True, metavar="P",
+              help="Check: decide on the energy at this confidence (the vehicle's calibrated margin).")
 def command(mission, order, buildings, planner, clearance, out_dir, as_json, method, flight_height,
             obstacles, length_scale, slots, mission_time, solver, fill_time, max_items, speed_tolerance,
-            simplify_tolerance, no_check) -> None:
+            simplify_tolerance, no_check, confidence) -> None:
     """Plan a delivery and write the mission files, report and picture into OUT.
 
     With no arguments it plans the bundled default (li2022-urban) into ./groundplanner-out/:
-    mission.waypoints, mission.plan, route.geojson, route.kml, report.json, plan.png.
+    mission.waypoints, mission.plan, route.geojson, route.kml, report.json, plan.png and
+    mission.html (the offline map page).
     Exit 0 GO, 1 infeasible or NO-GO (files are still written for a NO-GO), 2 bad input.
 
     \b
@@ -77,6 +81,10 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
       groundplanner plan --mission wu2025-corridor --planner corridor --slots 200 --json
       groundplanner plan --order order.toml --buildings city.geojson --out today/
     """
+    from ..playback.margin import check_confidence
+
+    check_confidence(confidence)
+    check_output_dir(out_dir)          # before the planning work, not after it
     sc = resolve_scenario(mission, order, buildings)
     sc = with_clearance(sc, clearance)
     name = planner or sc.order.planner
@@ -98,7 +106,8 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
     mopts = {"speed_tolerance_mps": speed_tolerance, "simplify_tolerance_m": simplify_tolerance}
     if max_items is not None:
         mopts["max_items"] = max_items
-    res = plan_scenario(sc, planner=name, planner_options=opts, check=not no_check, mission_options=mopts)
+    res = plan_scenario(sc, planner=name, planner_options=opts, check=not no_check, mission_options=mopts,
+                        confidence=confidence)
     paths = write_outputs(res, out_dir)
     if as_json:
         click.echo(json.dumps(res.report, indent=1))
@@ -127,10 +136,18 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
             click.echo(f"check: {res.check.verdict}"
                        + (f" — playback {c.get('energy_j', 0) / 1000:.2f} kJ, {c.get('duration_s', 0):.1f} s"
                           if c.get("energy_j") is not None else ""))
+            if c.get("energy_at_confidence_j") is not None:
+                click.echo(f"  energy at {100 * c['confidence']:g} % confidence "
+                           f"{c['energy_at_confidence_j'] / 1000:.2f} kJ ({c['margin_source']})")
+            elif c.get("confidence") is not None:
+                click.echo("  energy margin unknown (the vehicle has no calibration from flight logs)")
             pvp = res.report.get("playback_vs_planner")
             if pvp:
                 click.echo(f"playback vs planner ({pvp['span']}): energy {pvp['energy_diff_pct']:+.2f} %, "
                            f"duration {pvp['duration_diff_pct']:+.2f} %")
+        if res.check is not None:
+            for w in getattr(res.check, "warnings", []) or []:
+                click.echo(f"warning: {w}", err=True)
             for r in getattr(res.check, "reasons", []) or []:
                 click.echo(f"  - {r}")
         click.echo(f"wrote {', '.join(p.name for p in paths)} to {out_dir}/")

@@ -9,6 +9,8 @@ station heartbeats from the moment it opens the link.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import logging
 import os
 import select
@@ -76,12 +78,18 @@ class Link:
                  signing_key: bytes | None = None, heartbeat_hz: float = 1.0,
                  heartbeat_type: int = MAV_TYPE_GCS, heartbeat_autopilot: int = MAV_AUTOPILOT_INVALID):
         self.url = check_url(url)
+        noise = io.StringIO()
         try:
-            self.conn = mavutil.mavlink_connection(
-                self.url, baud=baud, source_system=source_system, source_component=source_component,
-                dialect="ardupilotmega", autoreconnect=False)
+            # pymavlink prints its TCP connect retries on stdout; stdout is the commands' output
+            with contextlib.redirect_stdout(noise):
+                self.conn = mavutil.mavlink_connection(
+                    self.url, baud=baud, source_system=source_system, source_component=source_component,
+                    dialect="ardupilotmega", autoreconnect=False)
         except (OSError, ValueError) as err:
             raise LinkError(f"cannot open {self.url}: {err}") from err
+        finally:
+            if noise.getvalue():
+                log.debug("pymavlink: %s", noise.getvalue().strip())
         self.mav = self.conn.mav
         self._is_udp = isinstance(self.conn, mavutil.mavudp)
         self._connected_port = None
@@ -233,6 +241,11 @@ class Link:
                 data = b""
             msg = mav.parse_char(data)
             if msg is None:
+                # Over UDP a datagram is whole: bytes still buffered that make no message are a
+                # partial or corrupt frame no later datagram completes. Drop them, or every later
+                # datagram would wait behind them (three bytes FD FF 00 deafened the link for good).
+                if self._buffered():
+                    self._drop_partial()
                 if time.monotonic() >= deadline:
                     return None
                 continue
@@ -240,6 +253,14 @@ class Link:
                 self.bad_data_count += 1
                 continue
             return msg
+
+    def _drop_partial(self) -> None:
+        """Forget pymavlink's unparsed bytes (a frame cut short) and count them as bad data."""
+        mav = self.mav
+        mav.buf = bytearray()
+        mav.buf_index = 0
+        mav.expected_length = 8   # HEADER_LEN_V1 + 2: what a fresh parser waits for
+        self.bad_data_count += 1
 
     def _decode_whole(self, data):
         """A datagram holding exactly one MAVLink packet is decoded directly (CRC and signature

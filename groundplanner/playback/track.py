@@ -22,6 +22,7 @@ from ..energy.battery import Battery
 from ..errors import InputError
 from ..mission.items import Mission
 from ..scenario.model import Scenario
+from .commands import item_ref
 from .sim import Note, Simulator
 
 #: hard bound on the simulated flight time of one playback (s)
@@ -92,11 +93,12 @@ class Playback:
         return len(self.t_s)
 
     def to_csv(self, path: str | os.PathLike) -> Path:
-        """Write the series as CSV (one header row), atomically."""
+        """Write the series as CSV (one header row), atomically. Column ``item`` is the item being
+        flown as ground stations number it (home = 0, first item = 1), as check prints it."""
         buf = io.StringIO()
         cols = ["t_s", "x_m", "y_m", "z_m", "lat_deg", "lon_deg", "alt_amsl_m", "vx_mps", "vy_mps",
                 "vz_mps", "ground_speed_mps", "airspeed_mps", "power_w", "energy_j", "soc",
-                "current_seq", "payload_kg", "mode"]
+                "item", "payload_kg", "mode"]
         buf.write(",".join(cols) + "\n")
         gs = self.ground_speed_mps
         for k in range(len(self.t_s)):
@@ -105,7 +107,7 @@ class Playback:
                 f"{self.t_s[k]:.3f},{p[0]:.3f},{p[1]:.3f},{p[2]:.3f},{self.lat_deg[k]:.8f},"
                 f"{self.lon_deg[k]:.8f},{self.alt_amsl_m[k]:.3f},{v[0]:.4f},{v[1]:.4f},{v[2]:.4f},"
                 f"{gs[k]:.4f},{self.airspeed_mps[k]:.4f},{self.power_w[k]:.3f},{self.energy_j[k]:.3f},"
-                f"{self.soc[k]:.6f},{int(self.current_seq[k])},{self.payload_kg[k]:g},{self.mode[k]}\n"
+                f"{self.soc[k]:.6f},{int(self.current_seq[k]) + 1},{self.payload_kg[k]:g},{self.mode[k]}\n"
             )
         return atomic.write_text(path, buf.getvalue())
 
@@ -175,7 +177,7 @@ def fly(mission: Mission, scenario: Scenario, *, dt_s: float = 0.1, battery: Bat
             break
         stuck = [nt for nt in sim.notes if nt.kind == "stuck"]
         if stuck and st.t_s - stuck[0].t_s > STUCK_LIMIT_S:
-            stop_reason = f"no progress on item {stuck[0].seq} for {STUCK_LIMIT_S:g} s: {stuck[0].message}"
+            stop_reason = f"no progress on {item_ref(mission, stuck[0].seq)} for {STUCK_LIMIT_S:g} s: {stuck[0].message}"
             break
     else:
         stop_reason = f"not finished after {bound_s:g} s of flight"
@@ -220,5 +222,7 @@ def fly(mission: Mission, scenario: Scenario, *, dt_s: float = 0.1, battery: Bat
         notes=tuple(sim.notes),
         stop_reason=stop_reason,
         track_t_s=track[0], track_m=track[1], track_seq=track[2],
-        meta={"samples": n, "home_alt_offset_m": float(sim.home_alt_offset_m)},
+        meta={"samples": n, "home_alt_offset_m": float(sim.home_alt_offset_m),
+              # (t_start_s, t_end_s, seq, "lower" | "raise", length_m) of every winch movement
+              "winch_log": [tuple(w) for w in sim.winch_log]},
     )

@@ -119,7 +119,7 @@ def test_clearance_band_and_tolerance():
         sc = scenario(clearance_m=clearance)
         ms = mission([item(M.MAV_CMD_NAV_TAKEOFF, z=30), item(M.MAV_CMD_NAV_WAYPOINT, 0, y, 30),
                       item(M.MAV_CMD_NAV_WAYPOINT, 800, y, 30), item(M.MAV_CMD_NAV_LAND, 800, y, 0)])
-        return check(ms, sc)
+        return check(ms, sc, allow_no_delivery=True)     # about clearance, not the drop-off
     near = at(-23.0, 5.0)
     assert near.verdict == "NO-GO"
     assert [v["kind"] for v in near.violations] == ["clearance"]
@@ -147,7 +147,7 @@ def test_no_go_on_too_many_items_and_speed_above_limit(sc):
     assert any(r.startswith("too many items") for r in res.reasons)
     four = mission([item(M.MAV_CMD_NAV_TAKEOFF, z=20), speed(5), item(M.MAV_CMD_NAV_WAYPOINT, 100, 0, 20),
                     item(M.MAV_CMD_NAV_LAND)])            # 4 items + home = 5: just fits
-    assert check(four, sc5).verdict == "GO"
+    assert check(four, sc5, allow_no_delivery=True).verdict == "GO"   # about the count, not the drop-off
     five = mission(list(four.items[:3]) + [item(M.MAV_CMD_NAV_DELAY, param1=1)] + [four.items[3]])
     assert any(r.startswith("too many items") for r in check(five, sc5).reasons)
     fast = delivery_mission(50.0, speed_mps=sc.vehicle.max_speed_mps + 5)
@@ -343,19 +343,24 @@ def test_cli_simulate_writes_csv_and_png(tmp_path, order_toml):
     data = np.loadtxt(out, delimiter=",", skiprows=1, usecols=range(len(header) - 1))
     t, e = data[:, 0], data[:, header.index("energy_j")]
     assert np.all(np.diff(t) > 0) and np.all(np.diff(e) >= -1e-6)
+    # items numbered as in the file (home = row 0): the hand file's rows 1..7
+    items = data[:, header.index("item")]
+    assert items.min() == 1 and items.max() == 7
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not list(tmp_path.glob(".*.tmp"))
 
 
 def test_items_log_arrival_and_completion():
-    """A 10 s LOITER_TIME: arrival and completion 10 s apart, the hold priced at hover power."""
+    """A 10 s LOITER_TIME: arrival and completion 10 s apart, the hold priced at hover power, with
+    the payload until the winch has lowered it (5 s), without it after."""
     sc = scenario(payload_kg=0.5, delivery="winch")
     res = check(delivery_mission(50.0, release="winch"), sc)
     loiter = next(i for i, it in enumerate(res.playback.mission.items) if it.command == M.MAV_CMD_NAV_LOITER_TIME)
     row = res.at_item(loiter)
     assert row["t_s"] - row["t_arrive_s"] == pytest.approx(10.0, abs=1e-9)
-    p_hover = float(sc.vehicle.energy(0.0).power_w(0.0, 0.0, FRAME.ground_elevation_m + 50.0))
-    assert row["energy_j"] - row["energy_arrive_j"] == pytest.approx(10.0 * p_hover, rel=1e-9)
+    p_empty = float(sc.vehicle.energy(0.0).power_w(0.0, 0.0, FRAME.ground_elevation_m + 50.0))
+    p_loaded = float(sc.vehicle.energy(0.5).power_w(0.0, 0.0, FRAME.ground_elevation_m + 50.0))
+    assert row["energy_j"] - row["energy_arrive_j"] == pytest.approx(5.0 * p_loaded + 5.0 * p_empty, rel=1e-9)
     times = [r["t_s"] for r in res.items_log]
     assert times == sorted(times) and res.items_log[-1]["t_s"] == pytest.approx(res.duration_s)
     assert res.at_item(10_000) is None
