@@ -52,6 +52,10 @@ def _fmt(v) -> str:
 @click.option("--slots", type=int, metavar="N", help="corridor: time slots per segment (default 100).")
 @click.option("--mission-time", type=float, metavar="S", help="corridor: mission time (overrides the order).")
 @click.option("--solver", help="corridor: QCP solver (clarabel, ecos, scs, osqp, piqp, ...).")
+@click.option("--fill-time", type=click.Choice(["pad", "hover", "early", "paper"]),
+              help="corridor: a mission time longer than the energy-optimal one: pad (default: wait on "
+                   "the pickup pad, then fly the energy-optimal profile), hover (fly it, then hover at the "
+                   "end point), early (fly it, arrive early), paper (Wu et al.'s fixed-time QCP).")
 @click.option("--max-items", type=int, metavar="N", help="Mission item limit (default: the vehicle's).")
 @click.option("--speed-tolerance", type=float, metavar="MPS", default=0.5, show_default=True,
               help="Emit DO_CHANGE_SPEED where the planned speed changes by more than this.")
@@ -61,7 +65,7 @@ def _fmt(v) -> str:
 @click.option("--confidence", type=float, default=0.95, show_default=True, metavar="P",
               help="Check: decide on the energy at this confidence (the vehicle's calibrated margin).")
 def command(mission, order, buildings, planner, clearance, out_dir, as_json, method, flight_height,
-            obstacles, length_scale, slots, mission_time, solver, max_items, speed_tolerance,
+            obstacles, length_scale, slots, mission_time, solver, fill_time, max_items, speed_tolerance,
             simplify_tolerance, no_check, confidence) -> None:
     """Plan a delivery and write the mission files, report and picture into OUT.
 
@@ -91,7 +95,8 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
             if v is not None:
                 opts[k] = v
     else:
-        for k, v in (("slots", slots), ("mission_time_s", mission_time), ("solver", solver)):
+        for k, v in (("slots", slots), ("mission_time_s", mission_time), ("solver", solver),
+                     ("fill_time", fill_time)):
             if v is not None:
                 opts[k] = v
         # stage-by-stage progress on stderr (the solve and time searches take seconds); with -v
@@ -114,6 +119,18 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
                    + (f" at {fh:g} m" if fh is not None else "")
                    + f", {res.route.duration_s:.1f} s, {res.route.energy_j / 1000:.2f} kJ (planner), "
                    f"{len(res.mission.items)} mission items")
+        ft = res.route.extras.get("fill_time")
+        if ft and ft.get("fill_s", 0) > 0:
+            what = {"pad": f"waits {ft['pad_wait_s']:.1f} s on the pickup pad (motors stopped, 0 J) before take-off",
+                    "hover": f"hovers {ft['hover_s']:.1f} s at the end point ({ft['hover_energy_j'] / 1000:.2f} kJ, "
+                             "included)",
+                    "early": f"arrives {ft['fill_s']:.1f} s early"}.get(ft["mode"], "")
+            click.echo(f"mission time {ft['mission_time_s']:.1f} s: flies the energy-optimal "
+                       f"{ft['flight_time_s']:.1f} s and {what} (--fill-time {ft['mode']})")
+        ex = res.route.extras
+        if res.route.planner == "corridor" and ex.get("min_feasible_time_s") is not None:
+            click.echo(f"minimum mission time {ex['min_feasible_time_s']:.1f} s, energy-optimal "
+                       f"{ex.get('energy_optimal_time_s', float('nan')):.1f} s")
         if res.check is not None:
             c = res.report.get("check", {})
             click.echo(f"check: {res.check.verdict}"

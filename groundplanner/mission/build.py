@@ -18,6 +18,11 @@ degE7 through scenario.frame) for each flight between two stops of the route:
   convention; a merged leg gets the length-weighted harmonic mean of its parts; the first leg of
   a chain (from rest) and the last (to rest) get the cruise speed of the trapezoid profile at
   vehicle.max_accel_mps2 that takes the planned time, when the planner priced a ramp into it;
+* a wait on the pickup pad first when the route starts with two "pickup" vertices at one point
+  (the corridor planner's --fill-time pad): NAV_DELAY(wait) before the take-off; a pause of at
+  least MIN_HOLD_S at the end of a flight (the route repeating its last point, --fill-time
+  hover) is param1 (hold) of the flight's last NAV_WAYPOINT; no DO_CHANGE_SPEED is below
+  vehicle.min_speed_mps;
 * at the drop-off, per scenario.order.delivery.action:
     "land":  NAV_LAND (NAV_VTOL_LAND), DO_GRIPPER(release), NAV_DELAY(hover_s), then take off again;
     "winch": NAV_WAYPOINT at the hover point, DO_WINCH(lower winch_height_m), NAV_LOITER_TIME(hover_s),
@@ -62,6 +67,7 @@ log = logging.getLogger(__name__)
 
 VERTICAL_EPS_M = 0.5   # horizontal offset below which consecutive vertices count as a vertical climb/descent
 MIN_TAKEOFF_HEIGHT_M = 2.0  # lowest take-off target / landing approach height above the pad
+MIN_HOLD_S = 1.0            # a route's pause at the end of a flight shorter than this is not a hold
 GROUND_STOPS = ("pickup", "home")
 #: commands whose param4 is a yaw angle where NaN means "the autopilot's yaw mode" (common.xml)
 YAW_PARAM4 = (C.NAV_WAYPOINT, C.NAV_TAKEOFF, C.NAV_LAND, C.NAV_VTOL_TAKEOFF, C.NAV_VTOL_LAND)
@@ -74,6 +80,7 @@ class _Builder:
     speed_tol: float
     items: list = field(default_factory=list)
     src: list = field(default_factory=list)      # route vertex index per item (or None)
+    src_offset: int = 0                          # route vertices dropped in front (a pad wait)
     chains_xyz: list = field(default_factory=list)  # (points (K, 3) local, radii (K,)) per flown chain
     speed_now: float | None = None
 
@@ -96,9 +103,11 @@ class _Builder:
             p[3] = math.nan  # "use the current system yaw heading mode" (0 would turn to north)
         self.items.append(MissionItem(command=command, frame=MAV_FRAME_GLOBAL_RELATIVE_ALT, param1=p[0],
                                       param2=p[1], param3=p[2], param4=p[3], x=x, y=y, z=z))
-        self.src.append(src)
+        self.src.append(None if src is None else src + self.src_offset)
 
     def change_speed(self, speed_mps: float) -> None:
+        # never below the vehicle's slowest commanded speed (an autopilot crawls, or ignores it)
+        speed_mps = max(float(speed_mps), float(getattr(self.scenario.order.vehicle, "min_speed_mps", 0.0)))
         self.add(C.DO_CHANGE_SPEED, params=(C.SPEED_TYPE_GROUNDSPEED, float(speed_mps), -1.0, 0.0))
         self.speed_now = float(speed_mps)
 
@@ -148,7 +157,14 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
     vtol = veh.kind == "vtol"
     P = np.asarray(route.points_m, dtype=float)
     T = np.asarray(route.time_s, dtype=float)
+    V = np.asarray(route.speed_mps, dtype=float)
     roles = tuple(route.roles)
+    # a wait on the pickup pad before take-off (two "pickup" vertices at one point, e.g. the
+    # corridor planner's --fill-time pad): a NAV_DELAY on the ground, then the flight
+    pad_wait_s = 0.0
+    if len(P) > 2 and roles[:2] == ("pickup", "pickup") and np.linalg.norm(P[1] - P[0]) < 1e-6:
+        pad_wait_s = float(T[1] - T[0])
+        P, T, V, roles = P[1:], T[1:], V[1:], roles[1:]
     n = len(P)
     if n < 2:
         raise InputError(f"route has {n} vertex; a mission needs at least a pickup and a drop-off", where="route")
@@ -178,6 +194,9 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
                     sorted(obstacles.ids[i] for i in entered))
 
     b = _Builder(scenario, route, float(speed_tolerance_mps))
+    if pad_wait_s > 0:
+        b.add(C.NAV_DELAY, params=(pad_wait_s, -1, -1, -1), src=None)
+        b.src_offset = 1
     stops = [i for i, r in enumerate(roles) if r in ("pickup", "dropoff", "home")]
     if stops[-1] != n - 1:
         raise InputError(f"route must end at a stop (dropoff or home), ends with {roles[-1]!r}", where="route")
@@ -185,6 +204,9 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
     simplified_vertices = 0
     for a, z in zip(stops[:-1], stops[1:]):
         chain, chain_src = [], []
+        # a hold at the end of the flight (route vertices repeating the last point with a time
+        # gap, e.g. the corridor planner's --fill-time hover): param1 of the last waypoint
+        end_hold_s = 0.0
         if on_ground[a]:
             t = a
             while t + 1 < z and _hdist(P[t + 1], P[a]) <= VERTICAL_EPS_M:
@@ -225,6 +247,8 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
             if over_pad:
                 chain_idx = list(range(first, e)) + [over_pad[0]]
                 implied_end = False
+                end_hold_s = float(sum(T[j + 1] - T[j] for j in over_pad[:-1]
+                                       if j + 1 in over_pad and np.linalg.norm(P[j + 1] - P[j]) < 1e-6))
             else:
                 chain_idx = list(range(first, e))
                 implied_end = True
@@ -248,6 +272,8 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
             elif chain_src[k] is not None:
                 dep[-1] = chain_src[k]
         chain, chain_src = kc, ks
+        if not on_ground[z] and dep[-1] is not None and chain_src[-1] is not None:
+            end_hold_s = float(T[dep[-1]] - T[chain_src[-1]])
         C3 = np.array(chain)
         legs = np.full(len(C3) - 1, np.nan)
         for k in range(len(C3) - 1):
@@ -263,7 +289,6 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
                     # leg's time (zones) plans a cruise speed above the mean
                     legs[k] = _ramp_cruise_speed(L, dt, float(veh.max_accel_mps2),
                                                  ramps=(k == 0) + (k == len(C3) - 2), mean=legs[k])
-        V = np.asarray(route.speed_mps, dtype=float)
         for k in range(len(C3) - 1):
             # a leg to or from an implied point (take-off column top, landing approach) flies at
             # the planned speed of its route vertex
@@ -299,7 +324,9 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
                 break
             if is_last and hover_end and vtol:
                 b.add(C.DO_VTOL_TRANSITION, params=(C.MAV_VTOL_STATE_MC, 0, 0, 0))
-            b.add(C.NAV_WAYPOINT, xyz=pts[k].xyz, params=(0.0, float(radii[k]), 0.0, 0.0), src=src)
+            # shorter pauses are a planner's own stop (e.g. the corridor QCP's final slot at rest)
+            hold = end_hold_s if is_last and end_hold_s >= MIN_HOLD_S else 0.0
+            b.add(C.NAV_WAYPOINT, xyz=pts[k].xyz, params=(hold, float(radii[k]), 0.0, 0.0), src=src)
         b.chains_xyz.append((sxyz, radii))
         # the stop at z
         if on_ground[z]:
@@ -358,7 +385,7 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
         "item_route_vertex": item_src,
         "route_vertex_item": {int(v): k for k, v in enumerate(item_src) if v is not None and
                               b.items[k].command in C.POSITIONAL},
-        "route_vertices": n,
+        "route_vertices": n + b.src_offset,
         "chain_points": simplified_vertices,
         "speed_tolerance_mps": float(speed_tolerance_mps),
         "simplify_tolerance_m": float(simplify_tolerance_m),
