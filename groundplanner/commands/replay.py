@@ -92,8 +92,7 @@ def command(logs, vehicle, parameters, as_json, plot_path) -> None:
         click.echo(f"{(r.flight_id or r.log):<12} {r.measured_energy_j / 1e3:>11.2f} {a:>8} "
                    f"{_pct(r.measured_energy_j, r.kinematics_energy_j):>8} {b:>8} "
                    f"{_pct(r.measured_energy_j, r.mission_energy_j):>8} {r.flight_time_s:>7.1f} {r.airborne_s:>10.1f}")
-        for why in (r.kinematics_error, r.mission_error):
-            if why:
-                click.echo(f"  {why}")
+        for why in dict.fromkeys(w for w in (r.kinematics_error, r.mission_error) if w):
+            click.echo(f"  {why}")
     if plot_path is not None:
         click.echo(f"wrote {plot_path}")
