@@ -164,6 +164,22 @@ def test_deadline_still_needs_a_departure(tmp_path):
         load_order(tmp_path / "order.toml")
 
 
+@pytest.mark.parametrize("deadline,seconds", [
+    ("2026-12-17T04:25:00-05:00", 600.0),     # another time zone, the same instant as 10:25+01:00
+    ("2026-12-17T09:25:00", 600.0),           # no offset: UTC (as docs/inputs.md says)
+    ("2026-12-17T09:25:00Z", 600.0),
+])
+def test_deadline_and_departure_in_different_time_zones(tmp_path, deadline, seconds):
+    """A deadline and a departure in different time zones (or one without an offset) crashed the
+    loader with a traceback."""
+    from groundplanner.scenario import load_order
+
+    (tmp_path / "b.geojson").write_text(json.dumps(_b()))
+    (tmp_path / "order.toml").write_text(DEPARTURE_ORDER.replace(
+        "departure = 2026-12-17T10:15:00+01:00", f"departure = 2026-12-17T10:15:00+01:00\ndeadline = {deadline}"))
+    assert load_order(tmp_path / "order.toml").order.mission_time_s == seconds
+
+
 @pytest.fixture(scope="module")
 def planned(tmp_path_factory):
     d = tmp_path_factory.mktemp("planned")
