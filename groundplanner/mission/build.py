@@ -51,8 +51,8 @@ import numpy as np
 
 from ..errors import InfeasibleError, InputError
 from . import commands as C
-from .fence import build_fence, build_rally
-from .flown import Obstacles, fillet, flown_polyline
+from .fence import FENCE_MARGIN_M, allowed_region, build_fence, build_rally
+from .flown import QUANTISATION_M, Obstacles, fillet, flown_polyline
 from .items import MAV_FRAME_GLOBAL_RELATIVE_ALT, Mission, MissionItem, deg_to_e7
 from .flown import CLEARANCE_EPS_M
 from .simplify import simplify_chain
@@ -80,6 +80,12 @@ class _Builder:
     def __post_init__(self):
         self.frame = self.scenario.frame
         self.z_home = float(self.scenario.order.pickup.height_m)
+
+    def snap(self, p: np.ndarray) -> np.ndarray:
+        """p (3,) with x, y rounded as the items will carry them (degE7)."""
+        lat, lon = self.pos(p[0], p[1])
+        x, y = self.frame.to_local(lat / 1e7, lon / 1e7)
+        return np.array([float(x), float(y), float(p[2])])
 
     def pos(self, x: float, y: float) -> tuple[int, int]:
         lat, lon = self.frame.to_wgs84(float(x), float(y))
@@ -160,7 +166,8 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
     if action not in ("land", "winch", "drop"):
         raise InputError(f"unknown delivery action {action!r}", where="order.delivery.action")
     R = float(veh.acceptance_radius_m)
-    obstacles = Obstacles.of(scenario.buildings, o.clearance_h_m, o.clearance_v_m)
+    allowed, area_rule = _allowed(scenario, P, R)
+    obstacles = Obstacles.of(scenario.buildings, o.clearance_h_m, o.clearance_v_m, allowed=allowed)
     search = o.clearance_h_m + R + 1.0
     # required distance per building: the clearance, or what the planner's own route keeps if less
     # (<= 0: do not enter the footprint; None: not checked, the planner's route enters it)
@@ -272,7 +279,7 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
                 if ends:
                     legs[k] = float(V[ends[0]])
         sc = simplify_chain(C3, legs, R, obstacles, required, tol_m=float(simplify_tolerance_m),
-                            speed_tol_mps=float(speed_tolerance_mps), search_m=search)
+                            speed_tol_mps=float(speed_tolerance_mps), search_m=search, snap=b.snap)
         simplified_vertices += len(sc.points)
         pts = sc.points
         hover_end = not on_ground[z]
@@ -345,7 +352,7 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
     rally = build_rally(scenario, float(max(cruise_z)) - b.z_home)
 
     # geometric verification of the final items (quantised positions)
-    dist = _verify(b, obstacles, required, R, search)
+    dist = _verify(b, obstacles, required, R, search, area_rule)
     limit = max_items if max_items is not None else int(veh.max_mission_items)
     need = len(b.items) + 1
     if need > limit:
@@ -369,6 +376,7 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
         "min_flown_distance_m": {obstacles.ids[i]: round(d, 3) for i, d in sorted(dist.items(), key=lambda t: t[1])[:10]},
         "route_tighter_than_clearance": tight,
         "route_enters_buildings": sorted(obstacles.ids[i] for i in entered),
+        "area_rule": area_rule,
         **fence_meta,
     }
     m = Mission(home_lat_deg=home_lat, home_lon_deg=home_lon, home_alt_m=home_alt, items=tuple(b.items),
@@ -376,6 +384,33 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
                 hover_speed_mps=float(hover_speed), mav_type=int(veh.mav_type),
                 autopilot=C.MAV_AUTOPILOT_ARDUPILOTMEGA, meta=meta)
     return m.renumbered()
+
+
+def _allowed(scenario, P: np.ndarray, R: float):
+    """(region the flown path must stay in, rule name): the flight area less the fence margin,
+    pads' access zones excepted (groundplanner.mission.fence), when the planner's route keeps to
+    it; else the flight area itself when the route keeps to that (a planner that does not plan
+    for the margin); else nothing is checked ("none": the route itself leaves the area)."""
+    area = scenario.flight_area
+    if area is None or area.is_empty:
+        return None, "none"
+    o = scenario.order
+    pads = [(o.pickup.x_m, o.pickup.y_m), (o.dropoff.x_m, o.dropoff.y_m)]
+    moving = [k for k in range(len(P) - 1) if _hdist(P[k], P[k + 1]) > 1e-9]
+    xy = [P[k, :2] for k in moving] + [P[k + 1, :2] for k in moving]
+    import shapely
+
+    track = shapely.linestrings(np.array([[P[k, :2], P[k + 1, :2]] for k in moving])) if moving else []
+    for rule, region in (("fence margin", allowed_region(area, pads, R, FENCE_MARGIN_M)),
+                         ("flight area", shapely.buffer(area, 1e-6))):
+        if region.is_empty:
+            continue
+        # pads on the area's edge: their degE7 rounding may put them a few mm outside
+        grown = shapely.buffer(region, QUANTISATION_M)
+        if len(xy) == 0 or bool(np.all(shapely.covers(grown, track))):
+            return grown, rule
+    log.warning("the planner's route leaves the flight area; the flown path is not checked against it")
+    return None, "none"
 
 
 def _item_local(b: _Builder, it: MissionItem) -> np.ndarray:
@@ -449,27 +484,40 @@ def _settle_radii(b: _Builder, obstacles: Obstacles, required: dict, R: float, s
     return reset
 
 
-def _verify(b: _Builder, obstacles: Obstacles, required: dict, R: float, search: float) -> dict[int, float]:
+def _verify(b: _Builder, obstacles: Obstacles, required: dict, R: float, search: float,
+            area_rule: str = "none") -> dict[int, float]:
     """Flown path of every chain from the final (degE7-quantised) items, each corner cut by its
     waypoint's acceptance radius -> {building: distance}; InfeasibleError if a building is closer
     than required."""
     dists: dict[int, float] = {}
     bad: dict[str, float] = {}
+    out: list[np.ndarray] = []
     for ch in _item_chains(b, R):
         arr = np.array([p for p, _, _ in ch])
         rad = np.array([r for _, r, _ in ch])
         path = flown_polyline(arr, rad)
         for p0, p1 in zip(path[:-1], path[1:]):
+            if obstacles.outside(p0, p1):
+                out.append(p1)
             for i in obstacles.violations(p0, p1, required, search):
                 d = float(obstacles.footprints[i].distance(obstacles.piece_geom(p0, p1)))
                 bad[obstacles.ids[i]] = min(round(d, 3), bad.get(obstacles.ids[i], math.inf))
         for i, d in obstacles.path_distances(path, search).items():
             dists[i] = min(d, dists.get(i, math.inf))
     if bad:
+        worst = sorted(bad.items(), key=lambda t: t[1])
+        listed = ", ".join(f"building {bid} at {d:.2f} m" for bid, d in worst[:5])
+        more = f" and {len(worst) - 5} more" if len(worst) > 5 else ""
         raise InfeasibleError(
             f"the flown path (corners cut by the waypoints' acceptance radii, default {R:g} m) would pass "
-            f"closer than the {obstacles.clearance_h_m:g} m clearance to building(s) {bad} (distance in m)",
-            where="mission")
+            f"closer than the {obstacles.clearance_h_m:g} m clearance: {listed}{more}", where="mission")
+    if out:
+        p = out[0]
+        edge = (f"closer than the {FENCE_MARGIN_M:g} m fence margin to the flight area's edge"
+                if area_rule == "fence margin" else "out of the flight area")
+        raise InfeasibleError(
+            f"the flown path (corners cut by the waypoints' acceptance radii, default {R:g} m) would come "
+            f"{edge}, first at x {p[0]:.1f} y {p[1]:.1f} m, where the planner's route does not", where="mission")
     return dists
 
 

@@ -10,7 +10,16 @@ sagitta of one piece inside the arc - a conservative error of < 1 mm for R <= 5 
 Clearance: a building is an obstacle for a piece of path when its roof is not at least the
 order's vertical clearance below the piece's lowest point (height_m + clearance_v_m > z_min);
 the horizontal distance from the piece's ground track to the footprint must then be at least the
-required horizontal clearance (shapely distance, metres in the local frame).
+required horizontal clearance (shapely distance, metres in the local frame). The flight area is
+checked the same way when ``Obstacles.allowed`` is set: every piece must lie in that region (the
+flight area less the autopilot's fence margin, pads' access excepted, groundplanner.mission.fence).
+
+What a planner must leave for the flown path (``corner_margin_m``): a fillet of tangent distance
+T <= R at a corner of turning angle phi lies at most r (1 - cos(phi/2)) = T (1 - cos x) cos x / sin x
+(x = phi/2, r = T / tan x) from the planned polyline, at most FILLET_DEVIATION = 0.3003 T over all
+phi (x = 0.905 rad). Distance to a footprint is 1-Lipschitz, so a polyline that keeps c +
+0.3003 R + QUANTISATION_M from every footprint flies at least c with its corners cut at R and its
+vertices rounded to degE7 (1.1 cm north, less east).
 """
 
 from __future__ import annotations
@@ -24,6 +33,15 @@ from shapely.geometry import LineString, Point
 
 ARC_PIECES = 16
 CLEARANCE_EPS_M = 0.05     # numerical tolerance on the horizontal clearance (stated in docs)
+FILLET_DEVIATION = 0.30029  # max over phi of the fillet's distance from the polyline, per metre of T
+QUANTISATION_M = 0.02      # degE7 rounding of a waypoint (<= 0.6 cm) with room to spare
+
+
+def corner_margin_m(acceptance_radius_m: float) -> float:
+    """Horizontal margin (m) a planner adds to the clearance so that the path flown through its
+    polyline's vertices (corners cut at the acceptance radius, degE7 rounding) keeps the
+    clearance (module docstring)."""
+    return FILLET_DEVIATION * max(float(acceptance_radius_m), 0.0) + QUANTISATION_M
 
 
 def fillet(a: np.ndarray, b: np.ndarray, c: np.ndarray, radius_m: float) -> np.ndarray | None:
@@ -79,13 +97,20 @@ class Obstacles:
     clearance_v_m: float
     tree: shapely.STRtree
     shrunk: np.ndarray            # (B,) footprints shrunk by CLEARANCE_EPS_M (for clearance 0: no entry)
+    allowed: object = None        # shapely region every piece must lie in (None: not checked)
 
     @classmethod
-    def of(cls, buildings, clearance_h_m: float, clearance_v_m: float) -> "Obstacles":
+    def of(cls, buildings, clearance_h_m: float, clearance_v_m: float, allowed=None) -> "Obstacles":
         fps = np.array([b.footprint for b in buildings], dtype=object)
         shrunk = np.array([shapely.buffer(f, -CLEARANCE_EPS_M) for f in fps], dtype=object)
+        if allowed is not None:
+            shapely.prepare(allowed)
         return cls(tuple(b.id for b in buildings), fps, np.array([b.height_m for b in buildings], float),
-                   float(clearance_h_m), float(clearance_v_m), shapely.STRtree(fps), shrunk)
+                   float(clearance_h_m), float(clearance_v_m), shapely.STRtree(fps), shrunk, allowed)
+
+    def outside(self, p0: np.ndarray, p1: np.ndarray) -> bool:
+        """Whether piece p0-p1 leaves the allowed region (False when none is set)."""
+        return self.allowed is not None and not self.allowed.covers(self.piece_geom(p0, p1))
 
     def near(self, geom, within_m: float) -> np.ndarray:
         """Indices of footprints within within_m of geom (2D)."""
@@ -121,7 +146,7 @@ class Obstacles:
         return bad
 
     def piece_ok(self, p0: np.ndarray, p1: np.ndarray, required_m: dict, within_m: float) -> bool:
-        return not self.violations(p0, p1, required_m, within_m)
+        return not self.outside(p0, p1) and not self.violations(p0, p1, required_m, within_m)
 
     def path_enters(self, path: np.ndarray, within_m: float) -> set[int]:
         """Relevant buildings whose shrunk footprint a (M, 3) path enters."""

@@ -16,7 +16,10 @@ approach): K points in the local frame with a planned ground speed on each of th
   every relevant building at least its required distance: min(clearance_h_m, what the planner's
   own route keeps) - CLEARANCE_EPS_M. Where a cut corner would violate that, the merge around it
   is undone; where an original vertex's own corner cut violates it, the vertex is pushed outward
-  along its corner's bisector until the fillet clears (verified again with shapely).
+  along its corner's bisector until the fillet clears (verified again with shapely);
+* with ``snap`` (the builder's degE7 rounding, local -> WGS84 -> local), every point is rounded
+  before it is checked, so what is checked is what the mission items say: a merge placed right
+  at the limit cannot be pushed over it by the rounding afterwards.
 """
 
 from __future__ import annotations
@@ -139,8 +142,10 @@ def _leg_stats(legs_v: np.ndarray, legs_L: np.ndarray, lo: int, hi: int):
 
 def simplify_chain(P: np.ndarray, leg_speed_mps: np.ndarray, radius_m: float, obstacles: Obstacles,
                    required_m: dict[int, float], *, tol_m: float = 1.0, speed_tol_mps: float = 0.5,
-                   search_m: float | None = None) -> SimplifiedChain:
-    """Reduce a chain (K, 3) with per-leg planned ground speeds (K-1,) (see module docstring)."""
+                   search_m: float | None = None, snap=None) -> SimplifiedChain:
+    """Reduce a chain (K, 3) with per-leg planned ground speeds (K-1,) (see module docstring).
+
+    snap: optional function (3,) -> (3,) applied to every output point before it is checked."""
     P = np.asarray(P, dtype=float)
     v = np.asarray(leg_speed_mps, dtype=float)
     L = np.hypot(*np.diff(P[:, :2], axis=0).T) if len(P) > 1 else np.zeros(0)
@@ -148,7 +153,8 @@ def simplify_chain(P: np.ndarray, leg_speed_mps: np.ndarray, radius_m: float, ob
     frozen: set[int] = set()
     pushed: dict[int, np.ndarray] = {}
     for _ in range(MAX_FIX_PASSES):
-        chain = _reduce(P, v, L, frozen, pushed, radius_m, obstacles, required_m, tol_m, speed_tol_mps, search)
+        chain = _snapped(_reduce(P, v, L, frozen, pushed, radius_m, obstacles, required_m, tol_m, speed_tol_mps,
+                                 search), snap)
         bad = _violations(chain, radius_m, obstacles, required_m, search)
         if not bad:
             return chain
@@ -168,13 +174,21 @@ def simplify_chain(P: np.ndarray, leg_speed_mps: np.ndarray, radius_m: float, ob
             if src is None:
                 continue
             cur = pushed.get(src, P[src])
-            out = _push_out(chain.xyz, k, cur, radius_m, obstacles, required_m, search)
+            out = _push_out(chain.xyz, k, cur, radius_m, obstacles, required_m, search, snap)
             if out is not None:
                 pushed[src] = out
                 changed = True
         if not changed:
             return chain
-    return _reduce(P, v, L, frozen, pushed, radius_m, obstacles, required_m, tol_m, speed_tol_mps, search)
+    return _snapped(_reduce(P, v, L, frozen, pushed, radius_m, obstacles, required_m, tol_m, speed_tol_mps, search),
+                    snap)
+
+
+def _snapped(chain: SimplifiedChain, snap) -> SimplifiedChain:
+    if snap is None:
+        return chain
+    pts = tuple(ChainPoint(np.asarray(snap(p.xyz), float), p.src, p.span) for p in chain.points)
+    return SimplifiedChain(pts, chain.leg_speed_mps, chain.leg_speed_range)
 
 
 def _reduce(P, v, L, frozen, pushed, radius_m, obstacles, required_m, tol_m, speed_tol, search) -> SimplifiedChain:
@@ -273,7 +287,7 @@ def _violations(chain: SimplifiedChain, radius_m, obstacles, required_m, search)
     return sorted(bad)
 
 
-def _push_out(xyz: np.ndarray, k: int, cur: np.ndarray, radius_m, obstacles, required_m, search):
+def _push_out(xyz: np.ndarray, k: int, cur: np.ndarray, radius_m, obstacles, required_m, search, snap=None):
     """Move corner k outward along its bisector until its fillet and both legs clear, or None."""
     a, c = xyz[k - 1], xyz[k + 1]
     u1 = cur - a
@@ -288,6 +302,8 @@ def _push_out(xyz: np.ndarray, k: int, cur: np.ndarray, radius_m, obstacles, req
     out_dir /= np.linalg.norm(out_dir)
     for step in (0.1, 0.25, 0.5, 1.0, 2.0, 4.0):
         cand = cur + step * radius_m * out_dir
+        if snap is not None:
+            cand = np.asarray(snap(cand), float)
         trial = xyz.copy()
         trial[k] = cand
         path = _corner_path(trial, k, radius_m)

@@ -6,11 +6,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from shapely.geometry import LineString, Polygon
+from shapely.geometry import LineString, Point, Polygon
 
 from groundplanner.formats import read_mission, write_mission
 from groundplanner.mission import build_mission
 from groundplanner.mission import commands as C
+from groundplanner.mission.fence import FENCE_MARGIN_M
+from groundplanner.mission.flown import flown_polyline
 from groundplanner.planners import get_planner
 from groundplanner.scenario import load_mission
 
@@ -72,13 +74,28 @@ def test_li2022_urban_speeds_and_geofence(tmp_path):
             circles.append((*sc.frame.to_local(it.lat_deg, it.lon_deg), it.param1))
         i += 1 if it.command != C.FENCE_POLYGON_VERTEX_INCLUSION else int(it.param1)
     by_id = {b.id: b for b in sc.buildings}
+    inset = m.meta["fence_inset_m"]
     for bid in m.meta["avoided_buildings"]:
         b = by_id[bid]
+        # inset where the flown path passes closer than the autopilot's fence margin (clearance 0)
+        ins = inset.get(bid, 0.0)
         if b.circle is not None:
-            assert any(np.hypot(cx - b.circle[0], cy - b.circle[1]) < 0.05 and abs(r - b.circle[2]) < 1e-6
+            assert any(np.hypot(cx - b.circle[0], cy - b.circle[1]) < 0.05 and abs(r - (b.circle[2] - ins)) < 1e-3
                        for cx, cy, r in circles), bid
         else:
-            assert any(p.symmetric_difference(b.footprint).area < 1e-3 * b.footprint.area for p in polys), bid
+            want = b.footprint.buffer(-ins) if ins else b.footprint
+            assert any(p.symmetric_difference(want).area < 1e-3 * want.area for p in polys), bid
+    # the autopilot keeps its fence margin: every exclusion fence is at least FENCE_MARGIN_M from
+    # the flown path (items as written, corners cut)
+    nav = [it for it in m.items if it.command in C.POSITIONAL]
+    xyz = np.array([(*sc.frame.to_local(it.lat_deg, it.lon_deg), it.z) for it in nav])
+    radii = [it.param2 if it.command == C.NAV_WAYPOINT and it.param2 > 0 else sc.vehicle.acceptance_radius_m
+             for it in nav]
+    flown = LineString(flown_polyline(xyz, np.array(radii))[:, :2])
+    for cx, cy, r in circles:
+        assert Point(cx, cy).distance(flown) - r >= FENCE_MARGIN_M - 0.02
+    for p in polys:
+        assert p.distance(flown) >= FENCE_MARGIN_M - 0.02
     # every building the route goes round near its path (taller than the cruise height) is avoided
     track = LineString(route.points_m[:, :2])
     for b in sc.buildings:
