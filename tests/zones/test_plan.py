@@ -14,7 +14,7 @@ from groundplanner.errors import InfeasibleError, InputError
 from groundplanner.planners import zones
 from groundplanner.scenario.model import Building, Delivery, NoFlyZone
 
-from .conftest import GOAL, START, TABLE7, li2022_scenario
+from .conftest import GOAL, START, TABLE7, circles_at, li2022_scenario
 
 
 @pytest.fixture(scope="module")
@@ -77,7 +77,8 @@ def test_table_rows_are_consistent_with_the_energy_module(li2022, route):
         assert row["flown_length_m"] >= row["horizontal_length_m"] - 1e-9
         if h in TABLE7:
             assert row["paper_length_m"] == TABLE7[h][0] and row["paper_pso_length_m"] == TABLE7[h][1]
-            assert row["voronoi_length_m"] >= row["horizontal_length_m"] - 1e-6
+            # (None: the eq. 9 chain needs the fence margin li2022-urban's edge buildings leave no room for)
+            assert row["voronoi_length_m"] is None or row["voronoi_length_m"] >= row["horizontal_length_m"] - 1e-6
 
 
 def test_route_shape_roles_times_speeds(li2022, route):
@@ -126,16 +127,37 @@ def test_footprints_mode_is_shorter_than_circles_on_real_shapes():
 
 
 def test_single_flight_height(li2022):
+    """One zone; its route keeps the margins the flown path needs: the corner margin from every
+    circle it avoids and the fence margin from the area's edge (pads' access legs excepted), so
+    it cannot take the paper's 1 m gap between building 20 and the edge (Table 7's 2350 m)."""
+    from groundplanner.mission.fence import FENCE_MARGIN_M
+    from groundplanner.mission.flown import corner_margin_m
+    from groundplanner.planners.zones.circles import shortest_path_circles
+
     r = zones.plan(li2022, flight_height_m=30.0)
     assert len(r.table) == 1 and r.flight_height_m == 30.0
-    assert r.table[0]["horizontal_length_m"] < TABLE7[30][0]
+    free = shortest_path_circles(START, GOAL, circles_at(30), li2022.flight_area).length_m
+    assert free < TABLE7[30][0] < r.table[0]["horizontal_length_m"]
+    poly = np.array(r.extras["zones"][0]["path_xy"])
+    line = LineString(poly)
+    m = corner_margin_m(li2022.vehicle.acceptance_radius_m)
+    for cx, cy, rad in circles_at(30):
+        assert Point(cx, cy).distance(line) >= rad + m - 1e-6
+    inner = li2022.flight_area.buffer(-FENCE_MARGIN_M + 1e-6, join_style="mitre")
+    assert inner.covers(LineString(poly[1:-1]))
+    assert np.hypot(*(poly[1] - poly[0])) < 3.0 and np.hypot(*(poly[-1] - poly[-2])) < 3.0
 
 
 def test_voronoi_method_reports_exact_beside(li2022):
     r = zones.plan(li2022, method="voronoi")
     for row in r.table:
         assert row["method"] == "voronoi"
-        assert row["horizontal_length_m"] >= row["exact_length_m"] - 1e-6
+        assert row["exact_length_m"] is not None
+        if row["fence_margin_kept"]:
+            assert row["horizontal_length_m"] >= row["exact_length_m"] - 1e-6
+    # li2022-urban's edge buildings leave eq. (9) no chain inside the fence margin: the paper's
+    # method plans in the area itself, and its mission is checked against the area
+    assert not all(row["fence_margin_kept"] for row in r.table)
 
 
 def test_large_area_length_scale(li2022):
@@ -263,8 +285,11 @@ def test_pad_outside_the_flight_area_is_an_input_error():
 def test_no_buildings_flies_the_straight_line():
     sc = dataclasses.replace(li2022_scenario(), buildings=())
     r = zones.plan(sc)
-    assert len(r.table) == 1 and r.extras["horizontal_length_m"] == pytest.approx(np.hypot(2200, 730))
-    assert r.roles == ("pickup", "climb", "descend", "dropoff")
+    # the pads sit on the area's corners: a 2.83 m access leg from each into the area inset by
+    # the 2 m fence margin, the straight line between
+    legs = 2 * np.hypot(2.0, 2.0) + np.hypot(2196.0, 726.0)
+    assert len(r.table) == 1 and r.extras["horizontal_length_m"] == pytest.approx(legs, abs=0.01)
+    assert r.roles == ("pickup", "climb", "cruise", "cruise", "descend", "dropoff")
 
 
 def test_non_convex_flight_area_bends_at_its_reflex_corners(li2022):
@@ -282,8 +307,10 @@ def test_non_convex_flight_area_bends_at_its_reflex_corners(li2022):
     assert zp.feasible and zp.path.engine == "navmesh"
     assert area.buffer(1e-6).covers(LineString(zp.polyline()))
     circles = [circle_polygon(*c, max_offset_m=zones.ARC_OFFSET_M) for c in zp.obstacles.circles]
-    vis = shortest_path_polygons(START, GOAL, PolygonScene(circles, area))
-    assert zp.path.length_m == pytest.approx(vis.length_m, rel=1e-9)
+    v = zp.path.vertices  # pads on the corners: access legs into the inset area, then the search
+    vis = shortest_path_polygons(v[1], v[-2], PolygonScene(circles, zones.planning_area(sc)))
+    access = np.hypot(*(v[1] - v[0])) + np.hypot(*(v[-1] - v[-2]))
+    assert zp.path.length_m == pytest.approx(vis.length_m + access, rel=1e-9)
     straight = zones.plan_zone(li2022, 30.0).path.length_m
     assert zp.path.length_m > straight + 1.0  # the notch is in the way
 

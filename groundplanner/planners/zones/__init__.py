@@ -12,6 +12,14 @@ Methods:
             tangent visibility graph (``polygons``) is the second exact polygon engine;
   "voronoi" the paper's method: Voronoi safe nodes, eq. (9) bypasses, Floyd (``voronoi``).
 
+Planning for the path flown (issue 13): obstacles are grown by ``heights.planning_clearance_m``
+(the order's clearance plus the fillet and rounding margin of the mission's waypoints) and the
+search runs inside ``planning_area`` (the flight area inset by the autopilot's fence margin,
+ArduPilot FENCE_MARGIN, groundplanner.mission.fence). A pad that lies in one of those margins
+(closer to a building than clearance + margin, or to the area's edge than the fence margin) is
+joined by a straight access leg to the nearest free point (``_access_point``), so the margins
+bind the horizontal legs, not the vertical climb and descent at the pad.
+
 Public API: ``plan(scenario, ...) -> Route`` and ``plot(scenario, route, path)``.
 """
 
@@ -27,10 +35,12 @@ import shapely
 from shapely.errors import GEOSException
 
 from ...errors import InfeasibleError, InputError
+from ...mission.fence import FENCE_MARGIN_M, inner_area
+from ...mission.flown import corner_margin_m
 from ...scenario.model import Scenario
 from ..route import Route
 from .circles import shortest_path_circles
-from .geometry import PlanarPath, circle_polygon, is_convex_polygon
+from .geometry import Arc, PlanarPath, circle_polygon, is_convex_polygon
 from .heights import OBSTACLE_MODES, ZoneObstacles, zone_heights, zone_obstacles
 from .navmesh import NavMesh, shortest_path_navmesh
 from .polygons import PolygonScene, shortest_path_polygons
@@ -73,20 +83,89 @@ class ZonePlan:
         return self.path.polyline(ARC_OFFSET_M)
 
 
-def _endpoint_conflict(p: np.ndarray, obs: ZoneObstacles, label: str) -> str:
-    """A message when pad p lies strictly inside an obstacle (clearance included), else ''."""
+def _endpoint_conflict(p: np.ndarray, obs: ZoneObstacles, label: str, margin_m: float = 0.0) -> str:
+    """A message when pad p lies inside an obstacle deeper than margin_m (inside the building
+    grown by the order's own clearance, when the obstacles carry margin_m more), else ''."""
     c = obs.circles
     if len(c):
         d = np.hypot(c[:, 0] - p[0], c[:, 1] - p[1])
-        bad = np.nonzero(d < c[:, 2] * (1 - 1e-9))[0]
+        bad = np.nonzero(d < (c[:, 2] - margin_m) * (1 - 1e-9))[0]
         if len(bad):
             return f"{label} inside building {obs.circle_ids[bad[0]]} (clearance included)"
     if obs.polygons:
-        inside = shapely.contains_properly(np.array(obs.polygons, dtype=object), shapely.points(p))
+        polys = np.array(obs.polygons, dtype=object)
+        pt = shapely.points(p)
+        inside = shapely.contains_properly(polys, pt)
+        if margin_m > 0 and inside.any():
+            k = np.nonzero(inside)[0]
+            inside[k] = shapely.distance(shapely.boundary(polys[k]), pt) > margin_m * (1 + 1e-9)
         if inside.any():
             pid = obs.polygon_ids[int(np.nonzero(inside)[0][0])]
             return f"{label} inside {'' if pid.startswith('no-fly') else 'building '}{pid} (clearance included)"
     return ""
+
+
+ACCESS_SEARCH_M = 5.0   # how far round a pad the access point is looked for, beyond the margins
+ACCESS_INSET_M = 1e-3   # the access point stands this far inside the free space (not on its edge)
+
+
+def planning_area(scenario: Scenario):
+    """The flight area the search runs in: inset by the fence margin, and on a non-convex area by
+    the corner margin too (a path bends at the area's reflex corners, and the fillet flown there
+    cuts towards the edge); the flight area itself when the inset leaves no single polygon."""
+    area = scenario.flight_area
+    m = FENCE_MARGIN_M
+    if not is_convex_polygon(area):
+        m += corner_margin_m(scenario.vehicle.acceptance_radius_m)
+    inner = inner_area(area, m)
+    if inner.is_empty or inner.geom_type != "Polygon":
+        log.warning("zones: the flight area is too narrow for the %g m fence margin; planning in the area itself", m)
+        return area
+    return inner
+
+
+def _access_point(p: np.ndarray, obs: ZoneObstacles, area, label: str, margin_m: float) -> tuple[np.ndarray, str]:
+    """(where the horizontal path starts for pad p, reason it cannot): p itself when it is in the
+    free space of the search, else the nearest free point within the margins' reach."""
+    pt = shapely.points(p)
+    c = obs.circles
+    near_c = np.zeros(0, int)
+    if len(c):
+        d = np.hypot(c[:, 0] - p[0], c[:, 1] - p[1])
+        near_c = np.nonzero(d < c[:, 2] + margin_m + ACCESS_SEARCH_M)[0]
+        in_c = bool(np.any(d[near_c] < c[near_c, 2]))
+    else:
+        in_c = False
+    polys = np.array(obs.polygons, dtype=object)
+    near_p = np.nonzero(shapely.dwithin(polys, pt, margin_m + ACCESS_SEARCH_M))[0] if len(polys) else np.zeros(0, int)
+    in_p = bool(np.any(shapely.contains_properly(polys[near_p], pt))) if len(near_p) else False
+    if not in_c and not in_p and area.covers(pt):
+        return p, ""
+    reach = margin_m + FENCE_MARGIN_M + ACCESS_SEARCH_M
+    region = shapely.intersection(area, pt.buffer(reach, 32))
+    blocked = [circle_polygon(*c[i], max_offset_m=0.01) for i in near_c] + [polys[i] for i in near_p]
+    if blocked:
+        region = shapely.difference(region, shapely.union_all(blocked))
+    region = shapely.buffer(region, -ACCESS_INSET_M)
+    if region.is_empty:
+        return p, f"{label} is walled in by the clearance and fence margins"
+    q = np.asarray(shapely.get_coordinates(shapely.shortest_line(region, pt))[0], float)
+    return q, ""
+
+
+def _with_access(path: PlanarPath | None, start, q_start, goal, q_goal) -> PlanarPath | None:
+    """path from q_start to q_goal with the straight access legs from the pads prepended / appended."""
+    if path is None:
+        return None
+    verts = [np.asarray(v, float) for v in path.vertices]
+    arcs: list[Arc | None] = list(path.arcs)
+    if np.hypot(*(np.asarray(q_start) - start)) > 1e-9:
+        verts.insert(0, np.asarray(start, float))
+        arcs.insert(0, None)
+    if np.hypot(*(np.asarray(q_goal) - goal)) > 1e-9:
+        verts.append(np.asarray(goal, float))
+        arcs.append(None)
+    return PlanarPath(np.asarray(verts), tuple(arcs), path.engine, path.stats)
 
 
 def _exact(start, goal, obs: ZoneObstacles, area) -> PlanarPath | None:
@@ -128,23 +207,49 @@ def plan_zone(scenario: Scenario, height_m: float, *, method: str = "exact", obs
         obs = zone_obstacles(scenario, height_m, obstacles)
     zp = ZonePlan(height_m=float(height_m), obstacles=obs, method=method)
     t0 = time.perf_counter()
-    reason = _endpoint_conflict(start, obs, "pickup") or _endpoint_conflict(goal, obs, "drop-off")
+    margin = corner_margin_m(scenario.vehicle.acceptance_radius_m)
+    reason = (_endpoint_conflict(start, obs, "pickup", margin)
+              or _endpoint_conflict(goal, obs, "drop-off", margin))
     if reason:
         zp.reason = reason
         return zp
-    area = scenario.flight_area
+    area = planning_area(scenario)
+    q_start, why_s = _access_point(start, obs, area, "pickup", margin)
+    q_goal, why_g = _access_point(goal, obs, area, "drop-off", margin)
+    if why_s or why_g:
+        zp.reason = why_s or why_g
+        return zp
+
+    qs0, qg0 = q_start, q_goal
+
+    def framed(path):
+        return _with_access(path, start, q_start, goal, q_goal)
+
     if method == "voronoi":
         circles = _voronoi_circles(obs)
-        zp.path, zp.safe_nodes = shortest_path_voronoi(start, goal, circles, area)
+        vp, zp.safe_nodes = shortest_path_voronoi(q_start, q_goal, circles, area)
+        if vp is None and area is not scenario.flight_area:
+            # eq. (9) bypasses round circles that reach into the fence margin (li2022-urban's
+            # buildings 1 and 20 come within 1 m of its edge) find no chain in the inset area:
+            # the paper's method plans in the flight area itself, and the mission is then
+            # checked against the area, not the margin (Mission.meta["area_rule"])
+            vp, zp.safe_nodes = shortest_path_voronoi(start, goal, circles, scenario.flight_area)
+            if vp is not None:
+                vp = PlanarPath(vp.vertices, vp.arcs, vp.engine, {**vp.stats, "fence_margin": False})
+                log.warning("zones: voronoi at %g m has no route inside the %g m fence margin; planned in the "
+                            "flight area itself", height_m, FENCE_MARGIN_M)
+            q_start, q_goal = start, goal
+        zp.path = framed(vp)
         zp.plan_time_s = time.perf_counter() - t0
         if len(circles) <= COMPARE_MAX:
-            ex = _exact(start, goal, obs, area)
+            ex = _with_access(_exact(qs0, qg0, obs, area), start, qs0, goal, qg0)
             zp.compare["exact_length_m"] = None if ex is None else ex.length_m
     else:
-        zp.path = _exact(start, goal, obs, area)
+        zp.path = framed(_exact(q_start, q_goal, obs, area))
         zp.plan_time_s = time.perf_counter() - t0
         if not obs.polygons and len(obs.circles) <= COMPARE_MAX:
-            vp, zp.safe_nodes = shortest_path_voronoi(start, goal, obs.circles, area)
+            vp, zp.safe_nodes = shortest_path_voronoi(q_start, q_goal, obs.circles, area)
+            vp = framed(vp)
             zp.compare["voronoi_length_m"] = None if vp is None else vp.length_m
         elif len(obs.kept) <= SAFE_NODES_MAX:
             zp.safe_nodes = safe_nodes(_voronoi_circles(obs), area)
@@ -259,6 +364,8 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
                 "corner_time_s": corner_t,
                 "route_energy_j": total + ramp_e + corner_e,
                 "engine": z.path.engine,
+                # False: the Voronoi chain exists only in the flight area itself (module docstring)
+                "fence_margin_kept": bool(z.path.stats.get("fence_margin", True)),
             })
             priced[k] = (total + ramp_e + corner_e, poly)
         else:

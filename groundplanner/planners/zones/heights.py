@@ -7,6 +7,11 @@ higher than A and round every building higher than A. With a vertical clearance 
 bottoms are the roof heights + c_v and a building is flown over iff height + c_v <= A.
 Beyond the paper: the zone above the tallest building (nothing to avoid: the straight line) is
 included when the ceiling allows it, and a zone below a pad's height is skipped.
+
+The horizontal clearance the search plans with is ``planning_clearance_m``: the order's clearance
+plus what the mission's flown path needs (groundplanner.mission.flown.corner_margin_m: the
+fillets an autopilot flies at each waypoint's acceptance radius and the degE7 rounding of the
+items, 0.62 m for a 2 m radius), so the clearance the planner accepts holds for the path flown.
 """
 
 from __future__ import annotations
@@ -17,6 +22,7 @@ import numpy as np
 import shapely
 
 from ...errors import InputError
+from ...mission.flown import corner_margin_m
 from ...scenario.model import Scenario
 from .geometry import buffer_footprint
 
@@ -28,8 +34,8 @@ _EPS_M = 1e-9
 class ZoneObstacles:
     """What the planar search at height_m must avoid (clearance included).
 
-    circles: (k, 3) (cx, cy, R) with R = external circle radius + horizontal clearance;
-    polygons: footprints / no-fly zones grown by the clearance; kept / ignored: building indices
+    circles: (k, 3) (cx, cy, R) with R = external circle radius + planning clearance;
+    polygons: footprints / no-fly zones grown by the planning clearance; kept / ignored: building indices
     into scenario.buildings; circle_ids / polygon_ids: a label per obstacle for messages.
     """
 
@@ -42,12 +48,18 @@ class ZoneObstacles:
     ignored: tuple[int, ...]
 
 
+def planning_clearance_m(scenario: Scenario) -> float:
+    """Horizontal clearance (m) of the planar search: the order's plus the flown path's corner
+    margin (module docstring)."""
+    return float(scenario.order.clearance_h_m) + corner_margin_m(scenario.vehicle.acceptance_radius_m)
+
+
 def buildings_in_area(scenario: Scenario) -> np.ndarray:
-    """Indices of the buildings whose footprint grown by the horizontal clearance meets the
+    """Indices of the buildings whose footprint grown by the planning clearance meets the
     flight area (the others can never touch a route kept inside the area)."""
     if not scenario.buildings:
         return np.zeros(0, int)
-    ch = scenario.order.clearance_h_m
+    ch = planning_clearance_m(scenario)
     fps = np.array([b.footprint for b in scenario.buildings], dtype=object)
     near = shapely.dwithin(fps, scenario.flight_area, ch) if ch > 0 else shapely.intersects(fps, scenario.flight_area)
     return np.nonzero(near)[0]
@@ -73,7 +85,7 @@ def zone_obstacles(scenario: Scenario, height_m: float, obstacles: str = "auto")
         raise InputError(f"obstacles must be one of {', '.join(OBSTACLE_MODES)}, got {obstacles!r}",
                          where="zones planner")
     o = scenario.order
-    ch, cv = o.clearance_h_m, o.clearance_v_m
+    ch, cv = planning_clearance_m(scenario), o.clearance_v_m
     kept, ignored = [], []
     circles, circle_ids, polys, poly_ids = [], [], [], []
     for i in buildings_in_area(scenario):
