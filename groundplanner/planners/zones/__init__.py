@@ -44,7 +44,8 @@ from .geometry import Arc, PlanarPath, circle_polygon, is_convex_polygon
 from .heights import OBSTACLE_MODES, ZoneObstacles, zone_heights, zone_obstacles
 from .navmesh import NavMesh, shortest_path_navmesh
 from .polygons import PolygonScene, shortest_path_polygons
-from .route3d import build_route, corner_cost, dropoff_height_m, hover_energy_j, leg_energy, leg_ramps
+from .route3d import (build_route, column_wind_reason, corner_cost, cruise_ground_speeds, dropoff_height_m,
+                      hover_energy_j, leg_energy, leg_ramps)
 from .voronoi import safe_nodes, shortest_path_voronoi
 
 __all__ = ["plan", "plot", "plan_zone", "ZonePlan", "METHODS", "OBSTACLE_MODES", "TABLE7_M"]
@@ -259,6 +260,19 @@ def plan_zone(scenario: Scenario, height_m: float, *, method: str = "exact", obs
     return zp
 
 
+def _wind_reason(scenario: Scenario, poly: np.ndarray, height_m: float) -> str:
+    """Why the order's wind makes a zone's route unflyable for the vehicle, or '' (the planner
+    refuses rather than price a flight the playback would see stall)."""
+    o = scenario.order
+    zd = dropoff_height_m(scenario)
+    why = (column_wind_reason(scenario, o.pickup.height_m, height_m, "pickup")
+           or column_wind_reason(scenario, zd, height_m, "drop-off")
+           or cruise_ground_speeds(scenario, poly, height_m)[1])
+    if not why and o.return_to_launch:
+        why = cruise_ground_speeds(scenario, poly[::-1], height_m)[1]
+    return why
+
+
 def _check_args(scenario: Scenario, method, flight_height_m, obstacles, length_scale) -> None:
     if method not in METHODS:
         raise InputError(f"method must be one of {', '.join(METHODS)}, got {method!r}", where="--method")
@@ -311,6 +325,10 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
     zones = []
     for h in heights:
         z = plan_zone(scenario, h, method=method, obstacles=obstacles)
+        if z.feasible and not o.wind.is_calm:
+            why = _wind_reason(scenario, z.polyline(), h)
+            if why:
+                z.path, z.reason = None, why
         log.info("zones: %g m, %d buildings avoided, %s (%.3f s)", h, len(z.obstacles.kept),
                  f"{z.path.length_m:.2f} m" if z.feasible else z.reason, z.plan_time_s)
         zones.append(z)

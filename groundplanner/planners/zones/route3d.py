@@ -57,6 +57,76 @@ def _energy_api():
     return vertical_energy_j, cruise_energy_j
 
 
+WIND_PIECES = 256   # midpoint pieces of a vertical column in wind (the power jumps where |w| crosses
+#                    a VTOL's transition speed; layers bend |w(z)|)
+
+
+def vertical_j(scenario: Scenario, model, z_from_m: float, z_to_m: float, speed_mps: float) -> float:
+    """Energy (J) of a vertical climb / descent between heights above ground at |speed|, eqs.
+    (6)-(7): in calm air energy.vertical_energy_j; in wind the power is at the horizontal AIRspeed
+    |w(z)| the vehicle holds its position against (the playback prices what is flown: a column in
+    wind is flown at airspeed |w|), integrated over height by the midpoint rule."""
+    vertical_energy_j, _ = _energy_api()
+    h0 = scenario.frame.ground_elevation_m
+    wind = scenario.order.wind
+    if wind.is_calm or z_from_m == z_to_m:
+        return float(vertical_energy_j(model, h0 + z_from_m, h0 + z_to_m, speed_mps))
+    lo, hi = min(z_from_m, z_to_m), max(z_from_m, z_to_m)
+    z = lo + (np.arange(WIND_PIECES) + 0.5) * (hi - lo) / WIND_PIECES
+    air = np.hypot(*np.asarray(wind.vector_mps(z), float).T)
+    vz = abs(speed_mps) if z_to_m > z_from_m else -abs(speed_mps)
+    p = np.asarray(model.power_w(air, np.full_like(z, vz), h0 + z), float)
+    return float(np.sum(p) * (hi - lo) / WIND_PIECES / abs(speed_mps))
+
+
+def wind_speed_mps(scenario: Scenario, height_m: float) -> float:
+    return float(np.hypot(*np.asarray(scenario.order.wind.vector_mps(height_m), float)))
+
+
+def column_wind_reason(scenario: Scenario, z_from_m: float, z_to_m: float, label: str) -> str:
+    """Why the vehicle cannot hold its position over a pad in the wind of its column, or ''."""
+    vmax = float(scenario.vehicle.max_speed_mps)
+    lo, hi = min(z_from_m, z_to_m), max(z_from_m, z_to_m)
+    z = np.linspace(lo, hi, 65)
+    w = np.hypot(*np.asarray(scenario.order.wind.vector_mps(z), float).T)
+    k = int(np.argmax(w))
+    if w[k] > vmax:
+        return (f"the wind of {w[k]:.1f} m/s at {z[k]:.0f} m over the {label} is above the vehicle's maximum "
+                f"airspeed of {vmax:g} m/s: it cannot hold its position there")
+    return ""
+
+
+def cruise_ground_speeds(scenario: Scenario, polyline: np.ndarray, height_m: float) -> tuple[np.ndarray, str]:
+    """((M-1,) ground speed per segment, reason none is possible or ''): the cruise speed, or in a
+    headwind the speed at which the AIRspeed is the vehicle's maximum, as the playback flies it
+    (|v e - w| = v_max: v = e.w + sqrt(v_max^2 - |w|^2 + (e.w)^2)); a segment with no positive such
+    speed (crosswind or headwind beyond the vehicle) makes the zone unflyable."""
+    v = scenario.vehicle
+    V, vmax = float(v.cruise_speed_mps), float(v.max_speed_mps)
+    seg = np.diff(np.asarray(polyline, float)[:, :2], axis=0)
+    L = np.hypot(seg[:, 0], seg[:, 1])
+    out = np.full(len(seg), V)
+    if scenario.order.wind.is_calm or len(seg) == 0:
+        return out, ""
+    w = np.asarray(scenario.order.wind.vector_mps(height_m), float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        e = np.where(L[:, None] > 0, seg / L[:, None], 0.0)
+    air = np.hypot(V * e[:, 0] - w[0], V * e[:, 1] - w[1])
+    ew = e @ w
+    disc = vmax * vmax - float(w @ w) + ew * ew
+    fast = (air > vmax) & (L > 0)
+    if not fast.any():
+        return out, ""
+    vg = ew + np.sqrt(np.maximum(disc, 0.0))
+    bad = fast & ((disc < 0) | (vg <= 0.5))
+    if bad.any():
+        k = int(np.nonzero(bad)[0][0])
+        return out, (f"the wind of {np.hypot(*w):.1f} m/s at {height_m:g} m leaves the vehicle (maximum airspeed "
+                     f"{vmax:g} m/s) no progress on the leg heading {np.degrees(np.arctan2(e[k, 0], e[k, 1])) % 360:.0f} deg")
+    out[fast] = vg[fast]
+    return out, ""
+
+
 def dropoff_height_m(scenario: Scenario) -> float:
     o = scenario.order
     extra = o.delivery.winch_height_m if o.delivery.action in HOVER_ACTIONS else 0.0
@@ -69,20 +139,21 @@ def leg_energy(scenario: Scenario, model, polyline: np.ndarray, height_m: float,
 
     length_scale multiplies every cruise segment (Li & Liu 2022 section 5.3.2 / Table 10: the
     "large area" is the same route with a 10x horizontal length)."""
-    vertical_energy_j, cruise_energy_j = _energy_api()
+    _, cruise_energy_j = _energy_api()
     v = scenario.vehicle
     o = scenario.order
     h0 = scenario.frame.ground_elevation_m
-    takeoff = vertical_energy_j(model, h0 + z_from_m, h0 + height_m, v.climb_speed_mps)
-    landing = vertical_energy_j(model, h0 + height_m, h0 + z_to_m, v.descent_speed_mps)
+    takeoff = vertical_j(scenario, model, z_from_m, height_m, v.climb_speed_mps)
+    landing = vertical_j(scenario, model, height_m, z_to_m, v.descent_speed_mps)
     seg = np.diff(polyline, axis=0)
     lengths = np.hypot(seg[:, 0], seg[:, 1])
+    vg, _ = cruise_ground_speeds(scenario, polyline, height_m)
     cruise = 0.0
     calm = o.wind.is_calm
-    for d, L in zip(seg, lengths):
+    for d, L, g in zip(seg, lengths, vg):
         if L <= 0:
             continue
-        cruise += cruise_energy_j(model, float(L) * length_scale, v.cruise_speed_mps, h0 + height_m,
+        cruise += cruise_energy_j(model, float(L) * length_scale, float(g), h0 + height_m,
                                   track_dir=None if calm else (float(d[0] / L), float(d[1] / L)),
                                   wind=None if calm else o.wind, height_m=height_m)
     return LegEnergy(float(takeoff), float(cruise), float(landing), float(lengths.sum() * length_scale))
@@ -170,14 +241,16 @@ def leg_ramps(scenario: Scenario, model, polyline: np.ndarray, height_m: float, 
             return model.power_w(air, np.zeros_like(s), alt)
         return p
 
-    e = (ramp_energy_j(lambda s: model.power_w(np.zeros_like(s), s, h0 + 0.5 * (z_from_m + height_m)),
-                       up, v.climb_speed_mps, a)
-         + ramp_energy_j(lambda s: model.power_w(np.zeros_like(s), -s, h0 + 0.5 * (z_to_m + height_m)),
-                         down, v.descent_speed_mps, a)
-         + ramp_energy_j(horizontal(e_first), length, v.cruise_speed_mps, a,
-                         power_brake=horizontal(e_last)))
+    # a column in wind is flown at the horizontal airspeed |w| (vertical_j)
+    z_up, z_dn = 0.5 * (z_from_m + height_m), 0.5 * (z_to_m + height_m)
+    w_up, w_dn = wind_speed_mps(scenario, z_up), wind_speed_mps(scenario, z_dn)
+    vg, _ = cruise_ground_speeds(scenario, polyline, height_m)
+    v_h = float(np.min(vg)) if len(vg) else float(v.cruise_speed_mps)
+    e = (ramp_energy_j(lambda s: model.power_w(np.full_like(s, w_up), s, h0 + z_up), up, v.climb_speed_mps, a)
+         + ramp_energy_j(lambda s: model.power_w(np.full_like(s, w_dn), -s, h0 + z_dn), down, v.descent_speed_mps, a)
+         + ramp_energy_j(horizontal(e_first), length, v_h, a, power_brake=horizontal(e_last)))
     t = (ramp_time_s(up, v.climb_speed_mps, a) + ramp_time_s(down, v.descent_speed_mps, a)
-         + ramp_time_s(length, v.cruise_speed_mps, a))
+         + ramp_time_s(length, v_h, a))
     return float(e), float(t)
 
 
@@ -255,13 +328,15 @@ def corner_cost(scenario: Scenario, model, polyline: np.ndarray, height_m: float
     with np.errstate(divide="ignore", invalid="ignore"):
         r = np.where(half > 1e-12, T / half, np.inf)
         arc = np.where(half > 1e-12, r * phi, 2 * T)
-    V = float(v.cruise_speed_mps)
+    # speed caps without corners: the cruise speed, or what the maximum airspeed leaves in a headwind
+    vg, _ = cruise_ground_speeds(scenario, pts, height_m)
+    V_f = np.minimum(vg[:-1], vg[1:])
     if v.kind == "vtol":
         lim = np.maximum(np.sqrt(_GV * math.tan(math.radians(FW_BANK_DEG)) * r), float(v.transition_speed_mps))
     else:
         lim = np.sqrt(a * r)
-    lim = np.minimum(lim, V)
-    if not np.any(lim < V * (1 - 1e-9)):
+    lim = np.minimum(lim, V_f)
+    if not np.any(lim < V_f * (1 - 1e-9)):
         return 0.0, 0.0, 0
     # pieces: straight 0, fillet 1, straight 1, ..., fillet n-2, straight n-2
     m = len(L)
@@ -289,7 +364,8 @@ def corner_cost(scenario: Scenario, model, polyline: np.ndarray, height_m: float
         return (power(sp) * _PW[None, :]).sum(axis=1) * rad / a
 
     def priced(fillet_cap):
-        cap = np.full(2 * m - 1, V)
+        cap = np.empty(2 * m - 1)
+        cap[0::2] = vg
         cap[1::2] = fillet_cap
         # speed at the pieces' ends: rest at both ends of the leg, at most each touching cap
         vv = np.concatenate([[0.0], np.minimum(cap[:-1], cap[1:]), [0.0]])
@@ -310,8 +386,8 @@ def corner_cost(scenario: Scenario, model, polyline: np.ndarray, height_m: float
         return float(np.sum(energy)), float(np.sum(time_))
 
     e1, t1 = priced(lim)
-    e0, t0 = priced(np.full(len(lim), V))
-    return e1 - e0, t1 - t0, int(np.count_nonzero(lim < V * (1 - 1e-9)))
+    e0, t0 = priced(V_f)
+    return e1 - e0, t1 - t0, int(np.count_nonzero(lim < V_f * (1 - 1e-9)))
 
 
 def hover_energy_j(scenario: Scenario, model, height_m: float) -> float:
@@ -319,7 +395,7 @@ def hover_energy_j(scenario: Scenario, model, height_m: float) -> float:
     o = scenario.order
     if o.delivery.hover_s <= 0 or not o.delivery.hovers:
         return 0.0
-    p = float(model.power_w(0.0, 0.0, scenario.frame.ground_elevation_m + height_m))
+    p = float(model.power_w(wind_speed_mps(scenario, height_m), 0.0, scenario.frame.ground_elevation_m + height_m))
     return p * o.delivery.hover_s
 
 
@@ -347,13 +423,14 @@ def build_route(scenario: Scenario, polyline: np.ndarray, height_m: float, *, en
 
     def cruise(poly):
         seg = np.hypot(*np.diff(poly, axis=0).T)
+        vg, _ = cruise_ground_speeds(scenario, poly, height_m)  # headwinds: what v_max leaves
         # the acceleration and braking time of the leg: half on its first, half on its last segment
-        extra = ramp_time_s(float(seg.sum()), v.cruise_speed_mps, a)
+        extra = ramp_time_s(float(seg.sum()), float(np.min(vg)) if len(vg) else v.cruise_speed_mps, a)
         for k in range(1, len(poly)):
             last = k == len(poly) - 1
-            dt = float(seg[k - 1]) / v.cruise_speed_mps + (0.5 * extra if k == 1 else 0.0) + (0.5 * extra if last else 0.0)
+            dt = float(seg[k - 1]) / float(vg[k - 1]) + (0.5 * extra if k == 1 else 0.0) + (0.5 * extra if last else 0.0)
             add(poly[k, 0], poly[k, 1], height_m, "descend" if last else "cruise",
-                0.0 if last else v.cruise_speed_mps, dt)
+                0.0 if last else float(vg[k - 1]), dt)
 
     add(polyline[0, 0], polyline[0, 1], zp, "pickup", 0.0, 0.0)
     add(polyline[0, 0], polyline[0, 1], height_m, "climb", 0.0, vertical_dt(height_m - zp, v.climb_speed_mps))
