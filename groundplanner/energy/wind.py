@@ -6,7 +6,8 @@ mass in the local frame, (east, north) m/s, i.e. the direction it blows TO. Airs
 ground velocity - wind vector.
 
 Between profile heights the east/north components are interpolated linearly; outside the profile
-the nearest layer holds.
+the nearest layer holds. Layers may come in any order (they are sorted by height); two layers at
+the same height are refused (InputError): the profile there would depend on their order.
 """
 
 from __future__ import annotations
@@ -41,7 +42,15 @@ class Wind:
                 raise InputError(f"wind speed {s} m/s must be >= 0")
         hs = [layer[0] for layer in self.layers]
         if hs != sorted(hs):
-            object.__setattr__(self, "layers", tuple(sorted(self.layers)))
+            # layers may be given in any order; the profile is by height (stable: a tie is an error)
+            object.__setattr__(self, "layers", tuple(sorted(self.layers, key=lambda layer: layer[0])))
+        seen: dict[float, int] = {}
+        for i, (h, _, _) in enumerate(self.layers):
+            if h in seen:
+                # np.interp would pick one of them silently, and which one by the order given
+                raise InputError(f"two wind layers are at the same height {h:g} m; give each height once "
+                                 "(a change of wind across a height: two layers a little apart)")
+            seen[h] = i
 
     @property
     def is_calm(self) -> bool:

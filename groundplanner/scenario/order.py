@@ -188,7 +188,10 @@ def _wind(t: Table | None) -> Wind:
                 raise t.error("layers", f"layer {i} speed {L[1]} m/s outside [0, 60]")
             out.append((float(L[0]), float(L[1]), float(L[2]) % 360.0))
         t.finish()
-        return Wind(tuple(out))
+        try:
+            return Wind(tuple(out))
+        except InputError as err:
+            raise t.error("layers", err.message) from None
     speed = t.number("speed_mps", min=0, max=60, unit="m/s")
     frm = t.number("from_deg", 0.0, min=-360, max=360, unit="deg")
     t.finish()

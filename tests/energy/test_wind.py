@@ -5,6 +5,8 @@ that speed minus the minimum-power speed: a headwind leg costs more than the sam
 and a closed square loop costs at least as much as in still air.
 """
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -73,3 +75,54 @@ def test_payload_changes_figures():
     assert f1["hover_power_w"] > f0["hover_power_w"]
     assert f1["min_power_speed_mps"] > f0["min_power_speed_mps"]
     assert f1["max_range_energy_per_m_j"] > f0["max_range_energy_per_m_j"]
+
+
+def test_unsorted_layers_are_sorted_and_duplicate_heights_refused(tmp_path):
+    from groundplanner.errors import InputError
+    from groundplanner.scenario import load_order
+
+    a = Wind(((50.0, 12.0, 90.0), (0.0, 2.0, 300.0), (20.0, 8.0, 180.0)))
+    b = Wind(((0.0, 2.0, 300.0), (20.0, 8.0, 180.0), (50.0, 12.0, 90.0)))
+    assert a.layers == b.layers
+    for z in (0.0, 10.0, 35.0, 80.0):
+        assert np.allclose(a.vector_mps(z), b.vector_mps(z))
+    with pytest.raises(InputError) as e:
+        Wind(((0.0, 2.0, 300.0), (10.0, 4.0, 90.0), (10.0, 12.0, 200.0)))
+    assert "same height 10 m" in str(e.value)
+    # in an order file: the field is named, the message is a sentence
+    base = Path(__file__).resolve().parents[2] / "missions" / "li2022-urban" / "order.toml"
+    text = base.read_text().replace('buildings = "buildings.geojson"', f'buildings = "{base.parent / "buildings.geojson"}"')
+    text += "\n[wind]\nlayers = [[0.0, 2.0, 300.0], [10.0, 4.0, 90.0], [10.0, 12.0, 200.0]]\n"
+    p = tmp_path / "order.toml"
+    p.write_text(text)
+    with pytest.raises(InputError) as e:
+        load_order(p)
+    msg = str(e.value)
+    assert "[wind].layers: two wind layers are at the same height 10 m" in msg
+
+
+@pytest.mark.parametrize("speed_mps,from_deg", [(10.0, 270.0), (15.0, 270.0), (20.0, 270.0), (10.0, 90.0)])
+def test_planner_prices_the_wind_as_the_playback_flies_it(speed_mps, from_deg):
+    """li2022-urban (a VTOL with a 20 m/s maximum airspeed) in winds up to that limit: the
+    planner's energy is the playback's within 3 % (vertical columns at the airspeed of the wind
+    they hold against, headwind legs at the ground speed the maximum airspeed leaves)."""
+    from groundplanner.pipeline import compare_with_playback, plan_scenario
+    from groundplanner.scenario import load_mission
+
+    sc = load_mission("li2022-urban").with_order(wind=Wind.steady(speed_mps, from_deg))
+    res = plan_scenario(sc, planner_options={"flight_height_m": 10.0})
+    assert res.verdict == "GO"
+    assert abs(compare_with_playback(res)["energy_diff_pct"]) < 3.0
+
+
+@pytest.mark.parametrize("speed_mps", [25.0, 40.0])
+def test_wind_beyond_the_vehicle_is_refused_with_the_reason(speed_mps):
+    from groundplanner.errors import InfeasibleError
+    from groundplanner.planners import zones
+    from groundplanner.scenario import load_mission
+
+    sc = load_mission("li2022-urban").with_order(wind=Wind.steady(speed_mps, 270.0))
+    with pytest.raises(InfeasibleError) as e:
+        zones.plan(sc)
+    msg = str(e.value)
+    assert f"{speed_mps:.1f} m/s" in msg and "maximum airspeed of 20 m/s" in msg
