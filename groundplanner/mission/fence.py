@@ -40,6 +40,7 @@ import shapely
 from shapely.geometry import LineString, Point
 
 from . import commands as C
+from .flown import QUANTISATION_M
 from .items import MAV_FRAME_GLOBAL, MAV_FRAME_GLOBAL_RELATIVE_ALT, MISSION_TYPE_FENCE, MISSION_TYPE_RALLY, MissionItem, deg_to_e7
 
 log = logging.getLogger(__name__)
@@ -127,7 +128,7 @@ def build_fence(scenario, track_xy: np.ndarray, z_cruise_min_m: float, *,
     area = scenario.flight_area
     items += _ring_items(frame, np.asarray(area.exterior.coords), C.FENCE_POLYGON_VERTEX_INCLUSION)
     track = LineString(track_xy) if len(track_xy) >= 2 else Point(track_xy[0])
-    if not area.buffer(1e-6).covers(track):
+    if not area.buffer(QUANTISATION_M).covers(track):  # (pads on the edge: rounded to degE7)
         log.warning("the flown path leaves the flight area: the inclusion fence will be breached")
     avoided = avoided_buildings(scenario, track_xy, z_cruise_min_m)
     circles: list[MissionItem] = []

@@ -115,6 +115,22 @@ def test_planner_prices_the_wind_as_the_playback_flies_it(speed_mps, from_deg):
     assert abs(compare_with_playback(res)["energy_diff_pct"]) < 3.0
 
 
+@pytest.mark.parametrize("layers", [
+    ((0.0, 10.0, 0.0),),                                          # crosswind, every zone (60 m chosen)
+    ((50.0, 12.0, 90.0), (0.0, 2.0, 300.0), (20.0, 8.0, 180.0)),   # given unsorted
+    ((0.0, 2.0, 300.0), (10.0, 4.0, 90.0), (10.5, 12.0, 200.0), (60.0, 8.0, 180.0)),  # a shear at 10 m
+])
+def test_planner_prices_layered_and_cross_winds_as_flown(layers):
+    """Any layering: the columns' ramps in the wind where they happen (a climb accelerates at
+    its bottom), horizontal ramps along the stretch they take (not a pad's access leg)."""
+    from groundplanner.pipeline import compare_with_playback, plan_scenario
+    from groundplanner.scenario import load_mission
+
+    res = plan_scenario(load_mission("li2022-urban").with_order(wind=Wind(layers)))
+    assert res.verdict == "GO"
+    assert abs(compare_with_playback(res)["energy_diff_pct"]) < 3.0
+
+
 @pytest.mark.parametrize("speed_mps", [25.0, 40.0])
 def test_wind_beyond_the_vehicle_is_refused_with_the_reason(speed_mps):
     from groundplanner.errors import InfeasibleError

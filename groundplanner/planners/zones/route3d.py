@@ -216,6 +216,15 @@ def _unit(d) -> np.ndarray | None:
     return None if n <= 0 else np.asarray(d[:2], float) / n
 
 
+def _point_at(polyline: np.ndarray, s_m: float) -> np.ndarray:
+    """The point (2,) at arc length s_m along a (M, 2) polyline (clamped to its ends)."""
+    pts = np.asarray(polyline, float)[:, :2]
+    L = np.hypot(*np.diff(pts, axis=0).T)
+    cum = np.concatenate([[0.0], np.cumsum(L)])
+    s_m = min(max(float(s_m), 0.0), float(cum[-1]))
+    return np.array([np.interp(s_m, cum, pts[:, 0]), np.interp(s_m, cum, pts[:, 1])])
+
+
 def leg_ramps(scenario: Scenario, model, polyline: np.ndarray, height_m: float, z_from_m: float,
               z_to_m: float) -> tuple[float, float]:
     """(extra energy J, extra time s) of the accelerations of one leg (climb, cruise, descent).
@@ -230,9 +239,14 @@ def leg_ramps(scenario: Scenario, model, polyline: np.ndarray, height_m: float, 
     length = float(np.sum(np.hypot(*seg.T))) if len(seg) else 0.0
     alt = h0 + height_m
     w = np.asarray(scenario.order.wind.vector_mps(height_m), float)
+    # the direction of each ramp: over the distance it takes (v^2 / 2a, at most half the leg),
+    # not the first segment's alone (a pad's short access leg would set it)
+    d_ramp = min(0.5 * float(v.cruise_speed_mps) ** 2 / a if a > 0 else 0.0, 0.5 * length)
+    e_first = _unit(_point_at(polyline, d_ramp) - polyline[0]) if len(seg) else None
+    e_last = _unit(polyline[-1] - _point_at(polyline, length - d_ramp)) if len(seg) else None
     nz = [u for u in (_unit(d) for d in seg) if u is not None]
-    e_first = nz[0] if nz else np.array([1.0, 0.0])
-    e_last = nz[-1] if nz else e_first
+    e_first = e_first if e_first is not None else (nz[0] if nz else np.array([1.0, 0.0]))
+    e_last = e_last if e_last is not None else (nz[-1] if nz else e_first)
 
     def horizontal(e):
         def p(s):
@@ -241,13 +255,16 @@ def leg_ramps(scenario: Scenario, model, polyline: np.ndarray, height_m: float, 
             return model.power_w(air, np.zeros_like(s), alt)
         return p
 
-    # a column in wind is flown at the horizontal airspeed |w| (vertical_j)
-    z_up, z_dn = 0.5 * (z_from_m + height_m), 0.5 * (z_to_m + height_m)
-    w_up, w_dn = wind_speed_mps(scenario, z_up), wind_speed_mps(scenario, z_dn)
+    # a column in wind is flown at the horizontal airspeed |w| (vertical_j): a climb accelerates
+    # at its bottom and brakes at its top, a descent the other way round, each in the wind there
+    def column(z_m, sign):
+        w_m = wind_speed_mps(scenario, z_m)
+        return lambda s: model.power_w(np.full_like(s, w_m), sign * np.asarray(s, float), h0 + z_m)
+
     vg, _ = cruise_ground_speeds(scenario, polyline, height_m)
     v_h = float(np.min(vg)) if len(vg) else float(v.cruise_speed_mps)
-    e = (ramp_energy_j(lambda s: model.power_w(np.full_like(s, w_up), s, h0 + z_up), up, v.climb_speed_mps, a)
-         + ramp_energy_j(lambda s: model.power_w(np.full_like(s, w_dn), -s, h0 + z_dn), down, v.descent_speed_mps, a)
+    e = (ramp_energy_j(column(z_from_m, 1.0), up, v.climb_speed_mps, a, power_brake=column(height_m, 1.0))
+         + ramp_energy_j(column(height_m, -1.0), down, v.descent_speed_mps, a, power_brake=column(z_to_m, -1.0))
          + ramp_energy_j(horizontal(e_first), length, v_h, a, power_brake=horizontal(e_last)))
     t = (ramp_time_s(up, v.climb_speed_mps, a) + ramp_time_s(down, v.descent_speed_mps, a)
          + ramp_time_s(length, v_h, a))
@@ -258,7 +275,7 @@ CORNER_RADIUS_MARGIN = 0.1   # as mission.turns.RADIUS_MARGIN: fillets 10 % abov
 CORNER_TOLERANCE_M = 1.0     # as the mission builder's default simplify_tolerance_m
 FW_BANK_DEG = 45.0           # a wing-borne VTOL's bank limit (as the playback's)
 _GV = 9.80665
-_PX, _PW = np.polynomial.legendre.leggauss(12)
+_RAMP_CELLS = (np.arange(256) + 0.5) / 256   # midpoints of a ramp's speed range, as fractions
 
 
 def corner_tangents(scenario: Scenario, polyline: np.ndarray, footprints=()) -> np.ndarray:
@@ -359,9 +376,11 @@ def corner_cost(scenario: Scenario, model, polyline: np.ndarray, height_m: float
         return np.asarray(model.power_w(air, np.zeros_like(air), alt), float)
 
     def ramp(v0, v1):  # integral of power dt from speed v0 to v1 at acceleration a, per piece
-        mid, rad = 0.5 * (v0 + v1), 0.5 * (v1 - v0)
-        sp = mid[:, None] + rad[:, None] * _PX[None, :]
-        return (power(sp) * _PW[None, :]).sum(axis=1) * rad / a
+        # midpoint rule, not Gauss-Legendre: a VTOL's power jumps (~545 W on rotors, ~144 W
+        # wing-borne) where the airspeed crosses the transition speed, inside a ramp from rest,
+        # and a polynomial rule misprices the jump by tens of percent of the ramp
+        sp = v0[:, None] + (v1 - v0)[:, None] * _RAMP_CELLS[None, :]
+        return power(sp).mean(axis=1) * (v1 - v0) / a
 
     def priced(fillet_cap):
         cap = np.empty(2 * m - 1)
