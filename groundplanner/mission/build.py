@@ -179,10 +179,11 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
     tight = {obstacles.ids[i]: round(d, 3) for i, d in orig.items()
              if d < o.clearance_h_m - CLEARANCE_EPS_M and o.clearance_h_m > 0}
     if tight:
-        log.warning("the planner's route itself passes closer than the clearance to %s", tight)
+        log.warning("the planner's route itself passes closer than the clearance to %s",
+                    ", ".join(f"building {k} at {v:.2f} m" for k, v in tight.items()))
     if entered:
         log.warning("the planner's route enters building(s) %s; their clearance is not checked",
-                    sorted(obstacles.ids[i] for i in entered))
+                    ", ".join(sorted(obstacles.ids[i] for i in entered)))
 
     b = _Builder(scenario, route, float(speed_tolerance_mps))
     stops = [i for i, r in enumerate(roles) if r in ("pickup", "dropoff", "home")]
