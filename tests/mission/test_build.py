@@ -203,3 +203,23 @@ def test_hover_time_is_not_counted_in_the_next_leg_speed():
     m = build_mission(r, sc)
     speeds = [it.param2 for it in m.items if it.command == C.DO_CHANGE_SPEED]
     assert speeds and all(v == pytest.approx(10.0) for v in speeds), speeds
+
+
+def _arc_along_the_top_edge():
+    """A route whose arc passes 0.1 m under the area's top edge (y = 500): its circumscribed
+    polygon (1 m tolerance) would stand up to 1 m outside the area."""
+    sc = scenario(buildings=())
+    sc = sc.with_order(dropoff=type(sc.order.dropoff)(300.0, 420.0, 0.0))
+    a = np.linspace(np.radians(160), np.radians(20), 60)
+    arc = np.column_stack([200 + 99.9 * np.cos(a), 400 + 99.9 * np.sin(a)])
+    xy = np.vstack([[0.0, 0.0], [106.0, 434.0], arc, [300.0, 420.0]])
+    return sc, route_from_xy(xy)
+
+
+def test_waypoint_reduction_keeps_the_flown_path_in_the_flight_area():
+    sc, route = _arc_along_the_top_edge()
+    m = build_mission(route, sc, simplify_tolerance_m=1.0)
+    ys = [sc.frame.to_local(it.lat_deg, it.lon_deg)[1] for it in m.items if it.command in C.POSITIONAL]
+    assert max(ys) <= 500.0 + 0.02
+    assert m.meta["area_rule"] == "flight area"  # the route itself is inside the fence margin
+
