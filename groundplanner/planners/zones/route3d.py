@@ -382,7 +382,14 @@ def corner_cost(scenario: Scenario, model, polyline: np.ndarray, height_m: float
         sp = v0[:, None] + (v1 - v0)[:, None] * _RAMP_CELLS[None, :]
         return power(sp).mean(axis=1) * (v1 - v0) / a
 
-    def priced(fillet_cap):
+    # a wing-borne VTOL held at its transition airspeed on a tight fillet sits on the boundary of
+    # eqs. (1)/(2): the playback's point mass holds it there to the last bit and is priced on its
+    # rotors; so is the planner (conservative: ~545 W against ~144 W on li2022-evtol)
+    on_floor = np.zeros(2 * m - 1, bool)
+    if v.kind == "vtol" and float(v.transition_speed_mps) > 0:
+        on_floor[1::2] = lim <= float(v.transition_speed_mps) * (1 + 1e-9)
+
+    def priced(fillet_cap, floor=None):
         cap = np.empty(2 * m - 1)
         cap[0::2] = vg
         cap[1::2] = fillet_cap
@@ -400,11 +407,14 @@ def corner_cost(scenario: Scenario, model, polyline: np.ndarray, height_m: float
         d_cru = np.maximum(P_len - d_acc - d_dec, 0.0)
         with np.errstate(invalid="ignore", divide="ignore"):
             p_cru = power(peak[:, None])[:, 0]
+            if floor is not None and floor.any():
+                low = floor & (peak >= cap * (1 - 1e-9))
+                p_cru = np.where(low, power((peak * (1 - 1e-6))[:, None])[:, 0], p_cru)
             energy = ramp(u, peak) + ramp(x, peak) + np.where(peak > 0, p_cru * d_cru / peak, 0.0)
             time_ = (peak - u) / a + (peak - x) / a + np.where(peak > 0, d_cru / peak, 0.0)
         return float(np.sum(energy)), float(np.sum(time_))
 
-    e1, t1 = priced(lim)
+    e1, t1 = priced(lim, on_floor)
     e0, t0 = priced(V_f)
     return e1 - e0, t1 - t0, int(np.count_nonzero(lim < V_f * (1 - 1e-9)))
 
