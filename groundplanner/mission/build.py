@@ -271,35 +271,25 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
                     # leg's time (zones) plans a cruise speed above the mean
                     legs[k] = _ramp_cruise_speed(L, dt, float(veh.max_accel_mps2),
                                                  ramps=(k == 0) + (k == len(C3) - 2), mean=legs[k])
-        # a short first / last leg (a pad's access leg into the area's fence margin) cannot hold
-        # the ramp the planner timed into it: invert the ramp over it and its neighbour together
+        # a first / last leg shorter than the ramp to the planned cruise speed (a pad's access leg
+        # into the fence margin, a short leg to the first corner) cannot hold the ramp the planner
+        # timed into it: inverting it would command a slow leg (a VTOL then flies it on its
+        # rotors); where the planner holds one speed beyond it (the zones planner) that speed is
+        # commanded, and the vehicle's own acceleration limit does the ramp
+        Vr = np.asarray(route.speed_mps, dtype=float)
+        a_max = float(veh.max_accel_mps2)
         nlegs = len(C3) - 1
         for k, nb in ((0, 1), (nlegs - 1, nlegs - 2)):
-            if nlegs < 3 or not (0 <= nb < nlegs):
+            if nlegs < 2 or not (0 <= nb < nlegs) or a_max <= 0 or not np.isfinite(legs[k]):
                 continue
-            lo, hi = min(k, nb), max(k, nb)
-            i0, i1 = dep[lo], chain_src[hi + 1]
-            im = chain_src[lo + 1]
-            if i0 is None or i1 is None or im is None or not np.isfinite(legs[k]):
+            joint = chain_src[k + 1] if k == 0 else dep[k]
+            far = chain_src[nb + 1] if k == 0 else dep[nb]
+            if joint is None or far is None or dep[k] is None or chain_src[k + 1] is None:
                 continue
-            L0 = _hdist(P[dep[k]], P[chain_src[k + 1]]) if dep[k] is not None and chain_src[k + 1] is not None else 0.0
-            a_max = float(veh.max_accel_mps2)
-            v_nb = float(np.nanmax([legs[k], legs[nb]]))
-            if a_max <= 0 or L0 <= 0 or L0 >= 0.5 * v_nb ** 2 / a_max:
-                continue
-            # only where the planner says the junction is flown at speed (a planner whose profile
-            # is finer than the ramp, the corridor's, plans a slow first leg on purpose)
-            # (its mean is then far below the planned speeds at its ends: a profile linear in time,
-            # as the corridor's samples, has its mean halfway)
-            ends = [dep[k], chain_src[k + 1]]
-            if None in ends or not legs[k] < 0.25 * float(max(route.speed_mps[ends[0]], route.speed_mps[ends[1]])):
-                continue
-            dt = T[i1] - T[i0]
-            Ls = _hdist(P[i0], P[im]) + _hdist(P[im], P[i1])
-            if dt > 1e-9 and Ls > 1e-6:
-                v = _ramp_cruise_speed(Ls, dt, a_max, ramps=1, mean=Ls / dt)
-                if v > legs[k]:
-                    legs[k] = legs[nb] = v
+            v_j = float(Vr[joint])
+            L0 = _hdist(P[dep[k]], P[chain_src[k + 1]])
+            if v_j > legs[k] and abs(float(Vr[far]) - v_j) <= 1e-9 and L0 < 0.5 * v_j * v_j / a_max:
+                legs[k] = v_j
         V = np.asarray(route.speed_mps, dtype=float)
         for k in range(len(C3) - 1):
             # a leg to or from an implied point (take-off column top, landing approach) flies at
