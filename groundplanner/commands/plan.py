@@ -8,6 +8,7 @@ from pathlib import Path
 
 import click
 
+from ..atomic import check_output_dir
 from ..errors import InfeasibleError
 from ..pipeline import plan_scenario, with_clearance, write_outputs
 from ._common import resolve_scenario, scenario_options
@@ -51,19 +52,26 @@ def _fmt(v) -> str:
 @click.option("--slots", type=int, metavar="N", help="corridor: time slots per segment (default 100).")
 @click.option("--mission-time", type=float, metavar="S", help="corridor: mission time (overrides the order).")
 @click.option("--solver", help="corridor: QCP solver (clarabel, ecos, scs, osqp, piqp, ...).")
+@click.option("--fill-time", type=click.Choice(["pad", "hover", "early", "paper"]),
+              help="corridor: a mission time longer than the energy-optimal one: pad (default: wait on "
+                   "the pickup pad, then fly the energy-optimal profile), hover (fly it, then hover at the "
+                   "end point), early (fly it, arrive early), paper (Wu et al.'s fixed-time QCP).")
 @click.option("--max-items", type=int, metavar="N", help="Mission item limit (default: the vehicle's).")
 @click.option("--speed-tolerance", type=float, metavar="MPS", default=0.5, show_default=True,
               help="Emit DO_CHANGE_SPEED where the planned speed changes by more than this.")
 @click.option("--simplify-tolerance", type=float, metavar="M", default=1.0, show_default=True,
               help="Merge nearly collinear waypoints within this distance (never closer to a building).")
 @click.option("--no-check", is_flag=True, help="Skip the pre-flight playback check.")
+@click.option("--confidence", type=float, default=0.95, show_default=True, metavar="P",
+              help="Check: decide on the energy at this confidence (the vehicle's calibrated margin).")
 def command(mission, order, buildings, planner, clearance, out_dir, as_json, method, flight_height,
-            obstacles, length_scale, slots, mission_time, solver, max_items, speed_tolerance,
-            simplify_tolerance, no_check) -> None:
+            obstacles, length_scale, slots, mission_time, solver, fill_time, max_items, speed_tolerance,
+            simplify_tolerance, no_check, confidence) -> None:
     """Plan a delivery and write the mission files, report and picture into OUT.
 
     With no arguments it plans the bundled default (li2022-urban) into ./groundplanner-out/:
-    mission.waypoints, mission.plan, route.geojson, route.kml, report.json, plan.png.
+    mission.waypoints, mission.plan, route.geojson, route.kml, report.json, plan.png and
+    mission.html (the offline map page).
     Exit 0 GO, 1 infeasible or NO-GO (files are still written for a NO-GO), 2 bad input.
 
     \b
@@ -73,6 +81,10 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
       groundplanner plan --mission wu2025-corridor --planner corridor --slots 200 --json
       groundplanner plan --order order.toml --buildings city.geojson --out today/
     """
+    from ..playback.margin import check_confidence
+
+    check_confidence(confidence)
+    check_output_dir(out_dir)          # before the planning work, not after it
     sc = resolve_scenario(mission, order, buildings)
     sc = with_clearance(sc, clearance)
     name = planner or sc.order.planner
@@ -83,7 +95,8 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
             if v is not None:
                 opts[k] = v
     else:
-        for k, v in (("slots", slots), ("mission_time_s", mission_time), ("solver", solver)):
+        for k, v in (("slots", slots), ("mission_time_s", mission_time), ("solver", solver),
+                     ("fill_time", fill_time)):
             if v is not None:
                 opts[k] = v
         # stage-by-stage progress on stderr (the solve and time searches take seconds); with -v
@@ -93,7 +106,8 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
     mopts = {"speed_tolerance_mps": speed_tolerance, "simplify_tolerance_m": simplify_tolerance}
     if max_items is not None:
         mopts["max_items"] = max_items
-    res = plan_scenario(sc, planner=name, planner_options=opts, check=not no_check, mission_options=mopts)
+    res = plan_scenario(sc, planner=name, planner_options=opts, check=not no_check, mission_options=mopts,
+                        confidence=confidence)
     paths = write_outputs(res, out_dir)
     if as_json:
         click.echo(json.dumps(res.report, indent=1))
@@ -105,15 +119,35 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
                    + (f" at {fh:g} m" if fh is not None else "")
                    + f", {res.route.duration_s:.1f} s, {res.route.energy_j / 1000:.2f} kJ (planner), "
                    f"{len(res.mission.items)} mission items")
+        ft = res.route.extras.get("fill_time")
+        if ft and ft.get("fill_s", 0) > 0:
+            what = {"pad": f"waits {ft['pad_wait_s']:.1f} s on the pickup pad (motors stopped, 0 J) before take-off",
+                    "hover": f"hovers {ft['hover_s']:.1f} s at the end point ({ft['hover_energy_j'] / 1000:.2f} kJ, "
+                             "included)",
+                    "early": f"arrives {ft['fill_s']:.1f} s early"}.get(ft["mode"], "")
+            click.echo(f"mission time {ft['mission_time_s']:.1f} s: flies the energy-optimal "
+                       f"{ft['flight_time_s']:.1f} s and {what} (--fill-time {ft['mode']})")
+        ex = res.route.extras
+        if res.route.planner == "corridor" and ex.get("min_feasible_time_s") is not None:
+            click.echo(f"minimum mission time {ex['min_feasible_time_s']:.1f} s, energy-optimal "
+                       f"{ex.get('energy_optimal_time_s', float('nan')):.1f} s")
         if res.check is not None:
             c = res.report.get("check", {})
             click.echo(f"check: {res.check.verdict}"
                        + (f" — playback {c.get('energy_j', 0) / 1000:.2f} kJ, {c.get('duration_s', 0):.1f} s"
                           if c.get("energy_j") is not None else ""))
+            if c.get("energy_at_confidence_j") is not None:
+                click.echo(f"  energy at {100 * c['confidence']:g} % confidence "
+                           f"{c['energy_at_confidence_j'] / 1000:.2f} kJ ({c['margin_source']})")
+            elif c.get("confidence") is not None:
+                click.echo("  energy margin unknown (the vehicle has no calibration from flight logs)")
             pvp = res.report.get("playback_vs_planner")
             if pvp:
                 click.echo(f"playback vs planner ({pvp['span']}): energy {pvp['energy_diff_pct']:+.2f} %, "
                            f"duration {pvp['duration_diff_pct']:+.2f} %")
+        if res.check is not None:
+            for w in getattr(res.check, "warnings", []) or []:
+                click.echo(f"warning: {w}", err=True)
             for r in getattr(res.check, "reasons", []) or []:
                 click.echo(f"  - {r}")
         click.echo(f"wrote {', '.join(p.name for p in paths)} to {out_dir}/")

@@ -24,16 +24,23 @@ What a ground station sees (ArduPilot conventions):
 
 Time: the simulator is stepped (dt_s of simulated time) to keep up with wall time * ``speedup``.
 With a signing key every unsigned or wrongly signed message is dropped unseen.
+
+``tlog``: a MAVLink telemetry log (groundplanner.logs.tlog) stamped in simulated time (UNIX time
+at the start + simulated seconds): every message received and sent through the link, except
+the telemetry, which the log streams on its own every ``tlog_period_s`` of simulated time
+(GLOBAL_POSITION_INT, MISSION_CURRENT, BATTERY_STATUS, SYS_STATUS; HEARTBEAT every simulated
+second), so its rate does not depend on ``speedup``. Written atomically when the run ends.
 """
 
 from __future__ import annotations
 
 import logging
 import math
+import os
 import threading
 import time
 
-from ..errors import InputError
+from ..errors import GroundPlannerError, InputError
 from ..mission.items import MISSION_TYPE_FENCE, MISSION_TYPE_MISSION, MISSION_TYPE_RALLY, Mission
 from ..scenario.model import Scenario
 from .connection import Link
@@ -53,6 +60,9 @@ MISSION_STATE_PAUSED, MISSION_STATE_COMPLETE = 4, 5
 
 CMD_ARM_DISARM, CMD_DO_SET_MODE, CMD_MISSION_START = 400, 176, 300
 CMD_DO_SET_MISSION_CURRENT, CMD_REQUEST_MESSAGE, CMD_REQUEST_CAPABILITIES = 224, 512, 520
+#: the parameters (0-based) each handled command reads; anything else is UNSUPPORTED
+_USED_PARAMS = {CMD_ARM_DISARM: (0,), CMD_DO_SET_MODE: (0, 1), CMD_MISSION_START: (0,),
+                CMD_DO_SET_MISSION_CURRENT: (0,), CMD_REQUEST_MESSAGE: (0,), CMD_REQUEST_CAPABILITIES: ()}
 MSG_AUTOPILOT_VERSION, MSG_HOME_POSITION = 148, 242
 
 COPTER_TYPES = frozenset({2, 3, 4, 13, 14, 15})
@@ -78,11 +88,14 @@ class Sitl:
     def __init__(self, scenario: Scenario, *, listen: str = "udpin:127.0.0.1:14550",
                  speedup: float = 1.0, signing_key: bytes | None = None, system_id: int = 1,
                  component_id: int = 1, telemetry_hz: float = 4.0, dt_s: float = 0.1,
-                 server_policy: ServerPolicy | None = None, pack_voltage_v: float = 22.2):
+                 server_policy: ServerPolicy | None = None, pack_voltage_v: float = 22.2,
+                 tlog: str | os.PathLike | None = None, tlog_period_s: float = 0.1):
         if not (speedup > 0 and math.isfinite(speedup)) or speedup > 1000:
             raise InputError(f"--speedup must be in (0, 1000], got {speedup}")
         if not telemetry_hz > 0:
             raise InputError(f"telemetry rate must be > 0 Hz, got {telemetry_hz}")
+        if not (tlog_period_s > 0 and math.isfinite(tlog_period_s)):
+            raise InputError(f"tlog period must be > 0 s, got {tlog_period_s}")
         from ..playback import make_simulator   # the playback engineer's steppable simulator
 
         self.scenario = scenario
@@ -103,19 +116,24 @@ class Sitl:
         self.sim = make_simulator(self.mission, scenario, dt_s=self.dt_s)
         self.link = Link(listen, source_system=system_id, source_component=component_id,
                          signing_key=signing_key, heartbeat_hz=0)
+        self._tlog = None
+        if tlog is not None:
+            self._tlog = _TlogRecorder(self, tlog, tlog_period_s, system_id, component_id)
+            self.link = _TlogTap(self.link, self._tlog)
         self.url = self.link.url
         self.mav = self.link.mav
         cap = self.vehicle.max_mission_items
         self.server = MissionServer(self.mav, self.link.send, policy=server_policy,
                                     capacity={MISSION_TYPE_MISSION: cap, MISSION_TYPE_FENCE: 100,
                                               MISSION_TYPE_RALLY: 20},
-                                    on_stored=self._on_stored)
+                                    on_stored=self._on_stored, on_refused=self._statustext)
         self._gcs: tuple[int, int] = (255, 190)
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._reached_sent = 0
         self._last_current = -1
         self._done_landed_s: float | None = None
+        self._faulted = False
         self.t0 = time.monotonic()
 
     # -- wire <-> simulator ---------------------------------------------------------------------
@@ -130,11 +148,19 @@ class Sitl:
         if mtype != MISSION_TYPE_MISSION:
             return
         home = None if items else self.home
-        m = mission_from_wire({MISSION_TYPE_MISSION: items}, home_item0=True, home=home,
-                              cruise_speed_mps=self.vehicle.cruise_speed_mps,
-                              mav_type=self.vehicle.mav_type, autopilot=MAV_AUTOPILOT_ARDUPILOTMEGA)
+        try:
+            m = mission_from_wire({MISSION_TYPE_MISSION: items}, home_item0=True, home=home,
+                                  cruise_speed_mps=self.vehicle.cruise_speed_mps,
+                                  mav_type=self.vehicle.mav_type, autopilot=MAV_AUTOPILOT_ARDUPILOTMEGA)
+            self.sim.set_mission(m)
+        except GroundPlannerError as err:   # stored, but not something the simulator can fly
+            log.warning("mission stored but not flyable: %s", err)
+            self._statustext(f"mission not flyable: {err}")
+            m = Mission(*self.home, cruise_speed_mps=self.vehicle.cruise_speed_mps,
+                        mav_type=self.vehicle.mav_type, autopilot=MAV_AUTOPILOT_ARDUPILOTMEGA)
+            self.sim.set_mission(m)
         self.mission = m
-        self.sim.set_mission(m)
+        self._faulted = False
         self._reached_sent = 0
         self._last_current = -1
         log.info("mission stored: %d items (+ home)", len(m.items))
@@ -161,6 +187,16 @@ class Sitl:
         return MAV_RESULT_ACCEPTED
 
     def _command(self, cmd: int, p: list[float]) -> int:
+        """Run one COMMAND_LONG / COMMAND_INT; every parameter a command reads is checked first
+        (a NaN or infinite value is MAV_RESULT_DENIED with a STATUSTEXT, never a crash)."""
+        used = _USED_PARAMS.get(cmd)
+        if used is None:
+            return MAV_RESULT_UNSUPPORTED
+        for k in used:
+            v = p[k]
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and abs(v) < 2 ** 31):
+                self._statustext(f"command {cmd}: param{k + 1} {v} is not a usable number")
+                return MAV_RESULT_DENIED
         sim = self.sim
         if cmd == CMD_ARM_DISARM:
             if p[0] >= 0.5:
@@ -213,6 +249,15 @@ class Sitl:
         return ok
 
     def _handle(self, msg) -> None:
+        """One message from a ground station. Input never stops the vehicle: a failure handling
+        a message is logged and reported with a STATUSTEXT, and the vehicle flies on."""
+        try:
+            self._dispatch(msg)
+        except Exception as err:   # noqa: BLE001 - the last line of defence of a running vehicle
+            log.exception("message %s not handled", msg.get_type())
+            self._statustext(f"{msg.get_type()} not handled: {type(err).__name__}")
+
+    def _dispatch(self, msg) -> None:
         t = msg.get_type()
         if t == "HEARTBEAT":
             if msg.type == 6:   # a GCS: remember whom to stream to
@@ -332,10 +377,17 @@ class Sitl:
             self.server.poll(now)
             target = sim_t0 + (now - t_start) * self.speedup
             for _ in range(2000):           # bounded catch-up per loop
-                if sim_t + 1e-9 >= target:
+                if sim_t + 1e-9 >= target or self._faulted:
                     break
-                self.sim.step(self.dt_s)
+                try:
+                    self.sim.step(self.dt_s)
+                except Exception:   # noqa: BLE001 - a vehicle does not exit on a bad mission
+                    log.exception("simulator step failed: the vehicle holds where it is")
+                    self._statustext("simulator fault: holding position", severity=2)
+                    self._faulted = True
                 sim_t += self.dt_s
+                if self._tlog is not None:
+                    self._tlog.step(self.dt_s)
             self._flush_reached()
             if self.mission.items and self._wire_seq(self.sim.current_seq) != self._last_current:
                 self._send_mission_current()
@@ -347,6 +399,8 @@ class Sitl:
                 self._send_telemetry(now)
                 next_tel = now + self.telemetry_period_s
         self.link.close()
+        if self._tlog is not None:
+            self._tlog.close()
 
     def _auto_disarm(self, now: float) -> None:
         sim = self.sim
@@ -375,3 +429,84 @@ class Sitl:
 
     def __exit__(self, *exc) -> None:
         self.stop()
+
+
+# -- the --tlog output ---------------------------------------------------------------------------
+# sent at wall-clock rate to the ground station, streamed into the log in simulated time instead
+# (HEARTBEATs are kept from both: the one that answers a command dates an arm / disarm exactly)
+_STREAMED = frozenset({"GLOBAL_POSITION_INT", "BATTERY_STATUS", "SYS_STATUS"})
+
+
+class _TlogRecorder:
+    """Writes the SITL's .tlog in simulated time. ``step``, after each simulator step, streams
+    the telemetry into the log every ``period_s`` of simulated time (every step when a step is
+    longer): the messages ``_send_telemetry`` / ``_send_heartbeat`` build for the ground
+    station, routed to the log only. ``record`` logs a message that went over the link."""
+
+    def __init__(self, sitl: "Sitl", path, period_s: float, system_id: int, component_id: int):
+        from ..logs.tlog import TlogWriter
+
+        self.sitl = sitl
+        self.writer = TlogWriter(path, system_id=system_id, component_id=component_id)
+        self.period_s = float(period_s)
+        self.unix0 = time.time()
+        self.clock_s = 0.0              # simulated seconds since the start
+        self._next_tel = 0.0
+        self._next_hb = 0.0
+        self.send = self._to_log        # what _send_* call while the log's telemetry is built
+
+    @property
+    def stamp(self) -> float:
+        return self.unix0 + self.clock_s
+
+    def record(self, msg, *, sent: bool) -> None:
+        if sent and msg.get_type() in _STREAMED:
+            return                      # streamed in simulated time by step()
+        if callable(getattr(msg, "get_msgbuf", None)):
+            self.writer.write(self.stamp, msg)
+
+    def _to_log(self, msg) -> None:
+        self.writer.send(self.stamp, msg)
+
+    def step(self, dt_s: float) -> None:
+        self.clock_s += dt_s
+        sitl = self.sitl
+        due_tel, due_hb = self.clock_s + 1e-9 >= self._next_tel, self.clock_s + 1e-9 >= self._next_hb
+        if not (due_tel or due_hb):
+            return
+        link, sitl.link = sitl.link, self     # the _send_* helpers write into the log
+        try:
+            if due_hb:
+                sitl._send_heartbeat()
+                self._next_hb += 1.0
+            if due_tel:
+                last = sitl._last_current
+                sitl._send_telemetry(sitl.t0 + self.clock_s)
+                sitl._last_current = last     # the ground station has not seen this one
+                self._next_tel = max(self._next_tel + self.period_s, self.clock_s)
+        finally:
+            sitl.link = link
+
+    def close(self) -> None:
+        self.writer.close()
+
+
+class _TlogTap:
+    """The SITL's link, logging what goes through it (everything else passes to the Link)."""
+
+    def __init__(self, link: Link, recorder: _TlogRecorder):
+        self._link = link
+        self._rec = recorder
+
+    def __getattr__(self, name):
+        return getattr(self._link, name)
+
+    def send(self, msg) -> None:
+        self._link.send(msg)
+        self._rec.record(msg, sent=True)
+
+    def recv(self, timeout_s: float, **kw):
+        msg = self._link.recv(timeout_s, **kw)
+        if msg is not None:
+            self._rec.record(msg, sent=False)
+        return msg
