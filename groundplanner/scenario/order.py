@@ -222,7 +222,9 @@ def _wind(t: Table | None) -> Wind:
         for i, L in enumerate(layers):
             if (not isinstance(L, list) or len(L) != 3
                     or any(isinstance(c, bool) or not isinstance(c, (int, float)) for c in L)):
-                raise t.error("layers", f"layer {i} must be [height_m, speed_mps, from_deg], got {L!r}")
+                raise t.error("layers", f"layer {i} must be three numbers [height_m, speed_mps, from_deg]")
+            if not all(math.isfinite(c) for c in L):
+                raise t.error("layers", f"layer {i} values must be finite numbers (nan and inf are not)")
             if L[1] < 0 or L[1] > 60:
                 raise t.error("layers", f"layer {i} speed {L[1]} m/s outside [0, 60]")
             out.append((float(L[0]), float(L[1]), float(L[2]) % 360.0))

@@ -142,3 +142,20 @@ def test_wind_beyond_the_vehicle_is_refused_with_the_reason(speed_mps):
         zones.plan(sc)
     msg = str(e.value)
     assert f"{speed_mps:.1f} m/s" in msg and "maximum airspeed of 20 m/s" in msg
+
+
+@pytest.mark.parametrize("layer,needle", [("[0.0, nan, 300.0]", "must be finite numbers"),
+                                          ("[0.0, inf, 300.0]", "must be finite numbers"),
+                                          ('[0.0, "x", 300.0]', "must be three numbers")])
+def test_a_bad_wind_layer_names_the_file_and_field_in_a_sentence(tmp_path, layer, needle):
+    from groundplanner.errors import InputError
+    from groundplanner.scenario import load_order
+
+    base = Path(__file__).resolve().parents[2] / "missions" / "li2022-urban" / "order.toml"
+    text = base.read_text().replace('buildings = "buildings.geojson"', f'buildings = "{base.parent / "buildings.geojson"}"')
+    p = tmp_path / "order.toml"
+    p.write_text(text + f"\n[wind]\nlayers = [{layer}, [10.0, 4.0, 90.0]]\n")
+    with pytest.raises(InputError) as e:
+        load_order(p)
+    msg = str(e.value)
+    assert str(p) in msg and "[wind].layers" in msg and needle in msg and "[" + "0.0," not in msg
