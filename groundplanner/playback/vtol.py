@@ -43,4 +43,8 @@ def wing_borne_turn_speed_mps(r_m: float, transition_speed_mps: float, wind_xy_m
             disc = v_t * v_t - float(w[0] ** 2 + w[1] ** 2) + ew * ew
             if disc >= 0:
                 floor = max(floor, ew + math.sqrt(disc))
+    # At exactly the transition airspeed the energy model's switch (wing-borne at v >= v_t) fell
+    # on either side by rounding, a 545 W / 144 W coin toss on a VTOL. Hold the floor a hair above
+    # it: a plane in fixed-wing state widens the turn to keep its wing-borne airspeed.
+    floor *= 1.0 + 1e-9
     return max(math.sqrt(G_MPS2 * math.tan(math.radians(FW_BANK_DEG)) * r_m), floor)
