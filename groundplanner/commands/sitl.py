@@ -7,6 +7,7 @@ from pathlib import Path
 
 import click
 
+from ..errors import InputError
 from ..link.cli_options import signing_secret
 from ..link.sitl import Sitl
 from ._common import resolve_scenario, scenario_options
@@ -25,10 +26,22 @@ from ._common import resolve_scenario, scenario_options
 @click.option("--tlog", type=click.Path(dir_okay=False, path_type=Path), default=None, metavar="FILE",
               help="Also write a MAVLink telemetry log (.tlog) stamped in simulated time, with position "
                    "and battery at 10 Hz simulated whatever --speedup (off by default).")
+@click.option("--wind", "wind", default=None, metavar="E,N",
+              help="Replace the order's wind: the air moving towards east, north in m/s (e.g. 4,0).")
+@click.option("--power-scale", type=float, default=1.0, show_default=True,
+              help="Multiply every power of the energy model (an energy-model mismatch, e.g. 1.15).")
+@click.option("--battery-wh", type=float, default=None, metavar="WH",
+              help="Pack size in Wh instead of the vehicle's (reported as BATT_CAPACITY in mAh).")
+@click.option("--rtl-alt", type=click.FloatRange(0, 1000), default=15.0, show_default=True,
+              help="RTL climbs to at least this height above home (m), as ArduPilot's RTL_ALT.")
+@click.option("--fence-action", type=click.Choice(["RTL", "LAND", "REPORT"], case_sensitive=False),
+              default="RTL", show_default=True, help="What a fence breach does (ArduPilot's FENCE_ACTION).")
+@click.option("--batt-low-pct", type=click.FloatRange(0, 100, max_open=True), default=None,
+              help="RTL when the state of charge falls to this percentage (off by default).")
 @click.option("--duration", type=click.FloatRange(0, None), default=None,
               help="Stop after this many wall-clock seconds (default: until SIGINT/SIGTERM).")
 def command(listen, speedup, mission, order, buildings, signing_key, system_id, telemetry_hz, tlog,
-            duration) -> None:
+            wind, power_scale, battery_wh, rtl_alt, fence_action, batt_low_pct, duration) -> None:
     """Run a vehicle endpoint following ArduPilot's conventions (home = mission item 0, copter /
     plane mode numbers) that flies uploaded missions with the playback point-mass simulator of
     the scenario's vehicle, wind and payload, streaming position, mission progress and battery
@@ -40,8 +53,17 @@ def command(listen, speedup, mission, order, buildings, signing_key, system_id, 
       groundplanner upload groundplanner-out/mission.waypoints --connect udpout:127.0.0.1:14550
     """
     scenario = resolve_scenario(mission, order, buildings)
+    wind_en = None
+    if wind is not None:
+        try:
+            e, n = (float(v) for v in wind.split(","))
+        except ValueError:
+            raise InputError(f"--wind {wind!r}: give two numbers E,N in m/s, e.g. 4,0") from None
+        wind_en = (e, n)
     sitl = Sitl(scenario, listen=listen, speedup=speedup, signing_key=signing_secret(signing_key),
-                system_id=system_id, telemetry_hz=telemetry_hz, tlog=tlog)
+                system_id=system_id, telemetry_hz=telemetry_hz, tlog=tlog, wind_en_mps=wind_en,
+                power_scale=power_scale, battery_wh=battery_wh, rtl_alt_m=rtl_alt,
+                fence_action=fence_action, battery_low_pct=batt_low_pct)
 
     def _stop(signum, _frame):
         sitl._stop.set()
@@ -49,6 +71,8 @@ def command(listen, speedup, mission, order, buildings, signing_key, system_id, 
     old = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
     click.echo(f"sitl: {scenario.vehicle.name} (MAV_TYPE {scenario.vehicle.mav_type}, ArduPilot "
                f"{'copter' if sitl.is_copter else 'plane'} modes) on {sitl.url}, speedup {speedup:g}"
+               f"{f', power x{power_scale:g}' if power_scale != 1 else ''}"
+               f"{f', pack {battery_wh:g} Wh' if battery_wh else ''}{f', wind {wind} m/s' if wind else ''}"
                f"{', signed' if signing_key else ''}", err=True)
     try:
         sitl.run(duration_s=duration)

@@ -15,10 +15,23 @@ What a ground station sees (ArduPilot conventions):
   REQUEST_MESSAGE for AUTOPILOT_VERSION / HOME_POSITION, REQUEST_AUTOPILOT_CAPABILITIES; anything
   else is MAV_RESULT_UNSUPPORTED. MISSION_SET_CURRENT moves the current item (0 = home means 1).
   AUTO flies (from the current item); hold modes (LOITER, BRAKE, GUIDED, POSHOLD, ALT_HOLD,
-  QHOVER, QLOITER, and the manual modes in the air) hold position. RTL / LAND are not simulated
-  (UNSUPPORTED). After the mission ends on the ground the vehicle disarms itself, as ArduCopter does.
-* Telemetry at ``telemetry_hz`` (wall clock): GLOBAL_POSITION_INT, MISSION_CURRENT (seq, total,
-  mission_state), BATTERY_STATUS and SYS_STATUS with the energy model's state of charge;
+  QHOVER, QLOITER, and the manual modes in the air) hold position. RTL (copter 6, plane 11,
+  QRTL 21) climbs to ``rtl_alt_m`` above home (or stays higher), flies to the nearest of home and
+  the rally points, as ArduPilot does with rally points, and lands; LAND (copter 9, QLAND 20)
+  lands where it is. Both disarm on touchdown. MISSION_START while disarmed selects AUTO and the
+  mission starts on arming (ArduCopter with AUTO_OPTIONS arming allowed). After the mission ends
+  on the ground the vehicle disarms itself, as ArduCopter does.
+* Failsafes: a stored fence (inclusion / exclusion polygons and circles) is enforced in the air:
+  a breach sends a STATUSTEXT and FENCE_STATUS and runs ``fence_action`` ("RTL" by default,
+  "LAND" or "REPORT", ArduPilot's FENCE_ACTION); a state of charge at or below
+  ``battery_low_pct`` (off by default, ArduPilot's BATT_LOW_MAH / BATT_FS_LOW_ACT) runs RTL, and
+  an empty battery runs LAND (BATT_FS_CRT_ACT).
+* Test knobs: ``wind_en_mps`` replaces the order's wind (blowing TO east, north), ``power_scale``
+  multiplies every power of the energy model (a model mismatch), ``battery_wh`` replaces the pack
+  size (reported as the parameter BATT_CAPACITY in mAh at ``pack_voltage_v``).
+* Telemetry at ``telemetry_hz`` (wall clock; time_boot_ms is simulated time): GLOBAL_POSITION_INT,
+  MISSION_CURRENT (seq, total, mission_state), BATTERY_STATUS and SYS_STATUS with the energy
+  model's state of charge, WIND (the simulated wind), FENCE_STATUS when a fence is stored;
   MISSION_ITEM_REACHED when an item is reached. The energy model gives power, not voltage, so the
   reported voltage is a fixed notional ``pack_voltage_v`` and current = power / that voltage.
 
@@ -34,6 +47,7 @@ second), so its rate does not depend on ``speedup``. Written atomically when the
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import os
@@ -41,8 +55,9 @@ import threading
 import time
 
 from ..errors import GroundPlannerError, InputError
-from ..mission.items import MISSION_TYPE_FENCE, MISSION_TYPE_MISSION, MISSION_TYPE_RALLY, Mission
-from ..scenario.model import Scenario
+from ..mission.items import (MISSION_TYPE_FENCE, MISSION_TYPE_MISSION, MISSION_TYPE_RALLY, Mission,
+                             MissionItem)
+from ..scenario.model import Scenario, Vehicle
 from .connection import Link
 from .mission_server import MissionServer, ServerPolicy
 from .wire import mission_from_wire
@@ -66,11 +81,72 @@ _USED_PARAMS = {CMD_ARM_DISARM: (0,), CMD_DO_SET_MODE: (0, 1), CMD_MISSION_START
 MSG_AUTOPILOT_VERSION, MSG_HOME_POSITION = 148, 242
 
 COPTER_TYPES = frozenset({2, 3, 4, 13, 14, 15})
-COPTER_MODES = {"STABILIZE": 0, "ALT_HOLD": 2, "AUTO": 3, "GUIDED": 4, "LOITER": 5,
-                "POSHOLD": 16, "BRAKE": 17}
-PLANE_MODES = {"MANUAL": 0, "STABILIZE": 2, "FBWA": 5, "AUTO": 10, "LOITER": 12, "GUIDED": 15,
-               "QSTABILIZE": 17, "QHOVER": 18, "QLOITER": 19}
+COPTER_MODES = {"STABILIZE": 0, "ALT_HOLD": 2, "AUTO": 3, "GUIDED": 4, "LOITER": 5, "RTL": 6,
+                "LAND": 9, "POSHOLD": 16, "BRAKE": 17}
+PLANE_MODES = {"MANUAL": 0, "STABILIZE": 2, "FBWA": 5, "AUTO": 10, "RTL": 11, "LOITER": 12,
+               "GUIDED": 15, "QSTABILIZE": 17, "QHOVER": 18, "QLOITER": 19, "QLAND": 20, "QRTL": 21}
 _MANUAL = {"STABILIZE", "MANUAL", "FBWA", "QSTABILIZE"}
+#: modes that fly a contingency: what the vehicle does in them
+_CONTINGENCY = {"RTL": "RTL", "QRTL": "RTL", "LAND": "LAND", "QLAND": "LAND"}
+FENCE_ACTIONS = ("RTL", "LAND", "REPORT")
+CMD_NAV_WAYPOINT, CMD_NAV_LAND = 16, 21
+FENCE_POLY_IN, FENCE_POLY_OUT, FENCE_CIRCLE_IN, FENCE_CIRCLE_OUT = 5001, 5002, 5003, 5004
+FENCE_BREACH_BOUNDARY = 3
+MAV_FRAME_GLOBAL_RELATIVE_ALT = 3
+
+
+class _PowerScaled:
+    """An energy model whose every power is ``scale`` times the wrapped model's (a vehicle that
+    uses more, or less, than the model the plan was priced with)."""
+
+    def __init__(self, model, scale: float):
+        self.model = model
+        self.scale = float(scale)
+
+    def power_w(self, v_h_mps, v_z_mps, altitude_amsl_m=0.0):
+        return self.scale * self.model.power_w(v_h_mps, v_z_mps, altitude_amsl_m)
+
+    def with_payload(self, payload_kg: float) -> "_PowerScaled":
+        return _PowerScaled(self.model.with_payload(payload_kg), self.scale)
+
+    def to_dict(self) -> dict:
+        return {**self.model.to_dict(), "power_scale": self.scale}
+
+
+@dataclasses.dataclass(frozen=True)
+class _PowerScaledVehicle(Vehicle):
+    power_scale: float = 1.0
+
+    def energy(self, payload_kg: float = 0.0):
+        return _PowerScaled(super().energy(payload_kg), self.power_scale)
+
+
+def sitl_scenario(scenario: Scenario, *, wind_en_mps: tuple[float, float] | None = None,
+                  power_scale: float = 1.0, battery_wh: float | None = None) -> Scenario:
+    """The scenario the SITL flies: the order's, with the wind, the energy model's scale and the
+    pack size replaced where given (knobs that make a flight differ from its plan)."""
+    from ..energy.wind import Wind
+
+    if not (math.isfinite(power_scale) and 0.1 <= power_scale <= 10):
+        raise InputError(f"--power-scale must be in [0.1, 10], got {power_scale}")
+    vehicle = scenario.vehicle
+    if battery_wh is not None:
+        if not (math.isfinite(battery_wh) and battery_wh > 0):
+            raise InputError(f"--battery-wh must be > 0, got {battery_wh}")
+        vehicle = dataclasses.replace(vehicle, battery=vehicle.battery.replace(capacity_wh=float(battery_wh)))
+    if power_scale != 1.0:
+        fields = {f.name: getattr(vehicle, f.name) for f in dataclasses.fields(Vehicle)}
+        vehicle = _PowerScaledVehicle(**fields, power_scale=float(power_scale))
+    changes: dict = {"vehicle": vehicle}
+    if wind_en_mps is not None:
+        e, n = (float(c) for c in wind_en_mps)
+        if not (math.isfinite(e) and math.isfinite(n)):
+            raise InputError(f"--wind must be two finite numbers E,N in m/s, got {wind_en_mps}")
+        speed = math.hypot(e, n)
+        # the order's convention is meteorological: the direction the wind blows FROM
+        changes["wind"] = Wind.steady(speed, math.degrees(math.atan2(-e, -n)) % 360.0) if speed > 0 \
+            else Wind.calm()
+    return scenario.with_order(**changes)
 
 
 def default_home(scenario: Scenario) -> tuple[float, float, float]:
@@ -89,7 +165,10 @@ class Sitl:
                  speedup: float = 1.0, signing_key: bytes | None = None, system_id: int = 1,
                  component_id: int = 1, telemetry_hz: float = 4.0, dt_s: float = 0.1,
                  server_policy: ServerPolicy | None = None, pack_voltage_v: float = 22.2,
-                 tlog: str | os.PathLike | None = None, tlog_period_s: float = 0.1):
+                 tlog: str | os.PathLike | None = None, tlog_period_s: float = 0.1,
+                 wind_en_mps: tuple[float, float] | None = None, power_scale: float = 1.0,
+                 battery_wh: float | None = None, rtl_alt_m: float = 15.0,
+                 fence_action: str = "RTL", battery_low_pct: float | None = None):
         if not (speedup > 0 and math.isfinite(speedup)) or speedup > 1000:
             raise InputError(f"--speedup must be in (0, 1000], got {speedup}")
         if not telemetry_hz > 0:
@@ -98,6 +177,18 @@ class Sitl:
             raise InputError(f"tlog period must be > 0 s, got {tlog_period_s}")
         from ..playback import make_simulator   # the playback engineer's steppable simulator
 
+        if fence_action.upper() not in FENCE_ACTIONS:
+            raise InputError(f"fence action must be one of {', '.join(FENCE_ACTIONS)}, got {fence_action!r}")
+        if not (math.isfinite(rtl_alt_m) and rtl_alt_m >= 0):
+            raise InputError(f"RTL altitude must be >= 0 m, got {rtl_alt_m}")
+        if battery_low_pct is not None and not 0 <= battery_low_pct < 100:
+            raise InputError(f"battery low threshold must be in [0, 100) %, got {battery_low_pct}")
+        scenario = sitl_scenario(scenario, wind_en_mps=wind_en_mps, power_scale=power_scale,
+                                 battery_wh=battery_wh)
+        self.rtl_alt_m = float(rtl_alt_m)
+        self.fence_action = fence_action.upper()
+        self.battery_low_pct = battery_low_pct
+        self.power_scale = float(power_scale)
         self.scenario = scenario
         self.vehicle = scenario.vehicle
         self.speedup = float(speedup)
@@ -135,6 +226,15 @@ class Sitl:
         self._done_landed_s: float | None = None
         self._faulted = False
         self.t0 = time.monotonic()
+        #: "RTL" / "LAND" while a contingency flies (the stored mission waits), else None
+        self.contingency: str | None = None
+        self._saved_seq = 0
+        self._fence: list | None = None      # [(kind, shapely geometry)] of the stored fence
+        self.fence_breaches = 0
+        self._breached = False
+        self._breach_time_ms = 0
+        self._batt_fs = False
+        self.events: list[str] = []          # failsafes and contingencies, for tests and the log
 
     # -- wire <-> simulator ---------------------------------------------------------------------
     @property
@@ -145,6 +245,10 @@ class Sitl:
         return sim_seq + 1
 
     def _on_stored(self, mtype: int, items) -> None:
+        if mtype == MISSION_TYPE_FENCE:
+            self._fence = self._parse_fence(items)
+            self._breached = False
+            return
         if mtype != MISSION_TYPE_MISSION:
             return
         home = None if items else self.home
@@ -152,14 +256,17 @@ class Sitl:
             m = mission_from_wire({MISSION_TYPE_MISSION: items}, home_item0=True, home=home,
                                   cruise_speed_mps=self.vehicle.cruise_speed_mps,
                                   mav_type=self.vehicle.mav_type, autopilot=MAV_AUTOPILOT_ARDUPILOTMEGA)
-            self.sim.set_mission(m)
+            if self.contingency is None:
+                self.sim.set_mission(m)
         except GroundPlannerError as err:   # stored, but not something the simulator can fly
             log.warning("mission stored but not flyable: %s", err)
             self._statustext(f"mission not flyable: {err}")
             m = Mission(*self.home, cruise_speed_mps=self.vehicle.cruise_speed_mps,
                         mav_type=self.vehicle.mav_type, autopilot=MAV_AUTOPILOT_ARDUPILOTMEGA)
-            self.sim.set_mission(m)
+            if self.contingency is None:
+                self.sim.set_mission(m)
         self.mission = m
+        self._saved_seq = 0
         self._faulted = False
         self._reached_sent = 0
         self._last_current = -1
@@ -172,6 +279,12 @@ class Sitl:
         if name is None:
             return MAV_RESULT_UNSUPPORTED
         sim = self.sim
+        if name in _CONTINGENCY:
+            self.custom_mode = int(custom_mode)
+            self._begin_contingency(_CONTINGENCY[name], f"mode {name}")
+            return MAV_RESULT_ACCEPTED
+        if self.contingency is not None:
+            self._end_contingency()
         if name == "AUTO":
             self.custom_mode = int(custom_mode)
             if sim.mode == "paused":
@@ -210,13 +323,18 @@ class Sitl:
                 return self.set_mode(int(p[1]))
             return MAV_RESULT_UNSUPPORTED
         if cmd == CMD_MISSION_START:
-            if not sim.armed:
-                self._statustext("MISSION_START: arm first")
-                return MAV_RESULT_DENIED
             if not self.mission.items:
                 self._statustext("MISSION_START: no mission")
                 return MAV_RESULT_DENIED
+            if self.contingency is not None:
+                self._end_contingency()
             self.custom_mode = self.modes["AUTO"]
+            if not sim.armed:
+                # ArduPilot: the mode is AUTO now, and the mission starts when the vehicle arms
+                first = int(p[0])
+                if first >= 1:
+                    sim.set_current(first - 1)
+                return MAV_RESULT_ACCEPTED
             first = int(p[0])
             if first >= 1:
                 sim.set_current(first - 1)
@@ -244,6 +362,10 @@ class Sitl:
         if not 0 <= seq < n:
             self._statustext(f"mission item {wire_seq} out of range 1..{n}")
             return False
+        if self.contingency is not None:    # AUTO will resume there
+            self._saved_seq = seq
+            self._send_mission_current()
+            return True
         ok = self.sim.set_current(seq)
         self._send_mission_current()
         return ok
@@ -283,6 +405,162 @@ class Sitl:
             self._send_heartbeat()
         elif t == "MISSION_SET_CURRENT":
             self._set_current(msg.seq)
+        elif t == "PARAM_REQUEST_READ":
+            pid = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode("ascii", "replace")
+            self._param_value(pid.rstrip("\x00"))
+
+    # -- contingencies and failsafes ---------------------------------------------------------
+    def _rtl_destination(self) -> tuple[float, float, str]:
+        """(x_m, y_m, name) where RTL lands: the nearest of home and the rally points (ArduPilot
+        with rally points stored: RALLY_INCL_HOME 1)."""
+        frame = self.scenario.frame
+        here = self.sim.state.pos_m
+        home = self.sim.home_m
+        best = (float(home[0]), float(home[1]), "home")
+        best_d = math.hypot(here[0] - home[0], here[1] - home[1])
+        for k, it in enumerate(self.server.lists[MISSION_TYPE_RALLY]):
+            x, y = frame.to_local(it.x / 1e7, it.y / 1e7)
+            d = math.hypot(here[0] - x, here[1] - y)
+            if d < best_d:
+                best, best_d = (float(x), float(y), f"rally point {k + 1}"), d
+        return best
+
+    def _begin_contingency(self, kind: str, reason: str) -> None:
+        """Fly RTL (climb to rtl_alt_m above home unless higher, to the nearest of home and the
+        rally points, land) or LAND (descend here) with the simulator, as a mission of its own;
+        the stored mission and its current item wait for a return to AUTO."""
+        sim = self.sim
+        if self.contingency is None:
+            self._saved_seq = min(sim.current_seq, max(len(self.mission.items) - 1, 0))
+        self.contingency = kind
+        msg = f"{kind}: {reason}"
+        self.events.append(msg)
+        log.info("contingency %s", msg)
+        if not sim.armed or sim.landed:
+            self._statustext(msg, severity=4)
+            return
+        frame = self.scenario.frame
+        st = sim.state
+        home = sim.home_m
+        if kind == "LAND":
+            items = (MissionItem(command=CMD_NAV_LAND, frame=MAV_FRAME_GLOBAL_RELATIVE_ALT, x=0, y=0, z=0.0),)
+            where = "here"
+        else:
+            x, y, where = self._rtl_destination()
+            rel = float(st.pos_m[2] - home[2])
+            z_ret = max(rel, self.rtl_alt_m)
+            lat, lon = frame.to_wgs84(x, y)
+            hlat, hlon = frame.to_wgs84(float(st.pos_m[0]), float(st.pos_m[1]))
+            e7 = lambda d: int(round(float(d) * 1e7))  # noqa: E731
+            items = (MissionItem(command=CMD_NAV_WAYPOINT, frame=MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                                 x=e7(hlat), y=e7(hlon), z=z_ret),
+                     MissionItem(command=CMD_NAV_WAYPOINT, frame=MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                                 x=e7(lat), y=e7(lon), z=z_ret),
+                     MissionItem(command=CMD_NAV_LAND, frame=MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                                 x=e7(lat), y=e7(lon), z=0.0))
+        m = dataclasses.replace(self.mission, items=items, fence=(), rally=())
+        sim.set_mission(m)
+        sim.start()
+        self._statustext(f"{msg}, landing at {where}", severity=4)
+
+    def _end_contingency(self) -> None:
+        """Back to the stored mission at the item that was current (AUTO resumes it)."""
+        self.contingency = None
+        sim = self.sim
+        sim.set_mission(self.mission)
+        if self.mission.items:
+            sim.set_current(self._saved_seq)
+        self._reached_sent = len(sim.reached)
+
+    def _parse_fence(self, items) -> list:
+        """The stored fence as [(inclusion?, shapely geometry in the local frame)]: polygons from
+        runs of FENCE_POLYGON_VERTEX_INCLUSION / _EXCLUSION (param1 = vertex count), circles from
+        FENCE_CIRCLE_INCLUSION / _EXCLUSION (param1 = radius m). Return points are ignored."""
+        import shapely
+
+        frame = self.scenario.frame
+        out, k, items = [], 0, list(items)
+        for _ in range(len(items) + 1):
+            if k >= len(items):
+                break
+            it = items[k]
+            xy = frame.to_local(it.x / 1e7, it.y / 1e7)
+            if it.command in (FENCE_POLY_IN, FENCE_POLY_OUT):
+                n = max(3, int(it.param1))
+                ring = [frame.to_local(q.x / 1e7, q.y / 1e7) for q in items[k:k + n]]
+                if len(ring) >= 3:
+                    out.append((it.command == FENCE_POLY_IN, shapely.Polygon(ring).buffer(0)))
+                k += n
+                continue
+            if it.command in (FENCE_CIRCLE_IN, FENCE_CIRCLE_OUT) and it.param1 > 0:
+                out.append((it.command == FENCE_CIRCLE_IN, shapely.Point(xy).buffer(float(it.param1), 64)))
+            k += 1
+        return out
+
+    def _fence_breach(self) -> str | None:
+        if not self._fence:
+            return None
+        import shapely
+
+        pos = self.sim.state.pos_m
+        pt = shapely.Point(float(pos[0]), float(pos[1]))
+        for inclusion, geom in self._fence:
+            if inclusion and not geom.covers(pt):
+                return "outside the inclusion fence"
+            if not inclusion and geom.contains(pt):
+                return "inside an exclusion fence"
+        return None
+
+    def _failsafes(self) -> None:
+        """Fence, battery and touchdown of a contingency (called after each round of steps)."""
+        sim = self.sim
+        if self.contingency is not None and not sim.armed and sim.landed and sim.mode == "done":
+            self._statustext(f"{self.contingency} complete, landed: disarmed", severity=6)
+            sim.mode = "idle"       # landed and disarmed: nothing left to fly
+            return
+        if not sim.armed or sim.landed:
+            return
+        breach = self._fence_breach()
+        if breach is not None and not self._breached:
+            self._breached = True
+            self.fence_breaches += 1
+            self._breach_time_ms = int(round(sim.state.t_s * 1000)) & 0xFFFFFFFF
+            self._statustext(f"Fence breach: {breach}", severity=2)
+            if self.fence_action != "REPORT" and self.contingency is None:
+                self._switch_mode(self.fence_action, f"fence breach, {breach}")
+        elif breach is None and self._breached:
+            self._breached = False
+        soc_pct = 100.0 * sim.state.soc
+        if soc_pct <= 0.0 and self.contingency != "LAND":
+            self._statustext("Battery empty: LAND", severity=1)
+            self._switch_mode("LAND", "battery empty")
+        elif (self.battery_low_pct is not None and not self._batt_fs and soc_pct <= self.battery_low_pct
+              and self.contingency is None):
+            self._batt_fs = True
+            self._statustext(f"Battery low {soc_pct:.0f}%: RTL", severity=2)
+            self._switch_mode("RTL", f"battery at {soc_pct:.0f} %")
+
+    def _switch_mode(self, kind: str, reason: str) -> None:
+        """The vehicle's own mode change (a failsafe): the mode number ground stations see."""
+        vtol = not self.is_copter and 19 <= self.vehicle.mav_type <= 25
+        name = ("Q" + kind if vtol else kind) if not self.is_copter else kind
+        if name not in self.modes:            # a plane has no LAND: it returns
+            name = "RTL"
+        self.custom_mode = self.modes[name]
+        self._begin_contingency(_CONTINGENCY[name], reason)
+        self._send_heartbeat()
+
+    def _param_value(self, name: str) -> None:
+        """PARAM_VALUE for the few parameters a ground station may ask this vehicle about."""
+        values = {"BATT_CAPACITY": self.vehicle.battery.capacity_wh * 1000.0 / self.pack_voltage_v,
+                  "RTL_ALT": self.rtl_alt_m * 100.0,
+                  "FENCE_ACTION": {"REPORT": 0, "RTL": 1, "LAND": 2}[self.fence_action],
+                  "BATT_LOW_MAH": 0.0}
+        if name not in values:
+            return                  # ArduPilot does not answer an unknown name
+        names = sorted(values)
+        self.link.send(self.mav.param_value_encode(name.encode("ascii"), float(values[name]), 9,
+                                                   len(names), names.index(name)))
 
     # -- telemetry -----------------------------------------------------------------------------
     def _send_heartbeat(self) -> None:
@@ -316,6 +594,8 @@ class Sitl:
         if not self.mission.items:
             return MISSION_STATE_NO_MISSION, 0
         in_auto = 1 if self.custom_mode == self.modes["AUTO"] else 2
+        if self.contingency is not None:
+            return MISSION_STATE_PAUSED, in_auto
         state = {"idle": MISSION_STATE_NOT_STARTED, "auto": MISSION_STATE_ACTIVE,
                  "paused": MISSION_STATE_PAUSED, "done": MISSION_STATE_COMPLETE}[sim.mode]
         return state, in_auto
@@ -323,13 +603,15 @@ class Sitl:
     def _send_mission_current(self) -> None:
         n = len(self.mission.items)
         state, mode = self._mission_state()
-        seq = self._wire_seq(min(self.sim.current_seq, max(n - 1, 0))) if n else 0
+        cur = self._saved_seq if self.contingency is not None else self.sim.current_seq
+        seq = self._wire_seq(min(cur, max(n - 1, 0))) if n else 0
         self.link.send(self.mav.mission_current_encode(seq, self.wire_count, state, mode))
         self._last_current = seq
 
     def _send_telemetry(self, now: float) -> None:
         st = self.sim.state
-        boot_ms = int((now - self.t0) * 1000) & 0xFFFFFFFF
+        # the vehicle's clock is simulated time (as ArduPilot's SITL with a speedup)
+        boot_ms = int(round(st.t_s * 1000)) & 0xFFFFFFFF
         home_alt = self.mission.home_alt_m
         vx, vy, vz = (int(round(100 * c)) for c in (st.vel_mps[1], st.vel_mps[0], -st.vel_mps[2]))
         speed_h = math.hypot(st.vel_mps[0], st.vel_mps[1])
@@ -342,7 +624,8 @@ class Sitl:
         self._send_mission_current()
         soc_pct = int(round(max(0.0, min(1.0, st.soc)) * 100))
         volt_mv = int(round(self.pack_voltage_v * 1000))
-        current_ca = int(round(100 * st.power_w / self.pack_voltage_v))
+        # int16 centiamperes: a power above ~7.3 kW at 22.2 V would overflow the field
+        current_ca = max(0, min(32767, int(round(100 * st.power_w / self.pack_voltage_v))))
         consumed_mah = int(round(st.energy_j / self.pack_voltage_v / 3.6))
         self.link.send(self.mav.battery_status_encode(
             0, 1, 3, 32767, [volt_mv] + [65535] * 9, current_ca, consumed_mah,
@@ -350,9 +633,22 @@ class Sitl:
         sensors = 0
         self.link.send(self.mav.sys_status_encode(sensors, sensors, sensors, 0, volt_mv, current_ca,
                                                   soc_pct, 0, 0, 0, 0, 0, 0))
+        w = self.sim.wind.vector_mps(float(st.pos_m[2]))
+        speed = math.hypot(float(w[0]), float(w[1]))
+        # ArduPilot's WIND: the direction the wind comes FROM (deg), speed m/s, speed_z m/s
+        self.link.send(self.mav.wind_encode(math.degrees(math.atan2(-w[0], -w[1])) % 360.0 if speed > 0 else 0.0,
+                                            speed, 0.0))
+        if self._fence:
+            self.link.send(self.mav.fence_status_encode(1 if self._breached else 0,
+                                                        min(self.fence_breaches, 65535),
+                                                        FENCE_BREACH_BOUNDARY if self._breached else 0,
+                                                        self._breach_time_ms, 0))
 
     def _flush_reached(self) -> None:
         reached = self.sim.reached
+        if self.contingency is not None:   # the contingency's own legs are not mission items
+            self._reached_sent = len(reached)
+            return
         while self._reached_sent < len(reached):
             self.link.send(self.mav.mission_item_reached_encode(self._wire_seq(reached[self._reached_sent])))
             self._reached_sent += 1
@@ -389,7 +685,9 @@ class Sitl:
                 if self._tlog is not None:
                     self._tlog.step(self.dt_s)
             self._flush_reached()
-            if self.mission.items and self._wire_seq(self.sim.current_seq) != self._last_current:
+            self._failsafes()
+            cur = self._saved_seq if self.contingency is not None else self.sim.current_seq
+            if self.mission.items and self._wire_seq(cur) != self._last_current:
                 self._send_mission_current()
             self._auto_disarm(now)
             if now >= next_hb:
