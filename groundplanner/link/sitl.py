@@ -92,6 +92,7 @@ FENCE_ACTIONS = ("RTL", "LAND", "REPORT")
 CMD_NAV_WAYPOINT, CMD_NAV_LAND = 16, 21
 FENCE_POLY_IN, FENCE_POLY_OUT, FENCE_CIRCLE_IN, FENCE_CIRCLE_OUT = 5001, 5002, 5003, 5004
 FENCE_BREACH_BOUNDARY = 3
+FENCE_TOLERANCE_M = 1.0
 MAV_FRAME_GLOBAL_RELATIVE_ALT = 3
 
 
@@ -504,10 +505,12 @@ class Sitl:
 
         pos = self.sim.state.pos_m
         pt = shapely.Point(float(pos[0]), float(pos[1]))
+        # a breach is more than FENCE_TOLERANCE_M across the line: a fence drawn through home (a
+        # bounding box of the pads) must not trip on the rounding of a vertical take-off
         for inclusion, geom in self._fence:
-            if inclusion and not geom.covers(pt):
+            if inclusion and geom.distance(pt) > FENCE_TOLERANCE_M:
                 return "outside the inclusion fence"
-            if not inclusion and geom.contains(pt):
+            if not inclusion and geom.contains(pt) and geom.exterior.distance(pt) > FENCE_TOLERANCE_M:
                 return "inside an exclusion fence"
         return None
 

@@ -1,0 +1,119 @@
+"""`groundplanner fly`: verify, arm, start and follow a mission, returning on an energy deficit."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from ..link.cli_options import signing_secret
+
+
+def _common(f):
+    for opt in reversed([
+        click.option("--connect", required=True, metavar="URL",
+                     help="pymavlink connection: udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or a serial device."),
+        click.option("--plan", "plan_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+                     help="The report.json of the plan: the energy and time predicted along the path."),
+        click.option("--vehicle", default=None, metavar="V",
+                     help="Vehicle preset or TOML whose energy model prices the return and the re-planning "
+                          "(default: the report's vehicle)."),
+        click.option("--json", "as_json", is_flag=True, help="Print one JSON object at the end on stdout."),
+        click.option("--connect-timeout", type=click.FloatRange(0.1, 600), default=10.0, show_default=True,
+                     help="Seconds to wait for the vehicle's first HEARTBEAT (then exit 3)."),
+        click.option("--link-timeout", type=click.FloatRange(0.1, 600), default=5.0, show_default=True,
+                     help="Seconds without a HEARTBEAT after which the link counts as lost (exit 3)."),
+        click.option("--status-period", type=click.FloatRange(0.05, 600), default=1.0, show_default=True,
+                     help="Seconds between live status lines on stderr."),
+        click.option("--tlog", type=click.Path(dir_okay=False, path_type=Path), default=None, metavar="FILE",
+                     help="Write what went over the link as a .tlog stamped with the vehicle's clock."),
+        click.option("--plot", "plot_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+                     metavar="FILE", help="PNG: planned and flown track, energy and SoC over time, decisions."),
+        click.option("--baud", type=int, default=57600, show_default=True, help="Serial baud rate."),
+        click.option("--target-system", type=click.IntRange(0, 255), default=1, show_default=True),
+        click.option("--target-component", type=click.IntRange(0, 255), default=1, show_default=True),
+        click.option("--signing-key", type=click.Path(dir_okay=False, path_type=Path), default=None,
+                     help="MAVLink 2 signing key file (see docs/link.md)."),
+        click.option("--home-item/--no-home-item", "home_item", default=None,
+                     help="Home travels as mission item 0 (default: by the vehicle's autopilot)."),
+    ]):
+        f = opt(f)
+    return f
+
+
+def run(*, commanding: bool, mission_path, connect, plan_path, vehicle, as_json, connect_timeout,
+        link_timeout, status_period, tlog, plot_path, baud, target_system, target_component,
+        signing_key, home_item, source_system, source_component, on_deficit="warn") -> None:
+    from ..formats import read_mission
+    from ..link import Link
+    from ..link.flight import fly, monitor, result_json
+    from ..link.flight_plan import load_plan
+
+    mission = read_mission(mission_path) if mission_path is not None else None
+    if plan_path is None and mission_path is not None and mission_path.suffix.lower() == ".json":
+        plan_path = mission_path
+    if mission is None and plan_path is not None:
+        mission = read_mission(plan_path)
+    veh = None
+    if vehicle is not None:
+        from ..vehicles import load_vehicle
+        veh = load_vehicle(vehicle)
+    plan = load_plan(plan_path, mission, veh) if plan_path is not None else None
+    if plan_path is None and commanding:
+        click.echo("fly: no --plan: the flight is followed without energy predictions", err=True)
+    secret = signing_secret(signing_key)
+    echo = (lambda line: click.echo(line, err=True))
+    link = Link(connect, baud=baud, signing_key=secret, source_system=source_system,
+                source_component=source_component)
+    tap = None
+    try:
+        if tlog is not None:
+            from ..link.flight import _TlogTap
+            link_used = tap = _TlogTap(link, tlog)
+        else:
+            link_used = link
+        kw = dict(target_system=target_system, target_component=target_component,
+                  connect_timeout_s=connect_timeout, link_timeout_s=link_timeout,
+                  status_period_s=status_period, home_item0=home_item)
+        if commanding:
+            res = fly(link_used, mission, plan, echo=echo, on_deficit=on_deficit, **kw)
+        else:
+            res = monitor(link_used, mission, plan, echo=echo, **kw)
+    finally:
+        if tap is not None:
+            tap.close()
+        link.close()
+    if plot_path is not None:
+        from ..link.flight_plot import plot_flight
+        plot_flight(res, plan, plot_path)
+    if as_json:
+        click.echo(result_json(res))
+    name = "fly" if commanding else "monitor"
+    click.echo(f"{name}: {res.message} (exit {res.exit_code})", err=True)
+    if res.exit_code:
+        raise SystemExit(res.exit_code)
+
+
+@click.command("fly")
+@click.argument("mission_path", metavar="MISSION", type=click.Path(dir_okay=False, path_type=Path))
+@_common
+@click.option("--on-deficit", type=click.Choice(["warn", "rtl", "land"]), default="warn", show_default=True,
+              help="What to do when the predicted energy to finish exceeds what is available above the reserve.")
+@click.option("--source-system", type=click.IntRange(1, 255), default=255, show_default=True)
+@click.option("--source-component", type=click.IntRange(1, 255), default=190, show_default=True)
+def command(mission_path, **kw) -> None:
+    """Fly MISSION (.plan, .waypoints or report.json): upload it unless the vehicle already holds
+    it (mission, fence and rally compared by download), check before arming (home at the mission's
+    start, the vehicle's energy above the plan plus reserve), arm, start AUTO and follow the flight
+    until the vehicle lands and disarms, with a live line on stderr (item, distance, energy used
+    against the plan, state of charge, energy to finish and to return, time to the point of no
+    return). Exit 0 completed, 1 ended by a decision / below reserve / NO-GO, 2 bad input,
+    3 no vehicle or link lost, 130 Ctrl-C (the vehicle keeps flying its mission).
+
+    \b
+    Example:
+      groundplanner sitl --speedup 10 &
+      groundplanner fly groundplanner-out/mission.plan --plan groundplanner-out/report.json \\
+          --connect udpout:127.0.0.1:14550 --on-deficit rtl
+    """
+    run(commanding=True, mission_path=mission_path, **kw)

@@ -1,0 +1,367 @@
+"""The plan's prediction along its path, and the energy predictions `fly` / `monitor` make from it.
+
+A ``PlanProfile`` is read from a pipeline report.json (``check.items_log``: the playback's time
+and energy when each mission item's position was reached) and the mission items themselves: one
+vertex per positioned navigation item, home first. Between vertices time and energy are linear in
+the distance flown. Frames: local ENU metres (x east, y north, z = AMSL - the frame's ground
+elevation) around the report's scenario origin (groundplanner.frame.LocalFrame).
+
+Predictions (``Predictor.assess``), all in joules of battery energy:
+
+* ratio k: the measured energy since arming over the plan's prediction at the same point of the
+  path (re-priced with the measured wind), and over the last ``window_s`` of plan time; the larger
+  of the two (never optimistic about a consumption rise it can see); 1 until the flight has used
+  ``settle_fraction`` of the plan's energy;
+* to finish = k x the plan's energy from here to the end;
+* to return = k x the energy model's price of climbing to the return height, flying straight to
+  the return point (home or the nearest rally point, as ArduPilot's RTL) at the cruise speed in
+  the measured wind, and descending;
+* available = pack x (SoC at arming - 1 + usable fraction - reserve fraction) - used: what can
+  still be drawn before the reserve (pack from the vehicle, fractions from the plan's battery);
+* point of no return: the first point ahead on the path where (k x energy to get there) + (return
+  from there) exceeds available; time to it in plan time.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..energy.battery import Battery
+from ..energy.wind import Wind
+from ..errors import InputError
+from ..frame import LocalFrame
+from ..mission.items import Mission
+from ..scenario.model import Vehicle
+
+_POSITIONED = frozenset({16, 17, 18, 19, 21, 22, 31, 82, 84, 85})   # nav items with a position
+_LANDS = frozenset({21, 85})
+_RELATIVE = frozenset({3, 6})
+_AMSL = frozenset({0, 5})
+
+
+@dataclass(frozen=True)
+class PlanProfile:
+    """Vertices of the planned path with the plan's time and energy there.
+
+    xyz_m (K, 3) local ENU; s_m, t_s, energy_j (K,) cumulative; item_index (K,) the mission item
+    (0-based index into mission.items, -1 for home) each vertex belongs to. ``energy_total_j`` is
+    the report's ``check.energy_j``."""
+
+    frame: LocalFrame
+    xyz_m: np.ndarray
+    s_m: np.ndarray
+    t_s: np.ndarray
+    energy_j: np.ndarray
+    item_index: np.ndarray
+    energy_total_j: float
+    duration_s: float
+    battery: Battery
+    vehicle: Vehicle | None
+    payload_kg: float
+    wind: Wind
+    home_xyz_m: np.ndarray
+    rally_xy_m: tuple[tuple[float, float], ...] = ()
+    source: str = ""
+
+    @property
+    def length_m(self) -> float:
+        return float(self.s_m[-1])
+
+    def vertex_for_item(self, index: int) -> int:
+        """The vertex a vehicle flying item ``index`` (0-based) heads for: the first vertex of an
+        item at or after it (the last vertex when none is left)."""
+        k = int(np.searchsorted(self.item_index, index, side="left"))
+        return min(max(k, 1), len(self.item_index) - 1)
+
+
+def _vehicle_from_dict(d: dict) -> Vehicle:
+    b = d["battery"]
+    battery = Battery(capacity_wh=float(b["capacity_wh"]), usable_fraction=float(b.get("usable_fraction", 0.9)),
+                      reserve_fraction=float(b.get("reserve_fraction", 0.2)), source=str(b.get("source", "")))
+    names = ("name", "kind", "mav_type", "energy_model", "energy_params", "cruise_speed_mps", "max_speed_mps",
+             "climb_speed_mps", "descent_speed_mps", "max_accel_mps2", "acceptance_radius_m",
+             "max_mission_items", "transition_speed_mps")
+    return Vehicle(battery=battery, **{k: d[k] for k in names if k in d})
+
+
+def load_plan(path: str | Path, mission: Mission, vehicle: Vehicle | None = None) -> PlanProfile:
+    """The PlanProfile of report.json ``path`` for ``mission`` (the items `fly` puts on the
+    vehicle). ``vehicle`` overrides the report's vehicle (energy model, speeds; the battery
+    fractions always come from the report's check). InputError names the file and field."""
+    where = str(path)
+    try:
+        rep = json.loads(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError("plan report not found", where=where) from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise InputError(f"not a readable report.json: {err}", where=where) from None
+    if not isinstance(rep, dict) or not isinstance(rep.get("check"), dict):
+        raise InputError("no 'check' section: give the report.json that `groundplanner plan` wrote",
+                         where=where)
+    check = rep["check"]
+    try:
+        origin = rep["scenario"]["origin"]
+        frame = LocalFrame(float(origin["lat_deg"]), float(origin["lon_deg"]),
+                           float(origin.get("ground_elevation_m", 0.0)))
+        log = check["items_log"]
+        total = float(check["energy_j"])
+        duration = float(check["duration_s"])
+        b = check["battery"]
+        battery = Battery(capacity_wh=float(b["capacity_wh"]), usable_fraction=float(b["usable_fraction"]),
+                          reserve_fraction=float(b["reserve_fraction"]), source=str(b.get("source", "")))
+    except (KeyError, TypeError, ValueError) as err:
+        raise InputError(f"report field missing or malformed: {err}", where=where) from None
+    if vehicle is None and isinstance(rep.get("vehicle"), dict):
+        try:
+            vehicle = _vehicle_from_dict(rep["vehicle"])
+        except (KeyError, TypeError, ValueError) as err:
+            raise InputError(f"report vehicle unreadable: {err}", where=where) from None
+    order = rep.get("scenario", {}).get("order", {}) or {}
+    payload = float(order.get("payload_kg", 0.0) or 0.0)
+    layers = (order.get("wind") or {}).get("layers") or []
+    wind = Wind(tuple((float(h), float(s), float(d)) for h, s, d in layers))
+    n_items = len(mission.items)
+    if int(check.get("n_items", n_items)) != n_items:
+        raise InputError(f"the plan was checked for {check.get('n_items')} mission items, the mission "
+                         f"has {n_items}: give the report.json of this mission", where=where)
+    by_seq: dict[int, tuple[float, float]] = {}
+    for row in log:
+        seq = int(row["seq"])
+        if seq not in by_seq:
+            by_seq[seq] = (float(row.get("t_arrive_s", row["t_s"])), float(row.get("energy_arrive_j", row["energy_j"])))
+
+    hx, hy = frame.to_local(mission.home_lat_deg, mission.home_lon_deg)
+    home = np.array([float(hx), float(hy), float(mission.home_alt_m - frame.ground_elevation_m)])
+    pts, ts, es, idx = [home.copy()], [0.0], [0.0], [-1]
+    here = home.copy()
+    for i, it in enumerate(mission.items):
+        if it.command not in _POSITIONED or i not in by_seq:
+            continue
+        if it.x == 0 and it.y == 0:
+            x, y = here[0], here[1]
+        else:
+            x, y = (float(c) for c in frame.to_local(it.lat_deg, it.lon_deg))
+        if it.command in _LANDS:
+            z = home[2] if math.hypot(x - home[0], y - home[1]) < 1.0 else (
+                float(order.get("dropoff", {}).get("height_m", 0.0)) if isinstance(order.get("dropoff"), dict) else 0.0)
+        elif it.frame in _RELATIVE:
+            z = home[2] + float(it.z)
+        elif it.frame in _AMSL:
+            z = float(it.z) - frame.ground_elevation_m
+        else:
+            z = float(it.z)
+        here = np.array([x, y, z])
+        t, e = by_seq[i]
+        pts.append(here)
+        ts.append(max(t, ts[-1]))
+        es.append(max(e, es[-1]))
+        idx.append(i)
+    if len(pts) < 2:
+        raise InputError("the report's items_log has no positioned item of this mission", where=where)
+    # the end of the flight is the check's total (the last item may complete after its arrival)
+    ts[-1], es[-1] = max(ts[-1], duration), max(es[-1], total)
+    xyz = np.array(pts)
+    seg = np.linalg.norm(np.diff(xyz, axis=0), axis=1)
+    rally = tuple((float(a), float(b)) for a, b in
+                  (frame.to_local(r.lat_deg, r.lon_deg) for r in mission.rally))
+    return PlanProfile(frame=frame, xyz_m=xyz, s_m=np.concatenate([[0.0], np.cumsum(seg)]),
+                       t_s=np.array(ts), energy_j=np.array(es), item_index=np.array(idx),
+                       energy_total_j=total, duration_s=duration, battery=battery, vehicle=vehicle,
+                       payload_kg=payload, wind=wind, home_xyz_m=home, rally_xy_m=rally, source=where)
+
+
+@dataclass(frozen=True)
+class Assessment:
+    """One evaluation during the flight (energies J, times s of plan time)."""
+
+    vertex: int
+    s_m: float
+    t_plan_s: float
+    plan_energy_here_j: float
+    used_j: float
+    ratio: float
+    to_finish_j: float
+    to_return_j: float
+    return_to: str
+    available_j: float
+    pnr_in_s: float | None       # None: no point of no return ahead; 0: passed
+    deficit: bool
+
+    @property
+    def pnr_passed(self) -> bool:
+        return self.pnr_in_s is not None and self.pnr_in_s <= 0.0
+
+
+@dataclass
+class Predictor:
+    """Energy predictions from a PlanProfile and the vehicle's measurements (see the module
+    docstring). ``rtl_alt_m`` is the vehicle's return height above home (RTL_ALT)."""
+
+    plan: PlanProfile
+    rtl_alt_m: float = 15.0
+    window_s: float = 30.0
+    settle_fraction: float = 0.02
+    _wind_en: tuple[float, float] | None = None
+    _energy_j: np.ndarray | None = None
+    _history: list = field(default_factory=list)
+    _vertex: int = 1
+    _model: object = None
+
+    def __post_init__(self) -> None:
+        self._energy_j = self.plan.energy_j.copy()
+        v = self.plan.vehicle
+        self._model = v.energy(self.plan.payload_kg) if v is not None else None
+
+    # -- wind ---------------------------------------------------------------------------------
+    def set_wind(self, east_mps: float, north_mps: float) -> bool:
+        """Re-price the plan's legs for a measured steady wind (True when it changed the prices):
+        each leg's energy x P(airspeed in the measured wind) / P(airspeed in the planned wind), at
+        the leg's planned ground velocity."""
+        if self._model is None or not (math.isfinite(east_mps) and math.isfinite(north_mps)):
+            return False
+        if self._wind_en is not None and math.hypot(east_mps - self._wind_en[0], north_mps - self._wind_en[1]) < 0.5:
+            return False
+        self._wind_en = (float(east_mps), float(north_mps))
+        p = self.plan
+        e = p.energy_j
+        out = [0.0]
+        for k in range(1, len(e)):
+            dt = p.t_s[k] - p.t_s[k - 1]
+            de = e[k] - e[k - 1]
+            if dt <= 1e-9 or de <= 0:
+                out.append(out[-1] + max(de, 0.0))
+                continue
+            d = p.xyz_m[k] - p.xyz_m[k - 1]
+            vg = d[:2] / dt
+            vz = float(d[2] / dt)
+            z = float(p.xyz_m[k - 1][2] + p.frame.ground_elevation_m)
+            w_plan = p.wind.vector_mps(float(p.xyz_m[k - 1][2]))
+            a_plan = float(np.hypot(*(vg - w_plan)))
+            a_meas = float(np.hypot(*(vg - np.array(self._wind_en))))
+            pp = float(self._model.power_w(a_plan, vz, z))
+            pm = float(self._model.power_w(a_meas, vz, z))
+            out.append(out[-1] + de * (pm / pp if pp > 0 else 1.0))
+        self._energy_j = np.array(out)
+        return True
+
+    # -- along the path -----------------------------------------------------------------------
+    def locate(self, xyz_m: np.ndarray, item_index: int | None) -> tuple[int, float]:
+        """(vertex k the vehicle heads for, fraction along the leg k-1 -> k). The leg is the one
+        of the current mission item when known, else the nearest leg at or after the last one
+        (never backwards: a path may cross itself)."""
+        p = self.plan
+        if item_index is not None:
+            k = p.vertex_for_item(item_index)
+        else:
+            best, k = math.inf, self._vertex
+            for j in range(self._vertex, min(len(p.s_m), self._vertex + 4)):
+                f, d = _project(p.xyz_m[j - 1], p.xyz_m[j], xyz_m)
+                if d < best:
+                    best, k = d, j
+        k = max(k, 1)
+        self._vertex = k
+        f, _ = _project(p.xyz_m[k - 1], p.xyz_m[k], xyz_m)
+        return k, f
+
+    def energy_at(self, k: int, f: float) -> float:
+        e = self._energy_j
+        return float(e[k - 1] + f * (e[k] - e[k - 1]))
+
+    def time_at(self, k: int, f: float) -> float:
+        t = self.plan.t_s
+        return float(t[k - 1] + f * (t[k] - t[k - 1]))
+
+    # -- return -------------------------------------------------------------------------------
+    def return_points(self) -> list[tuple[str, float, float]]:
+        p = self.plan
+        pts = [("home", float(p.home_xyz_m[0]), float(p.home_xyz_m[1]))]
+        pts += [(f"rally point {i + 1}", x, y) for i, (x, y) in enumerate(p.rally_xy_m)]
+        return pts
+
+    def rtl_point(self, xyz_m: np.ndarray) -> tuple[str, float, float]:
+        """Where ArduPilot's RTL goes: the nearest of home and the rally points."""
+        return min(self.return_points(), key=lambda r: math.hypot(r[1] - xyz_m[0], r[2] - xyz_m[1]))
+
+    def return_energy_j(self, xyz_m: np.ndarray, dest_xy: tuple[float, float]) -> float:
+        """Model price (no ratio) of climbing to the return height, flying straight to dest at the
+        cruise speed in the measured (else planned) wind, and descending to home's height.
+        Without an energy model: the plan's mean energy per metre times the distance."""
+        p = self.plan
+        z_home = float(p.home_xyz_m[2])
+        z_ret = max(float(xyz_m[2]), z_home + self.rtl_alt_m)
+        dx, dy = dest_xy[0] - float(xyz_m[0]), dest_xy[1] - float(xyz_m[1])
+        d = math.hypot(dx, dy)
+        if self._model is None or p.vehicle is None:
+            per_m = p.energy_total_j / max(p.length_m, 1.0)
+            return per_m * (d + (z_ret - float(xyz_m[2])) + (z_ret - z_home))
+        v = p.vehicle
+        w = np.array(self._wind_en) if self._wind_en is not None else p.wind.vector_mps(z_ret - z_home)
+        alt = z_ret + p.frame.ground_elevation_m
+        m = self._model
+        e = 0.0
+        climb = z_ret - float(xyz_m[2])
+        if climb > 0:
+            e += float(m.power_w(float(np.hypot(*w)), v.climb_speed_mps, alt)) * climb / v.climb_speed_mps
+        if d > 0:
+            vg = np.array([dx, dy]) / d * v.cruise_speed_mps
+            e += float(m.power_w(float(np.hypot(*(vg - w))), 0.0, alt)) * d / v.cruise_speed_mps
+        drop = z_ret - z_home
+        if drop > 0:
+            e += float(m.power_w(float(np.hypot(*w)), -v.descent_speed_mps, alt)) * drop / v.descent_speed_mps
+        return e
+
+    # -- the assessment -----------------------------------------------------------------------
+    def assess(self, xyz_m: np.ndarray, item_index: int | None, used_j: float, available_j: float,
+               flight_s: float) -> Assessment:
+        p = self.plan
+        k, f = self.locate(np.asarray(xyz_m, float), item_index)
+        e_here = self.energy_at(k, f)
+        t_here = self.time_at(k, f)
+        total = float(self._energy_j[-1])
+        ratio = 1.0
+        if e_here >= max(self.settle_fraction * total, 1.0) and flight_s > 0:
+            ratio = used_j / e_here
+            self._history.append((t_here, e_here, used_j))
+            old = [h for h in self._history if h[0] <= t_here - self.window_s]
+            if old:
+                _, e0, u0 = old[-1]
+                if e_here - e0 >= self.settle_fraction * total:
+                    ratio = max(ratio, (used_j - u0) / (e_here - e0))
+            self._history = [h for h in self._history if h[0] > t_here - 3 * self.window_s]
+        to_finish = ratio * max(0.0, total - e_here)
+        name, rx, ry = self.rtl_point(xyz_m)
+        to_return = ratio * self.return_energy_j(np.asarray(xyz_m, float), (rx, ry))
+        pnr = self._pnr(xyz_m, k, f, e_here, t_here, ratio, available_j, to_return)
+        return Assessment(vertex=k, s_m=float(p.s_m[k - 1] + f * (p.s_m[k] - p.s_m[k - 1])),
+                          t_plan_s=t_here, plan_energy_here_j=e_here, used_j=used_j, ratio=ratio,
+                          to_finish_j=to_finish, to_return_j=to_return, return_to=name,
+                          available_j=available_j, pnr_in_s=pnr, deficit=to_finish > available_j)
+
+    def _pnr(self, xyz_m, k, f, e_here, t_here, ratio, available_j, to_return_now) -> float | None:
+        if to_return_now > available_j:
+            return 0.0
+        p = self.plan
+        prev_t, prev_margin = t_here, available_j - to_return_now
+        for j in range(k, len(p.t_s)):
+            q = p.xyz_m[j]
+            name, rx, ry = self.rtl_point(q)
+            need = ratio * (float(self._energy_j[j]) - e_here) + ratio * self.return_energy_j(q, (rx, ry))
+            margin = available_j - need
+            if margin < 0:
+                frac = prev_margin / (prev_margin - margin) if prev_margin > margin else 0.0
+                return max(0.0, prev_t + frac * (float(p.t_s[j]) - prev_t) - t_here)
+            prev_t, prev_margin = float(p.t_s[j]), margin
+        return None
+
+
+def _project(a: np.ndarray, b: np.ndarray, q: np.ndarray) -> tuple[float, float]:
+    """(fraction along a->b of the nearest point to q, clamped to [0, 1]; distance to it)."""
+    d = b - a
+    L2 = float(d @ d)
+    f = 0.0 if L2 <= 1e-12 else min(1.0, max(0.0, float((q - a) @ d) / L2))
+    return f, float(np.linalg.norm(a + f * d - q))
