@@ -15,7 +15,7 @@ Mode numbers (HEARTBEAT custom_mode) by the vehicle's autopilot and MAV_TYPE:
 Decision rules (each logged with its time since arming, reason and action):
 
 1. deficit: the predicted energy to finish exceeds what is available above the reserve, on two
-   evaluations in a row after the flight used 2 % of the plan's energy -> ``on_deficit``: "warn"
+   evaluations in a row after the flight used 5 % of the plan's energy -> ``on_deficit``: "warn"
    (loud, nothing commanded), "rtl" (RTL / QRTL / AUTO.RTL), "land" (the return point among home
    and the rally points that costs least and is reachable: RTL when it is where the vehicle's RTL
    goes, else LAND here);
@@ -139,6 +139,7 @@ class FlightResult:
     decisions: list[Decision]
     items_reached: int
     items_total: int
+    wind_en_mps: tuple[float, float] | None = None
     samples: dict = field(default_factory=dict, repr=False)
 
     def to_dict(self) -> dict:
@@ -150,7 +151,9 @@ class FlightResult:
                 "landed_at": None if self.landed_at is None else
                 {"lat_deg": round(self.landed_at[0], 7), "lon_deg": round(self.landed_at[1], 7)},
                 "completed": self.completed, "items_reached": self.items_reached,
-                "items_total": self.items_total, "decisions": [d.to_dict() for d in self.decisions]}
+                "items_total": self.items_total,
+                "wind_en_mps": None if self.wind_en_mps is None else [round(c, 2) for c in self.wind_en_mps],
+                "decisions": [d.to_dict() for d in self.decisions]}
 
 
 class _TlogTap:
@@ -253,6 +256,8 @@ class FlightWatcher:
         self._deficit_runs = 0
         self._pnr_warned = False
         self._last_print = 0.0
+        self._pending_reached: list[int] = []
+        self._prev_used: float | None = None
         self.last: Assessment | None = None
         self.samples = {"t_s": [], "used_j": [], "plan_j": [], "soc": [], "lat": [], "lon": []}
 
@@ -291,6 +296,7 @@ class FlightWatcher:
             self.total = int(getattr(msg, "total", 0) or 0) or self.total
         elif t == "MISSION_ITEM_REACHED":
             self.reached.add(int(msg.seq))
+            self._pending_reached.append(int(msg.seq))
         elif t == "BATTERY_STATUS":
             if msg.energy_consumed >= 0:
                 self.consumed_j = msg.energy_consumed * 100.0          # hJ
@@ -443,6 +449,14 @@ class FlightWatcher:
         xyz = self.local_xyz()
         avail = self.available_j()
         a = None
+        if self.predictor is not None and used is not None and self.modes is not None:
+            home0 = uses_home_item(self.modes.autopilot, self.home_item0)
+            # the item completed between the previous battery sample and this one
+            at = used if self._prev_used is None else 0.5 * (used + self._prev_used)
+            for seq in self._pending_reached:
+                self.predictor.on_reached(seq - 1 if home0 else seq, at)
+        self._pending_reached = []
+        self._prev_used = used
         if self.predictor is not None and used is not None and xyz is not None and avail is not None:
             if self.rtl_alt_m is not None:
                 self.predictor.rtl_alt_m = self.rtl_alt_m
@@ -452,7 +466,8 @@ class FlightWatcher:
         s = self.samples
         s["t_s"].append(self.flight_s())
         s["used_j"].append(used if used is not None else float("nan"))
-        s["plan_j"].append(a.plan_energy_here_j if a is not None else float("nan"))
+        # after a return was commanded the plan's prediction no longer describes the flight
+        s["plan_j"].append(a.plan_energy_here_j if a is not None and not self.acted else float("nan"))
         soc = self.soc()
         s["soc"].append(soc if soc is not None else float("nan"))
         s["lat"].append(self.pos[0] if self.pos else float("nan"))
@@ -496,7 +511,7 @@ class FlightWatcher:
         return d
 
     def _decide(self, a: Assessment) -> None:
-        if not a.deficit or a.ratio == 1.0 and a.plan_energy_here_j <= 0:
+        if not a.deficit:
             self._deficit_runs = 0
             return
         self._deficit_runs += 1
@@ -556,9 +571,9 @@ class FlightWatcher:
             return
         self.commanding_stopped = True
         cause = ""
-        recent = [s for s in self.statustexts[-3:] if any(w in s.lower() for w in ("fence", "battery", "failsafe"))]
+        recent = [s for s in self.statustexts[-4:] if any(w in s.lower() for w in ("fence", "battery", "failsafe"))]
         if recent:
-            cause = f" (vehicle: {recent[-1]})"
+            cause = f" (vehicle: {'; '.join(recent[-2:])})"
         self.decide(f"mode changed to {m.name(new)} by someone else{cause}",
                     "stop commanding; watching until the vehicle disarms")
         self.echo("WARNING: fly no longer commands this vehicle")
@@ -764,7 +779,7 @@ class FlightWatcher:
                             pack_j=self.pack_j, pack_source=self.pack_source, returned_home=returned,
                             landed_at=landed, completed=reason == "completed", decisions=list(self.decisions),
                             items_reached=len(self.reached), items_total=di[1] if di else 0,
-                            samples=self.samples)
+                            wind_en_mps=self.wind_en, samples=self.samples)
 
 
 def _distance_m(lat1: float, lon1: float, lat2: float, lon2: float) -> float:

@@ -8,10 +8,12 @@ elevation) around the report's scenario origin (groundplanner.frame.LocalFrame).
 
 Predictions (``Predictor.assess``), all in joules of battery energy:
 
-* ratio k: the measured energy since arming over the plan's prediction at the same point of the
-  path (re-priced with the measured wind), and over the last ``window_s`` of plan time; the larger
-  of the two (never optimistic about a consumption rise it can see); 1 until the flight has used
-  ``settle_fraction`` of the plan's energy;
+* ratio k: at each MISSION_ITEM_REACHED, the measured energy since arming over the plan's energy
+  when that item completed (re-priced with the measured wind), and the same over the items of the
+  last ``window_s`` of plan time; the larger of the two (never optimistic about a consumption rise
+  it can see); 1 until an item completes past ``settle_fraction`` (5 %) of the plan's energy.
+  Items, not positions: between items the plan's energy is known only by interpolation, which
+  misjudges a leg that starts from a hover (energy goes with time there, not distance);
 * to finish = k x the plan's energy from here to the end;
 * to return = k x the energy model's price of climbing to the return height, flying straight to
   the return point (home or the nearest rally point, as ArduPilot's RTL) at the cruise speed in
@@ -67,6 +69,8 @@ class PlanProfile:
     home_xyz_m: np.ndarray
     rally_xy_m: tuple[tuple[float, float], ...] = ()
     source: str = ""
+    #: item index (0-based) -> the playback's energy when that item completed (J)
+    item_energy_j: dict = field(default_factory=dict)
 
     @property
     def length_m(self) -> float:
@@ -130,8 +134,10 @@ def load_plan(path: str | Path, mission: Mission, vehicle: Vehicle | None = None
         raise InputError(f"the plan was checked for {check.get('n_items')} mission items, the mission "
                          f"has {n_items}: give the report.json of this mission", where=where)
     by_seq: dict[int, tuple[float, float]] = {}
+    done_j: dict[int, float] = {}
     for row in log:
         seq = int(row["seq"])
+        done_j.setdefault(seq, float(row["energy_j"]))
         if seq not in by_seq:
             by_seq[seq] = (float(row.get("t_arrive_s", row["t_s"])), float(row.get("energy_arrive_j", row["energy_j"])))
 
@@ -172,7 +178,8 @@ def load_plan(path: str | Path, mission: Mission, vehicle: Vehicle | None = None
     return PlanProfile(frame=frame, xyz_m=xyz, s_m=np.concatenate([[0.0], np.cumsum(seg)]),
                        t_s=np.array(ts), energy_j=np.array(es), item_index=np.array(idx),
                        energy_total_j=total, duration_s=duration, battery=battery, vehicle=vehicle,
-                       payload_kg=payload, wind=wind, home_xyz_m=home, rally_xy_m=rally, source=where)
+                       payload_kg=payload, wind=wind, home_xyz_m=home, rally_xy_m=rally, source=where,
+                       item_energy_j=done_j)
 
 
 @dataclass(frozen=True)
@@ -205,12 +212,13 @@ class Predictor:
     plan: PlanProfile
     rtl_alt_m: float = 15.0
     window_s: float = 30.0
-    settle_fraction: float = 0.02
+    settle_fraction: float = 0.05
     _wind_en: tuple[float, float] | None = None
     _energy_j: np.ndarray | None = None
     _history: list = field(default_factory=list)
     _vertex: int = 1
     _model: object = None
+    _ratio: float = 1.0
 
     def __post_init__(self) -> None:
         self._energy_j = self.plan.energy_j.copy()
@@ -316,6 +324,28 @@ class Predictor:
         return e
 
     # -- the assessment -----------------------------------------------------------------------
+    def on_reached(self, item_index: int, used_j: float) -> None:
+        """Update the consumption ratio when item ``item_index`` (0-based) completed, with the
+        vehicle's energy used since arming at that moment."""
+        p = self.plan
+        e = p.item_energy_j.get(int(item_index))
+        if e is None:
+            return
+        scale = float(self._energy_j[-1]) / p.energy_total_j if p.energy_total_j > 0 else 1.0
+        e *= scale                    # the wind's re-pricing, spread evenly
+        t = next((float(p.t_s[j]) for j in range(len(p.t_s)) if p.item_index[j] >= item_index), p.duration_s)
+        if e < self.settle_fraction * float(self._energy_j[-1]) or e <= 0:
+            return
+        ratio = used_j / e
+        self._history.append((t, e, used_j))
+        old = [h for h in self._history if h[0] <= t - self.window_s]
+        if old:
+            _, e0, u0 = old[-1]
+            if e - e0 >= self.settle_fraction * float(self._energy_j[-1]):
+                ratio = max(ratio, (used_j - u0) / (e - e0))
+        self._history = [h for h in self._history if h[0] > t - 3 * self.window_s]
+        self._ratio = ratio
+
     def assess(self, xyz_m: np.ndarray, item_index: int | None, used_j: float, available_j: float,
                flight_s: float) -> Assessment:
         p = self.plan
@@ -323,16 +353,7 @@ class Predictor:
         e_here = self.energy_at(k, f)
         t_here = self.time_at(k, f)
         total = float(self._energy_j[-1])
-        ratio = 1.0
-        if e_here >= max(self.settle_fraction * total, 1.0) and flight_s > 0:
-            ratio = used_j / e_here
-            self._history.append((t_here, e_here, used_j))
-            old = [h for h in self._history if h[0] <= t_here - self.window_s]
-            if old:
-                _, e0, u0 = old[-1]
-                if e_here - e0 >= self.settle_fraction * total:
-                    ratio = max(ratio, (used_j - u0) / (e_here - e0))
-            self._history = [h for h in self._history if h[0] > t_here - 3 * self.window_s]
+        ratio = self._ratio
         to_finish = ratio * max(0.0, total - e_here)
         name, rx, ry = self.rtl_point(xyz_m)
         to_return = ratio * self.return_energy_j(np.asarray(xyz_m, float), (rx, ry))
