@@ -6,8 +6,6 @@ from pathlib import Path
 
 import click
 
-from ..link.cli_options import signing_secret
-
 
 def _common(f):
     for opt in reversed([
@@ -46,6 +44,7 @@ def run(*, commanding: bool, mission_path, connect, plan_path, vehicle, as_json,
         signing_key, home_item, source_system, source_component, on_deficit="warn") -> None:
     from ..formats import read_mission
     from ..link import Link
+    from ..link.cli_options import signing_secret
     from ..link.flight import fly, monitor, result_json
     from ..link.flight_plan import load_plan
 

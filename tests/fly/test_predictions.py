@@ -1,0 +1,94 @@
+"""The plan's profile and the energy predictions fly decides on (no vehicle needed)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from groundplanner.errors import InputError
+from groundplanner.formats import read_mission
+from groundplanner.link.flight import Modes
+from groundplanner.link.flight_plan import Predictor, load_plan
+
+
+@pytest.fixture(scope="module")
+def plan(planned):
+    _, plan_file, report = planned
+    return load_plan(report, read_mission(plan_file))
+
+
+def test_profile_follows_the_check_from_home_to_the_end(plan, planned):
+    import json
+
+    check = json.loads(planned[2].read_text())["check"]
+    assert plan.energy_j[0] == 0 and plan.energy_j[-1] == pytest.approx(check["energy_j"])
+    assert np.all(np.diff(plan.energy_j) >= 0) and np.all(np.diff(plan.t_s) >= 0)
+    assert plan.xyz_m[0] == pytest.approx(plan.home_xyz_m)
+    assert plan.length_m == pytest.approx(json.loads(planned[2].read_text())["route_length_m"], rel=0.02)
+
+
+def test_a_report_of_another_mission_is_refused(planned, tmp_path):
+    from dataclasses import replace
+
+    _, plan_file, report = planned
+    m = read_mission(plan_file)
+    with pytest.raises(InputError, match="checked for"):
+        load_plan(report, replace(m, items=m.items[:-1]))
+
+
+def test_a_headwind_costs_more_and_a_ratio_scales_finish_and_return(plan):
+    calm = Predictor(plan)
+    head = Predictor(plan)
+    leg = plan.xyz_m[2] - plan.xyz_m[1]          # the first cruise leg, flown east
+    assert leg[0] > 0
+    assert head.set_wind(-6.0, 0.0)                # air moving west: a headwind on it
+    mid = 0.5 * (plan.xyz_m[1] + plan.xyz_m[2])
+    a_calm = calm.assess(mid, None, 0.0, 1e9, 10.0)
+    a_head = head.assess(mid, None, 0.0, 1e9, 10.0)
+    assert a_head.to_finish_j > a_calm.to_finish_j
+    # going home (west) the same wind is behind: priced at airspeed |v_ground - wind| = 15 - 6 m/s
+    v = plan.vehicle
+    model = v.energy(plan.payload_kg)
+    alt = max(mid[2], plan.home_xyz_m[2] + 15.0) + plan.frame.ground_elevation_m
+    d = float(np.hypot(*(mid[:2] - plan.home_xyz_m[:2])))
+    cruise_head = float(model.power_w(v.cruise_speed_mps - 6.0, 0.0, alt)) * d / v.cruise_speed_mps
+    cruise_calm = float(model.power_w(v.cruise_speed_mps, 0.0, alt)) * d / v.cruise_speed_mps
+    assert a_head.to_return_j - a_calm.to_return_j == pytest.approx(cruise_head - cruise_calm, rel=0.05)
+    scaled = Predictor(plan)
+    scaled.on_reached(int(plan.item_index[2]), 1.3 * plan.item_energy_j[int(plan.item_index[2])])
+    a = scaled.assess(mid, None, 0.0, 1e9, 10.0)
+    assert a.ratio == pytest.approx(1.3)
+    assert a.to_finish_j == pytest.approx(1.3 * a_calm.to_finish_j, rel=1e-6)
+
+
+def test_point_of_no_return_comes_closer_as_energy_runs_short(plan):
+    p = Predictor(plan)
+    here = plan.xyz_m[1]
+    total = plan.energy_total_j
+    a_plenty = p.assess(here, None, 0.0, 10 * total, 5.0)
+    a_tight = p.assess(here, None, 0.0, 0.8 * total, 5.0)
+    a_none = p.assess(here, None, 0.0, 0.0, 5.0)
+    assert a_plenty.pnr_in_s is None and not a_plenty.deficit
+    assert a_tight.deficit and a_tight.pnr_in_s is not None and 0 < a_tight.pnr_in_s < plan.duration_s
+    assert a_none.pnr_passed
+
+
+def test_mode_numbers_follow_the_autopilot_and_the_frame():
+    assert [Modes(3, 2).custom(w) for w in ("AUTO", "RTL", "LAND")] == [3, 6, 9]       # ArduCopter
+    assert [Modes(3, 20).custom(w) for w in ("AUTO", "RTL", "LAND")] == [10, 21, 20]   # QuadPlane
+    assert [Modes(3, 1).custom(w) for w in ("AUTO", "RTL")] == [10, 11]                # ArduPlane
+    px4 = Modes(12, 2)
+    assert px4.name(px4.custom("AUTO")) == "AUTO.MISSION" and px4.name(px4.custom("RTL")) == "AUTO.RTL"
+    assert px4.set_mode_params("LAND")[:3] == [1.0, 4.0, 6.0]
+
+
+@pytest.mark.parametrize("cmd", ["fly", "monitor"])
+def test_command_help_loads_no_scientific_library(cmd):
+    code = ("import sys\nfrom groundplanner.cli import main\ntry:\n    main([%r, '--help'])\nexcept SystemExit:\n"
+            "    pass\nprint('LOADED=' + ','.join(m for m in ('numpy', 'scipy', 'pymavlink', 'matplotlib') "
+            "if m in sys.modules))") % cmd
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.stdout.strip().splitlines()[-1] == "LOADED=", r.stdout + r.stderr
