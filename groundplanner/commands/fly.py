@@ -12,7 +12,8 @@ def _common(f):
         click.option("--connect", required=True, metavar="URL",
                      help="pymavlink connection: udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or a serial device."),
         click.option("--plan", "plan_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
-                     help="The report.json of the plan: the energy and time predicted along the path."),
+                     help="The report.json of the plan: the energy and time predicted along the path "
+                          "(default: a report.json beside MISSION, as `groundplanner plan` writes it)."),
         click.option("--vehicle", default=None, metavar="V",
                      help="Vehicle preset or TOML whose energy model prices the return and the re-planning "
                           "(default: the report's vehicle)."),
@@ -48,6 +49,8 @@ def run(*, commanding: bool, mission_path, connect, plan_path, vehicle, as_json,
     from ..link.flight import fly, monitor, result_json
     from ..link.flight_plan import load_plan
 
+    from ..errors import InputError
+
     mission = read_mission(mission_path) if mission_path is not None else None
     if plan_path is None and mission_path is not None and mission_path.suffix.lower() == ".json":
         plan_path = mission_path
@@ -58,7 +61,16 @@ def run(*, commanding: bool, mission_path, connect, plan_path, vehicle, as_json,
         from ..vehicles import load_vehicle
         veh = load_vehicle(vehicle)
     plan = load_plan(plan_path, mission, veh) if plan_path is not None else None
-    if plan_path is None and commanding:
+    beside = mission_path.parent / "report.json" if mission_path is not None else None
+    if plan is None and beside is not None and beside.is_file():
+        # `groundplanner plan` writes the mission and its report side by side
+        try:
+            plan = load_plan(beside, mission, veh)
+            click.echo(f"{'fly' if commanding else 'monitor'}: predictions from {beside}", err=True)
+        except InputError as err:
+            click.echo(f"warning: {err}; flying without predictions", err=True)
+            plan = None
+    if plan is None and commanding:
         click.echo("fly: no --plan: the flight is followed without energy predictions", err=True)
     secret = signing_secret(signing_key)
     echo = (lambda line: click.echo(line, err=True))
