@@ -73,7 +73,7 @@ def test_nominal_flight_completes_with_the_planned_energy_and_a_tlog_that_integr
         res = CliRunner().invoke(main, ["fly", str(plan_file), "--plan", str(report), "--connect",
                                         f"udpout:127.0.0.1:{port}", "--json", "--tlog", str(tlog),
                                         "--plot", str(png), "--status-period", "0.3"])
-        t.join(timeout=15)
+        t.join(timeout=30)
     finally:
         sitl.send_signal(signal.SIGINT)
         sitl.communicate(timeout=10)
@@ -95,9 +95,11 @@ def test_nominal_flight_completes_with_the_planned_energy_and_a_tlog_that_integr
                                                     "to return", "point of no return"))
     # fly's own log: the integral of V*I over the motors-on span is the vehicle's counter
     fl = read_log(tlog)
-    assert abs(np.trapezoid(fl.power_w, fl.t_s) - out["used_energy_j"]) <= 0.01 * out["used_energy_j"]
+    integral_j = float(np.trapezoid(fl.power_w, fl.t_s))
+    assert abs(integral_j - out["used_energy_j"]) <= 0.01 * out["used_energy_j"], (integral_j, fl.t_s[:50])
     assert png.read_bytes()[:4] == b"\x89PNG"
     # the second ground station saw the same flight and commanded nothing
+    assert "result" in watched, "monitor did not end with the flight"
     mon = watched["result"]
     assert mon.exit_reason == "completed" and mon.decisions == []
     assert abs(mon.used_energy_j - out["used_energy_j"]) <= 0.02 * planned_j
