@@ -517,8 +517,10 @@ class FlightWatcher:
         self._deficit_runs += 1
         if self._deficit_runs < 2:
             return
+        pnr = ("no point of no return ahead" if a.pnr_in_s is None else "point of no return passed"
+               if a.pnr_passed else f"point of no return in {a.pnr_in_s:.0f} s")
         reason = (f"predicted {a.to_finish_j / 1000:.1f} kJ to finish, {a.available_j / 1000:.1f} kJ "
-                  f"available above the reserve (consumption x{a.ratio:.2f} the plan's)")
+                  f"available above the reserve (consumption x{a.ratio:.2f} the plan's; {pnr})")
         if a.pnr_passed and not self._pnr_warned:
             self._pnr_warned = True
             if self.acted or self.on_deficit == "warn" or not self.commanding or self.commanding_stopped:

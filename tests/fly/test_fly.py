@@ -119,6 +119,7 @@ def test_power_scale_deficit_is_caught_early_and_the_vehicle_returns_home_with_e
     assert res.exit_code == 1 and res.exit_reason == "decision", lines
     assert [d.action for d in res.decisions] == ["RTL"]
     ratio = float(res.decisions[0].reason.split("consumption x")[1].split()[0])
+    assert "point of no return in" in res.decisions[0].reason      # decided before it
     assert 1.2 <= ratio <= 1.6                 # 1.3, measured from battery samples 0.5 s of flight apart
     assert any("pack is 16.0 Wh" in ln for ln in lines)          # the vehicle's pack rules
     assert res.pack_j == pytest.approx(16.0 * 3600, rel=1e-3)
@@ -126,6 +127,19 @@ def test_power_scale_deficit_is_caught_early_and_the_vehicle_returns_home_with_e
     # back on the ground with the reserve intact: caught before the point of no return
     assert res.remaining_energy_j > plan.battery.reserve_fraction * res.pack_j
     assert sitl.events and sitl.events[0].startswith("RTL")
+
+
+def test_deficit_with_land_picks_the_cheapest_reachable_return_point(planned):
+    scenario, plan_file, report = planned
+    mission = read_mission(plan_file)
+    sitl = _sitl(scenario, power_scale=1.3, battery_wh=16.0, speedup=20)
+    try:
+        res, lines = _fly_api(sitl, mission, load_plan(report, mission), on_deficit="land")
+    finally:
+        sitl.stop()
+    assert [d.action for d in res.decisions] == ["RTL"], lines
+    assert "home is the cheapest reachable" in res.decisions[0].reason
+    assert res.returned_home is True and res.exit_code == 1
 
 
 def test_deficit_with_warn_commands_nothing(planned):
