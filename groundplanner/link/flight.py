@@ -645,8 +645,12 @@ class FlightWatcher:
         self.pump(1.0)
         self._settle_pack()
         if self.armed and self.consumed_at_arm is None:
-            # watching a flight already under way: energy counts from now
+            # watching a flight already under way: energy counts from now, the ratio from the
+            # items completed from now on
             self._on_armed()
+            if self.predictor is not None:
+                self.predictor.joined_in_flight = True
+            self.echo("the flight is under way: energy is counted from now")
 
     def ensure_mission(self) -> str:
         """Check that the vehicle holds this mission, fence and rally; upload what differs

@@ -219,6 +219,9 @@ class Predictor:
     _vertex: int = 1
     _model: object = None
     _ratio: float = 1.0
+    #: the watch began in flight: energy counts from then, so only differences between item
+    #: completions give the ratio
+    joined_in_flight: bool = False
 
     def __post_init__(self) -> None:
         self._energy_j = self.plan.energy_j.copy()
@@ -335,6 +338,14 @@ class Predictor:
         e *= scale                    # the wind's re-pricing, spread evenly
         t = next((float(p.t_s[j]) for j in range(len(p.t_s)) if p.item_index[j] >= item_index), p.duration_s)
         if e < self.settle_fraction * float(self._energy_j[-1]) or e <= 0:
+            return
+        if self.joined_in_flight:
+            if not self._history:
+                self._history.append((t, e, used_j))
+                return
+            t0, e0, u0 = self._history[0]
+            if e - e0 >= self.settle_fraction * float(self._energy_j[-1]):
+                self._ratio = (used_j - u0) / (e - e0)
             return
         ratio = used_j / e
         self._history.append((t, e, used_j))

@@ -92,3 +92,15 @@ def test_command_help_loads_no_scientific_library(cmd):
             "if m in sys.modules))") % cmd
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.stdout.strip().splitlines()[-1] == "LOADED=", r.stdout + r.stderr
+
+
+def test_a_watch_joined_in_flight_takes_the_ratio_from_differences_only(plan):
+    p = Predictor(plan, joined_in_flight=True)
+    items = [int(i) for i in plan.item_index[1:]]
+    e = plan.item_energy_j
+    first, later = items[2], items[-2]
+    # counting from the join: the energy used before it is unknown, so a cumulative ratio would
+    # be optimistic; differences at 1.3 x the plan give 1.3
+    p.on_reached(first, 0.0)
+    p.on_reached(later, 1.3 * (e[later] - e[first]))
+    assert p.assess(plan.xyz_m[-2], None, 0.0, 1e9, 10.0).ratio == pytest.approx(1.3)
