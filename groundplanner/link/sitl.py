@@ -41,7 +41,7 @@ With a signing key every unsigned or wrongly signed message is dropped unseen.
 ``tlog``: a MAVLink telemetry log (groundplanner.logs.tlog) stamped in simulated time (UNIX time
 at the start + simulated seconds): every message received and sent through the link, except
 the telemetry, which the log streams on its own every ``tlog_period_s`` of simulated time
-(GLOBAL_POSITION_INT, MISSION_CURRENT, BATTERY_STATUS, SYS_STATUS; HEARTBEAT every simulated
+(GLOBAL_POSITION_INT, MISSION_CURRENT, BATTERY_STATUS, SYS_STATUS, WIND, FENCE_STATUS; HEARTBEAT every simulated
 second), so its rate does not depend on ``speedup``. Written atomically when the run ends.
 """
 
@@ -735,7 +735,7 @@ class Sitl:
 # -- the --tlog output ---------------------------------------------------------------------------
 # sent at wall-clock rate to the ground station, streamed into the log in simulated time instead
 # (HEARTBEATs are kept from both: the one that answers a command dates an arm / disarm exactly)
-_STREAMED = frozenset({"GLOBAL_POSITION_INT", "BATTERY_STATUS", "SYS_STATUS"})
+_STREAMED = frozenset({"GLOBAL_POSITION_INT", "BATTERY_STATUS", "SYS_STATUS", "WIND", "FENCE_STATUS"})
 
 
 class _TlogRecorder:
