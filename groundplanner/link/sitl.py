@@ -515,7 +515,7 @@ class Sitl:
         return None
 
     def _failsafes(self) -> None:
-        """Fence, battery and touchdown of a contingency (called after each round of steps)."""
+        """Fence, battery and touchdown of a contingency (called after each simulator step)."""
         sim = self.sim
         if self.contingency is not None and not sim.armed and sim.landed and sim.mode == "done":
             self._statustext(f"{self.contingency} complete, landed: disarmed", severity=6)
@@ -685,10 +685,10 @@ class Sitl:
                     self._statustext("simulator fault: holding position", severity=2)
                     self._faulted = True
                 sim_t += self.dt_s
+                self._failsafes()           # every step, as an autopilot checks at its own rate
                 if self._tlog is not None:
                     self._tlog.step(self.dt_s)
             self._flush_reached()
-            self._failsafes()
             cur = self._saved_seq if self.contingency is not None else self.sim.current_seq
             if self.mission.items and self._wire_seq(cur) != self._last_current:
                 self._send_mission_current()

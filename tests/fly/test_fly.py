@@ -155,19 +155,41 @@ def test_deficit_with_warn_commands_nothing(planned):
     assert res.exit_code == 1 and res.exit_reason == "below_reserve"
 
 
-def test_fence_breach_makes_the_vehicle_return_and_fly_stops_commanding(planned):
-    scenario, plan_file, report = planned
-    mission = read_mission(plan_file)
-    plan = load_plan(report, mission)
-    # an inclusion fence 300 m east of the pickup: the route leaves it
+def _fenced(scenario, mission, east_m: float = 300.0):
+    """mission with an inclusion fence reaching east_m east of the pickup: the route leaves it."""
     x0, y0 = scenario.order.pickup.x_m, scenario.order.pickup.y_m
-    corners = [(x0 - 50, y0 - 50), (x0 + 300, y0 - 50), (x0 + 300, y0 + 50), (x0 - 50, y0 + 50)]
+    corners = [(x0 - 50, y0 - 50), (x0 + east_m, y0 - 50), (x0 + east_m, y0 + 50), (x0 - 50, y0 + 50)]
     fence = []
     for x, y in corners:
         lat, lon = scenario.frame.to_wgs84(x, y)
         fence.append(MissionItem(command=5001, frame=0, param1=4.0, x=int(round(lat * 1e7)),
                                  y=int(round(lon * 1e7)), mission_type=1))
-    mission = replace(mission, fence=tuple(fence)).renumbered()
+    return replace(mission, fence=tuple(fence)).renumbered()
+
+
+def test_fence_breach_with_fence_action_land_lands_at_the_fence(planned):
+    scenario, plan_file, report = planned
+    mission = read_mission(plan_file)
+    plan = load_plan(report, mission)
+    sitl = _sitl(scenario, fence_action="LAND")
+    try:
+        res, lines = _fly_api(sitl, _fenced(scenario, mission), plan)
+    finally:
+        sitl.stop()
+    assert sitl.events[0].startswith("LAND: fence breach"), sitl.events
+    x, y = scenario.frame.to_local(*res.landed_at)
+    v = scenario.vehicle
+    stop_m = v.cruise_speed_mps ** 2 / (2 * v.max_accel_mps2)    # braking from cruise
+    # just past the line: the breach (checked every 0.1 s step), then the braking distance
+    assert 300 < x - scenario.order.pickup.x_m < 300 + 1 + 0.1 * v.cruise_speed_mps + stop_m + 2, x
+    assert res.returned_home is False and res.exit_reason == "mode_changed"
+
+
+def test_fence_breach_makes_the_vehicle_return_and_fly_stops_commanding(planned):
+    scenario, plan_file, report = planned
+    mission = read_mission(plan_file)
+    plan = load_plan(report, mission)
+    mission = _fenced(scenario, mission)
     sitl = _sitl(scenario)
     try:
         res, lines = _fly_api(sitl, mission, plan, on_deficit="rtl")
