@@ -22,7 +22,10 @@ from ._common import resolve_scenario, scenario_options
 @click.option("--signing-key", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="MAVLink 2 signing key file; unsigned or wrongly signed messages are ignored.")
 @click.option("--system-id", type=click.IntRange(1, 254), default=1, show_default=True)
-@click.option("--telemetry-hz", type=click.FloatRange(0.1, 50), default=4.0, show_default=True)
+@click.option("--telemetry-hz", type=click.FloatRange(0.1, 50), default=4.0, show_default=True,
+              help="Telemetry rate in wall-clock time.")
+@click.option("--telemetry-sim-hz", type=click.FloatRange(0.1, 50), default=None,
+              help="Telemetry rate in simulated time instead (as an autopilot streams in its own time).")
 @click.option("--tlog", type=click.Path(dir_okay=False, path_type=Path), default=None, metavar="FILE",
               help="Also write a MAVLink telemetry log (.tlog) stamped in simulated time, with position "
                    "and battery at 10 Hz simulated whatever --speedup (off by default).")
@@ -40,7 +43,8 @@ from ._common import resolve_scenario, scenario_options
               help="RTL when the state of charge falls to this percentage (off by default).")
 @click.option("--duration", type=click.FloatRange(0, None), default=None,
               help="Stop after this many wall-clock seconds (default: until SIGINT/SIGTERM).")
-def command(listen, speedup, mission, order, buildings, signing_key, system_id, telemetry_hz, tlog,
+def command(listen, speedup, mission, order, buildings, signing_key, system_id, telemetry_hz,
+            telemetry_sim_hz, tlog,
             wind, power_scale, battery_wh, rtl_alt, fence_action, batt_low_pct, duration) -> None:
     """Run a vehicle endpoint following ArduPilot's conventions (home = mission item 0, copter /
     plane mode numbers) that flies uploaded missions with the playback point-mass simulator of
@@ -63,7 +67,7 @@ def command(listen, speedup, mission, order, buildings, signing_key, system_id, 
     sitl = Sitl(scenario, listen=listen, speedup=speedup, signing_key=signing_secret(signing_key),
                 system_id=system_id, telemetry_hz=telemetry_hz, tlog=tlog, wind_en_mps=wind_en,
                 power_scale=power_scale, battery_wh=battery_wh, rtl_alt_m=rtl_alt,
-                fence_action=fence_action, battery_low_pct=batt_low_pct)
+                fence_action=fence_action, battery_low_pct=batt_low_pct, telemetry_sim_hz=telemetry_sim_hz)
 
     def _stop(signum, _frame):
         sitl._stop.set()

@@ -664,8 +664,8 @@ class FlightWatcher:
         for t, name in ((MISSION_TYPE_MISSION, "mission"), (MISSION_TYPE_FENCE, "fence"), (MISSION_TYPE_RALLY, "rally")):
             got = client.download(t)
             ours = list(lists[t])
-            if t == MISSION_TYPE_MISSION and home0:     # the vehicle writes its own home into item 0
-                ours, got = ours[1:], got[1:]
+            if t == MISSION_TYPE_MISSION and home0 and got and ours:
+                got = [ours[0]] + list(got[1:])          # the vehicle writes its own home into item 0
             if compare_items(ours, got):
                 differs.append(name)
         if not differs:

@@ -29,7 +29,9 @@ What a ground station sees (ArduPilot conventions):
 * Test knobs: ``wind_en_mps`` replaces the order's wind (blowing TO east, north), ``power_scale``
   multiplies every power of the energy model (a model mismatch), ``battery_wh`` replaces the pack
   size (reported as the parameter BATT_CAPACITY in mAh at ``pack_voltage_v``).
-* Telemetry at ``telemetry_hz`` (wall clock; time_boot_ms is simulated time): GLOBAL_POSITION_INT,
+* Telemetry at ``telemetry_hz`` of wall time, or with ``telemetry_sim_hz`` at that rate of
+  simulated time (as an autopilot streams in its own time; samples then stay evenly spaced in
+  the vehicle's time however busy the machine is); time_boot_ms is simulated time: GLOBAL_POSITION_INT,
   MISSION_CURRENT (seq, total, mission_state), BATTERY_STATUS and SYS_STATUS with the energy
   model's state of charge, WIND (the simulated wind), FENCE_STATUS when a fence is stored;
   MISSION_ITEM_REACHED when an item is reached. The energy model gives power, not voltage, so the
@@ -169,7 +171,8 @@ class Sitl:
                  tlog: str | os.PathLike | None = None, tlog_period_s: float = 0.1,
                  wind_en_mps: tuple[float, float] | None = None, power_scale: float = 1.0,
                  battery_wh: float | None = None, rtl_alt_m: float = 15.0,
-                 fence_action: str = "RTL", battery_low_pct: float | None = None):
+                 fence_action: str = "RTL", battery_low_pct: float | None = None,
+                 telemetry_sim_hz: float | None = None):
         if not (speedup > 0 and math.isfinite(speedup)) or speedup > 1000:
             raise InputError(f"--speedup must be in (0, 1000], got {speedup}")
         if not telemetry_hz > 0:
@@ -186,6 +189,11 @@ class Sitl:
             raise InputError(f"battery low threshold must be in [0, 100) %, got {battery_low_pct}")
         scenario = sitl_scenario(scenario, wind_en_mps=wind_en_mps, power_scale=power_scale,
                                  battery_wh=battery_wh)
+        if telemetry_sim_hz is not None and not (math.isfinite(telemetry_sim_hz) and 0 < telemetry_sim_hz <= 50):
+            raise InputError(f"telemetry rate in simulated time must be in (0, 50] Hz, got {telemetry_sim_hz}")
+        #: telemetry every this many SIMULATED seconds (as a real autopilot streams in its own
+        #: time) instead of at telemetry_hz of wall time
+        self.telemetry_sim_period_s = None if telemetry_sim_hz is None else 1.0 / telemetry_sim_hz
         self.rtl_alt_m = float(rtl_alt_m)
         self.fence_action = fence_action.upper()
         self.battery_low_pct = battery_low_pct
@@ -663,6 +671,7 @@ class Sitl:
         t_start = time.monotonic()
         sim_t0 = sim_t = sim.state.t_s
         next_hb = next_tel = t_start
+        next_tel_sim = sim_t
         end = None if duration_s is None else t_start + duration_s
         while not self._stop.is_set():
             now = time.monotonic()
@@ -688,6 +697,10 @@ class Sitl:
                 self._failsafes()           # every step, as an autopilot checks at its own rate
                 if self._tlog is not None:
                     self._tlog.step(self.dt_s)
+                if self.telemetry_sim_period_s is not None and sim_t + 1e-9 >= next_tel_sim:
+                    self._flush_reached()
+                    self._send_telemetry(now)
+                    next_tel_sim = max(next_tel_sim + self.telemetry_sim_period_s, sim_t)
             self._flush_reached()
             cur = self._saved_seq if self.contingency is not None else self.sim.current_seq
             if self.mission.items and self._wire_seq(cur) != self._last_current:
@@ -696,7 +709,7 @@ class Sitl:
             if now >= next_hb:
                 self._send_heartbeat()
                 next_hb = now + 1.0
-            if now >= next_tel:
+            if now >= next_tel and self.telemetry_sim_period_s is None:
                 self._send_telemetry(now)
                 next_tel = now + self.telemetry_period_s
         self.link.close()

@@ -49,17 +49,22 @@ def _fly_api(sitl, mission, plan, lines=None, **kw):
 
 def test_nominal_flight_completes_with_the_planned_energy_and_a_tlog_that_integrates(planned, tmp_path):
     scenario, plan_file, report = planned
-    # the vehicle in its own process (as a user runs it): telemetry every 0.6 s of simulated time
-    # then arrives on time, however busy this process is
+    # the vehicle in its own process (as a user runs it), streaming every 0.5 s of its own time
+    # (a sample every 0.1 s step would make the integral exact; a real autopilot's 2-4 Hz is
+    # what this checks), evenly spaced however busy the machine is
     port = free_udp_port()
     sitl = subprocess.Popen([sys.executable, "-m", "groundplanner", "sitl", "--listen",
-                             f"udpin:127.0.0.1:{port}", "--speedup", "30", "--telemetry-hz", "50"],
+                             f"udpin:127.0.0.1:{port}", "--speedup", "30", "--telemetry-sim-hz", "2"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     watched = {}
 
+    # opened here, not in the thread: Link() briefly redirects sys.stdout (pymavlink's chatter),
+    # which would race with CliRunner's own redirection below
+    mon_link = Link(f"udpout:127.0.0.1:{port}", source_system=254)
+
     def watch():
         sent = []
-        with Link(f"udpout:127.0.0.1:{port}", source_system=254) as link:
+        with mon_link as link:
             real_send = link.send
             link.send = lambda m: (sent.append(m.get_type() + ":" + str(getattr(m, "command", ""))), real_send(m))
             watched["result"] = monitor(link, None, load_plan(report, read_mission(report)),
@@ -291,6 +296,12 @@ def test_mission_start_while_disarmed_selects_auto_and_the_mission_starts_on_arm
                         return m.result
                 return None
 
+            # the vehicle holds the mission now: fly's check by download finds nothing to upload
+            from groundplanner.link.flight import FlightWatcher
+            w = FlightWatcher(link, read_mission(plan_file), None, commanding=True, policy=FAST,
+                              echo=lambda _l: None)
+            w.connect()
+            assert w.ensure_mission() == "the vehicle holds this mission, fence and rally"
             assert cmd(300, 0, 0) == 0                       # accepted while disarmed
             assert sitl.custom_mode == sitl.modes["AUTO"] and sitl.sim.mode == "idle"
             assert cmd(400, 1) == 0
