@@ -123,33 +123,63 @@ def mission_arguments(f):
     return f
 
 
+def verdict_options(f):
+    f = click.option("--allow-no-delivery", is_flag=True,
+                     help="Accept a mission that never lands on or releases over the order's drop-off "
+                          "(a warning instead of NO-GO).")(f)
+    f = click.option("--allow-open-end", is_flag=True,
+                     help="Accept a mission that ends in the air, holds for ever (NAV_LOITER_UNLIM) or "
+                          "loops for ever (DO_JUMP repeat -1), e.g. a survey (a warning instead of NO-GO).")(f)
+    return f
+
+
 @click.command("check")
 @mission_arguments
+@verdict_options
 @click.option("--battery-wh", type=float, help="Battery capacity in Wh (default: the vehicle preset's).")
 @click.option("--reserve", type=float, help="Reserve fraction of the capacity kept at landing (e.g. 0.2).")
 @click.option("--dt", "dt_s", type=float, default=0.1, show_default=True, help="Playback time step (s).")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False, path_type=Path),
               help="Also write the playback picture (PNG).")
+@click.option("--html", "html_path", type=click.Path(dir_okay=False, path_type=Path),
+              help="Also write the offline map page (mission.html, see docs/pictures.md).")
+@click.option("--confidence", type=float, default=0.95, show_default=True, metavar="P",
+              help="Decide on the energy at this confidence, from the vehicle's calibrated margin "
+                   "(groundplanner calibrate); without a calibration the margin is unknown.")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON instead of the table.")
-def command(mission_path, order, mission_name, buildings, battery_wh, reserve, dt_s, plot_path, as_json) -> None:
+def command(mission_path, order, mission_name, buildings, allow_open_end, allow_no_delivery, battery_wh, reserve,
+            dt_s, plot_path, html_path, confidence, as_json) -> None:
     """Fly MISSION (.waypoints, .plan or report.json) as an autopilot would and judge it: per-leg
     distance, time, energy and state of charge, totals, reserve margin, point of no return, and
-    GO or NO-GO with every reason. Exit 0 for GO, 1 for NO-GO, 2 for bad input.
+    GO or NO-GO with every reason. Exit 0 for GO, 1 for NO-GO, 2 for bad input. Items are
+    numbered as QGroundControl and Mission Planner show them (home = 0, first item = 1).
 
     \b
     Example:
       groundplanner check groundplanner-out/mission.waypoints --mission li2022-urban
       groundplanner check groundplanner-out/report.json --battery-wh 5 --json
+      groundplanner check mission.plan --order m100-order.toml --confidence 0.99
     """
     from ..playback import check, plot_playback
+    from ..playback.margin import check_confidence
 
     if not (dt_s > 0 and dt_s <= 5):
         raise InputError(f"time step must be in (0, 5] s, got {dt_s}", where="--dt")
+    check_confidence(confidence)
+    if html_path is not None:
+        from .view import refuse_overwrite
+
+        refuse_overwrite(html_path, mission_path)
     mission, scenario, matches = load_inputs_checked(mission_path, order, mission_name, buildings)
     battery = battery_for(scenario, battery_wh, reserve)
-    res = check(mission, scenario, battery=battery, dt_s=dt_s)
+    res = check(mission, scenario, battery=battery, dt_s=dt_s, allow_open_end=allow_open_end,
+                allow_no_delivery=allow_no_delivery, confidence=confidence)
     if plot_path is not None:
         plot_playback(res.playback, scenario, plot_path, check=res)
+    if html_path is not None:
+        from .view import write_page
+
+        write_page(html_path, mission_path, mission, scenario, res)
     if as_json:
         click.echo(json.dumps({"mission": str(mission_path), "scenario": scenario.name,
                                "scenario_source": scenario.source, "scenario_sha256": scenario.content_sha256,

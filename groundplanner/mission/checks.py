@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 
-from .items import MissionItem
+from .items import MissionItem, item_number
 
 # MAV_CMD numbers (common.xml); kept here as numbers so this module imports nothing heavy
 _NAV_WAYPOINT, _NAV_LOITER_UNLIM, _NAV_LOITER_TURNS, _NAV_LOITER_TIME = 16, 17, 18, 19
@@ -100,5 +100,6 @@ def mission_problem(m) -> str | None:
         for i, it in enumerate(items):
             bad = item_problem(it)
             if bad is not None:
-                return f"{kind} item {i + 1} ({command_name(it.command)}): {bad[1]}"
+                n = item_number(i) if kind == "mission" else i + 1   # fence / rally lists have no home
+                return f"{kind} item {n} ({command_name(it.command)}): {bad[1]}"
     return None

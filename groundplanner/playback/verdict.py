@@ -30,10 +30,15 @@ from shapely.strtree import STRtree
 from ..energy.battery import Battery
 from ..errors import InputError
 from ..mission.items import Mission
+from ..scenario.flown import energy_margin, flown_behaviour
 from ..scenario.model import Scenario
 from pymavlink.dialects.v20 import common as mavlink
 
-from .sim import NAV_COMMANDS, command_name
+from ..mission.items import item_number
+from .commands import NAV_COMMANDS, command_name, item_ref
+from .margin import BASIS_CONFIDENCE, BASIS_NOMINAL, DEFAULT_CONFIDENCE
+from .margin import assess as assess_margin
+from .margin import decide as decide_energy
 from .track import Playback, fly
 
 DEFAULT_TOL_M = 0.1
@@ -44,11 +49,15 @@ _MAX_LISTED = 20
 class CheckResult:
     """Verdict of one mission in one scenario.
 
-    legs: one row per flown item (seq, command, t_start_s, duration_s, distance_m, energy_j,
+    Item numbering: ``seq`` is the index into ``mission.items`` (home not counted); ``item`` is the
+    number QGroundControl and Mission Planner show, the .waypoints row (home = 0, first item = 1),
+    and the one every reason and warning prints, with the command's name.
+
+    legs: one row per flown item (seq, item, command, t_start_s, duration_s, distance_m, energy_j,
     soc_end, max_ground_speed_mps); energy_j / duration_s: totals of the flight; budget_j =
     usable - reserve; reserve_margin_j = budget_j - energy_j (>= 0 when the reserve is intact);
     violations: events (consecutive samples of one kind and building) with kind, building_id,
-    t_start_s, t_end_s, seq, command, x_m, y_m, z_m, worst_m; point_of_no_return: see
+    t_start_s, t_end_s, seq, item, command, x_m, y_m, z_m, worst_m; point_of_no_return: see
     ``point_of_no_return``.
     """
 
@@ -71,7 +80,13 @@ class CheckResult:
     completed: bool
     tol_m: float = DEFAULT_TOL_M
     items_log: tuple[dict, ...] = ()
+    delivery: dict | None = None
     playback: Playback | None = field(default=None, repr=False, compare=False)
+    #: the calibrated energy margin (playback/margin.py): confidence, energy_at_confidence_j,
+    #: p_exceed_usable, margin_source, ...; verdict_basis names the energy rule that decided
+    margin: dict = field(default_factory=dict)
+    verdict_basis: str = ""
+    ground_energy_j: float = 0.0
 
     def at_item(self, seq: int) -> dict | None:
         """{seq, command, t_arrive_s, energy_arrive_j, t_s, energy_j, soc} of item ``seq`` (its
@@ -107,13 +122,18 @@ class CheckResult:
             "violations": [dict(v) for v in self.violations],
             "point_of_no_return": self.point_of_no_return,
             "items_log": [dict(r) for r in self.items_log],
+            "delivery": self.delivery,
+            "ground_energy_j": self.ground_energy_j,
+            **self.margin,
+            "verdict_basis": self.verdict_basis,
         }
 
     def table(self) -> str:
         """The per-leg table, totals and verdict as text (what ``groundplanner check`` prints)."""
-        lines = [f"{'seq':>4} {'command':<22} {'dist m':>9} {'time s':>8} {'energy J':>10} {'SoC end':>8}"]
+        # "item": the number QGroundControl and Mission Planner show (home = 0, first item = 1)
+        lines = [f"{'item':>4} {'command':<22} {'dist m':>9} {'time s':>8} {'energy J':>10} {'SoC end':>8}"]
         for r in self.legs:
-            lines.append(f"{r['seq']:>4} {r['command']:<22} {r['distance_m']:>9.1f} {r['duration_s']:>8.1f} "
+            lines.append(f"{r['item']:>4} {r['command']:<22} {r['distance_m']:>9.1f} {r['duration_s']:>8.1f} "
                          f"{r['energy_j']:>10.0f} {100 * r['soc_end']:>7.1f}%")
         dist = sum(r["distance_m"] for r in self.legs)
         lines.append(f"{'':>4} {'total':<22} {dist:>9.1f} {self.duration_s:>8.1f} {self.energy_j:>10.0f} "
@@ -123,9 +143,20 @@ class CheckResult:
                      f"{100 * b.reserve_fraction:g} % -> budget {self.budget_j:.0f} J; "
                      f"reserve margin {self.reserve_margin_j:.0f} J "
                      f"({100 * self.reserve_margin_j / b.capacity_j:+.1f} % of capacity)")
+        m = self.margin
+        if m.get("energy_at_confidence_j") is not None:
+            lines.append(f"energy at {100 * m['confidence']:g} % confidence {m['energy_at_confidence_j']:.0f} J "
+                         f"(margin {100 * m['margin_relative_error']:+.1f} % from {m['margin_source']}); "
+                         f"probability of exceeding the usable energy {100 * m['p_exceed_usable']:.1f} %")
+        elif m:
+            lines.append("energy margin unknown: " + ("no calibration from flight logs"
+                                                     if m.get("margin_source") is None else
+                                                     "too few held-out flights for this confidence"))
+        if self.ground_energy_j:
+            lines.append(f"energy includes {self.ground_energy_j:.0f} J of spool-up and spool-down on the ground")
         p = self.point_of_no_return
         if p is not None:
-            where = "the drop-off" if p.get("at_dropoff") else f"item {p['seq']}"
+            where = "the drop-off" if p.get("at_dropoff") else f"item {p['item']} ({p['command']})"
             lines.append(f"point of no return: t = {p['t_s']:.1f} s ({where}, x {p['x_m']:.0f} m, "
                          f"y {p['y_m']:.0f} m, z {p['z_m']:.0f} m); return from there needs "
                          f"{p['return_energy_j']:.0f} J")
@@ -159,6 +190,7 @@ def leg_table(pb: Playback) -> list[dict]:
         seq = int(seqs[k])
         rows.append({
             "seq": seq,
+            "item": item_number(seq),
             "command": command_name(items[seq].command) if 0 <= seq < len(items) else "-",
             "t_start_s": float(pb.t_s[k]),
             "duration_s": float(step_t[k:j + 1].sum()),
@@ -208,7 +240,7 @@ def _events(mask_idx: np.ndarray, kind: str, pb: Playback, tr: _Track, *, buildi
         out.append({
             "kind": kind, "building_id": building_id,
             "t_start_s": float(tr.t_s[idx[0]]), "t_end_s": float(tr.t_s[idx[-1]]),
-            "t_s": float(tr.t_s[k]), "seq": seq,
+            "t_s": float(tr.t_s[k]), "seq": seq, "item": item_number(seq),
             "command": command_name(items[seq].command) if 0 <= seq < len(items) else "-",
             "x_m": float(tr.pos_m[k, 0]), "y_m": float(tr.pos_m[k, 1]), "z_m": float(tr.pos_m[k, 2]),
             "worst_m": wv,
@@ -227,7 +259,7 @@ def clearance_violations(pb: Playback, scenario: Scenario, *, tol_m: float = DEF
     pts = shapely.points(xy)
     out: list[dict] = []
     ch, cv = float(order.clearance_h_m), float(order.clearance_v_m)
-    r_pad = max(scenario.vehicle.acceptance_radius_m, 1.0) + 1.0
+    r_pad = _pad_radius_m(scenario)
     near_pad = np.zeros(len(z), dtype=bool)
     for pad in (order.pickup, order.dropoff):
         near_pad |= np.hypot(xy[:, 0] - pad.x_m, xy[:, 1] - pad.y_m) <= r_pad
@@ -334,6 +366,54 @@ def dropoff_index(pb: Playback, scenario: Scenario) -> int:
     return int(near[np.argmin(pb.pos_m[near, 2])])
 
 
+def _pad_radius_m(scenario: Scenario) -> float:
+    return max(scenario.vehicle.acceptance_radius_m, 1.0) + 1.0
+
+
+def delivery(pb: Playback, scenario: Scenario) -> dict:
+    """Where the flight delivers: the first payload release (DO_GRIPPER, or a winch's line down)
+    within the pad radius (acceptance radius + 1 m) of the order's drop-off, horizontally, else a
+    landing on the drop-off pad (within that radius, at most 0.5 m above the pad). Returns
+    {delivered, how ("release" | "landing" | None), t_s, seq, item, distance_m, x_m, y_m, z_m}: the
+    delivery, or when there is none the closest approach to the drop-off (and ``released_away_m``,
+    the distance of a release elsewhere, if any: a payload let go away from the pad is not
+    delivered, whatever the vehicle does after)."""
+    pad = scenario.order.dropoff
+    r_pad = _pad_radius_m(scenario)
+    t = pb.t_s
+    items = pb.mission.items
+
+    def at(t_s: float):
+        return np.array([np.interp(t_s, t, pb.pos_m[:, k]) for k in range(3)])
+
+    def row(how, t_s, seq, p, delivered):
+        return {"delivered": delivered, "how": how, "t_s": float(t_s), "seq": int(seq), "item": item_number(seq),
+                "command": command_name(items[seq].command) if 0 <= seq < len(items) else "-",
+                "distance_m": float(math.hypot(p[0] - pad.x_m, p[1] - pad.y_m)),
+                "x_m": float(p[0]), "y_m": float(p[1]), "z_m": float(p[2])}
+
+    away = None
+    for nt in pb.notes:
+        if nt.kind != "release":
+            continue
+        p = at(nt.t_s)
+        d = math.hypot(p[0] - pad.x_m, p[1] - pad.y_m)
+        if d <= r_pad:
+            return row("release", nt.t_s, nt.seq, p, True)
+        away = d if away is None else min(away, d)
+    d = np.hypot(pb.pos_m[:, 0] - pad.x_m, pb.pos_m[:, 1] - pad.y_m)
+    still = np.linalg.norm(pb.vel_mps, axis=1) < 1e-6
+    on_pad = np.nonzero((d <= r_pad) & (pb.pos_m[:, 2] <= pad.height_m + 0.5) & still & (pb.t_s > 0))[0]
+    # a payload let go elsewhere is not delivered by landing on the pad later
+    if len(on_pad) and away is None:
+        k = int(on_pad[0])
+        return row("landing", t[k], int(pb.step_seq[k]), pb.pos_m[k], True)
+    k = int(np.argmin(d))
+    out = row(None, t[k], int(pb.step_seq[k]), pb.pos_m[k], False)
+    out["released_away_m"] = away
+    return out
+
+
 def point_of_no_return(pb: Playback, scenario: Scenario, budget_j: float) -> dict | None:
     """The last point on the way to the drop-off from which a return to launch keeps the reserve.
 
@@ -361,7 +441,8 @@ def point_of_no_return(pb: Playback, scenario: Scenario, budget_j: float) -> dic
     home = pb.pos_m[0]
     ends_home = bool(np.hypot(*(pb.pos_m[-1, :2] - home[:2])) <= max(scenario.vehicle.acceptance_radius_m, 1.0) + 1.0)
     return {
-        "t_s": float(pb.t_s[k]), "index": k, "seq": seq,
+        "t_s": float(pb.t_s[k]), "index": k, "seq": seq, "item": item_number(seq),
+        "command": command_name(pb.mission.items[seq].command) if 0 <= seq < len(pb.mission.items) else "-",
         "x_m": float(pb.pos_m[k, 0]), "y_m": float(pb.pos_m[k, 1]), "z_m": float(pb.pos_m[k, 2]),
         "lat_deg": float(pb.lat_deg[k]), "lon_deg": float(pb.lon_deg[k]),
         "energy_used_j": float(pb.energy_j[k]),
@@ -381,13 +462,19 @@ def _fmt_kj(e_j: float) -> str:
 
 
 def check(mission: Mission, scenario: Scenario, *, battery: Battery | None = None, dt_s: float = 0.1,
-          tol_m: float = DEFAULT_TOL_M, playback: Playback | None = None) -> CheckResult:
+          tol_m: float = DEFAULT_TOL_M, playback: Playback | None = None, allow_open_end: bool = False,
+          allow_no_delivery: bool = False, confidence: float = DEFAULT_CONFIDENCE) -> CheckResult:
     """GO / NO-GO for ``mission`` in ``scenario`` with every reason.
 
     NO-GO reasons: energy beyond the budget (usable minus reserve), any clearance / building /
     ceiling / ground / no-fly / flight-area violation, a commanded speed above the vehicle's limit,
-    more items (home included) than the vehicle takes, a mission that does not finish. ``battery`` defaults to the
-    vehicle's (``scenario.vehicle.battery``); the wind and payload are the order's.
+    more items (home included) than the vehicle takes, a mission that does not finish, a path the
+    playback cannot fly as the autopilot would ("not modelled"), an open end - a mission that
+    ends in the air, holds for ever (NAV_LOITER_UNLIM) or loops for ever (DO_JUMP repeat -1) -
+    unless ``allow_open_end`` (then a warning: survey-type missions), and a mission that never
+    delivers at the order's drop-off (see ``delivery``) unless ``allow_no_delivery`` (a warning).
+    ``battery`` defaults to the vehicle's (``scenario.vehicle.battery``); the wind and payload are
+    the order's.
     """
     if not (tol_m >= 0 and math.isfinite(tol_m)):
         raise InputError(f"tolerance must be >= 0 m, got {tol_m}")
@@ -404,17 +491,31 @@ def check(mission: Mission, scenario: Scenario, *, battery: Battery | None = Non
                        f"most {veh.max_mission_items}")
     if not pb.completed:
         reasons.append(f"the mission does not finish: {pb.stop_reason or 'stopped early'}")
-    energy = pb.energy_total_j
+    # spool-up and spool-down on the ground, when the vehicle file says how it flies (scenario/flown.py)
+    flown = flown_behaviour(veh)
+    ground_j = float(flown.ground_energy_j) if flown is not None else 0.0
+    energy = pb.energy_total_j + ground_j
     budget = bat.budget_j
-    if energy > budget:
+    mres = assess_margin(energy, bat, energy_margin(veh), confidence)
+    if mres.known:
+        basis, e_rule, ok = decide_energy([(BASIS_CONFIDENCE, mres.energy_at_confidence_j)], budget)
+        what = f"energy at {100 * mres.confidence:g} % confidence {_fmt_kj(e_rule)} (playback {_fmt_kj(energy)})"
+    else:
+        basis, e_rule, ok = decide_energy([(BASIS_NOMINAL, energy)], budget)
+        what = f"energy {_fmt_kj(energy)}"
+        if mres.margin_source is not None:   # calibrated, but too few flights for this confidence
+            reasons.append(f"{mres.note}; the energy at that confidence is unknown")
+        else:
+            warnings.append(mres.note)
+    if not ok:
         reasons.append(
-            f"energy {_fmt_kj(energy)} exceeds the budget {_fmt_kj(budget)} (usable "
+            f"{what} exceeds the budget {_fmt_kj(budget)} (usable "
             f"{100 * bat.usable_fraction:g} % minus reserve {100 * bat.reserve_fraction:g} % of "
-            f"{bat.capacity_wh:g} Wh); short by {_fmt_kj(energy - budget)}")
+            f"{bat.capacity_wh:g} Wh); short by {_fmt_kj(e_rule - budget)}")
     viol = clearance_violations(pb, scenario, tol_m=tol_m)
     order = scenario.order
     for v in viol[:_MAX_LISTED]:
-        where = f"t = {v['t_s']:.1f} s, item {v['seq']} ({v['command']}), x {v['x_m']:.1f} y {v['y_m']:.1f} z {v['z_m']:.1f} m"
+        where = f"t = {v['t_s']:.1f} s, {item_ref(mission, v['seq'])}, x {v['x_m']:.1f} y {v['y_m']:.1f} z {v['z_m']:.1f} m"
         k = v["kind"]
         if k == "inside building":
             reasons.append(f"inside building {v['building_id']} by {v['worst_m']:.2f} m at {where}")
@@ -434,11 +535,35 @@ def check(mission: Mission, scenario: Scenario, *, battery: Battery | None = Non
         reasons.append(f"... and {len(viol) - _MAX_LISTED} more violations")
     for nt in pb.notes:
         if nt.kind == "speed":
-            reasons.append(f"speed above the vehicle's limit: item {nt.seq}: {nt.message}")
+            reasons.append(f"speed above the vehicle's limit: {item_ref(mission, nt.seq)}: {nt.message}")
         elif nt.kind in ("unsupported", "wind"):
-            warnings.append(f"item {nt.seq}: {nt.message}")
-    if not pb.end_landed:
-        warnings.append("the mission ends in the air (no landing or return to launch at the end)")
+            warnings.append(f"{item_ref(mission, nt.seq)}: {nt.message}")
+    for nt in pb.notes:
+        if nt.kind == "not modelled":
+            reasons.append(f"not modelled: {item_ref(mission, nt.seq)}: {nt.message}")
+    # open ends: a delivery flight must come down by itself
+    open_end = [f"{item_ref(mission, nt.seq)}: {nt.message}" for nt in pb.notes if nt.kind == "endless"]
+    if pb.completed and not pb.end_landed and not open_end:
+        open_end.append("the mission ends in the air (no landing or return to launch at the end)")
+    for msg in dict.fromkeys(open_end):
+        if allow_open_end:
+            warnings.append(f"{msg} (accepted: open end allowed)")
+        else:
+            reasons.append(f"open end: {msg}; a survey-type mission may be checked with --allow-open-end")
+    dl = delivery(pb, scenario)
+    if not dl["delivered"]:
+        dz = scenario.order.dropoff
+        if dl.get("released_away_m") is not None:
+            msg = (f"the payload is released {dl['released_away_m']:.0f} m from the order's drop-off "
+                   f"(x {dz.x_m:g} y {dz.y_m:g} m), not over it")
+        else:
+            msg = (f"the mission never reaches the order's drop-off (x {dz.x_m:g} y {dz.y_m:g} m): no "
+                   f"landing on it and no payload release over it; closest {dl['distance_m']:.0f} m "
+                   f"at t = {dl['t_s']:.1f} s, {item_ref(mission, dl['seq'])}, z {dl['z_m']:.1f} m")
+        if allow_no_delivery:
+            warnings.append(f"{msg} (accepted: no delivery required)")
+        else:
+            reasons.append(f"no delivery: {msg}")
     off = float(pb.meta.get("home_alt_offset_m", 0.0))
     if abs(off) > 1.0:
         warnings.append(f"the mission's home altitude is {off:+.1f} m from the ground at home in this "
@@ -458,7 +583,8 @@ def check(mission: Mission, scenario: Scenario, *, battery: Battery | None = Non
     items_log = []
     for (t_s, seq), e_j in zip(pb.reached, pb.reached_energy_j):
         t_a, e_a = arrived.get(seq, (t_s, e_j))
-        items_log.append({"seq": int(seq), "command": command_name(mission.items[seq].command),
+        items_log.append({"seq": int(seq), "item": item_number(seq),
+                          "command": command_name(mission.items[seq].command),
                           "t_arrive_s": float(t_a), "energy_arrive_j": float(e_a),
                           "t_s": float(t_s), "energy_j": float(e_j), "soc": float(bat.soc(e_j))})
     return CheckResult(
@@ -470,7 +596,8 @@ def check(mission: Mission, scenario: Scenario, *, battery: Battery | None = Non
         battery=bat, n_items=n_items,
         max_ground_speed_mps=float(pb.ground_speed_mps.max()),
         max_airspeed_mps=float(pb.airspeed_mps.max()),
-        completed=pb.completed, tol_m=tol_m, items_log=tuple(items_log), playback=pb,
+        completed=pb.completed, tol_m=tol_m, items_log=tuple(items_log), delivery=dl, playback=pb,
+        margin=mres.to_dict(), verdict_basis=basis, ground_energy_j=ground_j,
     )
 
 
