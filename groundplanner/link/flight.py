@@ -489,7 +489,11 @@ class FlightWatcher:
         if soc is not None:
             parts.append(f"SoC {100 * soc:.0f} %")
         if a is not None:
-            parts.append(f"to finish {a.to_finish_j / 1000:.1f} kJ")
+            if self.plan.margin_q is not None:
+                parts.append(f"to finish {a.to_finish_j / 1000:.1f} kJ ({a.to_finish_margin_j / 1000:.1f} kJ at "
+                             f"{100 * self.plan.margin_confidence:g} % with the calibrated margin)")
+            else:
+                parts.append(f"to finish {a.to_finish_j / 1000:.1f} kJ")
             parts.append(f"to return ({a.return_to}) {a.to_return_j / 1000:.1f} kJ")
             parts.append(f"available {a.available_j / 1000:.1f} kJ")
             if a.pnr_in_s is None:
@@ -519,7 +523,10 @@ class FlightWatcher:
             return
         pnr = ("no point of no return ahead" if a.pnr_in_s is None else "point of no return passed"
                if a.pnr_passed else f"point of no return in {a.pnr_in_s:.0f} s")
-        reason = (f"predicted {a.to_finish_j / 1000:.1f} kJ to finish, {a.available_j / 1000:.1f} kJ "
+        fin = a.to_finish_j if self.plan.margin_q is None else a.to_finish_margin_j
+        conf = "" if self.plan.margin_q is None else (
+            f" at {100 * self.plan.margin_confidence:g} % confidence with the calibrated margin")
+        reason = (f"predicted {fin / 1000:.1f} kJ to finish{conf}, {a.available_j / 1000:.1f} kJ "
                   f"available above the reserve (consumption x{a.ratio:.2f} the plan's; {pnr})")
         if a.pnr_passed and not self._pnr_warned:
             self._pnr_warned = True
@@ -693,6 +700,8 @@ class FlightWatcher:
         if self.plan is not None:
             avail = self.available_j()
             need = self.plan.energy_total_j
+            if self.plan.energy_at_confidence_j is not None:
+                need = max(need, self.plan.energy_at_confidence_j)   # the check's calibrated figure
             if avail is None:
                 bad.append("the vehicle reports no battery state")
             elif avail < need:

@@ -14,7 +14,9 @@ Predictions (``Predictor.assess``), all in joules of battery energy:
   it can see); 1 until an item completes past ``settle_fraction`` (5 %) of the plan's energy.
   Items, not positions: between items the plan's energy is known only by interpolation, which
   misjudges a leg that starts from a hover (energy goes with time there, not distance);
-* to finish = k x the plan's energy from here to the end;
+* to finish = k x the plan's energy from here to the end; with a calibrated margin in the report
+  (check.margin_relative_error q, playback/margin.py) the deficit rule uses to finish x (1 + q),
+  q >= 0 (a calibration that found the model pessimistic does not lower the bar);
 * to return = k x the energy model's price of climbing to the return height, flying straight to
   the return point (home or the nearest rally point, as ArduPilot's RTL) at the cruise speed in
   the measured wind, and descending;
@@ -71,6 +73,13 @@ class PlanProfile:
     source: str = ""
     #: item index (0-based) -> the playback's energy when that item completed (J)
     item_energy_j: dict = field(default_factory=dict)
+    #: the calibrated energy margin of the check (playback/margin.py): the relative error q at
+    #: ``margin_confidence`` from ``margin_source`` (None: no calibration)
+    margin_q: float | None = None
+    margin_confidence: float | None = None
+    margin_source: str | None = None
+    #: check.energy_at_confidence_j when the margin is known
+    energy_at_confidence_j: float | None = None
 
     @property
     def length_m(self) -> float:
@@ -129,6 +138,12 @@ def load_plan(path: str | Path, mission: Mission, vehicle: Vehicle | None = None
     payload = float(order.get("payload_kg", 0.0) or 0.0)
     layers = (order.get("wind") or {}).get("layers") or []
     wind = Wind(tuple((float(h), float(s), float(d)) for h, s, d in layers))
+    q = check.get("margin_relative_error")
+    margin = dict(margin_q=float(q), margin_confidence=float(check.get("confidence", 0.95)),
+                  margin_source=str(check.get("margin_source") or "the vehicle's calibration"),
+                  energy_at_confidence_j=(float(check["energy_at_confidence_j"])
+                                          if check.get("energy_at_confidence_j") is not None else None)) \
+        if isinstance(q, (int, float)) and math.isfinite(q) else {}
     n_items = len(mission.items)
     if int(check.get("n_items", n_items)) != n_items:
         raise InputError(f"the plan was checked for {check.get('n_items')} mission items, the mission "
@@ -179,7 +194,7 @@ def load_plan(path: str | Path, mission: Mission, vehicle: Vehicle | None = None
                        t_s=np.array(ts), energy_j=np.array(es), item_index=np.array(idx),
                        energy_total_j=total, duration_s=duration, battery=battery, vehicle=vehicle,
                        payload_kg=payload, wind=wind, home_xyz_m=home, rally_xy_m=rally, source=where,
-                       item_energy_j=done_j)
+                       item_energy_j=done_j, **margin)
 
 
 @dataclass(frozen=True)
@@ -198,6 +213,8 @@ class Assessment:
     available_j: float
     pnr_in_s: float | None       # None: no point of no return ahead; 0: passed
     deficit: bool
+    #: to finish with the calibrated margin, k x E (1 + q) (= to_finish_j without a calibration)
+    to_finish_margin_j: float = 0.0
 
     @property
     def pnr_passed(self) -> bool:
@@ -366,13 +383,16 @@ class Predictor:
         total = float(self._energy_j[-1])
         ratio = self._ratio
         to_finish = ratio * max(0.0, total - e_here)
+        q = max(0.0, p.margin_q) if p.margin_q is not None else 0.0
+        to_finish_margin = to_finish * (1.0 + q)
         name, rx, ry = self.rtl_point(xyz_m)
         to_return = ratio * self.return_energy_j(np.asarray(xyz_m, float), (rx, ry))
         pnr = self._pnr(xyz_m, k, f, e_here, t_here, ratio, available_j, to_return)
         return Assessment(vertex=k, s_m=float(p.s_m[k - 1] + f * (p.s_m[k] - p.s_m[k - 1])),
                           t_plan_s=t_here, plan_energy_here_j=e_here, used_j=used_j, ratio=ratio,
                           to_finish_j=to_finish, to_return_j=to_return, return_to=name,
-                          available_j=available_j, pnr_in_s=pnr, deficit=to_finish > available_j)
+                          available_j=available_j, pnr_in_s=pnr, deficit=to_finish_margin > available_j,
+                          to_finish_margin_j=to_finish_margin)
 
     def _pnr(self, xyz_m, k, f, e_here, t_here, ratio, available_j, to_return_now) -> float | None:
         if to_return_now > available_j:

@@ -104,3 +104,24 @@ def test_a_watch_joined_in_flight_takes_the_ratio_from_differences_only(plan):
     p.on_reached(first, 0.0)
     p.on_reached(later, 1.3 * (e[later] - e[first]))
     assert p.assess(plan.xyz_m[-2], None, 0.0, 1e9, 10.0).ratio == pytest.approx(1.3)
+
+
+def test_a_calibrated_margin_in_the_report_raises_the_bar(planned, tmp_path):
+    import json
+
+    _, plan_file, report = planned
+    rep = json.loads(report.read_text())
+    rep["check"].update(margin_relative_error=0.25, confidence=0.95, margin_source="12 held-out flights",
+                        energy_at_confidence_j=1.25 * rep["check"]["energy_j"])
+    calibrated = tmp_path / "report.json"
+    calibrated.write_text(json.dumps(rep))
+    mission = read_mission(plan_file)
+    plain, cal = load_plan(report, mission), load_plan(calibrated, mission)
+    assert plain.margin_q is None and cal.margin_q == 0.25
+    here = plain.xyz_m[1]
+    # available just above the nominal need: GO without a calibration, a deficit with it
+    need = Predictor(plain).assess(here, None, 0.0, 1e9, 5.0).to_finish_j
+    a_plain = Predictor(plain).assess(here, None, 0.0, 1.1 * need, 5.0)
+    a_cal = Predictor(cal).assess(here, None, 0.0, 1.1 * need, 5.0)
+    assert not a_plain.deficit and a_cal.deficit
+    assert a_cal.to_finish_margin_j == pytest.approx(1.25 * a_cal.to_finish_j)
