@@ -103,6 +103,12 @@ def test_nominal_flight_completes_with_the_planned_energy_and_a_tlog_that_integr
     integral_j = float(np.trapezoid(fl.power_w, fl.t_s))
     assert abs(integral_j - out["used_energy_j"]) <= 0.01 * out["used_energy_j"], (integral_j, fl.t_s[:50])
     assert png.read_bytes()[:4] == b"\x89PNG"
+    # ... and replays as any flight log: the measured energy, and the mission rebuilt from it
+    rep = CliRunner().invoke(main, ["replay", str(tlog), "--vehicle", scenario.vehicle.name, "--json"])
+    assert rep.exit_code == 0, rep.output
+    row = json.loads(rep.stdout)[0]
+    assert abs(row["measured_energy_j"] - out["used_energy_j"]) <= 0.01 * out["used_energy_j"]
+    assert abs(row["predicted_energy_j"]["mission"] - planned_j) <= 0.05 * planned_j
     # the second ground station saw the same flight and commanded nothing
     assert "result" in watched, "monitor did not end with the flight"
     mon = watched["result"]
