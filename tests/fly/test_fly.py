@@ -96,7 +96,8 @@ def test_nominal_flight_completes_with_the_planned_energy_and_a_tlog_that_integr
     # the live view names every figure the issue asks for
     live = [ln for ln in res.stderr.splitlines() if ln.startswith("item ")]
     assert live, res.stderr
-    assert all(w in live[len(live) // 2] for w in ("of 35", "km", "used", "plan here", "SoC", "to finish",
+    n_items = len(read_mission(plan_file).items)
+    assert all(w in live[len(live) // 2] for w in (f"of {n_items}", "km", "used", "plan here", "SoC", "to finish",
                                                     "to return", "point of no return"))
     # fly's own log: the integral of V*I over the motors-on span is the vehicle's counter
     fl = read_log(tlog)
@@ -188,11 +189,17 @@ def test_fence_breach_with_fence_action_land_lands_at_the_fence(planned):
     finally:
         sitl.stop()
     assert sitl.events[0].startswith("LAND: fence breach"), sitl.events
+    from shapely.geometry import Point, Polygon
+
     x, y = scenario.frame.to_local(*res.landed_at)
     v = scenario.vehicle
     stop_m = v.cruise_speed_mps ** 2 / (2 * v.max_accel_mps2)    # braking from cruise
-    # just past the line: the breach (checked every 0.1 s step), then the braking distance
-    assert 300 < x - scenario.order.pickup.x_m < 300 + 1 + 0.1 * v.cruise_speed_mps + stop_m + 2, x
+    fence = Polygon([scenario.frame.to_local(it.lat_deg, it.lon_deg)
+                     for it in _fenced(scenario, mission).fence])
+    # just past the line (wherever the route crosses it): the breach, checked every 0.1 s step,
+    # then the braking distance
+    outside_m = Point(x, y).distance(fence)
+    assert 0 < outside_m < 1 + 0.1 * v.cruise_speed_mps + stop_m + 2, (x, y, outside_m)
     assert res.returned_home is False and res.exit_reason == "mode_changed"
 
 

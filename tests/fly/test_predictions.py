@@ -42,19 +42,26 @@ def test_a_report_of_another_mission_is_refused(planned, tmp_path):
 def test_a_headwind_costs_more_and_a_ratio_scales_finish_and_return(plan):
     calm = Predictor(plan)
     head = Predictor(plan)
-    leg = plan.xyz_m[2] - plan.xyz_m[1]          # the first cruise leg, flown east
+    # the longest cruise leg (the first may be a short access leg off the pad), flown east
+    P = plan.xyz_m
+    k = max(range(1, len(P) - 2), key=lambda i: float(np.hypot(*(P[i + 1][:2] - P[i][:2]))))
+    leg = P[k + 1] - P[k]
     assert leg[0] > 0
-    assert head.set_wind(-6.0, 0.0)                # air moving west: a headwind on it
-    mid = 0.5 * (plan.xyz_m[1] + plan.xyz_m[2])
+    assert head.set_wind(-3.0, 0.0)                # air moving west: a headwind on it
+    mid = 0.5 * (P[k] + P[k + 1])
     a_calm = calm.assess(mid, None, 0.0, 1e9, 10.0)
     a_head = head.assess(mid, None, 0.0, 1e9, 10.0)
     assert a_head.to_finish_j > a_calm.to_finish_j
-    # going home (west) the same wind is behind: priced at airspeed |v_ground - wind| = 15 - 6 m/s
+    # going back (to home or the nearest rally point, as ArduPilot's RTL) the wind is priced at
+    # the airspeed |v_ground - wind| along that direction (wing-borne at these speeds)
     v = plan.vehicle
     model = v.energy(plan.payload_kg)
     alt = max(mid[2], plan.home_xyz_m[2] + 15.0) + plan.frame.ground_elevation_m
-    d = float(np.hypot(*(mid[:2] - plan.home_xyz_m[:2])))
-    cruise_head = float(model.power_w(v.cruise_speed_mps - 6.0, 0.0, alt)) * d / v.cruise_speed_mps
+    _, rx, ry = head.rtl_point(mid)
+    e = np.array([rx - mid[0], ry - mid[1]])
+    d = float(np.hypot(*e))
+    air = np.hypot(*(v.cruise_speed_mps * e / d - np.array([-3.0, 0.0])))
+    cruise_head = float(model.power_w(air, 0.0, alt)) * d / v.cruise_speed_mps
     cruise_calm = float(model.power_w(v.cruise_speed_mps, 0.0, alt)) * d / v.cruise_speed_mps
     assert a_head.to_return_j - a_calm.to_return_j == pytest.approx(cruise_head - cruise_calm, rel=0.05)
     scaled = Predictor(plan)
