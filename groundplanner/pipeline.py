@@ -219,9 +219,18 @@ def build_report(res: PlanResult) -> dict[str, Any]:
     return _jsonable(rep)
 
 
-def write_outputs(res: PlanResult, out_dir: str | Path) -> list[Path]:
+#: The pictures among OUTPUT_FILES: what ``write_outputs(..., plots=False)`` leaves out (the batch's
+#: ``--plots`` policy: drawing them is most of an order's cost, and a fleet day needs them only
+#: for the orders an operator opens).
+PICTURE_FILES = ("plan.png", "mission.html")
+
+
+def write_outputs(res: PlanResult, out_dir: str | Path, *, plots: bool = True) -> list[Path]:
     """Write the output contract into out_dir as one set: assembled beside it and swapped in
-    (atomic.folder), so out_dir never holds files of two plans. Returns the paths."""
+    (atomic.folder), so out_dir never holds files of two plans. Returns the paths written.
+
+    plots=False writes everything but PICTURE_FILES; a picture of an earlier plan in out_dir is
+    not kept (it would show another plan than the report beside it)."""
     from .formats import write_mission, write_route_geojson, write_route_kml
 
     from .formats.kml import report_start_time
@@ -235,11 +244,14 @@ def write_outputs(res: PlanResult, out_dir: str | Path) -> list[Path]:
                             start_time=start)
         write_route_kml(out / "route.kml", res.mission, route=res.route, scenario=res.scenario,
                         start_time=start)
-        get_planner(res.planner).plot(res.scenario, res.route, out / "plan.png")
+        if plots:
+            get_planner(res.planner).plot(res.scenario, res.route, out / "plan.png")
         atomic.write_text(out / "report.json", json.dumps(res.report, indent=1) + "\n")
-        from .formats.html import write_mission_html  # the map page (docs/pictures.md)
+        if plots:
+            from .formats.html import write_mission_html  # the map page (docs/pictures.md)
 
-        write_mission_html(out / "mission.html", res.mission, scenario=res.scenario, check=res.check,
-                           route=res.route, report=res.report)
-    return [final / name for name in ("mission.waypoints", "mission.plan", "route.geojson", "route.kml",
-                                      "plan.png", "report.json", "mission.html")]
+            write_mission_html(out / "mission.html", res.mission, scenario=res.scenario, check=res.check,
+                               route=res.route, report=res.report)
+    names = ("mission.waypoints", "mission.plan", "route.geojson", "route.kml", "plan.png", "report.json",
+             "mission.html")
+    return [final / name for name in names if plots or name not in PICTURE_FILES]

@@ -42,13 +42,19 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+#: Default upper bound of orders per chunk: at a few tenths of a second per order, a chunk
+#: reports back every few seconds.
+MAX_CHUNK = 8
+
+
 def chunk_jobs(jobs: Sequence[OrderJob], workers: int, chunk_size: int | None = None) -> list[list[OrderJob]]:
-    """Split jobs into chunks: by default ~4 chunks per worker (load balance and progress) and at
-    most 16 orders per chunk, so one task costs well above the engine's per-task overhead."""
+    """Split jobs into chunks: by default ~4 chunks per worker (load balance) and at most
+    MAX_CHUNK orders per chunk (a chunk's orders reach the coordinator, its folders and the
+    progress line together), yet enough per task to stay well above the engine's per-task cost."""
     if not jobs:
         return []
     if chunk_size is None:
-        chunk_size = max(1, min(16, -(-len(jobs) // (4 * max(1, workers)))))
+        chunk_size = max(1, min(MAX_CHUNK, -(-len(jobs) // (4 * max(1, workers)))))
     if chunk_size < 1:
         raise InputError(f"chunk size must be >= 1, got {chunk_size}", where="--chunk-size")
     return [list(jobs[i:i + chunk_size]) for i in range(0, len(jobs), chunk_size)]

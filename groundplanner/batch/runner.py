@@ -23,13 +23,16 @@ OK_STATUSES = (STATUS_GO, STATUS_PLANNED)
 
 @dataclass(frozen=True)
 class Progress:
-    """Counts handed to the progress callback after every finished chunk."""
+    """Counts handed to the progress callback at the start and after every finished order (the
+    orders of a chunk arrive together, when the chunk is done)."""
 
     total: int
     done: int          # finished orders, including bad input and resumed ones
     failed: int        # done and not GO
     planned: int       # orders run by the engine so far (excludes resumed and bad input)
     elapsed_s: float
+    last_id: str = ""      # the order that finished last ("" before the first)
+    last_status: str = ""  # its status (GO, NO-GO, no-route, ...)
 
     @property
     def remaining(self) -> int:
@@ -108,11 +111,12 @@ def run_batch(orders: OrderSet, out_dir: str | Path, options: BatchOptions | Non
     planned = 0
     worker_cpu_s = 0.0
 
-    def report() -> None:
+    failed = sum(r["status"] not in OK_STATUSES for r in rows.values())
+
+    def report(row: dict[str, Any] | None = None) -> None:
         if progress is not None:
-            done = len(rows)
-            failed = sum(r["status"] not in OK_STATUSES for r in rows.values())
-            progress(Progress(total, done, failed, planned, time.perf_counter() - t0))
+            progress(Progress(total, len(rows), failed, planned, time.perf_counter() - t0,
+                              "" if row is None else row["id"], "" if row is None else row["status"]))
 
     report()
     chunks = engines.chunk_jobs(todo, n_workers, chunk_size)
@@ -137,8 +141,9 @@ def run_batch(orders: OrderSet, out_dir: str | Path, options: BatchOptions | Non
                         row = {**row, "status": STATUS_ERROR, "reason": f"cannot write {out / oc.id}: {err}"}
                     rows[index_of[oc.id]] = row
                     planned += 1
+                    failed += row["status"] not in OK_STATUSES
                     worker_cpu_s += oc.cpu_s
-                report()
+                    report(row)
     except KeyboardInterrupt:
         interrupted = True
     wall = time.perf_counter() - t0

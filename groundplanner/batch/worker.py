@@ -36,6 +36,11 @@ STATUS_GO, STATUS_NOGO, STATUS_NOROUTE = "GO", "NO-GO", "no-route"
 STATUS_BAD, STATUS_ERROR, STATUS_NOTRUN = "bad-input", "error", "not-run"
 STATUS_PLANNED = "planned"  # built with the check switched off: no verdict
 
+#: ``--plots``: which orders get the pictures (plan.png and the map page mission.html). Drawing
+#: them is most of an order's cost; a fleet day needs them where an operator looks: NO-GO orders.
+PLOTS = ("none", "nogo", "all")
+DEFAULT_PLOTS = "nogo"
+
 
 @dataclass(frozen=True)
 class BatchOptions:
@@ -46,6 +51,8 @@ class BatchOptions:
     ``clearance_m`` overrides every order's horizontal clearance like ``plan --clearance``;
     ``mission_options`` go to groundplanner.mission.build_mission (max_items, speed_tolerance_mps,
     simplify_tolerance_m), as plan's --max-items / --speed-tolerance / --simplify-tolerance.
+    ``plots`` (one of PLOTS): the orders whose folder gets plan.png and mission.html — "nogo"
+    (default) only orders checked NO-GO, "all" every order, "none" no order.
     """
 
     planner: str | None = None
@@ -54,8 +61,11 @@ class BatchOptions:
     check: bool = True
     clearance_m: float | None = None
     mission_options: dict[str, Any] = field(default_factory=dict)  # build_mission keyword options
+    plots: str = DEFAULT_PLOTS
 
     def __post_init__(self) -> None:
+        if self.plots not in PLOTS:
+            raise InputError(f"plots must be one of {', '.join(PLOTS)}, got {self.plots!r}", where="--plots")
         c = self.clearance_m
         if c is not None and not (isinstance(c, (int, float)) and math.isfinite(c) and c >= 0):
             raise InputError(f"clearance must be a number >= 0 m, got {c!r}", where="--clearance")
@@ -65,7 +75,11 @@ class BatchOptions:
 
     def key(self) -> str:
         return repr((self.planner, sorted(self.zones_options.items()), sorted(self.corridor_options.items()),
-                     self.check, self.clearance_m, sorted(self.mission_options.items())))
+                     self.check, self.clearance_m, sorted(self.mission_options.items()), self.plots))
+
+    def draws(self, verdict: str | None) -> bool:
+        """Whether an order with this verdict (None: not checked) gets the pictures."""
+        return self.plots == "all" or (self.plots == "nogo" and verdict is not None and verdict != "GO")
 
 
 @dataclass(frozen=True)
@@ -173,7 +187,7 @@ def run_order(job: OrderJob, scenes: Sequence[Scene], options: BatchOptions) -> 
         res = plan_scenario(sc, planner=name, planner_options=options.for_planner(name), check=options.check,
                             mission_options=dict(options.mission_options) or None)
         tmp = Path(tempfile.mkdtemp(prefix=f"groundplanner-batch-{job.id}-"))
-        write_outputs(res, tmp)
+        write_outputs(res, tmp, plots=options.draws(res.verdict))
         files = {p.name: p.read_bytes() for p in sorted(tmp.iterdir()) if p.is_file() and not p.name.startswith(".")}
         row = result_row(job, res, time.perf_counter() - t0)
         return Outcome(job.id, row, files, time.process_time() - c0)

@@ -35,7 +35,8 @@ class _Bar:
         n = 30
         fill = int(n * p.done / p.total) if p.total else n
         line = (f"[{'#' * fill}{'-' * (n - fill)}] {p.done}/{p.total} done, {p.failed} failed, "
-                f"{p.remaining} remaining, {p.orders_per_s:.2f} orders/s, {p.elapsed_s:.0f} s")
+                f"{p.remaining} remaining, {p.orders_per_s:.2f} orders/s, {p.elapsed_s:.0f} s"
+                + (f", last {p.last_id} {p.last_status}" if p.last_id else ""))
         if self.tty:
             click.echo("\r" + line.ljust(self.width), nl=False, err=True)
             self.width = len(line)
@@ -62,7 +63,7 @@ class _Bar:
 @click.option("--workers", type=click.IntRange(min=1), help="Worker processes (default: CPU count).")
 @click.option("--dask", "dask_mode", type=click.Choice(["local"]), help="Run on a Dask LocalCluster on 127.0.0.1.")
 @click.option("--scheduler", metavar="ADDRESS", help="Run on an existing Dask scheduler, e.g. tcp://host:8786.")
-@click.option("--chunk-size", type=click.IntRange(min=1), help="Orders per task (default: ~4 tasks per worker, <= 16).")
+@click.option("--chunk-size", type=click.IntRange(min=1), help="Orders per task (default: ~4 tasks per worker, <= 8).")
 @click.option("--no-resume", is_flag=True, help="Re-plan every order even if DIR/<id>/ is complete.")
 @click.option("--planner", type=click.Choice(["zones", "corridor"]), help="Planner for every order (default: each order's).")
 @click.option("--clearance", type=float, metavar="M", help="Horizontal clearance from buildings (overrides the orders).")
@@ -77,17 +78,20 @@ class _Bar:
 @click.option("--simplify-tolerance", type=float, metavar="M",
               help="Merge nearly collinear waypoints within this distance (as plan).")
 @click.option("--no-check", is_flag=True, help="Skip the playback check (status 'planned', no verdict).")
+@click.option("--plots", type=click.Choice(["none", "nogo", "all"]), default="nogo", show_default=True,
+              help="Which orders get plan.png and mission.html: NO-GO orders only, all or none.")
 @click.option("--no-progress", is_flag=True, help="No progress line on stderr.")
 @click.pass_context
 def command(ctx, orders, out_dir, buildings, base_order, mission, workers, dask_mode, scheduler, chunk_size,
             no_resume, planner, clearance, method, flight_height, obstacles, slots, solver, max_items,
-            speed_tolerance, simplify_tolerance, no_check, no_progress) -> None:
+            speed_tolerance, simplify_tolerance, no_check, plots, no_progress) -> None:
     """Plan, build and check every order of ORDERS, as `plan` does, in parallel.
 
     ORDERS: order TOML files, folders of them, or CSV / JSON tables (one row per order; columns in
     docs/batch.md) whose rows take everything else from the base order (--base-order FILE or
     --mission NAME, default li2022-urban). Outputs: DIR/<id>/ (plan's files) per planned order and
-    DIR/summary.csv, DIR/summary.json. A bad row or an order without a route is reported and the
+    DIR/summary.csv, DIR/summary.json; the pictures (plan.png, mission.html) only for NO-GO
+    orders unless --plots all. A bad row or an order without a route is reported and the
     others go on. Re-running with the same DIR skips finished orders. Exit 0 every order GO,
     1 any NO-GO / no route, 2 any bad input, 130 interrupted (Ctrl-C; finished orders are kept).
 
@@ -120,7 +124,8 @@ def command(ctx, orders, out_dir, buildings, base_order, mission, workers, dask_
     mission_opts = {k: v for k, v in (("max_items", max_items), ("speed_tolerance_mps", speed_tolerance),
                                       ("simplify_tolerance_m", simplify_tolerance)) if v is not None}
     options = BatchOptions(planner=planner, zones_options=zones_opts, corridor_options=corr_opts,
-                           check=not no_check, clearance_m=clearance, mission_options=mission_opts)
+                           check=not no_check, clearance_m=clearance, mission_options=mission_opts,
+                           plots=plots)
     order_set = read_orders(orders, base, buildings=buildings)
     quiet = ctx.find_root().params.get("quiet", False)
     bar = _Bar(enabled=not (no_progress or quiet))

@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from groundplanner.batch import COLUMNS, chunk_jobs, exit_code_of, read_orders
+from groundplanner.batch.engines import MAX_CHUNK
 from groundplanner.batch.output import (ROW_FILE, clean_partials, completed_row, summary_csv,
                                         write_order_folder, write_summary)
 from groundplanner.errors import InputError
@@ -192,7 +193,7 @@ def test_chunks_cover_every_job_once():
     for workers, size in ((1, None), (2, None), (2, 5), (8, None)):
         chunks = chunk_jobs(jobs, workers, size)
         assert [x for c in chunks for x in c] == jobs
-        assert max(map(len, chunks)) <= (size or 16)
+        assert max(map(len, chunks)) <= (size or MAX_CHUNK)
     assert len(chunk_jobs(jobs[:20], 2)) == 7  # ~4 per worker: ceil(20 / 8) = 3 per chunk
     assert chunk_jobs([], 2) == []
     with pytest.raises(InputError):

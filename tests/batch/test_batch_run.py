@@ -20,7 +20,7 @@ from click.testing import CliRunner
 from groundplanner.batch import BatchOptions, dask_client, read_orders, run_batch
 from groundplanner.batch.output import ROW_FILE
 from groundplanner.cli import main
-from groundplanner.pipeline import OUTPUT_FILES
+from groundplanner.pipeline import OUTPUT_FILES, PICTURE_FILES
 from groundplanner.scenario import load_mission
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -35,6 +35,7 @@ BAD = {
     "bad-vehicle": "unknown vehicle 'hoverbike'",
 }
 NOGO = "nogo-battery"  # a 1 Wh battery: planned, checked, NO-GO on energy
+GO_FILES = tuple(f for f in OUTPUT_FILES if f not in PICTURE_FILES)  # a GO order's folder (--plots nogo)
 
 
 def bundled_rows(n: int) -> list[dict]:
@@ -101,7 +102,8 @@ def check_outputs(out: Path, res, orders):
         assert by[oid]["reason"].startswith("bad input: ") and not (out / oid).exists()
     nogo = by[NOGO]
     assert nogo["status"] == "NO-GO" and nogo["verdict"] == "NO-GO" and nogo["reason"], nogo
-    assert (out / NOGO / "mission.waypoints").is_file()  # NO-GO still writes the files, as plan does
+    # NO-GO still writes the files, as plan does, and (default --plots nogo) the pictures
+    assert sorted(p.name for p in (out / NOGO).iterdir()) == sorted([*OUTPUT_FILES, ROW_FILE])
     good = [r for r in res.rows if r["id"] not in BAD and r["id"] != NOGO]
     assert len(good) == N_GOOD
     for r in good:
@@ -109,7 +111,7 @@ def check_outputs(out: Path, res, orders):
         assert r["planner"] == "zones" and r["vehicle"] == "li2022-evtol"
         assert r["length_m"] > 400 and r["energy_j"] > 0 and 0 < r["soc_end"] < 1 and r["duration_s"] > 0
         folder = out / r["id"]
-        assert sorted(p.name for p in folder.iterdir()) == sorted([*OUTPUT_FILES, ROW_FILE])
+        assert sorted(p.name for p in folder.iterdir()) == sorted([*GO_FILES, ROW_FILE])  # no pictures
         rep = json.loads((folder / "report.json").read_text())
         assert rep["verdict"] == "GO" and rep["scenario"]["order"]["id"] == r["id"]
         assert rep["scenario"]["order"]["clearance_h_m"] == 5.0
@@ -192,17 +194,20 @@ def test_cli_exit_codes(tmp_path):
     good = bundled_rows(2)
     cols = list(good[0])
     t_go = write_rows(tmp_path / "go.csv", good)
-    r = cli(t_go, "--out", tmp_path / "go", "--clearance", "5", "--workers", "1", "--no-progress")
+    r = cli(t_go, "--out", tmp_path / "go", "--clearance", "5", "--workers", "1", "--no-progress", "--plots", "all")
     assert r.exit_code == 0, r.output
     assert "2 orders: 2 GO" in r.output
+    for row in good:  # --plots all: GO orders get the pictures too
+        assert sorted(p.name for p in (tmp_path / "go" / row["id"]).iterdir()) == sorted([*OUTPUT_FILES, ROW_FILE])
     t_nogo = tmp_path / "nogo.csv"
     t_nogo.write_text(t_go.read_text() + f"{NOGO},{','.join(good[0][c] for c in cols[1:-1])},1\n")
-    r = cli(t_nogo, "--out", tmp_path / "go", "--clearance", "5", "--workers", "2", "--no-progress")
+    r = cli(t_nogo, "--out", tmp_path / "go", "--clearance", "5", "--workers", "2", "--no-progress",
+            "--plots", "all")
     assert r.exit_code == 1, r.output
     assert "2 resumed, 1 planned" in r.output and f"{NOGO}: NO-GO" in r.output
     bad = tmp_path / "bad.csv"
     bad.write_text(t_nogo.read_text() + "x y,1,1,1,1,0,0,0,,,\n")
-    r = cli(bad, "--out", tmp_path / "go", "--clearance", "5", "--no-progress")
+    r = cli(bad, "--out", tmp_path / "go", "--clearance", "5", "--no-progress", "--plots", "all")
     assert r.exit_code == 2, r.output
     assert "row-5: bad-input: bad input:" in r.output
     # a table that cannot be read: one-line error, exit 2, nothing planned
@@ -237,13 +242,63 @@ def _batch_started(tmp_path: Path, rows: list[dict], *extra: str):
     return p, cmd, env, out
 
 
-def test_ctrl_c_stops_cleanly_and_the_rerun_resumes(tmp_path):
-    p, cmd, env, out = _batch_started(tmp_path, bundled_rows(10))
+def _wait_until(cond, timeout_s: float, what: str) -> None:
+    """Poll cond() until true; fail naming what was awaited after timeout_s (never a fixed sleep)."""
+    deadline = time.monotonic() + timeout_s
+    while not cond():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"waited {timeout_s:g} s for {what}")
+        time.sleep(0.02)
+
+
+def _pending_signals(pid: int) -> int:
+    """The process-wide pending signal mask of pid (/proc/<pid>/status ShdPnd), 0 once it is gone."""
     try:
-        assert p.poll() is None, "batch finished before it could be interrupted"
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("ShdPnd:"):
+                return int(line.split()[1], 16)
+    except OSError:
+        pass
+    return 0
+
+
+def _gone(pid: int) -> bool:
+    try:
+        return (Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]) in ("Z", "X")
+    except OSError:
+        return True
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="needs /proc to hold the pool's workers")
+def test_ctrl_c_stops_cleanly_and_the_rerun_resumes(tmp_path):
+    # Deterministic under any load: once the first order is written, the pool's workers are
+    # stopped (SIGSTOP), so the orders left cannot finish whatever the scheduler does; Ctrl-C goes
+    # to the coordinator, which terminates its workers; they are continued only once that SIGTERM
+    # is pending on each, so they die without running another order.
+    n = 10
+    p, cmd, env, out = _batch_started(tmp_path, bundled_rows(n))
+    workers: list[int] = []
+    try:
+        workers = _children(p.pid)
+        assert p.poll() is None and workers, "batch finished before it could be interrupted"
+        for w in workers:
+            os.kill(w, signal.SIGSTOP)
+        written = [d for d in out.iterdir() if d.is_dir() and not d.name.startswith(".")]
+        assert len(written) < n, "every order was written before the workers were stopped"
         p.send_signal(signal.SIGINT)
+        term = 1 << (signal.SIGTERM - 1)
+        _wait_until(lambda: all(_gone(w) or _pending_signals(w) & term for w in workers), 60,
+                    "the coordinator to terminate its stopped workers")
+        for w in workers:
+            if not _gone(w):
+                os.kill(w, signal.SIGCONT)
         stdout, stderr = p.communicate(timeout=60)
     finally:
+        for w in workers:  # never leave a stopped process behind a failed assertion
+            try:
+                os.kill(w, signal.SIGCONT)
+            except OSError:
+                pass
         if p.poll() is None:
             p.kill()
             p.wait(10)
@@ -256,11 +311,12 @@ def test_ctrl_c_stops_cleanly_and_the_rerun_resumes(tmp_path):
     folders = [d for d in out.iterdir() if d.is_dir()]
     assert folders and not [d for d in folders if d.name.startswith(".")]
     for d in folders:  # complete or absent, never half-written
-        assert sorted(x.name for x in d.iterdir()) == sorted([*OUTPUT_FILES, ROW_FILE])
+        assert sorted(x.name for x in d.iterdir()) == sorted([*GO_FILES, ROW_FILE])
     done = len(folders)
+    assert done == statuses.count("GO") < n
     r = subprocess.run(cmd + ["--no-progress"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
-    assert f"{done} resumed, {10 - done} planned" in r.stdout
+    assert f"{done} resumed, {n - done} planned" in r.stdout
 
 
 def _children(pid: int) -> list[int]:
