@@ -26,6 +26,7 @@ from . import __version__, atomic
 from .errors import InputError
 from .planners import get_planner
 from .planners.route import Route
+from .progress import StageFn, no_stages
 from .scenario.model import Scenario
 
 log = logging.getLogger(__name__)
@@ -65,25 +66,31 @@ def with_clearance(scenario: Scenario, clearance_m: float | None) -> Scenario:
 def plan_scenario(scenario: Scenario, *, planner: str | None = None,
                   planner_options: dict[str, Any] | None = None, check: bool = True,
                   mission_options: dict[str, Any] | None = None,
-                  battery=None) -> PlanResult:
-    """Plan, build the mission and (by default) check it. Raises InfeasibleError when no plan exists."""
+                  battery=None, stage: StageFn = no_stages) -> PlanResult:
+    """Plan, build the mission and (by default) check it. Raises InfeasibleError when no plan exists.
+
+    stage: wraps each step (``with stage("planning (zones)"): ...``), e.g. progress.Stages.stage
+    for stage lines on stderr."""
     from .mission import build_mission
 
     name = planner or scenario.order.planner
     mod = get_planner(name)
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
-    route = mod.plan(scenario, **(planner_options or {}))
+    with stage(f"planning ({name}, {len(scenario.buildings)} buildings)"):
+        route = mod.plan(scenario, **(planner_options or {}))
     timings["plan_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    mission = build_mission(route, scenario, **(mission_options or {}))
+    with stage("building the mission"):
+        mission = build_mission(route, scenario, **(mission_options or {}))
     timings["mission_s"] = time.perf_counter() - t0
     result_check = None
     if check:
         from .playback import check as run_check
 
         t0 = time.perf_counter()
-        result_check = run_check(mission, scenario, battery=battery)
+        with stage("checking the mission (playback)"):
+            result_check = run_check(mission, scenario, battery=battery)
         timings["check_s"] = time.perf_counter() - t0
     res = PlanResult(scenario=scenario, planner=name, route=route, mission=mission, check=result_check,
                      timings_s=timings)
@@ -225,7 +232,8 @@ def build_report(res: PlanResult) -> dict[str, Any]:
 PICTURE_FILES = ("plan.png", "mission.html")
 
 
-def write_outputs(res: PlanResult, out_dir: str | Path, *, plots: bool = True) -> list[Path]:
+def write_outputs(res: PlanResult, out_dir: str | Path, *, plots: bool = True,
+                  stage: StageFn = no_stages) -> list[Path]:
     """Write the output contract into out_dir as one set: assembled beside it and swapped in
     (atomic.folder), so out_dir never holds files of two plans. Returns the paths written.
 
@@ -237,7 +245,7 @@ def write_outputs(res: PlanResult, out_dir: str | Path, *, plots: bool = True) -
 
     final = Path(out_dir)
     start = report_start_time(res.report)
-    with atomic.folder(final, owned=OUTPUT_FILES) as out:
+    with stage("writing the files"), atomic.folder(final, owned=OUTPUT_FILES) as out:
         write_mission(res.mission, out / "mission.waypoints")
         write_mission(res.mission, out / "mission.plan")
         write_route_geojson(out / "route.geojson", res.mission, route=res.route, scenario=res.scenario,

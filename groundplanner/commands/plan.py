@@ -11,6 +11,7 @@ import click
 from ..atomic import check_output_dir
 from ..errors import InfeasibleError
 from ..pipeline import plan_scenario, with_clearance, write_outputs
+from ..progress import Stages
 from ._common import resolve_scenario, scenario_options
 
 
@@ -76,8 +77,12 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
       groundplanner plan --order order.toml --buildings city.geojson --out today/
     """
     check_output_dir(out_dir)          # before the planning work, not after it
-    sc = resolve_scenario(mission, order, buildings)
-    sc = with_clearance(sc, clearance)
+    level = logging.getLogger().getEffectiveLevel()
+    # a stage still running after 1 s gets a line on stderr (a big city, a long solve); not with -q
+    stages = Stages(lambda msg: click.echo(msg, err=True), enabled=level <= logging.WARNING)
+    with stages.stage("reading the scenario"):
+        sc = resolve_scenario(mission, order, buildings)
+        sc = with_clearance(sc, clearance)
     name = planner or sc.order.planner
     opts: dict = {}
     if name == "zones":
@@ -90,14 +95,16 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
             if v is not None:
                 opts[k] = v
         # stage-by-stage progress on stderr (the solve and time searches take seconds); with -v
-        # the same lines come through logging, with -q or --json nothing extra is printed
-        if not as_json and logging.INFO < logging.getLogger().getEffectiveLevel() <= logging.WARNING:
+        # the same lines come through logging, with -q nothing extra is printed; --json keeps
+        # them (stdout holds only the report)
+        if logging.INFO < level <= logging.WARNING:
             opts["progress"] = lambda msg: click.echo(f"  {msg}", err=True)
     mopts = {"speed_tolerance_mps": speed_tolerance, "simplify_tolerance_m": simplify_tolerance}
     if max_items is not None:
         mopts["max_items"] = max_items
-    res = plan_scenario(sc, planner=name, planner_options=opts, check=not no_check, mission_options=mopts)
-    paths = write_outputs(res, out_dir)
+    res = plan_scenario(sc, planner=name, planner_options=opts, check=not no_check, mission_options=mopts,
+                        stage=stages.stage)
+    paths = write_outputs(res, out_dir, stage=stages.stage)
     if as_json:
         click.echo(json.dumps(res.report, indent=1))
     else:

@@ -33,5 +33,5 @@ def test_plan_json_is_the_report(tmp_path):
     r = CliRunner().invoke(main, ["plan", "--out", str(tmp_path / "o"), "--json", "-q"] if False else
                            ["plan", "--out", str(tmp_path / "o"), "--json"])
     assert r.exit_code == 0, r.output
-    rep = json.loads(r.output)
+    rep = json.loads(r.stdout)  # stage lines, if a stage is slow, go to stderr
     assert rep == json.loads((tmp_path / "o" / "report.json").read_text())
