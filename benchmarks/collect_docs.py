@@ -12,7 +12,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 AREAS = [("zones", "Zones planner (issue 4)"), ("corridor", "Corridor planner (issue 5)"),
          ("link", "MAVLink link (issue 7)"), ("batch", "Fleet batch (issue 9)"),
-         ("map", "Map page (issue 18)")]
+         ("map", "Map page (issue 18)"), ("end_to_end", "End to end (issue 16)")]
 
 HEADER = """# Benchmarks
 

@@ -21,12 +21,16 @@ exit, with the repository first on PYTHONPATH. Cases:
                        what drawing every order's pictures costs
   city_10000_batch_1000  ``batch`` of 1,000 orders on the 10,000-building city (base order
                        city.toml, clearance 5 m), 2 workers: orders from city_orders(seed=2026) below
-Per case: median wall_s over --repeat runs (1 for the slow cases), every run's wall_s, peak_rss_mb
+Per case: median wall_s over --repeat runs (1 for the slow cases), every run's wall_s, cpu_s (the
+median CPU seconds of the command and the processes it waited for, a batch's workers included:
+the cost of the run whatever else the machine runs), peak_rss_mb
 (the largest resident set of any one process of the run) and, for batch, peak_pss_sum_mb: the
 largest sum over the coordinator and its workers of the proportional set size (shared pages
 counted once, split among the processes sharing them) sampled every 0.1 s — the memory the batch
 takes from the machine. Batch cases also give orders_per_s = orders / wall (pool start-up
-included), the status counts and whether every order has a row with a verdict.
+included), orders_per_s_if_2_cores_free = orders / (cpu_s / 2) (an estimate for an idle
+2-core machine, assuming the work splits evenly over both cores: an upper bound), the status
+counts and whether every order has a row with a verdict.
 ``targets`` lists the issue's targets with the figure, the ratio figure / target and met or not.
 The machine (benchmarks/_machine.py) includes the load average before and after: on a shared,
 loaded machine the wall times measure the CPU share the run got as much as the code.
@@ -93,6 +97,9 @@ def _mem_kb(pid: int) -> tuple[int, int]:
 def run_measured(cmd: list[str], *, cwd: Path, timeout_s: float, env: dict) -> dict:
     """Run cmd; wall seconds from spawn to exit, exit code, peak RSS of any one process and the
     peak PSS summed over the process tree (sampled every 0.1 s)."""
+    import resource
+
+    ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     p = subprocess.Popen(cmd, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     peak = {"rss": 0, "pss_sum": 0}
@@ -118,7 +125,11 @@ def run_measured(cmd: list[str], *, cwd: Path, timeout_s: float, env: dict) -> d
     wall = time.perf_counter() - t0
     stop.set()
     th.join()
-    return {"wall_s": wall, "exit_code": p.returncode, "timed_out": timed_out,
+    # CPU of the command and every process it waited for (a batch's workers): what the run costs
+    # whatever else the machine does
+    ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu_s = (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime)
+    return {"wall_s": wall, "cpu_s": cpu_s, "exit_code": p.returncode, "timed_out": timed_out,
             "peak_rss_mb": peak["rss"] / 1024, "peak_pss_sum_mb": peak["pss_sum"] / 1024,
             "stderr_tail": stderr.decode(errors="replace")[-400:] if p.returncode not in (0, 1) else ""}
 
@@ -232,6 +243,7 @@ def gp(*args: str) -> list[str]:
 def summarise(runs: list[dict]) -> dict:
     walls = [r["wall_s"] for r in runs]
     return {"wall_s": statistics.median(walls), "runs_wall_s": walls,
+            "cpu_s": statistics.median(r["cpu_s"] for r in runs),
             "peak_rss_mb": max(r["peak_rss_mb"] for r in runs),
             "peak_pss_sum_mb": max(r["peak_pss_sum_mb"] for r in runs),
             "exit_codes": sorted({r["exit_code"] for r in runs}),
@@ -250,6 +262,7 @@ def batch_figures(out: Path, k: int, wall_s: float) -> dict:
             "statuses": {st: sum(r["status"] == st for r in rows) for st in sorted({r["status"] for r in rows})},
             "every_order_has_a_row_and_verdict": len(rows) == k and all(r.get("verdict") in ("GO", "NO-GO")
                                                                          for r in rows),
+            "orders_without_verdict": [r["id"] for r in rows if r.get("verdict") not in ("GO", "NO-GO")][:20],
             "orders_with_pictures": pictures, "engine_orders_per_s": s.get("orders_per_s"),
             "worker_cpu_s": s.get("worker_cpu_s")}
 
@@ -326,6 +339,7 @@ def main(argv: list[str] | None = None) -> int:
                 if rs:
                     cases[name] = {**summarise(rs), **figs[name]}
                     cases[name]["orders_per_s"] = k / cases[name]["wall_s"]
+                    cases[name]["orders_per_s_if_2_cores_free"] = k / (cases[name]["cpu_s"] / 2)
         if not a.quick and wanted("city_10000_batch_1000"):
             order = tmp / "city-10000" / "order.toml"
             table = city_orders(order, 1000)
@@ -356,7 +370,8 @@ def targets(cases: dict) -> list[dict]:
         v = float(c[key])
         ratio = (limit / v if v > 0 else float("inf")) if at_least else v / limit
         out.append({"target": name, "case": case, "figure": v, "limit": limit, "unit": key,
-                    "ratio": ratio, "met": bool(ratio <= 1.0), **({"note": note} if note else {})})
+                    "ratio": ratio, "met": bool(ratio <= 1.0), "case_cpu_s": c.get("cpu_s"),
+                    **({"note": note} if note else {})})
 
     t("groundplanner --help <= 0.3 s", "help", "wall_s", 0.3)
     t("default plan <= 2 s", "plan_default", "wall_s", 2.0)

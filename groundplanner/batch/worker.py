@@ -117,6 +117,13 @@ def empty_row(job: OrderJob, status: str, reason: str = "") -> dict[str, Any]:
     }
 
 
+def no_route_row(job: OrderJob, err: BaseException) -> dict[str, Any]:
+    """The row of an order for which no plan exists (planner or mission builder infeasible): the
+    order cannot be flown as asked, so its verdict is NO-GO, never empty (a fleet's table then
+    says for every order whether it may fly)."""
+    return {**empty_row(job, STATUS_NOROUTE, f"no route: {err}"), "verdict": STATUS_NOGO}
+
+
 def _finite(x: Any) -> float | None:
     try:
         v = float(x)
@@ -194,7 +201,7 @@ def run_order(job: OrderJob, scenes: Sequence[Scene], options: BatchOptions) -> 
     except InputError as err:
         row = empty_row(job, STATUS_BAD, f"bad input: {err}")
     except InfeasibleError as err:
-        row = empty_row(job, STATUS_NOROUTE, f"no route: {err}")
+        row = no_route_row(job, err)
     except GroundPlannerError as err:
         row = empty_row(job, STATUS_ERROR, str(err))
     except Exception as err:  # isolation: a bug on one order must not stop the batch

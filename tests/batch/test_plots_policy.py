@@ -33,3 +33,16 @@ def test_write_outputs_without_plots_drops_an_earlier_plans_pictures(tmp_path):
     assert sorted(p.name for p in paths) == sorted(set(OUTPUT_FILES) - set(PICTURE_FILES))
     assert sorted(p.name for p in out.iterdir()) == sorted([p.name for p in paths] + ["notes.txt"])
     assert json.loads((out / "report.json").read_text())["planner"] == "zones"
+
+
+def test_an_order_without_a_plan_is_no_go_never_an_empty_verdict(tmp_path):
+    from groundplanner.batch import read_orders
+    from groundplanner.batch.worker import no_route_row
+    from groundplanner.errors import InfeasibleError
+
+    table = tmp_path / "o.csv"
+    table.write_text("id,pickup_x_m,pickup_y_m,dropoff_x_m,dropoff_y_m\nx1,0,730,2200,0\n")
+    (job,) = read_orders([table], load_mission("li2022-urban")).jobs
+    row = no_route_row(job, InfeasibleError("goal walled in"))
+    assert row["status"] == "no-route" and row["verdict"] == "NO-GO"
+    assert row["reason"] == "no route: goal walled in"
