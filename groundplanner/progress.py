@@ -3,7 +3,7 @@
 A stage's line appears only once the stage has run for ``after_s`` (so a quick command prints
 nothing extra), and its end is then printed with the stage's time:
 
-    with stages.stage("planning (zones)"):     # after 1 s: "  planning (zones) ..."
+    with stages.stage("planning (zones)"):     # after 2 s: "  planning (zones) ..."
         route = plan(...)                      # at the end: "  planning (zones): 3.4 s"
 
 Standard library only: command modules import it at start-up.
@@ -27,7 +27,7 @@ def no_stages(text: str) -> ContextManager[None]:
 class Stages:
     """Timed stage lines through ``echo`` (e.g. a stderr writer), shown after ``after_s``."""
 
-    def __init__(self, echo: Callable[[str], None], *, after_s: float = 1.0, enabled: bool = True):
+    def __init__(self, echo: Callable[[str], None], *, after_s: float = 2.0, enabled: bool = True):
         self.echo = echo
         self.after_s = after_s
         self.enabled = enabled
@@ -51,8 +51,10 @@ class Stages:
         timer.start()
         try:
             yield
-        finally:
-            timer.cancel()
-            with self._lock:  # the timer either printed already or never will
-                if shown.is_set():
-                    self.echo(f"  {text}: {time.perf_counter() - t0:.1f} s")
+        except BaseException:
+            timer.cancel()  # the error's own message follows; no time for a stage that failed
+            raise
+        timer.cancel()
+        with self._lock:  # the timer either printed already or never will
+            if shown.is_set():
+                self.echo(f"  {text}: {time.perf_counter() - t0:.1f} s")

@@ -78,7 +78,7 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
     """
     check_output_dir(out_dir)          # before the planning work, not after it
     level = logging.getLogger().getEffectiveLevel()
-    # a stage still running after 1 s gets a line on stderr (a big city, a long solve); not with -q
+    # a stage still running after 2 s gets a line on stderr (a big city, a long solve); not with -q
     stages = Stages(lambda msg: click.echo(msg, err=True), enabled=level <= logging.WARNING)
     with stages.stage("reading the scenario"):
         sc = resolve_scenario(mission, order, buildings)

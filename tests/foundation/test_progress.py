@@ -38,3 +38,16 @@ def test_plan_json_keeps_stderr_progress_and_quiet_drops_it(tmp_path):
     r = CliRunner().invoke(main, ["-q", "plan", "--no-check", "--json", "--out", str(tmp_path / "b")])
     assert r.exit_code == 0, r.output
     assert json.loads(r.stdout)["planner"] == "zones" and r.stderr == ""
+
+
+def test_a_failed_stage_prints_no_time():
+    lines: list[str] = []
+    shown = threading.Event()
+    s = Stages(lambda m: (lines.append(m), shown.set()), after_s=0.0)
+    try:
+        with s.stage("reading"):
+            assert shown.wait(30), "the stage line never came"
+            raise ValueError("bad")
+    except ValueError:
+        pass
+    assert lines == ["  reading ..."]  # the error's own message follows, not a time
