@@ -365,7 +365,13 @@ def targets(cases: dict) -> list[dict]:
 
     def t(name: str, case: str, key: str, limit: float, *, at_least: bool = False, note: str = "") -> None:
         c = cases.get(case)
-        if c is None or c.get(key) is None:
+        if c is None:
+            return
+        if any(e not in (0, 1) for e in c.get("exit_codes", [])):  # killed, timed out, crashed
+            out.append({"target": name, "case": case, "figure": None, "limit": limit, "unit": key, "met": False,
+                        "note": f"not measured: the run ended with exit code(s) {c['exit_codes']}"})
+            return
+        if c.get(key) is None:
             return
         v = float(c[key])
         ratio = (limit / v if v > 0 else float("inf")) if at_least else v / limit
