@@ -336,12 +336,24 @@ def _children(pid: int) -> list[int]:
 def test_a_killed_pool_worker_costs_only_its_order_the_pool_restarts(tmp_path):
     rows = bundled_rows(8)
     p, _, _, out = _batch_started(tmp_path, rows, "--no-progress")
+    workers: list[int] = []
     try:
         workers = _children(p.pid)
         assert p.poll() is None and workers, "batch finished before a worker could be killed"
+        for w in workers:  # hold the pool still (whatever the load) while we look and kill
+            os.kill(w, signal.SIGSTOP)
+        written = [d for d in out.iterdir() if d.is_dir() and not d.name.startswith(".")]
+        assert len(written) < len(rows), "every order was written before a worker could be killed"
         os.kill(workers[0], signal.SIGKILL)  # as the kernel's OOM killer would
+        for w in workers[1:]:
+            os.kill(w, signal.SIGCONT)
         stdout, stderr = p.communicate(timeout=120)
     finally:
+        for w in workers:
+            try:
+                os.kill(w, signal.SIGCONT)
+            except OSError:
+                pass
         if p.poll() is None:
             p.kill()
             p.wait(10)
