@@ -17,8 +17,10 @@ exit, with the repository first on PYTHONPATH. Cases:
                        opposite corners, zones planner); report_json_bytes is report.json's size
   batch_<k>            ``batch`` of the first k bundled orders (missions/li2022-urban/orders.csv),
                        2 workers, default options (--plots nogo); k = 60 (quick) and 300
-  batch_<k>_plots_all  the same with --plots all, run side by side (alternating with batch_<k>):
+  batch_<k>_plots_all  the same with --plots all, run side by side (taking turns with batch_<k>):
                        what drawing every order's pictures costs
+  batch_<k>_chunk8     the same with --chunk-size 8 (the default before one order per task on
+                       the local pool): what one task per order costs
   city_10000_batch_1000  ``batch`` of 1,000 orders on the 10,000-building city (base order
                        city.toml, clearance 5 m), 2 workers: orders from city_orders(seed=2026) below
 Per case: median wall_s over --repeat runs (1 for the slow cases), every run's wall_s, cpu_s (the
@@ -323,10 +325,12 @@ def main(argv: list[str] | None = None) -> int:
             table = bundled_subset(tmp, k)
             reps = a.repeat if k <= 60 else 1
             # side by side: the two policies take turns
-            runs: dict[str, list] = {f"batch_{k}": [], f"batch_{k}_plots_all": []}
+            variants = ((f"batch_{k}", []), (f"batch_{k}_plots_all", ["--plots", "all"]),
+                        (f"batch_{k}_chunk8", ["--chunk-size", "8"]))
+            runs: dict[str, list] = {name: [] for name, _ in variants}
             figs: dict[str, dict] = {}
             for i in range(reps):
-                for name, extra in ((f"batch_{k}", []), (f"batch_{k}_plots_all", ["--plots", "all"])):
+                for name, extra in variants:
                     if not wanted(name):
                         continue
                     out = tmp / f"b-{name}-{i}"

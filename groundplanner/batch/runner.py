@@ -66,7 +66,8 @@ def run_batch(orders: OrderSet, out_dir: str | Path, options: BatchOptions | Non
     """Plan, build and check every order; write DIR/<id>/ per planned order and the summary.
 
     engine: "pool" (local processes, ``workers`` = CPU count by default), "serial" (this process),
-    or "dask" (``client`` = a distributed.Client; see engines.dask_client). resume: skip orders
+    or "dask" (``client`` = a distributed.Client; see engines.dask_client). chunk_size: orders
+    per task; default 1 on the pool and in this process, engines.chunk_jobs's on Dask. resume: skip orders
     whose DIR/<id>/ is complete and was made from the same inputs. On KeyboardInterrupt the
     finished orders stay written, the rest are "not-run" in the summary, and the interrupt is
     re-raised after the summary is written.
@@ -119,6 +120,11 @@ def run_batch(orders: OrderSet, out_dir: str | Path, options: BatchOptions | Non
                               "" if row is None else row["id"], "" if row is None else row["status"]))
 
     report()
+    if chunk_size is None and engine != "dask":
+        # a local pool's task costs ~1 ms, next to ~0.2 s and more per order: one order per task
+        # puts each order on the progress line and into DIR as it finishes, balances the load
+        # best, and a worker that dies loses only its order in flight
+        chunk_size = 1
     chunks = engines.chunk_jobs(todo, n_workers, chunk_size)
     if engine == "serial":
         gen = engines.run_serial(orders.scenes, chunks, options)

@@ -63,7 +63,7 @@ class _Bar:
 @click.option("--workers", type=click.IntRange(min=1), help="Worker processes (default: CPU count).")
 @click.option("--dask", "dask_mode", type=click.Choice(["local"]), help="Run on a Dask LocalCluster on 127.0.0.1.")
 @click.option("--scheduler", metavar="ADDRESS", help="Run on an existing Dask scheduler, e.g. tcp://host:8786.")
-@click.option("--chunk-size", type=click.IntRange(min=1), help="Orders per task (default: ~4 tasks per worker, <= 8).")
+@click.option("--chunk-size", type=click.IntRange(min=1), help="Orders per task (default: 1 on the local pool; Dask: ~4 tasks per worker, <= 8).")
 @click.option("--no-resume", is_flag=True, help="Re-plan every order even if DIR/<id>/ is complete.")
 @click.option("--planner", type=click.Choice(["zones", "corridor"]), help="Planner for every order (default: each order's).")
 @click.option("--clearance", type=float, metavar="M", help="Horizontal clearance from buildings (overrides the orders).")

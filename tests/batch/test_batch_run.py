@@ -86,7 +86,11 @@ def comparable(rows):
 @pytest.fixture(scope="module")
 def pool_run(orders, tmp_path_factory):
     out = tmp_path_factory.mktemp("pool")
-    return out, run_batch(orders, out, OPTIONS, engine="pool", workers=2)
+    PROGRESS.clear()
+    return out, run_batch(orders, out, OPTIONS, engine="pool", workers=2, progress=PROGRESS.append)
+
+
+PROGRESS: list = []  # the progress callbacks of pool_run
 
 
 def cli(*args):
@@ -130,6 +134,15 @@ def test_pool_batch(pool_run, orders):
     check_outputs(out, res, orders)
     # the NO-GO and the pad-inside-a-building orders also run: the scenario check is on the worker
     assert res.info["engine"] == "pool" and res.counts["planned_now"] == N_GOOD + 2
+    # one order per task on the local pool: the progress line moves, naming each order, as it ends
+    assert res.info["chunks"] == N_GOOD + 2
+    first, *per_order = PROGRESS
+    unread = [j.id for j in orders.jobs if j.order is None]  # bad rows: done before any order runs
+    assert first.done == len(unread) == len(BAD) - 1 and first.last_id == ""
+    assert [p.done for p in per_order] == list(range(len(unread) + 1, len(res.rows) + 1))
+    by = {r["id"]: r["status"] for r in res.rows}
+    assert sorted(p.last_id for p in per_order) == sorted(i for i in by if i not in unread)
+    assert all(p.last_status == by[p.last_id] for p in per_order)
 
 
 def test_dask_cluster_gives_the_same_rows(pool_run, orders, table, tmp_path):
