@@ -42,8 +42,8 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-#: Default upper bound of orders per chunk: at a few tenths of a second per order, a chunk
-#: reports back every few seconds.
+#: Default upper bound of orders per chunk (Dask; run_batch sends one order per task to a local
+#: pool): at a few tenths of a second per order, a chunk reports back every few seconds.
 MAX_CHUNK = 8
 
 
