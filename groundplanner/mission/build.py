@@ -18,6 +18,11 @@ degE7 through scenario.frame) for each flight between two stops of the route:
   convention; a merged leg gets the length-weighted harmonic mean of its parts; the first leg of
   a chain (from rest) and the last (to rest) get the cruise speed of the trapezoid profile at
   vehicle.max_accel_mps2 that takes the planned time, when the planner priced a ramp into it;
+* a wait on the pickup pad first when the route starts with two "pickup" vertices at one point
+  (the corridor planner's --fill-time pad): NAV_DELAY(wait) before the take-off; a pause of at
+  least MIN_HOLD_S at the end of a flight (the route repeating its last point, --fill-time
+  hover) is param1 (hold) of the flight's last NAV_WAYPOINT; no DO_CHANGE_SPEED is below
+  vehicle.min_speed_mps;
 * at the drop-off, per scenario.order.delivery.action:
     "land":  NAV_LAND (NAV_VTOL_LAND), DO_GRIPPER(release), NAV_DELAY(hover_s), then take off again;
     "winch": NAV_WAYPOINT at the hover point, DO_WINCH(lower winch_height_m), NAV_LOITER_TIME(hover_s),
@@ -51,8 +56,8 @@ import numpy as np
 
 from ..errors import InfeasibleError, InputError
 from . import commands as C
-from .fence import build_fence, build_rally
-from .flown import Obstacles, fillet, flown_polyline
+from .fence import FENCE_MARGIN_M, allowed_region, build_fence, build_rally
+from .flown import QUANTISATION_M, Obstacles, fillet, flown_polyline
 from .items import MAV_FRAME_GLOBAL_RELATIVE_ALT, Mission, MissionItem, deg_to_e7
 from .flown import CLEARANCE_EPS_M
 from .simplify import simplify_chain
@@ -62,6 +67,7 @@ log = logging.getLogger(__name__)
 
 VERTICAL_EPS_M = 0.5   # horizontal offset below which consecutive vertices count as a vertical climb/descent
 MIN_TAKEOFF_HEIGHT_M = 2.0  # lowest take-off target / landing approach height above the pad
+MIN_HOLD_S = 1.0            # a route's pause at the end of a flight shorter than this is not a hold
 GROUND_STOPS = ("pickup", "home")
 #: commands whose param4 is a yaw angle where NaN means "the autopilot's yaw mode" (common.xml)
 YAW_PARAM4 = (C.NAV_WAYPOINT, C.NAV_TAKEOFF, C.NAV_LAND, C.NAV_VTOL_TAKEOFF, C.NAV_VTOL_LAND)
@@ -74,12 +80,19 @@ class _Builder:
     speed_tol: float
     items: list = field(default_factory=list)
     src: list = field(default_factory=list)      # route vertex index per item (or None)
+    src_offset: int = 0                          # route vertices dropped in front (a pad wait)
     chains_xyz: list = field(default_factory=list)  # (points (K, 3) local, radii (K,)) per flown chain
     speed_now: float | None = None
 
     def __post_init__(self):
         self.frame = self.scenario.frame
         self.z_home = float(self.scenario.order.pickup.height_m)
+
+    def snap(self, p: np.ndarray) -> np.ndarray:
+        """p (3,) with x, y rounded as the items will carry them (degE7)."""
+        lat, lon = self.pos(p[0], p[1])
+        x, y = self.frame.to_local(lat / 1e7, lon / 1e7)
+        return np.array([float(x), float(y), float(p[2])])
 
     def pos(self, x: float, y: float) -> tuple[int, int]:
         lat, lon = self.frame.to_wgs84(float(x), float(y))
@@ -96,9 +109,11 @@ class _Builder:
             p[3] = math.nan  # "use the current system yaw heading mode" (0 would turn to north)
         self.items.append(MissionItem(command=command, frame=MAV_FRAME_GLOBAL_RELATIVE_ALT, param1=p[0],
                                       param2=p[1], param3=p[2], param4=p[3], x=x, y=y, z=z))
-        self.src.append(src)
+        self.src.append(None if src is None else src + self.src_offset)
 
     def change_speed(self, speed_mps: float) -> None:
+        # never below the vehicle's slowest commanded speed (an autopilot crawls, or ignores it)
+        speed_mps = max(float(speed_mps), float(getattr(self.scenario.order.vehicle, "min_speed_mps", 0.0)))
         self.add(C.DO_CHANGE_SPEED, params=(C.SPEED_TYPE_GROUNDSPEED, float(speed_mps), -1.0, 0.0))
         self.speed_now = float(speed_mps)
 
@@ -148,7 +163,14 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
     vtol = veh.kind == "vtol"
     P = np.asarray(route.points_m, dtype=float)
     T = np.asarray(route.time_s, dtype=float)
+    V = np.asarray(route.speed_mps, dtype=float)
     roles = tuple(route.roles)
+    # a wait on the pickup pad before take-off (two "pickup" vertices at one point, e.g. the
+    # corridor planner's --fill-time pad): a NAV_DELAY on the ground, then the flight
+    pad_wait_s = 0.0
+    if len(P) > 2 and roles[:2] == ("pickup", "pickup") and np.linalg.norm(P[1] - P[0]) < 1e-6:
+        pad_wait_s = float(T[1] - T[0])
+        P, T, V, roles = P[1:], T[1:], V[1:], roles[1:]
     n = len(P)
     if n < 2:
         raise InputError(f"route has {n} vertex; a mission needs at least a pickup and a drop-off", where="route")
@@ -160,7 +182,8 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
     if action not in ("land", "winch", "drop"):
         raise InputError(f"unknown delivery action {action!r}", where="order.delivery.action")
     R = float(veh.acceptance_radius_m)
-    obstacles = Obstacles.of(scenario.buildings, o.clearance_h_m, o.clearance_v_m)
+    allowed, area_rule = _allowed(scenario, P, R)
+    obstacles = Obstacles.of(scenario.buildings, o.clearance_h_m, o.clearance_v_m, allowed=allowed)
     search = o.clearance_h_m + R + 1.0
     # required distance per building: the clearance, or what the planner's own route keeps if less
     # (<= 0: do not enter the footprint; None: not checked, the planner's route enters it)
@@ -172,12 +195,16 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
     tight = {obstacles.ids[i]: round(d, 3) for i, d in orig.items()
              if d < o.clearance_h_m - CLEARANCE_EPS_M and o.clearance_h_m > 0}
     if tight:
-        log.warning("the planner's route itself passes closer than the clearance to %s", tight)
+        log.warning("the planner's route itself passes closer than the clearance to %s",
+                    ", ".join(f"building {k} at {v:.2f} m" for k, v in tight.items()))
     if entered:
         log.warning("the planner's route enters building(s) %s; their clearance is not checked",
-                    sorted(obstacles.ids[i] for i in entered))
+                    ", ".join(sorted(obstacles.ids[i] for i in entered)))
 
     b = _Builder(scenario, route, float(speed_tolerance_mps))
+    if pad_wait_s > 0:
+        b.add(C.NAV_DELAY, params=(pad_wait_s, -1, -1, -1), src=None)
+        b.src_offset = 1
     stops = [i for i, r in enumerate(roles) if r in ("pickup", "dropoff", "home")]
     if stops[-1] != n - 1:
         raise InputError(f"route must end at a stop (dropoff or home), ends with {roles[-1]!r}", where="route")
@@ -185,6 +212,9 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
     simplified_vertices = 0
     for a, z in zip(stops[:-1], stops[1:]):
         chain, chain_src = [], []
+        # a hold at the end of the flight (route vertices repeating the last point with a time
+        # gap, e.g. the corridor planner's --fill-time hover): param1 of the last waypoint
+        end_hold_s = 0.0
         if on_ground[a]:
             t = a
             while t + 1 < z and _hdist(P[t + 1], P[a]) <= VERTICAL_EPS_M:
@@ -225,6 +255,8 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
             if over_pad:
                 chain_idx = list(range(first, e)) + [over_pad[0]]
                 implied_end = False
+                end_hold_s = float(sum(T[j + 1] - T[j] for j in over_pad[:-1]
+                                       if j + 1 in over_pad and np.linalg.norm(P[j + 1] - P[j]) < 1e-6))
             else:
                 chain_idx = list(range(first, e))
                 implied_end = True
@@ -248,6 +280,8 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
             elif chain_src[k] is not None:
                 dep[-1] = chain_src[k]
         chain, chain_src = kc, ks
+        if not on_ground[z] and dep[-1] is not None and chain_src[-1] is not None:
+            end_hold_s = float(T[dep[-1]] - T[chain_src[-1]])
         C3 = np.array(chain)
         legs = np.full(len(C3) - 1, np.nan)
         for k in range(len(C3) - 1):
@@ -263,7 +297,24 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
                     # leg's time (zones) plans a cruise speed above the mean
                     legs[k] = _ramp_cruise_speed(L, dt, float(veh.max_accel_mps2),
                                                  ramps=(k == 0) + (k == len(C3) - 2), mean=legs[k])
-        V = np.asarray(route.speed_mps, dtype=float)
+        # a first / last leg shorter than the ramp to the planned cruise speed (a pad's access leg
+        # into the fence margin, a short leg to the first corner) cannot hold the ramp the planner
+        # timed into it: inverting it would command a slow leg (a VTOL then flies it on its
+        # rotors); where the planner holds one speed beyond it (the zones planner) that speed is
+        # commanded, and the vehicle's own acceleration limit does the ramp
+        a_max = float(veh.max_accel_mps2)
+        nlegs = len(C3) - 1
+        for k, nb in ((0, 1), (nlegs - 1, nlegs - 2)):
+            if nlegs < 2 or not (0 <= nb < nlegs) or a_max <= 0 or not np.isfinite(legs[k]):
+                continue
+            joint = chain_src[k + 1] if k == 0 else dep[k]
+            far = chain_src[nb + 1] if k == 0 else dep[nb]
+            if joint is None or far is None or dep[k] is None or chain_src[k + 1] is None:
+                continue
+            v_j = float(V[joint])
+            L0 = _hdist(P[dep[k]], P[chain_src[k + 1]])
+            if v_j > legs[k] and abs(float(V[far]) - v_j) <= 1e-9 and L0 < 0.5 * v_j * v_j / a_max:
+                legs[k] = v_j
         for k in range(len(C3) - 1):
             # a leg to or from an implied point (take-off column top, landing approach) flies at
             # the planned speed of its route vertex
@@ -272,7 +323,7 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
                 if ends:
                     legs[k] = float(V[ends[0]])
         sc = simplify_chain(C3, legs, R, obstacles, required, tol_m=float(simplify_tolerance_m),
-                            speed_tol_mps=float(speed_tolerance_mps), search_m=search)
+                            speed_tol_mps=float(speed_tolerance_mps), search_m=search, snap=b.snap)
         simplified_vertices += len(sc.points)
         pts = sc.points
         hover_end = not on_ground[z]
@@ -299,7 +350,9 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
                 break
             if is_last and hover_end and vtol:
                 b.add(C.DO_VTOL_TRANSITION, params=(C.MAV_VTOL_STATE_MC, 0, 0, 0))
-            b.add(C.NAV_WAYPOINT, xyz=pts[k].xyz, params=(0.0, float(radii[k]), 0.0, 0.0), src=src)
+            # shorter pauses are a planner's own stop (e.g. the corridor QCP's final slot at rest)
+            hold = end_hold_s if is_last and end_hold_s >= MIN_HOLD_S else 0.0
+            b.add(C.NAV_WAYPOINT, xyz=pts[k].xyz, params=(hold, float(radii[k]), 0.0, 0.0), src=src)
         b.chains_xyz.append((sxyz, radii))
         # the stop at z
         if on_ground[z]:
@@ -345,7 +398,7 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
     rally = build_rally(scenario, float(max(cruise_z)) - b.z_home)
 
     # geometric verification of the final items (quantised positions)
-    dist = _verify(b, obstacles, required, R, search)
+    dist = _verify(b, obstacles, required, R, search, area_rule)
     limit = max_items if max_items is not None else int(veh.max_mission_items)
     need = len(b.items) + 1
     if need > limit:
@@ -358,7 +411,7 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
         "item_route_vertex": item_src,
         "route_vertex_item": {int(v): k for k, v in enumerate(item_src) if v is not None and
                               b.items[k].command in C.POSITIONAL},
-        "route_vertices": n,
+        "route_vertices": n + b.src_offset,
         "chain_points": simplified_vertices,
         "speed_tolerance_mps": float(speed_tolerance_mps),
         "simplify_tolerance_m": float(simplify_tolerance_m),
@@ -369,6 +422,7 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
         "min_flown_distance_m": {obstacles.ids[i]: round(d, 3) for i, d in sorted(dist.items(), key=lambda t: t[1])[:10]},
         "route_tighter_than_clearance": tight,
         "route_enters_buildings": sorted(obstacles.ids[i] for i in entered),
+        "area_rule": area_rule,
         **fence_meta,
     }
     m = Mission(home_lat_deg=home_lat, home_lon_deg=home_lon, home_alt_m=home_alt, items=tuple(b.items),
@@ -376,6 +430,33 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
                 hover_speed_mps=float(hover_speed), mav_type=int(veh.mav_type),
                 autopilot=C.MAV_AUTOPILOT_ARDUPILOTMEGA, meta=meta)
     return m.renumbered()
+
+
+def _allowed(scenario, P: np.ndarray, R: float):
+    """(region the flown path must stay in, rule name): the flight area less the fence margin,
+    pads' access zones excepted (groundplanner.mission.fence), when the planner's route keeps to
+    it; else the flight area itself when the route keeps to that (a planner that does not plan
+    for the margin); else nothing is checked ("none": the route itself leaves the area)."""
+    area = scenario.flight_area
+    if area is None or area.is_empty:
+        return None, "none"
+    o = scenario.order
+    pads = [(o.pickup.x_m, o.pickup.y_m), (o.dropoff.x_m, o.dropoff.y_m)]
+    moving = [k for k in range(len(P) - 1) if _hdist(P[k], P[k + 1]) > 1e-9]
+    xy = [P[k, :2] for k in moving] + [P[k + 1, :2] for k in moving]
+    import shapely
+
+    track = shapely.linestrings(np.array([[P[k, :2], P[k + 1, :2]] for k in moving])) if moving else []
+    for rule, region in (("fence margin", allowed_region(area, pads, R, FENCE_MARGIN_M)),
+                         ("flight area", shapely.buffer(area, 1e-6))):
+        if region.is_empty:
+            continue
+        # pads on the area's edge: their degE7 rounding may put them a few mm outside
+        grown = shapely.buffer(region, QUANTISATION_M)
+        if len(xy) == 0 or bool(np.all(shapely.covers(grown, track))):
+            return grown, rule
+    log.warning("the planner's route leaves the flight area; the flown path is not checked against it")
+    return None, "none"
 
 
 def _item_local(b: _Builder, it: MissionItem) -> np.ndarray:
@@ -449,27 +530,40 @@ def _settle_radii(b: _Builder, obstacles: Obstacles, required: dict, R: float, s
     return reset
 
 
-def _verify(b: _Builder, obstacles: Obstacles, required: dict, R: float, search: float) -> dict[int, float]:
+def _verify(b: _Builder, obstacles: Obstacles, required: dict, R: float, search: float,
+            area_rule: str = "none") -> dict[int, float]:
     """Flown path of every chain from the final (degE7-quantised) items, each corner cut by its
     waypoint's acceptance radius -> {building: distance}; InfeasibleError if a building is closer
     than required."""
     dists: dict[int, float] = {}
     bad: dict[str, float] = {}
+    out: list[np.ndarray] = []
     for ch in _item_chains(b, R):
         arr = np.array([p for p, _, _ in ch])
         rad = np.array([r for _, r, _ in ch])
         path = flown_polyline(arr, rad)
         for p0, p1 in zip(path[:-1], path[1:]):
+            if obstacles.outside(p0, p1):
+                out.append(p1)
             for i in obstacles.violations(p0, p1, required, search):
                 d = float(obstacles.footprints[i].distance(obstacles.piece_geom(p0, p1)))
                 bad[obstacles.ids[i]] = min(round(d, 3), bad.get(obstacles.ids[i], math.inf))
         for i, d in obstacles.path_distances(path, search).items():
             dists[i] = min(d, dists.get(i, math.inf))
     if bad:
+        worst = sorted(bad.items(), key=lambda t: t[1])
+        listed = ", ".join(f"building {bid} at {d:.2f} m" for bid, d in worst[:5])
+        more = f" and {len(worst) - 5} more" if len(worst) > 5 else ""
         raise InfeasibleError(
             f"the flown path (corners cut by the waypoints' acceptance radii, default {R:g} m) would pass "
-            f"closer than the {obstacles.clearance_h_m:g} m clearance to building(s) {bad} (distance in m)",
-            where="mission")
+            f"closer than the {obstacles.clearance_h_m:g} m clearance: {listed}{more}", where="mission")
+    if out:
+        p = out[0]
+        edge = (f"closer than the {FENCE_MARGIN_M:g} m fence margin to the flight area's edge"
+                if area_rule == "fence margin" else "out of the flight area")
+        raise InfeasibleError(
+            f"the flown path (corners cut by the waypoints' acceptance radii, default {R:g} m) would come "
+            f"{edge}, first at x {p[0]:.1f} y {p[1]:.1f} m, where the planner's route does not", where="mission")
     return dists
 
 
