@@ -26,6 +26,7 @@ from . import __version__, atomic
 from .errors import InputError
 from .planners import get_planner
 from .planners.route import Route
+from .progress import StageFn, no_stages
 from .scenario.model import Scenario
 
 log = logging.getLogger(__name__)
@@ -65,25 +66,31 @@ def with_clearance(scenario: Scenario, clearance_m: float | None) -> Scenario:
 def plan_scenario(scenario: Scenario, *, planner: str | None = None,
                   planner_options: dict[str, Any] | None = None, check: bool = True,
                   mission_options: dict[str, Any] | None = None,
-                  battery=None, confidence: float = 0.95) -> PlanResult:
-    """Plan, build the mission and (by default) check it. Raises InfeasibleError when no plan exists."""
+                  battery=None, confidence: float = 0.95, stage: StageFn = no_stages) -> PlanResult:
+    """Plan, build the mission and (by default) check it. Raises InfeasibleError when no plan exists.
+
+    stage: wraps each step (``with stage("planning (zones)"): ...``), e.g. progress.Stages.stage
+    for stage lines on stderr."""
     from .mission import build_mission
 
     name = planner or scenario.order.planner
     mod = get_planner(name)
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
-    route = mod.plan(scenario, **(planner_options or {}))
+    with stage(f"planning ({name}, {len(scenario.buildings)} buildings)"):
+        route = mod.plan(scenario, **(planner_options or {}))
     timings["plan_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    mission = build_mission(route, scenario, **(mission_options or {}))
+    with stage("building the mission"):
+        mission = build_mission(route, scenario, **(mission_options or {}))
     timings["mission_s"] = time.perf_counter() - t0
     result_check = None
     if check:
         from .playback import check as run_check
 
         t0 = time.perf_counter()
-        result_check = run_check(mission, scenario, battery=battery, confidence=confidence)
+        with stage("checking the mission (playback)"):
+            result_check = run_check(mission, scenario, battery=battery, confidence=confidence)
         timings["check_s"] = time.perf_counter() - t0
     res = PlanResult(scenario=scenario, planner=name, route=route, mission=mission, check=result_check,
                      timings_s=timings)
@@ -351,27 +358,40 @@ def build_report(res: PlanResult) -> dict[str, Any]:
     return _jsonable(rep)
 
 
-def write_outputs(res: PlanResult, out_dir: str | Path) -> list[Path]:
+#: The pictures among OUTPUT_FILES: what ``write_outputs(..., plots=False)`` leaves out (the batch's
+#: ``--plots`` policy: drawing them is most of an order's cost, and a fleet day needs them only
+#: for the orders an operator opens).
+PICTURE_FILES = ("plan.png", "mission.html")
+
+
+def write_outputs(res: PlanResult, out_dir: str | Path, *, plots: bool = True,
+                  stage: StageFn = no_stages) -> list[Path]:
     """Write the output contract into out_dir as one set: assembled beside it and swapped in
-    (atomic.folder), so out_dir never holds files of two plans. Returns the paths."""
+    (atomic.folder), so out_dir never holds files of two plans. Returns the paths written.
+
+    plots=False writes everything but PICTURE_FILES; a picture of an earlier plan in out_dir is
+    not kept (it would show another plan than the report beside it)."""
     from .formats import write_mission, write_route_geojson, write_route_kml
 
     from .formats.kml import report_start_time
 
     final = Path(out_dir)
     start = report_start_time(res.report)
-    with atomic.folder(final, owned=OUTPUT_FILES) as out:
+    with stage("writing the files"), atomic.folder(final, owned=OUTPUT_FILES) as out:
         write_mission(res.mission, out / "mission.waypoints")
         write_mission(res.mission, out / "mission.plan")
         write_route_geojson(out / "route.geojson", res.mission, route=res.route, scenario=res.scenario,
                             start_time=start)
         write_route_kml(out / "route.kml", res.mission, route=res.route, scenario=res.scenario,
                         start_time=start)
-        get_planner(res.planner).plot(res.scenario, res.route, out / "plan.png")
+        if plots:
+            get_planner(res.planner).plot(res.scenario, res.route, out / "plan.png")
         atomic.write_text(out / "report.json", json.dumps(res.report, indent=1) + "\n")
-        from .formats.html import write_mission_html  # the map page (docs/pictures.md)
+        if plots:
+            from .formats.html import write_mission_html  # the map page (docs/pictures.md)
 
-        write_mission_html(out / "mission.html", res.mission, scenario=res.scenario, check=res.check,
-                           route=res.route, report=res.report)
-    return [final / name for name in ("mission.waypoints", "mission.plan", "route.geojson", "route.kml",
-                                      "plan.png", "report.json", "mission.html")]
+            write_mission_html(out / "mission.html", res.mission, scenario=res.scenario, check=res.check,
+                               route=res.route, report=res.report)
+    names = ("mission.waypoints", "mission.plan", "route.geojson", "route.kml", "plan.png", "report.json",
+             "mission.html")
+    return [final / name for name in names if plots or name not in PICTURE_FILES]
