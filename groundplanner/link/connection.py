@@ -79,9 +79,11 @@ class Link:
                  heartbeat_type: int = MAV_TYPE_GCS, heartbeat_autopilot: int = MAV_AUTOPILOT_INVALID):
         self.url = check_url(url)
         noise = io.StringIO()
+        # pymavlink prints its TCP connect retries on stdout, which is the commands' output. The
+        # redirection is process-wide while it lasts, so only a TCP connect takes it.
+        quiet = contextlib.redirect_stdout(noise) if self.url.startswith("tcp:") else contextlib.nullcontext()
         try:
-            # pymavlink prints its TCP connect retries on stdout; stdout is the commands' output
-            with contextlib.redirect_stdout(noise):
+            with quiet:
                 self.conn = mavutil.mavlink_connection(
                     self.url, baud=baud, source_system=source_system, source_component=source_component,
                     dialect="ardupilotmega", autoreconnect=False)
