@@ -191,8 +191,9 @@ def compare_with_playback(res: PlanResult) -> dict[str, Any] | None:
 
     The planner's side is its route (``route.energy_j``, ``route.duration_s`` plus the zones
     planner's corner braking time) plus what the mission flies but the route does not plan, priced
-    with the vehicle's energy model as the planners price a hover (``power_w(0, 0, alt)``): the
-    delivery hover of ``delivery.hover_s`` with the payload when the route left it out of its
+    with the vehicle's energy model as the planners price a hover (``power_w(0, 0, alt)`` over
+    ``Delivery.hover_phases``: the payload on board until it is delivered): the
+    delivery hover of ``delivery.hover_s`` when the route left it out of its
     energy or timeline, and after a one-way hover delivery the descent from the hover point onto
     the drop-off pad (at the descent speed, empty). Both are listed in ``planner_added``. When the
     mission ends with a return to launch after a one-way hover delivery (a flight the route does
@@ -223,7 +224,8 @@ def compare_with_playback(res: PlanResult) -> dict[str, Any] | None:
         in_energy = _route_hover_j(route)
         # both planners put the hover in the timeline before a return leg, never at the route's end
         in_time = not ends_hovering
-        e_h = float(veh.energy(o.payload_kg).power_w(0.0, 0.0, hover_alt)) * hover_s
+        e_h = sum(float(veh.energy(o.payload_kg if loaded else 0.0).power_w(0.0, 0.0, hover_alt)) * dt
+                  for dt, loaded in o.delivery.hover_phases())     # as flown (winch: half loaded)
         if not in_energy or not in_time:
             added.append({"what": "delivery hover", "energy_j": 0.0 if in_energy else e_h,
                           "duration_s": 0.0 if in_time else hover_s})

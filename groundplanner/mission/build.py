@@ -25,8 +25,8 @@ degE7 through scenario.frame) for each flight between two stops of the route:
   vehicle.min_speed_mps;
 * at the drop-off, per scenario.order.delivery.action:
     "land":  NAV_LAND (NAV_VTOL_LAND), DO_GRIPPER(release), NAV_DELAY(hover_s), then take off again;
-    "winch": NAV_WAYPOINT at the hover point, DO_WINCH(lower winch_height_m), NAV_LOITER_TIME(hover_s),
-             DO_WINCH(retract) - VTOLs transition to multicopter (DO_VTOL_TRANSITION(MC)) before it
+    "winch": NAV_WAYPOINT at the hover point, DO_WINCH(lower winch_height_m), NAV_LOITER_TIME(hover_s / 2),
+             DO_WINCH(retract), NAV_LOITER_TIME(hover_s / 2) - VTOLs transition to multicopter (DO_VTOL_TRANSITION(MC)) before it
              and back to fixed wing after;
     "drop":  NAV_WAYPOINT at the hover point, DO_GRIPPER(release), NAV_LOITER_TIME(hover_s);
 * the return leg, if the route has one, as above; the mission ends with NAV_LAND (NAV_VTOL_LAND)
@@ -369,11 +369,14 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
         else:
             hover = P[z]
             if action == "winch":
+                # Delivery.hover_phases: lower for the first half of the hover, wind up during
+                # the second, so the line is back up before the vehicle flies on
                 L = float(o.delivery.winch_height_m)
-                rate = L / max(0.5 * float(o.delivery.hover_s), 1.0)
-                b.add(C.DO_WINCH, params=(1, C.WINCH_RELATIVE_LENGTH_CONTROL, L, rate), src=z)
-                b.add(C.NAV_LOITER_TIME, xyz=hover, params=(float(o.delivery.hover_s), 0, 0, 0), src=z)
-                b.add(C.DO_WINCH, params=(1, C.WINCH_RELATIVE_LENGTH_CONTROL, -L, rate), src=z)
+                (down_s, _), (up_s, _) = o.delivery.hover_phases() or ((0.0, True), (0.0, False))
+                b.add(C.DO_WINCH, params=(1, C.WINCH_RELATIVE_LENGTH_CONTROL, L, L / max(down_s, 0.5)), src=z)
+                b.add(C.NAV_LOITER_TIME, xyz=hover, params=(down_s, 0, 0, 0), src=z)
+                b.add(C.DO_WINCH, params=(1, C.WINCH_RELATIVE_LENGTH_CONTROL, -L, L / max(up_s, 0.5)), src=z)
+                b.add(C.NAV_LOITER_TIME, xyz=hover, params=(up_s, 0, 0, 0), src=z)
             else:
                 b.add(C.DO_GRIPPER, params=(1, C.GRIPPER_ACTION_RELEASE, 0, 0), src=z)
                 b.add(C.NAV_LOITER_TIME, xyz=hover, params=(float(o.delivery.hover_s), 0, 0, 0), src=z)

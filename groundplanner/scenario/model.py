@@ -92,6 +92,18 @@ class Delivery:
         pad with the motors stopped, which costs no flight energy."""
         return self.action in ("winch", "drop")
 
+    def hover_phases(self) -> tuple[tuple[float, bool], ...]:
+        """The delivery hover as it is flown, as (duration_s, payload_on_board) phases: the one
+        definition the mission builder writes and both planners price. A winch lowers the line for
+        the first half of hover_s (the payload hangs on it: the vehicle carries it) and winds it up
+        for the second half (payload delivered); a drop releases at once; 'land' has no hover."""
+        if not self.hovers or self.hover_s <= 0:
+            return ()
+        if self.action == "winch":
+            half = 0.5 * float(self.hover_s)
+            return ((half, True), (half, False))
+        return ((float(self.hover_s), False),)
+
 
 @dataclass(frozen=True)
 class Vehicle:

@@ -67,12 +67,19 @@ def test_hover_delivery(action):
     c = cmds(m)
     k = c.index(C.NAV_LOITER_TIME)
     hover = m.items[k]
-    assert hover.param1 == 12.0 and hover.z == pytest.approx(10.0)
+    assert hover.z == pytest.approx(10.0)
     assert c[k - 1] == (C.DO_WINCH if action == "winch" else C.DO_GRIPPER)
     assert c[k - 2] == C.NAV_WAYPOINT and m.items[k - 2].x == hover.x and m.items[k - 2].y == hover.y
     if action == "winch":
-        assert m.items[k - 1].param3 == 10.0 and m.items[k + 1].command == C.DO_WINCH
-        assert m.items[k + 1].param3 == -10.0
+        # lower during the first half of the hover, wind up during the second: the line is up
+        # before the vehicle flies on (the raise used to come after the whole hover)
+        assert hover.param1 == 6.0 and m.items[k - 1].param3 == 10.0
+        assert m.items[k - 1].param4 == pytest.approx(10.0 / 6.0)
+        assert m.items[k + 1].command == C.DO_WINCH and m.items[k + 1].param3 == -10.0
+        up = m.items[k + 2]
+        assert up.command == C.NAV_LOITER_TIME and up.param1 == 6.0 and (up.x, up.y) == (hover.x, hover.y)
+    else:
+        assert hover.param1 == 12.0
     assert c.count(C.NAV_TAKEOFF) == 1 and c.count(C.NAV_LAND) == 1 and c[-1] == C.NAV_LAND
 
 
@@ -80,7 +87,7 @@ def test_one_way_hover_ends_landing_on_the_dropoff_or_rtl():
     sc = scenario(action="winch")
     r = route_from_xy(outbound_xy(), end_z=10.0)
     m = build_mission(r, sc)
-    assert cmds(m)[-2:] == [C.DO_WINCH, C.NAV_LAND]
+    assert cmds(m)[-3:] == [C.DO_WINCH, C.NAV_LOITER_TIME, C.NAV_LAND]
     x, y = sc.frame.to_local(m.items[-1].lat_deg, m.items[-1].lon_deg)
     assert np.hypot(x - 200.0, y) < 0.02
     m2 = build_mission(r, sc, end_with_rtl=True)

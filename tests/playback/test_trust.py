@@ -200,10 +200,13 @@ def _winch_plan(payload_kg: float, hover_s: float, battery=None):
     return _PLANS[key]
 
 
-def test_a_winch_delivery_is_priced_within_3_percent_of_the_planner():
-    """The payload hangs on the line through the lowering (here half of the 10 s hover), and both
-    sides cover take-off to touchdown (hover, winch back up, descent onto the pad)."""
-    res = _winch_plan(2.0, 10.0)
+@pytest.mark.parametrize("payload_kg,hover_s", [(2.0, 10.0), (10.0, 20.0), (10.0, 120.0)])
+def test_a_winch_delivery_is_priced_within_3_percent_of_the_planner(payload_kg, hover_s):
+    """The payload hangs on the line through the lowering (the first half of the hover), and both
+    sides cover take-off to touchdown (hover, winch back up, descent onto the pad). li2022's
+    eVTOL hovers at 2.3 kW with 10 kg and 0.5 kW without: the planner priced the whole hover
+    loaded (-9.5 % at 10 kg, 20 s) until both sides took the hover from Delivery.hover_phases."""
+    res = _winch_plan(payload_kg, hover_s)
     pvp = res.report["playback_vs_planner"]
     assert pvp["span"] == "take-off to touchdown, the whole mission"
     assert pvp["playback_energy_j"] == pytest.approx(res.check.energy_j)
@@ -213,40 +216,60 @@ def test_a_winch_delivery_is_priced_within_3_percent_of_the_planner():
     pb = res.check.playback
     release = next(n for n in pb.notes if n.kind == "release")
     winch = next(t for t, s in pb.reached if res.mission.items[s].command == M.MAV_CMD_DO_WINCH)
-    assert release.t_s == pytest.approx(winch + 5.0, abs=1e-6)
+    assert release.t_s == pytest.approx(winch + 0.5 * hover_s, abs=1e-6)
+    # the line is back up before the vehicle flies on: the raise ends within the hover
+    ups = [w[1] for w in pb.meta.get("winch_log", []) if w[3] == "raise"]
+    assert ups and ups[0] <= winch + hover_s + 1e-6
+
+
+def _skewed(res, factor: float):
+    """The plan's comparison and verdict as if its planner had predicted factor x its energy: the
+    rule is a function of the two figures, so any planner error shows the same way."""
+    from dataclasses import replace
+
+    from groundplanner.pipeline import compare_with_playback, judge_with_planner
+
+    skew = replace(res, route=replace(res.route, energy_j=res.route.energy_j * factor),
+                   check=check(res.mission, res.scenario))
+    cmp_ = compare_with_playback(skew)
+    return cmp_, judge_with_planner(skew.check, cmp_)
 
 
 def test_planner_and_playback_disagreeing_warn_then_no_go():
-    """li2022's eVTOL hovers at 2.3 kW with 10 kg and 0.5 kW without: the planner prices the
-    whole hover with the payload, the playback only the lowering. 20 s of hover: between 3 and
-    10 % apart, a warning (GO); 120 s: more than 10 %, NO-GO naming both figures."""
-    warn = _winch_plan(10.0, 20.0)
-    pvp = warn.report["playback_vs_planner"]
+    """Between 3 and 10 % apart: a warning (GO); more than 10 %: NO-GO naming both figures."""
+    res = _winch_plan(2.0, 10.0)
+    pvp, judged = _skewed(res, 1.06)
     assert DISAGREE_WARN_PCT < abs(pvp["energy_diff_pct"]) < DISAGREE_NO_GO_PCT
-    assert warn.verdict == "GO" and "warning" in pvp
-    assert any("planner and playback disagree" in w for w in warn.check.warnings)
-    far = _winch_plan(10.0, 120.0)
-    pvp = far.report["playback_vs_planner"]
+    assert judged.verdict == "GO" and "warning" in pvp
+    assert any("planner and playback disagree" in w for w in judged.warnings)
+    pvp, judged = _skewed(res, 0.8)
     assert abs(pvp["energy_diff_pct"]) > DISAGREE_NO_GO_PCT
-    reason = next(r for r in far.check.reasons if r.startswith("planner and playback disagree"))
+    reason = next(r for r in judged.reasons if r.startswith("planner and playback disagree"))
+    assert judged.verdict == "NO-GO"
     assert f"{pvp['planner_energy_j'] / 1000:.2f} kJ" in reason and f"{pvp['playback_energy_j'] / 1000:.2f} kJ" in reason
 
 
 def test_the_verdict_uses_the_larger_energy():
     """A battery between the playback's need and the planner's: the playback alone would say GO,
     the verdict says NO-GO on the planner's figure."""
-    res = _winch_plan(10.0, 20.0)
-    pvp = res.report["playback_vs_planner"]
+    from dataclasses import replace
+
+    from groundplanner.pipeline import compare_with_playback, judge_with_planner
+
+    res = _winch_plan(2.0, 10.0)
+    pvp, _ = _skewed(res, 1.06)
     assert pvp["planner_energy_j"] > pvp["playback_energy_j"]
     assert pvp["verdict_energy_j"] == pytest.approx(pvp["planner_energy_j"])
     bat = res.scenario.vehicle.battery
     frac = bat.usable_fraction - bat.reserve_fraction
     mid = 0.5 * (pvp["planner_energy_j"] + pvp["playback_energy_j"])
     cut = bat.replace(capacity_wh=mid / frac / 3600)
-    assert check(res.mission, res.scenario, battery=cut).verdict == "GO"        # playback alone
-    judged = _winch_plan(10.0, 20.0, battery=cut)
+    alone = check(res.mission, res.scenario, battery=cut)
+    assert alone.verdict == "GO"                                     # playback alone
+    skew = replace(res, route=replace(res.route, energy_j=res.route.energy_j * 1.06), check=alone)
+    judged = judge_with_planner(alone, compare_with_playback(skew))
     assert judged.verdict == "NO-GO"
-    assert any("the planner predicts" in r and "exceeds the budget" in r for r in judged.check.reasons)
+    assert any("the planner predicts" in r and "exceeds the budget" in r for r in judged.reasons)
 
 
 def test_a_winch_still_lowering_when_the_vehicle_leaves_releases_away_and_is_no_go(sc):

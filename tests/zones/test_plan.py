@@ -182,7 +182,8 @@ def test_return_leg_and_winch_delivery():
     assert r.time_s[k + 1] - r.time_s[k] == pytest.approx(20.0 + (50.0 - 8.0) / 5.0 + 5.0 / 2.0)
     row = r.table[0]
     full = sc.vehicle.energy(1.0)
-    hover = float(full.power_w(0.0, 0.0, 18.0)) * 20.0
+    # as flown (Delivery.hover_phases): 10 s lowering with the payload on the line, 10 s winding up
+    hover = (float(full.power_w(0.0, 0.0, 18.0)) + float(sc.vehicle.energy(0.0).power_w(0.0, 0.0, 18.0))) * 10.0
     assert row["delivery_energy_j"] == pytest.approx(hover, rel=1e-12)
     assert row["landing_energy_j"] == pytest.approx(vertical_energy_j(full, 60.0, 18.0, 5.0), rel=1e-12)
     assert row["return_energy_j"] > 0

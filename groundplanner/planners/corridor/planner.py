@@ -668,7 +668,8 @@ def _with_return_leg(scenario, out: Route, **options) -> Route:
     hover_s = float(o.delivery.hover_s)
     model = scenario.vehicle.energy(o.payload_kg)
     alt = float(scenario.frame.ground_elevation_m + end[2])
-    hover_j = float(model.power_w(0.0, 0.0, alt)) * hover_s if o.delivery.hovers else 0.0
+    hover_j = sum(float((model if loaded else model.with_payload(0.0)).power_w(0.0, 0.0, alt)) * dt
+                  for dt, loaded in o.delivery.hover_phases())   # as flown: winch half loaded
     t0 = out.time_s[-1] + hover_s
     pts = np.vstack([out.points_m, ret.points_m])
     t = np.concatenate([out.time_s, t0 + ret.time_s])

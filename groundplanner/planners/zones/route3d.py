@@ -420,12 +420,16 @@ def corner_cost(scenario: Scenario, model, polyline: np.ndarray, height_m: float
 
 
 def hover_energy_j(scenario: Scenario, model, height_m: float) -> float:
-    """Hover power x delivery.hover_s for a hover delivery (winch, drop); 0 after landing."""
+    """The delivery hover (winch, drop) as flown (Delivery.hover_phases): hover power with the
+    payload while it is on board (``model`` carries it), without it after; 0 after landing."""
     o = scenario.order
-    if o.delivery.hover_s <= 0 or not o.delivery.hovers:
-        return 0.0
-    p = float(model.power_w(wind_speed_mps(scenario, height_m), 0.0, scenario.frame.ground_elevation_m + height_m))
-    return p * o.delivery.hover_s
+    alt = scenario.frame.ground_elevation_m + height_m
+    w = wind_speed_mps(scenario, height_m)
+    e = 0.0
+    for dt, loaded in o.delivery.hover_phases():
+        m = model if loaded else model.with_payload(0.0)
+        e += float(m.power_w(w, 0.0, alt)) * dt
+    return e
 
 
 def build_route(scenario: Scenario, polyline: np.ndarray, height_m: float, *, energy_j: float,
