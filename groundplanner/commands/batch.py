@@ -69,6 +69,9 @@ class _Bar:
 @click.option("--method", type=click.Choice(["exact", "voronoi"]), help="zones: exact (default) or the paper's Voronoi method.")
 @click.option("--flight-height", type=float, metavar="H", help="zones: plan only the zone flying at H m.")
 @click.option("--obstacles", type=click.Choice(["auto", "circles", "footprints"]), help="zones: obstacle shape.")
+@click.option("--offset", type=click.Choice(["round", "mitre"]),
+              help="zones: clearance offset of footprints: round (default, circumscribed, within 0.05 % of the "
+                   "round offset) or mitre (fewer vertices, longer routes).")
 @click.option("--slots", type=int, metavar="N", help="corridor: time slots per segment.")
 @click.option("--solver", help="corridor: QCP solver.")
 @click.option("--fill-time", type=click.Choice(["pad", "hover", "early", "paper"]),
@@ -82,7 +85,7 @@ class _Bar:
 @click.option("--no-progress", is_flag=True, help="No progress line on stderr.")
 @click.pass_context
 def command(ctx, orders, out_dir, buildings, base_order, mission, workers, dask_mode, scheduler, chunk_size,
-            no_resume, planner, clearance, method, flight_height, obstacles, slots, solver, fill_time, max_items,
+            no_resume, planner, clearance, method, flight_height, obstacles, offset, slots, solver, fill_time, max_items,
             speed_tolerance, simplify_tolerance, no_check, no_progress) -> None:
     """Plan, build and check every order of ORDERS, as `plan` does, in parallel.
 
@@ -115,7 +118,7 @@ def command(ctx, orders, out_dir, buildings, base_order, mission, workers, dask_
         base_path = base_order if base_order is not None else mission_order_path(mission or DEFAULT_MISSION)
         base = load_order(base_path, buildings=buildings, name=None if base_order else (mission or DEFAULT_MISSION))
     zones_opts = {k: v for k, v in (("method", method), ("flight_height_m", flight_height),
-                                    ("obstacles", obstacles)) if v is not None}
+                                    ("obstacles", obstacles), ("offset", offset)) if v is not None}
     corr_opts = {k: v for k, v in (("slots", slots), ("solver", solver), ("fill_time", fill_time))
                  if v is not None}
     if clearance is not None and not (clearance >= 0):

@@ -48,6 +48,9 @@ def _fmt(v) -> str:
 @click.option("--method", type=click.Choice(["exact", "voronoi"]), help="zones: exact (default) or the paper's Voronoi method.")
 @click.option("--flight-height", type=float, metavar="H", help="zones: plan only the zone flying at H m.")
 @click.option("--obstacles", type=click.Choice(["auto", "circles", "footprints"]), help="zones: obstacle shape.")
+@click.option("--offset", type=click.Choice(["round", "mitre"]),
+              help="zones: clearance offset of footprints: round (default, circumscribed, within 0.05 % of the "
+                   "round offset) or mitre (fewer vertices, longer routes).")
 @click.option("--length-scale", type=float, metavar="K", help="zones: scale path lengths (Table 10: 10).")
 @click.option("--slots", type=int, metavar="N", help="corridor: time slots per segment (default 100).")
 @click.option("--mission-time", type=float, metavar="S", help="corridor: mission time (overrides the order).")
@@ -65,7 +68,7 @@ def _fmt(v) -> str:
 @click.option("--confidence", type=float, default=0.95, show_default=True, metavar="P",
               help="Check: decide on the energy at this confidence (the vehicle's calibrated margin).")
 def command(mission, order, buildings, planner, clearance, out_dir, as_json, method, flight_height,
-            obstacles, length_scale, slots, mission_time, solver, fill_time, max_items, speed_tolerance,
+            obstacles, offset, length_scale, slots, mission_time, solver, fill_time, max_items, speed_tolerance,
             simplify_tolerance, no_check, confidence) -> None:
     """Plan a delivery and write the mission files, report and picture into OUT.
 
@@ -91,7 +94,7 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
     opts: dict = {}
     if name == "zones":
         for k, v in (("method", method), ("flight_height_m", flight_height), ("obstacles", obstacles),
-                     ("length_scale", length_scale)):
+                     ("offset", offset), ("length_scale", length_scale)):
             if v is not None:
                 opts[k] = v
     else:

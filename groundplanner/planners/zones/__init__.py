@@ -40,15 +40,16 @@ from ...mission.flown import corner_margin_m
 from ...scenario.model import Scenario
 from ..route import Route
 from .circles import shortest_path_circles
-from .geometry import Arc, PlanarPath, circle_polygon, is_convex_polygon
-from .heights import OBSTACLE_MODES, ZoneObstacles, zone_heights, zone_obstacles
+from .geometry import (OFFSET_TOLERANCE_PCT, OFFSETS, Arc, PlanarPath, buffer_footprint, circle_polygon,
+                       is_convex_polygon, offset_tolerance_pct, round_quad_segs)
+from .heights import OBSTACLE_MODES, ZoneObstacles, planning_clearance_m, zone_heights, zone_obstacles
 from .navmesh import NavMesh, shortest_path_navmesh
 from .polygons import PolygonScene, shortest_path_polygons
 from .route3d import (build_route, column_wind_reason, corner_cost, cruise_ground_speeds, dropoff_height_m,
                       hover_energy_j, leg_energy, leg_ramps)
 from .voronoi import safe_nodes, shortest_path_voronoi
 
-__all__ = ["plan", "plot", "plan_zone", "ZonePlan", "METHODS", "OBSTACLE_MODES", "TABLE7_M"]
+__all__ = ["plan", "plot", "plan_zone", "ZonePlan", "METHODS", "OBSTACLE_MODES", "OFFSETS", "TABLE7_M"]
 
 log = logging.getLogger(__name__)
 
@@ -169,18 +170,90 @@ def _with_access(path: PlanarPath | None, start, q_start, goal, q_goal) -> Plana
     return PlanarPath(np.asarray(verts), tuple(arcs), path.engine, path.stats)
 
 
-def _exact(start, goal, obs: ZoneObstacles, area) -> PlanarPath | None:
-    if not obs.polygons and len(obs.circles) <= CIRCLE_ENGINE_MAX and is_convex_polygon(area):
-        return shortest_path_circles(start, goal, obs.circles, area)
-    # (a non-convex area: a shortest path may bend at its reflex corners, which the circle
-    # engine's tangent graph does not hold; the mesh does)
-    polys = list(obs.polygons) + [circle_polygon(*c, max_offset_m=ARC_OFFSET_M) for c in obs.circles]
+def _polygon_engines(start, goal, polys, area) -> PlanarPath | None:
     try:
         mesh = NavMesh(polys, area)
     except GEOSException as err:  # a triangulation GEOS refuses: the other exact engine
         log.warning("zones: free-space mesh failed (%s); using the visibility graph engine", err)
         return shortest_path_polygons(start, goal, PolygonScene(polys, area))
     return shortest_path_navmesh(start, goal, mesh)
+
+
+REFINE_QUAD_SEGS = 12   # segments per quarter circle of a refined obstacle (doubled when that is not enough)
+REFINE_ROUNDS = 6       # solves of the upper scene at most
+
+
+def _exact_round(start, goal, obs: ZoneObstacles, area, circle_polys) -> PlanarPath | None:
+    """Shortest path round the circumscribed round offset (``geometry.buffer_footprint``), refined
+    lazily and certified against the true round offset O_R of radius R = obs.clearance_m.
+
+    Two scenes go to the exact engine: an UPPER one whose obstacles contain O_R (the circumscribed
+    round offset for the obstacles refined so far, the mitred one - few vertices - elsewhere) and
+    a LOWER one whose obstacles lie inside O_R (shapely's inscribed round buffers of radius R: as
+    fine where refined, one segment per quarter elsewhere). The upper route avoids O_R, so it
+    keeps the clearance; the lower route is no longer than the shortest route L* round O_R. The
+    obstacles either route passes within R of are refined (the first round solves the upper scene
+    alone: the coarse lower one proves nothing) and both are solved again until
+    upper <= (1 + OFFSET_TOLERANCE_PCT / 100) x lower, which bounds the upper route's excess over
+    L*; when no new obstacle comes near, the refined ones get twice the segments. The certified
+    excess (the gap) is in the path's stats, ``offset_gap_pct``, with the rounds and the number of
+    obstacles refined; after REFINE_ROUNDS the route is returned with the gap reached."""
+    R = float(obs.clearance_m)
+    raw = list(obs.footprints)
+    n = len(raw)
+    q = REFINE_QUAD_SEGS
+    upper_coarse = [buffer_footprint(f, R, offset="mitre") for f in raw]
+    lower_coarse = [f.buffer(R, quad_segs=1) for f in raw]
+    lower_circles = [shapely.Point(cx, cy).buffer(r, quad_segs=16) for cx, cy, r in obs.circles]
+    tree = shapely.STRtree(np.array(upper_coarse, dtype=object))
+    tol = OFFSET_TOLERANCE_PCT / 100.0
+    refined: dict[int, tuple] = {}   # obstacle -> (upper, lower) polygons at q segments per quarter
+    pu = pl = None
+    rounds = 0
+    for rounds in range(1, REFINE_ROUNDS + 1):
+        up = [refined[i][0] if i in refined else upper_coarse[i] for i in range(n)] + circle_polys
+        pu = _polygon_engines(start, goal, up, area)
+        if rounds > 1:
+            lo = [refined[i][1] if i in refined else lower_coarse[i] for i in range(n)] + lower_circles
+            pl = _polygon_engines(start, goal, lo, area)
+            if pl is None:      # walled in even inside the round offset: no route round it either
+                return None
+            if pu is not None and pu.length_m <= (1.0 + tol) * pl.length_m:
+                break
+        if rounds == REFINE_ROUNDS:
+            break
+        near = set()
+        for path in (pu, pl):
+            if path is not None:
+                near.update(int(k) for k in tree.query(shapely.LineString(path.vertices), predicate="dwithin",
+                                                      distance=R))
+        if near <= set(refined) and rounds > 1:  # both routes pass refined obstacles only: finer arcs
+            q *= 2
+            near = set(refined)
+        for i in near:
+            if i not in refined or refined[i][2] != q:
+                refined[i] = (buffer_footprint(raw[i], R, quad_segs=q), raw[i].buffer(R, quad_segs=q), q)
+    if pu is None:
+        return None
+    if pl is None:   # (the loop ended before a lower solve: one round only)
+        lo = [refined[i][1] if i in refined else lower_coarse[i] for i in range(n)] + lower_circles
+        pl = _polygon_engines(start, goal, lo, area)
+    gap = max(0.0, pu.length_m / pl.length_m - 1.0) * 100.0 if pl is not None and pl.length_m > 0 else 0.0
+    stats = dict(pu.stats, offset_rounds=rounds, offset_refined=len(refined), offset_quad_segs=q,
+                 offset_gap_pct=gap, offset_lower_length_m=None if pl is None else pl.length_m)
+    return PlanarPath(pu.vertices, pu.arcs, pu.engine, stats)
+
+
+def _exact(start, goal, obs: ZoneObstacles, area) -> PlanarPath | None:
+    if not obs.polygons and len(obs.circles) <= CIRCLE_ENGINE_MAX and is_convex_polygon(area):
+        return shortest_path_circles(start, goal, obs.circles, area)
+    # (a non-convex area: a shortest path may bend at its reflex corners, which the circle
+    # engine's tangent graph does not hold; the mesh does)
+    circle_polys = [circle_polygon(*c, max_offset_m=ARC_OFFSET_M) for c in obs.circles]
+    if (obs.offset == "round" and obs.clearance_m > 0 and obs.polygons
+            and len(obs.footprints) == len(obs.polygons)):
+        return _exact_round(start, goal, obs, area, circle_polys)
+    return _polygon_engines(start, goal, list(obs.polygons) + circle_polys, area)
 
 
 def _voronoi_circles(obs: ZoneObstacles) -> np.ndarray:
@@ -197,7 +270,8 @@ def _voronoi_circles(obs: ZoneObstacles) -> np.ndarray:
     return np.vstack([obs.circles, np.column_stack([cen, r])])
 
 
-def plan_zone(scenario: Scenario, height_m: float, *, method: str = "exact", obstacles: str = "auto") -> ZonePlan:
+def plan_zone(scenario: Scenario, height_m: float, *, method: str = "exact", obstacles: str = "auto",
+              offset: str = "round") -> ZonePlan:
     """Horizontal path of one zone (no energy): the planar part of ``plan``."""
     o = scenario.order
     start = np.array(o.pickup.xy, float)
@@ -205,7 +279,7 @@ def plan_zone(scenario: Scenario, height_m: float, *, method: str = "exact", obs
     if method == "voronoi":
         obs = zone_obstacles(scenario, height_m, "circles")
     else:
-        obs = zone_obstacles(scenario, height_m, obstacles)
+        obs = zone_obstacles(scenario, height_m, obstacles, offset)
     zp = ZonePlan(height_m=float(height_m), obstacles=obs, method=method)
     t0 = time.perf_counter()
     margin = corner_margin_m(scenario.vehicle.acceptance_radius_m)
@@ -273,12 +347,14 @@ def _wind_reason(scenario: Scenario, poly: np.ndarray, height_m: float) -> str:
     return why
 
 
-def _check_args(scenario: Scenario, method, flight_height_m, obstacles, length_scale) -> None:
+def _check_args(scenario: Scenario, method, flight_height_m, obstacles, length_scale, offset="round") -> None:
     if method not in METHODS:
         raise InputError(f"method must be one of {', '.join(METHODS)}, got {method!r}", where="--method")
     if obstacles not in OBSTACLE_MODES:
         raise InputError(f"obstacles must be one of {', '.join(OBSTACLE_MODES)}, got {obstacles!r}",
                          where="--obstacles")
+    if offset not in OFFSETS:
+        raise InputError(f"offset must be one of {', '.join(OFFSETS)}, got {offset!r}", where="--offset")
     if method == "voronoi" and obstacles == "footprints":
         raise InputError("method voronoi works on the external circles of Li & Liu 2022; use obstacles "
                          "'circles' or 'auto', or method exact for footprints", where="--obstacles")
@@ -301,6 +377,24 @@ def _check_args(scenario: Scenario, method, flight_height_m, obstacles, length_s
                              where="--flight-height")
 
 
+def _offset_row(scenario: Scenario, z: ZonePlan, offset: str) -> dict:
+    """How the zone's obstacles were grown by the clearance and the worst-case excess (%) of the
+    route over the shortest route round the true round offsets (``geometry.offset_tolerance_pct``;
+    0 when nothing is grown, or on the circle engine's true arcs)."""
+    grown = planning_clearance_m(scenario) > 0
+    tol = 0.0
+    if z.method == "voronoi":  # the paper's method plans on circles, not the offsets
+        return {"offset": "circles", "offset_length_tolerance_pct": None}
+    if z.obstacles.polygons and grown:
+        tol = offset_tolerance_pct(offset)
+    c = z.obstacles.circles
+    if len(c) and (z.obstacles.polygons or len(c) > CIRCLE_ENGINE_MAX or not is_convex_polygon(planning_area(scenario))):
+        # circles as circumscribed polygons for the polygon engine: vertices ARC_OFFSET_M out at most
+        tol = max(tol, 100.0 * ARC_OFFSET_M / max(float(c[:, 2].min()), 1e-9))
+    return {"offset": offset if (z.obstacles.polygons and grown) else ("arcs" if len(c) else "none"),
+            "offset_length_tolerance_pct": tol}
+
+
 def _paper_row(scenario: Scenario, height_m: float) -> dict:
     o = scenario.order
     if not scenario.name.startswith("li2022-urban") or o.clearance_h_m != 0 or o.clearance_v_m != 0:
@@ -310,12 +404,15 @@ def _paper_row(scenario: Scenario, height_m: float) -> dict:
 
 
 def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | None = None,
-         obstacles: str = "auto", length_scale: float = 1.0) -> Route:
+         obstacles: str = "auto", length_scale: float = 1.0, offset: str = "round") -> Route:
     """Plan every height zone (or only ``flight_height_m``) and return the minimum-energy route.
+
+    ``offset``: how footprints are grown by the clearance (``geometry.buffer_footprint``): "round"
+    (circumscribed round joins, within ``offset_tolerance_pct`` of the round offset) or "mitre".
 
     Raises InfeasibleError naming the zones tried when no zone has a route.
     """
-    _check_args(scenario, method, flight_height_m, obstacles, length_scale)
+    _check_args(scenario, method, flight_height_m, obstacles, length_scale, offset)
     o = scenario.order
     heights = [float(flight_height_m)] if flight_height_m is not None else zone_heights(scenario)
     if not heights:
@@ -324,7 +421,7 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
     t0 = time.perf_counter()
     zones = []
     for h in heights:
-        z = plan_zone(scenario, h, method=method, obstacles=obstacles)
+        z = plan_zone(scenario, h, method=method, obstacles=obstacles, offset=offset)
         if z.feasible and not o.wind.is_calm:
             why = _wind_reason(scenario, z.polyline(), h)
             if why:
@@ -347,6 +444,7 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
         row = {"height_m": z.height_m, "method": method, "feasible": z.feasible,
                "buildings_kept": len(z.obstacles.kept), "buildings_ignored": len(z.obstacles.ignored),
                "plan_time_s": z.plan_time_s}
+        row.update(_offset_row(scenario, z, offset))
         if z.feasible:
             poly = z.polyline()
             out = leg_energy(scenario, model_out, poly, z.height_m, zp_h, zd_h, length_scale=length_scale)
@@ -409,6 +507,7 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
     extras = {
         "method": method,
         "obstacles": obstacles,
+        "offset": offset,
         "length_scale": length_scale,
         "selected_height_m": zbest.height_m,
         "horizontal_length_m": float(zbest.path.length_m),

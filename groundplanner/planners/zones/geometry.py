@@ -3,7 +3,7 @@
 Conventions: local frame metres (x east, y north). A circle obstacle is (cx_m, cy_m, radius_m)
 where the radius already includes the horizontal clearance. A polygon obstacle is a shapely
 Polygon already buffered by the clearance such that every chord of its boundary keeps the
-clearance (see ``buffer_footprint``). Angles are radians, counter-clockwise from +x (east).
+clearance (see ``buffer_footprint``: circumscribed round joins by default, mitred on request). Angles are radians, counter-clockwise from +x (east).
 
 A ``PlanarPath`` is a sequence of pieces, each a straight segment or a circular arc (Dubins
 tangent-arc geometry of Li & Liu 2022 section 3.2). ``polyline`` discretises arcs by the
@@ -135,19 +135,74 @@ def drop_collinear(pts: np.ndarray, tol_m: float = 1e-6) -> np.ndarray:
     return np.asarray(out)
 
 
-def buffer_footprint(footprint: BaseGeometry, clearance_m: float, mitre_limit: float = 2.0) -> BaseGeometry:
-    """Footprint grown by the horizontal clearance, as a polygon whose every point — chords
-    included — is at least clearance_m from the footprint.
+OFFSETS = ("round", "mitre")
+OFFSET_TOLERANCE_PCT = 0.05     # default worst-case route length excess of the round offset, %
+# GEOS rounds a join's segment count to the nearest integer (OffsetSegmentGenerator.addDirectedFillet),
+# so a join's chord spans up to 1.5 quanta of pi / (2 quad_segs): the factor the outward scale allows for
+_GEOS_STEP_FACTOR = 1.5
+_GEOS_GROW = 1e-5  # relative: GEOS's offset of nearly collinear vertices falls short by ~5e-7 relative
 
-    Mitred joins: a mitre corner lies outside the round offset, and where shapely bevels a sharp
-    corner (mitre ratio above mitre_limit >= 1) the bevel is mitre_limit x clearance from the
-    vertex, also outside it. Unlike round joins (chords dip inside the offset circle) this keeps
-    the vertex count of the footprint, which keeps the visibility graph small.
+
+def round_quad_segs(tolerance_pct: float = OFFSET_TOLERANCE_PCT) -> int:
+    """Segments per quarter circle of the round offset so that its length bound
+    (``offset_tolerance_pct``) is at most tolerance_pct."""
+    eps = max(float(tolerance_pct), 1e-6) / 100.0 - _GEOS_GROW
+    step = 2.0 * math.acos(1.0 / (1.0 + max(eps, 1e-9)))     # widest chord angle allowed
+    return max(1, int(math.ceil(_GEOS_STEP_FACTOR * (math.pi / 2.0) / step)))
+
+
+def _round_scale(quad_segs: int) -> float:
+    """Outward scale of shapely's (inscribed) round buffer making every chord circumscribed."""
+    return 1.0 / math.cos(_GEOS_STEP_FACTOR * (math.pi / 2.0) / quad_segs / 2.0)
+
+
+def offset_tolerance_pct(offset: str = "round", tolerance_pct: float = OFFSET_TOLERANCE_PCT,
+                         mitre_limit: float = 2.0) -> float:
+    """Worst-case excess (%) of the shortest route around ``buffer_footprint``'s offset over the
+    shortest route around the true round offset of the same clearance R.
+
+    The built offset lies between the round offsets of radius R and R' = s R (s: the largest
+    distance of its boundary from the footprint over R). Growing the radius rho of a round offset
+    lengthens a taut route by its turning Theta per metre (dL/drho = Theta) and the route holds
+    arcs of total turning Theta at radius rho (L >= rho Theta), so L(R') <= (R'/R) L(R): the
+    route is at most (s - 1) x 100 % longer. Round: s = 1.00001 / cos(step / 2) with the join's
+    chord step; mitre: s = 1.00001 x mitre_limit (a right-angle corner reaches sqrt(2), a
+    bevelled sharp one mitre_limit). Caveat: a gap narrower than 2 R' but wider than 2 R (within
+    millimetres for round) may close, and then the bound is of the route through the other gaps.
     """
+    if offset == "mitre":
+        s = max(1.0, mitre_limit)
+    else:
+        s = _round_scale(round_quad_segs(tolerance_pct))
+    return ((1.0 + _GEOS_GROW) * s - 1.0) * 100.0
+
+
+def buffer_footprint(footprint: BaseGeometry, clearance_m: float, mitre_limit: float = 2.0, *,
+                     offset: str = "round", tolerance_pct: float = OFFSET_TOLERANCE_PCT,
+                     quad_segs: int | None = None) -> BaseGeometry:
+    """Footprint grown by the horizontal clearance, as a polygon whose every point — chords
+    included — is at least clearance_m from the footprint (never inside the round offset).
+
+    offset "round" (default): round joins by CIRCUMSCRIBED arcs. shapely's round buffer puts the
+    join vertices on the circle (chords inside it); buffering by R / cos(step / 2), step the
+    widest chord angle GEOS makes with ``round_quad_segs(tolerance_pct)`` segments per quarter,
+    puts every chord outside the circle of radius R, and the route around it is at most
+    ``offset_tolerance_pct`` longer than around the round offset (``quad_segs`` given: that many
+    segments per quarter instead, still circumscribed). Overlapping offsets of one
+    footprint are merged by the buffer itself (and those of different obstacles by the engines).
+    offset "mitre": mitred joins — a mitre corner lies outside the round offset, and where shapely
+    bevels a sharp corner (mitre ratio above mitre_limit >= 1) the bevel is mitre_limit x clearance
+    from the vertex, also outside it. It keeps the footprint's vertex count (a smaller graph,
+    faster) at the cost of routes round corners the vehicle never needs to reach.
+    """
+    if offset not in OFFSETS:
+        raise ValueError(f"offset must be one of {', '.join(OFFSETS)}, got {offset!r}")
     if clearance_m <= 0:
         return footprint
-    # + 1e-5 relative: GEOS's offset of nearly collinear vertices falls short by ~5e-7 relative
-    return footprint.buffer(clearance_m * (1 + 1e-5), join_style="mitre", mitre_limit=max(1.0, mitre_limit))
+    if offset == "mitre":
+        return footprint.buffer(clearance_m * (1 + _GEOS_GROW), join_style="mitre", mitre_limit=max(1.0, mitre_limit))
+    q = round_quad_segs(tolerance_pct) if quad_segs is None else int(quad_segs)
+    return footprint.buffer(clearance_m * (1 + _GEOS_GROW) * _round_scale(q), quad_segs=q, join_style="round")
 
 
 def circle_polygon(cx: float, cy: float, r: float, max_offset_m: float = 0.05) -> Polygon:

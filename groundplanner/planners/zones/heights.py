@@ -24,7 +24,7 @@ import shapely
 from ...errors import InputError
 from ...mission.flown import corner_margin_m
 from ...scenario.model import Scenario
-from .geometry import buffer_footprint
+from .geometry import OFFSETS, buffer_footprint
 
 OBSTACLE_MODES = ("auto", "circles", "footprints")
 _EPS_M = 1e-9
@@ -36,7 +36,9 @@ class ZoneObstacles:
 
     circles: (k, 3) (cx, cy, R) with R = external circle radius + planning clearance;
     polygons: footprints / no-fly zones grown by the planning clearance; kept / ignored: building indices
-    into scenario.buildings; circle_ids / polygon_ids: a label per obstacle for messages.
+    into scenario.buildings; circle_ids / polygon_ids: a label per obstacle for messages; footprints:
+    the polygons before growing (one per polygon; empty when not recorded), grown by clearance_m
+    with the ``offset`` joins (the exact engine refines the round offset lazily from them).
     """
 
     height_m: float
@@ -46,6 +48,9 @@ class ZoneObstacles:
     polygon_ids: tuple[str, ...]
     kept: tuple[int, ...]
     ignored: tuple[int, ...]
+    footprints: tuple = ()
+    clearance_m: float = 0.0
+    offset: str = "round"
 
 
 def planning_clearance_m(scenario: Scenario) -> float:
@@ -79,15 +84,18 @@ def zone_heights(scenario: Scenario) -> list[float]:
     return [float(h) for h in tops if h <= o.ceiling_m + _EPS_M and h >= pad_floor - _EPS_M]
 
 
-def zone_obstacles(scenario: Scenario, height_m: float, obstacles: str = "auto") -> ZoneObstacles:
-    """The obstacles at flight height height_m (m above ground)."""
+def zone_obstacles(scenario: Scenario, height_m: float, obstacles: str = "auto", offset: str = "round") -> ZoneObstacles:
+    """The obstacles at flight height height_m (m above ground); polygons grown with the
+    ``offset`` joins of ``geometry.buffer_footprint`` (round: circumscribed, or mitre)."""
     if obstacles not in OBSTACLE_MODES:
         raise InputError(f"obstacles must be one of {', '.join(OBSTACLE_MODES)}, got {obstacles!r}",
                          where="zones planner")
+    if offset not in OFFSETS:
+        raise InputError(f"offset must be one of {', '.join(OFFSETS)}, got {offset!r}", where="zones planner")
     o = scenario.order
     ch, cv = planning_clearance_m(scenario), o.clearance_v_m
     kept, ignored = [], []
-    circles, circle_ids, polys, poly_ids = [], [], [], []
+    circles, circle_ids, polys, poly_ids, raw = [], [], [], [], []
     for i in buildings_in_area(scenario):
         b = scenario.buildings[int(i)]
         if b.height_m + cv <= height_m + _EPS_M:
@@ -100,11 +108,13 @@ def zone_obstacles(scenario: Scenario, height_m: float, obstacles: str = "auto")
             circles.append((cx, cy, b.enclosing_radius_m + ch))
             circle_ids.append(b.id)
         else:
-            polys.append(buffer_footprint(b.footprint, ch))
+            polys.append(buffer_footprint(b.footprint, ch, offset=offset))
+            raw.append(b.footprint)
             poly_ids.append(b.id)
     for z in scenario.no_fly:
         if z.floor_m - cv <= height_m <= z.ceiling_m + cv:
-            polys.append(buffer_footprint(z.polygon, ch))
+            polys.append(buffer_footprint(z.polygon, ch, offset=offset))
+            raw.append(z.polygon)
             poly_ids.append(f"no-fly {z.id}")
     return ZoneObstacles(float(height_m), np.asarray(circles, float).reshape(-1, 3), tuple(circle_ids),
-                         tuple(polys), tuple(poly_ids), tuple(kept), tuple(ignored))
+                         tuple(polys), tuple(poly_ids), tuple(kept), tuple(ignored), tuple(raw), ch, offset)
