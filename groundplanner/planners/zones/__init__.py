@@ -378,21 +378,27 @@ def _check_args(scenario: Scenario, method, flight_height_m, obstacles, length_s
 
 
 def _offset_row(scenario: Scenario, z: ZonePlan, offset: str) -> dict:
-    """How the zone's obstacles were grown by the clearance and the worst-case excess (%) of the
-    route over the shortest route round the true round offsets (``geometry.offset_tolerance_pct``;
-    0 when nothing is grown, or on the circle engine's true arcs)."""
-    grown = planning_clearance_m(scenario) > 0
-    tol = 0.0
-    if z.method == "voronoi":  # the paper's method plans on circles, not the offsets
+    """How the zone's obstacles were grown by the clearance, and the worst-case excess (%) of the
+    zone's route over the shortest route round the true round offsets: the gap certified by the
+    lazy refinement (``_exact_round``) for "round", the a-priori bound of
+    ``geometry.offset_tolerance_pct`` for "mitre", 0 on the circle engine's true arcs or when
+    nothing is grown; None for the paper's method (it plans on circles) or without a route."""
+    if z.method == "voronoi":
         return {"offset": "circles", "offset_length_tolerance_pct": None}
-    if z.obstacles.polygons and grown:
-        tol = offset_tolerance_pct(offset)
+    grown = z.obstacles.polygons and z.obstacles.clearance_m > 0
     c = z.obstacles.circles
-    if len(c) and (z.obstacles.polygons or len(c) > CIRCLE_ENGINE_MAX or not is_convex_polygon(planning_area(scenario))):
+    if not z.feasible:
+        return {"offset": offset if grown else ("arcs" if len(c) else "none"), "offset_length_tolerance_pct": None}
+    tol = 0.0
+    gap = z.path.stats.get("offset_gap_pct")
+    if gap is not None:   # certified against the round offsets of the polygons and the true circles
+        return {"offset": offset, "offset_length_tolerance_pct": float(gap)}
+    if grown:
+        tol = offset_tolerance_pct(offset)
+    if len(c) and z.path.engine != "circles":
         # circles as circumscribed polygons for the polygon engine: vertices ARC_OFFSET_M out at most
         tol = max(tol, 100.0 * ARC_OFFSET_M / max(float(c[:, 2].min()), 1e-9))
-    return {"offset": offset if (z.obstacles.polygons and grown) else ("arcs" if len(c) else "none"),
-            "offset_length_tolerance_pct": tol}
+    return {"offset": offset if grown else ("arcs" if len(c) else "none"), "offset_length_tolerance_pct": tol}
 
 
 def _paper_row(scenario: Scenario, height_m: float) -> dict:
