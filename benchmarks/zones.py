@@ -89,7 +89,7 @@ def bench_city(n: int, heights, repeat: int, clearance_m: float = 0.0, visibilit
     polys, hts, area = synthetic_city(n, keep_free=[s, g])
     rows = []
     for h in heights:
-        keep = [buffer_footprint(p, clearance_m) for p in polys[hts > h]]
+        keep = [buffer_footprint(p, clearance_m, offset="mitre") for p in polys[hts > h]]
         t, (path, t_mesh) = best_of(lambda: _navmesh(s, g, keep, area), repeat)
         row = {"zone_height_m": h, "obstacles": int(len(keep)), "time_s": t, "mesh_s": t_mesh,
                "length_m": None if path is None else path.length_m,
@@ -106,6 +106,65 @@ def bench_city(n: int, heights, repeat: int, clearance_m: float = 0.0, visibilit
             "distinct_heights": n_zones,
             "straight_m": float(np.hypot(g[0] - s[0], g[1] - s[1])), "zones": rows,
             "max_zone_s": max(r["time_s"] for r in rows)}
+
+
+def bench_offsets(n: int, heights, clearance_m: float = 5.0) -> dict:
+    """Both clearance offsets side by side (issue 20): the exact engine (``zones._exact``) on the
+    footprints grown mitred and round (circumscribed, lazily refined and certified against the
+    inscribed round offset: ``lower_m`` <= the shortest route round the true round offset)."""
+    from groundplanner.planners.zones import _exact
+    from groundplanner.planners.zones.geometry import buffer_footprint
+    from groundplanner.planners.zones.heights import ZoneObstacles
+
+    side = int(np.ceil(np.sqrt(n))) * 50.0
+    s, g = np.array((1.0, 1.0)), np.array((side - 1.0, side - 1.0))
+    polys, hts, area = synthetic_city(n, keep_free=[s, g])
+    rows = []
+    for h in heights:
+        feet = list(polys[hts > h])
+        row = {"zone_height_m": h, "obstacles": len(feet)}
+        for off in ("mitre", "round"):
+            t = time.perf_counter()
+            obs = ZoneObstacles(h, np.zeros((0, 3)), (), tuple(buffer_footprint(f, clearance_m, offset=off) for f in feet),
+                                tuple(str(i) for i in range(len(feet))), (), (), tuple(feet), clearance_m, off)
+            path = _exact(s, g, obs, area)
+            row[off] = {"time_s": time.perf_counter() - t, "length_m": None if path is None else path.length_m,
+                        **({} if path is None else {k: v for k, v in path.stats.items() if k.startswith("offset_")})}
+        lo = row["round"].get("offset_lower_length_m")
+        if lo:
+            row["mitre"]["excess_pct"] = (row["mitre"]["length_m"] / lo - 1) * 100
+            row["round"]["excess_pct"] = (row["round"]["length_m"] / lo - 1) * 100
+        rows.append(row)
+        print(json.dumps(row), file=sys.stderr, flush=True)
+    return {"buildings": int(len(polys)), "clearance_m": clearance_m, "area_m": [side, side], "zones": rows}
+
+
+def offsets_markdown(o: dict) -> list[str]:
+    """The section of docs/bench/zones.md on the two clearance offsets."""
+    L = [f"## Clearance offsets side by side (issue 20): city {o['buildings']:,}, clearance {o['clearance_m']:g} m\n",
+         "`python benchmarks/zones.py --offsets N`: the exact engine on the footprints grown with mitred joins",
+         "and with round joins (circumscribed arcs, refined lazily near the route and certified: the lower",
+         "bound is the exact route round the inscribed round offset, never longer than the shortest route round",
+         "the true round offset). Excess = length / lower bound - 1, an upper bound of the excess over that",
+         "shortest route.\n",
+         "| zone (m) | obstacles | mitre (s) | round (s) | time ratio | mitre length (m) | round length (m) "
+         "| lower bound (m) | mitre excess | round excess (certified) | refined / rounds |",
+         "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for z in o["zones"]:
+        m, r = z["mitre"], z["round"]
+        if r.get("length_m") is None:
+            L.append(f"| {z['zone_height_m']:g} | {z['obstacles']} | {m['time_s']:.2f} | {r['time_s']:.2f} | | no route | | | | | |")
+            continue
+        L.append(f"| {z['zone_height_m']:g} | {z['obstacles']} | {m['time_s']:.2f} | {r['time_s']:.2f} | "
+                 f"{r['time_s'] / m['time_s']:.1f}x | {m['length_m']:.2f} | {r['length_m']:.2f} | "
+                 f"{r['offset_lower_length_m']:.2f} | {m['excess_pct']:.3f} % | {r['excess_pct']:.3f} % | "
+                 f"{r['offset_refined']} / {r['offset_rounds']} |")
+    worst = max((z["round"]["excess_pct"] for z in o["zones"] if "excess_pct" in z["round"]), default=float("nan"))
+    slow = max(z["round"]["time_s"] for z in o["zones"])
+    L.append(f"\nTarget \"within 0.05 % of the shortest route round the round {o['clearance_m']:g} m offset\": "
+             + ("met" if worst <= 0.05 else "**not met**") + f" (worst certified excess {worst:.3f} %). "
+             f"Slowest round zone {slow:.2f} s (target < 5 s per zone: " + ("met" if slow < 5 else "**not met**") + ").\n")
+    return L
 
 
 def bench_city_all_zones(n: int, clearance_m: float | None = None) -> dict:
@@ -282,6 +341,8 @@ def markdown(r: dict) -> str:
     ok = all(e["speedup"] >= 10 and e["length_diff_m"] <= 1e-6 for e in r["vs_extremitypathfinder"])
     L.append("\nTarget \">= 10x faster at equal or shorter length\": "
              + ("met in every case." if ok else "NOT met in every case (see the table)."))
+    if r.get("offsets"):
+        L += [""] + offsets_markdown(r["offsets"])
     return "\n".join(L) + "\n" + HISTORY
 
 
@@ -291,7 +352,25 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="smaller cases (smoke run)")
     ap.add_argument("--markdown", metavar="PATH", help="also write the tables of docs/bench/zones.md to PATH")
     ap.add_argument("--from-json", metavar="PATH", help="do not run: format figures saved by --json")
+    ap.add_argument("--offsets", type=int, metavar="N", help="run only the two clearance offsets side by side on "
+                    "the synthetic N-building city; with --markdown PATH, replace that section of PATH")
     args = ap.parse_args(argv)
+    if args.offsets:
+        heights = (4.0, 10.0, 15.0, 20.0, 30.0)
+        res = {"benchmark": "zones-offsets", "machine": machine(), "offsets": bench_offsets(args.offsets, heights)}
+        if args.markdown:
+            from groundplanner.atomic import write_text
+
+            page = Path(args.markdown).read_text(encoding="utf-8") if Path(args.markdown).exists() else ""
+            sec = "\n".join(offsets_markdown(res["offsets"]))
+            head, sep, rest = page.partition("## Clearance offsets side by side")
+            tail = rest[rest.find("\n## "):] if sep and "\n## " in rest else ("" if sep else "")
+            if not sep:  # before the history notes, after the tables
+                at = page.find("## Side by side with extremitypathfinder")
+                head, tail = (page[:at], page[at:]) if at >= 0 else (page, "")
+            write_text(args.markdown, head + sec + "\n" + tail)
+        print(json.dumps(res, indent=1))
+        return 0
     if args.from_json:
         res = json.loads(Path(args.from_json).read_text())
         if args.markdown:

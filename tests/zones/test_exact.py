@@ -160,7 +160,7 @@ def test_city_scale_shortcuts_do_not_change_the_optimum(clearance_m, zone_m, mon
     from groundplanner.planners.zones.synthetic import synthetic_city
 
     polys, hts, area = synthetic_city(900, seed=3, keep_free=[(1.0, 1.0), (1499.0, 1499.0)])
-    keep = [buffer_footprint(p, clearance_m) for p in polys[hts > zone_m]]
+    keep = [buffer_footprint(p, clearance_m, offset="mitre") for p in polys[hts > zone_m]]
     s, g = (1.0, 1.0), (1499.0, 1499.0)
     if zone_m > 8:
         monkeypatch.setattr(pg, "_CELL_MIN_VERTICES", 300)

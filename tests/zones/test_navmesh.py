@@ -133,7 +133,7 @@ def test_city_tiles_stitch_into_one_mesh():
     from groundplanner.planners.zones.synthetic import synthetic_city
 
     polys, hts, area = synthetic_city(900, seed=3, keep_free=[(1.0, 1.0), (1499.0, 1499.0)])
-    keep = [buffer_footprint(p, 5.0) for p in polys[hts > 8.0]]
+    keep = [buffer_footprint(p, 5.0, offset="mitre") for p in polys[hts > 8.0]]
     mesh = NavMesh(keep, area)
     nb = np.array(mesh.nb).reshape(-1, 3)
     t, k = np.nonzero(nb < 0)
@@ -164,7 +164,7 @@ def test_planner_falls_back_to_the_visibility_graph_when_geos_refuses_the_mesh(m
     from groundplanner.planners.zones.synthetic import synthetic_city
 
     polys, hts, area = synthetic_city(100, seed=2, keep_free=[(1.0, 1.0), (499.0, 499.0)])
-    keep = [buffer_footprint(p, 3.0) for p in polys[hts > 10.0]]
+    keep = [buffer_footprint(p, 3.0, offset="mitre") for p in polys[hts > 10.0]]
     obs = zones.ZoneObstacles(height_m=10.0, circles=np.zeros((0, 3)), circle_ids=(), polygons=tuple(keep),
                               polygon_ids=tuple(str(k) for k in range(len(keep))), kept=(), ignored=())
     want = zones._exact((1.0, 1.0), (499.0, 499.0), obs, area)

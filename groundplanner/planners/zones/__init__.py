@@ -181,63 +181,71 @@ def _polygon_engines(start, goal, polys, area) -> PlanarPath | None:
 
 REFINE_QUAD_SEGS = 12   # segments per quarter circle of a refined obstacle (doubled when that is not enough)
 REFINE_ROUNDS = 6       # solves of the upper scene at most
+COARSE_QUAD_SEGS = 2     # segments per quarter of the obstacles not (yet) refined
+REFINE_REACH = 3.0      # obstacles within this many clearances of a route are refined
 
 
 def _exact_round(start, goal, obs: ZoneObstacles, area, circle_polys) -> PlanarPath | None:
     """Shortest path round the circumscribed round offset (``geometry.buffer_footprint``), refined
     lazily and certified against the true round offset O_R of radius R = obs.clearance_m.
 
-    Two scenes go to the exact engine: an UPPER one whose obstacles contain O_R (the circumscribed
-    round offset for the obstacles refined so far, the mitred one - few vertices - elsewhere) and
-    a LOWER one whose obstacles lie inside O_R (shapely's inscribed round buffers of radius R: as
-    fine where refined, one segment per quarter elsewhere). The upper route avoids O_R, so it
+    Two scenes go to the exact engine: an UPPER one whose obstacles contain O_R (circumscribed round
+    offsets: REFINE_QUAD_SEGS segments per quarter for the obstacles refined so far,
+    COARSE_QUAD_SEGS - few vertices - elsewhere) and a LOWER one whose obstacles lie inside O_R
+    (shapely's inscribed round buffers of radius R, as fine). The upper route avoids O_R, so it
     keeps the clearance; the lower route is no longer than the shortest route L* round O_R. The
-    obstacles either route passes within R of are refined (the first round solves the upper scene
-    alone: the coarse lower one proves nothing) and both are solved again until
+    obstacles within REFINE_REACH x R of the upper route are refined and it is solved again until
+    it passes refined obstacles only; then the lower scene is solved, and the rounds go on (refining
+    near the lower route too, or doubling the segments when nothing new is near) until
     upper <= (1 + OFFSET_TOLERANCE_PCT / 100) x lower, which bounds the upper route's excess over
-    L*; when no new obstacle comes near, the refined ones get twice the segments. The certified
-    excess (the gap) is in the path's stats, ``offset_gap_pct``, with the rounds and the number of
-    obstacles refined; after REFINE_ROUNDS the route is returned with the gap reached."""
+    L*. The certified excess (the gap) is in the path's stats, ``offset_gap_pct``, with the rounds
+    and the number of obstacles refined; after REFINE_ROUNDS the route is returned with the gap
+    reached (reported, whatever it is)."""
     R = float(obs.clearance_m)
     raw = list(obs.footprints)
     n = len(raw)
     q = REFINE_QUAD_SEGS
-    upper_coarse = [buffer_footprint(f, R, offset="mitre") for f in raw]
-    lower_coarse = [f.buffer(R, quad_segs=1) for f in raw]
+    upper_coarse = [buffer_footprint(f, R, quad_segs=COARSE_QUAD_SEGS) for f in raw]
+    lower_coarse = [f.buffer(R, quad_segs=COARSE_QUAD_SEGS) for f in raw]
     lower_circles = [shapely.Point(cx, cy).buffer(r, quad_segs=16) for cx, cy, r in obs.circles]
     tree = shapely.STRtree(np.array(upper_coarse, dtype=object))
     tol = OFFSET_TOLERANCE_PCT / 100.0
-    refined: dict[int, tuple] = {}   # obstacle -> (upper, lower) polygons at q segments per quarter
+    refined: dict[int, tuple] = {}   # obstacle -> (upper, lower) polygons at q segments per quarter, q
+
+    def near(path) -> set:
+        if path is None:
+            return set()
+        return {int(k) for k in tree.query(shapely.LineString(path.vertices), predicate="dwithin",
+                                           distance=REFINE_REACH * R)}
+
+    def refine(idx) -> None:
+        for i in idx:
+            if i not in refined or refined[i][2] != q:
+                refined[i] = (buffer_footprint(raw[i], R, quad_segs=q), raw[i].buffer(R, quad_segs=q), q)
+
     pu = pl = None
     rounds = 0
     for rounds in range(1, REFINE_ROUNDS + 1):
         up = [refined[i][0] if i in refined else upper_coarse[i] for i in range(n)] + circle_polys
         pu = _polygon_engines(start, goal, up, area)
-        if rounds > 1:
-            lo = [refined[i][1] if i in refined else lower_coarse[i] for i in range(n)] + lower_circles
-            pl = _polygon_engines(start, goal, lo, area)
-            if pl is None:      # walled in even inside the round offset: no route round it either
-                return None
-            if pu is not None and pu.length_m <= (1.0 + tol) * pl.length_m:
-                break
-        if rounds == REFINE_ROUNDS:
-            break
-        near = set()
-        for path in (pu, pl):
-            if path is not None:
-                near.update(int(k) for k in tree.query(shapely.LineString(path.vertices), predicate="dwithin",
-                                                      distance=R))
-        if near <= set(refined) and rounds > 1:  # both routes pass refined obstacles only: finer arcs
-            q *= 2
-            near = set(refined)
-        for i in near:
-            if i not in refined or refined[i][2] != q:
-                refined[i] = (buffer_footprint(raw[i], R, quad_segs=q), raw[i].buffer(R, quad_segs=q), q)
-    if pu is None:
-        return None
-    if pl is None:   # (the loop ended before a lower solve: one round only)
+        new = near(pu) - set(refined)
+        if new and rounds < REFINE_ROUNDS:   # the upper route meets coarse obstacles: refine, again
+            refine(new)
+            continue
+        # the upper route runs past refined obstacles only: the lower bound
         lo = [refined[i][1] if i in refined else lower_coarse[i] for i in range(n)] + lower_circles
         pl = _polygon_engines(start, goal, lo, area)
+        if pl is None:      # walled in even inside the round offset: no route round it either
+            return None
+        if (pu is not None and pu.length_m <= (1.0 + tol) * pl.length_m) or rounds == REFINE_ROUNDS:
+            break
+        new = near(pl) - set(refined)
+        if not new:         # both routes pass refined obstacles only: finer arcs
+            q *= 2
+            new = set(refined)
+        refine(new)
+    if pu is None:
+        return None
     gap = max(0.0, pu.length_m / pl.length_m - 1.0) * 100.0 if pl is not None and pl.length_m > 0 else 0.0
     stats = dict(pu.stats, offset_rounds=rounds, offset_refined=len(refined), offset_quad_segs=q,
                  offset_gap_pct=gap, offset_lower_length_m=None if pl is None else pl.length_m)
