@@ -182,6 +182,7 @@ def _polygon_engines(start, goal, polys, area) -> PlanarPath | None:
 REFINE_QUAD_SEGS = 12   # segments per quarter circle of a refined obstacle (doubled when that is not enough)
 REFINE_ROUNDS = 6       # solves of the upper scene at most
 COARSE_QUAD_SEGS = 2     # segments per quarter of the obstacles not (yet) refined
+REFINE_MIN_CHORD_M = 0.5  # no finer arcs: Polyanya (navmesh) loses optimality on chords of ~0.1 m
 REFINE_REACH = 3.0      # obstacles within this many clearances of a route are refined
 
 
@@ -204,7 +205,9 @@ def _exact_round(start, goal, obs: ZoneObstacles, area, circle_polys) -> PlanarP
     R = float(obs.clearance_m)
     raw = list(obs.footprints)
     n = len(raw)
-    q = REFINE_QUAD_SEGS
+    # the finest arcs with chords of at least REFINE_MIN_CHORD_M (quarter circle R pi / 2 per q)
+    q_max = max(COARSE_QUAD_SEGS, int(R * math.pi / 2.0 / REFINE_MIN_CHORD_M))
+    q = min(REFINE_QUAD_SEGS, q_max)
     upper_coarse = [buffer_footprint(f, R, quad_segs=COARSE_QUAD_SEGS) for f in raw]
     lower_coarse = [f.buffer(R, quad_segs=COARSE_QUAD_SEGS) for f in raw]
     lower_circles = [shapely.Point(cx, cy).buffer(r, quad_segs=16) for cx, cy, r in obs.circles]
@@ -235,13 +238,17 @@ def _exact_round(start, goal, obs: ZoneObstacles, area, circle_polys) -> PlanarP
         # the upper route runs past refined obstacles only: the lower bound
         lo = [refined[i][1] if i in refined else lower_coarse[i] for i in range(n)] + lower_circles
         pl = _polygon_engines(start, goal, lo, area)
-        if pl is None:      # walled in even inside the round offset: no route round it either
-            return None
+        if pl is None:      # confirmed by the visibility graph engine: walled in even inside O_R
+            pl = shortest_path_polygons(start, goal, PolygonScene(lo, area))
+            if pl is None:
+                return None
         if (pu is not None and pu.length_m <= (1.0 + tol) * pl.length_m) or rounds == REFINE_ROUNDS:
             break
         new = near(pl) - set(refined)
         if not new:         # both routes pass refined obstacles only: finer arcs
-            q *= 2
+            if q >= q_max:
+                break
+            q = min(2 * q, q_max)
             new = set(refined)
         refine(new)
     if pu is None:
