@@ -129,3 +129,18 @@ def test_unknown_offset_is_an_input_error():
 
     with pytest.raises(InputError, match="offset must be one of round, mitre"):
         zones.plan(_city_scenario(9, 5.0), offset="square")
+
+
+def test_a_circumscribed_arc_is_priced_as_one_corner():
+    from groundplanner.planners.zones import corner_polyline
+    from groundplanner.planners.zones.geometry import Arc
+
+    arc = Arc(0.0, 0.0, 5.0, -math.pi / 2, math.pi / 2).circumscribed(0.05, math.radians(7.5))
+    pts = np.vstack([[-50.0, -5.0], arc, [5.0, 50.0]])
+    out = corner_polyline(pts)
+    d = np.diff(out, axis=0)
+    turns = np.abs(np.diff(np.unwrap(np.arctan2(d[:, 1], d[:, 0]))))
+    assert np.sum(turns > 1e-6) == 1 and np.allclose(out[np.argmax(turns) + 1], (5.0, -5.0))
+    # real corners (a zigzag of long legs) are kept
+    zig = np.array([[0, 0], [100, 0], [100, 100], [200, 100]], float)
+    assert np.array_equal(corner_polyline(zig), zig)

@@ -238,10 +238,8 @@ def _exact_round(start, goal, obs: ZoneObstacles, area, circle_polys) -> PlanarP
         # the upper route runs past refined obstacles only: the lower bound
         lo = [refined[i][1] if i in refined else lower_coarse[i] for i in range(n)] + lower_circles
         pl = _polygon_engines(start, goal, lo, area)
-        if pl is None:      # confirmed by the visibility graph engine: walled in even inside O_R
-            pl = shortest_path_polygons(start, goal, PolygonScene(lo, area))
-            if pl is None:
-                return None
+        if pl is None:      # walled in even inside the round offset: no route round it either
+            return None
         if (pu is not None and pu.length_m <= (1.0 + tol) * pl.length_m) or rounds == REFINE_ROUNDS:
             break
         new = near(pl) - set(refined)
@@ -392,6 +390,53 @@ def _check_args(scenario: Scenario, method, flight_height_m, obstacles, length_s
                              where="--flight-height")
 
 
+ARC_RUN_MAX_TURN_RAD = math.radians(25.0)   # a vertex turning less than this, on a short chord, is an arc's
+ARC_RUN_MAX_CHORD_M = 3.0
+
+
+def corner_polyline(poly: np.ndarray) -> np.ndarray:
+    """The polyline whose corners are priced (``route3d.corner_cost``): each run of vertices of a
+    circumscribed arc (small turns on short chords round one obstacle corner) as ONE corner at the
+    meeting point of the run's first and last segment lines. The mission builder merges such runs
+    into a few waypoints (``mission.simplify``), and the vehicle brakes once for the corner, not
+    once per chord; pricing every chord as a corner overstated the energy by 25 % on a 600-building
+    city (tests/zones/test_corners.py). Lengths are still priced on the route itself."""
+    P = np.asarray(poly, float)
+    if len(P) < 4:
+        return P
+    d = np.diff(P, axis=0)
+    L = np.hypot(d[:, 0], d[:, 1])
+    ang = np.arctan2(d[:, 1], d[:, 0])
+    turn = np.abs((np.diff(ang) + np.pi) % (2 * np.pi) - np.pi)           # at interior vertex i + 1
+    short = np.minimum(L[:-1], L[1:]) <= ARC_RUN_MAX_CHORD_M
+    arcish = (turn < ARC_RUN_MAX_TURN_RAD) & (turn > 1e-6) & short
+    out = [P[0]]
+    i = 1
+    n = len(P)
+    while i < n - 1:
+        if not arcish[i - 1]:
+            out.append(P[i])
+            i += 1
+            continue
+        j = i
+        sign = np.sign(d[i - 1][0] * d[i][1] - d[i - 1][1] * d[i][0])
+        while j + 1 < n - 1 and arcish[j] and np.sign(d[j][0] * d[j + 1][1] - d[j][1] * d[j + 1][0]) == sign:
+            j += 1
+        # run of vertices i..j: the lines of segment (i-1 -> i) and (j -> j+1) meet at the corner
+        a, u = P[i - 1], d[i - 1]
+        b, w = P[j + 1], d[j]
+        den = u[0] * w[1] - u[1] * w[0]
+        total = abs((ang[j] - ang[i - 1] + np.pi) % (2 * np.pi) - np.pi)
+        if j > i and abs(den) > 1e-12 and total < math.radians(170.0):
+            t = ((b[0] - a[0]) * w[1] - (b[1] - a[1]) * w[0]) / den
+            out.append(a + t * u)
+        else:
+            out.extend(P[i:j + 1])
+        i = j + 1
+    out.append(P[-1])
+    return np.asarray(out)
+
+
 def _offset_row(scenario: Scenario, z: ZonePlan, offset: str) -> dict:
     """How the zone's obstacles were grown by the clearance, and the worst-case excess (%) of the
     zone's route over the shortest route round the true round offsets: the gap certified by the
@@ -473,13 +518,14 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
             back = 0.0
             ramp_e, ramp_t = leg_ramps(scenario, model_out, poly, z.height_m, zp_h, zd_h)
             feet = [scenario.buildings[i].footprint for i in z.obstacles.kept]
-            corner_e, corner_t, corners = corner_cost(scenario, model_out, poly, z.height_m, feet)
+            cpoly = corner_polyline(poly)
+            corner_e, corner_t, corners = corner_cost(scenario, model_out, cpoly, z.height_m, feet)
             if model_back is not None:
                 back = leg_energy(scenario, model_back, poly[::-1], z.height_m, zd_h, zp_h,
                                   length_scale=length_scale).total_j
                 e2, t2 = leg_ramps(scenario, model_back, poly[::-1], z.height_m, zd_h, zp_h)
                 ramp_e, ramp_t = ramp_e + e2, ramp_t + t2
-                e2, t2, _ = corner_cost(scenario, model_back, poly[::-1], z.height_m, feet)
+                e2, t2, _ = corner_cost(scenario, model_back, cpoly[::-1], z.height_m, feet)
                 corner_e, corner_t = corner_e + e2, corner_t + t2
             total = out.total_j + hover + back
             row.update({
