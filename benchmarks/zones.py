@@ -354,9 +354,10 @@ def main(argv=None) -> int:
     ap.add_argument("--from-json", metavar="PATH", help="do not run: format figures saved by --json")
     ap.add_argument("--offsets", type=int, metavar="N", help="run only the two clearance offsets side by side on "
                     "the synthetic N-building city; with --markdown PATH, replace that section of PATH")
+    ap.add_argument("--heights", metavar="H,H,...", default="4,10,15,20,30", help="zone heights of --offsets")
     args = ap.parse_args(argv)
     if args.offsets:
-        heights = (4.0, 10.0, 15.0, 20.0, 30.0)
+        heights = tuple(float(h) for h in args.heights.split(","))
         res = {"benchmark": "zones-offsets", "machine": machine(), "offsets": bench_offsets(args.offsets, heights)}
         if args.markdown:
             from groundplanner.atomic import write_text
