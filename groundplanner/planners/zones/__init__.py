@@ -231,7 +231,8 @@ def _exact_round(start, goal, obs: ZoneObstacles, area, circle_polys) -> PlanarP
     for rounds in range(1, REFINE_ROUNDS + 1):
         up = [refined[i][0] if i in refined else upper_coarse[i] for i in range(n)] + circle_polys
         pu = _polygon_engines(start, goal, up, area)
-        new = near(pu) - set(refined)
+        # (a clearance too small for arcs finer than the coarse ones: nothing to refine)
+        new = near(pu) - set(refined) if q > COARSE_QUAD_SEGS else set()
         if new and rounds < REFINE_ROUNDS:   # the upper route meets coarse obstacles: refine, again
             refine(new)
             continue
@@ -242,7 +243,7 @@ def _exact_round(start, goal, obs: ZoneObstacles, area, circle_polys) -> PlanarP
             return None
         if (pu is not None and pu.length_m <= (1.0 + tol) * pl.length_m) or rounds == REFINE_ROUNDS:
             break
-        new = near(pl) - set(refined)
+        new = near(pl) - set(refined) if q > COARSE_QUAD_SEGS else set()
         if not new:         # both routes pass refined obstacles only: finer arcs
             if q >= q_max:
                 break
