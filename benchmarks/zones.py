@@ -139,14 +139,16 @@ def bench_offsets(n: int, heights, clearance_m: float = 5.0) -> dict:
     return {"buildings": int(len(polys)), "clearance_m": clearance_m, "area_m": [side, side], "zones": rows}
 
 
-def offsets_markdown(o: dict) -> list[str]:
-    """The section of docs/bench/zones.md on the two clearance offsets."""
+def offsets_markdown(o: dict, m: dict | None = None) -> list[str]:
+    """The section of docs/bench/zones.md on the two clearance offsets (m: the run's machine)."""
     L = [f"## Clearance offsets side by side (issue 20): city {o['buildings']:,}, clearance {o['clearance_m']:g} m\n",
          "`python benchmarks/zones.py --offsets N`: the exact engine on the footprints grown with mitred joins",
          "and with round joins (circumscribed arcs, refined lazily near the route and certified: the lower",
          "bound is the exact route round the inscribed round offset, never longer than the shortest route round",
          "the true round offset). Excess = length / lower bound - 1, an upper bound of the excess over that",
-         "shortest route.\n",
+         "shortest route."
+         + (f" Run on {m['cpu']}, load average " + " / ".join(f"{x:.2f}" for x in m["loadavg_1_5_15"])
+            + " at the start." if m and "loadavg_1_5_15" in m else "") + "\n",
          "| zone (m) | obstacles | mitre (s) | round (s) | time ratio | mitre length (m) | round length (m) "
          "| lower bound (m) | mitre excess | round excess (certified) | refined / rounds |",
          "|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -342,8 +344,24 @@ def markdown(r: dict) -> str:
     L.append("\nTarget \">= 10x faster at equal or shorter length\": "
              + ("met in every case." if ok else "NOT met in every case (see the table)."))
     if r.get("offsets"):
-        L += [""] + offsets_markdown(r["offsets"])
+        L += [""] + offsets_markdown(r["offsets"], r.get("machine"))
     return "\n".join(L) + "\n" + HISTORY
+
+
+def _write_offsets_section(path: str, res: dict) -> None:
+    """Replace (or insert before the extremitypathfinder section) the offsets section of the page."""
+    from groundplanner.atomic import write_text
+
+    page = Path(path).read_text(encoding="utf-8") if Path(path).exists() else ""
+    sec = "\n".join(offsets_markdown(res["offsets"], res["machine"]))
+    head, sep, rest = page.partition(f"## Clearance offsets side by side (issue 20): city {res['offsets']['buildings']:,},")
+    if sep:
+        at = rest.find("\n## ")
+        tail = rest[at + 1:] if at >= 0 else ""
+    else:
+        at = page.find("## Side by side with extremitypathfinder")
+        head, tail = (page[:at], page[at:]) if at >= 0 else (page, "")
+    write_text(path, head + sec + "\n" + tail)
 
 
 def main(argv=None) -> int:
@@ -360,20 +378,16 @@ def main(argv=None) -> int:
         heights = tuple(float(h) for h in args.heights.split(","))
         res = {"benchmark": "zones-offsets", "machine": machine(), "offsets": bench_offsets(args.offsets, heights)}
         if args.markdown:
-            from groundplanner.atomic import write_text
-
-            page = Path(args.markdown).read_text(encoding="utf-8") if Path(args.markdown).exists() else ""
-            sec = "\n".join(offsets_markdown(res["offsets"]))
-            head, sep, rest = page.partition("## Clearance offsets side by side")
-            tail = rest[rest.find("\n## "):] if sep and "\n## " in rest else ("" if sep else "")
-            if not sep:  # before the history notes, after the tables
-                at = page.find("## Side by side with extremitypathfinder")
-                head, tail = (page[:at], page[at:]) if at >= 0 else (page, "")
-            write_text(args.markdown, head + sec + "\n" + tail)
+            _write_offsets_section(args.markdown, res)
         print(json.dumps(res, indent=1))
         return 0
     if args.from_json:
         res = json.loads(Path(args.from_json).read_text())
+        if res.get("benchmark") == "zones-offsets":
+            if args.markdown:
+                _write_offsets_section(args.markdown, res)
+            print("\n".join(offsets_markdown(res["offsets"], res["machine"])))
+            return 0
         if args.markdown:
             from groundplanner.atomic import write_text
 
