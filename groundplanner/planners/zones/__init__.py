@@ -41,8 +41,8 @@ from ...scenario.model import Scenario
 from ..route import Route
 from .circles import shortest_path_circles
 from .geometry import (OFFSET_TOLERANCE_PCT, OFFSETS, Arc, PlanarPath, buffer_footprint, circle_polygon,
-                       is_convex_polygon, offset_tolerance_pct, round_quad_segs)
-from .heights import OBSTACLE_MODES, ZoneObstacles, planning_clearance_m, zone_heights, zone_obstacles
+                       is_convex_polygon, offset_tolerance_pct)
+from .heights import OBSTACLE_MODES, ZoneObstacles, zone_heights, zone_obstacles
 from .navmesh import NavMesh, shortest_path_navmesh
 from .polygons import PolygonScene, shortest_path_polygons
 from .route3d import (build_route, column_wind_reason, corner_cost, cruise_ground_speeds, dropoff_height_m,
