@@ -18,7 +18,7 @@ from ._common import resolve_scenario, scenario_options
 # the columns printed for the zones planner's per-zone table (all of them are in report.json)
 ZONE_COLUMNS = ("height_m", "feasible", "horizontal_length_m", "horizontal_power_w", "horizontal_energy_j",
                 "takeoff_energy_j", "landing_energy_j", "total_energy_j", "ramp_energy_j", "route_energy_j",
-                "paper_length_m", "selected")
+                "offset", "offset_length_tolerance_pct", "paper_length_m", "selected")
 
 
 def _print_table(rows: list[dict]) -> None:
@@ -49,6 +49,9 @@ def _fmt(v) -> str:
 @click.option("--method", type=click.Choice(["exact", "voronoi"]), help="zones: exact (default) or the paper's Voronoi method.")
 @click.option("--flight-height", type=float, metavar="H", help="zones: plan only the zone flying at H m.")
 @click.option("--obstacles", type=click.Choice(["auto", "circles", "footprints"]), help="zones: obstacle shape.")
+@click.option("--offset", type=click.Choice(["round", "mitre"]),
+              help="zones: clearance offset of footprints: round (default, circumscribed, within 0.05 % of the "
+                   "round offset) or mitre (fewer vertices, longer routes).")
 @click.option("--length-scale", type=float, metavar="K", help="zones: scale path lengths (Table 10: 10).")
 @click.option("--slots", type=int, metavar="N", help="corridor: time slots per segment (default 100).")
 @click.option("--mission-time", type=float, metavar="S", help="corridor: mission time (overrides the order).")
@@ -66,7 +69,7 @@ def _fmt(v) -> str:
 @click.option("--confidence", type=float, default=0.95, show_default=True, metavar="P",
               help="Check: decide on the energy at this confidence (the vehicle's calibrated margin).")
 def command(mission, order, buildings, planner, clearance, out_dir, as_json, method, flight_height,
-            obstacles, length_scale, slots, mission_time, solver, fill_time, max_items, speed_tolerance,
+            obstacles, offset, length_scale, slots, mission_time, solver, fill_time, max_items, speed_tolerance,
             simplify_tolerance, no_check, confidence) -> None:
     """Plan a delivery and write the mission files, report and picture into OUT.
 
@@ -96,7 +99,7 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
     opts: dict = {}
     if name == "zones":
         for k, v in (("method", method), ("flight_height_m", flight_height), ("obstacles", obstacles),
-                     ("length_scale", length_scale)):
+                     ("offset", offset), ("length_scale", length_scale)):
             if v is not None:
                 opts[k] = v
     else:
