@@ -70,9 +70,9 @@ class _Bar:
 @click.option("--method", type=click.Choice(["exact", "voronoi"]), help="zones: exact (default) or the paper's Voronoi method.")
 @click.option("--flight-height", type=float, metavar="H", help="zones: plan only the zone flying at H m.")
 @click.option("--obstacles", type=click.Choice(["auto", "circles", "footprints"]), help="zones: obstacle shape.")
-@click.option("--offset", type=click.Choice(["round", "mitre"]),
-              help="zones: clearance offset of footprints: round (default, circumscribed, within 0.05 % of the "
-                   "round offset) or mitre (fewer vertices, longer routes).")
+@click.option("--offset", type=click.Choice(["auto", "round", "mitre"]),
+              help="zones: clearance offset of footprints: auto (default: round up to 2,000 buildings, "
+                   "mitre beyond), round or mitre (see plan --help).")
 @click.option("--slots", type=int, metavar="N", help="corridor: time slots per segment.")
 @click.option("--solver", help="corridor: QCP solver.")
 @click.option("--fill-time", type=click.Choice(["pad", "hover", "early", "paper"]),

@@ -49,9 +49,10 @@ def _fmt(v) -> str:
 @click.option("--method", type=click.Choice(["exact", "voronoi"]), help="zones: exact (default) or the paper's Voronoi method.")
 @click.option("--flight-height", type=float, metavar="H", help="zones: plan only the zone flying at H m.")
 @click.option("--obstacles", type=click.Choice(["auto", "circles", "footprints"]), help="zones: obstacle shape.")
-@click.option("--offset", type=click.Choice(["round", "mitre"]),
-              help="zones: clearance offset of footprints: round (default, circumscribed, within 0.05 % of the "
-                   "round offset) or mitre (fewer vertices, longer routes).")
+@click.option("--offset", type=click.Choice(["auto", "round", "mitre"]),
+              help="zones: clearance offset of footprints: round (circumscribed, within 0.05 % of the round "
+                   "offset), mitre (fewer vertices, longer routes) or auto (default: round up to 2,000 "
+                   "buildings, mitre beyond).")
 @click.option("--length-scale", type=float, metavar="K", help="zones: scale path lengths (Table 10: 10).")
 @click.option("--slots", type=int, metavar="N", help="corridor: time slots per segment (default 100).")
 @click.option("--mission-time", type=float, metavar="S", help="corridor: mission time (overrides the order).")

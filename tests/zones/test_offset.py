@@ -127,7 +127,7 @@ def test_per_zone_table_reports_the_offset_and_its_tolerance():
 def test_unknown_offset_is_an_input_error():
     from groundplanner.errors import InputError
 
-    with pytest.raises(InputError, match="offset must be one of round, mitre"):
+    with pytest.raises(InputError, match="offset must be one of auto, round, mitre"):
         zones.plan(_city_scenario(9, 5.0), offset="square")
 
 
@@ -144,3 +144,16 @@ def test_a_circumscribed_arc_is_priced_as_one_corner():
     # real corners (a zigzag of long legs) are kept
     zig = np.array([[0, 0], [100, 0], [100, 100], [200, 100]], float)
     assert np.array_equal(corner_polyline(zig), zig)
+
+
+def test_auto_offset_is_round_for_a_town_and_mitre_for_a_city():
+    from dataclasses import replace as _replace
+
+    from groundplanner.planners import zones
+    from groundplanner.scenario import load_mission
+
+    sc = load_mission("li2022-urban")
+    assert zones.resolve_offset(sc, "auto") == "round"
+    big = _replace(sc, buildings=sc.buildings * (zones.ROUND_AUTO_MAX_BUILDINGS // len(sc.buildings) + 1))
+    assert zones.resolve_offset(big, "auto") == "mitre"
+    assert zones.resolve_offset(big, "round") == "round"

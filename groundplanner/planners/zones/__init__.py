@@ -367,8 +367,8 @@ def _check_args(scenario: Scenario, method, flight_height_m, obstacles, length_s
     if obstacles not in OBSTACLE_MODES:
         raise InputError(f"obstacles must be one of {', '.join(OBSTACLE_MODES)}, got {obstacles!r}",
                          where="--obstacles")
-    if offset not in OFFSETS:
-        raise InputError(f"offset must be one of {', '.join(OFFSETS)}, got {offset!r}", where="--offset")
+    if offset not in OFFSETS + ("auto",):
+        raise InputError(f"offset must be one of auto, {', '.join(OFFSETS)}, got {offset!r}", where="--offset")
     if method == "voronoi" and obstacles == "footprints":
         raise InputError("method voronoi works on the external circles of Li & Liu 2022; use obstacles "
                          "'circles' or 'auto', or method exact for footprints", where="--obstacles")
@@ -470,16 +470,35 @@ def _paper_row(scenario: Scenario, height_m: float) -> dict:
     return {} if ref is None else {"paper_length_m": ref[0], "paper_pso_length_m": ref[1]}
 
 
+#: "auto" takes the round offset up to this many buildings, the mitre offset beyond: the round
+#: offset's lazy refinement rebuilds each zone's mesh per round (a 10,000-building zone took 261 s
+#: against 3.3 s mitred; docs/zones.md), so a city-scale plan would take an hour
+ROUND_AUTO_MAX_BUILDINGS = 2000
+
+
+def resolve_offset(scenario: Scenario, offset: str) -> str:
+    """The offset ``plan`` uses: "round" / "mitre" as given; "auto" by the scene's size."""
+    if offset != "auto":
+        return offset
+    return "round" if len(scenario.buildings) <= ROUND_AUTO_MAX_BUILDINGS else "mitre"
+
+
 def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | None = None,
-         obstacles: str = "auto", length_scale: float = 1.0, offset: str = "round") -> Route:
+         obstacles: str = "auto", length_scale: float = 1.0, offset: str = "auto") -> Route:
     """Plan every height zone (or only ``flight_height_m``) and return the minimum-energy route.
 
     ``offset``: how footprints are grown by the clearance (``geometry.buffer_footprint``): "round"
-    (circumscribed round joins, within ``offset_tolerance_pct`` of the round offset) or "mitre".
+    (circumscribed round joins, certified within 0.05 % of the round offset), "mitre" (never inside
+    the round offset, fewer vertices, longer routes), or "auto" (default): round up to
+    ROUND_AUTO_MAX_BUILDINGS buildings, mitre beyond, with a warning; the table says which.
 
     Raises InfeasibleError naming the zones tried when no zone has a route.
     """
     _check_args(scenario, method, flight_height_m, obstacles, length_scale, offset)
+    asked, offset = offset, resolve_offset(scenario, offset)
+    if asked == "auto" and offset == "mitre" and scenario.order.clearance_h_m > 0:
+        log.warning("zones: %d buildings: the clearance offset is mitred (--offset round for the "
+                    "certified round offset, slower at this size)", len(scenario.buildings))
     o = scenario.order
     heights = [float(flight_height_m)] if flight_height_m is not None else zone_heights(scenario)
     if not heights:
