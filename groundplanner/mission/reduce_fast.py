@@ -1,0 +1,141 @@
+"""The greedy collinear merge of ``simplify._reduce`` without its quadratic Python loop (issue 16 item 1).
+
+``simplify._reduce`` grows each merged leg a -> b one vertex at a time and, for every candidate b,
+measures every dropped vertex a < q < b against the segment a-b with a scalar Python call: on a
+corridor route of 7,000 samples that is millions of calls (110 s of the 136 s `plan` at N = 1000).
+``reduce_fast`` takes the same decisions in the same order - frozen vertex, distance > tol_m,
+speed span > speed_tol, then the clearance test of the piece (``Obstacles.piece_ok``, the only
+geometric predicate, still asked for exactly the same pieces) - but evaluates the first three for
+a block of candidates b at once with numpy, so it returns the same chain (same points, spans, leg
+speeds) and keeps the same "never closer to a building" guarantee, which rests on piece_ok and on
+simplify_chain's fix passes, both unchanged. tests/mission/test_reduce_fast.py compares the two on
+the bundled missions' chains and on random routes.
+
+Hook (one line, in simplify.py): ``from .reduce_fast import reduce_fast as _reduce`` after the
+definition of ``_reduce`` - same signature.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .simplify import ChainPoint, SimplifiedChain, _arc_points, _leg_stats, _piece_ok, find_arcs
+
+_BLOCK = 256   # candidates b evaluated per numpy step (bounds memory at block x run length)
+
+
+def _seg_dist(X: np.ndarray, a: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """Distance of points X (q, 3) to the segments a -> B[i] (b, 3): (b, q). Same formula as
+    simplify._point_seg_dist (projection clamped to [0, 1], a degenerate segment is its end)."""
+    d = B - a                                   # (b, 3)
+    L2 = np.einsum("ij,ij->i", d, d)            # (b,)
+    w = X - a                                   # (q, 3)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = (d @ w.T) / L2[:, None]             # (b, q)
+    t = np.clip(t, 0.0, 1.0)
+    t[L2 < 1e-18] = 0.0
+    diff = w[None, :, :] - t[:, :, None] * d[:, None, :]
+    return np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
+
+
+def reduce_fast(P, v, L, frozen, pushed, radius_m, obstacles, required_m, tol_m, speed_tol,
+                search) -> SimplifiedChain:
+    """Drop-in replacement of simplify._reduce (same arguments, same result)."""
+    n = len(P)
+    Q = {k: pushed.get(k, P[k]) for k in range(n)}
+    seq: list[tuple[np.ndarray, int | None, tuple[int, int]]] = []
+    arcs = {a[0]: a for a in find_arcs(P, frozen | set(pushed))} if tol_m > 1e-6 else {}
+    k = 0
+    while k < n:
+        a = arcs.get(k)
+        if a is not None:
+            i, j = a[0], a[1]
+            spd, lo_v, hi_v = _leg_stats(v, L, i, j)
+            if not (np.isfinite(spd) and hi_v - lo_v > speed_tol):
+                seq.append((Q[i], i, (i, i)))
+                for pt in _arc_points(P, a, tol_m):
+                    seq.append((pt, None, (i, j)))
+                k = j
+                continue
+        seq.append((Q[k], k, (k, k)))
+        k += 1
+
+    def in_range(e0, e1):
+        lo = e0[1] if e0[1] is not None else e0[2][0]
+        hi = e1[1] if e1[1] is not None else e1[2][1]
+        return lo, max(hi, lo)
+
+    m = len(seq)
+    X = np.array([np.asarray(e[0], float) for e in seq]).reshape(m, 3)
+    is_frozen = np.array([e[1] is not None and e[1] in frozen for e in seq], bool)
+    lo_of = np.array([e[1] if e[1] is not None else e[2][0] for e in seq], np.int64)
+    hi_of = np.array([e[1] if e[1] is not None else e[2][1] for e in seq], np.int64)
+    v = np.asarray(v, float)
+    L = np.asarray(L, float)
+    ok_leg = np.isfinite(v) & (v > 0) & (L > 1e-9)
+    v_lo = np.where(ok_leg, v, np.inf)
+    v_hi = np.where(ok_leg, v, -np.inf)
+    # first frozen seq index strictly after each position (m when none)
+    nxt_frozen = np.full(m + 1, m, np.int64)
+    for q in range(m - 1, -1, -1):
+        nxt_frozen[q] = q if is_frozen[q] else nxt_frozen[q + 1]
+
+    keep = [0]
+    a = 0
+    while a < m - 1:
+        best = a + 1
+        # candidates b = a+2 .. limit-1; a frozen vertex q stops the run at b = q + 1 (excluded)
+        limit = min(m, int(nxt_frozen[a + 1]) + 1) if a + 1 < m else m
+        lo = int(lo_of[a])
+        rmin = np.minimum.accumulate(v_lo[lo:]) if lo < len(v_lo) else np.zeros(0)
+        rmax = np.maximum.accumulate(v_hi[lo:]) if lo < len(v_hi) else np.zeros(0)
+        b0 = a + 2
+        stop = False
+        while b0 < limit and not stop:
+            # block size shrinks as the run grows: the distance array is block x run x 3
+            b1 = min(limit, b0 + max(16, min(_BLOCK, 2_000_000 // (3 * (b0 - a)))))
+            bs = np.arange(b0, b1)
+            D = _seg_dist(X[a + 1:b1 - 1], X[a], X[bs])          # (nb, b1 - a - 2)
+            qidx = np.arange(a + 1, b1 - 1)
+            D[qidx[None, :] >= bs[:, None]] = 0.0                # only a < q < b counts
+            far = (D > tol_m).any(axis=1)
+            hi = np.maximum(hi_of[bs], lo)
+            cnt = hi - lo                                         # legs lo .. hi-1
+            vmin = np.full(len(bs), np.nan)
+            vmax = np.full(len(bs), np.nan)
+            has = (cnt > 0) & (len(rmin) > 0)
+            if has.any():
+                idx = np.minimum(cnt[has] - 1, len(rmin) - 1)
+                mn, mx = rmin[idx], rmax[idx]
+                fin = np.isfinite(mn)
+                vmin[np.flatnonzero(has)[fin]] = mn[fin]
+                vmax[np.flatnonzero(has)[fin]] = mx[fin]
+            with np.errstate(invalid="ignore"):
+                fast_bad = np.isfinite(vmin) & (vmax - vmin > speed_tol)
+            bad = far | fast_bad
+            first_bad = int(np.argmax(bad)) if bad.any() else len(bs)
+            for t in range(first_bad):
+                b = int(bs[t])
+                if not _piece_ok(X[a], X[b], obstacles, required_m, search):
+                    stop = True
+                    break
+                best = b
+            if first_bad < len(bs):
+                stop = True
+            b0 = b1
+        keep.append(best)
+        a = best
+    pts = [ChainPoint(np.asarray(seq[idx][0], float), seq[idx][1], seq[idx][2]) for idx in keep]
+    spans = []
+    for t, idx in enumerate(keep):
+        lo = seq[keep[t - 1]][2][0] if t > 0 else seq[idx][2][0]
+        hi = seq[keep[t + 1]][2][1] if t + 1 < len(keep) else seq[idx][2][1]
+        spans.append((min(lo, pts[t].span[0]), max(hi, pts[t].span[1])))
+    pts = [ChainPoint(p.xyz, p.src, s) for p, s in zip(pts, spans)]
+    speeds, ranges = [], []
+    for t in range(len(keep) - 1):
+        lo, hi = in_range(seq[keep[t]], seq[keep[t + 1]])
+        spd, vmin, vmax = _leg_stats(v, L, lo, hi)
+        speeds.append(spd)
+        ranges.append((vmin, vmax))
+    return SimplifiedChain(tuple(pts), np.asarray(speeds, float), tuple(ranges))

@@ -1,0 +1,95 @@
+"""reduce_fast (numpy greedy merge) takes exactly the decisions of simplify._reduce: same points,
+sources, spans, leg speeds and speed ranges, on random routes among buildings and inside
+simplify_chain's fix passes (frozen and pushed vertices)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from shapely.geometry import box
+
+from groundplanner.mission import simplify
+from groundplanner.mission.flown import Obstacles
+from groundplanner.mission.reduce_fast import reduce_fast
+from groundplanner.scenario.model import Building
+
+
+def _same(c1, c2):
+    assert len(c1.points) == len(c2.points)
+    for p, q in zip(c1.points, c2.points):
+        assert p.src == q.src and p.span == q.span
+        assert np.array_equal(p.xyz, q.xyz)
+    assert np.array_equal(np.isnan(c1.leg_speed_mps), np.isnan(c2.leg_speed_mps))
+    assert np.allclose(c1.leg_speed_mps, c2.leg_speed_mps, equal_nan=True, rtol=0, atol=0)
+    r1, r2 = np.array(c1.leg_speed_range, float), np.array(c2.leg_speed_range, float)
+    assert r1.shape == r2.shape and np.allclose(r1, r2, equal_nan=True, rtol=0, atol=0)
+
+
+def _city(rng, n):
+    out = []
+    for i in range(n):
+        x, y = rng.uniform(0, 400, 2)
+        w, h = rng.uniform(5, 30, 2)
+        out.append(Building(id=f"b{i}", footprint=box(x, y, x + w, y + h), height_m=float(rng.uniform(10, 60))))
+    return out
+
+
+def _route(rng, n):
+    """A wandering route: straight runs with noise, a few turns, arcs, steps in height and speed."""
+    pts = [np.array([0.0, 0.0, 30.0])]
+    heading = rng.uniform(0, 2 * np.pi)
+    while len(pts) < n:
+        kind = rng.integers(3)
+        run = int(rng.integers(5, 60))
+        if kind == 0:        # straight with jitter
+            for _ in range(run):
+                step = rng.uniform(1, 8) * np.array([np.cos(heading), np.sin(heading), 0.0])
+                pts.append(pts[-1] + step + np.r_[rng.normal(0, 0.3, 2), 0.0])
+        elif kind == 1:      # arc of a circle (find_arcs material)
+            r, dth = rng.uniform(10, 60), rng.choice([-1, 1]) * rng.uniform(0.05, 0.3)
+            c = pts[-1][:2] + r * np.array([-np.sin(heading), np.cos(heading)]) * np.sign(dth)
+            a0 = np.arctan2(pts[-1][1] - c[1], pts[-1][0] - c[0])
+            for k in range(1, run):
+                a = a0 + k * dth
+                pts.append(np.array([c[0] + r * np.cos(a), c[1] + r * np.sin(a), pts[-1][2]]))
+            heading += run * dth
+        else:                # turn and climb
+            heading += rng.uniform(-1.5, 1.5)
+            pts.append(pts[-1] + np.array([3 * np.cos(heading), 3 * np.sin(heading), rng.uniform(-5, 5)]))
+    P = np.array(pts[:n])
+    v = rng.choice([5.0, 5.2, 8.0, np.nan], size=n - 1, p=[0.5, 0.3, 0.15, 0.05])
+    return P, v
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_reduce_fast_equals_reduce_on_random_routes(seed):
+    rng = np.random.default_rng(seed)
+    P, v = _route(rng, int(rng.integers(20, 400)))
+    obstacles = Obstacles.of(_city(rng, 25), clearance_h_m=float(rng.uniform(0, 8)), clearance_v_m=2.0)
+    L = np.hypot(*np.diff(P[:, :2], axis=0).T)
+    tol = float(rng.choice([0.0, 0.3, 1.0, 3.0]))
+    idx = rng.choice(len(P), size=int(rng.integers(0, 6)), replace=False)
+    frozen = set(int(i) for i in idx[: len(idx) // 2])
+    pushed = {int(i): P[i] + np.r_[rng.normal(0, 1, 2), 0.0] for i in idx[len(idx) // 2:]}
+    args = (P, v, L, frozen, pushed, 2.0, obstacles, {}, tol, 0.5, obstacles.clearance_h_m + 3.0)
+    _same(simplify._reduce(*args), reduce_fast(*args))
+
+
+def test_reduce_fast_equals_reduce_inside_simplify_chain(monkeypatch):
+    """Every _reduce call of simplify_chain (with its fix passes) on routes among buildings."""
+    calls = []
+    orig = simplify._reduce
+
+    def both(*args):
+        a, b = orig(*args), reduce_fast(*args)
+        _same(a, b)
+        calls.append(len(a.points))
+        return a
+
+    monkeypatch.setattr(simplify, "_reduce", both)
+    for seed in range(4):
+        rng = np.random.default_rng(100 + seed)
+        P, v = _route(rng, 300)
+        obstacles = Obstacles.of(_city(rng, 40), clearance_h_m=5.0, clearance_v_m=2.0)
+        simplify.simplify_chain(P, v, 3.0, obstacles, {}, tol_m=1.0)
+    assert len(calls) >= 4
