@@ -5,8 +5,8 @@ measures every dropped vertex a < q < b against the segment a-b with a scalar Py
 corridor route of 7,000 samples that is millions of calls (110 s of the 136 s `plan` at N = 1000).
 ``reduce_fast`` takes the same decisions in the same order - frozen vertex, distance > tol_m,
 speed span > speed_tol, then the clearance test of the piece (``Obstacles.piece_ok``, the only
-geometric predicate, still asked for exactly the same pieces) - but evaluates the first three for
-a block of candidates b at once with numpy, so it returns the same chain (same points, spans, leg
+geometric predicate) - but evaluates them for a block of candidates b at once: the first three
+with numpy, the clearance with one batched shapely query (``pieces_ok``), so it returns the same chain (same points, spans, leg
 speeds) and keeps the same "never closer to a building" guarantee, which rests on piece_ok and on
 simplify_chain's fix passes, both unchanged. tests/mission/test_reduce_fast.py compares the two on
 the bundled missions' chains and on random routes.
@@ -18,8 +18,10 @@ definition of ``_reduce`` - same signature.
 from __future__ import annotations
 
 import numpy as np
+import shapely
 
-from .simplify import ChainPoint, SimplifiedChain, _arc_points, _leg_stats, _piece_ok, find_arcs
+from .flown import CLEARANCE_EPS_M
+from .simplify import ChainPoint, SimplifiedChain, _arc_points, _leg_stats, find_arcs
 
 _BLOCK = 256   # candidates b evaluated per numpy step (bounds memory at block x run length)
 
@@ -36,6 +38,48 @@ def _seg_dist(X: np.ndarray, a: np.ndarray, B: np.ndarray) -> np.ndarray:
     t[L2 < 1e-18] = 0.0
     diff = w[None, :, :] - t[:, :, None] * d[:, None, :]
     return np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
+
+
+def pieces_ok(obstacles, p0: np.ndarray, P1: np.ndarray, required_m: dict, within_m: float) -> np.ndarray:
+    """Obstacles.piece_ok(p0, P1[i], required_m, within_m) for every row of P1 (n, 3), as (n,) bool,
+    with one STRtree query and one vectorised shapely predicate per kind instead of n of each.
+    Same geometry (a point where the ends coincide in plan, np.allclose's test), same relevant
+    buildings, same required distances, same comparisons as flown.Obstacles.violations
+    (tests/mission/test_reduce_fast.py checks the two agree)."""
+    P1 = np.asarray(P1, float).reshape(-1, 3)
+    n = len(P1)
+    ok = np.ones(n, bool)
+    if n == 0 or len(obstacles.ids) == 0:
+        return ok
+    p0 = np.asarray(p0, float)
+    same = np.all(np.abs(p0[:2] - P1[:, :2]) <= 1e-8 + 1e-5 * np.abs(P1[:, :2]), axis=1)
+    geoms = np.empty(n, dtype=object)
+    if same.any():
+        geoms[same] = shapely.points(np.broadcast_to(p0[:2], (int(same.sum()), 2)))
+    if (~same).any():
+        m = int((~same).sum())
+        coords = np.stack([np.broadcast_to(p0[:2], (m, 2)), P1[~same, :2]], axis=1)
+        geoms[~same] = shapely.linestrings(coords)
+    gi, ti = obstacles.tree.query(geoms, predicate="dwithin", distance=within_m)
+    gi, ti = np.asarray(gi, int), np.asarray(ti, int)
+    z_min = np.minimum(float(p0[2]), P1[:, 2])
+    rel = obstacles.heights_m[ti] + obstacles.clearance_v_m > z_min[gi] + 1e-6
+    gi, ti = gi[rel], ti[rel]
+    if len(gi) == 0:
+        return ok
+    default = obstacles.clearance_h_m - CLEARANCE_EPS_M
+    req = [required_m.get(int(i), default) for i in ti]
+    checked = np.array([r is not None for r in req], bool)
+    r = np.array([r if r is not None else np.nan for r in req], float)
+    pos = checked & (r > 0)
+    neg = checked & ~(r > 0)
+    bad = np.zeros(len(gi), bool)
+    if pos.any():
+        bad[pos] = shapely.distance(obstacles.footprints[ti[pos]], geoms[gi[pos]]) < r[pos]
+    if neg.any():
+        bad[neg] = shapely.intersects(obstacles.shrunk[ti[neg]], geoms[gi[neg]])
+    ok[gi[bad]] = False
+    return ok
 
 
 def reduce_fast(P, v, L, frozen, pushed, radius_m, obstacles, required_m, tol_m, speed_tol,
@@ -114,12 +158,13 @@ def reduce_fast(P, v, L, frozen, pushed, radius_m, obstacles, required_m, tol_m,
                 fast_bad = np.isfinite(vmin) & (vmax - vmin > speed_tol)
             bad = far | fast_bad
             first_bad = int(np.argmax(bad)) if bad.any() else len(bs)
-            for t in range(first_bad):
-                b = int(bs[t])
-                if not _piece_ok(X[a], X[b], obstacles, required_m, search):
+            if first_bad:
+                clear = pieces_ok(obstacles, X[a], X[bs[:first_bad]], required_m, search)
+                n_ok = int(np.argmin(clear)) if not clear.all() else first_bad
+                if n_ok:
+                    best = int(bs[n_ok - 1])
+                if n_ok < first_bad:
                     stop = True
-                    break
-                best = b
             if first_bad < len(bs):
                 stop = True
             b0 = b1

@@ -93,3 +93,19 @@ def test_reduce_fast_equals_reduce_inside_simplify_chain(monkeypatch):
         obstacles = Obstacles.of(_city(rng, 40), clearance_h_m=5.0, clearance_v_m=2.0)
         simplify.simplify_chain(P, v, 3.0, obstacles, {}, tol_m=1.0)
     assert len(calls) >= 4
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_pieces_ok_equals_piece_ok(seed):
+    from groundplanner.mission.reduce_fast import pieces_ok
+
+    rng = np.random.default_rng(200 + seed)
+    obstacles = Obstacles.of(_city(rng, 30), clearance_h_m=float(rng.choice([0.0, 3.0, 6.0])), clearance_v_m=2.0)
+    p0 = np.r_[rng.uniform(0, 400, 2), rng.uniform(5, 70)]
+    P1 = np.column_stack([rng.uniform(0, 400, (200, 2)), rng.uniform(5, 70, 200)])
+    P1[:5, :2] = p0[:2]                                   # degenerate pieces (a point in plan)
+    ids = rng.choice(30, size=8, replace=False)
+    required = {int(i): (None if k % 3 == 0 else float(rng.uniform(-1, 8))) for k, i in enumerate(ids)}
+    want = np.array([obstacles.piece_ok(p0, q, required, 9.0) for q in P1])
+    assert 0 < want.sum() < len(want)                    # both outcomes occur
+    assert np.array_equal(pieces_ok(obstacles, p0, P1, required, 9.0), want)

@@ -32,6 +32,89 @@ def astar(grid: VoxelGrid, start: tuple[int, int, int], goal: tuple[int, int, in
 
     InfeasibleError when none exists (or the search exceeds its expansion / time bound).
     The grid is padded with one layer of occupied cells so neighbours need no bounds test, and
+    the heuristic is precomputed for every cell (vectorised).
+
+    Tie-breaking (what makes the path unique among equally short ones): the open list pops the
+    smallest (f, h, flat cell index), ties in f going to the cell nearer the goal; a cell's parent
+    changes only on a strictly smaller g; neighbours are pushed in the fixed offset order
+    (di, dj, dk) lexicographic over {-1, 0, 1}^3. The loop runs on flat Python lists and
+    bytearrays (one scalar operation per neighbour instead of a dozen numpy calls on 26-element
+    arrays per expansion, ~8x faster) and takes exactly the decisions of astar_reference, with
+    the same float64 sums, so both return the same cells.
+    """
+    occ = grid.occupied
+    if occ[start] or occ[goal]:
+        which = "start" if occ[start] else "goal"
+        raise InfeasibleError(f"A*: the {which} cell is occupied (within a clearance)")
+    pad = np.pad(occ, 1, constant_values=True)
+    px, py, pz = pad.shape
+    stride = (py * pz, pz, 1)
+    offs = [(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1) if (i, j, k) != (0, 0, 0)]
+    nbrs = [(i * stride[0] + j * stride[1] + k, float(np.sqrt(i * i + j * j + k * k))) for i, j, k in offs]
+    gi = np.array(goal) + 1
+    hh_all = _heuristic(pad.shape, gi).tolist()
+    s_flat = int(np.dot(np.array(start) + 1, stride))
+    g_flat = int(np.dot(gi, stride))
+    n = pad.size
+    # open_[c]: free and not yet closed (the original's free & ~closed in one byte)
+    open_ = bytearray((~pad).ravel().astype(np.uint8).tobytes())
+    inf = float("inf")
+    g = [inf] * n
+    parent = {}
+    g[s_flat] = 0.0
+    heap = [(hh_all[s_flat], hh_all[s_flat], s_flat)]
+    push, pop = heapq.heappush, heapq.heappop
+    t0 = time.monotonic()
+    expansions = 0
+    found = False
+    while heap:
+        cur = pop(heap)[2]
+        if not open_[cur]:
+            continue
+        if cur == g_flat:
+            found = True
+            break
+        open_[cur] = 0
+        expansions += 1
+        if expansions > max_expansions or (expansions % 4096 == 0 and time.monotonic() - t0 > time_limit_s):
+            raise InfeasibleError(f"A*: search stopped after {expansions} expansions")
+        gc = g[cur]
+        for d, st in nbrs:
+            nb = cur + d
+            if open_[nb]:
+                ng = gc + st
+                if ng < g[nb]:
+                    g[nb] = ng
+                    parent[nb] = cur
+                    h = hh_all[nb]
+                    push(heap, (ng + h, h, nb))
+    if not found:
+        raise InfeasibleError("A*: no obstacle-free path from pickup to drop-off under the ceiling")
+    path = [g_flat]
+    while path[-1] != s_flat:
+        path.append(parent[path[-1]])
+    path.reverse()
+    out = []
+    for c in path:
+        i, rem = divmod(c, stride[0])
+        j, k = divmod(rem, stride[1])
+        out.append((i - 1, j - 1, k - 1))
+    return out
+
+
+def _heuristic(shape: tuple[int, int, int], goal_padded: np.ndarray) -> np.ndarray:
+    """octile3 to the goal for every cell of the padded grid, flat (C order)."""
+    ii, jj, kk = np.meshgrid(np.arange(shape[0]), np.arange(shape[1]), np.arange(shape[2]), indexing="ij")
+    return octile3(np.stack([ii - goal_padded[0], jj - goal_padded[1], kk - goal_padded[2]], axis=-1)).ravel()
+
+
+def astar_reference(grid: VoxelGrid, start: tuple[int, int, int], goal: tuple[int, int, int], *,
+          max_expansions: int = 5_000_000, time_limit_s: float = 120.0) -> list[tuple[int, int, int]]:
+    """The original numpy-per-expansion A* (kept as the reference astar is tested and benchmarked
+    against): shortest 26-connected path of free cells from start to goal (both included).
+
+    InfeasibleError when none exists (or the search exceeds its expansion / time bound).
+    The grid is padded with one layer of occupied cells so neighbours need no bounds test, and
     the heuristic is precomputed for every cell.
     """
     occ = grid.occupied
