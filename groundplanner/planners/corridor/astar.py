@@ -18,6 +18,10 @@ from .occupancy import VoxelGrid
 
 _S2 = np.sqrt(2.0) - 1.0
 _S3 = np.sqrt(3.0) - np.sqrt(2.0)
+#: above this many free cells the search is restricted to the cells on some shortest path (two
+#: compiled Dijkstra passes, ~1 s per million free cells, pay off against the Python loop there;
+#: benchmarks/corridor.py "astar")
+RESTRICT_ABOVE_CELLS = 600_000
 
 
 def octile3(d: np.ndarray) -> np.ndarray:
@@ -28,19 +32,26 @@ def octile3(d: np.ndarray) -> np.ndarray:
 
 def astar(grid: VoxelGrid, start: tuple[int, int, int], goal: tuple[int, int, int], *,
           max_expansions: int = 5_000_000, time_limit_s: float = 120.0) -> list[tuple[int, int, int]]:
-    """Shortest 26-connected path of free cells from start to goal (both included).
+    """Shortest 26-connected path of free cells from start to goal (both included): the path
+    astar_reference returns, found without its Python loop over (nearly) the whole grid.
 
     InfeasibleError when none exists (or the search exceeds its expansion / time bound).
-    The grid is padded with one layer of occupied cells so neighbours need no bounds test, and
-    the heuristic is precomputed for every cell (vectorised).
 
-    Tie-breaking (what makes the path unique among equally short ones): the open list pops the
-    smallest (f, h, flat cell index), ties in f going to the cell nearer the goal; a cell's parent
-    changes only on a strictly smaller g; neighbours are pushed in the fixed offset order
-    (di, dj, dk) lexicographic over {-1, 0, 1}^3. The loop runs on flat Python lists and
-    bytearrays (one scalar operation per neighbour instead of a dozen numpy calls on 26-element
-    arrays per expansion, ~8x faster) and takes exactly the decisions of astar_reference, with
-    the same float64 sums, so both return the same cells.
+    How: the search loop runs on a bytearray and dicts (one scalar operation per neighbour, not a
+    dozen numpy calls per expansion). On a large grid (more than RESTRICT_ABOVE_CELLS free cells;
+    the octile heuristic is weak among buildings, the reference expands ~90 % of the free cells)
+    it is restricted first: one compiled Dijkstra (scipy.sparse.csgraph, on the free cells, from the start
+    and from the goal) gives d_s and d_g for every cell; the cells on some shortest path are those
+    with d_s + d_g <= D* (+1e-8 m for round-off). A* restricted to those cells takes the same
+    decisions on them as the unrestricted search: a shortest-path predecessor of such a cell is such
+    a cell, every other neighbour offers a strictly longer g, so the parents along the returned path
+    and the order in which those cells are expanded are unchanged.
+
+    Tie-breaking (what makes the path unique among equally short ones), as in astar_reference: the
+    open list pops the smallest (f, h, flat cell index), ties in f going to the cell nearer the
+    goal; a cell's parent changes only on a strictly smaller g; neighbours are pushed in the fixed
+    offset order (di, dj, dk) lexicographic over {-1, 0, 1}^3, with the same float64 sums.
+    tests/corridor/test_astar_fast.py checks the cells equal astar_reference's on random maps.
     """
     occ = grid.occupied
     if occ[start] or occ[goal]:
@@ -50,30 +61,55 @@ def astar(grid: VoxelGrid, start: tuple[int, int, int], goal: tuple[int, int, in
     px, py, pz = pad.shape
     stride = (py * pz, pz, 1)
     offs = [(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1) if (i, j, k) != (0, 0, 0)]
-    nbrs = [(i * stride[0] + j * stride[1] + k, float(np.sqrt(i * i + j * j + k * k))) for i, j, k in offs]
+    doff = np.array([i * stride[0] + j * stride[1] + k for i, j, k in offs], np.int64)
+    step = np.sqrt(np.array([i * i + j * j + k * k for i, j, k in offs], float))
     gi = np.array(goal) + 1
-    hh_all = _heuristic(pad.shape, gi).tolist()
     s_flat = int(np.dot(np.array(start) + 1, stride))
     g_flat = int(np.dot(gi, stride))
-    n = pad.size
-    # open_[c]: free and not yet closed (the original's free & ~closed in one byte)
-    open_ = bytearray((~pad).ravel().astype(np.uint8).tobytes())
+    free = ~pad.ravel()
+    if int(free.sum()) > RESTRICT_ABOVE_CELLS:
+        allowed = _shortest_path_cells(pad, doff, step, s_flat, g_flat)
+        if allowed is None:
+            raise InfeasibleError("A*: no obstacle-free path from pickup to drop-off under the ceiling")
+    else:
+        allowed = free
+    parent = _search(allowed, pad.shape, gi, s_flat, g_flat, list(zip(doff.tolist(), step.tolist())),
+                     max_expansions, time_limit_s)
+    path = [g_flat]
+    while path[-1] != s_flat:
+        path.append(parent[path[-1]])
+    path.reverse()
+    out = []
+    for c in path:
+        i, rem = divmod(c, stride[0])
+        j, k = divmod(rem, stride[1])
+        out.append((i - 1, j - 1, k - 1))
+    return out
+
+
+def _search(allowed: np.ndarray, shape, gi: np.ndarray, s_flat: int, g_flat: int, nbrs, max_expansions: int,
+            time_limit_s: float) -> dict[int, int]:
+    """The A* loop of astar_reference over the allowed (flat bool) cells of the padded grid, on
+    a bytearray and dicts (one scalar operation per neighbour instead of a dozen numpy calls on
+    26-element arrays per expansion): {cell: parent} of the cells reached."""
+    cells = np.flatnonzero(allowed)
+    hh_all = dict(zip(cells.tolist(), _heuristic_at(cells, shape, gi).tolist()))
+    # open_[c]: allowed and not yet closed
+    open_ = bytearray(allowed.astype(np.uint8).tobytes())
     inf = float("inf")
-    g = [inf] * n
-    parent = {}
+    g = dict.fromkeys(hh_all, inf)
+    parent: dict[int, int] = {}
     g[s_flat] = 0.0
     heap = [(hh_all[s_flat], hh_all[s_flat], s_flat)]
     push, pop = heapq.heappush, heapq.heappop
     t0 = time.monotonic()
     expansions = 0
-    found = False
     while heap:
         cur = pop(heap)[2]
         if not open_[cur]:
             continue
         if cur == g_flat:
-            found = True
-            break
+            return parent
         open_[cur] = 0
         expansions += 1
         if expansions > max_expansions or (expansions % 4096 == 0 and time.monotonic() - t0 > time_limit_s):
@@ -88,18 +124,43 @@ def astar(grid: VoxelGrid, start: tuple[int, int, int], goal: tuple[int, int, in
                     parent[nb] = cur
                     h = hh_all[nb]
                     push(heap, (ng + h, h, nb))
-    if not found:
-        raise InfeasibleError("A*: no obstacle-free path from pickup to drop-off under the ceiling")
-    path = [g_flat]
-    while path[-1] != s_flat:
-        path.append(parent[path[-1]])
-    path.reverse()
-    out = []
-    for c in path:
-        i, rem = divmod(c, stride[0])
-        j, k = divmod(rem, stride[1])
-        out.append((i - 1, j - 1, k - 1))
-    return out
+    raise InfeasibleError("A*: no obstacle-free path from pickup to drop-off under the ceiling")
+
+
+def _shortest_path_cells(pad: np.ndarray, doff: np.ndarray, step: np.ndarray, s_flat: int,
+                         g_flat: int, chunk: int = 131072) -> np.ndarray | None:
+    """(pad.size,) bool: free cells on some shortest start-goal path, or None when none exists.
+    The free cells' 26-neighbour graph is assembled row by row (CSR, no sort) in chunks."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    free = ~pad.ravel()
+    fidx = np.flatnonzero(free)
+    lut = np.full(pad.size, -1, np.int32)
+    lut[fidx] = np.arange(len(fidx), dtype=np.int32)
+    indices, data, counts = [], [], []
+    for c0 in range(0, len(fidx), chunk):
+        nb = fidx[c0:c0 + chunk, None] + doff[None, :]       # (c, 26) flat neighbour indices
+        m = free[nb]
+        indices.append(lut[nb[m]])
+        data.append(np.broadcast_to(step, m.shape)[m])
+        counts.append(m.sum(axis=1))
+    indptr = np.concatenate([[0], np.cumsum(np.concatenate(counts))]).astype(np.int64)
+    G = csr_matrix((np.concatenate(data), np.concatenate(indices), indptr), shape=(len(fidx), len(fidx)))
+    s, g = int(lut[s_flat]), int(lut[g_flat])
+    D = dijkstra(G, directed=True, indices=[s, g])           # the graph is symmetric: row 1 is d_g
+    total = D[0, g]
+    if not np.isfinite(total):
+        return None
+    on = np.zeros(pad.size, bool)
+    on[fidx] = D[0] + D[1] <= total + 1e-8
+    return on
+
+
+def _heuristic_at(cells: np.ndarray, shape: tuple[int, int, int], goal_padded: np.ndarray) -> np.ndarray:
+    """octile3 to the goal of the given flat cells of the padded grid."""
+    ijk = np.stack(np.unravel_index(cells, shape), axis=-1)
+    return octile3(ijk - goal_padded[None, :])
 
 
 def _heuristic(shape: tuple[int, int, int], goal_padded: np.ndarray) -> np.ndarray:

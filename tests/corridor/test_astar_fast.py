@@ -1,0 +1,63 @@
+"""The fast A* returns the same cells as the reference (numpy-per-expansion) A* on random voxel
+maps, on both of its paths: the whole-grid search and the search restricted to the cells on some
+shortest path (scipy Dijkstra from both ends)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from groundplanner.errors import InfeasibleError
+from groundplanner.planners.corridor import astar as A
+from groundplanner.planners.corridor.occupancy import VoxelGrid
+
+
+def _grid(rng, shape, density, blobs):
+    occ = rng.random(shape) < density
+    for _ in range(blobs):          # building-like blocks: many equally short detours around them
+        lo = [int(rng.integers(0, s)) for s in shape]
+        hi = [min(s, l + int(rng.integers(2, max(3, s // 2)))) for l, s in zip(lo, shape)]
+        occ[lo[0]:hi[0], lo[1]:hi[1], :hi[2]] = True
+    return VoxelGrid(np.zeros(3), 10.0, occ)
+
+
+def _ends(rng, occ):
+    free = np.argwhere(~occ)
+    a, b = free[rng.integers(len(free))], free[rng.integers(len(free))]
+    return tuple(int(v) for v in a), tuple(int(v) for v in b)
+
+
+@pytest.mark.parametrize("restrict", [True, False])
+@pytest.mark.parametrize("seed", range(10))
+def test_same_cells_as_reference(seed, restrict, monkeypatch):
+    monkeypatch.setattr(A, "RESTRICT_ABOVE_CELLS", 0 if restrict else 10**12)
+    rng = np.random.default_rng(seed)
+    shape = tuple(int(v) for v in rng.integers(4, 28, 3))
+    grid = _grid(rng, shape, float(rng.choice([0.0, 0.1, 0.3])), int(rng.integers(0, 5)))
+    for _ in range(3):
+        a, b = _ends(rng, grid.occupied)
+        try:
+            want = A.astar_reference(grid, a, b)
+        except InfeasibleError:
+            with pytest.raises(InfeasibleError):
+                A.astar(grid, a, b)
+            continue
+        got = A.astar(grid, a, b)
+        assert got == want
+
+
+def test_open_grids_with_many_ties_agree(monkeypatch):
+    """An empty box: a huge set of equally short paths, so only the tie-breaking picks one."""
+    monkeypatch.setattr(A, "RESTRICT_ABOVE_CELLS", 0)
+    grid = VoxelGrid(np.zeros(3), 5.0, np.zeros((30, 20, 6), bool))
+    for a, b in (((0, 0, 0), (29, 19, 5)), ((3, 17, 1), (25, 2, 4)), ((0, 10, 5), (29, 10, 0))):
+        assert A.astar(grid, a, b) == A.astar_reference(grid, a, b)
+
+
+def test_unreachable_goal_is_infeasible(monkeypatch):
+    occ = np.zeros((10, 10, 3), bool)
+    occ[5, :, :] = True                          # a wall across the whole domain
+    for restrict in (0, 10**12):
+        monkeypatch.setattr(A, "RESTRICT_ABOVE_CELLS", restrict)
+        with pytest.raises(InfeasibleError, match="no obstacle-free path"):
+            A.astar(VoxelGrid(np.zeros(3), 1.0, occ), (0, 0, 0), (9, 9, 2))
