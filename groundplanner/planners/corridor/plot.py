@@ -1,13 +1,52 @@
 """plan.png for the corridor planner: blocks, A* path and trajectory in two views (plan and
 profile), speed and power against time (like Figures 11-12 of Wu et al. 2025). With a return leg
 (return_to_launch) both legs are drawn: their blocks, A* paths and trajectories, and the return's
-speed and power after the delivery hover. Every layer has a legend entry."""
+speed and power after the delivery hover. Every layer has a legend entry.
+
+Decimated (issue 16): a plot never needs more points than pixels. Polylines are simplified
+(Douglas-Peucker, shapely) to a tolerance of 1/2000 of the view - below a pixel of the 13-inch
+110 dpi figure - and long time series keep each bucket's minimum and maximum (peaks survive);
+buildings are drawn only near the route (within NEAR_M of its bounding box) in one collection,
+labelled when there are few, and the legend says how many of them are shown."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from ...atomic import temp_path_for
+
+NEAR_M = 150.0            # buildings drawn: within this of the bounding box of the route
+LABEL_MAX = 40            # label buildings (id, height) only when at most this many are drawn
+SERIES_MAX = 2000         # points kept per time series (bucketed min / max)
+
+
+def _simplify(xy: np.ndarray, tol: float) -> np.ndarray:
+    """Douglas-Peucker simplification of a (n, 2) polyline (ends kept); tol <= 0 keeps it whole."""
+    if len(xy) < 3 or tol <= 0:
+        return xy
+    import shapely
+
+    return np.asarray(shapely.get_coordinates(shapely.simplify(shapely.linestrings(xy), tol,
+                                                              preserve_topology=False)))
+
+
+def _series(t: np.ndarray, y: np.ndarray, max_points: int = SERIES_MAX):
+    """(t, y) with at most ~max_points samples: per bucket its minimum and maximum, in time order."""
+    t, y = np.asarray(t, float), np.asarray(y, float)
+    n = len(y)
+    if n <= max_points or not np.isfinite(y).all():
+        return t, y
+    k = int(np.ceil(2 * n / max_points))
+    m = n // k
+    yb = y[: m * k].reshape(m, k)
+    base = np.arange(m) * k
+    tail = y[m * k:]
+    extra = [m * k + int(np.nanargmin(tail)), m * k + int(np.nanargmax(tail))] if len(tail) else []
+    idx = np.concatenate([base + np.nanargmin(yb, axis=1), base + np.nanargmax(yb, axis=1),
+                          np.asarray(extra, int), [0, n - 1]])
+    idx = np.unique(idx)
+    return t[idx], y[idx]
+
 
 _LEG_COLOUR = {"delivery": "tab:orange", "return": "tab:purple"}
 # the return flies the same corridor back: its blocks fainter and dashed, its lines thinner and
@@ -36,6 +75,17 @@ def _legs(route):
              ex.get("_return_slot_power_w"))]
 
 
+def _near_buildings(buildings, lo_xy: np.ndarray, hi_xy: np.ndarray) -> list:
+    """Buildings whose footprint comes within NEAR_M of the route's bounding box (one STRtree query)."""
+    if not buildings:
+        return []
+    import shapely
+
+    tree = shapely.STRtree([b.footprint for b in buildings])
+    view = shapely.box(*(lo_xy - NEAR_M), *(hi_xy + NEAR_M))
+    return [buildings[i] for i in sorted(tree.query(view, predicate="intersects"))]
+
+
 def plot(scenario, route, path) -> None:
     import matplotlib
 
@@ -44,18 +94,29 @@ def plot(scenario, route, path) -> None:
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch, Rectangle
 
+    from matplotlib.collections import PolyCollection
+
     ex = route.extras
     legs = _legs(route)
     two = len(legs) > 1
     fig, axs = plt.subplots(2, 2, figsize=(13, 8.5))
     ax = axs[0, 0]
-    for b in scenario.buildings:
-        geoms = getattr(b.footprint, "geoms", [b.footprint])
-        for g in geoms:
-            x, y = g.exterior.xy
-            ax.fill(x, y, color="0.55", alpha=0.8, lw=0)
+    allP = route.points_m
+    lo_xy, hi_xy = allP[:, :2].min(axis=0), allP[:, :2].max(axis=0)
+    tol_xy = float(np.max(hi_xy - lo_xy)) / 2000.0
+    tol_xz = float(max(np.ptp(allP[:, 0]), np.ptp(allP[:, 2]))) / 2000.0
+    near = _near_buildings(scenario.buildings, lo_xy, hi_xy)
+    polys = [np.asarray(g.exterior.coords)[:, :2] for b in near for g in getattr(b.footprint, "geoms", [b.footprint])]
+    if polys:
+        ax.add_collection(PolyCollection(polys, facecolors="0.55", alpha=0.8, linewidths=0))
+    labelled = len(near) <= LABEL_MAX
+    if labelled:
+        for b in near:
             ax.text(*b.centre, f"{b.id}\n{b.height_m:.0f} m", ha="center", va="center", fontsize=7)
-    handles = [Patch(color="0.55", alpha=0.8, label=f"buildings ({len(scenario.buildings)}): id, height")]
+    nb = len(scenario.buildings)
+    what = (f"buildings ({nb})" if len(near) == nb else
+            f"buildings within {NEAR_M:.0f} m of the route ({len(near)} of {nb})")
+    handles = [Patch(color="0.55", alpha=0.8, label=what + (": id, height" if labelled and near else ""))]
     for name, P, _, boxes, astar, _, _ in legs:
         c = _LEG_COLOUR[name]
         for (lo, hi) in boxes:
@@ -63,8 +124,10 @@ def plot(scenario, route, path) -> None:
         handles.append(Patch(fc=_BLOCK[name]["fc"], ec=_BLOCK[name]["ec"], alpha=0.2,
                              label=f"flight blocks, {name} ({len(boxes)})" if two else f"flight blocks ({len(boxes)})"))
         if len(astar):
-            handles += ax.plot(astar[:, 0], astar[:, 1], **_ASTAR[name], label=f"A* path, {name}" if two else "A* path")
-        handles += ax.plot(P[:, 0], P[:, 1], color=c, **_LINE[name],
+            a2 = _simplify(astar[:, :2], tol_xy)
+            handles += ax.plot(a2[:, 0], a2[:, 1], **_ASTAR[name], label=f"A* path, {name}" if two else "A* path")
+        p2 = _simplify(P[:, :2], tol_xy)
+        handles += ax.plot(p2[:, 0], p2[:, 1], color=c, **_LINE[name],
                            label=f"trajectory, {name}" if two else "trajectory")
     P = route.points_m
     J = P[:: max(1, int(ex.get("slots", 1)))]
@@ -80,16 +143,21 @@ def plot(scenario, route, path) -> None:
     ax.legend(handles=handles, loc="upper center", fontsize=6.5, ncol=3, framealpha=0.85)
 
     ax = axs[1, 0]
-    for b in scenario.buildings:
+    side = []
+    for b in near:
         x0, _, x1, _ = b.footprint.bounds
-        ax.add_patch(Rectangle((x0, 0), x1 - x0, b.height_m, fc="0.55", alpha=0.6, lw=0))
-    handles = [Patch(color="0.55", alpha=0.6, label="buildings (x-extent, height)")]
+        side.append([(x0, 0), (x1, 0), (x1, b.height_m), (x0, b.height_m)])
+    if side:
+        ax.add_collection(PolyCollection(side, facecolors="0.55", alpha=0.6, linewidths=0))
+    handles = [Patch(color="0.55", alpha=0.6, label=what.replace("buildings", "buildings (x-extent, height)", 1))]
     for name, P, _, boxes, astar, _, _ in legs:
         for (lo, hi) in boxes:
             ax.add_patch(Rectangle((lo[0], lo[2]), hi[0] - lo[0], hi[2] - lo[2], **_BLOCK[name]))
         if len(astar):
-            handles += ax.plot(astar[:, 0], astar[:, 2], **_ASTAR[name], label=f"A* path, {name}" if two else "A* path")
-        handles += ax.plot(P[:, 0], P[:, 2], color=_LEG_COLOUR[name], **_LINE[name],
+            a2 = _simplify(astar[:, [0, 2]], tol_xz)
+            handles += ax.plot(a2[:, 0], a2[:, 1], **_ASTAR[name], label=f"A* path, {name}" if two else "A* path")
+        p2 = _simplify(P[:, [0, 2]], tol_xz)
+        handles += ax.plot(p2[:, 0], p2[:, 1], color=_LEG_COLOUR[name], **_LINE[name],
                            label=f"trajectory, {name}" if two else "trajectory")
     handles.append(ax.axhline(scenario.order.ceiling_m, color="k", ls=":", lw=0.8,
                               label=f"ceiling {scenario.order.ceiling_m:g} m"))
@@ -106,10 +174,11 @@ def plot(scenario, route, path) -> None:
         u = traj.velocity_mps
         tm = t0 + traj.time_s[1:]
         sfx = f", {name}" if two else ""
-        ax.plot(tm, np.hypot(u[:, 0], u[:, 1]), color="tab:blue", ls="-" if name == "delivery" else "--",
+        ax.plot(*_series(tm, np.hypot(u[:, 0], u[:, 1])), color="tab:blue", ls="-" if name == "delivery" else "--",
                 label=f"horizontal |v_xy|{sfx}")
-        ax.plot(tm, u[:, 2], color="tab:orange", ls="-" if name == "delivery" else "--", label=f"vertical v_z{sfx}")
-    ax.plot(t, route.speed_mps, color="k", lw=0.8, ls=":", label="|v| at the vertices")
+        ax.plot(*_series(tm, u[:, 2]), color="tab:orange", ls="-" if name == "delivery" else "--",
+                label=f"vertical v_z{sfx}")
+    ax.plot(*_series(t, route.speed_mps), color="k", lw=0.8, ls=":", label="|v| at the vertices")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("speed (m/s)")
     ax.set_title(f"speed (peak {ex.get('peak_speed_mps', float('nan')):.1f} m/s, "
@@ -123,7 +192,7 @@ def plot(scenario, route, path) -> None:
         ls = "-" if name == "delivery" else "--"
         tm = t0 + traj.time_s[1:]
         if slot_p is not None and ex.get("energy_model"):
-            ax.plot(tm, slot_p, color="k", lw=1, ls=ls, label=f"total ({ex['energy_model']}){sfx}")
+            ax.plot(*_series(tm, slot_p), color="k", lw=1, ls=ls, label=f"total ({ex['energy_model']}){sfx}")
         elif "power_fit" in ex:
             from .qcp import PowerFit
 
@@ -132,9 +201,9 @@ def plot(scenario, route, path) -> None:
             u = traj.velocity_mps
             ph = h(np.hypot(u[:, 0], u[:, 1]))
             pv = v(u[:, 2])
-            ax.plot(tm, ph, color="tab:blue", ls=ls, label=f"P_h{sfx}")
-            ax.plot(tm, pv, color="tab:orange", ls=ls, label=f"P_v{sfx}")
-            ax.plot(tm, ph + pv, color="k", lw=1, ls=ls, label=f"total{sfx}")
+            ax.plot(*_series(tm, ph), color="tab:blue", ls=ls, label=f"P_h{sfx}")
+            ax.plot(*_series(tm, pv), color="tab:orange", ls=ls, label=f"P_v{sfx}")
+            ax.plot(*_series(tm, ph + pv), color="k", lw=1, ls=ls, label=f"total{sfx}")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("power (W)")
     title = f"power: energy {route.energy_j / 1000:.2f} kJ in {route.duration_s:.0f} s"
