@@ -21,8 +21,18 @@ Figures, measured side by side in one run on the bundled wu2025-corridor mission
                 and paper side by side: times, minimum and energy-optimal time, energy, flown
                 length against A* and the straight line, peak climb / descent, planner against
                 playback (energy, time), items, DO_CHANGE_SPEED count and slowest command.
+  astar         issue 16: the A* of the corridor planner on the bundled missions' voxel grids (as
+                `plan --planner corridor` builds them), the reference (numpy per expansion,
+                astar_reference) and ours (astar) alternately, median of --repeat: same cells?
+  command       issue 16: the whole `groundplanner plan --mission wu2025-corridor --planner corridor
+                --slots N` (all files written, subprocess wall time) at N = 100, 1000, 10000 for
+                  base        the branch's base commit (git merge-base HEAD main; one run, N <= 1000 -
+                              N = 10000 did not finish in 15 minutes there)
+                  branch      this tree as committed (N <= 1000: simplify._reduce is quadratic)
+                  hooked      this tree with mission.reduce_fast in place of simplify._reduce
+                and whether mission.waypoints, mission.plan and the route are identical to base's.
   machine       CPU, cores, versions.
-Progress lines go to stderr for the slow solves.
+Progress lines go to stderr for the slow solves. --only astar,command runs just those sections.
 """
 
 from __future__ import annotations
@@ -120,12 +130,134 @@ def bench_city(n: int, fill: str, slots: int = 20) -> dict:
             "slowest_change_speed_mps": min(cmd) if cmd else None}
 
 
+def _grid_inputs(mission: str):
+    """(grid, start cell, goal cell) as `plan --planner corridor` builds them for the mission."""
+    from groundplanner.planners.corridor import planner as pl
+
+    sc = load_mission(mission)
+    start, end, _, _ = pl.leg_endpoints(sc)
+    floor = float(min(pl.takeoff_height_m(sc.order), start[2], end[2]))
+    air = pl.airspace_from_scenario(sc, extra_clearance_h_m=float(sc.vehicle.acceptance_radius_m), floor_m=floor)
+    grid = pl.build_grid(air, pl.default_resolution_m(air))
+    return grid, pl.free_pad_cell(grid, start), pl.free_pad_cell(grid, end)
+
+
+def bench_astar(repeat: int) -> dict:
+    from groundplanner.planners.corridor.astar import RESTRICT_ABOVE_CELLS, astar, astar_reference
+
+    out = {}
+    for mission in ("wu2025-corridor", "li2022-urban"):
+        grid, a, b = _grid_inputs(mission)
+        ts = {"reference": [], "ours": []}
+        same = True
+        for _ in range(repeat):
+            for name, fn in (("reference", astar_reference), ("ours", astar)):
+                t0 = time.perf_counter()
+                cells = fn(grid, a, b)
+                ts[name].append(time.perf_counter() - t0)
+                if name == "reference":
+                    ref = cells
+                else:
+                    same &= cells == ref
+        med = {k: float(np.median(v)) for k, v in ts.items()}
+        free = int((~grid.occupied).sum())
+        out[mission] = {"grid_shape": list(grid.shape), "free_cells": free,
+                        "restricted": free > RESTRICT_ABOVE_CELLS, "path_cells": len(ref),
+                        "reference_median_s": med["reference"], "ours_median_s": med["ours"],
+                        "speedup": med["reference"] / med["ours"], "runs": repeat, "same_cells": bool(same)}
+        _say(f"[corridor bench] A* {mission}: {out[mission]}")
+    return out
+
+
+_HOOK = ("import sys; from groundplanner.mission import simplify; "
+         "from groundplanner.mission.reduce_fast import reduce_fast; simplify._reduce = reduce_fast; "
+         "from groundplanner.cli import main; sys.argv[0] = 'groundplanner'; main()")
+
+
+def _run_plan(tree: Path, N: int, out: Path, hooked: bool, timeout_s: float) -> dict:
+    import os
+    import subprocess
+
+    cmd = [sys.executable] + (["-c", _HOOK] if hooked else ["-m", "groundplanner"])
+    cmd += ["plan", "--mission", "wu2025-corridor", "--planner", "corridor", "--slots", str(N), "--out", str(out)]
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    t0 = time.perf_counter()
+    try:
+        r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout_s, cwd=str(out.parent))
+    except subprocess.TimeoutExpired:
+        return {"wall_s": None, "timed_out_after_s": timeout_s}
+    wall = time.perf_counter() - t0
+    return {"wall_s": wall, "exit": r.returncode, "last_line": (r.stdout.strip().splitlines() or [""])[-1]}
+
+
+def _same_outputs(a: Path, b: Path) -> dict:
+    rep = [json.loads((d / "report.json").read_text()) for d in (a, b)]
+    ra, rb = (np.array([[p["x_m"], p["y_m"], p["z_m"]] for p in r["route"]]) for r in rep)
+    out = {f: (a / f).read_bytes() == (b / f).read_bytes() for f in ("mission.waypoints", "mission.plan")}
+    out["energy_rel"] = abs(rep[0]["energy_j"] - rep[1]["energy_j"]) / rep[0]["energy_j"]
+    out["verdicts"] = [rep[0].get("verdict"), rep[1].get("verdict")]
+    out["route_vertices"] = [len(ra), len(rb)]
+    if ra.shape == rb.shape:
+        out["route_max_dev_m"] = float(np.abs(ra - rb).max())
+    return out
+
+
+def bench_command(repeat: int, Ns=(100, 1000, 10000)) -> dict:
+    import subprocess
+    import tempfile
+
+    work = Path(tempfile.mkdtemp(prefix="gp-bench-cmd-"))
+    base_ref = subprocess.run(["git", "-C", str(ROOT), "merge-base", "HEAD", "main"], capture_output=True,
+                              text=True).stdout.strip()
+    base = work / "base"
+    base.mkdir()
+    subprocess.run(f"git -C {ROOT} archive {base_ref} groundplanner | tar -x -C {base}", shell=True, check=True)
+    res = {"base_commit": base_ref, "runs_branch": repeat}
+    for N in Ns:
+        row = {}
+        if N <= 1000:
+            _say(f"[corridor bench] plan N={N}: base ...")
+            row["base"] = _run_plan(base, N, work / f"base-{N}", False, 900)
+        for name, hooked in (("branch", False), ("hooked", True)):
+            if N > 1000 and not hooked:
+                # simplify._reduce is quadratic in the route's samples (7,000 at N = 1000, 70,000 here)
+                row[name] = {"median_wall_s": None, "skipped": "simplify._reduce quadratic: hours"}
+                continue
+            runs = []
+            for k in range(repeat if N <= 1000 else 1):
+                _say(f"[corridor bench] plan N={N}: {name} run {k + 1} ...")
+                runs.append(_run_plan(ROOT, N, work / f"{name}-{N}", hooked, 900))
+            walls = [r["wall_s"] for r in runs if r["wall_s"] is not None]
+            row[name] = {"median_wall_s": float(np.median(walls)) if walls else None, "runs": runs}
+        if "base" in row and row["base"]["wall_s"]:
+            for name in ("branch", "hooked"):
+                if not row[name]["median_wall_s"]:
+                    continue
+                row[name]["speedup_vs_base"] = row["base"]["wall_s"] / row[name]["median_wall_s"]
+                row[name]["same_as_base"] = _same_outputs(work / f"base-{N}", work / f"{name}-{N}")
+        res[str(N)] = row
+        _say(f"[corridor bench] plan N={N}: {json.dumps(row, default=str)}")
+    res["targets_s"] = {"1000": 2.0, "10000": 10.0}
+    return res
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--quick", action="store_true", help="N = 100, 1000 only; no cvxpy at 1000")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--only", default="", help="comma-separated sections: astar, command")
     args = ap.parse_args(argv)
+    if args.only:
+        only = set(args.only.split(","))
+        out = {"benchmark": "corridor"}
+        if "astar" in only:
+            out["astar"] = bench_astar(args.repeat)
+        if "command" in only:
+            out["command"] = bench_command(args.repeat)
+        out["machine"] = _machine()
+        print(json.dumps(out, indent=1, default=float))
+        return out
 
     sc = load_mission("wu2025-corridor")
     t0 = time.perf_counter()
