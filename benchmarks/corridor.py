@@ -247,6 +247,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--quick", action="store_true", help="N = 100, 1000 only; no cvxpy at 1000")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--only", default="", help="comma-separated sections: astar, command")
+    ap.add_argument("--ns", default="100,1000,10000", help="command section: the N values")
     args = ap.parse_args(argv)
     if args.only:
         only = set(args.only.split(","))
@@ -254,7 +255,7 @@ def main(argv=None) -> dict:
         if "astar" in only:
             out["astar"] = bench_astar(args.repeat)
         if "command" in only:
-            out["command"] = bench_command(args.repeat)
+            out["command"] = bench_command(args.repeat, tuple(int(v) for v in args.ns.split(",")))
         out["machine"] = _machine()
         print(json.dumps(out, indent=1, default=float))
         return out
