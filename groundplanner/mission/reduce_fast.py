@@ -6,7 +6,9 @@ corridor route of 7,000 samples that is millions of calls (110 s of the 136 s `p
 ``reduce_fast`` takes the same decisions in the same order - frozen vertex, distance > tol_m,
 speed span > speed_tol, then the clearance test of the piece (``Obstacles.piece_ok``, the only
 geometric predicate) - but evaluates them for a block of candidates b at once: the first three
-with numpy, the clearance with one batched shapely query (``pieces_ok``), so it returns the same chain (same points, spans, leg
+with numpy (skipping the distances where a bound certifies the pass: the largest distance to the
+last measured candidate plus the chain length since it - near-linear on dense routes), the
+clearance with one batched shapely query (``pieces_ok``), so it returns the same chain (same points, spans, leg
 speeds) and keeps the same "never closer to a building" guarantee, which rests on piece_ok and on
 simplify_chain's fix passes, both unchanged. tests/mission/test_reduce_fast.py compares the two on
 the bundled missions' chains and on random routes.
@@ -24,6 +26,7 @@ from .flown import CLEARANCE_EPS_M
 from .simplify import ChainPoint, SimplifiedChain, _arc_points, _leg_stats, find_arcs
 
 _BLOCK = 256   # candidates b evaluated per numpy step (bounds memory at block x run length)
+_CERT_MARGIN_M = 1e-9   # a certified pass keeps this much below tol_m (round-off of the bound)
 
 
 def _seg_dist(X: np.ndarray, a: np.ndarray, B: np.ndarray) -> np.ndarray:
@@ -124,6 +127,7 @@ def reduce_fast(P, v, L, frozen, pushed, radius_m, obstacles, required_m, tol_m,
     for q in range(m - 1, -1, -1):
         nxt_frozen[q] = q if is_frozen[q] else nxt_frozen[q + 1]
 
+    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(X, axis=0), axis=1))])
     keep = [0]
     a = 0
     while a < m - 1:
@@ -135,14 +139,32 @@ def reduce_fast(P, v, L, frozen, pushed, radius_m, obstacles, required_m, tol_m,
         rmax = np.maximum.accumulate(v_hi[lo:]) if lo < len(v_hi) else np.zeros(0)
         b0 = a + 2
         stop = False
+        # certificate: with M = the exact largest distance of the dropped vertices to a -> bp,
+        # every a < q < b is within M + S(bp, b) of a -> b (S = length along the chain: moving
+        # the end from bp to b moves the segment by |X[b] - X[bp]| <= S, and bp <= q < b lies
+        # within S of X[b]); where that is below tol_m (less a round-off margin) no distance is
+        # computed, elsewhere the exact distances are, so the decisions are unchanged
+        bp, Mp = a + 1, 0.0
         while b0 < limit and not stop:
             # block size shrinks as the run grows: the distance array is block x run x 3
             b1 = min(limit, b0 + max(16, min(_BLOCK, 2_000_000 // (3 * (b0 - a)))))
             bs = np.arange(b0, b1)
-            D = _seg_dist(X[a + 1:b1 - 1], X[a], X[bs])          # (nb, b1 - a - 2)
-            qidx = np.arange(a + 1, b1 - 1)
-            D[qidx[None, :] >= bs[:, None]] = 0.0                # only a < q < b counts
-            far = (D > tol_m).any(axis=1)
+            far = np.zeros(len(bs), bool)
+            todo = np.flatnonzero(Mp + (cum[bs] - cum[bp]) > tol_m - _CERT_MARGIN_M)
+            if len(todo):
+                bt = bs[todo]
+                D = _seg_dist(X[a + 1:b1 - 1], X[a], X[bt])       # (len(todo), b1 - a - 2)
+                qidx = np.arange(a + 1, b1 - 1)
+                D[qidx[None, :] >= bt[:, None]] = 0.0             # only a < q < b counts
+                Dmax = D.max(axis=1) if D.shape[1] else np.zeros(len(bt))
+                far[todo] = Dmax > tol_m
+                passing = np.flatnonzero(~far[todo])
+                if len(passing):
+                    # the last exactly measured candidate before the first failure
+                    first_fail = int(np.argmax(far[todo])) if far[todo].any() else len(todo)
+                    ok_before = passing[passing < first_fail]
+                    if len(ok_before):
+                        bp, Mp = int(bt[ok_before[-1]]), float(Dmax[ok_before[-1]])
             hi = np.maximum(hi_of[bs], lo)
             cnt = hi - lo                                         # legs lo .. hi-1
             vmin = np.full(len(bs), np.nan)

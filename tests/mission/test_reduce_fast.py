@@ -109,3 +109,21 @@ def test_pieces_ok_equals_piece_ok(seed):
     want = np.array([obstacles.piece_ok(p0, q, required, 9.0) for q in P1])
     assert 0 < want.sum() < len(want)                    # both outcomes occur
     assert np.array_equal(pieces_ok(obstacles, p0, P1, required, 9.0), want)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_reduce_fast_equals_reduce_on_dense_routes(seed):
+    """Samples much closer than the tolerance (a corridor route at N = 1000 is ~0.6 m apart):
+    the distance certificate of reduce_fast skips most candidates there."""
+    rng = np.random.default_rng(300 + seed)
+    P, v = _route(rng, 600)
+    P = P * np.array([0.08, 0.08, 1.0])
+    v = np.where(np.isfinite(v), 5.0, v)
+    obstacles = Obstacles.of([Building(id="b", footprint=box(-3, -3, 3, 3), height_m=50.0)],
+                             clearance_h_m=1.0, clearance_v_m=2.0)
+    L = np.hypot(*np.diff(P[:, :2], axis=0).T)
+    for tol in (0.2, 1.0):
+        args = (P, v, L, set(), {}, 1.0, obstacles, {}, tol, 0.5, 5.0)
+        a, b = simplify._reduce(*args), reduce_fast(*args)
+        assert len(a.points) < len(P) / 3          # merges happen
+        _same(a, b)
