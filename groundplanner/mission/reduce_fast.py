@@ -47,12 +47,14 @@ def pieces_ok(obstacles, p0: np.ndarray, P1: np.ndarray, required_m: dict, withi
     """Obstacles.piece_ok(p0, P1[i], required_m, within_m) for every row of P1 (n, 3), as (n,) bool,
     with one STRtree query and one vectorised shapely predicate per kind instead of n of each.
     Same geometry (a point where the ends coincide in plan, np.allclose's test), same relevant
-    buildings, same required distances, same comparisons as flown.Obstacles.violations
+    buildings, same required distances, same comparisons as flown.Obstacles.violations, and the
+    allowed-region test of Obstacles.outside where the Obstacles carry one
     (tests/mission/test_reduce_fast.py checks the two agree)."""
     P1 = np.asarray(P1, float).reshape(-1, 3)
     n = len(P1)
     ok = np.ones(n, bool)
-    if n == 0 or len(obstacles.ids) == 0:
+    allowed = getattr(obstacles, "allowed", None)   # the flight-area region (Obstacles.outside), when set
+    if n == 0 or (len(obstacles.ids) == 0 and allowed is None):
         return ok
     p0 = np.asarray(p0, float)
     same = np.all(np.abs(p0[:2] - P1[:, :2]) <= 1e-8 + 1e-5 * np.abs(P1[:, :2]), axis=1)
@@ -63,6 +65,10 @@ def pieces_ok(obstacles, p0: np.ndarray, P1: np.ndarray, required_m: dict, withi
         m = int((~same).sum())
         coords = np.stack([np.broadcast_to(p0[:2], (m, 2)), P1[~same, :2]], axis=1)
         geoms[~same] = shapely.linestrings(coords)
+    if allowed is not None:
+        ok &= shapely.covers(allowed, geoms)
+    if len(obstacles.ids) == 0:
+        return ok
     gi, ti = obstacles.tree.query(geoms, predicate="dwithin", distance=within_m)
     gi, ti = np.asarray(gi, int), np.asarray(ti, int)
     z_min = np.minimum(float(p0[2]), P1[:, 2])

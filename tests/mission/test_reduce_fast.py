@@ -127,3 +127,22 @@ def test_reduce_fast_equals_reduce_on_dense_routes(seed):
         a, b = simplify._reduce(*args), reduce_fast(*args)
         assert len(a.points) < len(P) / 3          # merges happen
         _same(a, b)
+
+
+def test_pieces_ok_equals_piece_ok_with_an_allowed_region():
+    """Where Obstacles carry a flight-area region (field `allowed`, Obstacles.outside), the
+    batched test honours it like piece_ok does."""
+    import dataclasses
+
+    from groundplanner.mission.reduce_fast import pieces_ok
+
+    if "allowed" not in {f.name for f in dataclasses.fields(Obstacles)}:
+        pytest.skip("this Obstacles has no allowed region")
+    rng = np.random.default_rng(7)
+    area = box(0, 0, 300, 300).difference(box(120, 120, 180, 400))
+    obstacles = Obstacles.of(_city(rng, 20), clearance_h_m=3.0, clearance_v_m=2.0, allowed=area)
+    p0 = np.array([50.0, 50.0, 40.0])
+    P1 = np.column_stack([rng.uniform(-50, 400, (300, 2)), rng.uniform(5, 70, 300)])
+    want = np.array([obstacles.piece_ok(p0, q, {}, 9.0) for q in P1])
+    assert 0 < want.sum() < len(want)
+    assert np.array_equal(pieces_ok(obstacles, p0, P1, {}, 9.0), want)
