@@ -13,8 +13,7 @@ speeds) and keeps the same "never closer to a building" guarantee, which rests o
 simplify_chain's fix passes, both unchanged. tests/mission/test_reduce_fast.py compares the two on
 the bundled missions' chains and on random routes.
 
-Hook (one line, in simplify.py): ``from .reduce_fast import reduce_fast as _reduce`` after the
-definition of ``_reduce`` - same signature.
+simplify_chain calls it (``simplify._reduce_blocks``); ``_reduce`` stays as the reference.
 """
 
 from __future__ import annotations

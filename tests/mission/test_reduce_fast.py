@@ -76,17 +76,17 @@ def test_reduce_fast_equals_reduce_on_random_routes(seed):
 
 
 def test_reduce_fast_equals_reduce_inside_simplify_chain(monkeypatch):
-    """Every _reduce call of simplify_chain (with its fix passes) on routes among buildings."""
+    """Every reduction simplify_chain makes (with its fix passes) on routes among buildings: the
+    blocks it uses (reduce_fast) against the reference _reduce."""
     calls = []
-    orig = simplify._reduce
 
     def both(*args):
-        a, b = orig(*args), reduce_fast(*args)
+        a, b = simplify._reduce(*args), reduce_fast(*args)
         _same(a, b)
         calls.append(len(a.points))
-        return a
+        return b
 
-    monkeypatch.setattr(simplify, "_reduce", both)
+    monkeypatch.setattr(simplify, "_reduce_blocks", both)
     for seed in range(4):
         rng = np.random.default_rng(100 + seed)
         P, v = _route(rng, 300)
