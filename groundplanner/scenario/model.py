@@ -1,7 +1,10 @@
 """Scenario data: buildings, no-fly zones, the delivery order and the vehicle.
 
-All geometry is in the local frame (groundplanner.frame): metres, x east, y north; heights are
-metres above the ground (the ground is flat at ``frame.ground_elevation_m`` AMSL).
+All geometry is in the local frame (groundplanner.frame): metres, x east, y north; heights of
+buildings and pads are metres above the ground at their footprint. The ground is flat at
+``frame.ground_elevation_m`` AMSL unless the scenario has a terrain model (``Scenario.terrain``,
+scenario/terrain.py); local z is always height above ``frame.ground_elevation_m``, so the ground
+itself is at local z = ``Scenario.ground_m(x, y)`` (0 on flat ground).
 """
 
 from __future__ import annotations
@@ -211,10 +214,50 @@ class Scenario:
     source: str = ""  # absolute path of the order the scenario came from (or a batch row's place)
     inputs: tuple[InputFile, ...] = ()
     flight_area_stated: bool = True
+    #: the ground from a DEM (scenario/terrain.py), None = flat ground at frame.ground_elevation_m
+    terrain: Any = None
 
     @property
     def vehicle(self) -> Vehicle:
         return self.order.vehicle
+
+    # -- the ground (the only way planners, mission building and playback see terrain) ------
+    @property
+    def terrain_error_m(self) -> float:
+        """Vertical error of the terrain model, added to every clearance against it (0 when flat)."""
+        return float(self.terrain.error_m) if self.terrain is not None else 0.0
+
+    def ground_amsl_m(self, x_m, y_m) -> np.ndarray:
+        """Ground height AMSL (m) under local points (arrays of equal shape or scalars)."""
+        if self.terrain is None:
+            return np.full(np.shape(x_m), float(self.frame.ground_elevation_m))
+        return self.terrain.ground_amsl_m(x_m, y_m)
+
+    def ground_m(self, x_m, y_m) -> np.ndarray:
+        """Ground under local points as local z (m above frame.ground_elevation_m)."""
+        if self.terrain is None:
+            return np.zeros(np.shape(x_m))
+        return self.terrain.ground_amsl_m(x_m, y_m) - self.frame.ground_elevation_m
+
+    def max_ground_m(self, geometry: BaseGeometry) -> float:
+        """Highest ground (local z) any part of a local geometry touches (the highest DEM cell)."""
+        if self.terrain is None:
+            return 0.0
+        return self.terrain.max_amsl_m(geometry) - self.frame.ground_elevation_m
+
+    def max_ground_near_m(self, x_m, y_m, radius_m: float) -> np.ndarray:
+        """Highest ground (local z) within radius_m of each local point (conservative: whole cells)."""
+        if self.terrain is None:
+            return np.zeros(np.shape(x_m))
+        return self.terrain.max_near_amsl_m(x_m, y_m, radius_m) - self.frame.ground_elevation_m
+
+    def roof_m(self, building: Building) -> float:
+        """A roof's local z: the highest ground under its footprint plus its height."""
+        return self.max_ground_m(building.footprint) + float(building.height_m)
+
+    def pad_ground_m(self, pad: Pad) -> float:
+        """The ground (local z) under a pad; the pad itself is at this plus pad.height_m."""
+        return float(self.ground_m(pad.x_m, pad.y_m)) if self.terrain is not None else 0.0
 
     @property
     def content_sha256(self) -> str | None:

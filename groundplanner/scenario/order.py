@@ -65,6 +65,13 @@ def load_order(path: str | Path, buildings: str | Path | None = None, *,
             raise t.error("deadline", "deadline must be after departure")
     ceiling = t.number("ceiling_m", 120.0, min=0, strict_min=True, max=10000, unit="m")
     rtl = t.boolean("return_to_launch", False)
+    tfile = t.string("terrain", None)
+    terrain_error = t.number("terrain_error_m", 0.0, min=0, max=500, unit="m")
+    terrain_datum = t.string("terrain_datum", "orthometric", choices=("orthometric", "ellipsoid"))
+    geoid_grid = t.string("geoid_grid", None)
+    if tfile is None and (t.has("terrain_error_m") or t.has("terrain_datum") or geoid_grid is not None):
+        key = next(k for k in ("terrain_error_m", "terrain_datum", "geoid_grid") if t.has(k))
+        raise t.error(key, "needs a terrain model (terrain = \"dem.tif\")")
 
     ot = t.table("origin", required=True)
     lat0 = ot.number("lat", unit="deg")
@@ -73,6 +80,7 @@ def load_order(path: str | Path, buildings: str | Path | None = None, *,
         check_latlon(lat0, lon0)
     except InputError as err:
         raise ot.error("lat", err.message) from None
+    elev_given = ot.has("ground_elevation_m")
     elev = ot.number("ground_elevation_m", 0.0, min=-500, max=9000, unit="m")
     ot.finish()
     frame = LocalFrame(lat0, lon0, elev)
@@ -131,6 +139,28 @@ def load_order(path: str | Path, buildings: str | Path | None = None, *,
         m = DEFAULT_AREA_MARGIN_M
         area = box(min(xs) - m, min(ys) - m, max(xs) + m, max(ys) + m)
 
+    terrain = None
+    if tfile is not None:
+        from .terrain import load_terrain
+
+        tpath = base / tfile
+        terrain = load_terrain(tpath, frame, area, error_m=terrain_error, datum=terrain_datum,
+                               geoid_grid=base / geoid_grid if geoid_grid is not None else None)
+        inputs.append(_input_file("terrain", tpath))
+        if geoid_grid is not None:
+            inputs.append(_input_file("geoid", base / geoid_grid))
+        dem0 = float(terrain.ground_amsl_m(0.0, 0.0))
+        if not elev_given:
+            # local z = 0 is the ground at the origin unless the order says otherwise
+            frame = LocalFrame(lat0, lon0, dem0)
+            from dataclasses import replace as _replace
+
+            terrain = _replace(terrain, frame=frame)
+        elif abs(dem0 - elev) > 1.0:
+            log.warning("%s: [origin].ground_elevation_m %g m differs from the terrain model at the origin "
+                        "(%.1f m); it only sets the AMSL of local z = 0, the ground comes from the terrain "
+                        "model", path, elev, dem0)
+
     order = Order(
         id=oid, pickup=pickup, dropoff=dropoff, vehicle=vehicle, payload_kg=payload,
         mission_time_s=mission_time, clearance_h_m=ch, clearance_v_m=cv, wind=wind,
@@ -139,7 +169,7 @@ def load_order(path: str | Path, buildings: str | Path | None = None, *,
     )
     sc = Scenario(name=name or oid, frame=frame, buildings=blds, order=order, flight_area=area,
                   no_fly=no_fly, description=desc, source=str(path), inputs=tuple(inputs),
-                  flight_area_stated=stated)
+                  flight_area_stated=stated, terrain=terrain)
     check_geography(sc, buildings_where=str(bpath), order_where=str(path),
                     no_fly_where=str(base / nfz_file) if nfz_file is not None else str(path),
                     inline_no_fly=inline_no_fly, buildings_crs=crs)
