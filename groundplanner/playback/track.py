@@ -113,24 +113,27 @@ class Playback:
 
 
 def scenario_surface(scenario: Scenario) -> Callable[[float, float], float]:
-    """Height (m above ground) of the surface a landing at (x, y) stops on: a pad's height within
-    the acceptance radius + 1 m of the pickup or drop-off pad, a roof inside a footprint, else 0."""
+    """Height (local z) of the surface a landing at (x, y) stops on: a pad (its ground plus its
+    height) within the acceptance radius + 1 m of the pickup or drop-off pad, a roof (the highest
+    ground under its footprint plus its height) inside a footprint, else the ground there (0 on
+    flat ground; the scenario's terrain model when it has one)."""
     order = scenario.order
     r_pad = max(scenario.vehicle.acceptance_radius_m, 1.0) + 1.0
-    pads = [(order.pickup.x_m, order.pickup.y_m, order.pickup.height_m),
-            (order.dropoff.x_m, order.dropoff.y_m, order.dropoff.height_m)]
+    pads = [(p.x_m, p.y_m, scenario.pad_ground_m(p) + p.height_m) for p in (order.pickup, order.dropoff)]
     feet = [b.footprint for b in scenario.buildings]
-    heights = np.array([b.height_m for b in scenario.buildings], dtype=float)
+    heights = np.array([scenario.roof_m(b) for b in scenario.buildings], dtype=float)
     tree = STRtree(feet) if feet else None
+    flat = scenario.terrain is None
 
     def surface(x: float, y: float) -> float:
         for px, py, ph in pads:
             if math.hypot(x - px, y - py) <= r_pad:
                 return float(ph)
+        ground = 0.0 if flat else float(scenario.ground_m(x, y))
         if tree is None:
-            return 0.0
+            return ground
         hits = tree.query(shapely.Point(x, y), predicate="intersects")
-        return float(heights[hits].max()) if len(hits) else 0.0
+        return max(float(heights[hits].max()), ground) if len(hits) else ground
 
     return surface
 

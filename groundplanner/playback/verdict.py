@@ -13,8 +13,13 @@ z < h + clearance_v - tol, and is inside the building when it enters F shrunk by
 puts routes tangent to the building circles and at roof height, and a tangent must not count.
 Near a pad (within the acceptance radius + 1 m) only "inside a building" counts, since a take-off
 or landing there is where the order says it must be. Also a violation: a sample above the ceiling
-(z > ceiling + tol) or below ground (z < -tol), a piece inside a no-fly zone's volume or leaving
-the flight area grown by tol.
+(z > ceiling + tol) or below ground (z < ground - tol), a piece inside a no-fly zone's volume or
+leaving the flight area grown by tol.
+
+Terrain (a scenario with a DEM, docs/terrain.md): h is the roof's local z, the highest ground under
+the footprint plus the building's height; and every piece must stay clearance_v + terrain_error
+above the highest DEM cell within clearance_h of it ("terrain"; pads' neighbourhoods excepted, as
+for buildings). On flat ground the ground is z = 0 and both rules reduce to the ones above.
 """
 
 from __future__ import annotations
@@ -282,7 +287,8 @@ def clearance_violations(pb: Playback, scenario: Scenario, *, tol_m: float = DEF
             foot = np.array(feet, dtype=object)
             inner = shapely.buffer(foot, -tol_m)
             d = shapely.distance(segs[si], foot[bi])
-            hb = np.array([b.height_m for b in scenario.buildings])[bi]
+            # roofs as local z: the highest ground under the footprint plus the height
+            hb = np.array([scenario.roof_m(b) for b in scenario.buildings])[bi]
             zs = zmin[si]
             in_volume = shapely.intersects(segs[si], inner[bi]) & (zs < hb - tol_m)
             too_close = (d < ch - tol_m) & (zs < hb + cv - tol_m) & ~seg_pad[si] & ~in_volume
@@ -314,8 +320,11 @@ def clearance_violations(pb: Playback, scenario: Scenario, *, tol_m: float = DEF
     ceil = float(order.ceiling_m)
     above = np.nonzero(z > ceil + tol_m)[0]
     out += _events(above, "ceiling", pb, tr, worst=z[above] - ceil)
-    below = np.nonzero(z < -tol_m)[0]
-    out += _events(below, "below ground", pb, tr, worst=-z[below])
+    ground = scenario.ground_m(xy[:, 0], xy[:, 1])
+    below = np.nonzero(z < ground - tol_m)[0]
+    out += _events(below, "below ground", pb, tr, worst=ground[below] - z[below])
+    if scenario.terrain is not None and len(z) >= 2:
+        out += terrain_violations(tr, pb, scenario, near_pad, tol_m=tol_m)
     if len(z) >= 2:
         segs = shapely.linestrings(np.stack([xy[:-1], xy[1:]], axis=1))
         # a vertical piece (climb, descent, hover) is a point in plan: GEOS's STRtree "dwithin"
@@ -333,6 +342,47 @@ def clearance_violations(pb: Playback, scenario: Scenario, *, tol_m: float = DEF
             out += _events(idx, "outside flight area", pb, tr, worst=np.maximum(dist, tol_m))
     out.sort(key=lambda e: (e["t_start_s"], e["kind"]))
     return out
+
+
+def terrain_violations(tr: "_Track", pb: Playback, scenario: Scenario, near_pad: np.ndarray, *,
+                       tol_m: float = DEFAULT_TOL_M) -> list[dict]:
+    """Pieces of track lower than the highest terrain cell within the horizontal clearance plus
+    the vertical clearance and the terrain model's error (docs/terrain.md). Each piece between two
+    track points is sampled at most half a cell apart; a sample stands for the half-spacing about
+    it (radius grown by that half) at the lowest height the piece reaches there. Pieces touching a
+    pad's neighbourhood (take-off, landing) are judged by "below ground" only."""
+    order = scenario.order
+    ter = scenario.terrain
+    p = tr.pos_m
+    step = max(ter.cell_m / 2.0, 0.5)
+    seg = np.diff(p, axis=0)
+    n = np.maximum(np.ceil(np.hypot(seg[:, 0], seg[:, 1]) / step).astype(int), 1)
+    si = np.repeat(np.arange(len(seg)), n)
+    k = np.concatenate([np.arange(m) for m in n])
+    f = (k + 0.5) / n[si]
+    sxy = p[si, :2] + f[:, None] * seg[si, :2]
+    half = 0.5 * np.hypot(seg[si, 0], seg[si, 1]) / n[si]
+    sz = p[si, 2] + f * seg[si, 2] - 0.5 * np.abs(seg[si, 2]) / n[si]
+    radius = float(order.clearance_h_m) + float(np.max(half, initial=0.0))
+    need = scenario.max_ground_near_m(sxy[:, 0], sxy[:, 1], radius) + ter.error_m + float(order.clearance_v_m)
+    pad = near_pad[si] | near_pad[si + 1]
+    low = (sz < need - tol_m) & ~pad
+    if not low.any():
+        return []
+    seg_bad = np.zeros(len(seg), dtype=bool)
+    worst = np.zeros(len(seg))
+    np.maximum.at(worst, si[low], (need - sz)[low])
+    seg_bad[si[low]] = True
+    idx = np.nonzero(seg_bad)[0]
+    ev = _events(idx + 1, "terrain", pb, tr, worst=worst[idx])
+    # name the place by the worst sample of each event, not the end of its piece
+    for e in ev:
+        segs = np.nonzero(seg_bad & (tr.t_s[1:] >= e["t_start_s"]) & (tr.t_s[1:] <= e["t_end_s"]))[0]
+        sel = low & np.isin(si, segs)
+        j = int(np.argmax(np.where(sel, need - sz, -np.inf)))
+        e["x_m"], e["y_m"], e["z_m"] = float(sxy[j, 0]), float(sxy[j, 1]), float(sz[j])
+        e["ground_m"] = float(scenario.max_ground_near_m(sxy[j, 0], sxy[j, 1], radius))
+    return ev
 
 
 def _reverse_power_w(pb: Playback, scenario: Scenario) -> np.ndarray:
@@ -525,6 +575,14 @@ def check(mission: Mission, scenario: Scenario, *, battery: Battery | None = Non
                            f"by {v['worst_m']:.2f} m at {where}")
         elif k == "ceiling":
             reasons.append(f"altitude {v['z_m']:.1f} m above the ceiling {order.ceiling_m:g} m at {where}")
+        elif k == "terrain":
+            lat, lon = scenario.frame.to_wgs84(v["x_m"], v["y_m"])
+            reasons.append(
+                f"closer than the clearance ({order.clearance_v_m:g} m vertical"
+                + (f" + {scenario.terrain_error_m:g} m terrain error" if scenario.terrain_error_m else "")
+                + f") to the terrain (ground {v['ground_m'] + scenario.frame.ground_elevation_m:.1f} m AMSL "
+                f"within {order.clearance_h_m:g} m) by {v['worst_m']:.2f} m at {where} "
+                f"(lat {float(lat):.6f}, lon {float(lon):.6f})")
         elif k == "below ground":
             reasons.append(f"below ground by {v['worst_m']:.2f} m at {where}")
         elif k == "no-fly zone":

@@ -1,0 +1,65 @@
+"""The check with terrain: vertical clearance above the DEM and above roofs on sloped ground."""
+
+import dataclasses
+
+import pytest
+
+from groundplanner.pipeline import plan_scenario
+from groundplanner.playback import check
+from groundplanner.scenario import load_order
+
+from .dem import hill, slope, write_dem, write_order
+
+AREA = (-200.0, -300.0, 1700.0, 300.0)
+
+
+@pytest.fixture(scope="module")
+def hill_case(tmp_path_factory):
+    d = tmp_path_factory.mktemp("hill")
+    write_dem(d / "dem.tif", hill(60.0), cell_m=20.0)
+    with_dem = load_order(write_order(d, area=AREA))
+    flat = dataclasses.replace(with_dem, terrain=None)
+    return flat, with_dem
+
+
+def test_flat_planning_cuts_the_hill_and_the_check_says_no_go(hill_case):
+    flat, with_dem = hill_case
+    res = plan_scenario(flat, check=True)
+    assert res.check.verdict == "GO"          # on flat ground the plan is fine
+    chk = check(res.mission, with_dem)
+    assert chk.verdict == "NO-GO"
+    terr = [v for v in chk.violations if v["kind"] == "terrain"]
+    assert terr, chk.reasons
+    worst = max(terr, key=lambda v: v["worst_m"])
+    # the worst place is over the summit (750, 0), and the reason names it in local and WGS84
+    assert abs(worst["x_m"] - 750.0) < 150.0 and abs(worst["y_m"]) < 150.0
+    msg = next(r for r in chk.reasons if "terrain" in r)
+    assert "lat 47." in msg and "lon 8." in msg and "AMSL" in msg
+
+
+def test_terrain_error_enters_the_clearance(tmp_path):
+    write_dem(tmp_path / "dem.tif", slope(0.0), cell_m=20.0)   # flat DEM at the origin's height
+    sc = load_order(write_order(tmp_path, area=AREA, clearance_v_m=5.0))
+    res = plan_scenario(dataclasses.replace(sc, terrain=None), check=False)
+    cruise = max(it.z for it in res.mission.items if it.command == 16)
+    assert check(res.mission, sc).verdict == "GO"
+    # the same DEM said to be off by more than the cruise height's margin: NO-GO
+    err = cruise - 5.0 + 1.0
+    bad = dataclasses.replace(sc, terrain=dataclasses.replace(sc.terrain, error_m=err, _cache={}))
+    chk = check(res.mission, bad)
+    assert chk.verdict == "NO-GO" and any("terrain error" in r for r in chk.reasons)
+
+
+def test_roof_on_a_slope_counts_its_ground(tmp_path):
+    """A 10 m house on ground 30 m above home: a route at 25 m above home flies into it."""
+    write_dem(tmp_path / "dem.tif", slope(0.0), cell_m=20.0)
+    ring = [(700, -20), (760, -20), (760, 20), (700, 20), (700, -20)]
+    flat_sc = load_order(write_order(tmp_path, area=AREA, buildings=[("low", ring, 10.0)], clearance_v_m=5.0))
+    res = plan_scenario(dataclasses.replace(flat_sc, terrain=None), check=False)
+    write_dem(tmp_path / "dem2.tif", lambda x, y: 400.0 + 30.0 * ((x > 650) & (x < 810) & (abs(y) < 80)),
+              cell_m=20.0)
+    raised = load_order(write_order(tmp_path, area=AREA, terrain="dem2.tif", buildings=[("low", ring, 10.0)],
+                                    clearance_v_m=5.0))
+    chk = check(res.mission, raised)
+    assert chk.verdict == "NO-GO"
+    assert any(v["kind"] in ("inside building", "clearance") and v["building_id"] == "low" for v in chk.violations)
