@@ -348,13 +348,13 @@ def terrain_violations(tr: "_Track", pb: Playback, scenario: Scenario, near_pad:
                        tol_m: float = DEFAULT_TOL_M) -> list[dict]:
     """Pieces of track lower than the highest terrain cell within the horizontal clearance plus
     the vertical clearance and the terrain model's error (docs/terrain.md). Each piece between two
-    track points is sampled at most half a cell apart; a sample stands for the half-spacing about
+    track points is sampled at most a quarter cell (and 2 m) apart; a sample stands for the half-spacing about
     it (radius grown by that half) at the lowest height the piece reaches there. Pieces touching a
     pad's neighbourhood (take-off, landing) are judged by "below ground" only."""
     order = scenario.order
     ter = scenario.terrain
     p = tr.pos_m
-    step = max(ter.cell_m / 2.0, 0.5)
+    step = max(min(ter.cell_m / 4.0, 2.0), 0.25)
     seg = np.diff(p, axis=0)
     n = np.maximum(np.ceil(np.hypot(seg[:, 0], seg[:, 1]) / step).astype(int), 1)
     si = np.repeat(np.arange(len(seg)), n)

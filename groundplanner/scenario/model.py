@@ -255,6 +255,10 @@ class Scenario:
         """A roof's local z: the highest ground under its footprint plus its height."""
         return self.max_ground_m(building.footprint) + float(building.height_m)
 
+    def pad_z_m(self, pad: Pad) -> float:
+        """A pad's local z: its ground plus its height (pad.height_m on flat ground)."""
+        return self.pad_ground_m(pad) + float(pad.height_m)
+
     def pad_ground_m(self, pad: Pad) -> float:
         """The ground (local z) under a pad; the pad itself is at this plus pad.height_m."""
         return float(self.ground_m(pad.x_m, pad.y_m)) if self.terrain is not None else 0.0

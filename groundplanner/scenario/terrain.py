@@ -85,25 +85,52 @@ class Terrain:
         return self.heights_m[r, c]
 
     def max_near_amsl_m(self, x_m, y_m, radius_m: float) -> np.ndarray:
-        """Highest cell within radius_m of each local point (conservative: every cell a disk of
-        that radius could touch from anywhere in the point's cell)."""
-        r, c = self._rc(x_m, y_m)
-        return self._dilated(radius_m)[r, c]
+        """Highest cell any part of which lies within radius_m of each local point (1-D arrays
+        or scalars). Cell sides in metres are the window's smallest (a slightly larger reach)."""
+        x = np.atleast_1d(np.asarray(x_m, dtype=float))
+        y = np.atleast_1d(np.asarray(y_m, dtype=float))
+        X, Y = self._to_dem.transform(x, y)
+        u, v = _unapply(self.transform, X, Y)
+        rows, cols = self.heights_m.shape
+        c, r = np.floor(u).astype(int), np.floor(v).astype(int)
+        fu, fv = u - c, v - r
+        ni = int(math.ceil(radius_m / self.cell_h_m)) + 1
+        nj = int(math.ceil(radius_m / self.cell_w_m)) + 1
+        h = np.where(np.isnan(self.heights_m), -np.inf, self.heights_m)
+        best = np.full(x.shape, -np.inf)
+        for di in range(-ni, ni + 1):
+            gy = (0.0 if di == 0 else (di - (1 - fv) if di > 0 else fv - di - 1)) * self.cell_h_m
+            for dj in range(-nj, nj + 1):
+                gx = (0.0 if dj == 0 else (dj - (1 - fu) if dj > 0 else fu - dj - 1)) * self.cell_w_m
+                near = np.hypot(gx, gy) <= radius_m
+                rr = np.clip(r + di, 0, rows - 1)
+                cc = np.clip(c + dj, 0, cols - 1)
+                best = np.where(near, np.maximum(best, h[rr, cc]), best)
+        return best.reshape(np.shape(x_m)) if np.ndim(x_m) else best[0]
 
-    def _dilated(self, radius_m: float) -> np.ndarray:
-        key = ("dilated", round(float(radius_m), 6))
+    def above_polygons(self, level_amsl_m: float) -> list:
+        """Local polygons (shapely) of the cells higher than level_amsl_m: the terrain as an
+        obstacle at a flight level (Li & Liu 2022's zones with hills among the buildings)."""
+        key = ("above", round(float(level_amsl_m), 6))
         if key not in self._cache:
-            from scipy.ndimage import grey_dilation
+            import shapely
+            from rasterio.features import shapes
+            from shapely.geometry import shape
 
-            ni = int(math.ceil(radius_m / self.cell_h_m)) + 1
-            nj = int(math.ceil(radius_m / self.cell_w_m)) + 1
-            di, dj = np.mgrid[-ni:ni + 1, -nj:nj + 1]
-            gap = np.hypot(np.maximum(np.abs(dj) - 1, 0) * self.cell_w_m,
-                           np.maximum(np.abs(di) - 1, 0) * self.cell_h_m)
-            foot = gap <= radius_m
-            h = np.where(np.isnan(self.heights_m), -np.inf, self.heights_m)
-            self._cache[key] = grey_dilation(h, footprint=foot, mode="nearest")
+            mask = np.nan_to_num(self.heights_m, nan=np.inf) > level_amsl_m
+            out = []
+            if mask.any():
+                inv = Transformer.from_crs(CRS.from_wkt(self.crs_wkt), self._to_dem.source_crs, always_xy=True)
+                for geom, val in shapes(mask.astype(np.uint8), mask=mask, transform=self.transform):
+                    g = shapely.segmentize(shape(geom), self._dem_step())
+                    g = shapely.transform(g, lambda xy: np.column_stack(inv.transform(xy[:, 0], xy[:, 1])))
+                    out.append(shapely.make_valid(g))
+            self._cache[key] = out
         return self._cache[key]
+
+    def _dem_step(self) -> float:
+        """A quarter of a cell in DEM CRS units (densifying cell outlines before reprojecting)."""
+        return 0.25 * min(abs(self.transform.a), abs(self.transform.e))
 
     # -- geometry queries ------------------------------------------------------------------
     def _mask(self, geom_local) -> np.ndarray:
