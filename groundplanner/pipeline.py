@@ -224,7 +224,7 @@ def compare_with_playback(res: PlanResult) -> dict[str, Any] | None:
     span = "take-off to touchdown, the whole mission"
     pe_pb, pd_pb = float(chk.energy_j), float(chk.duration_s)
     if ends_hovering and last in (CMD_LAND, CMD_VTOL_LAND):
-        h = float(route.points_m[-1][2] - o.dropoff.height_m)
+        h = float(route.points_m[-1][2] - sc.pad_z_m(o.dropoff))
         if h > 0:
             v_d, a = float(veh.descent_speed_mps), float(veh.max_accel_mps2)
             t_d = h / v_d + v_d / a if h >= v_d * v_d / a else 2.0 * (h / a) ** 0.5

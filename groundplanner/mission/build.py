@@ -86,7 +86,7 @@ class _Builder:
 
     def __post_init__(self):
         self.frame = self.scenario.frame
-        self.z_home = float(self.scenario.order.pickup.height_m)
+        self.z_home = float(self.scenario.pad_z_m(self.scenario.order.pickup))  # own ground + height
 
     def pos(self, x: float, y: float) -> tuple[int, int]:
         lat, lon = self.frame.to_wgs84(float(x), float(y))
@@ -358,13 +358,13 @@ def build_mission(route, scenario, *, speed_tolerance_mps: float = 0.5, max_item
                     b.add(C.NAV_RETURN_TO_LAUNCH, src=z)
                 else:
                     pad = o.dropoff
-                    b.add(C.NAV_VTOL_LAND if vtol else C.NAV_LAND, xyz=(pad.x_m, pad.y_m, pad.height_m), src=z)
+                    b.add(C.NAV_VTOL_LAND if vtol else C.NAV_LAND, xyz=(pad.x_m, pad.y_m, scenario.pad_z_m(pad)), src=z)
 
     # home, fence, rally
     pk = o.pickup
     hlat, hlon = scenario.frame.to_wgs84(pk.x_m, pk.y_m)
     home_lat, home_lon = deg_to_e7(float(hlat)) / 1e7, deg_to_e7(float(hlon)) / 1e7
-    home_alt = float(scenario.frame.ground_elevation_m + pk.height_m)
+    home_alt = float(scenario.frame.ground_elevation_m + scenario.pad_z_m(pk))
     radii_reset = _settle_radii(b, obstacles, required, R, search)
     flown = _flown_track(b, R)
     cruise_z = [P[i, 2] for i, r in enumerate(roles) if r == "cruise"] or [float(P[:, 2].max())]

@@ -453,7 +453,7 @@ def delivery(pb: Playback, scenario: Scenario) -> dict:
         away = d if away is None else min(away, d)
     d = np.hypot(pb.pos_m[:, 0] - pad.x_m, pb.pos_m[:, 1] - pad.y_m)
     still = np.linalg.norm(pb.vel_mps, axis=1) < 1e-6
-    on_pad = np.nonzero((d <= r_pad) & (pb.pos_m[:, 2] <= pad.height_m + 0.5) & still & (pb.t_s > 0))[0]
+    on_pad = np.nonzero((d <= r_pad) & (pb.pos_m[:, 2] <= scenario.pad_z_m(pad) + 0.5) & still & (pb.t_s > 0))[0]
     # a payload let go elsewhere is not delivered by landing on the pad later
     if len(on_pad) and away is None:
         k = int(on_pad[0])

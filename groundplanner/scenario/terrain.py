@@ -99,9 +99,9 @@ class Terrain:
         h = np.where(np.isnan(self.heights_m), -np.inf, self.heights_m)
         best = np.full(x.shape, -np.inf)
         for di in range(-ni, ni + 1):
-            gy = (0.0 if di == 0 else (di - (1 - fv) if di > 0 else fv - di - 1)) * self.cell_h_m
+            gy = (0.0 if di == 0 else (di - fv if di > 0 else fv - di - 1)) * self.cell_h_m
             for dj in range(-nj, nj + 1):
-                gx = (0.0 if dj == 0 else (dj - (1 - fu) if dj > 0 else fu - dj - 1)) * self.cell_w_m
+                gx = (0.0 if dj == 0 else (dj - fu if dj > 0 else fu - dj - 1)) * self.cell_w_m
                 near = np.hypot(gx, gy) <= radius_m
                 rr = np.clip(r + di, 0, rows - 1)
                 cc = np.clip(c + dj, 0, cols - 1)
@@ -124,13 +124,14 @@ class Terrain:
                 for geom, val in shapes(mask.astype(np.uint8), mask=mask, transform=self.transform):
                     g = shapely.segmentize(shape(geom), self._dem_step())
                     g = shapely.transform(g, lambda xy: np.column_stack(inv.transform(xy[:, 0], xy[:, 1])))
-                    out.append(shapely.make_valid(g))
+                    # cell-edge staircases reproject to near-straight lines: drop the extra points
+                    out.append(shapely.make_valid(g).simplify(0.01))
             self._cache[key] = out
         return self._cache[key]
 
     def _dem_step(self) -> float:
-        """A quarter of a cell in DEM CRS units (densifying cell outlines before reprojecting)."""
-        return 0.25 * min(abs(self.transform.a), abs(self.transform.e))
+        """One cell in DEM CRS units (densifying cell outlines before reprojecting)."""
+        return min(abs(self.transform.a), abs(self.transform.e))
 
     # -- geometry queries ------------------------------------------------------------------
     def _mask(self, geom_local) -> np.ndarray:

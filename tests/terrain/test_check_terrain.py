@@ -2,6 +2,8 @@
 
 import dataclasses
 
+import numpy as np
+
 import pytest
 
 from groundplanner.pipeline import plan_scenario
@@ -63,3 +65,30 @@ def test_roof_on_a_slope_counts_its_ground(tmp_path):
     chk = check(res.mission, raised)
     assert chk.verdict == "NO-GO"
     assert any(v["kind"] in ("inside building", "clearance") and v["building_id"] == "low" for v in chk.violations)
+
+
+def test_zones_plan_with_the_dem_keeps_its_clearance_over_the_hill(hill_case):
+    """Acceptance (issue 19): with the DEM the plan clears the 60 m hill and the check says GO."""
+    _, with_dem = hill_case
+    res = plan_scenario(with_dem, check=True)
+    assert res.check.verdict == "GO", res.check.reasons
+    assert not [v for v in res.check.violations if v["kind"] in ("terrain", "below ground")]
+    # the flown path stays clearance_v above the DEM along the whole route, beyond the pads
+    pb = res.check.playback
+    xy, z = pb.pos_m[:, :2], pb.pos_m[:, 2]
+    g = with_dem.ground_m(xy[:, 0], xy[:, 1])
+    away = (np.hypot(xy[:, 0], xy[:, 1]) > 10) & (np.hypot(xy[:, 0] - 1500, xy[:, 1]) > 10)
+    assert (z[away] - g[away] >= with_dem.order.clearance_v_m - 0.1).all()
+
+
+def test_pads_on_their_own_ground(tmp_path):
+    """Drop-off 30 m above the pickup's ground: the mission lands there (relative altitude +30 m)
+    and the planner's climb starts from each pad's own ground."""
+    write_dem(tmp_path / "dem.tif", slope(0.02), cell_m=20.0)
+    sc = load_order(write_order(tmp_path, area=AREA))
+    assert sc.pad_z_m(sc.order.dropoff) == pytest.approx(30.0, abs=0.3)
+    res = plan_scenario(sc, check=True)
+    assert res.check.verdict == "GO", res.check.reasons
+    land = [it for it in res.mission.items if it.command == 21][-1]
+    assert land.z == pytest.approx(sc.pad_z_m(sc.order.dropoff) - sc.pad_z_m(sc.order.pickup), abs=1e-3)
+    assert res.mission.home_alt_m == pytest.approx(float(sc.ground_amsl_m(0.0, 0.0)), abs=1e-6)

@@ -95,3 +95,35 @@ def test_unreadable_dem_is_input_error(tmp_path):
     (tmp_path / "dem.tif").write_text("not a raster")
     with pytest.raises(InputError, match="cannot read the terrain model"):
         load_order(write_order(tmp_path, area=AREA))
+
+
+@pytest.mark.parametrize("crs", ["utm", "wgs84"])
+def test_highest_cell_within_radius_matches_brute_force(tmp_path, crs):
+    """max_ground_near_m against shapely distances to every cell outline (reprojected corners):
+    never lower (the check relies on it), and no more than a metre's reach higher."""
+    from pyproj import Transformer
+
+    rng = np.random.default_rng(3)
+    write_dem(tmp_path / "dem.tif", lambda x, y: BASE_M + 40 * np.sin(x / 37.0) * np.cos(y / 23.0),
+              crs=crs, cell_m=15.0, bounds_m=(-400.0, -400.0, 400.0, 400.0))
+    sc = load_order(write_order(tmp_path, pickup=(0.0, 0.0), dropoff=(100.0, 0.0), area=(-150, -150, 150, 150)))
+    ter = sc.terrain
+    inv = Transformer.from_crs(ter._to_dem.target_crs, ter._to_dem.source_crs, always_xy=True)
+    rows, cols = ter.heights_m.shape
+    t = ter.transform
+    cells, hs = [], []
+    for r in range(rows):
+        for c in range(cols):
+            cc = np.array([c, c + 1, c + 1, c]); rr = np.array([r, r, r + 1, r + 1])
+            X, Y = t.a * cc + t.c, t.e * rr + t.f
+            cells.append(shapely.Polygon(np.column_stack(inv.transform(X, Y))))
+            hs.append(ter.heights_m[r, c])
+    cells, hs = np.array(cells, dtype=object), np.array(hs)
+    x, y = rng.uniform(-120, 120, 60), rng.uniform(-120, 120, 60)
+    for radius in (0.0, 5.0, 22.0):
+        fast = np.asarray(sc.max_ground_near_m(x, y, radius)) + BASE_M
+        for k in range(len(x)):
+            d = shapely.distance(cells, shapely.Point(x[k], y[k]))
+            exact = hs[d <= radius + 1e-6].max()
+            reach = hs[d <= radius + 1.0].max()
+            assert exact - 1e-9 <= fast[k] <= reach + 1e-9, (radius, x[k], y[k])

@@ -176,7 +176,7 @@ def _check_args(scenario: Scenario, method, flight_height_m, obstacles, length_s
         if flight_height_m > o.ceiling_m:
             raise InputError(f"flight height {flight_height_m:g} m is above the ceiling {o.ceiling_m:g} m",
                              where="--flight-height")
-        lowest = max(o.pickup.height_m, dropoff_height_m(scenario))
+        lowest = max(scenario.pad_z_m(o.pickup), dropoff_height_m(scenario))
         if flight_height_m < lowest:
             raise InputError(f"flight height {flight_height_m:g} m is below a pad / hover height {lowest:g} m",
                              where="--flight-height")
@@ -217,7 +217,7 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
 
     model_out = scenario.vehicle.energy(o.payload_kg)
     model_back = scenario.vehicle.energy(0.0) if o.return_to_launch else None
-    zp_h, zd_h = o.pickup.height_m, dropoff_height_m(scenario)
+    zp_h, zd_h = scenario.pad_z_m(o.pickup), dropoff_height_m(scenario)
     rows = []
     priced: dict[int, tuple[float, np.ndarray]] = {}
     for k, z in enumerate(zones):

@@ -59,11 +59,16 @@ def zone_heights(scenario: Scenario) -> list[float]:
     idx = buildings_in_area(scenario)
     from .route3d import dropoff_height_m
 
-    pad_floor = max(o.pickup.height_m, dropoff_height_m(scenario))  # pads and the winch hover point
-    if len(idx) == 0:
+    from .terrain_levels import terrain_levels
+
+    # pads and the winch hover point, as local z (over terrain: their own ground + height)
+    pad_floor = max(scenario.pad_z_m(o.pickup), dropoff_height_m(scenario))
+    extra = terrain_levels(scenario, pad_floor, o.ceiling_m)  # [] on flat ground
+    if len(idx) == 0 and not extra:
         h = max(o.clearance_v_m, pad_floor, 10.0)
         return [h] if h <= o.ceiling_m + _EPS_M else []
-    tops = np.unique(np.round([scenario.buildings[i].height_m + o.clearance_v_m for i in idx], 9))
+    # roofs as local z: the highest ground under the footprint + height (height on flat ground)
+    tops = np.unique(np.round([scenario.roof_m(scenario.buildings[i]) + o.clearance_v_m for i in idx] + extra, 9))
     return [float(h) for h in tops if h <= o.ceiling_m + _EPS_M and h >= pad_floor - _EPS_M]
 
 
@@ -78,7 +83,7 @@ def zone_obstacles(scenario: Scenario, height_m: float, obstacles: str = "auto")
     circles, circle_ids, polys, poly_ids = [], [], [], []
     for i in buildings_in_area(scenario):
         b = scenario.buildings[int(i)]
-        if b.height_m + cv <= height_m + _EPS_M:
+        if scenario.roof_m(b) + cv <= height_m + _EPS_M:
             ignored.append(int(i))
             continue
         kept.append(int(i))
@@ -90,6 +95,11 @@ def zone_obstacles(scenario: Scenario, height_m: float, obstacles: str = "auto")
         else:
             polys.append(buffer_footprint(b.footprint, ch))
             poly_ids.append(b.id)
+    from .terrain_levels import terrain_obstacles
+
+    for k, tp in enumerate(terrain_obstacles(scenario, height_m)):  # none on flat ground
+        polys.append(tp)
+        poly_ids.append(f"terrain {k}")
     for z in scenario.no_fly:
         if z.floor_m - cv <= height_m <= z.ceiling_m + cv:
             polys.append(buffer_footprint(z.polygon, ch))

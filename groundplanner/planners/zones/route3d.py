@@ -60,7 +60,7 @@ def _energy_api():
 def dropoff_height_m(scenario: Scenario) -> float:
     o = scenario.order
     extra = o.delivery.winch_height_m if o.delivery.action in HOVER_ACTIONS else 0.0
-    return o.dropoff.height_m + extra
+    return scenario.pad_z_m(o.dropoff) + extra  # local z: the pad's own ground + height
 
 
 def leg_energy(scenario: Scenario, model, polyline: np.ndarray, height_m: float, z_from_m: float,
@@ -328,7 +328,7 @@ def build_route(scenario: Scenario, polyline: np.ndarray, height_m: float, *, en
     """pickup -> climb -> cruise vertices -> descend -> dropoff [-> climb -> ... -> home]."""
     v = scenario.vehicle
     o = scenario.order
-    zp, zd = o.pickup.height_m, dropoff_height_m(scenario)
+    zp, zd = scenario.pad_z_m(o.pickup), dropoff_height_m(scenario)
     pts, roles, speeds, times = [], [], [], []
     t = 0.0
 
