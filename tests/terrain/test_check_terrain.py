@@ -92,3 +92,16 @@ def test_pads_on_their_own_ground(tmp_path):
     land = [it for it in res.mission.items if it.command == 21][-1]
     assert land.z == pytest.approx(sc.pad_z_m(sc.order.dropoff) - sc.pad_z_m(sc.order.pickup), abs=1e-3)
     assert res.mission.home_alt_m == pytest.approx(float(sc.ground_amsl_m(0.0, 0.0)), abs=1e-6)
+
+
+def test_corridor_plan_carries_the_terrain(tmp_path):
+    """The corridor's voxel map holds the hill: its plan says GO, the same order planned on flat
+    ground cuts the hill and the check refuses it."""
+    write_dem(tmp_path / "dem.tif", hill(60.0, x0_m=400.0, sigma_m=100.0), bounds_m=(-400, -400, 1200, 400))
+    sc = load_order(write_order(tmp_path, area=(-200.0, -300.0, 1000.0, 300.0), dropoff=(800.0, 0.0),
+                                extra='planner = "corridor"\nmission_time_s = 150'))
+    res = plan_scenario(sc, planner_options={"slots": 40})
+    assert res.check.verdict == "GO", res.check.reasons
+    flat = plan_scenario(dataclasses.replace(sc, terrain=None), planner_options={"slots": 40}, check=False)
+    chk = check(flat.mission, sc)
+    assert chk.verdict == "NO-GO" and any(v["kind"] == "terrain" for v in chk.violations)

@@ -99,8 +99,40 @@ class Airspace:
         return not self.blocking(lo, hi)
 
 
+#: height of one band of the terrain as corridor obstacles (cells higher than a band's floor
+#: block up to the band's top: the ground rounded up to this)
+TERRAIN_BAND_M = 2.0
+
+
+def terrain_floor_m(scenario) -> float:
+    """Lowest local z of the ground (0 on flat ground)."""
+    if getattr(scenario, "terrain", None) is None:
+        return 0.0
+    return min(0.0, scenario.terrain.min_amsl_m() - scenario.frame.ground_elevation_m)
+
+
+def terrain_obstacles(scenario) -> list[Obstacle]:
+    """The ground of a DEM as obstacles: for every band [L, L + TERRAIN_BAND_M) from the lowest to
+    the highest cell, the cells higher than L block from the lowest ground up to L + band + the
+    terrain model's error. Their union is the terrain rounded up to the band (Wu et al. 2025's
+    voxel map holding the ground besides the buildings). [] on flat ground."""
+    ter = getattr(scenario, "terrain", None)
+    if ter is None:
+        return []
+    h0 = scenario.frame.ground_elevation_m
+    lo = float(np.nanmin(ter.heights_m))
+    hi = float(np.nanmax(ter.heights_m))
+    floor = terrain_floor_m(scenario)
+    out = []
+    for k, level in enumerate(np.arange(lo, hi, TERRAIN_BAND_M)):
+        for j, poly in enumerate(ter.above_polygons(float(level))):
+            out.append(Obstacle(f"terrain {k}.{j}", poly, floor,
+                                float(level + TERRAIN_BAND_M - h0 + ter.error_m)))
+    return out
+
+
 def airspace_from_scenario(scenario, margin_m: float | None = None, *, extra_clearance_h_m: float = 0.0,
-                           floor_m: float = 0.0) -> Airspace:
+                           floor_m: float = 0.0, terrain: bool = True) -> Airspace:
     """Buildings and no-fly zones of a Scenario, with the order's clearances and ceiling.
 
     The search domain is the bounding box of the pads grown by ``margin_m`` (default: 25 % of
@@ -113,7 +145,13 @@ def airspace_from_scenario(scenario, margin_m: float | None = None, *, extra_cle
         raise InputError("clearances must be >= 0", where=f"order {order.id}")
     if not order.ceiling_m > 0:
         raise InputError(f"ceiling_m must be > 0, got {order.ceiling_m}", where=f"order {order.id}")
-    obs = [Obstacle(str(b.id), b.footprint, 0.0, float(b.height_m)) for b in scenario.buildings]
+    # roofs as local z (the highest ground under the footprint + height) standing on the lowest
+    # ground there is; the terrain itself as stacked bands (terrain_obstacles); both as on flat
+    # ground when the scenario has no terrain model
+    low = terrain_floor_m(scenario)
+    obs = [Obstacle(str(b.id), b.footprint, low, float(scenario.roof_m(b))) for b in scenario.buildings]
+    if terrain:   # (off: the pads themselves stand on the ground, judged against buildings only)
+        obs += terrain_obstacles(scenario)
     for z in scenario.no_fly:
         obs.append(Obstacle(f"no-fly {z.id}", z.polygon, float(z.floor_m),
                             float(min(z.ceiling_m, 1e9))))

@@ -54,9 +54,10 @@ class Corridor:
         return np.linalg.norm(np.diff(self.reference_points_m(), axis=0), axis=1)
 
 
-def pad_point(pad, delivery=None) -> np.ndarray:
-    """Pad as a 3D point; at a winch / drop delivery the drop-off point is the hover point."""
-    z = float(pad.height_m)
+def pad_point(pad, delivery=None, scenario=None) -> np.ndarray:
+    """Pad as a 3D point (local z: with a scenario, its own ground + height); at a winch / drop
+    delivery the drop-off point is the hover point."""
+    z = float(scenario.pad_z_m(pad)) if scenario is not None else float(pad.height_m)
     if delivery is not None and delivery.action in ("winch", "drop"):
         z += float(delivery.winch_height_m)
     return np.array([pad.x_m, pad.y_m, z], float)
@@ -177,21 +178,37 @@ def takeoff_height_m(order) -> float:
     return max(MIN_TAKEOFF_HEIGHT_M, float(order.clearance_v_m))
 
 
+def column_height_m(scenario, pad) -> float:
+    """The take-off / landing column over a ground pad: takeoff_height_m, and over terrain high
+    enough that its top clears the terrain obstacles (occupancy.terrain_obstacles: the ground
+    within the clearance and the acceptance radius, rounded up to a band, plus the terrain error)
+    by the vertical clearance."""
+    from .occupancy import TERRAIN_BAND_M
+
+    order = scenario.order
+    h = takeoff_height_m(order)
+    if getattr(scenario, "terrain", None) is None:
+        return h
+    reach = float(order.clearance_h_m) + float(scenario.vehicle.acceptance_radius_m) + 1.0
+    top = (float(scenario.max_ground_near_m(pad.x_m, pad.y_m, reach)) + TERRAIN_BAND_M
+           + scenario.terrain_error_m + float(order.clearance_v_m) + 0.1)
+    return max(h, top - scenario.pad_z_m(pad))
+
+
 def leg_endpoints(scenario, *, start_airborne: bool = False):
     """(start, end, pickup pad or None, drop-off pad or None) of the QCP leg: the tops of the
     vertical take-off and landing columns over ground pads (the QCP flies between them, at rest
     at both), the hover point of a winch / drop delivery, or ``start_airborne``: the pickup is
     already a point in the air (the return leg after a hover delivery)."""
     order = scenario.order
-    h = takeoff_height_m(order)
-    pk = pad_point(order.pickup)
-    dp = pad_point(order.dropoff, order.delivery)
+    pk = pad_point(order.pickup, scenario=scenario)
+    dp = pad_point(order.dropoff, order.delivery, scenario=scenario)
     pickup_pad = None if start_airborne else pk
-    start = pk if start_airborne else pk + np.array([0.0, 0.0, h])
+    start = pk if start_airborne else pk + np.array([0.0, 0.0, column_height_m(scenario, order.pickup)])
     if order.delivery.action in ("winch", "drop"):
         end, drop_pad = dp, None
     else:
-        end, drop_pad = dp + np.array([0.0, 0.0, h]), dp
+        end, drop_pad = dp + np.array([0.0, 0.0, column_height_m(scenario, order.dropoff)]), dp
     return start, end, pickup_pad, drop_pad
 
 
@@ -358,7 +375,7 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
     start, end, pickup_pad, drop_pad = leg_endpoints(scenario, start_airborne=_start_airborne)
     for name, pad in (("start", pickup_pad), ("end", drop_pad)):
         if pad is not None:
-            check_pad_free(airspace_from_scenario(scenario), pad, name)
+            check_pad_free(airspace_from_scenario(scenario, terrain=False), pad, name)
     floor = float(min(takeoff_height_m(order), start[2], end[2]))
     # the autopilot cuts every corner by up to its acceptance radius (mission.flown): the blocks
     # keep that much more than the clearance, so the flown path keeps the clearance itself
