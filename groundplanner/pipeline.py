@@ -65,8 +65,11 @@ def with_clearance(scenario: Scenario, clearance_m: float | None) -> Scenario:
 def plan_scenario(scenario: Scenario, *, planner: str | None = None,
                   planner_options: dict[str, Any] | None = None, check: bool = True,
                   mission_options: dict[str, Any] | None = None,
-                  battery=None, confidence: float = 0.95) -> PlanResult:
-    """Plan, build the mission and (by default) check it. Raises InfeasibleError when no plan exists."""
+                  battery=None, confidence: float = 0.95, altitude_frame: str = "relative") -> PlanResult:
+    """Plan, build the mission and (by default) check it. Raises InfeasibleError when no plan exists.
+
+    ``altitude_frame`` ("relative", "amsl", "terrain"; mission.frames) is the frame of the items
+    written; the check flies those items."""
     from .mission import build_mission
 
     name = planner or scenario.order.planner
@@ -77,6 +80,10 @@ def plan_scenario(scenario: Scenario, *, planner: str | None = None,
     timings["plan_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     mission = build_mission(route, scenario, **(mission_options or {}))
+    if altitude_frame != "relative":
+        from .mission.frames import with_altitude_frame
+
+        mission = with_altitude_frame(mission, scenario, altitude_frame)
     timings["mission_s"] = time.perf_counter() - t0
     result_check = None
     if check:

@@ -61,12 +61,15 @@ def _fmt(v) -> str:
               help="Emit DO_CHANGE_SPEED where the planned speed changes by more than this.")
 @click.option("--simplify-tolerance", type=float, metavar="M", default=1.0, show_default=True,
               help="Merge nearly collinear waypoints within this distance (never closer to a building).")
+@click.option("--altitude-frame", type=click.Choice(["relative", "amsl", "terrain"]), default="relative",
+              show_default=True,
+              help="Item altitudes above home (frame 3), AMSL (frame 0) or above terrain (frame 10; see docs/terrain.md).")
 @click.option("--no-check", is_flag=True, help="Skip the pre-flight playback check.")
 @click.option("--confidence", type=float, default=0.95, show_default=True, metavar="P",
               help="Check: decide on the energy at this confidence (the vehicle's calibrated margin).")
 def command(mission, order, buildings, planner, clearance, out_dir, as_json, method, flight_height,
             obstacles, length_scale, slots, mission_time, solver, fill_time, max_items, speed_tolerance,
-            simplify_tolerance, no_check, confidence) -> None:
+            simplify_tolerance, altitude_frame, no_check, confidence) -> None:
     """Plan a delivery and write the mission files, report and picture into OUT.
 
     With no arguments it plans the bundled default (li2022-urban) into ./groundplanner-out/:
@@ -107,7 +110,7 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
     if max_items is not None:
         mopts["max_items"] = max_items
     res = plan_scenario(sc, planner=name, planner_options=opts, check=not no_check, mission_options=mopts,
-                        confidence=confidence)
+                        confidence=confidence, altitude_frame=altitude_frame)
     paths = write_outputs(res, out_dir)
     if as_json:
         click.echo(json.dumps(res.report, indent=1))

@@ -40,9 +40,13 @@ class PathVertex:
     command: int | None
 
 
-def _alt_amsl(mission: Mission, frame: int, z: float) -> float:
-    if frame == MAV_FRAME_GLOBAL:
+def _alt_amsl(mission: Mission, frame: int, z: float, lat: float | None = None, lon: float | None = None,
+              ground_amsl=None) -> float:
+    if frame in (MAV_FRAME_GLOBAL, 5):   # MAV_FRAME_GLOBAL(_INT): AMSL
         return float(z)
+    if frame in (10, 11) and ground_amsl is not None and lat is not None:
+        # MAV_FRAME_GLOBAL_TERRAIN_ALT(_INT): above the scenario's ground under the item
+        return float(ground_amsl(lat, lon) + z)
     # MAV_FRAME_GLOBAL_RELATIVE_ALT and the other relative frames: metres above home.
     return float(mission.home_alt_m + z)
 
@@ -112,10 +116,13 @@ def view_settings(mission: Mission, scenario=None, *, start_time: datetime | Non
     return start_time.astimezone(timezone.utc), float(ground_elevation_m), vertical_speeds_mps
 
 
-def mission_path(mission: Mission, vertical_speeds_mps: tuple[float, float] | None = None) -> list[PathVertex]:
+def mission_path(mission: Mission, vertical_speeds_mps: tuple[float, float] | None = None,
+                 ground_amsl=None) -> list[PathVertex]:
     """Positions the mission flies through, starting at home (see module docstring).
 
-    ``vertical_speeds_mps`` = (climb, descent) of the vehicle, both > 0, or None when unknown.
+    ``vertical_speeds_mps`` = (climb, descent) of the vehicle, both > 0, or None when unknown;
+    ``ground_amsl(lat, lon)`` the ground AMSL (m) for terrain-frame items (None: above home's
+    ground, as on flat ground).
     """
     lat, lon, alt = mission.home_lat_deg, mission.home_lon_deg, mission.home_alt_m
     speed = float(mission.hover_speed_mps if mission.mav_type != 1 else mission.cruise_speed_mps) or 1.0
@@ -140,7 +147,7 @@ def mission_path(mission: Mission, vertical_speeds_mps: tuple[float, float] | No
             speed = float(it.param2)
         elif cmd in C.POSITIONAL:
             nlat, nlon = (it.x / 1e7, it.y / 1e7) if (it.x or it.y) else (lat, lon)
-            go(nlat, nlon, _alt_amsl(mission, it.frame, it.z), it.seq, cmd)
+            go(nlat, nlon, _alt_amsl(mission, it.frame, it.z, nlat, nlon, ground_amsl), it.seq, cmd)
             if cmd == C.NAV_LOITER_TIME and it.param1 > 0:
                 t += float(it.param1)
                 out.append(PathVertex(lat, lon, alt, 0.0, t, it.seq, cmd))
@@ -151,6 +158,18 @@ def mission_path(mission: Mission, vertical_speeds_mps: tuple[float, float] | No
             go(mission.home_lat_deg, mission.home_lon_deg, alt, it.seq, cmd)
             go(mission.home_lat_deg, mission.home_lon_deg, mission.home_alt_m, it.seq, cmd)
     return out
+
+
+def scenario_ground_amsl(scenario):
+    """ground_amsl(lat, lon) of a scenario with a terrain model, else None."""
+    if scenario is None or getattr(scenario, "terrain", None) is None:
+        return None
+
+    def ground(lat, lon):
+        x, y = scenario.frame.to_local(lat, lon)
+        return float(scenario.ground_amsl_m(float(x), float(y)))
+
+    return ground
 
 
 def circle_ring(lat_deg: float, lon_deg: float, radius_m: float, n: int = 64) -> list[tuple[float, float]]:

@@ -25,8 +25,8 @@ from xml.etree import ElementTree as ET
 from .. import atomic
 from ..mission.commands import command_name
 from ..mission.items import Mission
-from ._view import (DEFAULT_START, building_rings, fence_shapes, mission_path, report_start_time, route_view,
-                    view_settings)
+from ._view import (DEFAULT_START, _alt_amsl, building_rings, fence_shapes, mission_path, report_start_time,
+                    route_view, scenario_ground_amsl, view_settings)
 
 __all__ = ["DEFAULT_START", "report_start_time", "route_kml", "write_route_kml", "ALTITUDE_MODE"]
 
@@ -36,6 +36,7 @@ ET.register_namespace("", KML_NS)
 ET.register_namespace("gx", GX_NS)
 
 ALTITUDE_MODE = "relativeToGround"  # of every placemark but the fence (module docstring)
+_FRAME_WORDS = {0: "AMSL", 5: "AMSL", 3: "above home", 6: "above home", 10: "above terrain", 11: "above terrain"}
 
 
 def _k(tag: str) -> str:
@@ -61,12 +62,13 @@ def _coords(points) -> str:
     return " ".join(f"{lon:.8f},{lat:.8f},{alt:.3f}" for lon, lat, alt in points)
 
 
-def _track(folder, name, lon, lat, alt, time_s, arrays: dict, start: datetime, style: str):
+def _track(folder, name, lon, lat, alt, time_s, arrays: dict, start: datetime, style: str,
+           mode: str = ALTITUDE_MODE):
     pm = _sub(folder, _k("Placemark"))
     _sub(pm, _k("name"), name)
     _sub(pm, _k("styleUrl"), f"#{style}")
     tr = _sub(pm, _g("Track"))
-    _sub(tr, _k("altitudeMode"), ALTITUDE_MODE)
+    _sub(tr, _k("altitudeMode"), mode)
     for t in time_s:
         _sub(tr, _k("when"), _when(start, t))
     for a, b, c in zip(lon, lat, alt):
@@ -81,7 +83,7 @@ def _track(folder, name, lon, lat, alt, time_s, arrays: dict, start: datetime, s
     _sub(line_pm, _k("name"), f"{name} (line)")
     _sub(line_pm, _k("styleUrl"), f"#{style}")
     ls = _sub(line_pm, _k("LineString"))
-    _sub(ls, _k("altitudeMode"), ALTITUDE_MODE)
+    _sub(ls, _k("altitudeMode"), mode)
     _sub(ls, _k("coordinates"), _coords(zip(lon, lat, alt)))
 
 
@@ -96,9 +98,19 @@ def route_kml(mission: Mission, route=None, scenario=None, *, start_time: dateti
     root = ET.Element(_k("kml"))
     doc = _sub(root, _k("Document"))
     _sub(doc, _k("name"), name)
-    _sub(doc, _k("description"),
-         f"Heights in metres above the ground (altitudeMode {ALTITUDE_MODE}); the scenario's ground is flat at "
-         f"{ground:g} m AMSL (altitude_m_amsl in the track data). Times from {_when(start_time, 0.0)}.")
+    ground_fn = scenario_ground_amsl(scenario)
+    if ground_fn is None:
+        mode, off = ALTITUDE_MODE, ground
+        _sub(doc, _k("description"),
+             f"Heights in metres above the ground (altitudeMode {ALTITUDE_MODE}); the scenario's ground is flat at "
+             f"{ground:g} m AMSL (altitude_m_amsl in the track data). Times from {_when(start_time, 0.0)}.")
+    else:
+        # a terrain model is the real ground: absolute (AMSL) heights stand over it as planned
+        mode, off = "absolute", 0.0
+        _sub(doc, _k("description"),
+             "Heights in metres above mean sea level (altitudeMode absolute), over the scenario's terrain "
+             f"model; height_m in the track data is above {ground:g} m AMSL (local z = 0). "
+             f"Times from {_when(start_time, 0.0)}.")
     for sid, colour in (("mission", "ff00ffff"), ("route", "ff0000ff"), ("fence_in", "ff00ff00"),
                         ("fence_out", "ff0000ff"), ("building", "7f7f7f7f")):
         st = _sub(doc, _k("Style"), id=sid)
@@ -112,14 +124,14 @@ def route_kml(mission: Mission, route=None, scenario=None, *, start_time: dateti
     for key in ("speed_mps", "time_s", "height_m", "altitude_m_amsl"):
         _sub(schema, _g("SimpleArrayField"), name=key, type="float")
 
-    path = mission_path(mission, vspeeds)
+    path = mission_path(mission, vspeeds, ground_fn)
     f = _sub(doc, _k("Folder"))
     _sub(f, _k("name"), "Mission")
     _track(f, "mission path", [v.lon_deg for v in path], [v.lat_deg for v in path],
-           [v.alt_amsl_m - ground for v in path], [v.time_s for v in path],
+           [v.alt_amsl_m - off for v in path], [v.time_s for v in path],
            {"speed_mps": [v.speed_mps for v in path], "time_s": [v.time_s for v in path],
             "height_m": [v.alt_amsl_m - ground for v in path],
-            "altitude_m_amsl": [v.alt_amsl_m for v in path]}, start_time, "mission")
+            "altitude_m_amsl": [v.alt_amsl_m for v in path]}, start_time, "mission", mode)
     for it in mission.items:
         if it.x == 0 and it.y == 0:
             continue
@@ -127,23 +139,24 @@ def route_kml(mission: Mission, route=None, scenario=None, *, start_time: dateti
         _sub(pm, _k("name"), f"{it.seq} {command_name(it.command)}")
         _sub(pm, _k("description"),
              f"command {it.command} frame {it.frame} params {it.param1:g} {it.param2:g} {it.param3:g} "
-             f"{it.param4:g} z {it.z:g} m above home")
+             f"{it.param4:g} z {it.z:g} m {_FRAME_WORDS.get(it.frame, f'in frame {it.frame}')}")
         pt = _sub(pm, _k("Point"))
-        _sub(pt, _k("altitudeMode"), ALTITUDE_MODE)
-        _sub(pt, _k("coordinates"), _coords([(it.lon_deg, it.lat_deg, mission.home_alt_m + it.z - ground)]))
+        _sub(pt, _k("altitudeMode"), mode)
+        amsl = _alt_amsl(mission, it.frame, it.z, it.lat_deg, it.lon_deg, ground_fn)
+        _sub(pt, _k("coordinates"), _coords([(it.lon_deg, it.lat_deg, amsl - off)]))
     hp = _sub(f, _k("Placemark"))
     _sub(hp, _k("name"), "home")
     pt = _sub(hp, _k("Point"))
-    _sub(pt, _k("altitudeMode"), ALTITUDE_MODE)
-    _sub(pt, _k("coordinates"), _coords([(mission.home_lon_deg, mission.home_lat_deg, mission.home_alt_m - ground)]))
+    _sub(pt, _k("altitudeMode"), mode)
+    _sub(pt, _k("coordinates"), _coords([(mission.home_lon_deg, mission.home_lat_deg, mission.home_alt_m - off)]))
 
     if route is not None:
         rv = route_view(route, scenario)
         rf = _sub(doc, _k("Folder"))
         _sub(rf, _k("name"), f"Route ({rv.planner})")
-        _track(rf, "planned route", rv.lon_deg, rv.lat_deg, rv.alt_amsl_m - ground, rv.time_s,
+        _track(rf, "planned route", rv.lon_deg, rv.lat_deg, rv.alt_amsl_m - off, rv.time_s,
                {"speed_mps": rv.speed_mps, "time_s": rv.time_s, "height_m": rv.alt_amsl_m - ground,
-                "altitude_m_amsl": rv.alt_amsl_m}, start_time, "route")
+                "altitude_m_amsl": rv.alt_amsl_m}, start_time, "route", mode)
 
     ff = _sub(doc, _k("Folder"))
     _sub(ff, _k("name"), "Geofence and rally")
@@ -160,8 +173,8 @@ def route_kml(mission: Mission, route=None, scenario=None, *, start_time: dateti
         pm = _sub(ff, _k("Placemark"))
         _sub(pm, _k("name"), f"rally {r.seq}")
         pt = _sub(pm, _k("Point"))
-        _sub(pt, _k("altitudeMode"), ALTITUDE_MODE)
-        _sub(pt, _k("coordinates"), _coords([(r.lon_deg, r.lat_deg, mission.home_alt_m + r.z - ground)]))
+        _sub(pt, _k("altitudeMode"), mode)
+        _sub(pt, _k("coordinates"), _coords([(r.lon_deg, r.lat_deg, _alt_amsl(mission, r.frame, r.z) - off)]))
 
     if scenario is not None:
         bf = _sub(doc, _k("Folder"))
@@ -172,11 +185,12 @@ def route_kml(mission: Mission, route=None, scenario=None, *, start_time: dateti
             _sub(pm, _k("styleUrl"), "#building")
             poly = _sub(pm, _k("Polygon"))
             _sub(poly, _k("extrude"), 1)
-            _sub(poly, _k("altitudeMode"), ALTITUDE_MODE)
+            _sub(poly, _k("altitudeMode"), mode)
+            top = b.height_m if ground_fn is None else scenario.roof_m(b) + scenario.frame.ground_elevation_m
             for i, ring in enumerate(rings):
                 boundary = _sub(poly, _k("outerBoundaryIs" if i == 0 else "innerBoundaryIs"))
                 lr = _sub(boundary, _k("LinearRing"))
-                _sub(lr, _k("coordinates"), " ".join(f"{a:.8f},{c:.8f},{b.height_m:.2f}" for a, c in ring))
+                _sub(lr, _k("coordinates"), " ".join(f"{a:.8f},{c:.8f},{top:.2f}" for a, c in ring))
     tree = ET.ElementTree(root)
     ET.indent(tree, space=" ")
     return tree

@@ -4,7 +4,7 @@ Layout written (and read)::
 
     {"fileType": "Plan", "version": 1, "groundStation": "groundplanner",
      "mission": {"version": 2, "firmwareType": <MAV_AUTOPILOT>, "vehicleType": <MAV_TYPE>,
-                 "cruiseSpeed": m/s, "hoverSpeed": m/s, "globalPlanAltitudeMode": 1,
+                 "cruiseSpeed": m/s, "hoverSpeed": m/s, "globalPlanAltitudeMode": 1 (relative; 2 AMSL, 4 terrain frame, 0 mixed),
                  "plannedHomePosition": [lat, lon, alt AMSL],
                  "items": [{"type": "SimpleItem", "command", "frame", "autoContinue", "doJumpId",
                             "params": [p1, p2, p3, p4, lat|x, lon|y, z]}, ...]},
@@ -77,7 +77,7 @@ def plan_dict(mission: Mission) -> dict[str, Any]:
             "vehicleType": int(mission.mav_type),
             "cruiseSpeed": float(mission.cruise_speed_mps),
             "hoverSpeed": float(mission.hover_speed_mps),
-            "globalPlanAltitudeMode": 1,
+            "globalPlanAltitudeMode": plan_altitude_mode(mission),
             "plannedHomePosition": [float(mission.home_lat_deg), float(mission.home_lon_deg),
                                     float(mission.home_alt_m)],
             "items": items,
@@ -88,6 +88,23 @@ def plan_dict(mission: Mission) -> dict[str, Any]:
             "points": [[_deg(r.x), _deg(r.y), float(r.z)] for r in mission.rally],
         },
     }
+
+
+#: QGroundControl's AltitudeMode (QGroundControlQmlGlobal::AltMode): Mixed 0, Relative 1,
+#: Absolute (AMSL) 2, CalcAboveTerrain 3, TerrainFrame 4
+QGC_ALT_MODE = {"relative": 1, "amsl": 2, "terrain": 4}
+QGC_ALT_MODE_MIXED = 0
+
+
+def plan_altitude_mode(mission: Mission) -> int:
+    """globalPlanAltitudeMode of the .plan: the mode of the flown items' frames, Mixed when they
+    differ (QGC then takes each item's frame). Relative (1) for a mission without flown items."""
+    from ..mission.frames import frame_kind
+
+    kinds = {frame_kind(it.frame) for it in mission.items if it.x != 0 or it.y != 0} - {None}
+    if not kinds:
+        return QGC_ALT_MODE["relative"]
+    return QGC_ALT_MODE[kinds.pop()] if len(kinds) == 1 else QGC_ALT_MODE_MIXED
 
 
 def _fence_groups(fence) -> tuple[list, list]:

@@ -148,6 +148,7 @@ class Simulator(TaskBuilder):
         default_speed_mps: float | None = None,
         rtl_alt_m: float | None = None,
         lateral_accel_mps2: float | None = None,
+        ground_m: Callable | None = None,
     ) -> None:
         if not (dt_s > 0 and math.isfinite(dt_s)):
             raise InputError(f"dt_s must be > 0, got {dt_s}")
@@ -165,6 +166,8 @@ class Simulator(TaskBuilder):
         self.dt_s = float(dt_s)
         # default surface: flat ground (z = 0), and home's own height at home
         self._surface = surface_m if surface_m is not None else self._default_surface
+        #: the ground (local z) under (x, y), for MAV_FRAME_GLOBAL_TERRAIN_ALT items; None = flat (z = 0)
+        self._ground = ground_m
         self._default_speed = default_speed_mps
         self.rtl_alt_m = rtl_alt_m
         if lateral_accel_mps2 is not None and not lateral_accel_mps2 > 0:
@@ -413,6 +416,11 @@ class Simulator(TaskBuilder):
             else:
                 x, y = self.frame.to_local(it.lat_deg, it.lon_deg)
                 xy = (float(x), float(y))
+            if it.frame in _FRAMES_TERRAIN and self._ground is not None:
+                # above the ground under the item (under home for "here"); between two items the
+                # playback flies the straight line, where ArduPilot follows the terrain
+                gx, gy = xy if xy is not None else (float(self._home[0]), float(self._home[1]))
+                z += float(self._ground(gx, gy))
             if not (z is None or math.isfinite(z)):
                 raise InputError(f"{item_ref(mission, i)}: altitude {it.z} is not finite")
             out.append((xy, z))

@@ -147,6 +147,7 @@ def make_simulator(mission: Mission, scenario: Scenario, *, dt_s: float = 0.1,
         payload_kg=scenario.order.payload_kg, dt_s=dt_s,
         battery=battery if battery is not None else scenario.vehicle.battery,
         surface_m=scenario_surface(scenario),
+        ground_m=(lambda x, y: float(scenario.ground_m(x, y))) if scenario.terrain is not None else None,
     )
 
 
