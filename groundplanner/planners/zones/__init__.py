@@ -85,7 +85,7 @@ def _endpoint_conflict(p: np.ndarray, obs: ZoneObstacles, label: str) -> str:
         inside = shapely.contains_properly(np.array(obs.polygons, dtype=object), shapely.points(p))
         if inside.any():
             pid = obs.polygon_ids[int(np.nonzero(inside)[0][0])]
-            return f"{label} inside {'' if pid.startswith('no-fly') else 'building '}{pid} (clearance included)"
+            return f"{label} inside {'' if pid.startswith(('no-fly', 'terrain')) else 'building '}{pid} (clearance included)"
     return ""
 
 

@@ -59,10 +59,10 @@ def zone_heights(scenario: Scenario) -> list[float]:
     idx = buildings_in_area(scenario)
     from .route3d import dropoff_height_m
 
-    from .terrain_levels import terrain_levels
+    from .terrain_levels import terrain_levels, terrain_pad_floor_m
 
     # pads and the winch hover point, as local z (over terrain: their own ground + height)
-    pad_floor = max(scenario.pad_z_m(o.pickup), dropoff_height_m(scenario))
+    pad_floor = max(scenario.pad_z_m(o.pickup), dropoff_height_m(scenario), terrain_pad_floor_m(scenario))
     extra = terrain_levels(scenario, pad_floor, o.ceiling_m)  # [] on flat ground
     if len(idx) == 0 and not extra:
         h = max(o.clearance_v_m, pad_floor, 10.0)

@@ -28,6 +28,11 @@ def terrain_clear_m(scenario: Scenario) -> float:
     return scenario.max_ground_m(scenario.flight_area) + scenario.terrain_error_m + o.clearance_v_m
 
 
+def terrain_pad_floor_m(scenario: Scenario) -> float:
+    """The lowest level whose terrain obstacles leave both pads free; -inf on flat ground."""
+    return _pad_terrain_floor_m(scenario)
+
+
 def terrain_levels(scenario: Scenario, pad_floor_m: float, ceiling_m: float) -> list[float]:
     """Extra zone heights (local z) over terrain: every TERRAIN_LEVEL_STEP_M from pad_floor_m up
     to the level clearing all terrain, and that level; [] on flat ground."""
@@ -42,7 +47,9 @@ def terrain_levels(scenario: Scenario, pad_floor_m: float, ceiling_m: float) -> 
 
 def _pad_terrain_floor_m(scenario: Scenario) -> float:
     """Below this level a pad sits inside a terrain obstacle (ground within the horizontal
-    clearance of the pad + error + vertical clearance)."""
+    clearance of the pad + error + vertical clearance); -inf on flat ground."""
+    if scenario.terrain is None:
+        return float("-inf")
     o = scenario.order
     r = o.clearance_h_m + TERRAIN_MARGIN_M
     g = [float(scenario.max_ground_near_m(p.x_m, p.y_m, r)) for p in (o.pickup, o.dropoff)]
