@@ -77,7 +77,7 @@ def default_home(scenario: Scenario) -> tuple[float, float, float]:
     """(lat, lon, alt AMSL) of the order's pickup pad: where the vehicle waits before an upload."""
     pad = scenario.order.pickup
     lat, lon = scenario.frame.to_wgs84(pad.x_m, pad.y_m)
-    return float(lat), float(lon), float(scenario.frame.ground_elevation_m + pad.height_m)
+    return float(lat), float(lon), float(scenario.frame.ground_elevation_m + scenario.pad_z_m(pad))
 
 
 class Sitl:
