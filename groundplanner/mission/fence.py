@@ -62,7 +62,7 @@ def avoided_buildings(scenario, track_xy: np.ndarray, z_cruise_min_m: float) -> 
     near = avoid_distance_m(o.clearance_h_m)
     out = []
     for b in scenario.buildings:
-        if not b.height_m + o.clearance_v_m > z_cruise_min_m + 1e-6:
+        if not scenario.roof_m(b) + o.clearance_v_m > z_cruise_min_m + 1e-6:  # roof on its ground
             continue
         if b.footprint.distance(track) > near:
             continue
