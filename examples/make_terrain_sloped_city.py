@@ -4,12 +4,13 @@ Ground (m AMSL) at local x, y (metres east / north of the order's origin, lat 47
     h(x, y) = 400 + 0.03 x + 50 exp(-(x - 800)^2 / (2 * 120^2))
 a 3 % slope rising east with a 50 m ridge running north-south at x = 800 m. Cells: 30 m in
 UTM zone 32N (EPSG:32632), 60 x 60, int16 whole metres, deflate-compressed (a few KB).
-Run from the repository root: python examples/make_terrain_sloped_city.py
+Usage: python examples/make_terrain_sloped_city.py [OUT.tif]  (default: the bundled mission's dem.tif)
 """
 
 from __future__ import annotations
 
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +27,10 @@ def ground_m(x, y):
     return 400.0 + 0.03 * x + 50.0 * np.exp(-((x - 800.0) ** 2) / (2 * 120.0 ** 2))
 
 
-def main(out: Path = Path("missions/terrain-sloped-city/dem.tif")) -> None:
+BUNDLED = Path(__file__).resolve().parents[1] / "missions" / "terrain-sloped-city" / "dem.tif"
+
+
+def main(out: Path = BUNDLED) -> None:
     local = CRS.from_proj4(f"+proj=aeqd +lat_0={LAT0} +lon_0={LON0} +ellps=WGS84 +units=m")
     utm = CRS.from_epsg(32632)
     fwd = Transformer.from_crs(local, utm, always_xy=True)
@@ -44,4 +48,4 @@ def main(out: Path = Path("missions/terrain-sloped-city/dem.tif")) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main(Path(sys.argv[1]) if len(sys.argv) > 1 else BUNDLED)

@@ -30,6 +30,8 @@ from .scenario.model import Scenario
 
 log = logging.getLogger(__name__)
 
+#: written besides OUTPUT_FILES when the scenario has a terrain model (docs/terrain.md)
+TERRAIN_FILES = ("terrain.png",)
 OUTPUT_FILES = ("mission.waypoints", "mission.plan", "route.geojson", "route.kml", "report.json", "plan.png",
                 "mission.html")
 
@@ -367,7 +369,7 @@ def write_outputs(res: PlanResult, out_dir: str | Path) -> list[Path]:
 
     final = Path(out_dir)
     start = report_start_time(res.report)
-    with atomic.folder(final, owned=OUTPUT_FILES) as out:
+    with atomic.folder(final, owned=OUTPUT_FILES + TERRAIN_FILES) as out:
         write_mission(res.mission, out / "mission.waypoints")
         write_mission(res.mission, out / "mission.plan")
         write_route_geojson(out / "route.geojson", res.mission, route=res.route, scenario=res.scenario,
@@ -375,10 +377,16 @@ def write_outputs(res: PlanResult, out_dir: str | Path) -> list[Path]:
         write_route_kml(out / "route.kml", res.mission, route=res.route, scenario=res.scenario,
                         start_time=start)
         get_planner(res.planner).plot(res.scenario, res.route, out / "plan.png")
+        if res.scenario.terrain is not None:
+            from .formats.terrain_png import write_terrain_png
+
+            write_terrain_png(out / "terrain.png", res.scenario, route=res.route,
+                              playback=res.check.playback if res.check is not None else None)
         atomic.write_text(out / "report.json", json.dumps(res.report, indent=1) + "\n")
         from .formats.html import write_mission_html  # the map page (docs/pictures.md)
 
         write_mission_html(out / "mission.html", res.mission, scenario=res.scenario, check=res.check,
                            route=res.route, report=res.report)
-    return [final / name for name in ("mission.waypoints", "mission.plan", "route.geojson", "route.kml",
-                                      "plan.png", "report.json", "mission.html")]
+    names = ["mission.waypoints", "mission.plan", "route.geojson", "route.kml", "plan.png", "report.json",
+             "mission.html"] + (list(TERRAIN_FILES) if res.scenario.terrain is not None else [])
+    return [final / name for name in names]

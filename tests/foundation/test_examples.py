@@ -14,6 +14,8 @@ def test_example_runs(script, tmp_path):
     args = [sys.executable, str(script)]
     if script.name in ("plan_default.py", "custom_order.py"):
         args.append(str(tmp_path / "work"))
+    elif script.name == "make_terrain_sloped_city.py":
+        args.append(str(tmp_path / "dem.tif"))
     elif script.name == "make_orders.py":
         args += ["--out", str(tmp_path / "orders.csv"), "--count", "20"]
     r = subprocess.run(args, capture_output=True, text=True, timeout=300, cwd=tmp_path)

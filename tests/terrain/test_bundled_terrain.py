@@ -36,3 +36,16 @@ def test_plans_go_over_the_ridge_and_flat_planning_is_refused():
     flat = plan_scenario(dataclasses.replace(sc, terrain=None), check=False)
     chk = check(flat.mission, sc)
     assert chk.verdict == "NO-GO" and any(v["kind"] == "terrain" for v in chk.violations)
+
+
+def test_plan_writes_terrain_png_only_with_a_dem(tmp_path):
+    from groundplanner.pipeline import OUTPUT_FILES, write_outputs
+
+    sc = load_order(ORDER)
+    res = plan_scenario(sc)
+    paths = write_outputs(res, tmp_path / "dem")
+    assert (tmp_path / "dem" / "terrain.png").stat().st_size > 10_000
+    assert sorted(p.name for p in paths) == sorted(OUTPUT_FILES + ("terrain.png",))
+    flat = plan_scenario(dataclasses.replace(sc, terrain=None), check=False)
+    write_outputs(flat, tmp_path / "flat")
+    assert sorted(p.name for p in (tmp_path / "flat").iterdir()) == sorted(OUTPUT_FILES)
