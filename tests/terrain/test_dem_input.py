@@ -127,3 +127,35 @@ def test_highest_cell_within_radius_matches_brute_force(tmp_path, crs):
             exact = hs[d <= radius + 1e-6].max()
             reach = hs[d <= radius + 1.0].max()
             assert exact - 1e-9 <= fast[k] <= reach + 1e-9, (radius, x[k], y[k])
+
+
+def test_srtm_hgt_tile(tmp_path):
+    """An SRTM3 tile (1201 x 1201 int16, N47E008.hgt) read by GDAL's SRTMHGT driver."""
+    import rasterio
+    import rasterio.shutil
+    from rasterio.transform import Affine
+
+    from groundplanner.frame import LocalFrame
+
+    n, step = 1201, 1.0 / 1200
+    frame = LocalFrame(47.0, 8.0, 0.0)
+    # cell centres on whole arc-seconds from 47 N / 8 E (.hgt: the edge rows overlap the neighbours)
+    lon = 8.0 + step * np.arange(n)
+    lat = 48.0 - step * np.arange(n)
+    LON, LAT = np.meshgrid(lon, lat)
+    sub = (LAT < 47.02) & (LON < 8.03)      # only the corner near the origin matters here
+    z = np.full((n, n), 400, dtype=np.int16)
+    x, y = frame.to_local(LAT[sub], LON[sub])
+    z[sub] = np.round(hill(60.0)(np.asarray(x), np.asarray(y))).astype(np.int16)
+    tif = tmp_path / "t.tif"
+    with rasterio.open(tif, "w", driver="GTiff", width=n, height=n, count=1, dtype="int16", crs="EPSG:4326",
+                       transform=Affine(step, 0, 8.0 - step / 2, 0, -step, 48.0 + step / 2), nodata=-32768) as ds:
+        ds.write(z, 1)
+    rasterio.shutil.copy(tif, tmp_path / "N47E008.hgt", driver="SRTMHGT")
+    sc = load_order(write_order(tmp_path, terrain="N47E008.hgt", area=(5.0, 50.0, 1700.0, 300.0),
+                                pickup=(10.0, 100.0), dropoff=(1500.0, 100.0)))
+    assert sc.terrain.heights_m.shape[0] < 100           # a window, not the whole tile
+    assert float(sc.ground_amsl_m(750.0, 100.0)) == pytest.approx(400 + 60 * np.exp(-100**2 / (2 * 150**2)), abs=3.0)
+    with pytest.raises(InputError, match="does not cover"):
+        load_order(write_order(tmp_path, terrain="N47E008.hgt", pickup=(0.0, -500.0), dropoff=(100.0, -400.0),
+                               area=(-200.0, -700.0, 300.0, -300.0)))
