@@ -105,3 +105,20 @@ def test_corridor_plan_carries_the_terrain(tmp_path):
     flat = plan_scenario(dataclasses.replace(sc, terrain=None), planner_options={"slots": 40}, check=False)
     chk = check(flat.mission, sc)
     assert chk.verdict == "NO-GO" and any(v["kind"] == "terrain" for v in chk.violations)
+
+
+def test_valley_between_rims(tmp_path):
+    """Pads on the rims of a 40 m deep valley: a constant level crosses it; the take-off climbs
+    from the pickup's ground and the flown path keeps the clearance over both slopes."""
+    valley = lambda x, y: 440.0 - 40.0 * np.exp(-((x - 750.0) ** 2) / (2 * 200.0 ** 2))  # noqa: E731
+    write_dem(tmp_path / "dem.tif", valley, cell_m=20.0)
+    sc = load_order(write_order(tmp_path, area=AREA, origin_elev=None))
+    assert sc.frame.ground_elevation_m == pytest.approx(440.0, abs=0.5)
+    assert float(sc.ground_m(750.0, 0.0)) == pytest.approx(-40.0, abs=0.5)  # below local z = 0
+    res = plan_scenario(sc)
+    assert res.check.verdict == "GO", res.check.reasons
+    pb = res.check.playback
+    g = sc.ground_m(pb.pos_m[:, 0], pb.pos_m[:, 1])
+    assert (pb.pos_m[:, 2] >= g - 0.1).all()
+    # the level is set by the rims (the pads' surroundings), not by the valley floor
+    assert res.route.extras["selected_height_m"] >= 10.0 - 0.5
