@@ -128,7 +128,7 @@ def scenario_summary(sc: Scenario) -> dict[str, Any]:
     Scenario.content_sha256). ``departure_utc``: the order's departure (ISO 8601) or None."""
     h = [b.height_m for b in sc.buildings]
     o = sc.order
-    return {
+    out = {
         "name": sc.name,
         "description": sc.description,
         "source": sc.source,
@@ -155,6 +155,16 @@ def scenario_summary(sc: Scenario) -> dict[str, Any]:
                          "winch_height_m": o.delivery.winch_height_m},
         },
     }
+    if sc.terrain is not None:   # (absent on flat ground: the flat reports are unchanged)
+        t = sc.terrain
+        out["terrain"] = {
+            "path": t.path, "datum": t.datum, "error_m": t.error_m, "cell_m": t.cell_m,
+            "ground_min_m_amsl": float(np.nanmin(t.heights_m)),   # of the window read round the area
+            "ground_max_in_area_m_amsl": float(sc.max_ground_m(sc.flight_area) + sc.frame.ground_elevation_m),
+            "pickup_ground_m_amsl": float(sc.pad_ground_m(o.pickup) + sc.frame.ground_elevation_m),
+            "dropoff_ground_m_amsl": float(sc.pad_ground_m(o.dropoff) + sc.frame.ground_elevation_m),
+        }
+    return out
 
 
 def route_table(route: Route, sc: Scenario) -> list[dict[str, Any]]:

@@ -31,6 +31,9 @@ def test_plans_go_over_the_ridge_and_flat_planning_is_refused():
     assert sc.terrain is not None and sc.terrain_error_m == 2.0
     res = plan_scenario(sc)
     assert res.check.verdict == "GO", res.check.reasons
+    t = res.report["scenario"]["terrain"]
+    assert t["pickup_ground_m_amsl"] == 400.0 and t["dropoff_ground_m_amsl"] == 439.0 and t["error_m"] == 2.0
+    assert any(f["role"] == "terrain" for f in res.report["scenario"]["inputs"])
     ridge_top = 400 + 0.03 * 800 + 50 - 400      # local z of the ridge crest (about 74 m)
     assert res.route.extras["selected_height_m"] >= ridge_top + 2.0 + 10.0 - 1.0
     flat = plan_scenario(dataclasses.replace(sc, terrain=None), check=False)
