@@ -159,3 +159,13 @@ def test_srtm_hgt_tile(tmp_path):
     with pytest.raises(InputError, match="does not cover"):
         load_order(write_order(tmp_path, terrain="N47E008.hgt", pickup=(0.0, -500.0), dropoff=(100.0, -400.0),
                                area=(-200.0, -700.0, 300.0, -300.0)))
+
+
+def test_origin_elevation_differing_from_the_dem_warns(tmp_path, caplog):
+    write_dem(tmp_path / "dem.tif", slope(0.05, base_m=250.0), cell_m=10.0)
+    with caplog.at_level("WARNING"):
+        sc = load_order(write_order(tmp_path, area=AREA, origin_elev=240.0))
+    assert "differs from the terrain model at the origin" in caplog.text
+    # z = 0 is 240 m AMSL; the ground at the origin is 10 m above it
+    assert float(sc.ground_m(0.0, 0.0)) == pytest.approx(10.0, abs=0.5)
+    assert sc.pad_z_m(sc.order.pickup) == pytest.approx(10.0, abs=0.5)
