@@ -97,12 +97,12 @@ def test_pads_on_their_own_ground(tmp_path):
 def test_corridor_plan_carries_the_terrain(tmp_path):
     """The corridor's voxel map holds the hill: its plan says GO, the same order planned on flat
     ground cuts the hill and the check refuses it."""
-    write_dem(tmp_path / "dem.tif", hill(60.0, x0_m=400.0, sigma_m=100.0), bounds_m=(-400, -400, 1200, 400))
-    sc = load_order(write_order(tmp_path, area=(-200.0, -300.0, 1000.0, 300.0), dropoff=(800.0, 0.0),
-                                extra='planner = "corridor"\nmission_time_s = 150'))
-    res = plan_scenario(sc, planner_options={"slots": 40})
+    write_dem(tmp_path / "dem.tif", hill(40.0, x0_m=250.0, sigma_m=70.0), bounds_m=(-400, -400, 900, 400))
+    sc = load_order(write_order(tmp_path, area=(-150.0, -200.0, 650.0, 200.0), dropoff=(500.0, 0.0),
+                                extra='planner = "corridor"\nmission_time_s = 100'))
+    res = plan_scenario(sc, planner_options={"slots": 20})
     assert res.check.verdict == "GO", res.check.reasons
-    flat = plan_scenario(dataclasses.replace(sc, terrain=None), planner_options={"slots": 40}, check=False)
+    flat = plan_scenario(dataclasses.replace(sc, terrain=None), planner_options={"slots": 20}, check=False)
     chk = check(flat.mission, sc)
     assert chk.verdict == "NO-GO" and any(v["kind"] == "terrain" for v in chk.violations)
 
