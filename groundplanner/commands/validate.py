@@ -63,3 +63,8 @@ def command(mission, order, buildings, as_json) -> None:
                    f"{info['nearest_building']} at {info['distance_m']:.1f} m "
                    f"(clearance required {sc.order.clearance_h_m:g} m)")
     click.echo("heights    " + ", ".join(f"{b.id}:{b.height_m:g}" for b in sc.buildings))
+    t = summ.get("terrain")
+    if t is not None:
+        click.echo(f"terrain    {t['path']} ({t['datum']}, error {t['error_m']:g} m, cells {t['cell_m']:.1f} m): "
+                   f"ground up to {t['ground_max_in_area_m_amsl']:.1f} m AMSL in the area; pickup ground "
+                   f"{t['pickup_ground_m_amsl']:.1f} m, drop-off ground {t['dropoff_ground_m_amsl']:.1f} m AMSL")

@@ -48,3 +48,14 @@ def test_dem_with_nodata_is_exit_2_naming_the_place(tmp_path):
     assert r.returncode == 2
     assert "no data in the flight area at x " in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_validate_shows_the_terrain(tmp_path):
+    from click.testing import CliRunner
+
+    from groundplanner.cli import main
+
+    write_dem(tmp_path / "dem.tif", hill(60.0))
+    r = CliRunner().invoke(main, ["validate", "--order", str(write_order(tmp_path, area=AREA))])
+    assert r.exit_code == 0, r.output
+    assert "terrain    " in r.output and "ground up to 459" in r.output
