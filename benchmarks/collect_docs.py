@@ -14,7 +14,8 @@ AREAS = [("zones", "Zones planner (issue 4)"), ("corridor", "Corridor planner (i
          ("link", "MAVLink link (issue 7)"), ("batch", "Fleet batch (issue 9)"),
          ("map", "Map page (issue 18)"),
          ("calibration", "Calibration on real flights (issue 15)"),
-         ("energy_logs", "Energy on real flights: replay and margin (issue 15)")]
+         ("energy_logs", "Energy on real flights: replay and margin (issue 15)"),
+         ("end_to_end", "End to end (issue 16)")]
 
 HEADER = """# Benchmarks
 

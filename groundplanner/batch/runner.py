@@ -23,13 +23,16 @@ OK_STATUSES = (STATUS_GO, STATUS_PLANNED)
 
 @dataclass(frozen=True)
 class Progress:
-    """Counts handed to the progress callback after every finished chunk."""
+    """Counts handed to the progress callback at the start and after every finished order (the
+    orders of a chunk arrive together, when the chunk is done)."""
 
     total: int
     done: int          # finished orders, including bad input and resumed ones
     failed: int        # done and not GO
     planned: int       # orders run by the engine so far (excludes resumed and bad input)
     elapsed_s: float
+    last_id: str = ""      # the order that finished last ("" before the first)
+    last_status: str = ""  # its status (GO, NO-GO, no-route, ...)
 
     @property
     def remaining(self) -> int:
@@ -63,7 +66,8 @@ def run_batch(orders: OrderSet, out_dir: str | Path, options: BatchOptions | Non
     """Plan, build and check every order; write DIR/<id>/ per planned order and the summary.
 
     engine: "pool" (local processes, ``workers`` = CPU count by default), "serial" (this process),
-    or "dask" (``client`` = a distributed.Client; see engines.dask_client). resume: skip orders
+    or "dask" (``client`` = a distributed.Client; see engines.dask_client). chunk_size: orders
+    per task; default 1 on the pool and in this process, engines.chunk_jobs's on Dask. resume: skip orders
     whose DIR/<id>/ is complete and was made from the same inputs. On KeyboardInterrupt the
     finished orders stay written, the rest are "not-run" in the summary, and the interrupt is
     re-raised after the summary is written.
@@ -108,13 +112,19 @@ def run_batch(orders: OrderSet, out_dir: str | Path, options: BatchOptions | Non
     planned = 0
     worker_cpu_s = 0.0
 
-    def report() -> None:
+    failed = sum(r["status"] not in OK_STATUSES for r in rows.values())
+
+    def report(row: dict[str, Any] | None = None) -> None:
         if progress is not None:
-            done = len(rows)
-            failed = sum(r["status"] not in OK_STATUSES for r in rows.values())
-            progress(Progress(total, done, failed, planned, time.perf_counter() - t0))
+            progress(Progress(total, len(rows), failed, planned, time.perf_counter() - t0,
+                              "" if row is None else row["id"], "" if row is None else row["status"]))
 
     report()
+    if chunk_size is None and engine != "dask":
+        # a local pool's task costs ~1 ms, next to ~0.2 s and more per order: one order per task
+        # puts each order on the progress line and into DIR as it finishes, balances the load
+        # best, and a worker that dies loses only its order in flight
+        chunk_size = 1
     chunks = engines.chunk_jobs(todo, n_workers, chunk_size)
     if engine == "serial":
         gen = engines.run_serial(orders.scenes, chunks, options)
@@ -137,8 +147,9 @@ def run_batch(orders: OrderSet, out_dir: str | Path, options: BatchOptions | Non
                         row = {**row, "status": STATUS_ERROR, "reason": f"cannot write {out / oc.id}: {err}"}
                     rows[index_of[oc.id]] = row
                     planned += 1
+                    failed += row["status"] not in OK_STATUSES
                     worker_cpu_s += oc.cpu_s
-                report()
+                    report(row)
     except KeyboardInterrupt:
         interrupted = True
     wall = time.perf_counter() - t0
