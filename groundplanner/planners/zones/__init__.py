@@ -40,7 +40,8 @@ from ...mission.flown import corner_margin_m
 from ...scenario.model import Scenario
 from ..route import Route
 from .circles import shortest_path_circles
-from .geometry import Arc, PlanarPath, circle_polygon, is_convex_polygon
+from .geometry import (OFFSET_TOLERANCE_PCT, OFFSETS, Arc, PlanarPath, buffer_footprint, circle_polygon,
+                       is_convex_polygon, offset_tolerance_pct)
 from .heights import OBSTACLE_MODES, ZoneObstacles, zone_heights, zone_obstacles
 from .navmesh import NavMesh, shortest_path_navmesh
 from .polygons import PolygonScene, shortest_path_polygons
@@ -48,7 +49,7 @@ from .route3d import (build_route, column_wind_reason, corner_cost, cruise_groun
                       hover_energy_j, leg_energy, leg_ramps)
 from .voronoi import safe_nodes, shortest_path_voronoi
 
-__all__ = ["plan", "plot", "plan_zone", "ZonePlan", "METHODS", "OBSTACLE_MODES", "TABLE7_M"]
+__all__ = ["plan", "plot", "plan_zone", "ZonePlan", "METHODS", "OBSTACLE_MODES", "OFFSETS", "TABLE7_M"]
 
 log = logging.getLogger(__name__)
 
@@ -169,18 +170,104 @@ def _with_access(path: PlanarPath | None, start, q_start, goal, q_goal) -> Plana
     return PlanarPath(np.asarray(verts), tuple(arcs), path.engine, path.stats)
 
 
-def _exact(start, goal, obs: ZoneObstacles, area) -> PlanarPath | None:
-    if not obs.polygons and len(obs.circles) <= CIRCLE_ENGINE_MAX and is_convex_polygon(area):
-        return shortest_path_circles(start, goal, obs.circles, area)
-    # (a non-convex area: a shortest path may bend at its reflex corners, which the circle
-    # engine's tangent graph does not hold; the mesh does)
-    polys = list(obs.polygons) + [circle_polygon(*c, max_offset_m=ARC_OFFSET_M) for c in obs.circles]
+def _polygon_engines(start, goal, polys, area) -> PlanarPath | None:
     try:
         mesh = NavMesh(polys, area)
     except GEOSException as err:  # a triangulation GEOS refuses: the other exact engine
         log.warning("zones: free-space mesh failed (%s); using the visibility graph engine", err)
         return shortest_path_polygons(start, goal, PolygonScene(polys, area))
     return shortest_path_navmesh(start, goal, mesh)
+
+
+REFINE_QUAD_SEGS = 12   # segments per quarter circle of a refined obstacle (doubled when that is not enough)
+REFINE_ROUNDS = 6       # solves of the upper scene at most
+COARSE_QUAD_SEGS = 2     # segments per quarter of the obstacles not (yet) refined
+REFINE_MIN_CHORD_M = 0.5  # no finer arcs: Polyanya (navmesh) loses optimality on chords of ~0.1 m
+REFINE_REACH = 3.0      # obstacles within this many clearances of a route are refined
+
+
+def _exact_round(start, goal, obs: ZoneObstacles, area, circle_polys) -> PlanarPath | None:
+    """Shortest path round the circumscribed round offset (``geometry.buffer_footprint``), refined
+    lazily and certified against the true round offset O_R of radius R = obs.clearance_m.
+
+    Two scenes go to the exact engine: an UPPER one whose obstacles contain O_R (circumscribed round
+    offsets: REFINE_QUAD_SEGS segments per quarter for the obstacles refined so far,
+    COARSE_QUAD_SEGS - few vertices - elsewhere) and a LOWER one whose obstacles lie inside O_R
+    (shapely's inscribed round buffers of radius R, as fine). The upper route avoids O_R, so it
+    keeps the clearance; the lower route is no longer than the shortest route L* round O_R. The
+    obstacles within REFINE_REACH x R of the upper route are refined and it is solved again until
+    it passes refined obstacles only; then the lower scene is solved, and the rounds go on (refining
+    near the lower route too, or doubling the segments when nothing new is near) until
+    upper <= (1 + OFFSET_TOLERANCE_PCT / 100) x lower, which bounds the upper route's excess over
+    L*. The certified excess (the gap) is in the path's stats, ``offset_gap_pct``, with the rounds
+    and the number of obstacles refined; after REFINE_ROUNDS the route is returned with the gap
+    reached (reported, whatever it is)."""
+    R = float(obs.clearance_m)
+    raw = list(obs.footprints)
+    n = len(raw)
+    # the finest arcs with chords of at least REFINE_MIN_CHORD_M (quarter circle R pi / 2 per q)
+    q_max = max(COARSE_QUAD_SEGS, int(R * math.pi / 2.0 / REFINE_MIN_CHORD_M))
+    q = min(REFINE_QUAD_SEGS, q_max)
+    upper_coarse = [buffer_footprint(f, R, quad_segs=COARSE_QUAD_SEGS) for f in raw]
+    lower_coarse = [f.buffer(R, quad_segs=COARSE_QUAD_SEGS) for f in raw]
+    lower_circles = [shapely.Point(cx, cy).buffer(r, quad_segs=16) for cx, cy, r in obs.circles]
+    tree = shapely.STRtree(np.array(upper_coarse, dtype=object))
+    tol = OFFSET_TOLERANCE_PCT / 100.0
+    refined: dict[int, tuple] = {}   # obstacle -> (upper, lower) polygons at q segments per quarter, q
+
+    def near(path) -> set:
+        if path is None:
+            return set()
+        return {int(k) for k in tree.query(shapely.LineString(path.vertices), predicate="dwithin",
+                                           distance=REFINE_REACH * R)}
+
+    def refine(idx) -> None:
+        for i in idx:
+            if i not in refined or refined[i][2] != q:
+                refined[i] = (buffer_footprint(raw[i], R, quad_segs=q), raw[i].buffer(R, quad_segs=q), q)
+
+    pu = pl = None
+    rounds = 0
+    for rounds in range(1, REFINE_ROUNDS + 1):
+        up = [refined[i][0] if i in refined else upper_coarse[i] for i in range(n)] + circle_polys
+        pu = _polygon_engines(start, goal, up, area)
+        # (a clearance too small for arcs finer than the coarse ones: nothing to refine)
+        new = near(pu) - set(refined) if q > COARSE_QUAD_SEGS else set()
+        if new and rounds < REFINE_ROUNDS:   # the upper route meets coarse obstacles: refine, again
+            refine(new)
+            continue
+        # the upper route runs past refined obstacles only: the lower bound
+        lo = [refined[i][1] if i in refined else lower_coarse[i] for i in range(n)] + lower_circles
+        pl = _polygon_engines(start, goal, lo, area)
+        if pl is None:      # walled in even inside the round offset: no route round it either
+            return None
+        if (pu is not None and pu.length_m <= (1.0 + tol) * pl.length_m) or rounds == REFINE_ROUNDS:
+            break
+        new = near(pl) - set(refined) if q > COARSE_QUAD_SEGS else set()
+        if not new:         # both routes pass refined obstacles only: finer arcs
+            if q >= q_max:
+                break
+            q = min(2 * q, q_max)
+            new = set(refined)
+        refine(new)
+    if pu is None:
+        return None
+    gap = max(0.0, pu.length_m / pl.length_m - 1.0) * 100.0 if pl is not None and pl.length_m > 0 else 0.0
+    stats = dict(pu.stats, offset_rounds=rounds, offset_refined=len(refined), offset_quad_segs=q,
+                 offset_gap_pct=gap, offset_lower_length_m=None if pl is None else pl.length_m)
+    return PlanarPath(pu.vertices, pu.arcs, pu.engine, stats)
+
+
+def _exact(start, goal, obs: ZoneObstacles, area) -> PlanarPath | None:
+    if not obs.polygons and len(obs.circles) <= CIRCLE_ENGINE_MAX and is_convex_polygon(area):
+        return shortest_path_circles(start, goal, obs.circles, area)
+    # (a non-convex area: a shortest path may bend at its reflex corners, which the circle
+    # engine's tangent graph does not hold; the mesh does)
+    circle_polys = [circle_polygon(*c, max_offset_m=ARC_OFFSET_M) for c in obs.circles]
+    if (obs.offset == "round" and obs.clearance_m > 0 and obs.polygons
+            and len(obs.footprints) == len(obs.polygons)):
+        return _exact_round(start, goal, obs, area, circle_polys)
+    return _polygon_engines(start, goal, list(obs.polygons) + circle_polys, area)
 
 
 def _voronoi_circles(obs: ZoneObstacles) -> np.ndarray:
@@ -197,7 +284,8 @@ def _voronoi_circles(obs: ZoneObstacles) -> np.ndarray:
     return np.vstack([obs.circles, np.column_stack([cen, r])])
 
 
-def plan_zone(scenario: Scenario, height_m: float, *, method: str = "exact", obstacles: str = "auto") -> ZonePlan:
+def plan_zone(scenario: Scenario, height_m: float, *, method: str = "exact", obstacles: str = "auto",
+              offset: str = "round") -> ZonePlan:
     """Horizontal path of one zone (no energy): the planar part of ``plan``."""
     o = scenario.order
     start = np.array(o.pickup.xy, float)
@@ -205,7 +293,7 @@ def plan_zone(scenario: Scenario, height_m: float, *, method: str = "exact", obs
     if method == "voronoi":
         obs = zone_obstacles(scenario, height_m, "circles")
     else:
-        obs = zone_obstacles(scenario, height_m, obstacles)
+        obs = zone_obstacles(scenario, height_m, obstacles, offset)
     zp = ZonePlan(height_m=float(height_m), obstacles=obs, method=method)
     t0 = time.perf_counter()
     margin = corner_margin_m(scenario.vehicle.acceptance_radius_m)
@@ -273,12 +361,14 @@ def _wind_reason(scenario: Scenario, poly: np.ndarray, height_m: float) -> str:
     return why
 
 
-def _check_args(scenario: Scenario, method, flight_height_m, obstacles, length_scale) -> None:
+def _check_args(scenario: Scenario, method, flight_height_m, obstacles, length_scale, offset="round") -> None:
     if method not in METHODS:
         raise InputError(f"method must be one of {', '.join(METHODS)}, got {method!r}", where="--method")
     if obstacles not in OBSTACLE_MODES:
         raise InputError(f"obstacles must be one of {', '.join(OBSTACLE_MODES)}, got {obstacles!r}",
                          where="--obstacles")
+    if offset not in OFFSETS:
+        raise InputError(f"offset must be one of {', '.join(OFFSETS)}, got {offset!r}", where="--offset")
     if method == "voronoi" and obstacles == "footprints":
         raise InputError("method voronoi works on the external circles of Li & Liu 2022; use obstacles "
                          "'circles' or 'auto', or method exact for footprints", where="--obstacles")
@@ -301,6 +391,77 @@ def _check_args(scenario: Scenario, method, flight_height_m, obstacles, length_s
                              where="--flight-height")
 
 
+ARC_RUN_MAX_TURN_RAD = math.radians(25.0)   # a vertex turning less than this, on a short chord, is an arc's
+ARC_RUN_MAX_CHORD_M = 3.0
+
+
+def corner_polyline(poly: np.ndarray) -> np.ndarray:
+    """The polyline whose corners are priced (``route3d.corner_cost``): each run of vertices of a
+    circumscribed arc (small turns on short chords round one obstacle corner) as ONE corner at the
+    meeting point of the run's first and last segment lines. The mission builder merges such runs
+    into a few waypoints (``mission.simplify``), and the vehicle brakes once for the corner, not
+    once per chord; pricing every chord as a corner overstated the energy by 25 % on a 600-building
+    city (tests/zones/test_corners.py). Lengths are still priced on the route itself."""
+    P = np.asarray(poly, float)
+    if len(P) < 4:
+        return P
+    d = np.diff(P, axis=0)
+    L = np.hypot(d[:, 0], d[:, 1])
+    ang = np.arctan2(d[:, 1], d[:, 0])
+    turn = np.abs((np.diff(ang) + np.pi) % (2 * np.pi) - np.pi)           # at interior vertex i + 1
+    short = np.minimum(L[:-1], L[1:]) <= ARC_RUN_MAX_CHORD_M
+    arcish = (turn < ARC_RUN_MAX_TURN_RAD) & (turn > 1e-6) & short
+    out = [P[0]]
+    i = 1
+    n = len(P)
+    while i < n - 1:
+        if not arcish[i - 1]:
+            out.append(P[i])
+            i += 1
+            continue
+        j = i
+        sign = np.sign(d[i - 1][0] * d[i][1] - d[i - 1][1] * d[i][0])
+        while j + 1 < n - 1 and arcish[j] and np.sign(d[j][0] * d[j + 1][1] - d[j][1] * d[j + 1][0]) == sign:
+            j += 1
+        # run of vertices i..j: the lines of segment (i-1 -> i) and (j -> j+1) meet at the corner
+        a, u = P[i - 1], d[i - 1]
+        b, w = P[j + 1], d[j]
+        den = u[0] * w[1] - u[1] * w[0]
+        total = abs((ang[j] - ang[i - 1] + np.pi) % (2 * np.pi) - np.pi)
+        if j > i and abs(den) > 1e-12 and total < math.radians(170.0):
+            t = ((b[0] - a[0]) * w[1] - (b[1] - a[1]) * w[0]) / den
+            out.append(a + t * u)
+        else:
+            out.extend(P[i:j + 1])
+        i = j + 1
+    out.append(P[-1])
+    return np.asarray(out)
+
+
+def _offset_row(scenario: Scenario, z: ZonePlan, offset: str) -> dict:
+    """How the zone's obstacles were grown by the clearance, and the worst-case excess (%) of the
+    zone's route over the shortest route round the true round offsets: the gap certified by the
+    lazy refinement (``_exact_round``) for "round", the a-priori bound of
+    ``geometry.offset_tolerance_pct`` for "mitre", 0 on the circle engine's true arcs or when
+    nothing is grown; None for the paper's method (it plans on circles) or without a route."""
+    if z.method == "voronoi":
+        return {"offset": "circles", "offset_length_tolerance_pct": None}
+    grown = z.obstacles.polygons and z.obstacles.clearance_m > 0
+    c = z.obstacles.circles
+    if not z.feasible:
+        return {"offset": offset if grown else ("arcs" if len(c) else "none"), "offset_length_tolerance_pct": None}
+    tol = 0.0
+    gap = z.path.stats.get("offset_gap_pct")
+    if gap is not None:   # certified against the round offsets of the polygons and the true circles
+        return {"offset": offset, "offset_length_tolerance_pct": float(gap)}
+    if grown:
+        tol = offset_tolerance_pct(offset)
+    if len(c) and z.path.engine != "circles":
+        # circles as circumscribed polygons for the polygon engine: vertices ARC_OFFSET_M out at most
+        tol = max(tol, 100.0 * ARC_OFFSET_M / max(float(c[:, 2].min()), 1e-9))
+    return {"offset": offset if grown else ("arcs" if len(c) else "none"), "offset_length_tolerance_pct": tol}
+
+
 def _paper_row(scenario: Scenario, height_m: float) -> dict:
     o = scenario.order
     if not scenario.name.startswith("li2022-urban") or o.clearance_h_m != 0 or o.clearance_v_m != 0:
@@ -310,12 +471,15 @@ def _paper_row(scenario: Scenario, height_m: float) -> dict:
 
 
 def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | None = None,
-         obstacles: str = "auto", length_scale: float = 1.0) -> Route:
+         obstacles: str = "auto", length_scale: float = 1.0, offset: str = "round") -> Route:
     """Plan every height zone (or only ``flight_height_m``) and return the minimum-energy route.
+
+    ``offset``: how footprints are grown by the clearance (``geometry.buffer_footprint``): "round"
+    (circumscribed round joins, within ``offset_tolerance_pct`` of the round offset) or "mitre".
 
     Raises InfeasibleError naming the zones tried when no zone has a route.
     """
-    _check_args(scenario, method, flight_height_m, obstacles, length_scale)
+    _check_args(scenario, method, flight_height_m, obstacles, length_scale, offset)
     o = scenario.order
     heights = [float(flight_height_m)] if flight_height_m is not None else zone_heights(scenario)
     if not heights:
@@ -324,7 +488,7 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
     t0 = time.perf_counter()
     zones = []
     for h in heights:
-        z = plan_zone(scenario, h, method=method, obstacles=obstacles)
+        z = plan_zone(scenario, h, method=method, obstacles=obstacles, offset=offset)
         if z.feasible and not o.wind.is_calm:
             why = _wind_reason(scenario, z.polyline(), h)
             if why:
@@ -347,6 +511,7 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
         row = {"height_m": z.height_m, "method": method, "feasible": z.feasible,
                "buildings_kept": len(z.obstacles.kept), "buildings_ignored": len(z.obstacles.ignored),
                "plan_time_s": z.plan_time_s}
+        row.update(_offset_row(scenario, z, offset))
         if z.feasible:
             poly = z.polyline()
             out = leg_energy(scenario, model_out, poly, z.height_m, zp_h, zd_h, length_scale=length_scale)
@@ -354,13 +519,14 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
             back = 0.0
             ramp_e, ramp_t = leg_ramps(scenario, model_out, poly, z.height_m, zp_h, zd_h)
             feet = [scenario.buildings[i].footprint for i in z.obstacles.kept]
-            corner_e, corner_t, corners = corner_cost(scenario, model_out, poly, z.height_m, feet)
+            cpoly = corner_polyline(poly)
+            corner_e, corner_t, corners = corner_cost(scenario, model_out, cpoly, z.height_m, feet)
             if model_back is not None:
                 back = leg_energy(scenario, model_back, poly[::-1], z.height_m, zd_h, zp_h,
                                   length_scale=length_scale).total_j
                 e2, t2 = leg_ramps(scenario, model_back, poly[::-1], z.height_m, zd_h, zp_h)
                 ramp_e, ramp_t = ramp_e + e2, ramp_t + t2
-                e2, t2, _ = corner_cost(scenario, model_back, poly[::-1], z.height_m, feet)
+                e2, t2, _ = corner_cost(scenario, model_back, cpoly[::-1], z.height_m, feet)
                 corner_e, corner_t = corner_e + e2, corner_t + t2
             total = out.total_j + hover + back
             row.update({
@@ -409,6 +575,7 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
     extras = {
         "method": method,
         "obstacles": obstacles,
+        "offset": offset,
         "length_scale": length_scale,
         "selected_height_m": zbest.height_m,
         "horizontal_length_m": float(zbest.path.length_m),
