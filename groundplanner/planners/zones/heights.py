@@ -118,8 +118,9 @@ def zone_obstacles(scenario: Scenario, height_m: float, obstacles: str = "auto",
             poly_ids.append(b.id)
     from .terrain_levels import terrain_obstacles
 
-    for k, tp in enumerate(terrain_obstacles(scenario, height_m)):  # none on flat ground
-        polys.append(tp)
+    for k, (foot, grown) in enumerate(terrain_obstacles(scenario, height_m, ch, offset)):  # none if flat
+        polys.append(grown)
+        raw.append(foot)
         poly_ids.append(f"terrain {k}")
     for z in scenario.no_fly:
         if z.floor_m - cv <= height_m <= z.ceiling_m + cv:

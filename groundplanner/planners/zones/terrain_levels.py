@@ -9,6 +9,8 @@ added), so the bundled missions plan exactly as before.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ...scenario.model import Scenario
@@ -56,12 +58,22 @@ def _pad_terrain_floor_m(scenario: Scenario) -> float:
     return max(g) + scenario.terrain_error_m + o.clearance_v_m
 
 
-def terrain_obstacles(scenario: Scenario, height_m: float) -> list:
-    """Local polygons the planar search at height_m must avoid because of the ground: cells where
-    ground + terrain error + vertical clearance > height_m, grown by the horizontal clearance."""
+def terrain_obstacles(scenario: Scenario, height_m: float, clearance_m: float | None = None,
+                      offset: str = "round") -> list[tuple]:
+    """(footprint, grown) pairs the planar search at height_m must avoid because of the ground:
+    the cells where ground + terrain error + vertical clearance > height_m, as local polygons
+    grown by TERRAIN_MARGIN_M (``footprint``, exact), then by the planning clearance
+    ``clearance_m`` (default: the order's horizontal clearance) with ``offset`` joins (``grown``,
+    as the buildings' polygons). [] on flat ground."""
     if scenario.terrain is None:
         return []
     o = scenario.order
+    ch = float(o.clearance_h_m) if clearance_m is None else float(clearance_m)
     level_amsl = height_m + scenario.frame.ground_elevation_m - scenario.terrain_error_m - o.clearance_v_m
-    polys = scenario.terrain.above_polygons(level_amsl)
-    return [buffer_footprint(p, o.clearance_h_m + TERRAIN_MARGIN_M) for p in polys]
+    out = []
+    for p in scenario.terrain.above_polygons(level_amsl):
+        f = p.buffer(TERRAIN_MARGIN_M, quad_segs=8, join_style="round")
+        # (a round buffer's chords lie inside the exact offset: push them out by their sagitta)
+        f = f.buffer(TERRAIN_MARGIN_M * (1 - math.cos(math.pi / 32)) + 1e-6, join_style="mitre")
+        out.append((f, buffer_footprint(f, ch, offset=offset)))
+    return out
