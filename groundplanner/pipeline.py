@@ -31,6 +31,8 @@ from .scenario.model import Scenario
 
 log = logging.getLogger(__name__)
 
+#: written besides OUTPUT_FILES when the scenario has a terrain model (docs/terrain.md)
+TERRAIN_FILES = ("terrain.png",)
 OUTPUT_FILES = ("mission.waypoints", "mission.plan", "route.geojson", "route.kml", "report.json", "plan.png",
                 "mission.html")
 
@@ -66,11 +68,13 @@ def with_clearance(scenario: Scenario, clearance_m: float | None) -> Scenario:
 def plan_scenario(scenario: Scenario, *, planner: str | None = None,
                   planner_options: dict[str, Any] | None = None, check: bool = True,
                   mission_options: dict[str, Any] | None = None,
-                  battery=None, confidence: float = 0.95, stage: StageFn = no_stages) -> PlanResult:
+                  battery=None, confidence: float = 0.95, stage: StageFn = no_stages,
+                  altitude_frame: str = "relative") -> PlanResult:
     """Plan, build the mission and (by default) check it. Raises InfeasibleError when no plan exists.
 
     stage: wraps each step (``with stage("planning (zones)"): ...``), e.g. progress.Stages.stage
-    for stage lines on stderr."""
+    for stage lines on stderr. ``altitude_frame`` ("relative", "amsl", "terrain"; mission.frames)
+    is the frame of the items written; the check flies those items."""
     from .mission import build_mission
 
     name = planner or scenario.order.planner
@@ -83,6 +87,10 @@ def plan_scenario(scenario: Scenario, *, planner: str | None = None,
     t0 = time.perf_counter()
     with stage("building the mission"):
         mission = build_mission(route, scenario, **(mission_options or {}))
+        if altitude_frame != "relative":
+            from .mission.frames import with_altitude_frame
+
+            mission = with_altitude_frame(mission, scenario, altitude_frame)
     timings["mission_s"] = time.perf_counter() - t0
     result_check = None
     if check:
@@ -126,7 +134,7 @@ def scenario_summary(sc: Scenario) -> dict[str, Any]:
     Scenario.content_sha256). ``departure_utc``: the order's departure (ISO 8601) or None."""
     h = [b.height_m for b in sc.buildings]
     o = sc.order
-    return {
+    out = {
         "name": sc.name,
         "description": sc.description,
         "source": sc.source,
@@ -153,6 +161,16 @@ def scenario_summary(sc: Scenario) -> dict[str, Any]:
                          "winch_height_m": o.delivery.winch_height_m},
         },
     }
+    if sc.terrain is not None:   # (absent on flat ground: the flat reports are unchanged)
+        t = sc.terrain
+        out["terrain"] = {
+            "path": t.path, "datum": t.datum, "error_m": t.error_m, "cell_m": t.cell_m,
+            "ground_min_m_amsl": float(np.nanmin(t.heights_m)),   # of the window read round the area
+            "ground_max_in_area_m_amsl": float(sc.max_ground_m(sc.flight_area) + sc.frame.ground_elevation_m),
+            "pickup_ground_m_amsl": float(sc.pad_ground_m(o.pickup) + sc.frame.ground_elevation_m),
+            "dropoff_ground_m_amsl": float(sc.pad_ground_m(o.dropoff) + sc.frame.ground_elevation_m),
+        }
+    return out
 
 
 def route_table(route: Route, sc: Scenario) -> list[dict[str, Any]]:
@@ -233,7 +251,7 @@ def compare_with_playback(res: PlanResult) -> dict[str, Any] | None:
     span = "take-off to touchdown, the whole mission"
     pe_pb, pd_pb = float(chk.energy_j), float(chk.duration_s)
     if ends_hovering and last in (CMD_LAND, CMD_VTOL_LAND):
-        h = float(route.points_m[-1][2] - o.dropoff.height_m)
+        h = float(route.points_m[-1][2] - sc.pad_z_m(o.dropoff))
         if h > 0:
             v_d, a = float(veh.descent_speed_mps), float(veh.max_accel_mps2)
             t_d = h / v_d + v_d / a if h >= v_d * v_d / a else 2.0 * (h / a) ** 0.5
@@ -379,7 +397,7 @@ def write_outputs(res: PlanResult, out_dir: str | Path, *, plots: bool = True,
 
     final = Path(out_dir)
     start = report_start_time(res.report)
-    with stage("writing the files"), atomic.folder(final, owned=OUTPUT_FILES) as out:
+    with stage("writing the files"), atomic.folder(final, owned=OUTPUT_FILES + TERRAIN_FILES) as out:
         write_mission(res.mission, out / "mission.waypoints")
         write_mission(res.mission, out / "mission.plan")
         write_route_geojson(out / "route.geojson", res.mission, route=res.route, scenario=res.scenario,
@@ -388,6 +406,11 @@ def write_outputs(res: PlanResult, out_dir: str | Path, *, plots: bool = True,
                         start_time=start)
         if plots:
             get_planner(res.planner).plot(res.scenario, res.route, out / "plan.png")
+        if plots and res.scenario.terrain is not None:
+            from .formats.terrain_png import write_terrain_png
+
+            write_terrain_png(out / "terrain.png", res.scenario, route=res.route,
+                              playback=res.check.playback if res.check is not None else None)
         atomic.write_text(out / "report.json", json.dumps(res.report, indent=1) + "\n")
         if plots:
             from .formats.html import write_mission_html  # the map page (docs/pictures.md)
@@ -395,5 +418,5 @@ def write_outputs(res: PlanResult, out_dir: str | Path, *, plots: bool = True,
             write_mission_html(out / "mission.html", res.mission, scenario=res.scenario, check=res.check,
                                route=res.route, report=res.report)
     names = ("mission.waypoints", "mission.plan", "route.geojson", "route.kml", "plan.png", "report.json",
-             "mission.html")
+             "mission.html") + (TERRAIN_FILES if plots and res.scenario.terrain is not None else ())
     return [final / name for name in names if plots or name not in PICTURE_FILES]

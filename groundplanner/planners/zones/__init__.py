@@ -103,7 +103,7 @@ def _endpoint_conflict(p: np.ndarray, obs: ZoneObstacles, label: str, margin_m: 
             inside[k] = shapely.distance(shapely.boundary(polys[k]), pt) > margin_m * (1 + 1e-9)
         if inside.any():
             pid = obs.polygon_ids[int(np.nonzero(inside)[0][0])]
-            return f"{label} inside {'' if pid.startswith('no-fly') else 'building '}{pid} (clearance included)"
+            return f"{label} inside {'' if pid.startswith(('no-fly', 'terrain')) else 'building '}{pid} (clearance included)"
     return ""
 
 
@@ -353,7 +353,7 @@ def _wind_reason(scenario: Scenario, poly: np.ndarray, height_m: float) -> str:
     refuses rather than price a flight the playback would see stall)."""
     o = scenario.order
     zd = dropoff_height_m(scenario)
-    why = (column_wind_reason(scenario, o.pickup.height_m, height_m, "pickup")
+    why = (column_wind_reason(scenario, scenario.pad_z_m(o.pickup), height_m, "pickup")
            or column_wind_reason(scenario, zd, height_m, "drop-off")
            or cruise_ground_speeds(scenario, poly, height_m)[1])
     if not why and o.return_to_launch:
@@ -385,7 +385,7 @@ def _check_args(scenario: Scenario, method, flight_height_m, obstacles, length_s
         if flight_height_m > o.ceiling_m:
             raise InputError(f"flight height {flight_height_m:g} m is above the ceiling {o.ceiling_m:g} m",
                              where="--flight-height")
-        lowest = max(o.pickup.height_m, dropoff_height_m(scenario))
+        lowest = max(scenario.pad_z_m(o.pickup), dropoff_height_m(scenario))
         if flight_height_m < lowest:
             raise InputError(f"flight height {flight_height_m:g} m is below a pad / hover height {lowest:g} m",
                              where="--flight-height")
@@ -523,7 +523,7 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
 
     model_out = scenario.vehicle.energy(o.payload_kg)
     model_back = scenario.vehicle.energy(0.0) if o.return_to_launch else None
-    zp_h, zd_h = o.pickup.height_m, dropoff_height_m(scenario)
+    zp_h, zd_h = scenario.pad_z_m(o.pickup), dropoff_height_m(scenario)
     rows = []
     priced: dict[int, tuple[float, np.ndarray]] = {}
     for k, z in enumerate(zones):
