@@ -207,6 +207,9 @@ def _track(check, scenario) -> dict | None:
         "seq": [int(v) + 1 for v in pb.step_seq[idx]],
         "floor_soc": 1.0 - b.usable_fraction + b.reserve_fraction,
         "ceiling_m": _num(scenario.order.ceiling_m, 2) if scenario is not None else None,
+        # the terrain profile under the track, in the same local z (above the origin's ground)
+        "ground": ([round(float(v), 2) for v in scenario.ground_m(pb.pos_m[idx, 0], pb.pos_m[idx, 1])]
+                   if scenario is not None and getattr(scenario, "terrain", None) is not None else None),
     }
 
 

@@ -159,3 +159,23 @@ def test_plan_no_check_page_says_it_was_not_checked(tmp_path):
     d = page_json(tmp_path / "o" / "mission.html")
     assert d["verdict"] is None and d["track"] is None and len(d["buildings"]["id"]) == 20
     assert d["route"] is not None and len(d["items"]) > 3
+
+
+def test_a_dem_puts_the_terrain_profile_under_the_track(tmp_path):
+    """With a DEM the page's height chart carries the ground under the track (the bundled sloped
+    city's ridge), in the track's own local z; without one there is no terrain series."""
+    import numpy as np
+
+    from groundplanner.scenario import load_mission
+
+    out = tmp_path / "out"
+    r = CliRunner().invoke(main, ["plan", "--mission", "terrain-sloped-city", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    t = page_json(out / "mission.html")["track"]
+    ground, z = np.array(t["ground"]), np.array(t["z"])
+    assert len(ground) == len(z) == len(t["t"])
+    sc = load_mission("terrain-sloped-city")
+    assert ground.max() - ground.min() > 40               # the ridge under the route
+    assert (z - ground).min() >= -0.01                      # the track never under its terrain
+    assert ground.max() == pytest.approx(float(np.max(sc.ground_m(np.array([800.0]), np.array([75.0])))), abs=15)
+    assert "terrain profile" in (out / "mission.html").read_text(encoding="utf-8")

@@ -383,8 +383,14 @@
     chartBox.appendChild(el("p", { "class": "gp-note" },
       "Point-mass playback of the mission items, " + T.samples + " samples every " + T.dt_s + " s" +
       (T.stride > 1 ? " (one in " + T.stride + " drawn)" : "") + ". Hover to find the place on the map."));
-    chart("height above ground", "m", [{ name: "height", v: T.z, color: "#1565c0" }],
-          [{ y: T.ceiling_m, label: "ceiling", color: "#c62828" }]);
+    if (T.ground) {   // a DEM: the terrain profile under the track, both above the origin's ground
+      chart("height and terrain profile (above the origin's ground)", "m",
+            [{ name: "height", v: T.z, color: "#1565c0" }, { name: "terrain", v: T.ground, color: "#8d6e63" }],
+            [{ y: T.ceiling_m, label: "ceiling", color: "#c62828" }]);
+    } else {
+      chart("height above ground", "m", [{ name: "height", v: T.z, color: "#1565c0" }],
+            [{ y: T.ceiling_m, label: "ceiling", color: "#c62828" }]);
+    }
     chart("speed", "m/s", [{ name: "ground speed", v: T.gs, color: "#1565c0" }, { name: "airspeed", v: T["as"], color: "#ef6c00" },
                           { name: "vertical", v: T.vz, color: "#2e7d32" }], []);
     chart("battery power", "W", [{ name: "power", v: T.p, color: "#6a1b9a" }], []);
