@@ -38,7 +38,8 @@ class LocalFrame:
     def __post_init__(self) -> None:
         check_latlon(self.lat0_deg, self.lon0_deg, where="frame origin")
         proj = (
-            f"+proj=aeqd +lat_0={self.lat0_deg!r} +lon_0={self.lon0_deg!r} "
+            # float(): numpy 2 writes repr(np.float64(1.5)) as "np.float64(1.5)", which PROJ refuses
+            f"+proj=aeqd +lat_0={float(self.lat0_deg)!r} +lon_0={float(self.lon0_deg)!r} "
             "+x_0=0 +y_0=0 +ellps=WGS84 +units=m +no_defs"
         )
         object.__setattr__(self, "_fwd", Transformer.from_crs("EPSG:4326", proj, always_xy=True))

@@ -39,3 +39,11 @@ def test_axes_are_east_and_north():
     x, y = f.to_local(-35.363261, 149.165230 + 0.01)
     assert abs(y) < 1.0 and 900 < x < 910              # cos(35.36 deg) * 1113 m east
     assert f.amsl(5.0) == 15.0
+
+
+def test_a_numpy_float_origin_makes_the_same_frame():
+    import numpy as np
+
+    a = LocalFrame(np.float64(-35.363261), np.float64(149.165230), 10.0)
+    b = LocalFrame(-35.363261, 149.165230, 10.0)
+    assert a.to_local(-35.36, 149.17) == b.to_local(-35.36, 149.17)
