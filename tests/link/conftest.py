@@ -28,3 +28,24 @@ def mavsdk_vehicle():
     v = mavsdk_peer.MavsdkVehicle(timeout_s=MAVSDK_TIMEOUT_S)
     yield v
     v.close()
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    from groundplanner.scenario import load_mission
+
+    return load_mission("li2022-urban")
+
+
+@pytest.fixture
+def sitl(scenario):
+    """The built-in SITL at 50x on a free loopback port, with a tight retry policy."""
+    from groundplanner.link.mission_server import ServerPolicy
+    from groundplanner.link.sitl import Sitl
+
+    port = mavsdk_peer.free_udp_port()
+    s = Sitl(scenario, listen=f"udpin:127.0.0.1:{port}", speedup=50,
+             server_policy=ServerPolicy(item_timeout_s=0.03)).start()
+    s.port = port
+    yield s
+    s.stop()

@@ -18,30 +18,14 @@ from groundplanner.errors import InputError
 from groundplanner.link import Link, upload_mission
 from groundplanner.link import results as R
 from groundplanner.link.mavsdk_peer import free_udp_port
-from groundplanner.link.mission_server import ServerPolicy
-from groundplanner.link.sitl import Sitl
 from groundplanner.link.wire import compare_items
 from groundplanner.mission.checks import item_problem
 from groundplanner.mission.items import Mission, MissionItem
-from groundplanner.scenario import load_mission
 
 from linktools import FAST, flight_mission
 
-FAST_SERVER = ServerPolicy(item_timeout_s=0.03)
-
-
-@pytest.fixture(scope="module")
-def scenario():
-    return load_mission("li2022-urban")
-
-
-@pytest.fixture
-def sitl(scenario):
-    port = free_udp_port()
-    s = Sitl(scenario, listen=f"udpin:127.0.0.1:{port}", speedup=20, server_policy=FAST_SERVER).start()
-    s.port = port
-    yield s
-    s.stop()
+# the `scenario` (li2022-urban) and `sitl` (a started Sitl at 50x on a free loopback port)
+# fixtures are tests/link/test_sitl.py's, shared through conftest.py
 
 
 def _raw(port: int, *datagrams: bytes) -> None:

@@ -14,32 +14,18 @@ from click.testing import CliRunner
 
 from groundplanner.cli import main
 from groundplanner.errors import LinkError
-from groundplanner.link import Link, LossyUdpProxy, MissionClient, upload_mission
+from groundplanner.link import Link, LossyUdpProxy, upload_mission
 from groundplanner.link.mavsdk_peer import MavsdkGroundStation, free_udp_port
 from groundplanner.link.mission_server import ServerPolicy
 from groundplanner.link.results import MAV_MISSION_NO_SPACE
 from groundplanner.link.sitl import Sitl
 from groundplanner.link.wire import compare_items, home_item, legacy_roundtrip, wire_lists
 from groundplanner.mission.items import MissionItem
-from groundplanner.scenario import load_mission
 
 from linktools import FAST, flight_mission
 
 FAST_SERVER = ServerPolicy(item_timeout_s=0.03)
-
-
-@pytest.fixture(scope="module")
-def scenario():
-    return load_mission("li2022-urban")
-
-
-@pytest.fixture
-def sitl(scenario):
-    port = free_udp_port()
-    s = Sitl(scenario, listen=f"udpin:127.0.0.1:{port}", speedup=50, server_policy=FAST_SERVER).start()
-    s.port = port
-    yield s
-    s.stop()
+# fixtures `scenario` and `sitl`: conftest.py
 
 
 def _wait(pred, timeout_s: float, link=None) -> bool:
