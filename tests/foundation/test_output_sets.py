@@ -21,13 +21,14 @@ from groundplanner.pipeline import OUTPUT_FILES
 
 def test_a_file_in_the_way_of_out_is_refused_before_planning(tmp_path):
     (tmp_path / "file").write_text("x")
-    t0 = time.monotonic()
     res = CliRunner().invoke(main, ["plan", "--out", str(tmp_path / "file" / "sub")])
     assert res.exit_code == 2, res.output
     assert "is a file" in res.output and len(res.output.strip().splitlines()) == 1
+    # checked first: with a missing order as well, the error is about --out (nothing was loaded)
+    res = CliRunner().invoke(main, ["plan", "--order", str(tmp_path / "none.toml"), "--out", str(tmp_path / "file" / "x")])
+    assert res.exit_code == 2 and "--out" in res.output and "none.toml" not in res.output
     res = CliRunner().invoke(main, ["plan", "--out", str(tmp_path / "file")])
     assert res.exit_code == 2 and "is a file" in res.output
-    assert time.monotonic() - t0 < 30          # refused up front, not after a plan
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
 
 
