@@ -16,15 +16,24 @@ from ._common import resolve_scenario
 # `check report.json` finds that scenario from any folder and refuses it when its files changed.
 
 
-def _report_scenario_info(path: Path) -> dict | None:
-    """The "scenario" section of a pipeline report.json, or None for other mission files."""
+def report_root(path: Path) -> dict | None:
+    """The object of a pipeline report.json (a "mission" object and no top-level "home"), or None
+    for a .plan / .waypoints / bare Mission JSON or a file read_mission will refuse anyway."""
     if path.suffix.lower() != ".json":
         return None
     try:
         root = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError):
         return None  # read_mission reports the file's own problem
-    sc = root.get("scenario") if isinstance(root, dict) else None
+    if isinstance(root, dict) and isinstance(root.get("mission"), dict) and "home" not in root:
+        return root
+    return None
+
+
+def _report_scenario_info(path: Path) -> dict | None:
+    """The "scenario" section of a pipeline report.json, or None for other mission files."""
+    root = report_root(path)
+    sc = root.get("scenario") if root is not None else None
     return sc if isinstance(sc, dict) else None
 
 

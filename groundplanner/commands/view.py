@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import click
@@ -12,15 +11,9 @@ from ..errors import InputError
 
 def _read_report(path: Path) -> dict | None:
     """The report.json object of a pipeline report (None for a .plan / .waypoints / bare mission)."""
-    if path.suffix.lower() != ".json":
-        return None
-    try:
-        root = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
-        return None  # read_mission reports the file's own problem
-    if isinstance(root, dict) and isinstance(root.get("mission"), dict) and "home" not in root:
-        return root
-    return None
+    from .check import report_root
+
+    return report_root(path)
 
 
 @click.command("view")

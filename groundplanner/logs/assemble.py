@@ -20,6 +20,7 @@ positive when discharging (as MAVLink, ArduPilot and PX4 all log it).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -60,6 +61,14 @@ class Streams:
     mission: list[dict] | None = None
     vehicle: str | None = None
     warnings: list[str] = field(default_factory=list)
+
+
+def existing_log(path) -> tuple[Path, str]:
+    """(Path, where) of a log file every reader opens; InputError naming it when it is not there."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("no such log file", where=str(path))
+    return path, str(path)
 
 
 def _arr(x) -> np.ndarray:

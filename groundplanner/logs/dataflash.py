@@ -25,12 +25,11 @@ import contextlib
 import io
 import os
 import re
-from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
-from .assemble import Streams, assemble, intervals_from_states
+from .assemble import Streams, assemble, existing_log, intervals_from_states
 from .model import FlightLog
 
 EV_ARMED, EV_DISARMED = 10, 11
@@ -78,10 +77,7 @@ def read_dataflash(path: str | os.PathLike) -> FlightLog:
     InputError (where = the file) when battery, position or a motors-on interval is missing."""
     from pymavlink import DFReader
 
-    path = Path(path)
-    where = str(path)
-    if not path.is_file():
-        raise InputError("no such log file", where=where)
+    path, where = existing_log(path)
     if path.stat().st_size == 0:
         raise InputError("the log file is empty", where=where)
     warnings: list[str] = []

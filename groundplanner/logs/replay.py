@@ -230,7 +230,6 @@ def predict_mission(log: FlightLog, vehicle: Vehicle, seg: FlightSegments | None
 
     seg = seg if seg is not None else segment_flight(log)
     name = log.flight_id or log.source
-    n = len(log)
     if seg.i_on is None:
         raise InputError(f"flight {name}: the motors never ran, there is no flight to predict")
     if not any(ph.kind != "ground" for ph in seg.phases):

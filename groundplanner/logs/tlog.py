@@ -38,8 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
-from .assemble import Streams, assemble, intervals_from_states
+from .assemble import Streams, assemble, existing_log, intervals_from_states
 from .model import FlightLog
 
 MAV_AUTOPILOT_INVALID = 8
@@ -151,10 +150,7 @@ def read_tlog(path: str | os.PathLike) -> FlightLog:
     """Read a MAVLink .tlog into a FlightLog (see the module docstring for the fields used).
     A file cut mid-record is read to its last complete record, with a warning. Raises
     InputError (where = the file) when battery, position or a motors-on interval is missing."""
-    path = Path(path)
-    where = str(path)
-    if not path.is_file():
-        raise InputError("no such log file", where=where)
+    path, where = existing_log(path)
     mavutil = _dialect()
     conn = mavutil.mavlogfile(str(path), robust_parsing=True)
     warnings: list[str] = []

@@ -35,7 +35,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..frame import LocalFrame
-from .assemble import Streams, assemble, intervals_from_states
+from .assemble import Streams, assemble, existing_log, intervals_from_states
 from .model import FlightLog
 
 ARMING_STATE_ARMED = 2
@@ -111,10 +111,7 @@ def read_ulog(path: str | os.PathLike) -> FlightLog:
     the file) when battery, position or a motors-on interval is missing."""
     from pyulog import ULog
 
-    path = Path(path)
-    where = str(path)
-    if not path.is_file():
-        raise InputError("no such log file", where=where)
+    path, where = existing_log(path)
     with open(path, "rb") as f:
         if f.read(7) != _HEADER:
             raise InputError("not a ULog file (bad header)", where=where)
