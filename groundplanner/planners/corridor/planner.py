@@ -250,6 +250,33 @@ def _column(power, z0_m: float, z1_m: float, v_mps: float, a_mps2: float, vehicl
     return _column_energy_j(power, z0_m, z1_m, v_mps, a_mps2)
 
 
+class _memo_solve:
+    """A solve that remembers its feasible answers by slot count and segment durations (to 1 ns:
+    the same problem up to round-off in how the durations were formed), for the searches of one
+    plan() call on one corridor: the minimum-time search ends with a solve at T_min and the
+    energy-optimal search starts there. Its ``__qualname__`` is the solver's (min_time_search's
+    cache key names the solver by it)."""
+
+    def __init__(self, solve):
+        self._solve = solve
+        self._memo: dict = {}
+        self.__qualname__ = getattr(solve, "__qualname__", repr(solve))
+
+    @staticmethod
+    def _key(slots: int, durations_s: np.ndarray) -> tuple:
+        return int(slots), np.round(np.asarray(durations_s, float), 9).tobytes()
+
+    def seed(self, tr: Trajectory) -> None:
+        """Remember a solution found elsewhere (min_time_search's cache) under its durations."""
+        self._memo.setdefault(self._key(tr.slots, tr.dt_s.reshape(-1, tr.slots).sum(axis=1)), tr)
+
+    def __call__(self, problem: CorridorQCP) -> Trajectory:
+        k = self._key(problem.slots, problem.durations_s)
+        if k not in self._memo:
+            self._memo[k] = self._solve(problem)
+        return self._memo[k]
+
+
 _MIN_TIME_CACHE: dict = {}
 
 
@@ -344,14 +371,18 @@ def _min_time_search(base: CorridorQCP, solve, ref_points_m: np.ndarray, t_lb_s:
         tr = solve(sp_.with_durations(ratios / ratios.sum() * t_min))
         r2 = allocation_from_lengths(time_weights(tr.junctions_m(), base.v_max_mps, base.climb_mps,
                                                   base.descent_mps), 1.0)
-        try:
-            t2 = bisect_min_time(feasible(r2), t_lo_s=t_lb_s, t_hi_s=t_min, tol_s=MIN_TIME_TOL_S)
-            if t2 < t_min - 1e-9:
-                tr2 = solve(sp_.with_durations(r2 / r2.sum() * t2))
-                t_min, tr, ratios = t2, tr2, r2
-        except InfeasibleError:
-            if feasible(r2)(t_min):
-                raise       # the verdicts said feasible, the solver did not
+        # no mission time up to t_min is feasible with r2 when it is below the coarse bound on
+        # r2's threshold: the oracle would say so at t_min without a solve (bisect_min_time
+        # raises, r2 is dropped), so its cone program is not needed
+        if not _below_coarse_bound(sp_, r2, t_min):
+            try:
+                t2 = bisect_min_time(feasible(r2), t_lo_s=t_lb_s, t_hi_s=t_min, tol_s=MIN_TIME_TOL_S)
+                if t2 < t_min - 1e-9:
+                    tr2 = solve(sp_.with_durations(r2 / r2.sum() * t2))
+                    t_min, tr, ratios = t2, tr2, r2
+            except InfeasibleError:
+                if feasible(r2)(t_min):
+                    raise       # the verdicts said feasible, the solver did not
     except _NoThreshold:
         return _min_time_search_bisect(base, solve, ref_points_m, t_lb_s, slots, v_ref_mps)
     except InfeasibleError:
@@ -360,6 +391,24 @@ def _min_time_search(base: CorridorQCP, solve, ref_points_m: np.ndarray, t_lb_s:
         log.info("corridor: a solve disagreed with the exact minimum time; bisecting with solves")
         return _min_time_search_bisect(base, solve, ref_points_m, t_lb_s, slots, v_ref_mps)
     return float(t_min), tr, ratios / ratios.sum()
+
+
+def _below_coarse_bound(sp_: CorridorQCP, ratios: np.ndarray, t_s: float, coarse_slots: int = 10,
+                        margin: float = 1e-3) -> bool:
+    """True when mission time t_s is certainly infeasible with proportions ``ratios`` at
+    sp_.slots: below the lower bound on that threshold from a ``coarse_slots`` grid
+    (qcp.min_time_exact with finer = sp_.slots / coarse_slots, one cone program of a tenth of the
+    size) by ``margin`` (relative; the bound and the threshold are each accurate to a few 1e-6,
+    the threshold oracle asks the solver within 5e-5 of the threshold). False when it cannot
+    tell (no such grid, or no bound)."""
+    n = sp_.slots
+    if n % coarse_slots or n <= coarse_slots:
+        return False
+    try:
+        lb = min_time_exact(sp_.with_slots(coarse_slots), ratios, finer=n // coarse_slots)
+    except InfeasibleError:
+        return False
+    return t_s < lb * (1.0 - margin)
 
 
 class _NoThreshold(Exception):
@@ -467,7 +516,7 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
     polyhedral = solver.lower() in ("osqp", "piqp")
     # the searches (Algorithm 2 bisection, energy-optimal time) take ~20 solves: with the slow
     # polyhedral QP path they use the conic solver, reported in extras["search_solver"]
-    search_solve = solve_screened if polyhedral else solve
+    search_solve = _memo_solve(solve_screened if polyhedral else solve)
     v_max, a_max = float(veh.max_speed_mps), float(veh.max_accel_mps2)
     if not (v_max > 0 and a_max > 0):
         raise InputError("vehicle max_speed_mps and max_accel_mps2 must be > 0", where=f"vehicle {veh.name}")
@@ -565,6 +614,7 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
     # from this minimum up, so the figure it names is the one it works by
     t_min, tr_min, ratios = min_time_search(base, search_solve, corridor.reference_points_m(), t_lb, int(slots),
                                             "clarabel" if polyhedral else solver.lower(), v_ref)
+    search_solve.seed(tr_min)      # the energy search starts at t_min: the same problem
     extras.update({"min_feasible_time_s": t_min + t_cols,
                    "energy_at_min_time_j": (tr_min.energy_j if score is None else score(tr_min)) + e_up + e_dn})
     if T_leg < t_min - 1e-9:

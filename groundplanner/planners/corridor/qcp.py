@@ -807,6 +807,23 @@ def screen_from_coarse(problem: CorridorQCP, coarse: Trajectory, *, accel_ratio:
     return Screen(box, accel, fine_slots(np.nonzero(spd >= speed_ratio)[0]))
 
 
+def _stretched_coarse(problem: CorridorQCP, coarse_slots: int, stretch: float = 1e-3) -> Trajectory | None:
+    """A coarse solution to predict the active set from when the coarse grid is infeasible at
+    the problem's own durations (next to the fine grid's minimum time the coarse grid's is
+    higher): the coarse grid at the same proportions, flown (1 + stretch) times its own least
+    time (min_time_exact). Only a prediction: solve_screened verifies every constraint of the
+    fine problem on its answer. None when there is no such solution."""
+    pc = problem.with_slots(coarse_slots)
+    try:
+        t_c = min_time_exact(pc, problem.durations_s, refine=False)
+        scale = t_c * (1.0 + stretch) / problem.mission_time_s
+        if not (1.0 < scale < 1.1):
+            return None
+        return solve_screened(pc.with_durations(problem.durations_s * scale), tol=1e-6, coarse_level=True)
+    except InfeasibleError:
+        return None
+
+
 def solve_screened(problem: CorridorQCP, *, coarse_slots: int | None = None, tol: float = 1e-8,
                    max_rounds: int = 8, coarse: Trajectory | None = None,
                    screen: Screen | None = None, progress=None,
@@ -853,7 +870,9 @@ def solve_screened(problem: CorridorQCP, *, coarse_slots: int | None = None, tol
                         raise InfeasibleError(
                             f"corridor QCP is infeasible for mission time {problem.mission_time_s:.1f} s "
                             f"(below the least time {t_lb:.1f} s of any {N}-slot profile)") from None
-            return solve_direct(problem, tol=tol)
+            coarse = _stretched_coarse(problem, Nc)
+            if coarse is None:
+                return solve_direct(problem, tol=tol)
     scr = screen if screen is not None else screen_from_coarse(problem, coarse)
     K = problem.total_slots
     w = max(2, int(np.ceil(N / (coarse.slots if coarse is not None else 10))) + 1)
