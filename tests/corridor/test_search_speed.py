@@ -90,3 +90,21 @@ def test_screened_next_to_the_threshold_matches_the_full_problem(f, scenario, co
         assert scr.stats["solver"] == "clarabel-screened"
         assert abs(scr.energy_j - full.energy_j) <= 1e-6 * full.energy_j
         assert np.max(np.abs(scr.points_m - full.points_m)) < 1e-3
+
+
+def test_warm_energy_search_equals_the_cold_one(scenario, corridor):
+    """The energy-optimal search with neighbouring solutions as the active-set predictions
+    evaluates the same times and finds the same optimum as with a coarse solve each."""
+    from groundplanner.planners.corridor.timing import energy_optimal_time
+
+    p = _bundled(corridor, scenario, 100)
+    r = cp.allocation_from_lengths(corridor.reference_lengths_m(), 1.0)
+    t = min_time_exact(p, r) * 1.001
+    cold = energy_optimal_time(p, solve_screened, r, t_lo_s=t, t_hi_s=2.0 * t)
+    memo = cp._memo_solve(solve_screened)
+    memo.warm = True
+    warm = energy_optimal_time(p, memo, r, t_lo_s=t, t_hi_s=2.0 * t)
+    assert warm[0] == cold[0]
+    assert [a for a, _ in warm[2]] == [a for a, _ in cold[2]]
+    np.testing.assert_allclose([e for _, e in warm[2]], [e for _, e in cold[2]], rtol=1e-8)
+    assert any(tr.stats.get("coarse_slots") == 100 for tr in memo._memo.values())   # warm starts were used

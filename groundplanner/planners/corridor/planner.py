@@ -18,8 +18,8 @@ from .astar import astar
 from .blocks import Box, build_corridor
 from .occupancy import (Airspace, airspace_from_scenario, build_grid, check_pad_free, default_resolution_m,
                         free_pad_cell)
-from .qcp import (CorridorQCP, PowerFit, Trajectory, energy_j, min_time_exact, slot_power_w, solve_cvxpy,
-                  solve_direct, solve_screened)
+from .qcp import (CorridorQCP, PowerFit, Trajectory, energy_j, min_time_exact, screen_from_coarse, slot_power_w,
+                  solve_cvxpy, solve_direct, solve_screened)
 from . import timing as _timing
 from .timing import (allocation_from_lengths, bisect_min_time, energy_optimal_time, kinematic_lower_bound_s,
                      min_feasible_time, threshold_oracle, time_weights)
@@ -255,25 +255,57 @@ class _memo_solve:
     the same problem up to round-off in how the durations were formed), for the searches of one
     plan() call on one corridor: the minimum-time search ends with a solve at T_min and the
     energy-optimal search starts there. Its ``__qualname__`` is the solver's (min_time_search's
-    cache key names the solver by it)."""
+    cache key names the solver by it).
+
+    ``warm`` (for the energy-optimal search, with the screened solver): a problem whose
+    proportions were solved before at a mission time within WARM_RATIO of its own takes that
+    solution, instead of a coarse solve, as the prediction of its active set (the golden section
+    closes in on one time; the neighbour's active set is the better guess there). Only the
+    prediction changes: solve_screened verifies every constraint of (35) on its answer, so the
+    optimum is the same to solver tolerance."""
+
+    WARM_RATIO = 0.02
 
     def __init__(self, solve):
         self._solve = solve
         self._memo: dict = {}
+        self._by_split: dict = {}
+        self.warm = False
         self.__qualname__ = getattr(solve, "__qualname__", repr(solve))
 
     @staticmethod
     def _key(slots: int, durations_s: np.ndarray) -> tuple:
         return int(slots), np.round(np.asarray(durations_s, float), 9).tobytes()
 
+    @staticmethod
+    def _split(slots: int, durations_s: np.ndarray) -> tuple:
+        d = np.asarray(durations_s, float)
+        return int(slots), np.round(d / d.sum(), 9).tobytes()
+
+    def _remember(self, durations_s: np.ndarray, tr: Trajectory) -> None:
+        self._memo.setdefault(self._key(tr.slots, durations_s), tr)
+        self._by_split.setdefault(self._split(tr.slots, durations_s), []).append(
+            (float(np.sum(durations_s)), tr))
+
     def seed(self, tr: Trajectory) -> None:
         """Remember a solution found elsewhere (min_time_search's cache) under its durations."""
-        self._memo.setdefault(self._key(tr.slots, tr.dt_s.reshape(-1, tr.slots).sum(axis=1)), tr)
+        self._remember(tr.dt_s.reshape(-1, tr.slots).sum(axis=1), tr)
+
+    def _neighbour(self, problem: CorridorQCP) -> Trajectory | None:
+        T = problem.mission_time_s
+        near = [(abs(t - T), t, tr) for t, tr in self._by_split.get(self._split(problem.slots, problem.durations_s), ())
+                if abs(t - T) <= self.WARM_RATIO * T]
+        return min(near, key=lambda x: x[:2])[2] if near else None
 
     def __call__(self, problem: CorridorQCP) -> Trajectory:
         k = self._key(problem.slots, problem.durations_s)
         if k not in self._memo:
-            self._memo[k] = self._solve(problem)
+            nb = self._neighbour(problem) if self.warm and self._solve is solve_screened else None
+            if nb is None:
+                tr = self._solve(problem)
+            else:
+                tr = solve_screened(problem, coarse=nb, screen=screen_from_coarse(problem, nb))
+            self._remember(problem.durations_s, tr)
         return self._memo[k]
 
 
@@ -615,6 +647,7 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
     t_min, tr_min, ratios = min_time_search(base, search_solve, corridor.reference_points_m(), t_lb, int(slots),
                                             "clarabel" if polyhedral else solver.lower(), v_ref)
     search_solve.seed(tr_min)      # the energy search starts at t_min: the same problem
+    search_solve.warm = True
     extras.update({"min_feasible_time_s": t_min + t_cols,
                    "energy_at_min_time_j": (tr_min.energy_j if score is None else score(tr_min)) + e_up + e_dn})
     if T_leg < t_min - 1e-9:
