@@ -37,7 +37,7 @@ def astar(grid: VoxelGrid, start: tuple[int, int, int], goal: tuple[int, int, in
 
     InfeasibleError when none exists (or the search exceeds its expansion / time bound).
 
-    How: the search loop runs on a bytearray and dicts (one scalar operation per neighbour, not a
+    How: the search loop runs on a bytearray and flat lists (one scalar operation per neighbour, not a
     dozen numpy calls per expansion). On a large grid (more than RESTRICT_ABOVE_CELLS free cells;
     the octile heuristic is weak among buildings, the reference expands ~90 % of the free cells)
     it is restricted first: one compiled Dijkstra (scipy.sparse.csgraph, on the free cells, from the start
@@ -88,17 +88,18 @@ def astar(grid: VoxelGrid, start: tuple[int, int, int], goal: tuple[int, int, in
 
 
 def _search(allowed: np.ndarray, shape, gi: np.ndarray, s_flat: int, g_flat: int, nbrs, max_expansions: int,
-            time_limit_s: float) -> dict[int, int]:
+            time_limit_s: float) -> list[int]:
     """The A* loop of astar_reference over the allowed (flat bool) cells of the padded grid, on
-    a bytearray and dicts (one scalar operation per neighbour instead of a dozen numpy calls on
-    26-element arrays per expansion): {cell: parent} of the cells reached."""
-    cells = np.flatnonzero(allowed)
-    hh_all = dict(zip(cells.tolist(), _heuristic_at(cells, shape, gi).tolist()))
+    a bytearray and flat lists (one scalar operation per neighbour instead of a dozen numpy calls
+    on 26-element arrays per expansion): the parent of every cell reached (-1 elsewhere)."""
+    # flat lists over the padded grid (list indexing is cheaper than dict lookups in the loop;
+    # h is only read at allowed cells, g only written there)
+    hh_all = _heuristic(shape, gi).tolist()
     # open_[c]: allowed and not yet closed
     open_ = bytearray(allowed.astype(np.uint8).tobytes())
     inf = float("inf")
-    g = dict.fromkeys(hh_all, inf)
-    parent: dict[int, int] = {}
+    g = [inf] * len(hh_all)
+    parent = [-1] * len(hh_all)
     g[s_flat] = 0.0
     heap = [(hh_all[s_flat], hh_all[s_flat], s_flat)]
     push, pop = heapq.heappush, heapq.heappop
