@@ -27,10 +27,12 @@ def _ends(rng, occ):
     return tuple(int(v) for v in a), tuple(int(v) for v in b)
 
 
+@pytest.mark.parametrize("flat", [True, False])
 @pytest.mark.parametrize("restrict", [True, False])
 @pytest.mark.parametrize("seed", range(10))
-def test_same_cells_as_reference(seed, restrict, monkeypatch):
+def test_same_cells_as_reference(seed, restrict, flat, monkeypatch):
     monkeypatch.setattr(A, "RESTRICT_ABOVE_CELLS", 0 if restrict else 10**12)
+    monkeypatch.setattr(A, "FLAT_MAX_CELLS", 10**12 if flat else 0)   # flat lists or dicts
     rng = np.random.default_rng(seed)
     shape = tuple(int(v) for v in rng.integers(4, 28, 3))
     grid = _grid(rng, shape, float(rng.choice([0.0, 0.1, 0.3])), int(rng.integers(0, 5)))

@@ -22,6 +22,8 @@ _S3 = np.sqrt(3.0) - np.sqrt(2.0)
 #: compiled Dijkstra passes, ~1 s per million free cells, pay off against the Python loop there;
 #: benchmarks/corridor.py "astar")
 RESTRICT_ABOVE_CELLS = 600_000
+#: up to this many cells (padded grid) the search keeps g, h and the parents in flat lists
+FLAT_MAX_CELLS = 2_000_000
 
 
 def octile3(d: np.ndarray) -> np.ndarray:
@@ -88,18 +90,27 @@ def astar(grid: VoxelGrid, start: tuple[int, int, int], goal: tuple[int, int, in
 
 
 def _search(allowed: np.ndarray, shape, gi: np.ndarray, s_flat: int, g_flat: int, nbrs, max_expansions: int,
-            time_limit_s: float) -> list[int]:
+            time_limit_s: float) -> "list[int] | dict[int, int]":
     """The A* loop of astar_reference over the allowed (flat bool) cells of the padded grid, on
     a bytearray and flat lists (one scalar operation per neighbour instead of a dozen numpy calls
-    on 26-element arrays per expansion): the parent of every cell reached (-1 elsewhere)."""
-    # flat lists over the padded grid (list indexing is cheaper than dict lookups in the loop;
-    # h is only read at allowed cells, g only written there)
-    hh_all = _heuristic(shape, gi).tolist()
+    on 26-element arrays per expansion; dicts over the allowed cells on a large grid): the parent
+    of every cell reached."""
+    inf = float("inf")
+    if allowed.size <= FLAT_MAX_CELLS:
+        # flat lists over the padded grid (list indexing is cheaper than dict lookups in the
+        # loop; h is only read at allowed cells, g only written there)
+        hh_all = _heuristic(shape, gi).tolist()
+        g = [inf] * len(hh_all)
+        parent = [-1] * len(hh_all)
+    else:
+        # a large grid (its search restricted to a few cells): dicts over the allowed cells,
+        # not ~32 bytes of Python float per cell of the grid
+        cells = np.flatnonzero(allowed)
+        hh_all = dict(zip(cells.tolist(), _heuristic_at(cells, shape, gi).tolist()))
+        g = dict.fromkeys(hh_all, inf)
+        parent = {}
     # open_[c]: allowed and not yet closed
     open_ = bytearray(allowed.astype(np.uint8).tobytes())
-    inf = float("inf")
-    g = [inf] * len(hh_all)
-    parent = [-1] * len(hh_all)
     g[s_flat] = 0.0
     heap = [(hh_all[s_flat], hh_all[s_flat], s_flat)]
     push, pop = heapq.heappush, heapq.heappop
