@@ -63,3 +63,25 @@ def test_unreachable_goal_is_infeasible(monkeypatch):
         monkeypatch.setattr(A, "RESTRICT_ABOVE_CELLS", restrict)
         with pytest.raises(InfeasibleError, match="no obstacle-free path"):
             A.astar(VoxelGrid(np.zeros(3), 1.0, occ), (0, 0, 0), (9, 9, 2))
+
+
+def test_search_restores_the_garbage_collector(monkeypatch):
+    """The search runs with the cyclic collector off (its heap holds no cycles) and leaves it as
+    it found it, on success and on failure."""
+    import gc
+
+    grid = VoxelGrid(np.zeros(3), 5.0, np.zeros((8, 6, 3), bool))
+    assert gc.isenabled()
+    A.astar(grid, (0, 0, 0), (7, 5, 2))
+    assert gc.isenabled()
+    occ = np.zeros((10, 10, 3), bool)
+    occ[5, :, :] = True
+    with pytest.raises(InfeasibleError):
+        A.astar(VoxelGrid(np.zeros(3), 1.0, occ), (0, 0, 0), (9, 9, 2))
+    assert gc.isenabled()
+    gc.disable()
+    try:
+        A.astar(grid, (0, 0, 0), (7, 5, 2))
+        assert not gc.isenabled()          # a caller's choice is kept
+    finally:
+        gc.enable()

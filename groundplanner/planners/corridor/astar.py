@@ -8,6 +8,7 @@ returned path is a shortest 26-connected path (section 3.1 of Wu et al. 2025, st
 
 from __future__ import annotations
 
+import gc
 import heapq
 import time
 
@@ -75,8 +76,16 @@ def astar(grid: VoxelGrid, start: tuple[int, int, int], goal: tuple[int, int, in
             raise InfeasibleError("A*: no obstacle-free path from pickup to drop-off under the ceiling")
     else:
         allowed = free
-    parent = _search(allowed, pad.shape, gi, s_flat, g_flat, list(zip(doff.tolist(), step.tolist())),
-                     max_expansions, time_limit_s)
+    # the loop allocates a heap entry per push and holds no cycles: the cyclic garbage collector
+    # would re-scan the growing heap again and again (a third of the search's time), for nothing
+    gc_was_on = gc.isenabled()
+    gc.disable()
+    try:
+        parent = _search(allowed, pad.shape, gi, s_flat, g_flat, list(zip(doff.tolist(), step.tolist())),
+                         max_expansions, time_limit_s)
+    finally:
+        if gc_was_on:
+            gc.enable()
     path = [g_flat]
     while path[-1] != s_flat:
         path.append(parent[path[-1]])
