@@ -85,3 +85,18 @@ def test_search_restores_the_garbage_collector(monkeypatch):
         assert not gc.isenabled()          # a caller's choice is kept
     finally:
         gc.enable()
+
+
+def test_heuristic_is_bitwise_the_sorted_octile_distance():
+    """The max / min / remainder octile distance and the broadcast whole-grid heuristic give the
+    very floats of the sort-based formula (the open list's order, hence the path, depends on them)."""
+    rng = np.random.default_rng(3)
+    d = rng.integers(-500, 500, (20000, 3))
+    a = np.sort(np.abs(d), axis=-1)
+    want = a[:, 2] + A._S2 * a[:, 1] + A._S3 * a[:, 0]
+    assert np.array_equal(A.octile3(d), want)
+    assert np.array_equal(A.octile3(d.astype(float)), want)
+    shape, goal = (23, 17, 9), np.array([20, 3, 4])
+    ijk = np.stack(np.unravel_index(np.arange(np.prod(shape)), shape), axis=-1)
+    assert np.array_equal(A._heuristic(shape, goal), want_h := A.octile3(ijk - goal))
+    assert np.array_equal(A._heuristic_at(np.arange(np.prod(shape)), shape, goal), want_h)

@@ -29,8 +29,21 @@ FLAT_MAX_CELLS = 2_000_000
 
 def octile3(d: np.ndarray) -> np.ndarray:
     """Octile distance in cells for offsets d (..., 3)."""
-    a = np.sort(np.abs(d), axis=-1)
-    return a[..., 2] + _S2 * a[..., 1] + _S3 * a[..., 0]
+    a = np.abs(np.asarray(d))
+    if not np.issubdtype(a.dtype, np.integer):
+        a = np.sort(a, axis=-1)
+        return a[..., 2] + _S2 * a[..., 1] + _S3 * a[..., 0]
+    return _octile_sorted(a[..., 0], a[..., 1], a[..., 2])
+
+
+def _octile_sorted(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """octile3 of integer absolute offsets given per axis (broadcast together): the largest, middle
+    and smallest by max / min / the exact integer remainder instead of a sort along a 3-long
+    axis (several times faster), then the same float sum in the same order."""
+    hi = np.maximum(np.maximum(x, y), z)
+    lo = np.minimum(np.minimum(x, y), z)
+    mid = x + y + z - hi - lo
+    return hi + _S2 * mid + _S3 * lo
 
 
 def astar(grid: VoxelGrid, start: tuple[int, int, int], goal: tuple[int, int, int], *,
@@ -185,9 +198,12 @@ def _heuristic_at(cells: np.ndarray, shape: tuple[int, int, int], goal_padded: n
 
 
 def _heuristic(shape: tuple[int, int, int], goal_padded: np.ndarray) -> np.ndarray:
-    """octile3 to the goal for every cell of the padded grid, flat (C order)."""
-    ii, jj, kk = np.meshgrid(np.arange(shape[0]), np.arange(shape[1]), np.arange(shape[2]), indexing="ij")
-    return octile3(np.stack([ii - goal_padded[0], jj - goal_padded[1], kk - goal_padded[2]], axis=-1)).ravel()
+    """octile3 to the goal for every cell of the padded grid, flat (C order); the per-axis
+    offsets broadcast instead of a (cells, 3) array."""
+    i = np.abs(np.arange(shape[0], dtype=np.int64) - int(goal_padded[0]))[:, None, None]
+    j = np.abs(np.arange(shape[1], dtype=np.int64) - int(goal_padded[1]))[None, :, None]
+    k = np.abs(np.arange(shape[2], dtype=np.int64) - int(goal_padded[2]))[None, None, :]
+    return _octile_sorted(i, j, k).ravel()
 
 
 def astar_reference(grid: VoxelGrid, start: tuple[int, int, int], goal: tuple[int, int, int], *,
