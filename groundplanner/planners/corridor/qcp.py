@@ -807,6 +807,12 @@ def screen_from_coarse(problem: CorridorQCP, coarse: Trajectory, *, accel_ratio:
     return Screen(box, accel, fine_slots(np.nonzero(spd >= speed_ratio)[0]))
 
 
+#: the speed cones kept from a stretched coarse solution (one at its own least time, next to the
+#: speed limit where the fine profile touches it): >= 95 % of V_max (99 %, the usual screen,
+#: missed ~20 cones next to the bundled corridor's minimum time: a second round each time)
+_STRETCH_SPEED_RATIO = 0.95
+
+
 def _stretched_coarse(problem: CorridorQCP, coarse_slots: int, stretch: float = 1e-3) -> Trajectory | None:
     """A coarse solution to predict the active set from when the coarse grid is infeasible at
     the problem's own durations (next to the fine grid's minimum time the coarse grid's is
@@ -873,6 +879,7 @@ def solve_screened(problem: CorridorQCP, *, coarse_slots: int | None = None, tol
             coarse = _stretched_coarse(problem, Nc)
             if coarse is None:
                 return solve_direct(problem, tol=tol)
+            screen = screen_from_coarse(problem, coarse, speed_ratio=_STRETCH_SPEED_RATIO)
     scr = screen if screen is not None else screen_from_coarse(problem, coarse)
     K = problem.total_slots
     w = max(2, int(np.ceil(N / (coarse.slots if coarse is not None else 10))) + 1)
