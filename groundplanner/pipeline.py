@@ -47,6 +47,8 @@ class PlanResult:
     check: Any | None           # groundplanner.playback CheckResult, or None with check=False
     timings_s: dict[str, float] = field(default_factory=dict)
     report: dict[str, Any] = field(default_factory=dict)
+    #: plan.png being drawn ahead in a child process (drawahead.PictureAhead), taken by write_outputs
+    picture: Any | None = field(default=None, repr=False, compare=False)
 
     @property
     def verdict(self) -> str | None:
@@ -70,22 +72,47 @@ def plan_scenario(scenario: Scenario, *, planner: str | None = None,
                   planner_options: dict[str, Any] | None = None, check: bool = True,
                   mission_options: dict[str, Any] | None = None,
                   battery=None, confidence: float = 0.95, stage: StageFn = no_stages,
-                  altitude_frame: str = "relative", continue_after_land: bool = False) -> PlanResult:
+                  altitude_frame: str = "relative", continue_after_land: bool = False,
+                  draw_ahead: bool = False) -> PlanResult:
     """Plan, build the mission and (by default) check it. Raises InfeasibleError when no plan exists.
 
     stage: wraps each step (``with stage("planning (zones)"): ...``), e.g. progress.Stages.stage
     for stage lines on stderr. ``altitude_frame`` ("relative", "amsl", "terrain"; mission.frames)
     is the frame of the items written; the check flies those items. ``continue_after_land``: the
-    vehicle has ArduPilot's MIS_OPTIONS ContinueAfterLand set (playback.verdict.landing_reasons)."""
-    from .mission import build_mission
-
+    vehicle has ArduPilot's MIS_OPTIONS ContinueAfterLand set (playback.verdict.landing_reasons).
+    ``draw_ahead``: plan.png is drawn on another core while the mission is built and checked
+    (drawahead.py; ``write_outputs`` takes it into the output set): for a command that writes the
+    pictures of one plan, not for a pool's worker."""
     name = planner or scenario.order.planner
     mod = get_planner(name)
+    picture = None
+    if draw_ahead:
+        from .drawahead import PictureAhead
+
+        # forked before planning: the child imports matplotlib while this process plans
+        picture = PictureAhead.start(name, scenario)
+    try:
+        res = _plan_scenario(scenario, name, mod, picture, planner_options, check, mission_options, battery,
+                             confidence, stage, altitude_frame, continue_after_land)
+    except BaseException:
+        if picture is not None:
+            picture.cancel()
+        raise
+    res.picture = picture
+    return res
+
+
+def _plan_scenario(scenario, name, mod, picture, planner_options, check, mission_options, battery,
+                   confidence, stage, altitude_frame, continue_after_land) -> PlanResult:
+    from .mission import build_mission
+
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     with stage(f"planning ({name}, {len(scenario.buildings)} buildings)"):
         route = mod.plan(scenario, **(planner_options or {}))
     timings["plan_s"] = time.perf_counter() - t0
+    if picture is not None:
+        picture.give_route(route)
     t0 = time.perf_counter()
     with stage("building the mission"):
         mission = build_mission(route, scenario, **(mission_options or {}))
@@ -563,12 +590,21 @@ def write_outputs(res: PlanResult, out_dir: str | Path, *, plots: bool = True,
     (atomic.folder), so out_dir never holds files of two plans. Returns the paths written.
 
     plots=False writes everything but PICTURE_FILES; a picture of an earlier plan in out_dir is
-    not kept (it would show another plan than the report beside it)."""
+    not kept (it would show another plan than the report beside it). plan.png drawn ahead
+    (``plan_scenario(..., draw_ahead=True)``) is taken here; drawn here when it was not."""
+    picture, res.picture = res.picture, None
+    try:
+        return _write_outputs(res, Path(out_dir), plots, stage, picture)
+    finally:
+        if picture is not None:
+            picture.cancel()
+
+
+def _write_outputs(res: PlanResult, final: Path, plots: bool, stage: StageFn, picture) -> list[Path]:
     from .formats import write_mission, write_route_geojson, write_route_kml
 
     from .formats.kml import report_start_time
 
-    final = Path(out_dir)
     start = report_start_time(res.report)
     with stage("writing the files"), atomic.folder(final, owned=OUTPUT_FILES + TERRAIN_FILES) as out:
         write_mission(res.mission, out / "mission.waypoints")
@@ -578,7 +614,12 @@ def write_outputs(res: PlanResult, out_dir: str | Path, *, plots: bool = True,
         write_route_kml(out / "route.kml", res.mission, route=res.route, scenario=res.scenario,
                         start_time=start)
         if plots:
-            get_planner(res.planner).plot(res.scenario, res.route, out / "plan.png")
+            png = (picture.take() if picture is not None and picture.matches(res.planner, res.scenario, res.route)
+                   else None)
+            if png is not None:
+                atomic.write_bytes(out / "plan.png", png)
+            else:   # sequential: not drawn ahead, or the child did not draw it (its error is raised here)
+                get_planner(res.planner).plot(res.scenario, res.route, out / "plan.png")
         if plots and res.scenario.terrain is not None:
             from .formats.terrain_png import write_terrain_png
 

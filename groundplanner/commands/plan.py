@@ -139,7 +139,8 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
         mopts["max_items"] = max_items
     res = plan_scenario(sc, planner=name, planner_options=opts, check=not no_check, mission_options=mopts,
                         confidence=confidence, stage=stages.stage, altitude_frame=altitude_frame,
-                        continue_after_land=continue_after_land)
+                        continue_after_land=continue_after_land,
+                        draw_ahead=True)     # plan.png on the second core meanwhile (drawahead.py)
     paths = write_outputs(res, out_dir, stage=stages.stage)
     if as_json:
         click.echo(report_json(res.report))
