@@ -21,7 +21,7 @@ What the user sees stays the same:
   its temp folder and exits. The child ignores SIGINT: Ctrl-C reaches the whole process group,
   and the parent decides.
 
-Sequential (``start`` returns None) where fork is unavailable (Windows), inside a daemonic
+Sequential (``start`` returns None) where fork is unavailable or unsafe (Windows, macOS), inside a daemonic
 process (a batch worker: the pool already uses both cores), or with GROUNDPLANNER_DRAW_AHEAD=0.
 """
 
@@ -55,7 +55,8 @@ def available() -> bool:
     """Whether a picture can be drawn ahead in a forked child here."""
     if os.environ.get(ENV_SWITCH, "1").strip().lower() in ("0", "no", "false", "off"):
         return False
-    if os.name != "posix":
+    if os.name != "posix" or sys.platform == "darwin":
+        # macOS: system frameworks are not fork-safe (Python's own default there is spawn)
         return False
     import multiprocessing
 
