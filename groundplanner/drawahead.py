@@ -190,6 +190,20 @@ def _die_with_parent() -> None:
         pass
 
 
+def _without_set_docstrings() -> None:
+    """matplotlib writes the docstring of every Artist subclass's ``set()`` while it imports
+    (``matplotlib.artist.kwdoc``, about a third of pyplot's import, ~0.1 s): this process never
+    shows a docstring, so it skips that text. Only docstrings change (the drawing is the same:
+    tests/foundation/test_draw_ahead.py compares the bytes with plan.png drawn in-process); a
+    matplotlib without ``kwdoc`` is left as it is."""
+    try:
+        import matplotlib.artist as artist
+    except ImportError:
+        return
+    if callable(getattr(artist, "kwdoc", None)):
+        artist.kwdoc = lambda _artist: ""
+
+
 def _child(planner: str, scenario, folder: Path, conn, parent_pid: int) -> None:
     """The drawing process: import matplotlib, wait for the route, draw, say "ok", exit. Ends
     with os._exit: nothing of the parent's (atexit handlers, buffered streams) runs twice."""
@@ -212,6 +226,7 @@ def _child(planner: str, scenario, folder: Path, conn, parent_pid: int) -> None:
         import matplotlib
 
         matplotlib.use("Agg")
+        _without_set_docstrings()
         import matplotlib.pyplot  # noqa: F401  (the import is the point: taken while the parent plans)
 
         from .planners import get_planner
