@@ -88,7 +88,11 @@ class PictureAhead:
             return None
         import multiprocessing
 
-        folder = Path(tempfile.mkdtemp(prefix="groundplanner-plan-png-"))
+        try:
+            folder = Path(tempfile.mkdtemp(prefix="groundplanner-plan-png-"))
+        except OSError as e:                    # no writable temp folder: draw here
+            log.debug("plan.png is drawn in this process: no temp folder for the drawing process (%s)", e)
+            return None
         try:
             ctx = multiprocessing.get_context("fork")
             parent_end, child_end = ctx.Pipe(duplex=True)
@@ -111,8 +115,8 @@ class PictureAhead:
             data = pickle.dumps(route, protocol=pickle.HIGHEST_PROTOCOL)
             (self._folder / _ROUTE_FILE).write_bytes(data)
             self._conn.send(_ROUTE_FILE)
-        except (pickle.PicklingError, TypeError, AttributeError, OSError) as e:
-            # a route that does not pickle (or no space in the temp folder): drawn here instead
+        except Exception as e:  # noqa: BLE001 - the picture must never fail the plan
+            # a route that does not pickle, no space in the temp folder, a child gone: drawn here
             log.debug("plan.png is drawn in this process: the route cannot go to the drawing process (%s)", e)
             self.cancel()
             return

@@ -252,3 +252,30 @@ def test_a_killed_plan_leaves_no_drawing_child(tmp_path):
     p.communicate(timeout=60)
     _wait_until(lambda: _gone(child), 30, "the drawing child to end with its parent")
     _wait_until(lambda: list(systmp.iterdir()) == [], 30, "the drawing child's temp folder to be removed")
+
+
+@needs_fork
+def test_no_temp_folder_or_a_route_that_cannot_be_handed_over_draws_in_process(tmp_path, private_tmp, monkeypatch):
+    import groundplanner.planners.zones as zones
+
+    sc = load_mission("li2022-urban")
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "no-such-folder"))
+    res = plan_scenario(sc, draw_ahead=True)
+    assert res.picture is None
+    write_outputs(res, tmp_path / "a")
+    monkeypatch.setattr(tempfile, "tempdir", str(private_tmp))
+    real = zones.plan
+
+    def plan(scenario, **options):
+        route = real(scenario, **options)
+        route.extras["_callback"] = lambda: None      # a route that does not pickle
+        return route
+
+    monkeypatch.setattr(zones, "plan", plan)
+    res = plan_scenario(sc, draw_ahead=True)
+    write_outputs(res, tmp_path / "b")
+    for out in ("a", "b"):
+        png = (tmp_path / out / "plan.png").read_bytes()
+        assert png.startswith(PNG_SIGNATURE) and png.endswith(PNG_END)
+    assert list(private_tmp.iterdir()) == []
+    _no_child_left()
