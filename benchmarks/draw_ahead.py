@@ -7,8 +7,8 @@ Each run is a fresh process running ``groundplanner plan ...`` (the CLI, in that
 file written) and reporting its own CPU seconds (``command_cpu_s``: RUSAGE_SELF, the command's
 critical path: everything but the picture when it is drawn ahead) and its children's
 (``children_cpu_s``: the drawing process), the wall time and, where the tree draws ahead, how long
-the command waited for the picture (``waited_for_picture_s``) and whether the child's picture was
-used. On an idle 2-core machine the wall is about ``command_cpu_s`` + the wait + interpreter
+the command waited for the pictures (``waited_for_picture_s``, plan.png and terrain.png summed)
+and whether the child's pictures were used. On an idle 2-core machine the wall is about ``command_cpu_s`` + the wait + interpreter
 start-up; on a loaded one the two processes share what the machine gives, so read the CPU split
 (it does not depend on the load) beside the wall. Medians over --repeat runs, the trees taking
 turns run for run.
@@ -30,6 +30,7 @@ CASES = {
     "default": [],
     "corridor_N1000": ["--mission", "wu2025-corridor", "--planner", "corridor", "--slots", "1000"],
     "wu2025-corridor": ["--mission", "wu2025-corridor"],
+    "terrain-sloped-city": ["--mission", "terrain-sloped-city"],
 }
 
 _ONE = r"""
@@ -44,11 +45,11 @@ except ImportError:
     da = None
 if da is not None:
     take = da.PictureAhead.take
-    def timed_take(self):
+    def timed_take(self, *a, **k):
         w = time.perf_counter()
-        png = take(self)
-        info["waited_for_picture_s"] = time.perf_counter() - w
-        info["picture_from_child"] = png is not None
+        png = take(self, *a, **k)
+        info["waited_for_picture_s"] = info.get("waited_for_picture_s", 0.0) + time.perf_counter() - w
+        info["picture_from_child"] = info.get("picture_from_child", True) and png is not None
         return png
     da.PictureAhead.take = timed_take
 sys.argv = ["groundplanner", "-q", "plan", *sys.argv[2:]]

@@ -5,10 +5,12 @@ need only the scenario and the route. ``plan`` (``plan_scenario(..., draw_ahead=
 child process (multiprocessing's "fork" context: the child has the scenario without copying it)
 before the planner runs; the child imports matplotlib while the parent plans, then draws
 plan.png as soon as the parent hands it the route, while the parent builds the mission, checks
-it and writes the other files. ``write_outputs`` takes the finished picture into the output set.
+it and writes the other files. With a terrain model the child draws terrain.png too, once the
+check's playback exists (``give_playback``), so ``plan`` imports matplotlib only once.
+``write_outputs`` takes the finished pictures into the output set.
 
 What the user sees stays the same:
-- plan.png is the same file (the same drawing code on the same scenario and route).
+- plan.png and terrain.png are the same files (the same drawing code on the same data).
 - A picture the child could not draw (an error, a crash, a kill) is drawn again by the parent
   the sequential way, so a failing plot raises the same error, with the same exit code, at the
   same point, and leaves no file (the output folder is one atomic set, atomic.folder).
@@ -21,8 +23,9 @@ What the user sees stays the same:
   its temp folder and exits. The child ignores SIGINT: Ctrl-C reaches the whole process group,
   and the parent decides.
 
-Sequential (``start`` returns None) where fork is unavailable or unsafe (Windows, macOS), inside a daemonic
-process (a batch worker: the pool already uses both cores), or with GROUNDPLANNER_DRAW_AHEAD=0.
+Sequential (``start`` returns None) where fork is unavailable or unsafe (Windows, macOS), inside
+a daemonic process (a batch worker: the pool already uses both cores), or with
+GROUNDPLANNER_DRAW_AHEAD=0.
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ import shutil
 import signal
 import sys
 import tempfile
+import time
 import weakref
 from pathlib import Path
 
@@ -46,8 +50,7 @@ DRAW_TIMEOUT_S = 300.0
 JOIN_TIMEOUT_S = 2.0
 ENV_SWITCH = "GROUNDPLANNER_DRAW_AHEAD"
 
-_ROUTE_FILE = "route.pickle"
-_PICTURE = "plan.png"
+PLAN_PNG, TERRAIN_PNG = "plan.png", "terrain.png"
 _OK = "ok"
 
 
@@ -76,6 +79,8 @@ class PictureAhead:
         self.route = None
         self._proc, self._conn, self._folder = proc, conn, folder
         self._done = False
+        self._asked: set[str] = set()
+        self._answers: dict[str, str] = {}
         # removes the temp folder and ends the child even when nobody calls cancel (an API user
         # who plans with draw_ahead and never writes), at the latest at interpreter exit
         self._finalizer = weakref.finalize(self, _end, proc, conn, folder)
@@ -93,68 +98,102 @@ class PictureAhead:
         except OSError as e:                    # no writable temp folder: draw here
             log.debug("plan.png is drawn in this process: no temp folder for the drawing process (%s)", e)
             return None
+        proc = parent_end = picture = None
         try:
             ctx = multiprocessing.get_context("fork")
             parent_end, child_end = ctx.Pipe(duplex=True)
             proc = ctx.Process(target=_child, args=(planner, scenario, folder, child_end, os.getpid()),
                                name="groundplanner-plan-png", daemon=True)
-            proc.start()
-        except (OSError, ValueError) as e:      # no fork (out of processes or memory): draw here
+            # a Ctrl-C waits (SIGINT blocked) until the child is known and has its finalizer: raised
+            # inside multiprocessing's start it would leave a child nobody ends
+            mask = _block_sigint()
+            try:
+                proc.start()
+                child_end.close()
+                picture = cls(planner, scenario, proc, parent_end, folder)
+            finally:
+                _restore_sigmask(mask)
+            return picture
+        except BaseException as e:
+            if picture is not None:
+                picture.cancel()
+            elif proc is not None and proc.pid is not None:
+                _end(proc, parent_end, folder)
+            else:
+                if parent_end is not None:
+                    parent_end.close()
+                shutil.rmtree(folder, ignore_errors=True)
+            if not isinstance(e, (OSError, ValueError)):
+                raise
             log.debug("plan.png is drawn in this process: cannot fork a drawing process (%s)", e)
-            shutil.rmtree(folder, ignore_errors=True)
             return None
-        child_end.close()
-        return cls(planner, scenario, proc, parent_end, folder)
 
     def give_route(self, route) -> None:
-        """Hand the child the route to draw. Written to the temp folder, not sent down the pipe,
-        so the parent never waits for the child to read a large route (corridor N = 10000)."""
+        """Hand the child the route: it draws plan.png."""
+        if self._give(PLAN_PNG, route):
+            self.route = route
+
+    def give_playback(self, playback) -> None:
+        """Hand the child the check's playback: after plan.png it draws terrain.png
+        (formats.terrain_png, orders with a terrain model) of the route given before."""
+        if self.route is not None:
+            self._give(TERRAIN_PNG, playback)
+
+    def _give(self, name: str, data) -> bool:
+        # written to the temp folder, not sent down the pipe, so this process never waits for
+        # the child to read a large route (corridor N = 10000)
         if self._done:
-            return
+            return False
         try:
-            data = pickle.dumps(route, protocol=pickle.HIGHEST_PROTOCOL)
-            (self._folder / _ROUTE_FILE).write_bytes(data)
-            self._conn.send(_ROUTE_FILE)
+            file = f"{name}.pickle"
+            (self._folder / file).write_bytes(pickle.dumps(data, protocol=pickle.HIGHEST_PROTOCOL))
+            self._conn.send((name, file))
         except Exception as e:  # noqa: BLE001 - the picture must never fail the plan
-            # a route that does not pickle, no space in the temp folder, a child gone: drawn here
-            log.debug("plan.png is drawn in this process: the route cannot go to the drawing process (%s)", e)
+            # data that does not pickle, no space in the temp folder, a child gone: drawn here
+            log.debug("%s is drawn in this process: its data cannot go to the drawing process (%s)", name, e)
             self.cancel()
-            return
-        self.route = route
+            return False
+        self._asked.add(name)
+        return True
 
     def matches(self, planner: str, scenario, route) -> bool:
         return (not self._done and self.route is not None and planner == self.planner
                 and scenario is self.scenario and route is self.route)
 
-    def take(self) -> bytes | None:
-        """The child's plan.png (waits for it, at most DRAW_TIMEOUT_S), or None when the child did
-        not draw it (an error, a crash, too slow): then draw it in this process, which raises the
-        error the sequential way. Ends the child either way."""
-        if self._done or self.route is None:
-            self.cancel()
+    def take(self, name: str = PLAN_PNG) -> bytes | None:
+        """The child's picture ``name`` (waits for it, at most DRAW_TIMEOUT_S), or None when the
+        child did not draw it (an error, a crash, too slow; the child is then ended): draw it in
+        this process, which raises the error the sequential way."""
+        if self._done or name not in self._asked:
             return None
         from multiprocessing.connection import wait
 
-        try:
-            msg = None
-            if wait([self._conn, self._proc.sentinel], DRAW_TIMEOUT_S):
-                if self._conn.poll():
-                    try:
-                        msg = self._conn.recv()
-                    except (EOFError, OSError):
-                        msg = None
-            if msg != _OK:
-                log.debug("plan.png is drawn again in this process: the drawing process %s",
-                          "timed out" if msg is None and self._proc.is_alive() else f"reported {msg!r}"
-                          if msg is not None else f"exited with code {self._proc.exitcode}")
+        deadline = time.monotonic() + DRAW_TIMEOUT_S
+        while name not in self._answers:
+            left = deadline - time.monotonic()
+            if left <= 0 or not wait([self._conn, self._proc.sentinel], left):
+                log.debug("%s is drawn in this process: the drawing process timed out", name)
+                self.cancel()
                 return None
             try:
-                return (self._folder / _PICTURE).read_bytes()
-            except OSError as e:
-                log.debug("plan.png is drawn again in this process: %s", e)
+                got, status = self._conn.recv() if self._conn.poll() else (None, None)
+            except (EOFError, OSError, TypeError, ValueError):
+                got = None
+            if got is None:        # exited (or closed its end) without an answer
+                log.debug("%s is drawn in this process: the drawing process exited with code %s", name,
+                          self._proc.exitcode)
+                self.cancel()
                 return None
-        finally:
-            self.cancel()
+            self._answers[got] = status
+        status = self._answers.pop(name)
+        if status != _OK:
+            log.debug("%s is drawn again in this process: the drawing process reported %s", name, status)
+            return None
+        try:
+            return (self._folder / name).read_bytes()
+        except OSError as e:
+            log.debug("%s is drawn again in this process: %s", name, e)
+            return None
 
     def cancel(self) -> None:
         """End the child (bounded) and remove its temp folder."""
@@ -180,6 +219,21 @@ def _end(proc, conn, folder: Path) -> None:
     except ValueError:           # still running after SIGKILL (uninterruptible I/O): leave it
         pass
     shutil.rmtree(folder, ignore_errors=True)
+
+
+def _block_sigint():
+    """Block SIGINT in this thread (the main thread: where Python raises KeyboardInterrupt);
+    returns the mask to restore, or None where that cannot be done."""
+    import threading
+
+    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+
+
+def _restore_sigmask(mask) -> None:
+    if mask is not None:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)   # a pending Ctrl-C is raised from here on
 
 
 def _die_with_parent() -> None:
@@ -209,8 +263,10 @@ def _without_set_docstrings() -> None:
 
 
 def _child(planner: str, scenario, folder: Path, conn, parent_pid: int) -> None:
-    """The drawing process: import matplotlib, wait for the route, draw, say "ok", exit. Ends
-    with os._exit: nothing of the parent's (atexit handlers, buffered streams) runs twice."""
+    """The drawing process: import matplotlib, then draw each picture asked for (plan.png from
+    the route, terrain.png from the playback), answering (name, "ok" or the error) for each, until
+    the parent closes its end. Ends with os._exit: nothing of the parent's (atexit handlers,
+    buffered streams) runs twice."""
     code = 1
 
     def ended(*_):
@@ -218,7 +274,9 @@ def _child(planner: str, scenario, folder: Path, conn, parent_pid: int) -> None:
         os._exit(128 + signal.SIGTERM)
 
     try:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)     # (forked with SIGINT blocked: see start)
+        if hasattr(signal, "pthread_sigmask"):
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
         signal.signal(signal.SIGTERM, ended)
         _die_with_parent()
         if os.getppid() != parent_pid:         # the parent died before the line above
@@ -236,20 +294,30 @@ def _child(planner: str, scenario, folder: Path, conn, parent_pid: int) -> None:
         from .planners import get_planner
 
         mod = get_planner(planner)
-        try:
-            name = conn.recv()
-        except (EOFError, OSError):            # the parent gave up (planning failed, Ctrl-C)
-            code = 0
-            return
-        route = pickle.loads((folder / name).read_bytes())
-        mod.plot(scenario, route, folder / _PICTURE)
-        conn.send(_OK)
+        route = None
+        while True:
+            try:
+                name, file = conn.recv()
+            except (EOFError, OSError):        # the parent is done, gave up (an error, Ctrl-C) or died
+                break
+            try:
+                data = pickle.loads((folder / file).read_bytes())
+                if name == PLAN_PNG:
+                    route = data
+                    mod.plot(scenario, route, folder / PLAN_PNG)
+                elif name == TERRAIN_PNG:
+                    from .formats.terrain_png import write_terrain_png
+
+                    write_terrain_png(folder / TERRAIN_PNG, scenario, route=route, playback=data)
+                else:
+                    raise ValueError(f"no such picture {name!r}")
+                status = _OK
+            except Exception as e:  # noqa: BLE001 - reported: the parent draws it again itself
+                status = f"{type(e).__name__}: {e}"[:300]
+            conn.send((name, status))
         code = 0
-    except BaseException as e:  # noqa: BLE001 - reported to the parent, which draws again itself
-        try:
-            conn.send(f"{type(e).__name__}: {e}"[:300])
-        except (OSError, ValueError):
-            pass
+    except BaseException:  # noqa: BLE001 - the parent sees the exit and draws what is left itself
+        pass
     finally:
         try:
             conn.close()

@@ -86,12 +86,12 @@ def plan_scenario(scenario: Scenario, *, planner: str | None = None,
     name = planner or scenario.order.planner
     mod = get_planner(name)
     picture = None
-    if draw_ahead:
-        from .drawahead import PictureAhead
-
-        # forked before planning: the child imports matplotlib while this process plans
-        picture = PictureAhead.start(name, scenario)
     try:
+        if draw_ahead:
+            from .drawahead import PictureAhead
+
+            # forked before planning: the child imports matplotlib while this process plans
+            picture = PictureAhead.start(name, scenario)
         res = _plan_scenario(scenario, name, mod, picture, planner_options, check, mission_options, battery,
                              confidence, stage, altitude_frame, continue_after_land)
     except BaseException:
@@ -606,6 +606,10 @@ def _write_outputs(res: PlanResult, final: Path, plots: bool, stage: StageFn, pi
     from .formats.kml import report_start_time
 
     start = report_start_time(res.report)
+    ahead = picture is not None and picture.matches(res.planner, res.scenario, res.route)
+    terrain = plots and res.scenario.terrain is not None
+    if ahead and terrain:        # drawn by the child while the files below are written
+        picture.give_playback(res.check.playback if res.check is not None else None)
     with stage("writing the files"), atomic.folder(final, owned=OUTPUT_FILES + TERRAIN_FILES) as out:
         write_mission(res.mission, out / "mission.waypoints")
         write_mission(res.mission, out / "mission.plan")
@@ -613,18 +617,23 @@ def _write_outputs(res: PlanResult, final: Path, plots: bool, stage: StageFn, pi
                             start_time=start)
         write_route_kml(out / "route.kml", res.mission, route=res.route, scenario=res.scenario,
                         start_time=start)
+        # the pictures drawn ahead are taken; drawn here when they were not, or the child did
+        # not draw them (so an error is raised here, the sequential way)
         if plots:
-            png = (picture.take() if picture is not None and picture.matches(res.planner, res.scenario, res.route)
-                   else None)
+            png = picture.take("plan.png") if ahead else None
             if png is not None:
                 atomic.write_bytes(out / "plan.png", png)
-            else:   # sequential: not drawn ahead, or the child did not draw it (its error is raised here)
+            else:
                 get_planner(res.planner).plot(res.scenario, res.route, out / "plan.png")
-        if plots and res.scenario.terrain is not None:
-            from .formats.terrain_png import write_terrain_png
+        if terrain:
+            png = picture.take("terrain.png") if ahead else None
+            if png is not None:
+                atomic.write_bytes(out / "terrain.png", png)
+            else:
+                from .formats.terrain_png import write_terrain_png
 
-            write_terrain_png(out / "terrain.png", res.scenario, route=res.route,
-                              playback=res.check.playback if res.check is not None else None)
+                write_terrain_png(out / "terrain.png", res.scenario, route=res.route,
+                                  playback=res.check.playback if res.check is not None else None)
         atomic.write_text(out / "report.json", report_json(res.report) + "\n")
         if plots:
             from .formats.html import write_mission_html  # the map page (docs/pictures.md)

@@ -279,3 +279,31 @@ def test_no_temp_folder_or_a_route_that_cannot_be_handed_over_draws_in_process(t
         assert png.startswith(PNG_SIGNATURE) and png.endswith(PNG_END)
     assert list(private_tmp.iterdir()) == []
     _no_child_left()
+
+
+@needs_fork
+def test_terrain_png_is_drawn_by_the_same_child_and_is_the_in_process_picture(tmp_path, private_tmp, monkeypatch):
+    import groundplanner.formats.terrain_png as terrain_png
+
+    log = tmp_path / "pids"
+    _recording_plot(monkeypatch, log)
+    real = terrain_png.write_terrain_png
+
+    def write_terrain_png(path, *a, **k):
+        with open(log, "a") as f:
+            f.write(f"{os.getpid()}\n")
+        return real(path, *a, **k)
+
+    monkeypatch.setattr(terrain_png, "write_terrain_png", write_terrain_png)
+    sc = load_mission("terrain-sloped-city")
+    write_outputs(plan_scenario(sc, draw_ahead=True), tmp_path / "ahead")
+    ahead = _pids(log)
+    assert len(ahead) == 2 and len(set(ahead)) == 1 and ahead[0] != os.getpid()   # plan.png, terrain.png
+    write_outputs(plan_scenario(sc), tmp_path / "here")
+    assert _pids(log)[2:] == [os.getpid()] * 2
+    for name in ("plan.png", "terrain.png"):
+        png = (tmp_path / "ahead" / name).read_bytes()
+        assert png.startswith(PNG_SIGNATURE) and png.endswith(PNG_END)
+        assert png == (tmp_path / "here" / name).read_bytes(), name
+    assert list(private_tmp.iterdir()) == []
+    _no_child_left()
