@@ -69,9 +69,10 @@ def available() -> bool:
 
 
 class PictureAhead:
-    """plan.png of ``planner`` for ``scenario``, drawn in a forked child. ``start`` it before
-    planning, ``give_route`` once the route exists, ``take`` the bytes (or None: draw it
-    yourself), and ``cancel`` it on every path out (idempotent)."""
+    """plan.png (and terrain.png) of ``planner`` for ``scenario``, drawn in a forked child.
+    ``start`` it before planning, ``give_route`` once the route exists (``give_playback`` after
+    the check for terrain.png), ``take`` each picture's bytes (or None: draw it yourself), and
+    ``cancel`` it on every path out (idempotent)."""
 
     def __init__(self, planner: str, scenario, proc, conn, folder: Path):
         self.planner = planner
@@ -98,7 +99,7 @@ class PictureAhead:
         except OSError as e:                    # no writable temp folder: draw here
             log.debug("plan.png is drawn in this process: no temp folder for the drawing process (%s)", e)
             return None
-        proc = parent_end = picture = None
+        proc = parent_end = child_end = picture = None
         try:
             ctx = multiprocessing.get_context("fork")
             parent_end, child_end = ctx.Pipe(duplex=True)
@@ -120,8 +121,9 @@ class PictureAhead:
             elif proc is not None and proc.pid is not None:
                 _end(proc, parent_end, folder)
             else:
-                if parent_end is not None:
-                    parent_end.close()
+                for end in (parent_end, child_end):
+                    if end is not None:
+                        end.close()
                 shutil.rmtree(folder, ignore_errors=True)
             if not isinstance(e, (OSError, ValueError)):
                 raise
