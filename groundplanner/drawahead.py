@@ -1,0 +1,328 @@
+"""plan.png drawn ahead, on the second core (issue 16).
+
+matplotlib's import and the drawing are about a third of the default ``plan``'s CPU, and they
+need only the scenario and the route. ``plan`` (``plan_scenario(..., draw_ahead=True)``) forks a
+child process (multiprocessing's "fork" context: the child has the scenario without copying it)
+before the planner runs; the child imports matplotlib while the parent plans, then draws
+plan.png as soon as the parent hands it the route, while the parent builds the mission, checks
+it and writes the other files. With a terrain model the child draws terrain.png too, once the
+check's playback exists (``give_playback``), so ``plan`` imports matplotlib only once.
+``write_outputs`` takes the finished pictures into the output set.
+
+What the user sees stays the same:
+- plan.png and terrain.png are the same files (the same drawing code on the same data).
+- A picture the child could not draw (an error, a crash, a kill) is drawn again by the parent
+  the sequential way, so a failing plot raises the same error, with the same exit code, at the
+  same point, and leaves no file (the output folder is one atomic set, atomic.folder).
+- The child draws into a private temp folder (``groundplanner-plan-png-*`` in the system temp);
+  the parent copies the bytes into the output set and removes the folder. Nothing of the child
+  reaches the output folder unless the whole set is swapped in.
+- No child outlives the command: the parent waits for it (bounded: DRAW_TIMEOUT_S, then it is
+  killed and the parent draws), cancels it on any error or Ctrl-C (SIGTERM, bounded join, then
+  SIGKILL), and on Linux the child gets SIGTERM when the parent dies (PR_SET_PDEATHSIG), removes
+  its temp folder and exits. The child ignores SIGINT: Ctrl-C reaches the whole process group,
+  and the parent decides.
+
+Sequential (``start`` returns None) where fork is unavailable or unsafe (Windows, macOS), inside
+a daemonic process (a batch worker: the pool already uses both cores), or with
+GROUNDPLANNER_DRAW_AHEAD=0.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import pickle
+import shutil
+import signal
+import sys
+import tempfile
+import time
+import weakref
+from pathlib import Path
+
+log = logging.getLogger(__name__)
+
+#: the longest wait for the child's picture before it is killed and the parent draws it itself
+#: (the corridor plot at N = 10000 took 10-19 s before it was decimated)
+DRAW_TIMEOUT_S = 300.0
+#: how long an ended child may take to exit after SIGTERM, and again after SIGKILL
+JOIN_TIMEOUT_S = 2.0
+ENV_SWITCH = "GROUNDPLANNER_DRAW_AHEAD"
+
+PLAN_PNG, TERRAIN_PNG = "plan.png", "terrain.png"
+_OK = "ok"
+
+
+def available() -> bool:
+    """Whether a picture can be drawn ahead in a forked child here."""
+    if os.environ.get(ENV_SWITCH, "1").strip().lower() in ("0", "no", "false", "off"):
+        return False
+    if os.name != "posix" or sys.platform == "darwin":
+        # macOS: system frameworks are not fork-safe (Python's own default there is spawn)
+        return False
+    import multiprocessing
+
+    if multiprocessing.current_process().daemon:   # a pool's worker may not have children
+        return False
+    return "fork" in multiprocessing.get_all_start_methods()
+
+
+class PictureAhead:
+    """plan.png (and terrain.png) of ``planner`` for ``scenario``, drawn in a forked child.
+    ``start`` it before planning, ``give_route`` once the route exists (``give_playback`` after
+    the check for terrain.png), ``take`` each picture's bytes (or None: draw it yourself), and
+    ``cancel`` it on every path out (idempotent)."""
+
+    def __init__(self, planner: str, scenario, proc, conn, folder: Path):
+        self.planner = planner
+        self.scenario = scenario
+        self.route = None
+        self._proc, self._conn, self._folder = proc, conn, folder
+        self._done = False
+        self._asked: set[str] = set()
+        self._answers: dict[str, str] = {}
+        # removes the temp folder and ends the child even when nobody calls cancel (an API user
+        # who plans with draw_ahead and never writes), at the latest at interpreter exit
+        self._finalizer = weakref.finalize(self, _end, proc, conn, folder)
+
+    @classmethod
+    def start(cls, planner: str, scenario) -> "PictureAhead | None":
+        """Fork the child (it imports matplotlib and waits for the route); None when it cannot be
+        started (see ``available``): the caller draws sequentially."""
+        if not available():
+            return None
+        import multiprocessing
+
+        try:
+            folder = Path(tempfile.mkdtemp(prefix="groundplanner-plan-png-"))
+        except OSError as e:                    # no writable temp folder: draw here
+            log.debug("plan.png is drawn in this process: no temp folder for the drawing process (%s)", e)
+            return None
+        proc = parent_end = child_end = picture = None
+        try:
+            ctx = multiprocessing.get_context("fork")
+            parent_end, child_end = ctx.Pipe(duplex=True)
+            proc = ctx.Process(target=_child, args=(planner, scenario, folder, child_end, os.getpid()),
+                               name="groundplanner-plan-png", daemon=True)
+            # a Ctrl-C waits (SIGINT blocked) until the child is known and has its finalizer: raised
+            # inside multiprocessing's start it would leave a child nobody ends
+            mask = _block_sigint()
+            try:
+                proc.start()
+                child_end.close()
+                picture = cls(planner, scenario, proc, parent_end, folder)
+            finally:
+                _restore_sigmask(mask)
+            return picture
+        except BaseException as e:
+            if picture is not None:
+                picture.cancel()
+            elif proc is not None and proc.pid is not None:
+                _end(proc, parent_end, folder)
+            else:
+                for end in (parent_end, child_end):
+                    if end is not None:
+                        end.close()
+                shutil.rmtree(folder, ignore_errors=True)
+            if not isinstance(e, (OSError, ValueError)):
+                raise
+            log.debug("plan.png is drawn in this process: cannot fork a drawing process (%s)", e)
+            return None
+
+    def give_route(self, route) -> None:
+        """Hand the child the route: it draws plan.png."""
+        if self._give(PLAN_PNG, route):
+            self.route = route
+
+    def give_playback(self, playback) -> None:
+        """Hand the child the check's playback: after plan.png it draws terrain.png
+        (formats.terrain_png, orders with a terrain model) of the route given before."""
+        if self.route is not None:
+            self._give(TERRAIN_PNG, playback)
+
+    def _give(self, name: str, data) -> bool:
+        # written to the temp folder, not sent down the pipe, so this process never waits for
+        # the child to read a large route (corridor N = 10000)
+        if self._done:
+            return False
+        try:
+            file = f"{name}.pickle"
+            (self._folder / file).write_bytes(pickle.dumps(data, protocol=pickle.HIGHEST_PROTOCOL))
+            self._conn.send((name, file))
+        except Exception as e:  # noqa: BLE001 - the picture must never fail the plan
+            # data that does not pickle, no space in the temp folder, a child gone: drawn here
+            log.debug("%s is drawn in this process: its data cannot go to the drawing process (%s)", name, e)
+            self.cancel()
+            return False
+        self._asked.add(name)
+        return True
+
+    def matches(self, planner: str, scenario, route) -> bool:
+        return (not self._done and self.route is not None and planner == self.planner
+                and scenario is self.scenario and route is self.route)
+
+    def take(self, name: str = PLAN_PNG) -> bytes | None:
+        """The child's picture ``name`` (waits for it, at most DRAW_TIMEOUT_S), or None when the
+        child did not draw it (an error, a crash, too slow; the child is then ended): draw it in
+        this process, which raises the error the sequential way."""
+        if self._done or name not in self._asked:
+            return None
+        from multiprocessing.connection import wait
+
+        deadline = time.monotonic() + DRAW_TIMEOUT_S
+        while name not in self._answers:
+            left = deadline - time.monotonic()
+            if left <= 0 or not wait([self._conn, self._proc.sentinel], left):
+                log.debug("%s is drawn in this process: the drawing process timed out", name)
+                self.cancel()
+                return None
+            try:
+                got, status = self._conn.recv() if self._conn.poll() else (None, None)
+            except (EOFError, OSError, TypeError, ValueError):
+                got = None
+            if got is None:        # exited (or closed its end) without an answer
+                log.debug("%s is drawn in this process: the drawing process exited with code %s", name,
+                          self._proc.exitcode)
+                self.cancel()
+                return None
+            self._answers[got] = status
+        status = self._answers.pop(name)
+        if status != _OK:
+            log.debug("%s is drawn again in this process: the drawing process reported %s", name, status)
+            return None
+        try:
+            return (self._folder / name).read_bytes()
+        except OSError as e:
+            log.debug("%s is drawn again in this process: %s", name, e)
+            return None
+
+    def cancel(self) -> None:
+        """End the child (bounded) and remove its temp folder."""
+        self._done = True
+        self._finalizer()
+
+
+def _end(proc, conn, folder: Path) -> None:
+    try:
+        conn.close()            # the child sees EOF if it still waits for the route
+    except OSError:
+        pass
+    if proc.exitcode is None:
+        proc.join(0.0)
+    if proc.exitcode is None:
+        proc.terminate()
+        proc.join(JOIN_TIMEOUT_S)
+    if proc.exitcode is None:
+        proc.kill()
+        proc.join(JOIN_TIMEOUT_S)
+    try:
+        proc.close()
+    except ValueError:           # still running after SIGKILL (uninterruptible I/O): leave it
+        pass
+    shutil.rmtree(folder, ignore_errors=True)
+
+
+def _block_sigint():
+    """Block SIGINT in this thread (the main thread: where Python raises KeyboardInterrupt);
+    returns the mask to restore, or None where that cannot be done."""
+    import threading
+
+    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+
+
+def _restore_sigmask(mask) -> None:
+    if mask is not None:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)   # a pending Ctrl-C is raised from here on
+
+
+def _die_with_parent() -> None:
+    """SIGTERM to this process when the parent dies (Linux), so a killed `plan` leaves no child."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)   # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
+def _without_set_docstrings() -> None:
+    """matplotlib writes the docstring of every Artist subclass's ``set()`` while it imports
+    (``matplotlib.artist.kwdoc``, about a third of pyplot's import, ~0.1 s): this process never
+    shows a docstring, so it skips that text. Only docstrings change (the drawing is the same:
+    tests/foundation/test_draw_ahead.py compares the bytes with plan.png drawn in-process); a
+    matplotlib without ``kwdoc`` is left as it is."""
+    try:
+        import matplotlib.artist as artist
+    except ImportError:
+        return
+    if callable(getattr(artist, "kwdoc", None)):
+        artist.kwdoc = lambda _artist: ""
+
+
+def _child(planner: str, scenario, folder: Path, conn, parent_pid: int) -> None:
+    """The drawing process: import matplotlib, then draw each picture asked for (plan.png from
+    the route, terrain.png from the playback), answering (name, "ok" or the error) for each, until
+    the parent closes its end. Ends with os._exit: nothing of the parent's (atexit handlers,
+    buffered streams) runs twice."""
+    code = 1
+
+    def ended(*_):
+        shutil.rmtree(folder, ignore_errors=True)
+        os._exit(128 + signal.SIGTERM)
+
+    try:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)     # (forked with SIGINT blocked: see start)
+        if hasattr(signal, "pthread_sigmask"):
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+        signal.signal(signal.SIGTERM, ended)
+        _die_with_parent()
+        if os.getppid() != parent_pid:         # the parent died before the line above
+            ended()
+        # nothing of the child belongs on stdout (`plan --json` prints the report there); a fresh
+        # stderr, so a lock the parent's stderr held at the fork cannot block the child
+        sys.stdout = open(os.devnull, "w")
+        sys.stderr = os.fdopen(os.dup(2), "w", buffering=1)
+        import matplotlib
+
+        matplotlib.use("Agg")
+        _without_set_docstrings()
+        import matplotlib.pyplot  # noqa: F401  (the import is the point: taken while the parent plans)
+
+        from .planners import get_planner
+
+        mod = get_planner(planner)
+        route = None
+        while True:
+            try:
+                name, file = conn.recv()
+            except (EOFError, OSError):        # the parent is done, gave up (an error, Ctrl-C) or died
+                break
+            try:
+                data = pickle.loads((folder / file).read_bytes())
+                if name == PLAN_PNG:
+                    route = data
+                    mod.plot(scenario, route, folder / PLAN_PNG)
+                elif name == TERRAIN_PNG:
+                    from .formats.terrain_png import write_terrain_png
+
+                    write_terrain_png(folder / TERRAIN_PNG, scenario, route=route, playback=data)
+                else:
+                    raise ValueError(f"no such picture {name!r}")
+                status = _OK
+            except Exception as e:  # noqa: BLE001 - reported: the parent draws it again itself
+                status = f"{type(e).__name__}: {e}"[:300]
+            conn.send((name, status))
+        code = 0
+    except BaseException:  # noqa: BLE001 - the parent sees the exit and draws what is left itself
+        pass
+    finally:
+        try:
+            conn.close()
+        except OSError:
+            pass
+        os._exit(code)
