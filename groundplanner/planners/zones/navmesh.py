@@ -187,6 +187,15 @@ class NavMesh:
         self.corner = corner.tolist()
         self.n_corners = int(corner.sum())
 
+    def corner_xy(self) -> tuple[list, list]:
+        """x and y of each triangle's corners, flat (3 t + k): the search reads a triangle's
+        coordinates without going through its vertex ids (made on first use, then kept)."""
+        xy = getattr(self, "_corner_xy", None)
+        if xy is None:
+            P = self.V[self.tri] if self.nt else np.zeros((0, 3, 2))
+            xy = self._corner_xy = (P[:, :, 0].ravel().tolist(), P[:, :, 1].ravel().tolist())
+        return xy
+
     # ---------------------------------------------------------------------------------
     def triangles_at(self, p) -> list[int]:
         """Triangles that contain the point p (boundary included)."""
@@ -203,12 +212,16 @@ class NavMesh:
 
 
 def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5_000_000,
-                          bound_m: float | None = None) -> PlanarPath | None:
+                          bound_m: float | None = None, weight: float = 1.0) -> PlanarPath | None:
     """Exact Euclidean shortest path from start to goal in the mesh's free space, or None.
 
     ``bound_m``: a length no shorter than the shortest path (a feasible route's, or more): nodes
     whose f exceeds it are not pushed (f is a lower bound of every path through the node), and
-    None means no path of at most that length."""
+    None means no path of at most that length.
+
+    ``weight`` > 1: weighted search, f = g + weight x h (h: the distance through the interval to
+    the goal): a route, at most ``weight`` times the shortest, found with far fewer expansions
+    (the path's stats say ``optimal: False``); a first guess, never a certificate."""
     sx, sy = float(start[0]), float(start[1])
     gx, gy = float(goal[0]), float(goal[1])
     st_tris = mesh.triangles_at((sx, sy))
@@ -218,6 +231,8 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
     if not st_tris or not goal_tris:
         return None
     X, Y, TV, NB, NK, CORNER = mesh.X, mesh.Y, mesh.tv, mesh.nb, mesh.nk, mesh.corner
+    TX, TY = mesh.corner_xy()
+    NEXT, PREV = (1, 2, 0), (2, 0, 1)
     tol = mesh.tol
     tol2 = tol * tol
     # Orientation tests orient(r, e, o) = |e - r| x (distance of o from the line r -> e) are
@@ -236,7 +251,9 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
     heap: list = []
     push = heapq.heappush
     pop = heapq.heappop
-    if bound_m is not None:
+    bounded = bound_m is not None
+    lim = math.inf
+    if bounded:
         lim = float(bound_m) * (1.0 + 1e-9) + tol
 
         def push(h, item, _push=heapq.heappush):
@@ -262,27 +279,11 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
         return min(hypot(ax - rx, ay - ry) + hypot(ox - ax, oy - ay),
                    hypot(bx - rx, by - ry) + hypot(ox - bx, oy - by))
 
-    def hit(rx, ry, ex, ey, s, px, py, qx, qy, ox, oy, at_p, at_q):
-        """Where the ray r -> e (through an interval end e on edge p-q) meets the far boundary
-        q -> o -> p of the triangle: (side, x, y), side 0 on edge q-o, 1 at o, 2 on edge o-p.
-        s = orient(r, e, o): o left of the ray means edge q-o. An end e that is the vertex p
-        (at_p) or q (at_q) meets its own edge there."""
-        o_side = side(s, ex - rx, ey - ry)
-        if o_side > 0:
-            if at_q:
-                return 0, qx, qy
-            c = (ex - rx) * (qy - ry) - (ey - ry) * (qx - rx)
-            u = c / (c - s)
-            u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
-            return 0, qx + u * (ox - qx), qy + u * (oy - qy)
-        if o_side < 0:
-            if at_p:
-                return 2, px, py
-            c = (ex - rx) * (py - ry) - (ey - ry) * (px - rx)
-            u = s / (s - c)
-            u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
-            return 2, ox + u * (px - ox), oy + u * (py - oy)
-        return 1, ox, oy
+    if weight != 1.0:
+        _hval = hval
+
+        def hval(rx, ry, ax, ay, bx, by):
+            return weight * _hval(rx, ry, ax, ay, bx, by)
 
     def turn(v, cx, cy, gc, parent, in_goal, nodes):
         """Corner v at (cx, cy), reached with g = gc from ``parent``, becomes a root unless a
@@ -324,61 +325,118 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
         if t < 0:
             found = node
             break
-        expansions += 1
-        b3 = 3 * t
-        k1 = (k + 1) % 3
-        k2 = (k + 2) % 3
-        vp, vq, vo = TV[b3 + k], TV[b3 + k1], TV[b3 + k2]
-        px, py, qx, qy, ox, oy = X[vp], Y[vp], X[vq], Y[vq], X[vo], Y[vo]
-        r_is_a = (ax - rx) ** 2 + (ay - ry) ** 2 <= tol2
-        r_is_b = (bx - rx) ** 2 + (by - ry) ** 2 <= tol2
-        a_is_p = (ax - px) ** 2 + (ay - py) ** 2 <= tol2
-        b_is_q = (bx - qx) ** 2 + (by - qy) ** 2 <= tol2
-        if t in goal_tris:
-            if ((r_is_a or side((ax - rx) * (gy - ry) - (ay - ry) * (gx - rx), ax - rx, ay - ry) <= 0)
-                    and (r_is_b or side((bx - rx) * (gy - ry) - (by - ry) * (gx - rx), bx - rx, by - ry) >= 0)):
-                d = g + hypot(gx - rx, gy - ry)
-                push(heap, (d, next(seq), g, root, rx, ry, gx, gy, gx, gy, -1, 0))
-        # where the cone's rays r -> a (left) and r -> b (right) meet the far boundary q -> o -> p
-        if r_is_a:
-            sa, Ax, Ay, s_left = 2, px, py, 0.0
-        else:
-            s_left = (ax - rx) * (oy - ry) - (ay - ry) * (ox - rx)
-            sa, Ax, Ay = hit(rx, ry, ax, ay, s_left, px, py, qx, qy, ox, oy, a_is_p, False)
-        if r_is_b:
-            sb, Bx, By, s_right = 0, qx, qy, 0.0
-        else:
-            s_right = (bx - rx) * (oy - ry) - (by - ry) * (ox - rx)
-            sb, Bx, By = hit(rx, ry, bx, by, s_right, px, py, qx, qy, ox, oy, False, b_is_q)
-        # observable successors (same root)
-        nR, nL = NB[b3 + k1], NB[b3 + k2]
-        if sb == 0 and nR >= 0:
-            # on edge q -> o; in the neighbour it runs o -> q: left end near o
-            lx, ly = (Ax, Ay) if sa == 0 else (ox, oy)
-            if (lx - Bx) ** 2 + (ly - By) ** 2 > tol2:
-                push(heap, (g + hval(rx, ry, lx, ly, Bx, By), next(seq), g, root, rx, ry, lx, ly, Bx, By,
-                            nR, NK[b3 + k1]))
-        if sa == 2 and nL >= 0:
-            # on edge o -> p; in the neighbour it runs p -> o: left end near p
-            rx2, ry2 = (Bx, By) if sb == 2 else (ox, oy)
-            if (Ax - rx2) ** 2 + (Ay - ry2) ** 2 > tol2:
-                push(heap, (g + hval(rx, ry, Ax, Ay, rx2, ry2), next(seq), g, root, rx, ry, Ax, Ay, rx2, ry2,
-                            nL, NK[b3 + k2]))
-        # non-observable successors: round the corner p (left) or q (right)
-        if not r_is_a and a_is_p and CORNER[vp] and side(s_left, ax - rx, ay - ry) >= 0:
-            nodes = []
-            if sa == 0 and nR >= 0 and (Ax - ox) ** 2 + (Ay - oy) ** 2 > tol2:
-                nodes.append((nR, NK[b3 + k1], ox, oy, Ax, Ay))
-            if nL >= 0:
-                nodes.append((nL, NK[b3 + k2], px, py, ox, oy))
-            turn(vp, px, py, g + hypot(px - rx, py - ry), root, t in goal_tris, nodes)
-        if not r_is_b and b_is_q and CORNER[vq] and side(s_right, bx - rx, by - ry) <= 0:
-            nodes = []
-            if sb == 2 and nL >= 0 and (Bx - ox) ** 2 + (By - oy) ** 2 > tol2:
-                nodes.append((nL, NK[b3 + k2], Bx, By, ox, oy))
-            if nR >= 0:
-                nodes.append((nR, NK[b3 + k1], ox, oy, qx, qy))
-            turn(vq, qx, qy, g + hypot(qx - rx, qy - ry), root, t in goal_tris, nodes)
+        # Intermediate pruning (Polyanya, section 5): a node whose only successor is one
+        # observable interval (no corner turned, no fork) is expanded at once instead of being
+        # pushed and popped; f never decreases along a successor, so expanding it early changes
+        # no result, only saves the heap (in a street the cone crosses many thin triangles).
+        while True:
+            expansions += 1
+            b3 = 3 * t
+            ep, eq, eo = b3 + k, b3 + NEXT[k], b3 + PREV[k]
+            px, py, qx, qy, ox, oy = TX[ep], TY[ep], TX[eq], TY[eq], TX[eo], TY[eo]
+            dx, dy = ax - rx, ay - ry
+            r_is_a = dx * dx + dy * dy <= tol2
+            dx, dy = bx - rx, by - ry
+            r_is_b = dx * dx + dy * dy <= tol2
+            dx, dy = ax - px, ay - py
+            a_is_p = dx * dx + dy * dy <= tol2
+            dx, dy = bx - qx, by - qy
+            b_is_q = dx * dx + dy * dy <= tol2
+            in_goal = t in goal_tris
+            if in_goal:
+                if ((r_is_a or side((ax - rx) * (gy - ry) - (ay - ry) * (gx - rx), ax - rx, ay - ry) <= 0)
+                        and (r_is_b or side((bx - rx) * (gy - ry) - (by - ry) * (gx - rx), bx - rx, by - ry) >= 0)):
+                    d = g + hypot(gx - rx, gy - ry)
+                    push(heap, (d, next(seq), g, root, rx, ry, gx, gy, gx, gy, -1, 0))
+            # where the cone's rays r -> a (left) and r -> b (right) meet the far boundary
+            # q -> o -> p: sa / sb = 0 on edge q-o, 1 at o, 2 on edge o-p (``hit``, inlined: this
+            # is the search's inner loop); la / lb = the side of o from the ray (``side``)
+            if r_is_a:
+                sa, Ax, Ay, la = 2, px, py, 0
+            else:
+                ux, uy = ax - rx, ay - ry
+                s_l = ux * (oy - ry) - uy * (ox - rx)
+                la = 0 if s_l * s_l <= tol2 * (ux * ux + uy * uy) else 1 if s_l > 0.0 else -1
+                if la > 0:
+                    c = ux * (qy - ry) - uy * (qx - rx)
+                    u = c / (c - s_l)
+                    u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
+                    sa, Ax, Ay = 0, qx + u * (ox - qx), qy + u * (oy - qy)
+                elif la < 0:
+                    if a_is_p:
+                        sa, Ax, Ay = 2, px, py
+                    else:
+                        c = ux * (py - ry) - uy * (px - rx)
+                        u = s_l / (s_l - c)
+                        u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
+                        sa, Ax, Ay = 2, ox + u * (px - ox), oy + u * (py - oy)
+                else:
+                    sa, Ax, Ay = 1, ox, oy
+            if r_is_b:
+                sb, Bx, By, lb = 0, qx, qy, 0
+            else:
+                ux, uy = bx - rx, by - ry
+                s_r = ux * (oy - ry) - uy * (ox - rx)
+                lb = 0 if s_r * s_r <= tol2 * (ux * ux + uy * uy) else 1 if s_r > 0.0 else -1
+                if lb > 0:
+                    if b_is_q:
+                        sb, Bx, By = 0, qx, qy
+                    else:
+                        c = ux * (qy - ry) - uy * (qx - rx)
+                        u = c / (c - s_r)
+                        u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
+                        sb, Bx, By = 0, qx + u * (ox - qx), qy + u * (oy - qy)
+                elif lb < 0:
+                    c = ux * (py - ry) - uy * (px - rx)
+                    u = s_r / (s_r - c)
+                    u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
+                    sb, Bx, By = 2, ox + u * (px - ox), oy + u * (py - oy)
+                else:
+                    sb, Bx, By = 1, ox, oy
+            # observable successors (same root): at most one per far edge
+            nR, nL = NB[eq], NB[eo]
+            succ_r = succ_l = None
+            if sb == 0 and nR >= 0:
+                # on edge q -> o; in the neighbour it runs o -> q: left end near o
+                lx, ly = (Ax, Ay) if sa == 0 else (ox, oy)
+                if (lx - Bx) ** 2 + (ly - By) ** 2 > tol2:
+                    succ_r = (lx, ly, Bx, By, nR, NK[eq])
+            if sa == 2 and nL >= 0:
+                # on edge o -> p; in the neighbour it runs p -> o: left end near p
+                rx2, ry2 = (Bx, By) if sb == 2 else (ox, oy)
+                if (Ax - rx2) ** 2 + (Ay - ry2) ** 2 > tol2:
+                    succ_l = (Ax, Ay, rx2, ry2, nL, NK[eo])
+            # non-observable successors: round the corner p (left) or q (right)
+            turned = False
+            if not r_is_a and a_is_p and la >= 0 and CORNER[TV[ep]]:
+                nodes = []
+                if sa == 0 and nR >= 0 and (Ax - ox) ** 2 + (Ay - oy) ** 2 > tol2:
+                    nodes.append((nR, NK[eq], ox, oy, Ax, Ay))
+                if nL >= 0:
+                    nodes.append((nL, NK[eo], px, py, ox, oy))
+                turn(TV[ep], px, py, g + hypot(px - rx, py - ry), root, in_goal, nodes)
+                turned = True
+            if not r_is_b and b_is_q and lb <= 0 and CORNER[TV[eq]]:
+                nodes = []
+                if sb == 2 and nL >= 0 and (Bx - ox) ** 2 + (By - oy) ** 2 > tol2:
+                    nodes.append((nL, NK[eo], Bx, By, ox, oy))
+                if nR >= 0:
+                    nodes.append((nR, NK[eq], ox, oy, qx, qy))
+                turn(TV[eq], qx, qy, g + hypot(qx - rx, qy - ry), root, in_goal, nodes)
+                turned = True
+            if turned or (succ_r is not None and succ_l is not None) or expansions >= max_expansions:
+                for sc in (succ_r, succ_l):
+                    if sc is not None:
+                        lx, ly, ux, uy, n, kk = sc
+                        push(heap, (g + hval(rx, ry, lx, ly, ux, uy), next(seq), g, root, rx, ry, lx, ly, ux, uy,
+                                    n, kk))
+                break
+            sc = succ_r if succ_r is not None else succ_l
+            if sc is None:
+                break   # a dead end
+            ax, ay, bx, by, t, k = sc
+            if bounded and g + hval(rx, ry, ax, ay, bx, by) > lim:
+                break   # (what push would have dropped)
     stats.update(expansions=expansions, pushed=next(seq), roots=len(best))
     if found is None:
         return None
@@ -391,5 +449,5 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
         r = pred[r]
     pts.append((sx, sy))
     xy = np.array(pts[::-1])
-    stats["optimal"] = True
+    stats["optimal"] = weight == 1.0
     return PlanarPath(xy, engine="navmesh", stats=stats)
