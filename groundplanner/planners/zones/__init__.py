@@ -47,7 +47,7 @@ from .geometry import (OFFSET_TOLERANCE_PCT, OFFSETS, Arc, PlanarPath, _round_sc
                        circle_polygon,
                        is_convex_polygon, offset_tolerance_pct)
 from .heights import OBSTACLE_MODES, ZoneObstacles, zone_heights, zone_obstacles
-from .navmesh import NavMesh, shortest_path_navmesh
+from .navmesh import NavMesh, ShrinkingScenes, shortest_path_navmesh
 from .polygons import PolygonScene, shortest_path_polygons
 from .route3d import (CORNER_TOLERANCE_M, LegEnergy, build_route, column_wind_reason, corner_cost,
                       cruise_ground_speeds, dropoff_height_m, hover_energy_j, leg_energy, leg_ramps, stop_cost,
@@ -244,7 +244,7 @@ def _exact_round(start, goal, obs: ZoneObstacles, area, circle_polys) -> PlanarP
     raw = list(obs.footprints)
     n = len(raw)
     q = REFINE_QUAD_SEGS
-    lower_coarse = [f.buffer(R, quad_segs=COARSE_QUAD_SEGS) for f in raw]
+    lower_coarse = list(shapely.buffer(np.array(raw, dtype=object), R, quad_segs=COARSE_QUAD_SEGS))
     lower_circles = [shapely.Point(cx, cy).buffer(r, quad_segs=16) for cx, cy, r in obs.circles]
     tree = shapely.STRtree(np.array(raw, dtype=object))
     # every upper polygon lies within R x reach_scale of its footprint (circumscribed, q >= 2)
@@ -252,6 +252,10 @@ def _exact_round(start, goal, obs: ZoneObstacles, area, circle_polys) -> PlanarP
     circ_tree = shapely.STRtree(np.array(circle_polys, dtype=object)) if circle_polys else None
     tol = OFFSET_TOLERANCE_PCT / 100.0
     refined: dict[int, tuple] = {}   # obstacle -> (upper, lower) polygons at q segments per quarter, q
+    # the lower scenes after the first lie inside it while every refined lower polygon covers its
+    # coarse one (navmesh.ShrinkingScenes then guides their searches by the first's distances)
+    nested: dict[int, bool] = {}
+    lower_scenes = ShrinkingScenes(start, goal, reach_m=1.5 * R)
 
     def near(path, reach_m) -> set:
         """Obstacles whose upper polygon may come within reach_m of the path."""
@@ -264,6 +268,7 @@ def _exact_round(start, goal, obs: ZoneObstacles, area, circle_polys) -> PlanarP
         for i in idx:
             if i not in refined or refined[i][2] != q:
                 refined[i] = (buffer_footprint(raw[i], R, quad_segs=q), raw[i].buffer(R, quad_segs=q), q)
+                nested[i] = bool(refined[i][1].buffer(1e-9 * max(1.0, R)).covers(lower_coarse[i]))
 
     def upper_in_corridor(pl):
         corridor = shapely.intersection(area, shapely.LineString(pl.vertices).buffer(CORRIDOR_REACH * R, 8))
@@ -274,14 +279,15 @@ def _exact_round(start, goal, obs: ZoneObstacles, area, circle_polys) -> PlanarP
             up += [circle_polys[int(k)] for k in circ_tree.query(corridor, predicate="intersects")]
         if corridor.geom_type == "MultiPolygon":   # (a holed area can cut off pieces away from the route)
             corridor = next((q for q in corridor.geoms if q.covers(shapely.Point(start))), corridor)
+        # (the upper scenes lie inside the first lower one too: circumscribed offsets contain O_R)
         if corridor.geom_type == "Polygon":
-            pu = _polygon_engines(start, goal, up, corridor)
+            pu = lower_scenes.solve(up, corridor, inside_first=True)
             if pu is not None:
                 return pu
         # the corridor has no route (an upper offset closes a gap the lower one leaves): everywhere
         up = [refined[i][0] if i in refined else buffer_footprint(raw[i], R, quad_segs=COARSE_QUAD_SEGS)
               for i in range(n)] + circle_polys
-        return _polygon_engines(start, goal, up, area)
+        return lower_scenes.solve(up, area, inside_first=True)
 
     pu = pl = None
     rounds = 0
@@ -291,9 +297,10 @@ def _exact_round(start, goal, obs: ZoneObstacles, area, circle_polys) -> PlanarP
         if region is not area:
             keep = shapely.intersects(np.array(lo, dtype=object), region)
             lo = [p for p, k in zip(lo, keep) if k]
-        pl = _polygon_engines(start, goal, lo, region, bound_m=None if pu is None else pu.length_m)
+        inside = all(nested.values())
+        pl = lower_scenes.solve(lo, region, bound_m=None if pu is None else pu.length_m, inside_first=inside)
         if pl is None and pu is not None:   # (cannot be: the upper route avoids the lower scene)
-            pl = _polygon_engines(start, goal, lo, area)
+            pl = lower_scenes.solve(lo, area, inside_first=inside)
         if pl is None:      # walled in even inside the round offset: no route round it either
             return None
         if pu is not None and pu.length_m <= (1.0 + tol) * pl.length_m:
@@ -320,6 +327,7 @@ def _exact_round(start, goal, obs: ZoneObstacles, area, circle_polys) -> PlanarP
         return None
     gap = max(0.0, pu.length_m / pl.length_m - 1.0) * 100.0 if pl is not None and pl.length_m > 0 else 0.0
     stats = dict(pu.stats, offset_rounds=rounds, offset_refined=len(refined), offset_quad_segs=q,
+                 offset_guided_searches=lower_scenes.guided,
                  offset_gap_pct=gap, offset_lower_length_m=None if pl is None else pl.length_m)
     return PlanarPath(pu.vertices, pu.arcs, pu.engine, stats)
 

@@ -25,8 +25,10 @@ in the visibility engine of ``polygons``).
 
 from __future__ import annotations
 
+import array
 import heapq
 import itertools
+import logging
 import math
 
 import numpy as np
@@ -34,8 +36,11 @@ import shapely
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
+from shapely.errors import GEOSException
 
 from .geometry import PlanarPath
+
+log = logging.getLogger(__name__)
 
 _POLYS_PER_TILE = 40     # obstacles per tile on average
 _MAX_TILES_PER_SIDE = 64
@@ -212,16 +217,24 @@ class NavMesh:
 
 
 def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5_000_000,
-                          bound_m: float | None = None, weight: float = 1.0) -> PlanarPath | None:
+                          bound_m: float | None = None, root_h=None, start_h: float = 0.0,
+                          labels: dict | None = None) -> PlanarPath | None:
     """Exact Euclidean shortest path from start to goal in the mesh's free space, or None.
 
     ``bound_m``: a length no shorter than the shortest path (a feasible route's, or more): nodes
     whose f exceeds it are not pushed (f is a lower bound of every path through the node), and
     None means no path of at most that length.
 
-    ``weight`` > 1: weighted search, f = g + weight x h (h: the distance through the interval to
-    the goal): a route, at most ``weight`` times the shortest, found with far fewer expansions
-    (the path's stats say ``optimal: False``); a first guess, never a certificate."""
+    ``root_h``: per mesh vertex, a lower bound of its distance to the goal in this free space
+    (``DistanceLowerBound.for_mesh``), ``start_h`` the start's: a node's f is then
+    g + max(distance through its interval to the goal, root_h[root]) -- still a lower bound of
+    every path through it, so the first goal node off the heap is still the shortest path (the
+    search reopens a corner reached again shorter), but nodes whose root is far off every short
+    route are never expanded.
+
+    ``labels``: a dict filled with what the search proved (``DistanceLowerBound``): every node
+    expanded (``nodes``, (n, 8): triangle, root x, y, interval ends a x, y, b x, y, g), the
+    length found (``length_m``, None when there is no path) and whether ``root_h`` guided it."""
     sx, sy = float(start[0]), float(start[1])
     gx, gy = float(goal[0]), float(goal[1])
     st_tris = mesh.triangles_at((sx, sy))
@@ -231,6 +244,9 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
     if not st_tris or not goal_tris:
         return None
     X, Y, TV, NB, NK, CORNER = mesh.X, mesh.Y, mesh.tv, mesh.nb, mesh.nk, mesh.corner
+    RH = None if root_h is None else list(root_h)
+    REC = None if labels is None else array.array("d")
+    start_h = float(start_h)
     TX, TY = mesh.corner_xy()
     NEXT, PREV = (1, 2, 0), (2, 0, 1)
     tol = mesh.tol
@@ -279,12 +295,6 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
         return min(hypot(ax - rx, ay - ry) + hypot(ox - ax, oy - ay),
                    hypot(bx - rx, by - ry) + hypot(ox - bx, oy - by))
 
-    if weight != 1.0:
-        _hval = hval
-
-        def hval(rx, ry, ax, ay, bx, by):
-            return weight * _hval(rx, ry, ax, ay, bx, by)
-
     def turn(v, cx, cy, gc, parent, in_goal, nodes):
         """Corner v at (cx, cy), reached with g = gc from ``parent``, becomes a root unless a
         shorter way to it is known: push the goal if v sees it and the intervals ``nodes``
@@ -297,8 +307,10 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
             pred[v] = parent
         if in_goal:
             push(heap, (gc + hypot(gx - cx, gy - cy), next(seq), gc, v, cx, cy, gx, gy, gx, gy, -1, 0))
+        hv = 0.0 if RH is None else RH[v]
         for n, kk, lx, ly, ux, uy in nodes:
-            push(heap, (gc + hval(cx, cy, lx, ly, ux, uy), next(seq), gc, v, cx, cy, lx, ly, ux, uy, n, kk))
+            h = hval(cx, cy, lx, ly, ux, uy)
+            push(heap, (gc + (h if h > hv else hv), next(seq), gc, v, cx, cy, lx, ly, ux, uy, n, kk))
 
     # start: the three edges of every triangle holding it
     if goal_tris.intersection(st_tris):
@@ -314,7 +326,8 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
             if side((qx - px) * (sy - py) - (qy - py) * (sx - px), qx - px, qy - py) <= 0:
                 continue  # start on this edge: the neighbour holds the start too
             # in the neighbour the edge runs q -> p: q is the left end seen from the start
-            push(heap, (hval(sx, sy, qx, qy, px, py), next(seq), 0.0, -1, sx, sy, qx, qy, px, py, n, NK[3 * t + k]))
+            h = hval(sx, sy, qx, qy, px, py)
+            push(heap, (h if h > start_h else start_h, next(seq), 0.0, -1, sx, sy, qx, qy, px, py, n, NK[3 * t + k]))
     expansions = 0
     found = None
     while heap and expansions < max_expansions:
@@ -325,12 +338,15 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
         if t < 0:
             found = node
             break
+        Hr = 0.0 if RH is None else RH[root] if root >= 0 else start_h
         # Intermediate pruning (Polyanya, section 5): a node whose only successor is one
         # observable interval (no corner turned, no fork) is expanded at once instead of being
         # pushed and popped; f never decreases along a successor, so expanding it early changes
         # no result, only saves the heap (in a street the cone crosses many thin triangles).
         while True:
             expansions += 1
+            if REC is not None:
+                REC.extend((t, rx, ry, ax, ay, bx, by, g))
             b3 = 3 * t
             ep, eq, eo = b3 + k, b3 + NEXT[k], b3 + PREV[k]
             px, py, qx, qy, ox, oy = TX[ep], TY[ep], TX[eq], TY[eq], TX[eo], TY[eo]
@@ -428,16 +444,20 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
                 for sc in (succ_r, succ_l):
                     if sc is not None:
                         lx, ly, ux, uy, n, kk = sc
-                        push(heap, (g + hval(rx, ry, lx, ly, ux, uy), next(seq), g, root, rx, ry, lx, ly, ux, uy,
+                        h = hval(rx, ry, lx, ly, ux, uy)
+                        push(heap, (g + (h if h > Hr else Hr), next(seq), g, root, rx, ry, lx, ly, ux, uy,
                                     n, kk))
                 break
             sc = succ_r if succ_r is not None else succ_l
             if sc is None:
                 break   # a dead end
             ax, ay, bx, by, t, k = sc
-            if bounded and g + hval(rx, ry, ax, ay, bx, by) > lim:
+            if bounded and g + max(hval(rx, ry, ax, ay, bx, by), Hr) > lim:
                 break   # (what push would have dropped)
     stats.update(expansions=expansions, pushed=next(seq), roots=len(best))
+    if labels is not None:
+        labels.update(nodes=np.frombuffer(REC, float).reshape(-1, 8) if REC else np.zeros((0, 8)),
+                      length_m=None if found is None else float(found[0]), guided=RH is not None)
     if found is None:
         return None
     pts = [(gx, gy)]
@@ -449,5 +469,160 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
         r = pred[r]
     pts.append((sx, sy))
     xy = np.array(pts[::-1])
-    stats["optimal"] = weight == 1.0
+    stats["optimal"] = True
     return PlanarPath(xy, engine="navmesh", stats=stats)
+
+
+class DistanceLowerBound:
+    """Lower bounds of the distance from a point s, in any free space F' inside the free space F of
+    a finished search from s to t (``shortest_path_navmesh(s, t, mesh, labels=...)`` without
+    ``root_h``, length L): obstacles only grown, the area only cut, so d_F'(s, v) >= d_F(s, v).
+
+    What the search proves, for any point v of F. The shortest path from s to v enters v's
+    triangle through an interval I seen from its last bend r (a Polyanya node (r, I); the search
+    is complete) with f(r, I) <= g(r) + |r p| + |p t| <= d(s, v) + |v t| (p where r -> v crosses I,
+    and f's heuristic never decreases along a successor). If f < L the node was expanded before
+    the goal, so d(s, v) = D(v) = the least g(r) + |r v| over the expanded nodes whose triangle
+    and cone hold v (each such value is a path's length, so D(v) >= d(s, v)); else
+    d(s, v) >= L - |v t|. Either way d(s, v) >= min(D(v), L - |v t|), and always >= |v s|.
+    That is evaluated at every vertex of F's mesh (the cone test inclusive, with a tolerance: a
+    vertex wrongly counted in only lowers D); a point v that is no vertex of it (a vertex of an
+    obstacle refined since) gets bound(u) - |u v| from vertices u of F within ``reach_m`` that it
+    sees in F (the segment crosses no obstacle of F and stays in its area). The bounds are
+    lowered by 1e-7 of L plus 1 um (rounding), so they stay bounds.
+
+    ``for_mesh(mesh)`` gives them per vertex of another mesh, as ``shortest_path_navmesh``'s
+    ``root_h`` for a search from t' to s (the goal s); ``length_m`` - ``slack`` its ``start_h``
+    when t' = t (d(s, t) = L)."""
+
+    def __init__(self, mesh: NavMesh, labels: dict, s, t, obstacles, area, *, reach_m: float,
+                 neighbours: int = 4):
+        if labels.get("length_m") is None or labels.get("guided"):
+            raise ValueError("a lower bound needs a finished search without root_h")
+        self.s = np.asarray(s, float)
+        self.t = np.asarray(t, float)
+        L = float(labels["length_m"])
+        self.length_m = L
+        self.slack = 1e-7 * L + 1e-6
+        V = mesh.V
+        nodes = labels["nodes"]
+        D = np.full(len(V), np.inf)
+        if len(nodes):
+            tri = nodes[:, 0].astype(np.int64)
+            r, a, b, g = nodes[:, 1:3], nodes[:, 3:5], nodes[:, 5:7], nodes[:, 7]
+            ea, eb = a - r, b - r
+            la, lb = np.hypot(*ea.T), np.hypot(*eb.T)
+            tol = 1e-7 * max(1.0, mesh.scale)
+            cand = []
+            for k in range(3):
+                u = mesh.tri[tri, k]
+                w = V[u] - r
+                # inside the cone: right of (or on) r -> a and left of (or on) r -> b; a root on
+                # an interval end sees the whole triangle
+                right_of_a = (ea[:, 0] * w[:, 1] - ea[:, 1] * w[:, 0]) <= tol * la
+                left_of_b = (eb[:, 0] * w[:, 1] - eb[:, 1] * w[:, 0]) >= -tol * lb
+                inside = ((la <= tol) | right_of_a) & ((lb <= tol) | left_of_b)
+                cand.append((u[inside], g[inside] + np.hypot(*w[inside].T)))
+            # the least per vertex (a sort, not ufunc.at: 1.2 million candidates on a 10,000-building city)
+            u = np.concatenate([c[0] for c in cand])
+            val = np.concatenate([c[1] for c in cand])
+            order = np.lexsort((val, u))
+            u, val = u[order], val[order]
+            first = np.ones(len(u), bool)
+            first[1:] = u[1:] != u[:-1]
+            D[u[first]] = val[first]
+        D = np.minimum(D, L - np.hypot(*(V - self.t).T))
+        self.D = np.maximum(D, np.hypot(*(V - self.s).T)) - self.slack
+        self.xy = V
+        self.tree = cKDTree(V) if len(V) else None
+        self.obstacles = np.asarray([q for q in obstacles if q is not None and not q.is_empty], dtype=object)
+        self.obstacle_tree = shapely.STRtree(self.obstacles)
+        self.area = area
+        self.convex = (area.geom_type == "Polygon" and len(area.interiors) == 0
+                       and bool(area.convex_hull.area - area.area <= 1e-12 * max(1.0, area.area)))
+        self.reach_m = float(reach_m)
+        self.neighbours = int(neighbours)
+        self.tol = mesh.tol
+
+    def at(self, xy) -> np.ndarray:
+        """Lower bounds of d(s, v) for the points xy (m, 2) of F."""
+        xy = np.asarray(xy, float).reshape(-1, 2)
+        out = np.hypot(*(xy - self.s).T) - self.slack
+        if self.tree is None or not len(xy):
+            return out
+        k = min(self.neighbours, len(self.xy))
+        dist, idx = self.tree.query(xy, k=k, distance_upper_bound=self.reach_m)
+        dist, idx = dist.reshape(len(xy), k), idx.reshape(len(xy), k)
+        # a vertex of F's mesh: its own bound
+        same = dist[:, 0] <= self.tol
+        out[same] = np.maximum(out[same], self.D[idx[same, 0]])
+        # other points: through the vertices of F they see within reach
+        rows, cols = np.nonzero(np.isfinite(dist) & ~same[:, None])
+        if len(rows):
+            u = self.xy[idx[rows, cols]]
+            v = xy[rows]
+            segs = shapely.linestrings(np.stack([u, v], axis=1))
+            # (in a convex area every segment between two of its points is)
+            free = np.ones(len(segs), bool) if self.convex else shapely.covered_by(segs, self.area)
+            si, oi = self.obstacle_tree.query(segs, predicate="intersects")
+            crosses = ~shapely.touches(segs[si], self.obstacles[oi])
+            free[si[crosses]] = False
+            val = np.where(free, self.D[idx[rows, cols]] - dist[rows, cols], -np.inf)
+            np.maximum.at(out, rows, val)
+        return out
+
+    def for_mesh(self, mesh: NavMesh) -> np.ndarray:
+        """Lower bounds of d(s, v) per vertex of ``mesh`` (0 for vertices that are no corner: they
+        are never roots)."""
+        out = np.zeros(len(mesh.V))
+        if mesh.nt:
+            c = np.nonzero(np.asarray(mesh.corner, bool))[0]
+            out[c] = np.maximum(self.at(mesh.V[c]), 0.0)
+        return out
+
+
+class ShrinkingScenes:
+    """Exact shortest paths from start to goal in a sequence of free spaces each inside the first
+    (``_exact_round``'s lower scenes: obstacles refined outwards, the area cut to an ellipse).
+
+    The first is searched from the start with its labels kept (``DistanceLowerBound``); a later one
+    the caller says lies inside the first (``inside_first``) is searched backwards, from the goal,
+    guided by the first's distances from the start (``root_h``): the same shortest path, but the
+    search settles only the corners whose route via them can still be short instead of the whole
+    ellipse of the plain heuristic (on the 10,000-building city's lowest zone, 736,000 -> ~?
+    expansions). ``reach_m``: how far from a corner of the first scene a new corner may take its
+    bound (``DistanceLowerBound``)."""
+
+    def __init__(self, start, goal, *, reach_m: float):
+        self.start = np.asarray(start, float)
+        self.goal = np.asarray(goal, float)
+        self.reach_m = float(reach_m)
+        self.first: DistanceLowerBound | None = None
+        self.searches = 0
+        self.guided = 0
+
+    def solve(self, polys, area, *, bound_m: float | None = None, inside_first: bool = False) -> PlanarPath | None:
+        from .polygons import PolygonScene, shortest_path_polygons
+
+        self.searches += 1
+        try:
+            mesh = NavMesh(polys, area)
+        except GEOSException as err:  # a triangulation GEOS refuses: the other exact engine
+            log.warning("zones: free-space mesh failed (%s); using the visibility graph engine", err)
+            return shortest_path_polygons(self.start, self.goal, PolygonScene(polys, area))
+        if self.searches == 1:
+            labels: dict = {}
+            path = shortest_path_navmesh(self.start, self.goal, mesh, bound_m=bound_m, labels=labels)
+            if labels.get("length_m") is not None:
+                self.first = DistanceLowerBound(mesh, labels, self.start, self.goal, polys, area,
+                                                reach_m=self.reach_m)
+            return path
+        if self.first is None or not inside_first:
+            return shortest_path_navmesh(self.start, self.goal, mesh, bound_m=bound_m)
+        self.guided += 1
+        back = shortest_path_navmesh(self.goal, self.start, mesh, bound_m=bound_m,
+                                     root_h=self.first.for_mesh(mesh),
+                                     start_h=self.first.length_m - self.first.slack)
+        if back is None:
+            return None
+        return PlanarPath(back.vertices[::-1].copy(), engine=back.engine, stats=dict(back.stats, guided=True))
