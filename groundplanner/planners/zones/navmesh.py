@@ -63,12 +63,9 @@ class NavMesh:
     """Triangulated free space of ``area`` minus the ``polygons`` (clearance included)."""
 
     def __init__(self, polygons, area):
-        polys = []
-        for p in polygons:
-            if p is None or p.is_empty:
-                continue
-            polys.extend(list(p.geoms) if hasattr(p, "geoms") else [p])
-        polys = np.array([p for p in polys if p.area > 0], dtype=object)
+        polys = np.array([p for p in polygons if p is not None], dtype=object)
+        polys = shapely.get_parts(polys) if len(polys) else polys
+        polys = polys[shapely.area(polys) > 0] if len(polys) else polys
         self.n_obstacles = len(polys)
         bounds = np.vstack([np.array(area.bounds)[None, :], shapely.bounds(polys).reshape(-1, 4)])
         self.scale = max(1.0, float(np.max(np.abs(bounds))))
@@ -76,13 +73,19 @@ class NavMesh:
         self.area = area
         parts = self._free_tiles(polys, area)
         tris = shapely.constrained_delaunay_triangles(parts) if len(parts) else np.zeros(0, object)
-        cells = shapely.get_parts(tris)
-        cells = cells[shapely.get_type_id(cells) == 3]
-        if len(cells) == 0:
+        # triangles have no holes: their coordinates are the closed exterior ring, 4 points each;
+        # when every part is one, read them off the collections without splitting them
+        n_parts = int(shapely.get_num_geometries(tris).sum()) if len(tris) else 0
+        xy = shapely.get_coordinates(tris) if n_parts else np.zeros((0, 2))
+        if len(xy) != 4 * n_parts:
+            cells = shapely.get_parts(tris)
+            cells = cells[shapely.get_type_id(cells) == 3]
+            n_parts = len(cells)
+            xy = shapely.get_coordinates(cells) if n_parts else np.zeros((0, 2))
+        if n_parts == 0:
             self._empty()
             return
-        # triangles have no holes: their coordinates are the closed exterior ring, 4 points each
-        ring = shapely.get_coordinates(cells).reshape(len(cells), 4, 2)[:, :3]
+        ring = xy.reshape(n_parts, 4, 2)[:, :3]
         self._build(ring)
 
     # ---------------------------------------------------------------------------------
@@ -496,7 +499,7 @@ class DistanceLowerBound:
     when t' = t (d(s, t) = L)."""
 
     def __init__(self, mesh: NavMesh, labels: dict, s, t, obstacles, area, *, reach_m: float,
-                 neighbours: int = 4):
+                 neighbours: int = 2):
         if labels.get("length_m") is None or labels.get("guided"):
             raise ValueError("a lower bound needs a finished search without root_h")
         self.s = np.asarray(s, float)
@@ -523,14 +526,14 @@ class DistanceLowerBound:
                 left_of_b = (eb[:, 0] * w[:, 1] - eb[:, 1] * w[:, 0]) >= -tol * lb
                 inside = ((la <= tol) | right_of_a) & ((lb <= tol) | left_of_b)
                 cand.append((u[inside], g[inside] + np.hypot(*w[inside].T)))
-            # the least per vertex (a sort, not ufunc.at: 1.2 million candidates on a 10,000-building city)
+            # the least per vertex (sorted by vertex, then reduced per run)
             u = np.concatenate([c[0] for c in cand])
             val = np.concatenate([c[1] for c in cand])
-            order = np.lexsort((val, u))
-            u, val = u[order], val[order]
-            first = np.ones(len(u), bool)
-            first[1:] = u[1:] != u[:-1]
-            D[u[first]] = val[first]
+            if len(u):
+                order = np.argsort(u, kind="stable")
+                u, val = u[order], val[order]
+                start = np.flatnonzero(np.r_[True, u[1:] != u[:-1]])
+                D[u[start]] = np.minimum.reduceat(val, start)
         D = np.minimum(D, L - np.hypot(*(V - self.t).T))
         self.D = np.maximum(D, np.hypot(*(V - self.s).T)) - self.slack
         self.xy = V
