@@ -251,6 +251,9 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
     REC = None if labels is None else array.array("d")
     start_h = float(start_h)
     TX, TY = mesh.corner_xy()
+    GOAL = bytearray(mesh.nt)
+    for t in goal_tris:
+        GOAL[t] = 1
     NEXT, PREV = (1, 2, 0), (2, 0, 1)
     tol = mesh.tol
     tol2 = tol * tol
@@ -361,7 +364,7 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
             a_is_p = dx * dx + dy * dy <= tol2
             dx, dy = bx - qx, by - qy
             b_is_q = dx * dx + dy * dy <= tol2
-            in_goal = t in goal_tris
+            in_goal = GOAL[t]
             if in_goal:
                 if ((r_is_a or side((ax - rx) * (gy - ry) - (ay - ry) * (gx - rx), ax - rx, ay - ry) <= 0)
                         and (r_is_b or side((bx - rx) * (gy - ry) - (by - ry) * (gx - rx), bx - rx, by - ry) >= 0)):
@@ -412,19 +415,25 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
                     sb, Bx, By = 2, ox + u * (px - ox), oy + u * (py - oy)
                 else:
                     sb, Bx, By = 1, ox, oy
-            # observable successors (same root): at most one per far edge
+            # observable successors (same root): at most one per far edge, on edge q -> o (has_r:
+            # in the neighbour it runs o -> q, left end near o) and on edge o -> p (has_l: it
+            # runs p -> o, left end near p)
             nR, nL = NB[eq], NB[eo]
-            succ_r = succ_l = None
+            has_r = has_l = False
             if sb == 0 and nR >= 0:
-                # on edge q -> o; in the neighbour it runs o -> q: left end near o
-                lx, ly = (Ax, Ay) if sa == 0 else (ox, oy)
-                if (lx - Bx) ** 2 + (ly - By) ** 2 > tol2:
-                    succ_r = (lx, ly, Bx, By, nR, NK[eq])
+                if sa == 0:
+                    r_lx, r_ly = Ax, Ay
+                else:
+                    r_lx, r_ly = ox, oy
+                dx, dy = r_lx - Bx, r_ly - By
+                has_r = dx * dx + dy * dy > tol2
             if sa == 2 and nL >= 0:
-                # on edge o -> p; in the neighbour it runs p -> o: left end near p
-                rx2, ry2 = (Bx, By) if sb == 2 else (ox, oy)
-                if (Ax - rx2) ** 2 + (Ay - ry2) ** 2 > tol2:
-                    succ_l = (Ax, Ay, rx2, ry2, nL, NK[eo])
+                if sb == 2:
+                    l_ux, l_uy = Bx, By
+                else:
+                    l_ux, l_uy = ox, oy
+                dx, dy = Ax - l_ux, Ay - l_uy
+                has_l = dx * dx + dy * dy > tol2
             # non-observable successors: round the corner p (left) or q (right)
             turned = False
             if not r_is_a and a_is_p and la >= 0 and CORNER[TV[ep]]:
@@ -443,18 +452,22 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
                     nodes.append((nR, NK[eq], ox, oy, qx, qy))
                 turn(TV[eq], qx, qy, g + hypot(qx - rx, qy - ry), root, in_goal, nodes)
                 turned = True
-            if turned or (succ_r is not None and succ_l is not None) or expansions >= max_expansions:
-                for sc in (succ_r, succ_l):
-                    if sc is not None:
-                        lx, ly, ux, uy, n, kk = sc
-                        h = hval(rx, ry, lx, ly, ux, uy)
-                        push(heap, (g + (h if h > Hr else Hr), next(seq), g, root, rx, ry, lx, ly, ux, uy,
-                                    n, kk))
+            if turned or (has_r and has_l) or expansions >= max_expansions:
+                if has_r:
+                    h = hval(rx, ry, r_lx, r_ly, Bx, By)
+                    push(heap, (g + (h if h > Hr else Hr), next(seq), g, root, rx, ry, r_lx, r_ly, Bx, By,
+                                nR, NK[eq]))
+                if has_l:
+                    h = hval(rx, ry, Ax, Ay, l_ux, l_uy)
+                    push(heap, (g + (h if h > Hr else Hr), next(seq), g, root, rx, ry, Ax, Ay, l_ux, l_uy,
+                                nL, NK[eo]))
                 break
-            sc = succ_r if succ_r is not None else succ_l
-            if sc is None:
+            if has_r:
+                ax, ay, bx, by, t, k = r_lx, r_ly, Bx, By, nR, NK[eq]
+            elif has_l:
+                ax, ay, bx, by, t, k = Ax, Ay, l_ux, l_uy, nL, NK[eo]
+            else:
                 break   # a dead end
-            ax, ay, bx, by, t, k = sc
             if bounded and g + max(hval(rx, ry, ax, ay, bx, by), Hr) > lim:
                 break   # (what push would have dropped)
     stats.update(expansions=expansions, pushed=next(seq), roots=len(best))
