@@ -10,7 +10,14 @@ behind I: the parts of the far edges inside the cone keep the root ("observable"
 parts only seen round an interval end that is a convex obstacle corner get that corner as their
 root ("non-observable" successors). f never decreases along a successor, so the first goal node
 taken off the heap is optimal. A corner is kept as a root only with the least g found for it
-("root-level pruning").
+("root-level pruning"); a node whose only successor is one observable interval is expanded at
+once, without the heap ("intermediate pruning").
+
+Guided searches (issue 20): a finished search from s also proves lower bounds of the distance from
+s at every point of its free space (``DistanceLowerBound``), valid in any free space inside it; a
+later search there towards s adds them to its f (``root_h``), still a lower bound of every path
+through a node, and settles only a thin band round the short routes (``ShrinkingScenes``, used by
+the certified round offset's refinement rounds).
 
 Mesh: free space = flight area minus the union of the obstacles, cut into square tiles (the
 union and the constrained Delaunay triangulation, GEOS through shapely, grow faster than linearly
@@ -605,9 +612,10 @@ class ShrinkingScenes:
     the caller says lies inside the first (``inside_first``) is searched backwards, from the goal,
     guided by the first's distances from the start (``root_h``): the same shortest path, but the
     search settles only the corners whose route via them can still be short instead of the whole
-    ellipse of the plain heuristic (on the 10,000-building city's lowest zone, 736,000 -> ~?
-    expansions). ``reach_m``: how far from a corner of the first scene a new corner may take its
-    bound (``DistanceLowerBound``)."""
+    ellipse of the plain heuristic (on the 10,000-building city's lowest zone the second lower
+    search takes 121,000 expansions instead of 736,000, the upper corridor 56,000 instead of
+    79,000). ``reach_m``: how far from a vertex of the first scene a new corner may take its
+    bound (``DistanceLowerBound``). Not thread-safe (one sequence of scenes)."""
 
     def __init__(self, start, goal, *, reach_m: float):
         self.start = np.asarray(start, float)
