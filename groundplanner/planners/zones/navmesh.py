@@ -202,15 +202,6 @@ class NavMesh:
         self.corner = corner.tolist()
         self.n_corners = int(corner.sum())
 
-    def corner_xy(self) -> tuple[list, list]:
-        """x and y of each triangle's corners, flat (3 t + k): the search reads a triangle's
-        coordinates without going through its vertex ids (made on first use, then kept)."""
-        xy = getattr(self, "_corner_xy", None)
-        if xy is None:
-            P = self.V[self.tri] if self.nt else np.zeros((0, 3, 2))
-            xy = self._corner_xy = (P[:, :, 0].ravel().tolist(), P[:, :, 1].ravel().tolist())
-        return xy
-
     # ---------------------------------------------------------------------------------
     def triangles_at(self, p) -> list[int]:
         """Triangles that contain the point p (boundary included)."""
@@ -257,7 +248,6 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
     RH = None if root_h is None else list(root_h)
     REC = None if labels is None else array.array("d")
     start_h = float(start_h)
-    TX, TY = mesh.corner_xy()
     GOAL = bytearray(mesh.nt)
     for t in goal_tris:
         GOAL[t] = 1
@@ -362,7 +352,8 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
                 REC.extend((t, rx, ry, ax, ay, bx, by, g))
             b3 = 3 * t
             ep, eq, eo = b3 + k, b3 + NEXT[k], b3 + PREV[k]
-            px, py, qx, qy, ox, oy = TX[ep], TY[ep], TX[eq], TY[eq], TX[eo], TY[eo]
+            vp, vq, vo = TV[ep], TV[eq], TV[eo]
+            px, py, qx, qy, ox, oy = X[vp], Y[vp], X[vq], Y[vq], X[vo], Y[vo]
             dx, dy = ax - rx, ay - ry
             r_is_a = dx * dx + dy * dy <= tol2
             dx, dy = bx - rx, by - ry
@@ -443,21 +434,21 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
                 has_l = dx * dx + dy * dy > tol2
             # non-observable successors: round the corner p (left) or q (right)
             turned = False
-            if not r_is_a and a_is_p and la >= 0 and CORNER[TV[ep]]:
+            if not r_is_a and a_is_p and la >= 0 and CORNER[vp]:
                 nodes = []
                 if sa == 0 and nR >= 0 and (Ax - ox) ** 2 + (Ay - oy) ** 2 > tol2:
                     nodes.append((nR, NK[eq], ox, oy, Ax, Ay))
                 if nL >= 0:
                     nodes.append((nL, NK[eo], px, py, ox, oy))
-                turn(TV[ep], px, py, g + hypot(px - rx, py - ry), root, in_goal, nodes)
+                turn(vp, px, py, g + hypot(px - rx, py - ry), root, in_goal, nodes)
                 turned = True
-            if not r_is_b and b_is_q and lb <= 0 and CORNER[TV[eq]]:
+            if not r_is_b and b_is_q and lb <= 0 and CORNER[vq]:
                 nodes = []
                 if sb == 2 and nL >= 0 and (Bx - ox) ** 2 + (By - oy) ** 2 > tol2:
                     nodes.append((nL, NK[eo], Bx, By, ox, oy))
                 if nR >= 0:
                     nodes.append((nR, NK[eq], ox, oy, qx, qy))
-                turn(TV[eq], qx, qy, g + hypot(qx - rx, qy - ry), root, in_goal, nodes)
+                turn(vq, qx, qy, g + hypot(qx - rx, qy - ry), root, in_goal, nodes)
                 turned = True
             if turned or (has_r and has_l) or expansions >= max_expansions:
                 if has_r:
