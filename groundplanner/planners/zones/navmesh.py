@@ -604,8 +604,8 @@ class ShrinkingScenes:
     guided by the first's distances from the start (``root_h``): the same shortest path, but the
     search settles only the corners whose route via them can still be short instead of the whole
     ellipse of the plain heuristic (on the 10,000-building city's lowest zone the second lower
-    search takes 121,000 expansions instead of 736,000, the upper corridor 56,000 instead of
-    79,000). ``reach_m``: how far from a vertex of the first scene a new corner may take its
+    search takes 121,000 expansions instead of 729,000, the upper corridor 52,000 instead of
+    71,000; docs/bench/zones.md). ``reach_m``: how far from a vertex of the first scene a new corner may take its
     bound (``DistanceLowerBound``). Not thread-safe (one sequence of scenes)."""
 
     def __init__(self, start, goal, *, reach_m: float):
