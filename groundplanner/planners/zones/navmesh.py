@@ -342,7 +342,7 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
             found = node
             break
         Hr = 0.0 if RH is None else RH[root] if root >= 0 else start_h
-        # Intermediate pruning (Polyanya, section 5): a node whose only successor is one
+        # Intermediate pruning (as in Polyanya): a node whose only successor is one
         # observable interval (no corner turned, no fork) is expanded at once instead of being
         # pushed and popped; f never decreases along a successor, so expanding it early changes
         # no result, only saves the heap (in a street the cone crosses many thin triangles).
