@@ -118,7 +118,8 @@ def main(argv=None) -> int:
 
             order = write_city(tmp, args.n)
             for off in ("round", "mitre"):
-                res["cases"][f"plan_{off}"] = {k: plan_case(t, order, off, tmp / f"{k}-{off}") for k, t in trees.items()}
+                res["cases"][f"plan_{off}"] = {k: plan_case(t, order, off, tmp / f"{k}-{off}")
+                                               for k, t in trees.items()}
     for name, c in res["cases"].items():
         ref, this = c["ref"], c["this"]
         key = "length_m" if name.startswith("zone") else "zone_lengths_m"

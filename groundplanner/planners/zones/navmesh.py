@@ -46,6 +46,7 @@ from scipy.spatial import cKDTree
 from shapely.errors import GEOSException
 
 from .geometry import PlanarPath
+from .polygons import PolygonScene, shortest_path_polygons
 
 log = logging.getLogger(__name__)
 
@@ -605,8 +606,8 @@ class ShrinkingScenes:
     search settles only the corners whose route via them can still be short instead of the whole
     ellipse of the plain heuristic (on the 10,000-building city's lowest zone the second lower
     search takes 121,000 expansions instead of 729,000, the upper corridor 52,000 instead of
-    71,000; docs/bench/zones.md). ``reach_m``: how far from a vertex of the first scene a new corner may take its
-    bound (``DistanceLowerBound``). Not thread-safe (one sequence of scenes)."""
+    71,000; docs/bench/zones.md). ``reach_m``: how far from a vertex of the first scene a new
+    corner may take its bound (``DistanceLowerBound``). Not thread-safe (one sequence of scenes)."""
 
     def __init__(self, start, goal, *, reach_m: float):
         self.start = np.asarray(start, float)
@@ -617,8 +618,8 @@ class ShrinkingScenes:
         self.guided = 0
 
     def solve(self, polys, area, *, bound_m: float | None = None, inside_first: bool = False) -> PlanarPath | None:
-        from .polygons import PolygonScene, shortest_path_polygons
-
+        """The shortest path from start to goal among ``polys`` in ``area`` (``bound_m`` as in
+        ``shortest_path_navmesh``); ``inside_first``: this free space lies inside the first's."""
         self.searches += 1
         try:
             mesh = NavMesh(polys, area)
