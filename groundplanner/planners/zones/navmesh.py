@@ -10,7 +10,14 @@ behind I: the parts of the far edges inside the cone keep the root ("observable"
 parts only seen round an interval end that is a convex obstacle corner get that corner as their
 root ("non-observable" successors). f never decreases along a successor, so the first goal node
 taken off the heap is optimal. A corner is kept as a root only with the least g found for it
-("root-level pruning").
+("root-level pruning"); a node whose only successor is one observable interval is expanded at
+once, without the heap ("intermediate pruning").
+
+Guided searches (issue 20): a finished search from s also proves lower bounds of the distance from
+s at every point of its free space (``DistanceLowerBound``), valid in any free space inside it; a
+later search there towards s adds them to its f (``root_h``), still a lower bound of every path
+through a node, and settles only a thin band round the short routes (``ShrinkingScenes``, used by
+the certified round offset's refinement rounds).
 
 Mesh: free space = flight area minus the union of the obstacles, cut into square tiles (the
 union and the constrained Delaunay triangulation, GEOS through shapely, grow faster than linearly
@@ -25,8 +32,10 @@ in the visibility engine of ``polygons``).
 
 from __future__ import annotations
 
+import array
 import heapq
 import itertools
+import logging
 import math
 
 import numpy as np
@@ -34,8 +43,12 @@ import shapely
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
+from shapely.errors import GEOSException
 
 from .geometry import PlanarPath
+from .polygons import PolygonScene, shortest_path_polygons
+
+log = logging.getLogger(__name__)
 
 _POLYS_PER_TILE = 40     # obstacles per tile on average
 _MAX_TILES_PER_SIDE = 64
@@ -58,12 +71,9 @@ class NavMesh:
     """Triangulated free space of ``area`` minus the ``polygons`` (clearance included)."""
 
     def __init__(self, polygons, area):
-        polys = []
-        for p in polygons:
-            if p is None or p.is_empty:
-                continue
-            polys.extend(list(p.geoms) if hasattr(p, "geoms") else [p])
-        polys = np.array([p for p in polys if p.area > 0], dtype=object)
+        polys = np.array([p for p in polygons if p is not None], dtype=object)
+        polys = shapely.get_parts(polys) if len(polys) else polys
+        polys = polys[shapely.area(polys) > 0] if len(polys) else polys
         self.n_obstacles = len(polys)
         bounds = np.vstack([np.array(area.bounds)[None, :], shapely.bounds(polys).reshape(-1, 4)])
         self.scale = max(1.0, float(np.max(np.abs(bounds))))
@@ -71,13 +81,19 @@ class NavMesh:
         self.area = area
         parts = self._free_tiles(polys, area)
         tris = shapely.constrained_delaunay_triangles(parts) if len(parts) else np.zeros(0, object)
-        cells = shapely.get_parts(tris)
-        cells = cells[shapely.get_type_id(cells) == 3]
-        if len(cells) == 0:
+        # triangles have no holes: their coordinates are the closed exterior ring, 4 points each;
+        # when every part is one, read them off the collections without splitting them
+        n_parts = int(shapely.get_num_geometries(tris).sum()) if len(tris) else 0
+        xy = shapely.get_coordinates(tris) if n_parts else np.zeros((0, 2))
+        if len(xy) != 4 * n_parts:
+            cells = shapely.get_parts(tris)
+            cells = cells[shapely.get_type_id(cells) == 3]
+            n_parts = len(cells)
+            xy = shapely.get_coordinates(cells) if n_parts else np.zeros((0, 2))
+        if n_parts == 0:
             self._empty()
             return
-        # triangles have no holes: their coordinates are the closed exterior ring, 4 points each
-        ring = shapely.get_coordinates(cells).reshape(len(cells), 4, 2)[:, :3]
+        ring = xy.reshape(n_parts, 4, 2)[:, :3]
         self._build(ring)
 
     # ---------------------------------------------------------------------------------
@@ -203,12 +219,24 @@ class NavMesh:
 
 
 def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5_000_000,
-                          bound_m: float | None = None) -> PlanarPath | None:
+                          bound_m: float | None = None, root_h=None, start_h: float = 0.0,
+                          labels: dict | None = None) -> PlanarPath | None:
     """Exact Euclidean shortest path from start to goal in the mesh's free space, or None.
 
     ``bound_m``: a length no shorter than the shortest path (a feasible route's, or more): nodes
     whose f exceeds it are not pushed (f is a lower bound of every path through the node), and
-    None means no path of at most that length."""
+    None means no path of at most that length.
+
+    ``root_h``: per mesh vertex, a lower bound of its distance to the goal in this free space
+    (``DistanceLowerBound.for_mesh``), ``start_h`` the start's: a node's f is then
+    g + max(distance through its interval to the goal, root_h[root]) -- still a lower bound of
+    every path through it, so the first goal node off the heap is still the shortest path (the
+    search reopens a corner reached again shorter), but nodes whose root is far off every short
+    route are never expanded.
+
+    ``labels``: a dict filled with what the search proved (``DistanceLowerBound``): every node
+    expanded (``nodes``, (n, 8): triangle, root x, y, interval ends a x, y, b x, y, g), the
+    length found (``length_m``, None when there is no path) and whether ``root_h`` guided it."""
     sx, sy = float(start[0]), float(start[1])
     gx, gy = float(goal[0]), float(goal[1])
     st_tris = mesh.triangles_at((sx, sy))
@@ -218,6 +246,13 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
     if not st_tris or not goal_tris:
         return None
     X, Y, TV, NB, NK, CORNER = mesh.X, mesh.Y, mesh.tv, mesh.nb, mesh.nk, mesh.corner
+    RH = None if root_h is None else list(root_h)
+    REC = None if labels is None else array.array("d")
+    start_h = float(start_h)
+    GOAL = bytearray(mesh.nt)
+    for t in goal_tris:
+        GOAL[t] = 1
+    NEXT, PREV = (1, 2, 0), (2, 0, 1)
     tol = mesh.tol
     tol2 = tol * tol
     # Orientation tests orient(r, e, o) = |e - r| x (distance of o from the line r -> e) are
@@ -236,7 +271,9 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
     heap: list = []
     push = heapq.heappush
     pop = heapq.heappop
-    if bound_m is not None:
+    bounded = bound_m is not None
+    lim = math.inf
+    if bounded:
         lim = float(bound_m) * (1.0 + 1e-9) + tol
 
         def push(h, item, _push=heapq.heappush):
@@ -262,28 +299,6 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
         return min(hypot(ax - rx, ay - ry) + hypot(ox - ax, oy - ay),
                    hypot(bx - rx, by - ry) + hypot(ox - bx, oy - by))
 
-    def hit(rx, ry, ex, ey, s, px, py, qx, qy, ox, oy, at_p, at_q):
-        """Where the ray r -> e (through an interval end e on edge p-q) meets the far boundary
-        q -> o -> p of the triangle: (side, x, y), side 0 on edge q-o, 1 at o, 2 on edge o-p.
-        s = orient(r, e, o): o left of the ray means edge q-o. An end e that is the vertex p
-        (at_p) or q (at_q) meets its own edge there."""
-        o_side = side(s, ex - rx, ey - ry)
-        if o_side > 0:
-            if at_q:
-                return 0, qx, qy
-            c = (ex - rx) * (qy - ry) - (ey - ry) * (qx - rx)
-            u = c / (c - s)
-            u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
-            return 0, qx + u * (ox - qx), qy + u * (oy - qy)
-        if o_side < 0:
-            if at_p:
-                return 2, px, py
-            c = (ex - rx) * (py - ry) - (ey - ry) * (px - rx)
-            u = s / (s - c)
-            u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
-            return 2, ox + u * (px - ox), oy + u * (py - oy)
-        return 1, ox, oy
-
     def turn(v, cx, cy, gc, parent, in_goal, nodes):
         """Corner v at (cx, cy), reached with g = gc from ``parent``, becomes a root unless a
         shorter way to it is known: push the goal if v sees it and the intervals ``nodes``
@@ -296,8 +311,10 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
             pred[v] = parent
         if in_goal:
             push(heap, (gc + hypot(gx - cx, gy - cy), next(seq), gc, v, cx, cy, gx, gy, gx, gy, -1, 0))
+        hv = 0.0 if RH is None else RH[v]
         for n, kk, lx, ly, ux, uy in nodes:
-            push(heap, (gc + hval(cx, cy, lx, ly, ux, uy), next(seq), gc, v, cx, cy, lx, ly, ux, uy, n, kk))
+            h = hval(cx, cy, lx, ly, ux, uy)
+            push(heap, (gc + (h if h > hv else hv), next(seq), gc, v, cx, cy, lx, ly, ux, uy, n, kk))
 
     # start: the three edges of every triangle holding it
     if goal_tris.intersection(st_tris):
@@ -313,7 +330,8 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
             if side((qx - px) * (sy - py) - (qy - py) * (sx - px), qx - px, qy - py) <= 0:
                 continue  # start on this edge: the neighbour holds the start too
             # in the neighbour the edge runs q -> p: q is the left end seen from the start
-            push(heap, (hval(sx, sy, qx, qy, px, py), next(seq), 0.0, -1, sx, sy, qx, qy, px, py, n, NK[3 * t + k]))
+            h = hval(sx, sy, qx, qy, px, py)
+            push(heap, (h if h > start_h else start_h, next(seq), 0.0, -1, sx, sy, qx, qy, px, py, n, NK[3 * t + k]))
     expansions = 0
     found = None
     while heap and expansions < max_expansions:
@@ -324,62 +342,137 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
         if t < 0:
             found = node
             break
-        expansions += 1
-        b3 = 3 * t
-        k1 = (k + 1) % 3
-        k2 = (k + 2) % 3
-        vp, vq, vo = TV[b3 + k], TV[b3 + k1], TV[b3 + k2]
-        px, py, qx, qy, ox, oy = X[vp], Y[vp], X[vq], Y[vq], X[vo], Y[vo]
-        r_is_a = (ax - rx) ** 2 + (ay - ry) ** 2 <= tol2
-        r_is_b = (bx - rx) ** 2 + (by - ry) ** 2 <= tol2
-        a_is_p = (ax - px) ** 2 + (ay - py) ** 2 <= tol2
-        b_is_q = (bx - qx) ** 2 + (by - qy) ** 2 <= tol2
-        if t in goal_tris:
-            if ((r_is_a or side((ax - rx) * (gy - ry) - (ay - ry) * (gx - rx), ax - rx, ay - ry) <= 0)
-                    and (r_is_b or side((bx - rx) * (gy - ry) - (by - ry) * (gx - rx), bx - rx, by - ry) >= 0)):
-                d = g + hypot(gx - rx, gy - ry)
-                push(heap, (d, next(seq), g, root, rx, ry, gx, gy, gx, gy, -1, 0))
-        # where the cone's rays r -> a (left) and r -> b (right) meet the far boundary q -> o -> p
-        if r_is_a:
-            sa, Ax, Ay, s_left = 2, px, py, 0.0
-        else:
-            s_left = (ax - rx) * (oy - ry) - (ay - ry) * (ox - rx)
-            sa, Ax, Ay = hit(rx, ry, ax, ay, s_left, px, py, qx, qy, ox, oy, a_is_p, False)
-        if r_is_b:
-            sb, Bx, By, s_right = 0, qx, qy, 0.0
-        else:
-            s_right = (bx - rx) * (oy - ry) - (by - ry) * (ox - rx)
-            sb, Bx, By = hit(rx, ry, bx, by, s_right, px, py, qx, qy, ox, oy, False, b_is_q)
-        # observable successors (same root)
-        nR, nL = NB[b3 + k1], NB[b3 + k2]
-        if sb == 0 and nR >= 0:
-            # on edge q -> o; in the neighbour it runs o -> q: left end near o
-            lx, ly = (Ax, Ay) if sa == 0 else (ox, oy)
-            if (lx - Bx) ** 2 + (ly - By) ** 2 > tol2:
-                push(heap, (g + hval(rx, ry, lx, ly, Bx, By), next(seq), g, root, rx, ry, lx, ly, Bx, By,
-                            nR, NK[b3 + k1]))
-        if sa == 2 and nL >= 0:
-            # on edge o -> p; in the neighbour it runs p -> o: left end near p
-            rx2, ry2 = (Bx, By) if sb == 2 else (ox, oy)
-            if (Ax - rx2) ** 2 + (Ay - ry2) ** 2 > tol2:
-                push(heap, (g + hval(rx, ry, Ax, Ay, rx2, ry2), next(seq), g, root, rx, ry, Ax, Ay, rx2, ry2,
-                            nL, NK[b3 + k2]))
-        # non-observable successors: round the corner p (left) or q (right)
-        if not r_is_a and a_is_p and CORNER[vp] and side(s_left, ax - rx, ay - ry) >= 0:
-            nodes = []
-            if sa == 0 and nR >= 0 and (Ax - ox) ** 2 + (Ay - oy) ** 2 > tol2:
-                nodes.append((nR, NK[b3 + k1], ox, oy, Ax, Ay))
-            if nL >= 0:
-                nodes.append((nL, NK[b3 + k2], px, py, ox, oy))
-            turn(vp, px, py, g + hypot(px - rx, py - ry), root, t in goal_tris, nodes)
-        if not r_is_b and b_is_q and CORNER[vq] and side(s_right, bx - rx, by - ry) <= 0:
-            nodes = []
-            if sb == 2 and nL >= 0 and (Bx - ox) ** 2 + (By - oy) ** 2 > tol2:
-                nodes.append((nL, NK[b3 + k2], Bx, By, ox, oy))
-            if nR >= 0:
-                nodes.append((nR, NK[b3 + k1], ox, oy, qx, qy))
-            turn(vq, qx, qy, g + hypot(qx - rx, qy - ry), root, t in goal_tris, nodes)
+        Hr = 0.0 if RH is None else RH[root] if root >= 0 else start_h
+        # Intermediate pruning (as in Polyanya): a node whose only successor is one
+        # observable interval (no corner turned, no fork) is expanded at once instead of being
+        # pushed and popped; f never decreases along a successor, so expanding it early changes
+        # no result, only saves the heap (in a street the cone crosses many thin triangles).
+        while True:
+            expansions += 1
+            if REC is not None:
+                REC.extend((t, rx, ry, ax, ay, bx, by, g))
+            b3 = 3 * t
+            ep, eq, eo = b3 + k, b3 + NEXT[k], b3 + PREV[k]
+            vp, vq, vo = TV[ep], TV[eq], TV[eo]
+            px, py, qx, qy, ox, oy = X[vp], Y[vp], X[vq], Y[vq], X[vo], Y[vo]
+            dx, dy = ax - rx, ay - ry
+            r_is_a = dx * dx + dy * dy <= tol2
+            dx, dy = bx - rx, by - ry
+            r_is_b = dx * dx + dy * dy <= tol2
+            dx, dy = ax - px, ay - py
+            a_is_p = dx * dx + dy * dy <= tol2
+            dx, dy = bx - qx, by - qy
+            b_is_q = dx * dx + dy * dy <= tol2
+            in_goal = GOAL[t]
+            if in_goal:
+                if ((r_is_a or side((ax - rx) * (gy - ry) - (ay - ry) * (gx - rx), ax - rx, ay - ry) <= 0)
+                        and (r_is_b or side((bx - rx) * (gy - ry) - (by - ry) * (gx - rx), bx - rx, by - ry) >= 0)):
+                    d = g + hypot(gx - rx, gy - ry)
+                    push(heap, (d, next(seq), g, root, rx, ry, gx, gy, gx, gy, -1, 0))
+            # where the cone's rays r -> a (left) and r -> b (right) meet the far boundary
+            # q -> o -> p: sa / sb = 0 on edge q-o, 1 at o, 2 on edge o-p (``hit``, inlined: this
+            # is the search's inner loop); la / lb = the side of o from the ray (``side``)
+            if r_is_a:
+                sa, Ax, Ay, la = 2, px, py, 0
+            else:
+                ux, uy = ax - rx, ay - ry
+                s_l = ux * (oy - ry) - uy * (ox - rx)
+                la = 0 if s_l * s_l <= tol2 * (ux * ux + uy * uy) else 1 if s_l > 0.0 else -1
+                if la > 0:
+                    c = ux * (qy - ry) - uy * (qx - rx)
+                    u = c / (c - s_l)
+                    u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
+                    sa, Ax, Ay = 0, qx + u * (ox - qx), qy + u * (oy - qy)
+                elif la < 0:
+                    if a_is_p:
+                        sa, Ax, Ay = 2, px, py
+                    else:
+                        c = ux * (py - ry) - uy * (px - rx)
+                        u = s_l / (s_l - c)
+                        u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
+                        sa, Ax, Ay = 2, ox + u * (px - ox), oy + u * (py - oy)
+                else:
+                    sa, Ax, Ay = 1, ox, oy
+            if r_is_b:
+                sb, Bx, By, lb = 0, qx, qy, 0
+            else:
+                ux, uy = bx - rx, by - ry
+                s_r = ux * (oy - ry) - uy * (ox - rx)
+                lb = 0 if s_r * s_r <= tol2 * (ux * ux + uy * uy) else 1 if s_r > 0.0 else -1
+                if lb > 0:
+                    if b_is_q:
+                        sb, Bx, By = 0, qx, qy
+                    else:
+                        c = ux * (qy - ry) - uy * (qx - rx)
+                        u = c / (c - s_r)
+                        u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
+                        sb, Bx, By = 0, qx + u * (ox - qx), qy + u * (oy - qy)
+                elif lb < 0:
+                    c = ux * (py - ry) - uy * (px - rx)
+                    u = s_r / (s_r - c)
+                    u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
+                    sb, Bx, By = 2, ox + u * (px - ox), oy + u * (py - oy)
+                else:
+                    sb, Bx, By = 1, ox, oy
+            # observable successors (same root): at most one per far edge, on edge q -> o (has_r:
+            # in the neighbour it runs o -> q, left end near o) and on edge o -> p (has_l: it
+            # runs p -> o, left end near p)
+            nR, nL = NB[eq], NB[eo]
+            has_r = has_l = False
+            if sb == 0 and nR >= 0:
+                if sa == 0:
+                    r_lx, r_ly = Ax, Ay
+                else:
+                    r_lx, r_ly = ox, oy
+                dx, dy = r_lx - Bx, r_ly - By
+                has_r = dx * dx + dy * dy > tol2
+            if sa == 2 and nL >= 0:
+                if sb == 2:
+                    l_ux, l_uy = Bx, By
+                else:
+                    l_ux, l_uy = ox, oy
+                dx, dy = Ax - l_ux, Ay - l_uy
+                has_l = dx * dx + dy * dy > tol2
+            # non-observable successors: round the corner p (left) or q (right)
+            turned = False
+            if not r_is_a and a_is_p and la >= 0 and CORNER[vp]:
+                nodes = []
+                if sa == 0 and nR >= 0 and (Ax - ox) ** 2 + (Ay - oy) ** 2 > tol2:
+                    nodes.append((nR, NK[eq], ox, oy, Ax, Ay))
+                if nL >= 0:
+                    nodes.append((nL, NK[eo], px, py, ox, oy))
+                turn(vp, px, py, g + hypot(px - rx, py - ry), root, in_goal, nodes)
+                turned = True
+            if not r_is_b and b_is_q and lb <= 0 and CORNER[vq]:
+                nodes = []
+                if sb == 2 and nL >= 0 and (Bx - ox) ** 2 + (By - oy) ** 2 > tol2:
+                    nodes.append((nL, NK[eo], Bx, By, ox, oy))
+                if nR >= 0:
+                    nodes.append((nR, NK[eq], ox, oy, qx, qy))
+                turn(vq, qx, qy, g + hypot(qx - rx, qy - ry), root, in_goal, nodes)
+                turned = True
+            if turned or (has_r and has_l) or expansions >= max_expansions:
+                if has_r:
+                    h = hval(rx, ry, r_lx, r_ly, Bx, By)
+                    push(heap, (g + (h if h > Hr else Hr), next(seq), g, root, rx, ry, r_lx, r_ly, Bx, By,
+                                nR, NK[eq]))
+                if has_l:
+                    h = hval(rx, ry, Ax, Ay, l_ux, l_uy)
+                    push(heap, (g + (h if h > Hr else Hr), next(seq), g, root, rx, ry, Ax, Ay, l_ux, l_uy,
+                                nL, NK[eo]))
+                break
+            if has_r:
+                ax, ay, bx, by, t, k = r_lx, r_ly, Bx, By, nR, NK[eq]
+            elif has_l:
+                ax, ay, bx, by, t, k = Ax, Ay, l_ux, l_uy, nL, NK[eo]
+            else:
+                break   # a dead end
+            if bounded and g + max(hval(rx, ry, ax, ay, bx, by), Hr) > lim:
+                break   # (what push would have dropped)
     stats.update(expansions=expansions, pushed=next(seq), roots=len(best))
+    if labels is not None:
+        labels.update(nodes=np.frombuffer(REC, float).reshape(-1, 8) if REC else np.zeros((0, 8)),
+                      length_m=None if found is None else float(found[0]), guided=RH is not None)
     if found is None:
         return None
     pts = [(gx, gy)]
@@ -393,3 +486,159 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
     xy = np.array(pts[::-1])
     stats["optimal"] = True
     return PlanarPath(xy, engine="navmesh", stats=stats)
+
+
+class DistanceLowerBound:
+    """Lower bounds of the distance from a point s, in any free space F' inside the free space F of
+    a finished search from s to t (``shortest_path_navmesh(s, t, mesh, labels=...)`` without
+    ``root_h``, length L): obstacles only grown, the area only cut, so d_F'(s, v) >= d_F(s, v).
+
+    What the search proves, for any point v of F. The shortest path from s to v enters v's
+    triangle through an interval I seen from its last bend r (a Polyanya node (r, I); the search
+    is complete) with f(r, I) <= g(r) + |r p| + |p t| <= d(s, v) + |v t| (p where r -> v crosses I,
+    and f's heuristic never decreases along a successor). If f < L the node was expanded before
+    the goal, so d(s, v) = D(v) = the least g(r) + |r v| over the expanded nodes whose triangle
+    and cone hold v (each such value is a path's length, so D(v) >= d(s, v)); else
+    d(s, v) >= L - |v t|. Either way d(s, v) >= min(D(v), L - |v t|), and always >= |v s|.
+    That is evaluated at every vertex of F's mesh (the cone test inclusive, with a tolerance: a
+    vertex wrongly counted in only lowers D); a point v that is no vertex of it (a vertex of an
+    obstacle refined since) gets bound(u) - |u v| from vertices u of F within ``reach_m`` that it
+    sees in F (the segment crosses no obstacle of F and stays in its area). The bounds are
+    lowered by 1e-7 of L plus 1 um (rounding), so they stay bounds.
+
+    ``for_mesh(mesh)`` gives them per vertex of another mesh, as ``shortest_path_navmesh``'s
+    ``root_h`` for a search from t' to s (the goal s); ``length_m`` - ``slack`` its ``start_h``
+    when t' = t (d(s, t) = L)."""
+
+    def __init__(self, mesh: NavMesh, labels: dict, s, t, obstacles, area, *, reach_m: float,
+                 neighbours: int = 2):
+        if labels.get("length_m") is None or labels.get("guided"):
+            raise ValueError("a lower bound needs a finished search without root_h")
+        self.s = np.asarray(s, float)
+        self.t = np.asarray(t, float)
+        L = float(labels["length_m"])
+        self.length_m = L
+        self.slack = 1e-7 * L + 1e-6
+        V = mesh.V
+        nodes = labels["nodes"]
+        D = np.full(len(V), np.inf)
+        if len(nodes):
+            tri = nodes[:, 0].astype(np.int64)
+            r, a, b, g = nodes[:, 1:3], nodes[:, 3:5], nodes[:, 5:7], nodes[:, 7]
+            ea, eb = a - r, b - r
+            la, lb = np.hypot(*ea.T), np.hypot(*eb.T)
+            tol = 1e-7 * max(1.0, mesh.scale)
+            cand = []
+            for k in range(3):
+                u = mesh.tri[tri, k]
+                w = V[u] - r
+                # inside the cone: right of (or on) r -> a and left of (or on) r -> b; a root on
+                # an interval end sees the whole triangle
+                right_of_a = (ea[:, 0] * w[:, 1] - ea[:, 1] * w[:, 0]) <= tol * la
+                left_of_b = (eb[:, 0] * w[:, 1] - eb[:, 1] * w[:, 0]) >= -tol * lb
+                inside = ((la <= tol) | right_of_a) & ((lb <= tol) | left_of_b)
+                cand.append((u[inside], g[inside] + np.hypot(*w[inside].T)))
+            # the least per vertex (sorted by vertex, then reduced per run)
+            u = np.concatenate([c[0] for c in cand])
+            val = np.concatenate([c[1] for c in cand])
+            if len(u):
+                order = np.argsort(u, kind="stable")
+                u, val = u[order], val[order]
+                start = np.flatnonzero(np.r_[True, u[1:] != u[:-1]])
+                D[u[start]] = np.minimum.reduceat(val, start)
+        D = np.minimum(D, L - np.hypot(*(V - self.t).T))
+        self.D = np.maximum(D, np.hypot(*(V - self.s).T)) - self.slack
+        self.xy = V
+        self.tree = cKDTree(V) if len(V) else None
+        self.obstacles = np.asarray([q for q in obstacles if q is not None and not q.is_empty], dtype=object)
+        self.obstacle_tree = shapely.STRtree(self.obstacles)
+        self.area = area
+        self.convex = (area.geom_type == "Polygon" and len(area.interiors) == 0
+                       and bool(area.convex_hull.area - area.area <= 1e-12 * max(1.0, area.area)))
+        self.reach_m = float(reach_m)
+        self.neighbours = int(neighbours)
+        self.tol = mesh.tol
+
+    def at(self, xy) -> np.ndarray:
+        """Lower bounds of d(s, v) for the points xy (m, 2) of F."""
+        xy = np.asarray(xy, float).reshape(-1, 2)
+        out = np.hypot(*(xy - self.s).T) - self.slack
+        if self.tree is None or not len(xy):
+            return out
+        k = min(self.neighbours, len(self.xy))
+        dist, idx = self.tree.query(xy, k=k, distance_upper_bound=self.reach_m)
+        dist, idx = dist.reshape(len(xy), k), idx.reshape(len(xy), k)
+        # a vertex of F's mesh: its own bound
+        same = dist[:, 0] <= self.tol
+        out[same] = np.maximum(out[same], self.D[idx[same, 0]])
+        # other points: through the vertices of F they see within reach
+        rows, cols = np.nonzero(np.isfinite(dist) & ~same[:, None])
+        if len(rows):
+            u = self.xy[idx[rows, cols]]
+            v = xy[rows]
+            segs = shapely.linestrings(np.stack([u, v], axis=1))
+            # (in a convex area every segment between two of its points is)
+            free = np.ones(len(segs), bool) if self.convex else shapely.covered_by(segs, self.area)
+            si, oi = self.obstacle_tree.query(segs, predicate="intersects")
+            crosses = ~shapely.touches(segs[si], self.obstacles[oi])
+            free[si[crosses]] = False
+            val = np.where(free, self.D[idx[rows, cols]] - dist[rows, cols], -np.inf)
+            np.maximum.at(out, rows, val)
+        return out
+
+    def for_mesh(self, mesh: NavMesh) -> np.ndarray:
+        """Lower bounds of d(s, v) per vertex of ``mesh`` (0 for vertices that are no corner: they
+        are never roots)."""
+        out = np.zeros(len(mesh.V))
+        if mesh.nt:
+            c = np.nonzero(np.asarray(mesh.corner, bool))[0]
+            out[c] = np.maximum(self.at(mesh.V[c]), 0.0)
+        return out
+
+
+class ShrinkingScenes:
+    """Exact shortest paths from start to goal in a sequence of free spaces each inside the first
+    (``_exact_round``'s lower scenes: obstacles refined outwards, the area cut to an ellipse).
+
+    The first is searched from the start with its labels kept (``DistanceLowerBound``); a later one
+    the caller says lies inside the first (``inside_first``) is searched backwards, from the goal,
+    guided by the first's distances from the start (``root_h``): the same shortest path, but the
+    search settles only the corners whose route via them can still be short instead of the whole
+    ellipse of the plain heuristic (on the 10,000-building city's lowest zone the second lower
+    search takes 121,000 expansions instead of 729,000, the upper corridor 52,000 instead of
+    71,000; docs/bench/zones.md). ``reach_m``: how far from a vertex of the first scene a new
+    corner may take its bound (``DistanceLowerBound``). Not thread-safe (one sequence of scenes)."""
+
+    def __init__(self, start, goal, *, reach_m: float):
+        self.start = np.asarray(start, float)
+        self.goal = np.asarray(goal, float)
+        self.reach_m = float(reach_m)
+        self.first: DistanceLowerBound | None = None
+        self.searches = 0
+        self.guided = 0
+
+    def solve(self, polys, area, *, bound_m: float | None = None, inside_first: bool = False) -> PlanarPath | None:
+        """The shortest path from start to goal among ``polys`` in ``area`` (``bound_m`` as in
+        ``shortest_path_navmesh``); ``inside_first``: this free space lies inside the first's."""
+        self.searches += 1
+        try:
+            mesh = NavMesh(polys, area)
+        except GEOSException as err:  # a triangulation GEOS refuses: the other exact engine
+            log.warning("zones: free-space mesh failed (%s); using the visibility graph engine", err)
+            return shortest_path_polygons(self.start, self.goal, PolygonScene(polys, area))
+        if self.searches == 1:
+            labels: dict = {}
+            path = shortest_path_navmesh(self.start, self.goal, mesh, bound_m=bound_m, labels=labels)
+            if labels.get("length_m") is not None:
+                self.first = DistanceLowerBound(mesh, labels, self.start, self.goal, polys, area,
+                                                reach_m=self.reach_m)
+            return path
+        if self.first is None or not inside_first:
+            return shortest_path_navmesh(self.start, self.goal, mesh, bound_m=bound_m)
+        self.guided += 1
+        back = shortest_path_navmesh(self.goal, self.start, mesh, bound_m=bound_m,
+                                     root_h=self.first.for_mesh(mesh),
+                                     start_h=self.first.length_m - self.first.slack)
+        if back is None:
+            return None
+        return PlanarPath(back.vertices[::-1].copy(), engine=back.engine, stats=dict(back.stats, guided=True))
