@@ -50,8 +50,15 @@ def pieces_ok(obstacles, p0: np.ndarray, P1: np.ndarray, required_m: dict, withi
 
 
 def reduce_fast(P, v, L, frozen, pushed, radius_m, obstacles, required_m, tol_m, speed_tol,
-                search) -> SimplifiedChain:
-    """Drop-in replacement of simplify._reduce (same arguments, same result)."""
+                search, memo: dict | None = None) -> SimplifiedChain:
+    """Drop-in replacement of simplify._reduce (same arguments, same result).
+
+    memo: a dict shared by the calls of one simplify_chain (same P, v, L, obstacles and
+    tolerances; only ``frozen`` and ``pushed`` change between them). The merge from a vertex a
+    depends only on the entries a .. b_stop (the first candidate that failed, or the run's end):
+    their positions, sources, spans and frozen flags. Each decision is stored under entry a with
+    that window and reused when the window is the same in a later pass, so a fix pass that freezes
+    one vertex re-merges only the run around it (the same chain as without memo, tested)."""
     n = len(P)
     Q = {k: pushed.get(k, P[k]) for k in range(n)}
     seq: list[tuple[np.ndarray, int | None, tuple[int, int]]] = []
@@ -92,10 +99,21 @@ def reduce_fast(P, v, L, frozen, pushed, radius_m, obstacles, required_m, tol_m,
         nxt_frozen[q] = q if is_frozen[q] else nxt_frozen[q + 1]
 
     cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(X, axis=0), axis=1))])
+    if memo is not None:
+        # what a decision looked at, entry by entry; a trailing None stands for the chain's end
+        cur = [(e[1], e[2], x, y, z, f) for e, (x, y, z), f in zip(seq, X.tolist(), is_frozen.tolist())]
+        cur.append(None)
     keep = [0]
     a = 0
     while a < m - 1:
+        if memo is not None:
+            hit = memo.get(cur[a])
+            if hit is not None and cur[a:a + len(hit[0])] == hit[0]:
+                a += hit[1]
+                keep.append(a)
+                continue
         best = a + 1
+        b_stop = None
         # candidates b = a+2 .. limit-1; a frozen vertex q stops the run at b = q + 1 (excluded)
         limit = min(m, int(nxt_frozen[a + 1]) + 1) if a + 1 < m else m
         lo = int(lo_of[a])
@@ -159,6 +177,7 @@ def reduce_fast(P, v, L, frozen, pushed, radius_m, obstacles, required_m, tol_m,
                 fast_bad = np.isfinite(vmin) & (vmax - vmin > speed_tol)
             bad = far | fast_bad
             first_bad = int(np.argmax(bad)) if bad.any() else len(bs)
+            n_ok = first_bad
             if first_bad:
                 clear = pieces_ok(obstacles, X[a], X[bs[:first_bad]], required_m, search)
                 n_ok = int(np.argmin(clear)) if not clear.all() else first_bad
@@ -168,7 +187,13 @@ def reduce_fast(P, v, L, frozen, pushed, radius_m, obstacles, required_m, tol_m,
                     stop = True
             if first_bad < len(bs):
                 stop = True
+            if stop:
+                b_stop = int(bs[min(n_ok, first_bad)])
             b0 = b1
+        if memo is not None:
+            # no failure: the run ended at the frozen vertex limit - 1 or at the chain's end
+            end = b_stop if b_stop is not None else limit - 1
+            memo[cur[a]] = (cur[a:end + 1 + (end == m - 1)], best - a)
         keep.append(best)
         a = best
     pts = [ChainPoint(np.asarray(seq[idx][0], float), seq[idx][1], seq[idx][2]) for idx in keep]

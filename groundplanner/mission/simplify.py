@@ -180,9 +180,12 @@ def simplify_chain(P: np.ndarray, leg_speed_mps: np.ndarray, radius_m: float, ob
     search = search_m if search_m is not None else obstacles.clearance_h_m + radius_m + 1.0
     frozen: set[int] = set()
     pushed: dict[int, np.ndarray] = {}
+    # the merge decisions of one pass, reused by the next where nothing they looked at changed
+    # (a fix pass freezes or pushes a few vertices; the rest of the chain merges as before)
+    memo: dict = {}
     for _ in range(MAX_FIX_PASSES):
         chain = _snapped(_reduce_blocks(P, v, L, frozen, pushed, radius_m, obstacles, required_m, tol_m, speed_tol_mps,
-                                 search), snap)
+                                        search, memo=memo), snap)
         bad = _violations(chain, radius_m, obstacles, required_m, search)
         if not bad:
             new = set(_tight_corners(chain, P, radius_m, accel_mps2)) - frozen if accel_mps2 else set()
@@ -212,8 +215,8 @@ def simplify_chain(P: np.ndarray, leg_speed_mps: np.ndarray, radius_m: float, ob
                 changed = True
         if not changed:
             return chain
-    return _snapped(_reduce_blocks(P, v, L, frozen, pushed, radius_m, obstacles, required_m, tol_m, speed_tol_mps, search),
-                    snap)
+    return _snapped(_reduce_blocks(P, v, L, frozen, pushed, radius_m, obstacles, required_m, tol_m, speed_tol_mps, search,
+                                   memo=memo), snap)
 
 
 def _tight_corners(chain: SimplifiedChain, P: np.ndarray, radius_m: float, accel_mps2: float) -> list[int]:
@@ -270,12 +273,13 @@ def _snapped(chain: SimplifiedChain, snap) -> SimplifiedChain:
     return SimplifiedChain(pts, chain.leg_speed_mps, chain.leg_speed_range)
 
 
-def _reduce_blocks(*args) -> SimplifiedChain:
+def _reduce_blocks(*args, memo: dict | None = None) -> SimplifiedChain:
     """_reduce's decisions, evaluated in numpy blocks (reduce_fast.py: the same chain, tested
-    equal; 37.5 s -> 1.7 s on a corridor route of N = 1000). _reduce stays the reference."""
+    equal; 37.5 s -> 1.7 s on a corridor route of N = 1000). _reduce stays the reference.
+    memo: decisions kept from an earlier pass over the same chain (reduce_fast)."""
     from .reduce_fast import reduce_fast   # it imports this module's types
 
-    return reduce_fast(*args)
+    return reduce_fast(*args, memo=memo)
 
 
 def _reduce(P, v, L, frozen, pushed, radius_m, obstacles, required_m, tol_m, speed_tol, search) -> SimplifiedChain:

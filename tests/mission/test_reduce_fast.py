@@ -80,8 +80,8 @@ def test_reduce_fast_equals_reduce_inside_simplify_chain(monkeypatch):
     blocks it uses (reduce_fast) against the reference _reduce."""
     calls = []
 
-    def both(*args):
-        a, b = simplify._reduce(*args), reduce_fast(*args)
+    def both(*args, memo=None):
+        a, b = simplify._reduce(*args), reduce_fast(*args, memo=memo)
         _same(a, b)
         calls.append(len(a.points))
         return b
@@ -93,6 +93,58 @@ def test_reduce_fast_equals_reduce_inside_simplify_chain(monkeypatch):
         obstacles = Obstacles.of(_city(rng, 40), clearance_h_m=5.0, clearance_v_m=2.0)
         simplify.simplify_chain(P, v, 3.0, obstacles, {}, tol_m=1.0)
     assert len(calls) >= 4
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_memo_of_the_fix_passes_gives_the_same_chain(seed, monkeypatch):
+    """simplify_chain keeps the merge decisions of one pass for the next (memo): with fix passes
+    that freeze vertices (buildings, tight corners at speed) and push others out, every pass
+    returns what a fresh reduction returns, and simplify_chain's result is the same."""
+    passes = []
+
+    def checked(*args, memo=None):
+        fresh = reduce_fast(*args)
+        got = reduce_fast(*args, memo=memo)
+        _same(fresh, got)
+        passes.append((len(args[3]), len(args[4]), len(memo)))
+        return got
+
+    rng = np.random.default_rng(400 + seed)
+    P, v = _route(rng, 400)
+    v = np.where(np.isfinite(v), v * 2.5, v)         # fast enough for tight corners
+    obstacles = Obstacles.of(_city(rng, 40), clearance_h_m=4.0, clearance_v_m=2.0)
+    monkeypatch.setattr(simplify, "_reduce_blocks", checked)
+    with_memo = simplify.simplify_chain(P, v, 3.0, obstacles, {}, tol_m=1.0, accel_mps2=2.0)
+    assert passes and all(m > 0 for *_, m in passes)
+    monkeypatch.setattr(simplify, "_reduce_blocks", lambda *a, memo=None: reduce_fast(*a))
+    without = simplify.simplify_chain(P, v, 3.0, obstacles, {}, tol_m=1.0, accel_mps2=2.0)
+    _same(with_memo, without)
+    if seed in (1, 2):
+        assert len(passes) >= 5                          # tight corners split one after another
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_memo_across_frozen_and_pushed_vertices(seed):
+    """One memo through a series of reductions of a chain, each with more vertices frozen (some
+    inside arcs, which then are no arcs) and others pushed out or pushed again: every result is
+    the fresh reduction's, and so the reference _reduce's."""
+    rng = np.random.default_rng(500 + seed)
+    P, v = _route(rng, int(rng.integers(100, 400)))
+    obstacles = Obstacles.of(_city(rng, 25), clearance_h_m=3.0, clearance_v_m=2.0)
+    L = np.hypot(*np.diff(P[:, :2], axis=0).T)
+    memo: dict = {}
+    frozen: set[int] = set()
+    pushed: dict[int, np.ndarray] = {}
+    for step in range(5):
+        args = (P, v, L, set(frozen), dict(pushed), 2.0, obstacles, {}, 1.0, 0.5, 8.0)
+        got = reduce_fast(*args, memo=memo)
+        _same(reduce_fast(*args), got)
+        if step % 2:
+            _same(simplify._reduce(*args), got)
+        frozen |= {int(i) for i in rng.choice(len(P), size=3, replace=False)}
+        for i in rng.choice(len(P), size=2, replace=False):
+            pushed[int(i)] = pushed.get(int(i), P[i]) + np.r_[rng.normal(0, 0.8, 2), 0.0]
+    assert memo
 
 
 @pytest.mark.parametrize("seed", range(6))
