@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .simplify import ChainPoint, SimplifiedChain, _arc_points, _leg_stats, find_arcs
+from .simplify import ChainPoint, SimplifiedChain, _arc_points, _circumcircles, _leg_stats, arc_starts, find_arcs
 
 _BLOCK = 256   # candidates b evaluated per numpy step (bounds memory at block x run length)
 _CERT_MARGIN_M = 1e-9   # a certified pass keeps this much below tol_m (round-off of the bound)
@@ -49,69 +49,85 @@ def pieces_ok(obstacles, p0: np.ndarray, P1: np.ndarray, required_m: dict, withi
     return obstacles.pieces_ok(np.asarray(p0, float), P1, required_m, within_m)
 
 
+class MergeMemo:
+    """What simplify_chain's passes over one chain share (see reduce_fast): the merge decisions
+    by entry, and the chain's circumcircles (find_arcs)."""
+
+    def __init__(self) -> None:
+        self.decisions: dict[bytes, tuple[bytes, bool, int]] = {}
+        self.circles: list | None = None
+        self.starts: list[int] | None = None
+
+
 def reduce_fast(P, v, L, frozen, pushed, radius_m, obstacles, required_m, tol_m, speed_tol,
-                search, memo: dict | None = None) -> SimplifiedChain:
+                search, memo: MergeMemo | None = None) -> SimplifiedChain:
     """Drop-in replacement of simplify._reduce (same arguments, same result).
 
-    memo: a dict shared by the calls of one simplify_chain (same P, v, L, obstacles and
+    memo: a MergeMemo shared by the calls of one simplify_chain (same P, v, L, obstacles and
     tolerances; only ``frozen`` and ``pushed`` change between them). The merge from a vertex a
     depends only on the entries a .. b_stop (the first candidate that failed, or the run's end):
     their positions, sources, spans and frozen flags. Each decision is stored under entry a with
     that window and reused when the window is the same in a later pass, so a fix pass that freezes
     one vertex re-merges only the run around it (the same chain as without memo, tested)."""
     n = len(P)
-    Q = {k: pushed.get(k, P[k]) for k in range(n)}
-    seq: list[tuple[np.ndarray, int | None, tuple[int, int]]] = []
-    arcs = {a[0]: a for a in find_arcs(P, frozen | set(pushed))} if tol_m > 1e-6 else {}
+    P = np.asarray(P, float)
+    circles = starts = None
+    if memo is not None:
+        if memo.circles is None:
+            memo.circles, memo.starts = _circumcircles(P), arc_starts(P)
+        circles, starts = memo.circles, memo.starts
+    arcs = find_arcs(P, frozen | set(pushed), circles, starts) if tol_m > 1e-6 else []
+    Qx = P.copy()
+    for k, q in pushed.items():
+        Qx[k] = q
+    # the entries to merge: the input vertices, each arc's interior replaced by its circumscribed
+    # vertices (src -1, span = the arc); as arrays (m,): src, span_lo, span_hi, and X (m, 3)
+    parts = []
     k = 0
-    while k < n:
-        a = arcs.get(k)
-        if a is not None:
-            i, j = a[0], a[1]
-            spd, lo_v, hi_v = _leg_stats(v, L, i, j)
-            if not (np.isfinite(spd) and hi_v - lo_v > speed_tol):
-                seq.append((Q[i], i, (i, i)))
-                for pt in _arc_points(P, a, tol_m):
-                    seq.append((pt, None, (i, j)))
-                k = j
-                continue
-        seq.append((Q[k], k, (k, k)))
-        k += 1
-
-    def in_range(e0, e1):
-        lo = e0[1] if e0[1] is not None else e0[2][0]
-        hi = e1[1] if e1[1] is not None else e1[2][1]
-        return lo, max(hi, lo)
-
-    m = len(seq)
-    X = np.array([np.asarray(e[0], float) for e in seq]).reshape(m, 3)
-    is_frozen = np.array([e[1] is not None and e[1] in frozen for e in seq], bool)
-    lo_of = np.array([e[1] if e[1] is not None else e[2][0] for e in seq], np.int64)
-    hi_of = np.array([e[1] if e[1] is not None else e[2][1] for e in seq], np.int64)
+    for arc in arcs:
+        i, j = arc[0], arc[1]
+        spd, lo_v, hi_v = _leg_stats(v, L, i, j)
+        if np.isfinite(spd) and hi_v - lo_v > speed_tol:
+            continue
+        r = np.arange(k, i + 1)
+        parts.append((Qx[k:i + 1], r, r, r))
+        ap = np.array(_arc_points(P, arc, tol_m), float).reshape(-1, 3)
+        parts.append((ap, np.full(len(ap), -1), np.full(len(ap), i), np.full(len(ap), j)))
+        k = j
+    r = np.arange(k, n)
+    parts.append((Qx[k:], r, r, r))
+    X = np.vstack([p[0] for p in parts])
+    src, span_lo, span_hi = (np.concatenate([p[c] for p in parts]).astype(np.int64) for c in (1, 2, 3))
+    m = len(X)
+    lo_of = np.where(src >= 0, src, span_lo)
+    hi_of = np.where(src >= 0, src, span_hi)
+    is_frozen = (src >= 0) & np.isin(src, np.fromiter(frozen, np.int64, len(frozen)))
     v = np.asarray(v, float)
     L = np.asarray(L, float)
     ok_leg = np.isfinite(v) & (v > 0) & (L > 1e-9)
     v_lo = np.where(ok_leg, v, np.inf)
     v_hi = np.where(ok_leg, v, -np.inf)
     # first frozen seq index strictly after each position (m when none)
-    nxt_frozen = np.full(m + 1, m, np.int64)
-    for q in range(m - 1, -1, -1):
-        nxt_frozen[q] = q if is_frozen[q] else nxt_frozen[q + 1]
+    fpos = np.flatnonzero(is_frozen)
+    nxt = np.searchsorted(fpos, np.arange(m + 1))
+    nxt_frozen = np.where(nxt < len(fpos), fpos[np.minimum(nxt, max(len(fpos) - 1, 0))] if len(fpos) else m, m)
 
     cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(X, axis=0), axis=1))])
     if memo is not None:
-        # what a decision looked at, entry by entry; a trailing None stands for the chain's end
-        cur = [(e[1], e[2], x, y, z, f) for e, (x, y, z), f in zip(seq, X.tolist(), is_frozen.tolist())]
-        cur.append(None)
+        # what a decision looks at, entry by entry (compared bit for bit)
+        E = np.ascontiguousarray(np.column_stack([src, span_lo, span_hi, X, is_frozen]).astype(float))
     keep = [0]
     a = 0
     while a < m - 1:
         if memo is not None:
-            hit = memo.get(cur[a])
-            if hit is not None and cur[a:a + len(hit[0])] == hit[0]:
-                a += hit[1]
-                keep.append(a)
-                continue
+            hit = memo.decisions.get(E[a].tobytes())
+            if hit is not None:
+                w, at_end, off = hit
+                rows = len(w) // E[a].nbytes
+                if (a + rows == m if at_end else a + rows <= m) and E[a:a + rows].tobytes() == w:
+                    a += off
+                    keep.append(a)
+                    continue
         best = a + 1
         b_stop = None
         # candidates b = a+2 .. limit-1; a frozen vertex q stops the run at b = q + 1 (excluded)
@@ -193,20 +209,22 @@ def reduce_fast(P, v, L, frozen, pushed, radius_m, obstacles, required_m, tol_m,
         if memo is not None:
             # no failure: the run ended at the frozen vertex limit - 1 or at the chain's end
             end = b_stop if b_stop is not None else limit - 1
-            memo[cur[a]] = (cur[a:end + 1 + (end == m - 1)], best - a)
+            memo.decisions[E[a].tobytes()] = (E[a:end + 1].tobytes(), end == m - 1, best - a)
         keep.append(best)
         a = best
-    pts = [ChainPoint(np.asarray(seq[idx][0], float), seq[idx][1], seq[idx][2]) for idx in keep]
-    spans = []
+    ks = np.asarray(keep)
+    k_src = [None if q < 0 else q for q in src[ks].tolist()]
+    k_lo, k_hi = span_lo[ks].tolist(), span_hi[ks].tolist()
+    pts = []
     for t, idx in enumerate(keep):
-        lo = seq[keep[t - 1]][2][0] if t > 0 else seq[idx][2][0]
-        hi = seq[keep[t + 1]][2][1] if t + 1 < len(keep) else seq[idx][2][1]
-        spans.append((min(lo, pts[t].span[0]), max(hi, pts[t].span[1])))
-    pts = [ChainPoint(p.xyz, p.src, s) for p, s in zip(pts, spans)]
+        # spans of kept points grow to cover merged neighbours (for undoing merges)
+        lo = k_lo[t - 1] if t > 0 else k_lo[t]
+        hi = k_hi[t + 1] if t + 1 < len(keep) else k_hi[t]
+        pts.append(ChainPoint(X[idx].copy(), k_src[t], (min(lo, k_lo[t]), max(hi, k_hi[t]))))
     speeds, ranges = [], []
     for t in range(len(keep) - 1):
-        lo, hi = in_range(seq[keep[t]], seq[keep[t + 1]])
-        spd, vmin, vmax = _leg_stats(v, L, lo, hi)
+        lo = int(lo_of[keep[t]])
+        spd, vmin, vmax = _leg_stats(v, L, lo, max(int(hi_of[keep[t + 1]]), lo))
         speeds.append(spd)
         ranges.append((vmin, vmax))
     return SimplifiedChain(tuple(pts), np.asarray(speeds, float), tuple(ranges))

@@ -85,6 +85,16 @@ def _circumcircles(P: np.ndarray) -> list:
     out: list = [None] * n
     if n < 3:
         return out
+    ax, ay, ux, uy, ok, turn = _circle_arrays(P)
+    for m in np.flatnonzero(ok).tolist():
+        x, y = float(ux[m]), float(uy[m])
+        out[m + 1] = (x, y, math.hypot(float(ax[m]) - x, float(ay[m]) - y), float(turn[m]))
+    return out
+
+
+def _circle_arrays(P: np.ndarray):
+    """_circumcircle's centre (ux, uy) and turn for every interior vertex k = 1 .. n-2 (arrays of
+    n - 2), with ax, ay (the previous vertex) and ok (a circle exists)."""
     ax, ay = P[:-2, 0], P[:-2, 1]
     bx, by = P[1:-1, 0], P[1:-1, 1]
     cx, cy = P[2:, 0], P[2:, 1]
@@ -94,20 +104,54 @@ def _circumcircles(P: np.ndarray) -> list:
         ux = ((ax * ax + ay * ay) * (by - cy) + (bx * bx + by * by) * (cy - ay) + (cx * cx + cy * cy) * (ay - by)) / d
         uy = ((ax * ax + ay * ay) * (cx - bx) + (bx * bx + by * by) * (ax - cx) + (cx * cx + cy * cy) * (bx - ax)) / d
     turn = np.copysign(1.0, (bx - ax) * (cy - by) - (by - ay) * (cx - bx))
-    for m in np.flatnonzero(ok).tolist():
-        x, y = float(ux[m]), float(uy[m])
-        out[m + 1] = (x, y, math.hypot(float(ax[m]) - x, float(ay[m]) - y), float(turn[m]))
-    return out
+    return ax, ay, ux, uy, ok, turn
 
 
-def find_arcs(P: np.ndarray, frozen: set[int]) -> list[tuple[int, int, float, float, float, float]]:
+def arc_starts(P: np.ndarray) -> list[int]:
+    """Vertices k whose circle and the next vertex's agree to find_arcs' tolerance, relaxed, and
+    whose run's first 4 points are level: a superset of the vertices find_arcs can start an arc
+    from (it judges each exactly; from any other vertex a run of 3 points at most, or one that
+    is not level, which is no arc)."""
+    n = len(P)
+    if n < 4:
+        return []
+    ax, ay, ux, uy, ok, turn = _circle_arrays(P)
+    with np.errstate(invalid="ignore"):
+        r = np.where(ok, np.hypot(ax - ux, ay - uy), np.nan)
+        c = np.column_stack([np.where(ok, ux, np.nan), np.where(ok, uy, np.nan), r, np.where(ok, turn, np.nan)])
+        a, b = c[:-1], c[1:]               # vertex k = 1 .. n-3 and k + 1
+        tol = 1e-3 * np.maximum(1.0, a[:, 2]) * (1.0 + 1e-6) + 1e-9
+        near = ((a[:, 2] <= 1e5 * (1.0 + 1e-9)) & (a[:, 3] == b[:, 3])
+                & (np.hypot(b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]) <= tol) & (np.abs(b[:, 2] - a[:, 2]) <= tol))
+    # a run from k of 4 points or more holds k-1 .. k+2: where these are not level, it is not
+    # (a climbing curve: without this, every vertex of it would be tried, each to the curve's end)
+    z = np.lib.stride_tricks.sliding_window_view(P[:, 2], 4)          # rows k-1 .. k+2, k = 1 .. n-3
+    near &= z.max(axis=1) - z.min(axis=1) <= 1e-3
+    return (np.flatnonzero(near) + 1).tolist()
+
+
+def find_arcs(P: np.ndarray, frozen: set[int], circles: list | None = None, starts: list[int] | None = None
+              ) -> list[tuple[int, int, float, float, float, float]]:
     """Maximal runs i..j (>= ARC_MIN_POINTS points, none frozen, constant z) on one horizontal circle:
-    (i, j, cx, cy, r, turn) with turn = +1 left / -1 right."""
+    (i, j, cx, cy, r, turn) with turn = +1 left / -1 right.
+
+    circles, starts: ``_circumcircles(P)`` and ``arc_starts(P)`` when the caller has them
+    (simplify_chain's passes share them)."""
     n = len(P)
     arcs = []
-    circles = _circumcircles(P)
+    if circles is None:
+        circles = _circumcircles(P)
+    if starts is None:
+        starts = arc_starts(P)
+    s = 0
     k = 1
     while k < n - 1:
+        # only a vertex in starts can begin a run of 4 points or more
+        while s < len(starts) and starts[s] < k:
+            s += 1
+        if s == len(starts):
+            break
+        k = starts[s]
         cc = circles[k]
         if cc is None or cc[2] > 1e5:
             k += 1
@@ -122,9 +166,8 @@ def find_arcs(P: np.ndarray, frozen: set[int]) -> list[tuple[int, int, float, fl
             if math.hypot(nxt[0] - cx, nxt[1] - cy) > tol or abs(nxt[2] - r) > tol:
                 break
             j += 1
-        run = range(i, j + 1)
-        flat = np.ptp(P[i:j + 1, 2]) <= 1e-3
-        if j - i + 1 >= ARC_MIN_POINTS and flat and not any(q in frozen for q in run):
+        if j - i + 1 >= ARC_MIN_POINTS and np.ptp(P[i:j + 1, 2]) <= 1e-3 \
+                and not any(q in frozen for q in range(i, j + 1)):
             arcs.append((i, j, cx, cy, r, turn))
             k = j + 1
         else:
@@ -182,7 +225,9 @@ def simplify_chain(P: np.ndarray, leg_speed_mps: np.ndarray, radius_m: float, ob
     pushed: dict[int, np.ndarray] = {}
     # the merge decisions of one pass, reused by the next where nothing they looked at changed
     # (a fix pass freezes or pushes a few vertices; the rest of the chain merges as before)
-    memo: dict = {}
+    from .reduce_fast import MergeMemo
+
+    memo = MergeMemo()
     for _ in range(MAX_FIX_PASSES):
         chain = _snapped(_reduce_blocks(P, v, L, frozen, pushed, radius_m, obstacles, required_m, tol_m, speed_tol_mps,
                                         search, memo=memo), snap)
@@ -273,7 +318,7 @@ def _snapped(chain: SimplifiedChain, snap) -> SimplifiedChain:
     return SimplifiedChain(pts, chain.leg_speed_mps, chain.leg_speed_range)
 
 
-def _reduce_blocks(*args, memo: dict | None = None) -> SimplifiedChain:
+def _reduce_blocks(*args, memo=None) -> SimplifiedChain:
     """_reduce's decisions, evaluated in numpy blocks (reduce_fast.py: the same chain, tested
     equal; 37.5 s -> 1.7 s on a corridor route of N = 1000). _reduce stays the reference.
     memo: decisions kept from an earlier pass over the same chain (reduce_fast)."""

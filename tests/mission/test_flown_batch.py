@@ -131,3 +131,61 @@ def test_distinct_equals_the_point_by_point_filter():
     kept, dep2 = _distinct(C, src)
     assert [src[k] for k in kept] == ks and dep2 == dep
     assert np.array_equal(C[kept], np.array(kc)) and len(kept) < 480
+
+
+def _find_arcs_one_by_one(P, frozen):
+    """find_arcs as it was before arc_starts: every vertex tried in turn."""
+    import math
+
+    from groundplanner.mission.simplify import ARC_MIN_POINTS, _circumcircles
+
+    n, arcs, circles, k = len(P), [], _circumcircles(P), 1
+    while k < n - 1:
+        cc = circles[k]
+        if cc is None or cc[2] > 1e5:
+            k += 1
+            continue
+        i, j = k - 1, k + 1
+        cx, cy, r, turn = cc
+        while j + 1 < n:
+            nxt = circles[j]
+            if nxt is None or nxt[3] != turn:
+                break
+            tol = 1e-3 * max(1.0, r)
+            if math.hypot(nxt[0] - cx, nxt[1] - cy) > tol or abs(nxt[2] - r) > tol:
+                break
+            j += 1
+        flat = np.ptp(P[i:j + 1, 2]) <= 1e-3
+        if j - i + 1 >= ARC_MIN_POINTS and flat and not any(q in frozen for q in range(i, j + 1)):
+            arcs.append((i, j, cx, cy, r, turn))
+            k = j + 1
+        else:
+            k += 1
+    return arcs
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_find_arcs_from_its_start_vertices_equals_every_vertex_tried(seed):
+    """find_arcs only tries the vertices arc_starts (vectorised, relaxed tolerance) names: the
+    same arcs as trying every vertex, on routes with arcs (adjacent, climbing, with frozen
+    vertices inside), circles within and just beyond the tolerance, and straight runs."""
+    from groundplanner.mission.simplify import find_arcs
+
+    from .test_reduce_fast import _route
+
+    rng = np.random.default_rng(600 + seed)
+    P, _ = _route(rng, 500)
+    t = np.linspace(0, 2.5, 60)
+    r = 30.0 * (1 + rng.choice([0.0, 0.9e-3, 1.1e-3], 60) * rng.choice([-1, 1], 60))   # at the tolerance
+    ring = np.column_stack([500 + r * np.cos(t), r * np.sin(t), np.full(60, 40.0)])
+    # a spiral whose consecutive circles differ by 0.93 - 1.0 (and a bit over) of the tolerance
+    k = np.arange(80)
+    spirals = [np.column_stack([(30 + e * k) * np.cos(0.05 * k), (30 + e * k) * np.sin(0.05 * k) - 300,
+                                np.full(80, 40.0)]) for e in (0.03, 0.0303)]
+    # a curve climbing slowly: level over 4 points, not over the whole curve; one climbing fast
+    climbs = [ring + np.column_stack([np.zeros((60, 2)), dz * np.arange(60)]) + [0, 200, 0] for dz in (2e-4, 0.05)]
+    P = np.vstack([P, ring, ring[::-1] + [0, 0, rng.choice([0.0, 5e-4, 0.01])], *spirals, *climbs])
+    frozen = {int(i) for i in rng.choice(len(P), size=int(rng.integers(0, 8)), replace=False)}
+    want = _find_arcs_one_by_one(P, frozen)
+    assert len(want) >= 2
+    assert find_arcs(P, frozen) == want

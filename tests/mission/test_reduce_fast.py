@@ -10,7 +10,7 @@ from shapely.geometry import box
 
 from groundplanner.mission import simplify
 from groundplanner.mission.flown import Obstacles
-from groundplanner.mission.reduce_fast import reduce_fast
+from groundplanner.mission.reduce_fast import MergeMemo, reduce_fast
 from groundplanner.scenario.model import Building
 
 
@@ -106,7 +106,7 @@ def test_memo_of_the_fix_passes_gives_the_same_chain(seed, monkeypatch):
         fresh = reduce_fast(*args)
         got = reduce_fast(*args, memo=memo)
         _same(fresh, got)
-        passes.append((len(args[3]), len(args[4]), len(memo)))
+        passes.append((len(args[3]), len(args[4]), len(memo.decisions)))
         return got
 
     rng = np.random.default_rng(400 + seed)
@@ -132,7 +132,7 @@ def test_memo_across_frozen_and_pushed_vertices(seed):
     P, v = _route(rng, int(rng.integers(100, 400)))
     obstacles = Obstacles.of(_city(rng, 25), clearance_h_m=3.0, clearance_v_m=2.0)
     L = np.hypot(*np.diff(P[:, :2], axis=0).T)
-    memo: dict = {}
+    memo = MergeMemo()
     frozen: set[int] = set()
     pushed: dict[int, np.ndarray] = {}
     for step in range(5):
@@ -144,7 +144,7 @@ def test_memo_across_frozen_and_pushed_vertices(seed):
         frozen |= {int(i) for i in rng.choice(len(P), size=3, replace=False)}
         for i in rng.choice(len(P), size=2, replace=False):
             pushed[int(i)] = pushed.get(int(i), P[i]) + np.r_[rng.normal(0, 0.8, 2), 0.0]
-    assert memo
+    assert memo.decisions
 
 
 @pytest.mark.parametrize("seed", range(6))
