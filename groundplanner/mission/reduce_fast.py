@@ -7,7 +7,9 @@ corridor route of 7,000 samples that is millions of calls (110 s of the 136 s `p
 speed span > speed_tol, then the clearance test of the piece (``Obstacles.piece_ok``, the only
 geometric predicate) - but evaluates them for a block of candidates b at once: the first three
 with numpy (skipping the distances where a bound certifies the pass: the largest distance to the
-last measured candidate plus the chain length since it - near-linear on dense routes), the
+last measured candidate plus the chain length since it, or plus how far that candidate's segment
+moves when turned onto the new one, with only the vertices since it measured - near-linear on
+dense routes), the
 clearance with one batched shapely query (``pieces_ok``), so it returns the same chain (same points, spans, leg
 speeds) and keeps the same "never closer to a building" guarantee, which rests on piece_ok and on
 simplify_chain's fix passes, both unchanged. tests/mission/test_reduce_fast.py compares the two on
@@ -25,6 +27,7 @@ from .simplify import ChainPoint, SimplifiedChain, _arc_points, _circumcircles, 
 _BLOCK = 256   # candidates b evaluated per numpy step (bounds memory at block x run length)
 _CERT_MARGIN_M = 1e-9   # a certified pass keeps this much below tol_m (round-off of the bound)
 _EXACT_GROUP = 32       # most candidates measured exactly per numpy step (where no certificate reaches)
+_TURN_GROUP = 32        # candidates tried per numpy step with the turn certificate
 
 
 def _seg_dist(X: np.ndarray, a: np.ndarray, B: np.ndarray) -> np.ndarray:
@@ -155,6 +158,7 @@ def reduce_fast(P, v, L, frozen, pushed, radius_m, obstacles, required_m, tol_m,
             # candidates after it are never used
             j = 0
             group = 1
+            turn_wait = 0
             while j < len(bs):
                 reach = cum[bp] + (tol_m - _CERT_MARGIN_M) - Mp
                 jc = max(j, int(np.searchsorted(cum[bs], reach, side="right")))
@@ -164,6 +168,40 @@ def reduce_fast(P, v, L, frozen, pushed, radius_m, obstacles, required_m, tol_m,
                 j = jc
                 if j >= len(bs):
                     break
+                if turn_wait:
+                    turn_wait -= 1
+                else:
+                    # the turn certificate: seg(a, bp) turned about a onto b's direction lies in
+                    # seg(a, b) where |b - a| >= |bp - a| and moves by at most
+                    # |bp - a| |u_bp - u_b|, so the vertices before bp keep within Mp + that;
+                    # the vertices bp .. b-1 are measured exactly (few: no longer the whole run,
+                    # which made long straight runs quadratic, N = 10000's 17,000-sample legs)
+                    bt = bs[j:j + _TURN_GROUP]
+                    A = X[bt] - X[a]
+                    La = np.sqrt(np.einsum("ij,ij->i", A, A))
+                    Ap = X[bp] - X[a]
+                    Lp = float(np.sqrt(Ap @ Ap))
+                    k0 = 0
+                    if Lp > 1e-9 and La.min() > 1e-9:
+                        U = A / La[:, None] - Ap / Lp
+                        rot = Mp + Lp * np.sqrt(np.einsum("ij,ij->i", U, U))
+                        old_ok = (La >= Lp) & (rot < tol_m - _CERT_MARGIN_M)
+                        D = _seg_dist(X[bp:bt[-1]], X[a], X[bt])         # vertices bp .. b-1
+                        D[np.arange(bp, bt[-1])[None, :] >= bt[:, None]] = 0.0
+                        Dn = D.max(axis=1) if D.shape[1] else np.zeros(len(bt))
+                        fail = Dn > tol_m
+                        passed = old_ok & ~fail
+                        k0 = int(np.argmin(passed)) if not passed.all() else len(bt)
+                        if k0:
+                            bp, Mp = int(bt[k0 - 1]), max(float(rot[k0 - 1]), float(Dn[k0 - 1]))
+                            j += k0
+                        if k0 < len(bt) and fail[k0]:
+                            far[j] = True                               # measured: too far
+                            break
+                    if k0:
+                        group = 1
+                        continue
+                    turn_wait = 4       # no turn certificate here (a curve): measure exactly
                 bt = bs[j:j + group]
                 D = _seg_dist(X[a + 1:bt[-1]], X[a], X[bt])       # (len(bt), bt[-1] - a - 1)
                 qidx = np.arange(a + 1, bt[-1])

@@ -198,3 +198,37 @@ def test_pieces_ok_equals_piece_ok_with_an_allowed_region():
     want = np.array([obstacles.piece_ok(p0, q, {}, 9.0) for q in P1])
     assert 0 < want.sum() < len(want)
     assert np.array_equal(pieces_ok(obstacles, p0, P1, {}, 9.0), want)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_reduce_fast_equals_reduce_on_long_straight_runs(seed):
+    """Long, nearly straight runs of dense samples (where reduce_fast's turn certificate spares
+    measuring the whole run for each candidate) and a slow bend that ends them."""
+    rng = np.random.default_rng(700 + seed)
+    n = 450
+    s = np.linspace(0.0, 90.0, n)
+    P = np.column_stack([s, rng.normal(0, 0.05, n) + 4e-4 * (s - 45.0) ** 2 * (seed + 1), np.full(n, 30.0)])
+    v = np.full(len(P) - 1, 5.0)
+    obstacles = Obstacles.of([Building(id="b", footprint=box(60, 30, 70, 40), height_m=50.0)],
+                             clearance_h_m=2.0, clearance_v_m=2.0)
+    L = np.hypot(*np.diff(P[:, :2], axis=0).T)
+    args = (P, v, L, set(), {}, 1.0, obstacles, {}, (0.3, 1.0, 1.0)[seed], 0.5, 5.0)
+    a, b = simplify._reduce(*args), reduce_fast(*args)
+    assert len(a.points) < 40
+    _same(a, b)
+
+
+@pytest.mark.parametrize("n_out, off", [(40, 0.1), (40, 0.4), (47, 0.1), (89, 0.1), (75, 0.4)])
+def test_reduce_fast_equals_reduce_on_a_hairpin(n_out, off):
+    """Out and back along one line, the way back `off` to the side: past the tip the candidate
+    end is nearer the start than the last measured one, where the turn certificate does not
+    hold (the tip would be taken as within the tolerance: 0 -> 71 instead of 0 -> 58)."""
+    out = np.column_stack([np.arange(n_out) * 0.05, np.zeros(n_out), np.full(n_out, 30.0)])
+    back = np.column_stack([out[-1, 0] - np.arange(1, 60) * 0.05, np.full(59, off), np.full(59, 30.0)])
+    P = np.vstack([out, back])
+    v = np.full(len(P) - 1, 5.0)
+    obstacles = Obstacles.of([Building(id="b", footprint=box(200, 200, 210, 210), height_m=50.0)],
+                             clearance_h_m=2.0, clearance_v_m=2.0)
+    L = np.hypot(*np.diff(P[:, :2], axis=0).T)
+    args = (P, v, L, set(), {}, 1.0, obstacles, {}, 1.0, 0.5, 5.0)
+    _same(simplify._reduce(*args), reduce_fast(*args))
