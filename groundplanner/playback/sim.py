@@ -192,6 +192,8 @@ class Simulator(TaskBuilder):
         self._models: dict[float, object] = {}
         self._power_cache: dict[tuple, float] = {}
         self._cap_memo: dict[tuple, tuple] = {}
+        #: the lookahead's predictions of waypoint phases (TaskBuilder._predicted)
+        self._look_memo: dict[tuple, tuple] = {}
         #: price_later: the slices flown are recorded and priced in one vectorised call of the
         #: energy model (``priced_energy_j``) instead of one call per slice. Nothing the vehicle
         #: does depends on the energy used, so the flight is the same; until priced, ``state``'s
@@ -332,6 +334,7 @@ class Simulator(TaskBuilder):
             targets = self._resolve(mission)
         self.mission = mission
         self._targets = targets
+        self._look_memo.clear()
         self.current_seq = 0
         self.reached = []
         self.reached_log = []

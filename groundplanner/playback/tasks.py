@@ -389,17 +389,57 @@ class TaskBuilder:
             if nxt is None:  # pragma: no cover - end_arc implies a next nav item
                 cons.append((offset, 0.0))
                 break
-            t = self._build_task(nxt, pos, arc)
-            p0 = t.phases[0]
-            for s0, p in zip(p0.starts, p0.pieces):
-                cons.append((offset + s0, self._piece_cap(p)))
-            offset += p0.length
-            if p0.stop_at_end or offset > ph.length + horizon:
-                cons.append((offset, 0.0) if p0.stop_at_end or not p0.pieces
-                            else (offset, self._piece_cap(p0.pieces[-1])))
+            caps, length, stop, end_arc, end_pos = self._predicted(nxt, pos, arc)
+            for s0, cap in caps:
+                cons.append((offset + s0, cap))
+            offset += length
+            if stop or offset > ph.length + horizon:
+                cons.append((offset, 0.0) if stop or not caps else (offset, caps[-1][1]))
                 break
-            seq, arc = nxt, p0.end_arc
-            pos = _phase_end(p0, pos)
+            seq, arc = nxt, end_arc
+            pos = end_pos
         else:
             cons.append((offset, 0.0))   # beyond what was looked at: assume a stop
         return cons
+
+    def _predicted(self, seq: int, pos: np.ndarray, arc: _Arc | None):
+        """The first phase of nav item seq as the lookahead predicts it from pos (entered by arc):
+        ([(start of each piece, its speed cap)], length, stops at its end, end_arc, end point).
+
+        Each lookahead predicts the next items again (a corridor mission: every item about 19
+        times), so a waypoint's phase is kept (``_look_memo``) under what it is made of: the
+        item and the entry arc (or, without one, the start point) bit for bit; its caps besides,
+        under the commanded horizontal / climb / descent speeds and the VTOL state, which they
+        read. Entered by an arc, a waypoint's phase starts at the arc's end, whatever pos (which
+        differs from the predicted one in the last bits where the vehicle reaches the phase's
+        end): pos then only decides whether the phase starts off the vehicle's height
+        (``_build_task``'s join), checked on every use. Only without a flown profile (its caps
+        read the vehicle's position) and off terrain-frame legs (their phase reads the speeds);
+        cleared with a new mission. Other items are built afresh."""
+        key = None
+        if (self._flown is None and self.mission.items[seq].command == CMD_WAYPOINT
+                and seq not in self._terrain_seq):
+            key = ((seq, pos.tobytes()) if arc is None else
+                   (seq, arc.c.tobytes(), arc.n.tobytes(), arc.u1.tobytes(), arc.r, arc.phi, arc.climb_m))
+            hit = self._look_memo.get(key)
+            if hit is not None and (hit[0] is None or abs(hit[0] - float(pos[2])) <= 1e-6):
+                _, p0, caps_by = hit
+                speeds = (self._v_h_cmd, self._v_up, self._v_down, self.vtol_state)
+                caps = caps_by.get(speeds)
+                if caps is None:
+                    caps = caps_by[speeds] = [(s0, self._piece_cap(p)) for s0, p in zip(p0.starts, p0.pieces)]
+                return caps, p0.length, p0.stop_at_end, p0.end_arc, _phase_end(p0, pos)
+            # the plain phase is _build_task's unless it starts off the vehicle's height
+            p0 = self._build_plain_task(seq, pos, arc).phases[0]
+            z0 = float(p0.pieces[0].point(0.0)[2]) if p0.pieces else None
+            if z0 is not None and abs(z0 - float(pos[2])) > 1e-6:
+                key = None
+                p0 = self._build_task(seq, pos, arc).phases[0]
+        else:
+            p0 = self._build_task(seq, pos, arc).phases[0]
+        caps = [(s0, self._piece_cap(p)) for s0, p in zip(p0.starts, p0.pieces)]
+        if key is not None:
+            if len(self._look_memo) > 4096:
+                self._look_memo.clear()
+            self._look_memo[key] = (z0, p0, {(self._v_h_cmd, self._v_up, self._v_down, self.vtol_state): caps})
+        return caps, p0.length, p0.stop_at_end, p0.end_arc, _phase_end(p0, pos)

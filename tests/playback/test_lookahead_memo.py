@@ -1,0 +1,74 @@
+"""The lookahead keeps its predictions of waypoint phases (TaskBuilder._predicted, _look_memo):
+the check flies exactly as when every prediction is built afresh - same legs, energies, track -
+on missions where it is used (many short legs with corners at changing speeds, in calm air, in
+wind, a VTOL)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from groundplanner.energy.wind import Wind
+from groundplanner.playback import check
+from groundplanner.playback import sim as sim_mod
+
+from .helpers import M, item, mission, scenario, speed
+
+
+class _NoMemo(dict):
+    """A memo that keeps nothing: every prediction is built afresh."""
+
+    def __setitem__(self, key, value):
+        pass
+
+
+def _fresh(monkeypatch):
+    init = sim_mod.Simulator.__init__
+
+    def no_memo_init(self, *a, **k):
+        init(self, *a, **k)
+        self._look_memo = _NoMemo()
+
+    monkeypatch.setattr(sim_mod.Simulator, "__init__", no_memo_init)
+
+
+def _zigzag(n: int, *, speeds=(6.0, 9.0, 12.0, 15.0)) -> list:
+    """Short legs with corners at changing speeds (a corridor mission's shape)."""
+    out = [item(M.MAV_CMD_NAV_TAKEOFF, z=40.0)]
+    for k in range(n):
+        out.append(speed(speeds[k % len(speeds)]))
+        out.append(item(M.MAV_CMD_NAV_WAYPOINT, 12.0 * k, 4.0 * ((k // 3) % 2) + 0.3 * (k % 2), 40.0 + 0.5 * (k % 5),
+                        param2=3.0))
+    out.append(item(M.MAV_CMD_NAV_LAND, 12.0 * n, 0.0, 0.0))
+    return out
+
+
+def _same(a, b):
+    assert a.verdict == b.verdict and a.reasons == b.reasons
+    assert a.energy_j == b.energy_j and a.duration_s == b.duration_s
+    assert a.legs == b.legs
+    pa, pb = a.playback, b.playback
+    assert np.array_equal(pa.pos_m, pb.pos_m) and np.array_equal(pa.t_s, pb.t_s)
+
+
+@pytest.mark.parametrize("case", ["calm", "wind", "vtol"])
+def test_check_with_the_lookahead_memo_equals_the_check_without(case, monkeypatch):
+    sc = {"calm": scenario(), "wind": scenario(wind=Wind.steady(6.0, 250.0)),
+          "vtol": scenario("li2022-evtol")}[case]
+    ms = mission(_zigzag(40))
+    with_memo = check(ms, sc)
+    hits = []
+    orig = sim_mod.Simulator._predicted
+
+    def counted(self, seq, pos, arc):
+        n = len(self._look_memo)
+        out = orig(self, seq, pos, arc)
+        hits.append(len(self._look_memo) == n)
+        return out
+
+    monkeypatch.setattr(sim_mod.Simulator, "_predicted", counted)
+    check(ms, sc)
+    assert sum(hits) > len(hits) / 2            # the memo is used
+    monkeypatch.setattr(sim_mod.Simulator, "_predicted", orig)
+    _fresh(monkeypatch)
+    _same(with_memo, check(ms, sc))
