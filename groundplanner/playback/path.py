@@ -229,6 +229,8 @@ class Phase:
     length: float = 0.0
     constraints: list = field(default_factory=list)  # (distance from phase start, v_cap)
     end_vector: np.ndarray | None = None        # path of a spline: its end velocity (m per unit t)
+    #: the simulator's working copy of ``constraints`` (Simulator._allowed_speed)
+    cons_prep: tuple | None = field(default=None, repr=False, compare=False)
 
     def finalize(self) -> "Phase":
         self.pieces = [p for p in self.pieces if p.length > 1e-9]

@@ -37,6 +37,7 @@ Conventions (see docs/playback.md for the whole flight model):
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 from typing import Callable
@@ -677,11 +678,29 @@ class Simulator(TaskBuilder):
         else:
             cap = self._dir_cap(piece.tangent(s_in), z)
         adt = a * dt
-        for d, vc in ph.constraints:
+        # the same arithmetic as one pass over ph.constraints testing d > s, with the
+        # step-invariant products taken out (the same floats) and, where the distances are
+        # sorted (a lookahead's are), the limits already passed skipped by bisection
+        prep = ph.cons_prep
+        if prep is None or prep[0] is not ph.constraints:
+            cons = ph.constraints
+            ds_ = [d for d, _ in cons]
+            srt = all(x <= y for x, y in zip(ds_, ds_[1:]))
+            prep = ph.cons_prep = (cons, srt, ds_, [(d, vc, vc * vc) for d, vc in cons])
+        _, srt, ds_, rows = prep
+        i0 = bisect.bisect_right(ds_, s) if srt else 0
+        a2, av, aa = 2 * a, adt * v0, adt * adt
+        sqrt = math.sqrt
+        for d, vc, vc2 in rows[i0:] if i0 else rows:
             if d > s:
-                c = vc * vc + 2 * a * (d - s) - adt * v0
-                v1 = 0.5 * (-adt + math.sqrt(adt * adt + 4 * c)) if c > 0 else 0.0
-                cap = min(cap, max(v1, min(vc, math.sqrt(max(0.0, vc * vc + 2 * a * (d - s))))))
+                e = a2 * (d - s)
+                c = vc2 + e - av
+                v1 = 0.5 * (-adt + sqrt(aa + 4 * c)) if c > 0 else 0.0
+                w = sqrt(max(0.0, vc2 + e))
+                m = w if w < vc else vc            # min(vc, w), as the builtin picks
+                m = m if m > v1 else v1            # max(v1, m)
+                if m < cap:                        # cap = min(cap, m)
+                    cap = m
         return cap
 
     def _run_path(self, ph: _Phase, dt: float) -> float:
