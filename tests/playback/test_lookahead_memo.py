@@ -72,3 +72,39 @@ def test_check_with_the_lookahead_memo_equals_the_check_without(case, monkeypatc
     monkeypatch.setattr(sim_mod.Simulator, "_predicted", orig)
     _fresh(monkeypatch)
     _same(with_memo, check(ms, sc))
+
+
+def _allowed_one_by_one(sim, ph, s, cap, v0, dt):
+    """_allowed_speed's braking bounds as one pass over every constraint (before its rewrite)."""
+    import math
+
+    a = sim._accel()
+    adt = a * dt
+    for d, vc in ph.constraints:
+        if d > s:
+            c = vc * vc + 2 * a * (d - s) - adt * v0
+            v1 = 0.5 * (-adt + math.sqrt(adt * adt + 4 * c)) if c > 0 else 0.0
+            cap = min(cap, max(v1, min(vc, math.sqrt(max(0.0, vc * vc + 2 * a * (d - s))))))
+    return cap
+
+
+@pytest.mark.parametrize("sorted_", [True, False])
+def test_allowed_speed_equals_the_pass_over_every_constraint(sorted_):
+    from groundplanner.playback import Simulator
+    from groundplanner.playback.path import Line, Phase
+
+    sc = scenario()
+    sim = Simulator(mission(_zigzag(3)), sc.vehicle, sc.frame)
+    rng = np.random.default_rng(11 if sorted_ else 12)
+    piece = Line(np.zeros(3), np.array([100.0, 0.0, 0.0]))
+    for _ in range(40):
+        d = np.round(rng.uniform(0, 100, int(rng.integers(0, 30))), int(rng.integers(0, 3)))   # ties too
+        d = np.sort(d) if sorted_ else d
+        cons = [(float(x), float(rng.choice([0.0, rng.uniform(0, 20)]))) for x in d]
+        ph = Phase("path", pieces=[piece]).finalize()
+        ph.constraints = cons
+        for s in np.r_[rng.uniform(0, 100, 10), d[:3]]:
+            v0, dt = float(rng.uniform(0, 20)), float(rng.choice([0.05, 0.1, 0.5]))
+            cap = sim._dir_cap(piece.tangent(0.0), 40.0)
+            want = _allowed_one_by_one(sim, ph, float(s), cap, v0, dt)
+            assert sim._allowed_speed(ph, float(s), piece, float(s), 40.0, v0, dt) == want
