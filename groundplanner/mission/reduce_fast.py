@@ -136,8 +136,10 @@ def reduce_fast(P, v, L, frozen, pushed, radius_m, obstacles, required_m, tol_m,
         # candidates b = a+2 .. limit-1; a frozen vertex q stops the run at b = q + 1 (excluded)
         limit = min(m, int(nxt_frozen[a + 1]) + 1) if a + 1 < m else m
         lo = int(lo_of[a])
-        rmin = np.minimum.accumulate(v_lo[lo:]) if lo < len(v_lo) else np.zeros(0)
-        rmax = np.maximum.accumulate(v_hi[lo:]) if lo < len(v_hi) else np.zeros(0)
+        # running min / max of the legs' speeds from lo, grown (doubling) as far as the
+        # candidates need: from lo to the chain's end for every kept vertex was quadratic
+        n_legs = max(0, len(v_lo) - lo)
+        rmin = rmax = np.zeros(0)
         b0 = a + 2
         stop = False
         # certificate: with M = the exact largest distance of the dropped vertices to a -> bp,
@@ -220,9 +222,17 @@ def reduce_fast(P, v, L, frozen, pushed, radius_m, obstacles, required_m, tol_m,
             cnt = hi - lo                                         # legs lo .. hi-1
             vmin = np.full(len(bs), np.nan)
             vmax = np.full(len(bs), np.nan)
-            has = (cnt > 0) & (len(rmin) > 0)
+            has = (cnt > 0) & (n_legs > 0)
             if has.any():
-                idx = np.minimum(cnt[has] - 1, len(rmin) - 1)
+                idx = np.minimum(cnt[has] - 1, n_legs - 1)
+                need = int(idx.max()) + 1
+                if need > len(rmin):
+                    k0, k1 = len(rmin), min(n_legs, max(need, 2 * len(rmin), 64))
+                    mn_new = np.minimum.accumulate(v_lo[lo + k0:lo + k1])
+                    mx_new = np.maximum.accumulate(v_hi[lo + k0:lo + k1])
+                    if k0:
+                        mn_new, mx_new = np.minimum(mn_new, rmin[-1]), np.maximum(mx_new, rmax[-1])
+                    rmin, rmax = np.concatenate([rmin, mn_new]), np.concatenate([rmax, mx_new])
                 mn, mx = rmin[idx], rmax[idx]
                 fin = np.isfinite(mn)
                 vmin[np.flatnonzero(has)[fin]] = mn[fin]
