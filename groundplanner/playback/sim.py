@@ -692,7 +692,9 @@ class Simulator(TaskBuilder):
         a2, av, aa = 2 * a, adt * v0, adt * adt
         sqrt = math.sqrt
         for d, vc, vc2 in rows[i0:] if i0 else rows:
-            if d > s:
+            # the bound below is never under vc (sqrt(vc * vc + e) >= vc for e >= 0, exactly in
+            # binary floating point), so a limit at or above the cap cannot lower it
+            if d > s and not vc >= cap:
                 e = a2 * (d - s)
                 c = vc2 + e - av
                 v1 = 0.5 * (-adt + sqrt(aa + 4 * c)) if c > 0 else 0.0
