@@ -175,6 +175,7 @@ class Simulator(TaskBuilder):
         self._flown = flown_behaviour(vehicle)
         self.frame = frame
         self.wind = wind if wind is not None else Wind.calm()
+        self._calm = bool(self.wind.is_calm)
         self.battery = battery if battery is not None else vehicle.battery
         self.dt_s = float(dt_s)
         # default surface: flat ground (z = 0), and home's own height at home
@@ -533,6 +534,10 @@ class Simulator(TaskBuilder):
 
     def _air_limited_ground_speed(self, e_xy: np.ndarray, z: float) -> float:
         """Largest ground speed along unit horizontal direction e_xy with airspeed <= max."""
+        if self._calm:
+            # w = 0: disc = vmax^2, and sqrt(vmax * vmax) is vmax exactly (the same float)
+            vmax = self.vehicle.max_speed_mps
+            return max(0.0, math.sqrt(vmax * vmax))
         w = self.wind.vector_mps(z)
         vmax = self.vehicle.max_speed_mps
         ew = float(e_xy @ w)

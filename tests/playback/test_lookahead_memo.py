@@ -108,3 +108,26 @@ def test_allowed_speed_equals_the_pass_over_every_constraint(sorted_):
             cap = sim._dir_cap(piece.tangent(0.0), 40.0)
             want = _allowed_one_by_one(sim, ph, float(s), cap, v0, dt)
             assert sim._allowed_speed(ph, float(s), piece, float(s), 40.0, v0, dt) == want
+
+
+@pytest.mark.parametrize("wind", [None, Wind(((0.0, 0.0, 90.0), (50.0, 0.0, 270.0)))])
+def test_calm_air_limit_is_the_formula_with_no_wind(wind):
+    """In calm air (no layers, or layers of speed 0) the air-limited ground speed skips the wind
+    lookup: the same float as the formula with w = 0, for any direction and height."""
+    import math
+
+    from groundplanner.playback import Simulator
+
+    sc = scenario()
+    sim = Simulator(mission(_zigzag(2)), sc.vehicle, sc.frame, wind=wind)
+    assert sim._calm
+    rng = np.random.default_rng(5)
+    vmax = sim.vehicle.max_speed_mps
+    for _ in range(50):
+        e = rng.normal(size=2)
+        e /= np.hypot(*e)
+        z = float(rng.uniform(0, 120))
+        w = np.asarray(sim.wind.vector_mps(z), float)
+        ew = float(e @ w)
+        want = max(0.0, ew + math.sqrt(ew * ew - float(w @ w) + vmax * vmax))
+        assert sim._air_limited_ground_speed(e, z) == want
