@@ -49,7 +49,29 @@ def pieces_ok(obstacles, p0: np.ndarray, P1: np.ndarray, required_m: dict, withi
     Obstacles.pieces_ok with one start point (one STRtree query and one vectorised shapely
     predicate per kind instead of n of each; same geometry, relevant buildings, required
     distances and allowed-region test; tests/mission/test_reduce_fast.py checks the two agree)."""
-    return obstacles.pieces_ok(np.asarray(p0, float), P1, required_m, within_m)
+    p0 = np.asarray(p0, float)
+    P1 = np.asarray(P1, float).reshape(-1, 3)
+    if len(P1) > 1 and _hull_clear(obstacles, p0, P1, within_m):
+        return np.ones(len(P1), bool)
+    return obstacles.pieces_ok(p0, P1, required_m, within_m)
+
+
+def _hull_clear(obstacles, p0: np.ndarray, P1: np.ndarray, within_m: float) -> bool:
+    """Whether every piece p0 -> P1[i] is ok with nothing to test: the pieces' plan convex hull
+    (which holds each of them) has no building within within_m relevant at the pieces' lowest
+    height, and lies in the allowed region. Then each piece has none either (a piece's near
+    buildings are the hull's, relevant at its own height or lower) and is covered. A corridor
+    route's runs are all so (they fly above the roofs): 91,658 pieces built and tested one by one
+    at N = 10000, 674 hulls now."""
+    import shapely
+
+    hull = shapely.multipoints(np.vstack([p0[None, :2], P1[:, :2]])).convex_hull
+    if len(obstacles.ids):
+        idx = obstacles.near(hull, within_m)
+        z_min = min(float(p0[2]), float(P1[:, 2].min()))
+        if len(obstacles.relevant(idx, z_min)):
+            return False
+    return obstacles.allowed is None or bool(obstacles.allowed.covers(hull))
 
 
 class MergeMemo:

@@ -232,3 +232,37 @@ def test_reduce_fast_equals_reduce_on_a_hairpin(n_out, off):
     L = np.hypot(*np.diff(P[:, :2], axis=0).T)
     args = (P, v, L, set(), {}, 1.0, obstacles, {}, 1.0, 0.5, 5.0)
     _same(simplify._reduce(*args), reduce_fast(*args))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_pieces_ok_with_a_clear_hull_equals_piece_ok(seed):
+    """Fans of short pieces from one start, as reduce_fast tests them: in open space, above the
+    roofs, just below a roof's clearance, beside a building within the search distance, and in or
+    out of an allowed region with a notch; the hull shortcut answers as piece_ok does, piece by
+    piece, and is taken where nothing is near."""
+    from groundplanner.mission import reduce_fast as rf
+    from groundplanner.mission.reduce_fast import pieces_ok
+
+    rng = np.random.default_rng(800 + seed)
+    city = [Building(id="a", footprint=box(100, 100, 130, 130), height_m=40.0),
+            Building(id="b", footprint=box(200, 60, 215, 90), height_m=25.0)]
+    area = box(0, 0, 300, 300).difference(box(150, 250, 170, 300)) if seed % 2 else None
+    obstacles = Obstacles.of(city, clearance_h_m=4.0, clearance_v_m=3.0, allowed=area)
+    taken = []
+    orig = rf._hull_clear
+
+    def counted(*a):
+        taken.append(orig(*a))
+        return taken[-1]
+
+    rf._hull_clear = counted
+    try:
+        for start, z in [((20, 20), 30.0), ((110, 80), 50.0), ((115, 93), 42.0), ((180, 75), 20.0),
+                         ((160, 240), 30.0), ((290, 150), 30.0)]:
+            p0 = np.array([start[0], start[1], z])
+            P1 = p0 + np.column_stack([rng.uniform(-12, 12, (40, 2)), rng.uniform(-1, 1, 40)])
+            want = np.array([obstacles.piece_ok(p0, q, {}, 9.0) for q in P1])
+            assert np.array_equal(pieces_ok(obstacles, p0, P1, {}, 9.0), want)
+    finally:
+        rf._hull_clear = orig
+    assert any(taken) and not all(taken)
