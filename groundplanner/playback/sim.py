@@ -37,6 +37,7 @@ Conventions (see docs/playback.md for the whole flight model):
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 from typing import Callable
@@ -174,6 +175,7 @@ class Simulator(TaskBuilder):
         self._flown = flown_behaviour(vehicle)
         self.frame = frame
         self.wind = wind if wind is not None else Wind.calm()
+        self._calm = bool(self.wind.is_calm)
         self.battery = battery if battery is not None else vehicle.battery
         self.dt_s = float(dt_s)
         # default surface: flat ground (z = 0), and home's own height at home
@@ -192,6 +194,8 @@ class Simulator(TaskBuilder):
         self._models: dict[float, object] = {}
         self._power_cache: dict[tuple, float] = {}
         self._cap_memo: dict[tuple, tuple] = {}
+        #: the lookahead's predictions of waypoint phases (TaskBuilder._predicted)
+        self._look_memo: dict[tuple, tuple] = {}
         #: price_later: the slices flown are recorded and priced in one vectorised call of the
         #: energy model (``priced_energy_j``) instead of one call per slice. Nothing the vehicle
         #: does depends on the energy used, so the flight is the same; until priced, ``state``'s
@@ -332,6 +336,7 @@ class Simulator(TaskBuilder):
             targets = self._resolve(mission)
         self.mission = mission
         self._targets = targets
+        self._look_memo.clear()
         self.current_seq = 0
         self.reached = []
         self.reached_log = []
@@ -529,6 +534,10 @@ class Simulator(TaskBuilder):
 
     def _air_limited_ground_speed(self, e_xy: np.ndarray, z: float) -> float:
         """Largest ground speed along unit horizontal direction e_xy with airspeed <= max."""
+        if self._calm:
+            # w = 0: disc = vmax^2, and sqrt(vmax * vmax) is vmax exactly (the same float)
+            vmax = self.vehicle.max_speed_mps
+            return max(0.0, math.sqrt(vmax * vmax))
         w = self.wind.vector_mps(z)
         vmax = self.vehicle.max_speed_mps
         ew = float(e_xy @ w)
@@ -674,11 +683,31 @@ class Simulator(TaskBuilder):
         else:
             cap = self._dir_cap(piece.tangent(s_in), z)
         adt = a * dt
-        for d, vc in ph.constraints:
-            if d > s:
-                c = vc * vc + 2 * a * (d - s) - adt * v0
-                v1 = 0.5 * (-adt + math.sqrt(adt * adt + 4 * c)) if c > 0 else 0.0
-                cap = min(cap, max(v1, min(vc, math.sqrt(max(0.0, vc * vc + 2 * a * (d - s))))))
+        # the same arithmetic as one pass over ph.constraints testing d > s, with the
+        # step-invariant products taken out (the same floats) and, where the distances are
+        # sorted (a lookahead's are), the limits already passed skipped by bisection
+        prep = ph.cons_prep
+        if prep is None or prep[0] is not ph.constraints:
+            cons = ph.constraints
+            ds_ = [d for d, _ in cons]
+            srt = all(x <= y for x, y in zip(ds_, ds_[1:]))
+            prep = ph.cons_prep = (cons, srt, ds_, [(d, vc, vc * vc) for d, vc in cons])
+        _, srt, ds_, rows = prep
+        i0 = bisect.bisect_right(ds_, s) if srt else 0
+        a2, av, aa = 2 * a, adt * v0, adt * adt
+        sqrt = math.sqrt
+        for d, vc, vc2 in rows[i0:] if i0 else rows:
+            # the bound below is never under vc (sqrt(vc * vc + e) >= vc for e >= 0, exactly in
+            # binary floating point), so a limit at or above the cap cannot lower it
+            if d > s and not vc >= cap:
+                e = a2 * (d - s)
+                c = vc2 + e - av
+                v1 = 0.5 * (-adt + sqrt(aa + 4 * c)) if c > 0 else 0.0
+                w = sqrt(max(0.0, vc2 + e))
+                m = w if w < vc else vc            # min(vc, w), as the builtin picks
+                m = m if m > v1 else v1            # max(v1, m)
+                if m < cap:                        # cap = min(cap, m)
+                    cap = m
         return cap
 
     def _run_path(self, ph: _Phase, dt: float) -> float:

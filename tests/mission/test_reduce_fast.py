@@ -10,7 +10,7 @@ from shapely.geometry import box
 
 from groundplanner.mission import simplify
 from groundplanner.mission.flown import Obstacles
-from groundplanner.mission.reduce_fast import reduce_fast
+from groundplanner.mission.reduce_fast import MergeMemo, reduce_fast
 from groundplanner.scenario.model import Building
 
 
@@ -80,8 +80,8 @@ def test_reduce_fast_equals_reduce_inside_simplify_chain(monkeypatch):
     blocks it uses (reduce_fast) against the reference _reduce."""
     calls = []
 
-    def both(*args):
-        a, b = simplify._reduce(*args), reduce_fast(*args)
+    def both(*args, memo=None):
+        a, b = simplify._reduce(*args), reduce_fast(*args, memo=memo)
         _same(a, b)
         calls.append(len(a.points))
         return b
@@ -93,6 +93,58 @@ def test_reduce_fast_equals_reduce_inside_simplify_chain(monkeypatch):
         obstacles = Obstacles.of(_city(rng, 40), clearance_h_m=5.0, clearance_v_m=2.0)
         simplify.simplify_chain(P, v, 3.0, obstacles, {}, tol_m=1.0)
     assert len(calls) >= 4
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_memo_of_the_fix_passes_gives_the_same_chain(seed, monkeypatch):
+    """simplify_chain keeps the merge decisions of one pass for the next (memo): with fix passes
+    that freeze vertices (buildings, tight corners at speed) and push others out, every pass
+    returns what a fresh reduction returns, and simplify_chain's result is the same."""
+    passes = []
+
+    def checked(*args, memo=None):
+        fresh = reduce_fast(*args)
+        got = reduce_fast(*args, memo=memo)
+        _same(fresh, got)
+        passes.append((len(args[3]), len(args[4]), len(memo.decisions)))
+        return got
+
+    rng = np.random.default_rng(400 + seed)
+    P, v = _route(rng, 400)
+    v = np.where(np.isfinite(v), v * 2.5, v)         # fast enough for tight corners
+    obstacles = Obstacles.of(_city(rng, 40), clearance_h_m=4.0, clearance_v_m=2.0)
+    monkeypatch.setattr(simplify, "_reduce_blocks", checked)
+    with_memo = simplify.simplify_chain(P, v, 3.0, obstacles, {}, tol_m=1.0, accel_mps2=2.0)
+    assert passes and all(m > 0 for *_, m in passes)
+    monkeypatch.setattr(simplify, "_reduce_blocks", lambda *a, memo=None: reduce_fast(*a))
+    without = simplify.simplify_chain(P, v, 3.0, obstacles, {}, tol_m=1.0, accel_mps2=2.0)
+    _same(with_memo, without)
+    if seed in (1, 2):
+        assert len(passes) >= 5                          # tight corners split one after another
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_memo_across_frozen_and_pushed_vertices(seed):
+    """One memo through a series of reductions of a chain, each with more vertices frozen (some
+    inside arcs, which then are no arcs) and others pushed out or pushed again: every result is
+    the fresh reduction's, and so the reference _reduce's."""
+    rng = np.random.default_rng(500 + seed)
+    P, v = _route(rng, int(rng.integers(100, 400)))
+    obstacles = Obstacles.of(_city(rng, 25), clearance_h_m=3.0, clearance_v_m=2.0)
+    L = np.hypot(*np.diff(P[:, :2], axis=0).T)
+    memo = MergeMemo()
+    frozen: set[int] = set()
+    pushed: dict[int, np.ndarray] = {}
+    for step in range(5):
+        args = (P, v, L, set(frozen), dict(pushed), 2.0, obstacles, {}, 1.0, 0.5, 8.0)
+        got = reduce_fast(*args, memo=memo)
+        _same(reduce_fast(*args), got)
+        if step % 2:
+            _same(simplify._reduce(*args), got)
+        frozen |= {int(i) for i in rng.choice(len(P), size=3, replace=False)}
+        for i in rng.choice(len(P), size=2, replace=False):
+            pushed[int(i)] = pushed.get(int(i), P[i]) + np.r_[rng.normal(0, 0.8, 2), 0.0]
+    assert memo.decisions
 
 
 @pytest.mark.parametrize("seed", range(6))
@@ -146,3 +198,71 @@ def test_pieces_ok_equals_piece_ok_with_an_allowed_region():
     want = np.array([obstacles.piece_ok(p0, q, {}, 9.0) for q in P1])
     assert 0 < want.sum() < len(want)
     assert np.array_equal(pieces_ok(obstacles, p0, P1, {}, 9.0), want)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_reduce_fast_equals_reduce_on_long_straight_runs(seed):
+    """Long, nearly straight runs of dense samples (where reduce_fast's turn certificate spares
+    measuring the whole run for each candidate) and a slow bend that ends them."""
+    rng = np.random.default_rng(700 + seed)
+    n = 450
+    s = np.linspace(0.0, 90.0, n)
+    P = np.column_stack([s, rng.normal(0, 0.05, n) + 4e-4 * (s - 45.0) ** 2 * (seed + 1), np.full(n, 30.0)])
+    v = np.full(len(P) - 1, 5.0)
+    obstacles = Obstacles.of([Building(id="b", footprint=box(60, 30, 70, 40), height_m=50.0)],
+                             clearance_h_m=2.0, clearance_v_m=2.0)
+    L = np.hypot(*np.diff(P[:, :2], axis=0).T)
+    args = (P, v, L, set(), {}, 1.0, obstacles, {}, (0.3, 1.0, 1.0)[seed], 0.5, 5.0)
+    a, b = simplify._reduce(*args), reduce_fast(*args)
+    assert len(a.points) < 40
+    _same(a, b)
+
+
+@pytest.mark.parametrize("n_out, off", [(40, 0.1), (40, 0.4), (47, 0.1), (89, 0.1), (75, 0.4)])
+def test_reduce_fast_equals_reduce_on_a_hairpin(n_out, off):
+    """Out and back along one line, the way back `off` to the side: past the tip the candidate
+    end is nearer the start than the last measured one, where the turn certificate does not
+    hold (the tip would be taken as within the tolerance: 0 -> 71 instead of 0 -> 58)."""
+    out = np.column_stack([np.arange(n_out) * 0.05, np.zeros(n_out), np.full(n_out, 30.0)])
+    back = np.column_stack([out[-1, 0] - np.arange(1, 60) * 0.05, np.full(59, off), np.full(59, 30.0)])
+    P = np.vstack([out, back])
+    v = np.full(len(P) - 1, 5.0)
+    obstacles = Obstacles.of([Building(id="b", footprint=box(200, 200, 210, 210), height_m=50.0)],
+                             clearance_h_m=2.0, clearance_v_m=2.0)
+    L = np.hypot(*np.diff(P[:, :2], axis=0).T)
+    args = (P, v, L, set(), {}, 1.0, obstacles, {}, 1.0, 0.5, 5.0)
+    _same(simplify._reduce(*args), reduce_fast(*args))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_pieces_ok_with_a_clear_hull_equals_piece_ok(seed):
+    """Fans of short pieces from one start, as reduce_fast tests them: in open space, above the
+    roofs, just below a roof's clearance, beside a building within the search distance, and in or
+    out of an allowed region with a notch; the hull shortcut answers as piece_ok does, piece by
+    piece, and is taken where nothing is near."""
+    from groundplanner.mission import reduce_fast as rf
+    from groundplanner.mission.reduce_fast import pieces_ok
+
+    rng = np.random.default_rng(800 + seed)
+    city = [Building(id="a", footprint=box(100, 100, 130, 130), height_m=40.0),
+            Building(id="b", footprint=box(200, 60, 215, 90), height_m=25.0)]
+    area = box(0, 0, 300, 300).difference(box(150, 250, 170, 300)) if seed % 2 else None
+    obstacles = Obstacles.of(city, clearance_h_m=4.0, clearance_v_m=3.0, allowed=area)
+    taken = []
+    orig = rf._hull_clear
+
+    def counted(*a):
+        taken.append(orig(*a))
+        return taken[-1]
+
+    rf._hull_clear = counted
+    try:
+        for start, z in [((20, 20), 30.0), ((110, 80), 50.0), ((115, 93), 42.0), ((180, 75), 20.0),
+                         ((160, 240), 30.0), ((290, 150), 30.0)]:
+            p0 = np.array([start[0], start[1], z])
+            P1 = p0 + np.column_stack([rng.uniform(-12, 12, (40, 2)), rng.uniform(-1, 1, 40)])
+            want = np.array([obstacles.piece_ok(p0, q, {}, 9.0) for q in P1])
+            assert np.array_equal(pieces_ok(obstacles, p0, P1, {}, 9.0), want)
+    finally:
+        rf._hull_clear = orig
+    assert any(taken) and not all(taken)
