@@ -141,6 +141,50 @@ def _shear(log, segs) -> np.ndarray:
     return np.clip(np.maximum(z, 1.0) / h_ref, 0.0, 2.0) ** WIND_SHEAR_EXPONENT
 
 
+def ground_wind(log, segs) -> tuple[float, float] | None:
+    """(E, N m/s) ambient wind the log's air-relative sensor reads on the ground with the motors off
+    before motors-on (the anemometer then reads the wind itself), or None (fewer than 3 such samples).
+
+    Mean of ground velocity minus air-relative velocity over those samples, with the reader's
+    rotor-wash scale undone (``extra["air_scale"]``: there is no wash with the motors off).
+    """
+    if log.air_enu_mps is None or not segs.i_on or segs.i_on < 3:
+        return None
+    scale = float((log.extra or {}).get("air_scale", 1.0))
+    diff = log.vel_enu_mps[:segs.i_on, :2] - log.air_enu_mps[:segs.i_on, :2] / scale
+    diff = diff[np.all(np.isfinite(diff), axis=1)]
+    if len(diff) < 3:
+        return None
+    w = diff.mean(axis=0)
+    return (float(w[0]), float(w[1]))
+
+
+def wind_field(log, segs, wind: tuple[float, float]) -> np.ndarray:
+    """(N, 2) wind (E, N m/s) the kinematics subtract from the ground velocity at every sample.
+
+    Cruise, hover and ground: the log's mean wind scaled with height by the 1/7 law (``_shear``).
+    The climb and descent columns: linear in height from the ambient wind read on the ground before
+    motors-on (``ground_wind``, at the take-off point) to the log's mean wind at the cruise height,
+    so a column's wind is anchored at both ends by readings of this flight (the shear rule alone
+    scaled the cruise wind, whose direction and strength aloft need not hold near the ground).
+    Without a ground reading the shear rule holds in the columns too.
+    """
+    n = len(log)
+    w = np.outer(_shear(log, segs), np.asarray(wind, float))
+    wg = ground_wind(log, segs)
+    if wg is None or segs.i_on is None:
+        return w
+    z = log.pos_enu_m[:, 2] - log.pos_enu_m[segs.i_on, 2]
+    m = segs.mask(n, "cruise")
+    h_ref = max(float(np.median(z[m])), 1.0) if m.sum() >= 5 else 1.0
+    f = np.clip(z / h_ref, 0.0, 1.0)[:, None]
+    col = np.asarray(wg)[None, :] + (np.asarray(wind, float) - np.asarray(wg))[None, :] * f
+    for kind in ("climb", "descent"):
+        for s in segs.of_kind(kind):
+            w[s.i0:s.i1 + 1] = col[s.i0:s.i1 + 1]
+    return w
+
+
 def prepare(log, payload_kg: float | None = None) -> FlightSeries:
     """Segment a FlightLog and derive the kinematics on its motors-on span (InputError if unusable)."""
     from ..logs.segments import segment_flight
@@ -169,9 +213,7 @@ def prepare(log, payload_kg: float | None = None) -> FlightSeries:
     wind = log_mean_wind(log, segs)
     v = _smooth(log.t_s, log.vel_enu_mps, 0.5)[sl]
     air = v.copy()
-    shear = _shear(log, segs)[sl]
-    air[:, 0] -= wind[0] * shear
-    air[:, 1] -= wind[1] * shear
+    air[:, :2] -= wind_field(log, segs, wind)[sl]
     acc = np.gradient(_smooth(log.t_s, log.vel_enu_mps, 1.0), log.t_s, axis=0)[sl]
     a_dot_v = np.sum(acc * air, axis=1)
     p = log.power_w[sl]

@@ -267,7 +267,8 @@ def read_cmu_csv(path: str | Path, parameters: Mapping[str, Any] | None = None) 
         current = -current
         warnings.append(f"{where}: battery current was negative when discharging; sign flipped.")
 
-    extra: dict[str, Any] = {"no_position_fix": no_fix}
+    # air_scale: the rotor-wash factor in air_enu_mps; with the motors off (no wash) it does not apply
+    extra: dict[str, Any] = {"no_position_fix": no_fix, "air_scale": ANEMOMETER_SCALE}
     air = None
     if "wind_speed" in c and "wind_angle" in c:
         ws, wa = c["wind_speed"], c["wind_angle"]
