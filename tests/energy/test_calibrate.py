@@ -193,3 +193,50 @@ def test_calibrated_vehicle_keeps_nothing_of_the_base_calibration():
     flown = C.calibrated_vehicle(f, M100, logs)
     assert flown.flown["climb_profile"] and flown.flown["spool_power_w"] == pytest.approx(f.spool_power_w)
     assert flown.max_accel_mps2 != M100.max_accel_mps2 and not flown.calibration
+
+
+def _cut_before(log, i):
+    """The log from sample i on (as if the recorder had started there)."""
+    n = len(log)
+    cut = {k: (v[i:] if isinstance(v, np.ndarray) and len(v) == n else v) for k, v in log.extra.items()}
+    return dataclasses.replace(log, t_s=log.t_s[i:] - log.t_s[i], pos_enu_m=log.pos_enu_m[i:], amsl_m=log.amsl_m[i:],
+                               vel_enu_mps=log.vel_enu_mps[i:], voltage_v=log.voltage_v[i:],
+                               current_a=log.current_a[i:], air_enu_mps=log.air_enu_mps[i:], extra=cut)
+
+
+def test_column_wind_runs_from_the_ground_reading_to_the_cruise_wind():
+    """Climb and descent: the wind is linear in height from the anemometer's motors-off reading
+    before motors-on (the ambient wind, no rotor-wash scale) to the log's mean wind at cruise
+    height; cruise keeps the mean wind; without a motors-off reading the shear rule holds."""
+    from groundplanner.energy import calibrate as C
+    from groundplanner.logs.cmu_csv import ANEMOMETER_OFFSET_DEG
+    from groundplanner.logs.segments import segment_flight
+
+    log = read_cmu_csv(DATA / "8.csv.gz", PARAMS["8"])
+    segs = segment_flight(log)
+    wind = C.log_mean_wind(log, segs)
+    wg = C.ground_wind(log, segs)
+    pre = slice(0, segs.i_on)
+    a = np.radians(log.extra["wind_angle"][pre] + ANEMOMETER_OFFSET_DEG)
+    ws = log.extra["wind_speed"][pre]
+    raw = -np.array([np.mean(ws * np.sin(a)), np.mean(ws * np.cos(a))])   # the flow comes from a
+    assert wg is not None and np.hypot(*(np.array(wg) - raw)) < 0.15       # the INS's ground velocity
+    w = C.wind_field(log, segs, wind)
+    shear = np.outer(C._shear(log, segs), wind)
+    z = log.pos_enu_m[:, 2] - log.pos_enu_m[segs.i_on, 2]
+    cruise = segs.mask(len(log), "cruise")
+    column = segs.mask(len(log), "climb") | segs.mask(len(log), "descent")   # phases share their end samples
+    assert np.allclose(w[cruise & ~column], shear[cruise & ~column])
+    h_ref = float(np.median(z[cruise]))
+    for kind in ("climb", "descent"):
+        s = segs.of_kind(kind)[0]
+        k = np.arange(s.i0, s.i1 + 1)
+        f = np.clip(z[k] / h_ref, 0, 1)[:, None]
+        assert np.allclose(w[k], np.array(wg) + (np.array(wind) - np.array(wg)) * f)
+    low = k[z[k] < 2.0]
+    assert len(low) and np.hypot(*(w[low[-1]] - np.array(wg))) < 0.1 * np.hypot(*(np.array(wind) - np.array(wg))) + 0.05
+    # recorded from motors-on: no ambient reading, the columns take the sheared mean wind
+    late = _cut_before(log, segs.i_on)
+    s2 = segment_flight(late)
+    assert C.ground_wind(late, s2) is None
+    assert np.allclose(C.wind_field(late, s2, wind), np.outer(C._shear(late, s2), wind))
