@@ -11,8 +11,12 @@ Model fitted (single rotor disc, ``combination = "single-disc"`` of wu2025.py; W
                                + m a . v ]                                            kinetic (kinematics only)
 
 with V the horizontal AIRSPEED (ground velocity minus the log's mean wind, scaled with height by the
-1/7 power law), V_c the vertical speed, rho from ISA at the logged altitude, m a.v the rate of
-kinetic energy. The physical parameters are fitted directly, the prediction being bilinear in
+1/7 power law; in the climb and descent columns linear in height from the anemometer's motors-off
+ground reading to the mean wind, ``wind_field``), V_c the vertical speed, rho from ISA at the logged
+altitude, m a.v the rate of kinetic energy. In cruise the power is the mean over the along-track
+gusts, E[P(V + u)], by the two-node Gauss-Hermite rule (``gust_speeds``) with the flight's wind
+spread less the measurement floor of calm flights (``cruise_wind_spread``, ``wind_spread_floor``).
+The physical parameters are fitted directly, the prediction being bilinear in
 them: ``scipy.optimize.least_squares`` (soft-L1 loss, analytic Jacobian) on 1 s time-weighted bins of
 all airborne samples, with bounds sigma, S_FP >= 0, eta <= 1, c_d in [0, 1]. The effective disc area
 A of the Glauert inflow is found by a bounded scalar search on the robust cost (inside each
@@ -94,6 +98,8 @@ class FlightSeries:
     wind_en_mps: tuple[float, float]
     measured_energy_j: float
     span_s: tuple[float, float]
+    wind_spread_mps: float = 0.0   # along-track spread of the wind over cruise (cruise_wind_spread)
+    cruise: np.ndarray | None = None   # (N,) bool, the cruise samples (where the spread applies)
 
 
 def _smooth(t: np.ndarray, x: np.ndarray, half_s: float) -> np.ndarray:
@@ -185,6 +191,51 @@ def wind_field(log, segs, wind: tuple[float, float]) -> np.ndarray:
     return w
 
 
+def cruise_wind_spread(log, segs) -> float:
+    """Standard deviation (m/s) over the cruise samples of the wind's component along the track
+    (ground minus air-relative velocity, projected on the ground velocity's direction); 0 without
+    air-relative data or with fewer than 10 cruise samples.
+
+    The mean wind leaves the gusts out; this is their along-track spread as the flight's own
+    sensors see it, measurement error included (``wind_spread_floor`` estimates that part).
+    """
+    if log.air_enu_mps is None:
+        return 0.0
+    m = segs.mask(len(log), "cruise")
+    v = log.vel_enu_mps[:, :2]
+    d = v - log.air_enu_mps[:, :2]
+    m &= np.all(np.isfinite(d), axis=1)
+    if m.sum() < 10:
+        return 0.0
+    u = v / np.maximum(np.hypot(v[:, 0], v[:, 1]), 0.5)[:, None]
+    return float(np.std(np.sum(d[m] * u[m], axis=1)))
+
+
+CALM_WIND_MPS = 1.0   # flights whose mean wind is below this show the spread's measurement floor
+
+
+def wind_spread_floor(series: Sequence["FlightSeries"]) -> float:
+    """The measurement's own part of the wind spread (m/s): the median spread of the flights whose
+    mean wind is below CALM_WIND_MPS (at least 3; else 0), removed in quadrature from every
+    flight's spread. On the shared set 1.3 m/s (19 calm flights; the spread grows with the wind,
+    correlation 0.71: 1.3-1.4 m/s below 2 m/s of wind, 3.4 m/s above 3 m/s)."""
+    calm = [fs.wind_spread_mps for fs in series
+            if fs.wind_spread_mps > 0 and math.hypot(*fs.wind_en_mps) < CALM_WIND_MPS]
+    return float(np.median(calm)) if len(calm) >= 3 else 0.0
+
+
+def gust_speeds(fs: "FlightSeries", floor_mps: float) -> list[np.ndarray]:
+    """The airspeeds at which the power is averaged: [V] without gusts, else the two nodes of the
+    Gauss-Hermite rule for a symmetric along-track gust of spread s = sqrt(spread^2 - floor^2) on
+    the cruise samples, |V + s| and |V - s| with weight 1/2 each (exact for a power cubic in V:
+    E[P(V + u)] = P(V) + P''(V) s^2 / 2 > P(V) where the power curve is convex)."""
+    s = math.sqrt(max(fs.wind_spread_mps**2 - floor_mps**2, 0.0))
+    if s <= 0 or fs.cruise is None or not fs.cruise.any():
+        return [fs.v_air_h_mps]
+    ds = np.where(fs.cruise, s, 0.0)
+    return [fs.v_air_h_mps + ds, np.abs(fs.v_air_h_mps - ds)]
+
+
 def prepare(log, payload_kg: float | None = None) -> FlightSeries:
     """Segment a FlightLog and derive the kinematics on its motors-on span (InputError if unusable)."""
     from ..logs.segments import segment_flight
@@ -228,18 +279,27 @@ def prepare(log, payload_kg: float | None = None) -> FlightSeries:
         payload_kg=float(payload), t_s=t, airborne=airborne, v_air_h_mps=np.hypot(air[:, 0], air[:, 1]),
         v_z_mps=v[:, 2], a_dot_v_m2s3=np.where(airborne, a_dot_v, 0.0), amsl_m=amsl, power_w=p,
         wind_en_mps=wind, measured_energy_j=_trapz(p, t), span_s=(float(t[0]), float(t[-1])),
+        wind_spread_mps=cruise_wind_spread(log, segs), cruise=segs.mask(len(log), "cruise")[sl] & airborne,
     )
 
 
 # --- the linear-in-theta design -----------------------------------------------------------------
-def design(fs: FlightSeries, m0_kg: float, geo: Geometry, *, kinetic: bool = True) -> np.ndarray:
-    """(N, 5) columns of theta for the airborne samples of fs (zeros on the ground)."""
+def design(fs: FlightSeries, m0_kg: float, geo: Geometry, *, kinetic: bool = True,
+           wind_spread_floor_mps: float = 0.0) -> np.ndarray:
+    """(N, 6) columns of theta for the airborne samples of fs (zeros on the ground), averaged over
+    the gust airspeeds of ``gust_speeds`` (the prediction is linear in theta at each)."""
+    nodes = gust_speeds(fs, wind_spread_floor_mps)
+    X = sum(_design_at(fs, V, m0_kg, geo, kinetic) for V in nodes)
+    return X / len(nodes)
+
+
+def _design_at(fs: FlightSeries, V: np.ndarray, m0_kg: float, geo: Geometry, kinetic: bool) -> np.ndarray:
     from .wu2025 import induced_velocity_mps
 
     m = m0_kg + fs.payload_kg
     W = m * G_MPS2
     rho = np.asarray(isa_density(fs.amsl_m), float)
-    V, vz = fs.v_air_h_mps, fs.v_z_mps
+    vz = fs.v_z_mps
     A = geo.disc_area_m2
     prof = rho * geo.solidity * A * geo.omega_rad_s**3 * geo.rotor_radius_m**3 / 8 * (1 + 3 * (V / geo.tip_speed_mps) ** 2)
     v0 = np.sqrt(W / (2 * rho * A))
@@ -278,6 +338,7 @@ class Fit:
     n_samples: int
     flights: tuple[str, ...]
     cost: float
+    wind_spread_floor_mps: float = 0.0   # wind_spread_floor of the fitted flights
 
     @property
     def efficiency(self) -> float:
@@ -326,8 +387,9 @@ def fit(series: Sequence[FlightSeries], m0_kg: float, geo: Geometry, ancillary_p
     from scipy.optimize import least_squares
 
     Xs, ys, ws, idle = [], [], [], []
+    floor = wind_spread_floor(series)
     for fs in series:
-        b = _binned(fs, design(fs, m0_kg, geo), ancillary_power_w)
+        b = _binned(fs, design(fs, m0_kg, geo, wind_spread_floor_mps=floor), ancillary_power_w)
         if b is not None:
             Xs.append(b[0])
             ys.append(b[1])
@@ -361,7 +423,8 @@ def fit(series: Sequence[FlightSeries], m0_kg: float, geo: Geometry, ancillary_p
     return Fit(params=params, sigma=np.full(6, np.nan), ancillary_power_w=ancillary_power_w,
                spool_power_w=float(np.median(idle)) if idle else ancillary_power_w,
                m0_kg=m0_kg, geometry=geo, r2_power=r2, rmse_power_w=float(np.sqrt(np.average((y - pred) ** 2, weights=w))),
-               n_samples=int(len(y)), flights=tuple(fs.flight_id for fs in series), cost=float(res.cost))
+               n_samples=int(len(y)), flights=tuple(fs.flight_id for fs in series), cost=float(res.cost),
+               wind_spread_floor_mps=floor)
 
 
 def energy_params(f: Fit) -> dict[str, float]:
@@ -393,10 +456,13 @@ class KinematicsResult:
         return (self.predicted_energy_j - self.measured_energy_j) / self.measured_energy_j
 
 
-def predict_series(fs: FlightSeries, model, spool_power_w: float, idle_power_w: float) -> np.ndarray:
-    """(N,) predicted battery power on fs's span: model power + m a.v / efficiency in the air; on the
-    ground the spool power in a log that flies, the idle power in one that never lifts off."""
-    p_air = np.asarray(model.power_w(fs.v_air_h_mps, fs.v_z_mps, fs.amsl_m), float)
+def predict_series(fs: FlightSeries, model, spool_power_w: float, idle_power_w: float,
+                   wind_spread_floor_mps: float = 0.0) -> np.ndarray:
+    """(N,) predicted battery power on fs's span: model power (averaged over the gust airspeeds of
+    ``gust_speeds``) + m a.v / efficiency in the air; on the ground the spool power in a log that
+    flies, the idle power in one that never lifts off."""
+    nodes = gust_speeds(fs, wind_spread_floor_mps)
+    p_air = sum(np.asarray(model.power_w(V, fs.v_z_mps, fs.amsl_m), float) for V in nodes) / len(nodes)
     eta = float(getattr(model, "efficiency", 1.0))
     p_air = p_air + model.mass_kg * fs.a_dot_v_m2s3 / eta
     ground = spool_power_w if fs.kind != "ground" else idle_power_w
@@ -415,6 +481,13 @@ def ground_power_w(vehicle) -> tuple[float, float]:
     return spool, idle
 
 
+def kinematics_power(fs: FlightSeries, vehicle) -> np.ndarray:
+    """(N,) replay (a) power of a vehicle on a prepared log: its energy model, ground powers and
+    wind-spread floor ([flown] ``wind_spread_floor_mps``, written by calibrate; 0 when absent)."""
+    floor = float((getattr(vehicle, "flown", None) or {}).get("wind_spread_floor_mps", 0.0))
+    return predict_series(fs, vehicle.energy(fs.payload_kg), *ground_power_w(vehicle), wind_spread_floor_mps=floor)
+
+
 def predict_kinematics(log, vehicle, payload_kg: float | None = None) -> KinematicsResult:
     """Replay (a): the vehicle's energy model on the logged trajectory, motors-on..motors-off.
 
@@ -422,8 +495,7 @@ def predict_kinematics(log, vehicle, payload_kg: float | None = None) -> Kinemat
     ends inside it); the prediction uses only the logged motion, altitude and the log's mean wind.
     """
     fs = prepare(log, payload_kg)
-    model = vehicle.energy(fs.payload_kg)
-    p = predict_series(fs, model, *ground_power_w(vehicle))
+    p = kinematics_power(fs, vehicle)
     return KinematicsResult(predicted_energy_j=_trapz(p, fs.t_s), measured_energy_j=fs.measured_energy_j,
                             span_s=fs.span_s, airborne_s=_trapz(fs.airborne.astype(float), fs.t_s),
                             wind_en_mps=fs.wind_en_mps)
@@ -497,7 +569,8 @@ def _vehicle_from_fit(f: Fit, base_vehicle, flown: dict, limits: dict | None = N
 
     params = {**dict(base_vehicle.energy_params), **energy_params(f)}
     return dc_replace(base_vehicle, energy_model="wu2025-multirotor", energy_params=params,
-                      flown={**dict(base_vehicle.flown), **flown, "spool_power_w": f.spool_power_w},
+                      flown={**dict(base_vehicle.flown), **flown, "spool_power_w": f.spool_power_w,
+                             "wind_spread_floor_mps": f.wind_spread_floor_mps},
                       **(limits or {}))
 
 
@@ -557,8 +630,7 @@ def _mission_row(log, veh, measured_j: float) -> dict:
 
 
 def _score(fs: FlightSeries, veh) -> dict:
-    model = veh.energy(fs.payload_kg)
-    p = predict_series(fs, model, *ground_power_w(veh))
+    p = kinematics_power(fs, veh)
     pred = _trapz(p, fs.t_s)
     return {"flight": fs.flight_id, "route": fs.route, "date": fs.date, "payload_kg": fs.payload_kg,
             "measured_j": fs.measured_energy_j, "predicted_j": pred,

@@ -323,11 +323,11 @@ def predict_mission(log: FlightLog, vehicle: Vehicle, seg: FlightSegments | None
 def predict_kinematics(log: FlightLog, vehicle: Vehicle, i0: int, i1: int) -> tuple[float, np.ndarray]:
     """(a): (energy J, power_w (i1 - i0 + 1,)) of the vehicle's energy model on the logged
     trajectory and air-relative velocity over samples i0..i1, the motors-on span
-    (groundplanner.energy.calibrate: ``prepare`` and ``predict_series``)."""
-    from ..energy.calibrate import ground_power_w, predict_series, prepare
+    (groundplanner.energy.calibrate: ``prepare`` and ``kinematics_power``)."""
+    from ..energy.calibrate import kinematics_power, prepare
 
     fs = prepare(log)
-    p = np.asarray(predict_series(fs, vehicle.energy(fs.payload_kg), *ground_power_w(vehicle)), dtype=float)
+    p = np.asarray(kinematics_power(fs, vehicle), dtype=float)
     if len(p) != i1 - i0 + 1:   # pragma: no cover - both take the span from segment_flight
         raise InputError(f"flight {log.flight_id or log.source}: the kinematics span differs from the energy span")
     return trapezoid_energy_j(log.t_s[i0:i1 + 1], p), p

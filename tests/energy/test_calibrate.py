@@ -240,3 +240,39 @@ def test_column_wind_runs_from_the_ground_reading_to_the_cruise_wind():
     s2 = segment_flight(late)
     assert C.ground_wind(late, s2) is None
     assert np.allclose(C.wind_field(late, s2, wind), np.outer(C._shear(late, s2), wind))
+
+
+def test_gusts_raise_the_cruise_power_by_the_curvature_of_the_power_curve():
+    """Cruise power is averaged over along-track gusts of the flight's wind spread less the
+    measurement floor (two-node Gauss-Hermite): exact for a cubic, so with P = a + b V^3 the mean
+    is a + b (V^3 + 3 V s^2); nothing changes without a spread above the floor or outside cruise."""
+    from groundplanner.energy import calibrate as C
+
+    log = read_cmu_csv(DATA / "8.csv.gz", PARAMS["8"])
+    fs = C.prepare(log)
+    assert fs.wind_spread_mps > 0 and fs.cruise.any() and not fs.cruise[~fs.airborne].any()
+    floor = 0.6 * fs.wind_spread_mps
+    s = np.sqrt(fs.wind_spread_mps**2 - floor**2)
+    nodes = C.gust_speeds(fs, floor)
+    V = fs.v_air_h_mps
+    cubic = sum(n**3 for n in nodes) / 2
+    c = fs.cruise & (V > s)   # where |V - s| = V - s
+    assert np.allclose(cubic[c], V[c]**3 + 3 * V[c] * s**2)
+    assert np.allclose(nodes[0][~fs.cruise], V[~fs.cruise])
+    assert len(C.gust_speeds(fs, fs.wind_spread_mps + 0.1)) == 1   # spread below the floor: no gusts
+
+    class Cubic:
+        mass_kg, efficiency = 3.0, 1.0
+
+        def power_w(self, v, vz, h):
+            return 100.0 + 0.2 * np.asarray(v) ** 3
+
+    calm = C.predict_series(fs, Cubic(), 300.0, 30.0, wind_spread_floor_mps=fs.wind_spread_mps + 0.1)
+    gusty = C.predict_series(fs, Cubic(), 300.0, 30.0, wind_spread_floor_mps=floor)
+    assert np.all(gusty[c] > calm[c]) and np.allclose(gusty[~fs.cruise], calm[~fs.cruise])
+    # the floor a calibration measures goes into the vehicle and the replay uses it
+    M = load_vehicle("dji-m100")
+    assert 0.5 < M.flown["wind_spread_floor_mps"] < fs.wind_spread_mps * 3
+    r = predict_kinematics(log, M)
+    no_floor = dataclasses.replace(M, flown={**M.flown, "wind_spread_floor_mps": 99.0})
+    assert r.predicted_energy_j != predict_kinematics(log, no_floor).predicted_energy_j
