@@ -287,30 +287,35 @@ def prepare(log, payload_kg: float | None = None) -> FlightSeries:
 def design(fs: FlightSeries, m0_kg: float, geo: Geometry, *, kinetic: bool = True,
            wind_spread_floor_mps: float = 0.0) -> np.ndarray:
     """(N, 6) columns of theta for the airborne samples of fs (zeros on the ground), averaged over
-    the gust airspeeds of ``gust_speeds`` (the prediction is linear in theta at each)."""
+    the gust airspeeds of ``gust_speeds`` (the prediction is linear in theta at each; the second
+    node differs from the first on the cruise samples only, so only those are evaluated twice)."""
     nodes = gust_speeds(fs, wind_spread_floor_mps)
-    X = sum(_design_at(fs, V, m0_kg, geo, kinetic) for V in nodes)
-    return X / len(nodes)
+    m = m0_kg + fs.payload_kg
+    a_v = m * fs.a_dot_v_m2s3 if kinetic else np.zeros_like(fs.v_z_mps)
+    X = _design_at(nodes[0], fs.v_z_mps, fs.amsl_m, a_v, m, fs.payload_kg > 0, geo)
+    if len(nodes) > 1:
+        c = fs.cruise
+        X[c] = 0.5 * (X[c] + _design_at(nodes[1][c], fs.v_z_mps[c], fs.amsl_m[c], a_v[c], m, fs.payload_kg > 0, geo))
+    X[~fs.airborne] = 0.0
+    return X
 
 
-def _design_at(fs: FlightSeries, V: np.ndarray, m0_kg: float, geo: Geometry, kinetic: bool) -> np.ndarray:
+def _design_at(V: np.ndarray, vz: np.ndarray, amsl_m: np.ndarray, m_a_dot_v: np.ndarray, m: float, box_on: bool,
+               geo: Geometry) -> np.ndarray:
+    """(n, 6) design columns at airspeeds V (module doc), samples alike otherwise."""
     from .wu2025 import induced_velocity_mps
 
-    m = m0_kg + fs.payload_kg
     W = m * G_MPS2
-    rho = np.asarray(isa_density(fs.amsl_m), float)
-    vz = fs.v_z_mps
+    rho = np.asarray(isa_density(amsl_m), float)
     A = geo.disc_area_m2
     prof = rho * geo.solidity * A * geo.omega_rad_s**3 * geo.rotor_radius_m**3 / 8 * (1 + 3 * (V / geo.tip_speed_mps) ** 2)
     v0 = np.sqrt(W / (2 * rho * A))
     ind = W * induced_velocity_mps(V, vz, v0)
     par = 0.5 * rho * V**3
-    up = W * np.maximum(vz, 0.0) + (m * fs.a_dot_v_m2s3 if kinetic else 0.0)
+    up = W * np.maximum(vz, 0.0) + m_a_dot_v
     dn = -W * np.maximum(-vz, 0.0)
-    box = par if fs.payload_kg > 0 else np.zeros_like(par)
-    X = np.stack([prof, ind, par, up, dn, box], axis=1)
-    X[~fs.airborne] = 0.0
-    return X
+    box = par if box_on else np.zeros_like(par)
+    return np.stack([prof, ind, par, up, dn, box], axis=1)
 
 
 PARAM_NAMES = ("profile_drag_coeff", "kappa", "flat_plate_area_m2", "inverse_efficiency", "descent_credit",

@@ -272,7 +272,11 @@ def test_gusts_raise_the_cruise_power_by_the_curvature_of_the_power_curve():
     assert np.all(gusty[c] > calm[c]) and np.allclose(gusty[~fs.cruise], calm[~fs.cruise])
     # the floor a calibration measures goes into the vehicle and the replay uses it
     M = load_vehicle("dji-m100")
-    assert 0.5 < M.flown["wind_spread_floor_mps"] < fs.wind_spread_mps * 3
-    r = predict_kinematics(log, M)
-    no_floor = dataclasses.replace(M, flown={**M.flown, "wind_spread_floor_mps": 99.0})
-    assert r.predicted_energy_j != predict_kinematics(log, no_floor).predicted_energy_j
+    floor = M.flown["wind_spread_floor_mps"]
+    assert 0.5 < floor < 3.0
+    assert C.gust_speeds(fs, floor) == [fs.v_air_h_mps]   # flight 8: calm, its spread is below the floor
+    windy = read_cmu_csv(DATA / "86.csv.gz", PARAMS["86"])   # 4.2 m/s of mean wind
+    assert C.prepare(windy).wind_spread_mps > 2 * floor
+    r = predict_kinematics(windy, M)
+    calm_vehicle = dataclasses.replace(M, flown={**M.flown, "wind_spread_floor_mps": 99.0})
+    assert r.predicted_energy_j > predict_kinematics(windy, calm_vehicle).predicted_energy_j
