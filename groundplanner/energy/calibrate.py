@@ -335,7 +335,7 @@ class Fit:
     params: np.ndarray                # (6,) PARAM_NAMES
     sigma: np.ndarray                 # (6,) 1-sigma (filled by cross-validation; NaN until then)
     ancillary_power_w: float
-    spool_power_w: float              # median power of the ground phases of flying logs
+    spool_power_w: float              # ground energy over ground time of the flying logs (spool_power)
     m0_kg: float
     geometry: Geometry
     r2_power: float
@@ -402,7 +402,7 @@ def fit(series: Sequence[FlightSeries], m0_kg: float, geo: Geometry, ancillary_p
         g = ~fs.airborne
         if g.sum() > 3:
             dt = np.gradient(fs.t_s)
-            idle.append((fs.power_w[g] * dt[g]).sum() / dt[g].sum())
+            idle.append(((fs.power_w[g] * dt[g]).sum(), dt[g].sum()))
     if not Xs:
         raise InputError("no airborne samples to fit on")
     X, y, w = np.concatenate(Xs), np.concatenate(ys), np.concatenate(ws)
@@ -426,10 +426,22 @@ def fit(series: Sequence[FlightSeries], m0_kg: float, geo: Geometry, ancillary_p
     pred = _pred(params, X)
     r2 = 1.0 - float(np.sum(w * (y - pred) ** 2) / np.sum(w * (y - np.average(y, weights=w)) ** 2))
     return Fit(params=params, sigma=np.full(6, np.nan), ancillary_power_w=ancillary_power_w,
-               spool_power_w=float(np.median(idle)) if idle else ancillary_power_w,
+               spool_power_w=spool_power(idle) if idle else ancillary_power_w,
                m0_kg=m0_kg, geometry=geo, r2_power=r2, rmse_power_w=float(np.sqrt(np.average((y - pred) ** 2, weights=w))),
                n_samples=int(len(y)), flights=tuple(fs.flight_id for fs in series), cost=float(res.cost),
                wind_spread_floor_mps=floor)
+
+
+def spool_power(ground: Sequence[tuple[float, float]]) -> float:
+    """Spool power (W) from the ground phases of the fitted flights, ``ground`` = (energy J, time s)
+    per flight: their total energy over their total time. The replay predicts a flight's ground
+    energy as this power times its ground time, so the pooled ratio is the estimate whose summed
+    prediction equals the summed measurement; the median of per-flight mean powers (used before)
+    weighs a 1 s spool-down-only phase like a 6 s wait and sat above it (held-out ground energy
+    +7.7 % of its share)."""
+    e = sum(g[0] for g in ground)
+    t = sum(g[1] for g in ground)
+    return float(e / t)
 
 
 def energy_params(f: Fit) -> dict[str, float]:
@@ -880,7 +892,7 @@ def render_report(cal: Calibration) -> str:
     lines.append(f"fixed: empty mass {f.m0_kg:g} kg, rotor radius {f.geometry.rotor_radius_m:g} m, "
                  f"Omega {f.geometry.omega_rad_s:g} rad/s, solidity {f.geometry.solidity:g}, "
                  f"ancillary {f.ancillary_power_w:.1f} W (motors-off ground tests); spool "
-                 f"{f.spool_power_w:.1f} W (median of the ground phases of flights); ground idle "
+                 f"{f.spool_power_w:.1f} W (ground energy over ground time of the flights); ground idle "
                  f"{cal.flown.get('ground_idle_power_w', f.spool_power_w):.1f} W (motors-on ground tests)")
     for label, rows in (("grouped by flight", cal.cv_flight), ("leave one day out", cal.cv_day)):
         s = summarise(rows)

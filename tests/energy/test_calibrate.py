@@ -280,3 +280,23 @@ def test_gusts_raise_the_cruise_power_by_the_curvature_of_the_power_curve():
     r = predict_kinematics(windy, M)
     calm_vehicle = dataclasses.replace(M, flown={**M.flown, "wind_spread_floor_mps": 99.0})
     assert r.predicted_energy_j > predict_kinematics(windy, calm_vehicle).predicted_energy_j
+
+
+def test_spool_power_is_the_ground_energy_over_the_ground_time_of_the_fitted_flights():
+    from groundplanner.energy import calibrate as C
+
+    # a 1 s spool-down-only phase at 600 W weighs less than a 6 s wait at 300 W (median: 450 W)
+    assert C.spool_power([(600.0, 1.0), (1800.0, 6.0)]) == pytest.approx(2400.0 / 7.0)
+    logs = [read_cmu_csv(DATA / f"{n}.csv.gz", PARAMS[n]) for n in ("8", "86", "276")]
+    series = [C.prepare(lg) for lg in logs]
+    f = C.fit(series, C.DEFAULT_EMPTY_MASS_KG, C.Geometry(**C.M100_GEOMETRY), 0.0)
+    e = t = 0.0
+    for fs in series:
+        g = ~fs.airborne
+        dt = np.gradient(fs.t_s)
+        e += float((fs.power_w[g] * dt[g]).sum())
+        t += float(dt[g].sum())
+    assert f.spool_power_w == pytest.approx(e / t, rel=1e-9)
+    # the replay's summed ground energy of these flights then equals the measured one
+    pred = sum(f.spool_power_w * float(np.gradient(fs.t_s)[~fs.airborne].sum()) for fs in series)
+    assert pred == pytest.approx(e, rel=1e-9)
