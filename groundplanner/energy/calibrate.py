@@ -437,8 +437,9 @@ def spool_power(ground: Sequence[tuple[float, float]]) -> float:
     per flight: their total energy over their total time. The replay predicts a flight's ground
     energy as this power times its ground time, so the pooled ratio is the estimate whose summed
     prediction equals the summed measurement; the median of per-flight mean powers (used before)
-    weighs a 1 s spool-down-only phase like a 6 s wait and sat above it (held-out ground energy
-    +7.7 % of its share)."""
+    weighs a flight with 2 s on the ground like one with 8 s although a flight's mean ground power
+    falls with its ground time (a spin-up energy plus a lower running power), and sat 10 W above
+    (held-out ground energy +7.7 % of its share)."""
     e = sum(g[0] for g in ground)
     t = sum(g[1] for g in ground)
     return float(e / t)
