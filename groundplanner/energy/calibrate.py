@@ -11,8 +11,12 @@ Model fitted (single rotor disc, ``combination = "single-disc"`` of wu2025.py; W
                                + m a . v ]                                            kinetic (kinematics only)
 
 with V the horizontal AIRSPEED (ground velocity minus the log's mean wind, scaled with height by the
-1/7 power law), V_c the vertical speed, rho from ISA at the logged altitude, m a.v the rate of
-kinetic energy. The physical parameters are fitted directly, the prediction being bilinear in
+1/7 power law; in the climb and descent columns linear in height from the anemometer's motors-off
+ground reading to the mean wind, ``wind_field``), V_c the vertical speed, rho from ISA at the logged
+altitude, m a.v the rate of kinetic energy. In cruise the power is the mean over the along-track
+gusts, E[P(V + u)], by the two-node Gauss-Hermite rule (``gust_speeds``) with the flight's wind
+spread less the measurement floor of calm flights (``cruise_wind_spread``, ``wind_spread_floor``).
+The physical parameters are fitted directly, the prediction being bilinear in
 them: ``scipy.optimize.least_squares`` (soft-L1 loss, analytic Jacobian) on 1 s time-weighted bins of
 all airborne samples, with bounds sigma, S_FP >= 0, eta <= 1, c_d in [0, 1]. The effective disc area
 A of the Glauert inflow is found by a bounded scalar search on the robust cost (inside each
@@ -94,6 +98,8 @@ class FlightSeries:
     wind_en_mps: tuple[float, float]
     measured_energy_j: float
     span_s: tuple[float, float]
+    wind_spread_mps: float = 0.0   # along-track spread of the wind over cruise (cruise_wind_spread)
+    cruise: np.ndarray | None = None   # (N,) bool, the cruise samples (where the spread applies)
 
 
 def _smooth(t: np.ndarray, x: np.ndarray, half_s: float) -> np.ndarray:
@@ -141,6 +147,95 @@ def _shear(log, segs) -> np.ndarray:
     return np.clip(np.maximum(z, 1.0) / h_ref, 0.0, 2.0) ** WIND_SHEAR_EXPONENT
 
 
+def ground_wind(log, segs) -> tuple[float, float] | None:
+    """(E, N m/s) ambient wind the log's air-relative sensor reads on the ground with the motors off
+    before motors-on (the anemometer then reads the wind itself), or None (fewer than 3 such samples).
+
+    Mean of ground velocity minus air-relative velocity over those samples, with the reader's
+    rotor-wash scale undone (``extra["air_scale"]``: there is no wash with the motors off).
+    """
+    if log.air_enu_mps is None or not segs.i_on or segs.i_on < 3:
+        return None
+    scale = float((log.extra or {}).get("air_scale", 1.0))
+    diff = log.vel_enu_mps[:segs.i_on, :2] - log.air_enu_mps[:segs.i_on, :2] / scale
+    diff = diff[np.all(np.isfinite(diff), axis=1)]
+    if len(diff) < 3:
+        return None
+    w = diff.mean(axis=0)
+    return (float(w[0]), float(w[1]))
+
+
+def wind_field(log, segs, wind: tuple[float, float]) -> np.ndarray:
+    """(N, 2) wind (E, N m/s) the kinematics subtract from the ground velocity at every sample.
+
+    Cruise, hover and ground: the log's mean wind scaled with height by the 1/7 law (``_shear``).
+    The climb and descent columns: linear in height from the ambient wind read on the ground before
+    motors-on (``ground_wind``, at the take-off point) to the log's mean wind at the cruise height,
+    so a column's wind is anchored at both ends by readings of this flight (the shear rule alone
+    scaled the cruise wind, whose direction and strength aloft need not hold near the ground).
+    Without a ground reading the shear rule holds in the columns too.
+    """
+    n = len(log)
+    w = np.outer(_shear(log, segs), np.asarray(wind, float))
+    wg = ground_wind(log, segs)
+    if wg is None or segs.i_on is None:
+        return w
+    z = log.pos_enu_m[:, 2] - log.pos_enu_m[segs.i_on, 2]
+    m = segs.mask(n, "cruise")
+    h_ref = max(float(np.median(z[m])), 1.0) if m.sum() >= 5 else 1.0
+    f = np.clip(z / h_ref, 0.0, 1.0)[:, None]
+    col = np.asarray(wg)[None, :] + (np.asarray(wind, float) - np.asarray(wg))[None, :] * f
+    for kind in ("climb", "descent"):
+        for s in segs.of_kind(kind):
+            w[s.i0:s.i1 + 1] = col[s.i0:s.i1 + 1]
+    return w
+
+
+def cruise_wind_spread(log, segs) -> float:
+    """Standard deviation (m/s) over the cruise samples of the wind's component along the track
+    (ground minus air-relative velocity, projected on the ground velocity's direction); 0 without
+    air-relative data or with fewer than 10 cruise samples.
+
+    The mean wind leaves the gusts out; this is their along-track spread as the flight's own
+    sensors see it, measurement error included (``wind_spread_floor`` estimates that part).
+    """
+    if log.air_enu_mps is None:
+        return 0.0
+    m = segs.mask(len(log), "cruise")
+    v = log.vel_enu_mps[:, :2]
+    d = v - log.air_enu_mps[:, :2]
+    m &= np.all(np.isfinite(d), axis=1)
+    if m.sum() < 10:
+        return 0.0
+    u = v / np.maximum(np.hypot(v[:, 0], v[:, 1]), 0.5)[:, None]
+    return float(np.std(np.sum(d[m] * u[m], axis=1)))
+
+
+CALM_WIND_MPS = 1.0   # flights whose mean wind is below this show the spread's measurement floor
+
+
+def wind_spread_floor(series: Sequence["FlightSeries"]) -> float:
+    """The measurement's own part of the wind spread (m/s): the median spread of the flights whose
+    mean wind is below CALM_WIND_MPS (at least 3; else 0), removed in quadrature from every
+    flight's spread. On the shared set 1.3 m/s (19 calm flights; the spread grows with the wind,
+    correlation 0.71: 1.3-1.4 m/s below 2 m/s of wind, 3.4 m/s above 3 m/s)."""
+    calm = [fs.wind_spread_mps for fs in series
+            if fs.wind_spread_mps > 0 and math.hypot(*fs.wind_en_mps) < CALM_WIND_MPS]
+    return float(np.median(calm)) if len(calm) >= 3 else 0.0
+
+
+def gust_speeds(fs: "FlightSeries", floor_mps: float) -> list[np.ndarray]:
+    """The airspeeds at which the power is averaged: [V] without gusts, else the two nodes of the
+    Gauss-Hermite rule for a symmetric along-track gust of spread s = sqrt(spread^2 - floor^2) on
+    the cruise samples, |V + s| and |V - s| with weight 1/2 each (exact for a power cubic in V:
+    E[P(V + u)] = P(V) + P''(V) s^2 / 2 > P(V) where the power curve is convex)."""
+    s = math.sqrt(max(fs.wind_spread_mps**2 - floor_mps**2, 0.0))
+    if s <= 0 or fs.cruise is None or not fs.cruise.any():
+        return [fs.v_air_h_mps]
+    ds = np.where(fs.cruise, s, 0.0)
+    return [fs.v_air_h_mps + ds, np.abs(fs.v_air_h_mps - ds)]
+
+
 def prepare(log, payload_kg: float | None = None) -> FlightSeries:
     """Segment a FlightLog and derive the kinematics on its motors-on span (InputError if unusable)."""
     from ..logs.segments import segment_flight
@@ -169,9 +264,7 @@ def prepare(log, payload_kg: float | None = None) -> FlightSeries:
     wind = log_mean_wind(log, segs)
     v = _smooth(log.t_s, log.vel_enu_mps, 0.5)[sl]
     air = v.copy()
-    shear = _shear(log, segs)[sl]
-    air[:, 0] -= wind[0] * shear
-    air[:, 1] -= wind[1] * shear
+    air[:, :2] -= wind_field(log, segs, wind)[sl]
     acc = np.gradient(_smooth(log.t_s, log.vel_enu_mps, 1.0), log.t_s, axis=0)[sl]
     a_dot_v = np.sum(acc * air, axis=1)
     p = log.power_w[sl]
@@ -186,29 +279,43 @@ def prepare(log, payload_kg: float | None = None) -> FlightSeries:
         payload_kg=float(payload), t_s=t, airborne=airborne, v_air_h_mps=np.hypot(air[:, 0], air[:, 1]),
         v_z_mps=v[:, 2], a_dot_v_m2s3=np.where(airborne, a_dot_v, 0.0), amsl_m=amsl, power_w=p,
         wind_en_mps=wind, measured_energy_j=_trapz(p, t), span_s=(float(t[0]), float(t[-1])),
+        wind_spread_mps=cruise_wind_spread(log, segs), cruise=segs.mask(len(log), "cruise")[sl] & airborne,
     )
 
 
 # --- the linear-in-theta design -----------------------------------------------------------------
-def design(fs: FlightSeries, m0_kg: float, geo: Geometry, *, kinetic: bool = True) -> np.ndarray:
-    """(N, 5) columns of theta for the airborne samples of fs (zeros on the ground)."""
+def design(fs: FlightSeries, m0_kg: float, geo: Geometry, *, kinetic: bool = True,
+           wind_spread_floor_mps: float = 0.0) -> np.ndarray:
+    """(N, 6) columns of theta for the airborne samples of fs (zeros on the ground), averaged over
+    the gust airspeeds of ``gust_speeds`` (the prediction is linear in theta at each; the second
+    node differs from the first on the cruise samples only, so only those are evaluated twice)."""
+    nodes = gust_speeds(fs, wind_spread_floor_mps)
+    m = m0_kg + fs.payload_kg
+    a_v = m * fs.a_dot_v_m2s3 if kinetic else np.zeros_like(fs.v_z_mps)
+    X = _design_at(nodes[0], fs.v_z_mps, fs.amsl_m, a_v, m, fs.payload_kg > 0, geo)
+    if len(nodes) > 1:
+        c = fs.cruise
+        X[c] = 0.5 * (X[c] + _design_at(nodes[1][c], fs.v_z_mps[c], fs.amsl_m[c], a_v[c], m, fs.payload_kg > 0, geo))
+    X[~fs.airborne] = 0.0
+    return X
+
+
+def _design_at(V: np.ndarray, vz: np.ndarray, amsl_m: np.ndarray, m_a_dot_v: np.ndarray, m: float, box_on: bool,
+               geo: Geometry) -> np.ndarray:
+    """(n, 6) design columns at airspeeds V (module doc), samples alike otherwise."""
     from .wu2025 import induced_velocity_mps
 
-    m = m0_kg + fs.payload_kg
     W = m * G_MPS2
-    rho = np.asarray(isa_density(fs.amsl_m), float)
-    V, vz = fs.v_air_h_mps, fs.v_z_mps
+    rho = np.asarray(isa_density(amsl_m), float)
     A = geo.disc_area_m2
     prof = rho * geo.solidity * A * geo.omega_rad_s**3 * geo.rotor_radius_m**3 / 8 * (1 + 3 * (V / geo.tip_speed_mps) ** 2)
     v0 = np.sqrt(W / (2 * rho * A))
     ind = W * induced_velocity_mps(V, vz, v0)
     par = 0.5 * rho * V**3
-    up = W * np.maximum(vz, 0.0) + (m * fs.a_dot_v_m2s3 if kinetic else 0.0)
+    up = W * np.maximum(vz, 0.0) + m_a_dot_v
     dn = -W * np.maximum(-vz, 0.0)
-    box = par if fs.payload_kg > 0 else np.zeros_like(par)
-    X = np.stack([prof, ind, par, up, dn, box], axis=1)
-    X[~fs.airborne] = 0.0
-    return X
+    box = par if box_on else np.zeros_like(par)
+    return np.stack([prof, ind, par, up, dn, box], axis=1)
 
 
 PARAM_NAMES = ("profile_drag_coeff", "kappa", "flat_plate_area_m2", "inverse_efficiency", "descent_credit",
@@ -228,7 +335,7 @@ class Fit:
     params: np.ndarray                # (6,) PARAM_NAMES
     sigma: np.ndarray                 # (6,) 1-sigma (filled by cross-validation; NaN until then)
     ancillary_power_w: float
-    spool_power_w: float              # median power of the ground phases of flying logs
+    spool_power_w: float              # ground energy over ground time of the flying logs (spool_power)
     m0_kg: float
     geometry: Geometry
     r2_power: float
@@ -236,6 +343,7 @@ class Fit:
     n_samples: int
     flights: tuple[str, ...]
     cost: float
+    wind_spread_floor_mps: float = 0.0   # wind_spread_floor of the fitted flights
 
     @property
     def efficiency(self) -> float:
@@ -284,8 +392,9 @@ def fit(series: Sequence[FlightSeries], m0_kg: float, geo: Geometry, ancillary_p
     from scipy.optimize import least_squares
 
     Xs, ys, ws, idle = [], [], [], []
+    floor = wind_spread_floor(series)
     for fs in series:
-        b = _binned(fs, design(fs, m0_kg, geo), ancillary_power_w)
+        b = _binned(fs, design(fs, m0_kg, geo, wind_spread_floor_mps=floor), ancillary_power_w)
         if b is not None:
             Xs.append(b[0])
             ys.append(b[1])
@@ -293,7 +402,7 @@ def fit(series: Sequence[FlightSeries], m0_kg: float, geo: Geometry, ancillary_p
         g = ~fs.airborne
         if g.sum() > 3:
             dt = np.gradient(fs.t_s)
-            idle.append((fs.power_w[g] * dt[g]).sum() / dt[g].sum())
+            idle.append(((fs.power_w[g] * dt[g]).sum(), dt[g].sum()))
     if not Xs:
         raise InputError("no airborne samples to fit on")
     X, y, w = np.concatenate(Xs), np.concatenate(ys), np.concatenate(ws)
@@ -317,9 +426,23 @@ def fit(series: Sequence[FlightSeries], m0_kg: float, geo: Geometry, ancillary_p
     pred = _pred(params, X)
     r2 = 1.0 - float(np.sum(w * (y - pred) ** 2) / np.sum(w * (y - np.average(y, weights=w)) ** 2))
     return Fit(params=params, sigma=np.full(6, np.nan), ancillary_power_w=ancillary_power_w,
-               spool_power_w=float(np.median(idle)) if idle else ancillary_power_w,
+               spool_power_w=spool_power(idle) if idle else ancillary_power_w,
                m0_kg=m0_kg, geometry=geo, r2_power=r2, rmse_power_w=float(np.sqrt(np.average((y - pred) ** 2, weights=w))),
-               n_samples=int(len(y)), flights=tuple(fs.flight_id for fs in series), cost=float(res.cost))
+               n_samples=int(len(y)), flights=tuple(fs.flight_id for fs in series), cost=float(res.cost),
+               wind_spread_floor_mps=floor)
+
+
+def spool_power(ground: Sequence[tuple[float, float]]) -> float:
+    """Spool power (W) from the ground phases of the fitted flights, ``ground`` = (energy J, time s)
+    per flight: their total energy over their total time. The replay predicts a flight's ground
+    energy as this power times its ground time, so the pooled ratio is the estimate whose summed
+    prediction equals the summed measurement; the median of per-flight mean powers (used before)
+    weighs a flight with 2 s on the ground like one with 8 s although a flight's mean ground power
+    falls with its ground time (a spin-up energy plus a lower running power), and sat 10 W above
+    (held-out ground energy +7.7 % of its share)."""
+    e = sum(g[0] for g in ground)
+    t = sum(g[1] for g in ground)
+    return float(e / t)
 
 
 def energy_params(f: Fit) -> dict[str, float]:
@@ -351,10 +474,13 @@ class KinematicsResult:
         return (self.predicted_energy_j - self.measured_energy_j) / self.measured_energy_j
 
 
-def predict_series(fs: FlightSeries, model, spool_power_w: float, idle_power_w: float) -> np.ndarray:
-    """(N,) predicted battery power on fs's span: model power + m a.v / efficiency in the air; on the
-    ground the spool power in a log that flies, the idle power in one that never lifts off."""
-    p_air = np.asarray(model.power_w(fs.v_air_h_mps, fs.v_z_mps, fs.amsl_m), float)
+def predict_series(fs: FlightSeries, model, spool_power_w: float, idle_power_w: float,
+                   wind_spread_floor_mps: float = 0.0) -> np.ndarray:
+    """(N,) predicted battery power on fs's span: model power (averaged over the gust airspeeds of
+    ``gust_speeds``) + m a.v / efficiency in the air; on the ground the spool power in a log that
+    flies, the idle power in one that never lifts off."""
+    nodes = gust_speeds(fs, wind_spread_floor_mps)
+    p_air = sum(np.asarray(model.power_w(V, fs.v_z_mps, fs.amsl_m), float) for V in nodes) / len(nodes)
     eta = float(getattr(model, "efficiency", 1.0))
     p_air = p_air + model.mass_kg * fs.a_dot_v_m2s3 / eta
     ground = spool_power_w if fs.kind != "ground" else idle_power_w
@@ -373,6 +499,13 @@ def ground_power_w(vehicle) -> tuple[float, float]:
     return spool, idle
 
 
+def kinematics_power(fs: FlightSeries, vehicle) -> np.ndarray:
+    """(N,) replay (a) power of a vehicle on a prepared log: its energy model, ground powers and
+    wind-spread floor ([flown] ``wind_spread_floor_mps``, written by calibrate; 0 when absent)."""
+    floor = float((getattr(vehicle, "flown", None) or {}).get("wind_spread_floor_mps", 0.0))
+    return predict_series(fs, vehicle.energy(fs.payload_kg), *ground_power_w(vehicle), wind_spread_floor_mps=floor)
+
+
 def predict_kinematics(log, vehicle, payload_kg: float | None = None) -> KinematicsResult:
     """Replay (a): the vehicle's energy model on the logged trajectory, motors-on..motors-off.
 
@@ -380,8 +513,7 @@ def predict_kinematics(log, vehicle, payload_kg: float | None = None) -> Kinemat
     ends inside it); the prediction uses only the logged motion, altitude and the log's mean wind.
     """
     fs = prepare(log, payload_kg)
-    model = vehicle.energy(fs.payload_kg)
-    p = predict_series(fs, model, *ground_power_w(vehicle))
+    p = kinematics_power(fs, vehicle)
     return KinematicsResult(predicted_energy_j=_trapz(p, fs.t_s), measured_energy_j=fs.measured_energy_j,
                             span_s=fs.span_s, airborne_s=_trapz(fs.airborne.astype(float), fs.t_s),
                             wind_en_mps=fs.wind_en_mps)
@@ -455,7 +587,8 @@ def _vehicle_from_fit(f: Fit, base_vehicle, flown: dict, limits: dict | None = N
 
     params = {**dict(base_vehicle.energy_params), **energy_params(f)}
     return dc_replace(base_vehicle, energy_model="wu2025-multirotor", energy_params=params,
-                      flown={**dict(base_vehicle.flown), **flown, "spool_power_w": f.spool_power_w},
+                      flown={**dict(base_vehicle.flown), **flown, "spool_power_w": f.spool_power_w,
+                             "wind_spread_floor_mps": f.wind_spread_floor_mps},
                       **(limits or {}))
 
 
@@ -515,8 +648,7 @@ def _mission_row(log, veh, measured_j: float) -> dict:
 
 
 def _score(fs: FlightSeries, veh) -> dict:
-    model = veh.energy(fs.payload_kg)
-    p = predict_series(fs, model, *ground_power_w(veh))
+    p = kinematics_power(fs, veh)
     pred = _trapz(p, fs.t_s)
     return {"flight": fs.flight_id, "route": fs.route, "date": fs.date, "payload_kg": fs.payload_kg,
             "measured_j": fs.measured_energy_j, "predicted_j": pred,
@@ -761,7 +893,7 @@ def render_report(cal: Calibration) -> str:
     lines.append(f"fixed: empty mass {f.m0_kg:g} kg, rotor radius {f.geometry.rotor_radius_m:g} m, "
                  f"Omega {f.geometry.omega_rad_s:g} rad/s, solidity {f.geometry.solidity:g}, "
                  f"ancillary {f.ancillary_power_w:.1f} W (motors-off ground tests); spool "
-                 f"{f.spool_power_w:.1f} W (median of the ground phases of flights); ground idle "
+                 f"{f.spool_power_w:.1f} W (ground energy over ground time of the flights); ground idle "
                  f"{cal.flown.get('ground_idle_power_w', f.spool_power_w):.1f} W (motors-on ground tests)")
     for label, rows in (("grouped by flight", cal.cv_flight), ("leave one day out", cal.cv_day)):
         s = summarise(rows)

@@ -193,3 +193,110 @@ def test_calibrated_vehicle_keeps_nothing_of_the_base_calibration():
     flown = C.calibrated_vehicle(f, M100, logs)
     assert flown.flown["climb_profile"] and flown.flown["spool_power_w"] == pytest.approx(f.spool_power_w)
     assert flown.max_accel_mps2 != M100.max_accel_mps2 and not flown.calibration
+
+
+def _cut_before(log, i):
+    """The log from sample i on (as if the recorder had started there)."""
+    n = len(log)
+    cut = {k: (v[i:] if isinstance(v, np.ndarray) and len(v) == n else v) for k, v in log.extra.items()}
+    return dataclasses.replace(log, t_s=log.t_s[i:] - log.t_s[i], pos_enu_m=log.pos_enu_m[i:], amsl_m=log.amsl_m[i:],
+                               vel_enu_mps=log.vel_enu_mps[i:], voltage_v=log.voltage_v[i:],
+                               current_a=log.current_a[i:], air_enu_mps=log.air_enu_mps[i:], extra=cut)
+
+
+def test_column_wind_runs_from_the_ground_reading_to_the_cruise_wind():
+    """Climb and descent: the wind is linear in height from the anemometer's motors-off reading
+    before motors-on (the ambient wind, no rotor-wash scale) to the log's mean wind at cruise
+    height; cruise keeps the mean wind; without a motors-off reading the shear rule holds."""
+    from groundplanner.energy import calibrate as C
+    from groundplanner.logs.cmu_csv import ANEMOMETER_OFFSET_DEG
+    from groundplanner.logs.segments import segment_flight
+
+    log = read_cmu_csv(DATA / "8.csv.gz", PARAMS["8"])
+    segs = segment_flight(log)
+    wind = C.log_mean_wind(log, segs)
+    wg = C.ground_wind(log, segs)
+    pre = slice(0, segs.i_on)
+    a = np.radians(log.extra["wind_angle"][pre] + ANEMOMETER_OFFSET_DEG)
+    ws = log.extra["wind_speed"][pre]
+    raw = -np.array([np.mean(ws * np.sin(a)), np.mean(ws * np.cos(a))])   # the flow comes from a
+    assert wg is not None and np.hypot(*(np.array(wg) - raw)) < 0.15       # the INS's ground velocity
+    w = C.wind_field(log, segs, wind)
+    shear = np.outer(C._shear(log, segs), wind)
+    z = log.pos_enu_m[:, 2] - log.pos_enu_m[segs.i_on, 2]
+    cruise = segs.mask(len(log), "cruise")
+    column = segs.mask(len(log), "climb") | segs.mask(len(log), "descent")   # phases share their end samples
+    assert np.allclose(w[cruise & ~column], shear[cruise & ~column])
+    h_ref = float(np.median(z[cruise]))
+    for kind in ("climb", "descent"):
+        s = segs.of_kind(kind)[0]
+        k = np.arange(s.i0, s.i1 + 1)
+        f = np.clip(z[k] / h_ref, 0, 1)[:, None]
+        assert np.allclose(w[k], np.array(wg) + (np.array(wind) - np.array(wg)) * f)
+    low = k[z[k] < 2.0]
+    assert len(low) and np.hypot(*(w[low[-1]] - np.array(wg))) < 0.1 * np.hypot(*(np.array(wind) - np.array(wg))) + 0.05
+    # recorded from motors-on: no ambient reading, the columns take the sheared mean wind
+    late = _cut_before(log, segs.i_on)
+    s2 = segment_flight(late)
+    assert C.ground_wind(late, s2) is None
+    assert np.allclose(C.wind_field(late, s2, wind), np.outer(C._shear(late, s2), wind))
+
+
+def test_gusts_raise_the_cruise_power_by_the_curvature_of_the_power_curve():
+    """Cruise power is averaged over along-track gusts of the flight's wind spread less the
+    measurement floor (two-node Gauss-Hermite): exact for a cubic, so with P = a + b V^3 the mean
+    is a + b (V^3 + 3 V s^2); nothing changes without a spread above the floor or outside cruise."""
+    from groundplanner.energy import calibrate as C
+
+    log = read_cmu_csv(DATA / "8.csv.gz", PARAMS["8"])
+    fs = C.prepare(log)
+    assert fs.wind_spread_mps > 0 and fs.cruise.any() and not fs.cruise[~fs.airborne].any()
+    floor = 0.6 * fs.wind_spread_mps
+    s = np.sqrt(fs.wind_spread_mps**2 - floor**2)
+    nodes = C.gust_speeds(fs, floor)
+    V = fs.v_air_h_mps
+    cubic = sum(n**3 for n in nodes) / 2
+    c = fs.cruise & (V > s)   # where |V - s| = V - s
+    assert np.allclose(cubic[c], V[c]**3 + 3 * V[c] * s**2)
+    assert np.allclose(nodes[0][~fs.cruise], V[~fs.cruise])
+    assert len(C.gust_speeds(fs, fs.wind_spread_mps + 0.1)) == 1   # spread below the floor: no gusts
+
+    class Cubic:
+        mass_kg, efficiency = 3.0, 1.0
+
+        def power_w(self, v, vz, h):
+            return 100.0 + 0.2 * np.asarray(v) ** 3
+
+    calm = C.predict_series(fs, Cubic(), 300.0, 30.0, wind_spread_floor_mps=fs.wind_spread_mps + 0.1)
+    gusty = C.predict_series(fs, Cubic(), 300.0, 30.0, wind_spread_floor_mps=floor)
+    assert np.all(gusty[c] > calm[c]) and np.allclose(gusty[~fs.cruise], calm[~fs.cruise])
+    # the floor a calibration measures goes into the vehicle and the replay uses it
+    M = load_vehicle("dji-m100")
+    floor = M.flown["wind_spread_floor_mps"]
+    assert 0.5 < floor < 3.0
+    assert C.gust_speeds(fs, floor) == [fs.v_air_h_mps]   # flight 8: calm, its spread is below the floor
+    windy = read_cmu_csv(DATA / "86.csv.gz", PARAMS["86"])   # 4.2 m/s of mean wind
+    assert C.prepare(windy).wind_spread_mps > 2 * floor
+    r = predict_kinematics(windy, M)
+    calm_vehicle = dataclasses.replace(M, flown={**M.flown, "wind_spread_floor_mps": 99.0})
+    assert r.predicted_energy_j > predict_kinematics(windy, calm_vehicle).predicted_energy_j
+
+
+def test_spool_power_is_the_ground_energy_over_the_ground_time_of_the_fitted_flights():
+    from groundplanner.energy import calibrate as C
+
+    # a 1 s spool-down-only phase at 600 W weighs less than a 6 s wait at 300 W (median: 450 W)
+    assert C.spool_power([(600.0, 1.0), (1800.0, 6.0)]) == pytest.approx(2400.0 / 7.0)
+    logs = [read_cmu_csv(DATA / f"{n}.csv.gz", PARAMS[n]) for n in ("8", "86", "276")]
+    series = [C.prepare(lg) for lg in logs]
+    f = C.fit(series, C.DEFAULT_EMPTY_MASS_KG, C.Geometry(**C.M100_GEOMETRY), 0.0)
+    e = t = 0.0
+    for fs in series:
+        g = ~fs.airborne
+        dt = np.gradient(fs.t_s)
+        e += float((fs.power_w[g] * dt[g]).sum())
+        t += float(dt[g].sum())
+    assert f.spool_power_w == pytest.approx(e / t, rel=1e-9)
+    # the replay's summed ground energy of these flights then equals the measured one
+    pred = sum(f.spool_power_w * float(np.gradient(fs.t_s)[~fs.airborne].sum()) for fs in series)
+    assert pred == pytest.approx(e, rel=1e-9)
