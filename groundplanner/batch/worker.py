@@ -240,7 +240,8 @@ def scene_cache(scene: Scene):
     key = scene.fingerprint or str(id(scene.buildings))
     cache = _SCENE_CACHES.pop(key, None)
     if cache is None:
-        cache = SceneCache()
+        # whole-area meshes: every later order over the scene searches its zones on them
+        cache = SceneCache(whole_area=True)
         while len(_SCENE_CACHES) >= SCENE_CACHES_MAX:
             _SCENE_CACHES.pop(next(iter(_SCENE_CACHES)))
     _SCENE_CACHES[key] = cache   # the most recent last

@@ -46,7 +46,7 @@ from .circles import shortest_path_circles
 from .geometry import (OFFSET_TOLERANCE_PCT, OFFSETS, Arc, PlanarPath, _round_scale, buffer_footprint,
                        circle_polygon,
                        is_convex_polygon, offset_tolerance_pct)
-from .heights import OBSTACLE_MODES, ZoneObstacles, zone_heights, zone_obstacles
+from .heights import OBSTACLE_MODES, ZoneObstacles, planning_clearance_m, zone_heights, zone_obstacles
 from .navmesh import NavMesh, shortest_path_navmesh
 from .polygons import PolygonScene, shortest_path_polygons
 from .route3d import (CORNER_TOLERANCE_M, LegEnergy, build_route, column_wind_reason, corner_cost,
@@ -86,6 +86,15 @@ class ZonePlan:
     core: tuple | None = None
     #: the search area was cut to the ellipse of a lower zone's route (its major axis, m)
     ellipse_m: float | None = None
+    #: the longest path between the access points that could still beat the best route found
+    #: (``LengthBound.core_max_m``, m), when the search was bounded by it
+    bound_m: float | None = None
+    #: what the bound proved when no route was found within it: ("searched", bound_m), no path of
+    #: at most bound_m; ("higher zone", length_m), not searched, a higher zone's path (a subset of
+    #: its obstacles) is longer than the bound. Either way the zone cannot beat the best route.
+    bounded_out: tuple | None = None
+    #: (q_start, q_goal): where the path between the access legs starts and ends
+    access: tuple | None = None
 
     @property
     def feasible(self) -> bool:
@@ -333,7 +342,10 @@ def _mesh_key(scenario: Scenario, obs: ZoneObstacles, obstacles: str, area) -> t
             obs.height_m if terrain else None)
 
 
-def _exact(start, goal, obs: ZoneObstacles, area, mesh_cache=None, mesh_key=None) -> PlanarPath | None:
+def _exact(start, goal, obs: ZoneObstacles, area, mesh_cache=None, mesh_key=None,
+           bound_m: float | None = None) -> PlanarPath | None:
+    """The exact engine for obs. ``bound_m``: only a path of at most that length is wanted (the
+    polygon engines return None when there is none; the circle engine ignores it)."""
     if not obs.polygons and len(obs.circles) <= CIRCLE_ENGINE_MAX and is_convex_polygon(area):
         return shortest_path_circles(start, goal, obs.circles, area)
     # (a non-convex area: a shortest path may bend at its reflex corners, which the circle
@@ -342,7 +354,8 @@ def _exact(start, goal, obs: ZoneObstacles, area, mesh_cache=None, mesh_key=None
     if (obs.offset == "round" and obs.clearance_m > 0 and obs.polygons
             and len(obs.footprints) == len(obs.polygons)):
         return _exact_round(start, goal, obs, area, circle_polys)
-    return _polygon_engines(start, goal, list(obs.polygons) + circle_polys, area, mesh_cache=mesh_cache, mesh_key=mesh_key)
+    return _polygon_engines(start, goal, list(obs.polygons) + circle_polys, area, mesh_cache=mesh_cache,
+                            mesh_key=mesh_key, bound_m=bound_m)
 
 
 ELLIPSE_SIDES = 64       # sides of the polygon circumscribing a search ellipse
@@ -387,6 +400,81 @@ def _obstacles_within(obs: ZoneObstacles, region) -> ZoneObstacles:
         footprints=tuple(obs.footprints[k] for k in keep_p) if len(obs.footprints) == len(obs.polygons) else ())
 
 
+@dataclass(frozen=True)
+class LengthBound:
+    """How long a zone's path may be and still beat the best route found (exact, monotone scenes).
+
+    In calm air over flat ground a zone's route energy is at least ``bound_j`` (its straight-line
+    bound, ``zone_bound_terms``) + ``per_m_j`` x (P - d), P the length of its priced polyline and
+    d = ``straight_m`` the straight line: cruise (eq. 5) is linear in the length and the ramps and
+    corners only add. P is the access legs plus the path between the access points (at least its
+    length), so a zone whose path between q_s and q_g is longer than
+
+        core_max = (best_j - bound_j) / per_m_j + d - |s q_s| - |q_g g|
+
+    costs more than ``best_j`` (the best route's energy, with the planner's BOUND_MARGIN): the exact
+    search looks for a path of at most core_max only (``navmesh.shortest_path_navmesh``'s
+    bound_m), inside the ellipse of foci q_s, q_g and major axis core_max, and no path there
+    proves the zone out. ``higher``: (q_s, q_g, length m, strict) of zones whose obstacles are a
+    subset of this zone's (higher zones of a scene with buildings only: ``plan``'s monotone rule)
+    and the length their path between those access points has (strict False) or exceeds (True,
+    a bounded search that found none): this zone's path between the same access points is at
+    least as long, and when that is above core_max the zone is not searched at all."""
+
+    best_j: float
+    bound_j: float
+    per_m_j: float
+    straight_m: float
+    higher: tuple = ()
+    #: (bound_j, per_m_j) of the next lower zone, still to be searched: the search looks for a
+    #: path up to the larger of the two zones' core_max, so that finding none rules out both
+    #: (the lower zone's path is at least as long, between the same access points)
+    lower_zone: tuple | None = None
+
+    def core_max_m(self, start, q_start, goal, q_goal) -> float:
+        """The longest path between the access points with which this zone can still win."""
+        return self._core_max(self.bound_j, self.per_m_j, start, q_start, goal, q_goal)
+
+    def search_m(self, start, q_start, goal, q_goal) -> float:
+        """The length the search looks up to: core_max, or the next lower zone's when larger."""
+        own = self.core_max_m(start, q_start, goal, q_goal)
+        if self.lower_zone is None:
+            return own
+        return max(own, self._core_max(*self.lower_zone, start, q_start, goal, q_goal))
+
+    def _core_max(self, bound_j, per_m_j, start, q_start, goal, q_goal) -> float:
+        if per_m_j <= 0:
+            return math.inf
+        access = float(np.hypot(*(np.asarray(q_start) - start))) + float(np.hypot(*(np.asarray(q_goal) - goal)))
+        return (self.best_j - bound_j) / per_m_j + self.straight_m - access
+
+    def rules_out(self, q_start, q_goal, core_max_m: float) -> float | None:
+        """A length this zone's path between the access points is known to reach (a higher
+        zone's path between the same points, or a bound it was shown to exceed) beyond
+        core_max_m, or None."""
+        for qs, qg, L, strict in self.higher:
+            if (np.array_equal(qs, q_start) and np.array_equal(qg, q_goal)
+                    and (L > core_max_m * (1.0 + LENGTH_MARGIN) or (strict and L >= core_max_m))):
+                return float(L)
+        return None
+
+
+#: a zone is left out when a length it cannot be shorter than exceeds its core_max by this
+#: fraction (the lengths are float sums of the same vertices; the energy margin is on top)
+LENGTH_MARGIN = 1e-9
+
+
+def _zone_safe_nodes(obs: ZoneObstacles, area, cache: SceneCache | None = None) -> np.ndarray:
+    """The Voronoi safe nodes of the zone's buildings (the plot's, up to SAFE_NODES_MAX buildings;
+    kept in the scene cache: they depend on the zone's obstacles and the area, not the order)."""
+    if len(obs.kept) > SAFE_NODES_MAX:
+        return np.zeros((0, 2))
+    if cache is None:
+        return safe_nodes(_voronoi_circles(obs), area)
+    key = (obs.kept, obs.circle_ids, obs.polygon_ids, obs.offset, float(obs.clearance_m), area.wkb)
+    return cache.memo("safe_nodes", key, lambda: safe_nodes(_voronoi_circles(obs), area))
+
+
 def _voronoi_circles(obs: ZoneObstacles) -> np.ndarray:
     """Faithful mode works on external circles: polygons by their external circle (centroid,
     farthest vertex), as Building.enclosing_radius_m."""
@@ -403,7 +491,7 @@ def _voronoi_circles(obs: ZoneObstacles) -> np.ndarray:
 
 def plan_zone(scenario: Scenario, height_m: float, *, method: str = "exact", obstacles: str = "auto",
               offset: str = "round", agl: bool = False, cache: SceneCache | None = None,
-              lower_cores=()) -> ZonePlan:
+              lower_cores=(), length_bound: LengthBound | None = None, with_safe_nodes: bool = True) -> ZonePlan:
     """Horizontal path of one zone (no energy): the planar part of ``plan``. ``agl``: height_m
     is above the ground under the vehicle (zones/agl.py). ``cache``: a ``cache.SceneCache``
     (bound to the scenario here) whose grown footprints and meshes are used.
@@ -414,16 +502,30 @@ def plan_zone(scenario: Scenario, height_m: float, *, method: str = "exact", obs
     U = min |q_s - q_s'| + L' + |q_g' - q_g| long and lies in the ellipse of foci q_s, q_g and
     major axis U: the exact search runs in the area cut to it (``_ellipse_area``), on the
     obstacles meeting it, and finds the same shortest path (not with the certified round offset,
-    whose refined obstacles differ from zone to zone)."""
+    whose refined obstacles differ from zone to zone).
+
+    ``length_bound`` (a ``LengthBound``, exact method, not the certified round offset): only a
+    path of at most ``core_max_m`` can make this zone the best, so the search looks for such a
+    path only, in the ellipse of that major axis (or in the whole area's mesh when the scene
+    cache holds it or keeps whole-area meshes: ``SceneCache.whole_area``); when it finds none, or a
+    higher zone's path is already longer, ``ZonePlan.bounded_out`` says so and the zone has no
+    path (it is not infeasible: it cannot win).
+
+    ``with_safe_nodes``: the Voronoi safe nodes of the zone for the plot (exact method, up to
+    SAFE_NODES_MAX buildings; ``plan`` asks for them for the chosen zone only)."""
     o = scenario.order
     start = np.array(o.pickup.xy, float)
     goal = np.array(o.dropoff.xy, float)
     if cache is not None:
         cache.bind(scenario)
-    if method == "voronoi":
-        obs = zone_obstacles(scenario, height_m, "circles", agl=agl, cache=cache)
+    mode, off = ("circles", "round") if method == "voronoi" else (obstacles, offset)
+    if cache is not None and scenario.terrain is None:
+        # the same for every order over the scene (buildings, roofs, no-fly zones: the cache's)
+        obs = cache.memo("zone obstacles", (float(height_m), mode, off, bool(agl), planning_clearance_m(scenario),
+                                            float(o.clearance_v_m), scenario.flight_area.wkb),
+                         lambda: zone_obstacles(scenario, height_m, mode, off, agl=agl, cache=cache))
     else:
-        obs = zone_obstacles(scenario, height_m, obstacles, offset, agl=agl, cache=cache)
+        obs = zone_obstacles(scenario, height_m, mode, off, agl=agl, cache=cache)
     zp = ZonePlan(height_m=float(height_m), obstacles=obs, method=method)
     t0 = time.perf_counter()
     margin = corner_margin_m(scenario.vehicle.acceptance_radius_m)
@@ -440,6 +542,7 @@ def plan_zone(scenario: Scenario, height_m: float, *, method: str = "exact", obs
         return zp
 
     qs0, qg0 = q_start, q_goal
+    zp.access = (np.asarray(q_start, float), np.asarray(q_goal, float))
 
     def framed(path):
         return _with_access(path, start, q_start, goal, q_goal)
@@ -467,19 +570,49 @@ def plan_zone(scenario: Scenario, height_m: float, *, method: str = "exact", obs
         round_refined = (obs.offset == "round" and obs.clearance_m > 0 and obs.polygons
                          and len(obs.footprints) == len(obs.polygons))
         cut = None
+        ub = math.inf
+        bound = None
+        # the polygon engines honour a length bound; the circle engine (true arcs, few circles,
+        # convex area) searches in full
+        polygon_engine = bool(obs.polygons) or len(obs.circles) > CIRCLE_ENGINE_MAX or not is_convex_polygon(area)
+        if length_bound is not None and not round_refined and polygon_engine:
+            bound = length_bound.core_max_m(start, q_start, goal, q_goal)
+            straight = float(np.hypot(*(q_goal - q_start)))
+            lower_m = straight if straight > bound * (1.0 + LENGTH_MARGIN) else length_bound.rules_out(
+                q_start, q_goal, bound)
+            if lower_m is not None:
+                zp.bounded_out = ("higher zone", lower_m)
+                zp.bound_m = bound
+                why = ("the straight line between its access points" if lower_m == straight else
+                       "a higher zone's path, whose buildings it avoids too")
+                zp.reason = (f"not searched: its path is at least {lower_m:.1f} m long ({why}), above the "
+                             f"{max(bound, 0.0):.1f} m that could beat the best route's {length_bound.best_j:.0f} J")
+                zp.plan_time_s = time.perf_counter() - t0
+                return zp
+            zp.bound_m = bound
+            bound = max(bound, length_bound.search_m(start, q_start, goal, q_goal))
+        key = _mesh_key(scenario, obs, obstacles, area) if cache is not None else None
         # (only where the polygon engine runs either way: with polygons among the obstacles; the
         # circle engine's choice depends on how many circles there are and the area's convexity)
-        if lower_cores and obs.polygons and not round_refined:
-            ub = min(float(np.hypot(*(q_start - qs))) + L + float(np.hypot(*(qg - q_goal)))
-                     for qs, qg, L in lower_cores)
-            cut = _ellipse_area(area, q_start, q_goal, ub)
-            if cut is not None:
-                zp.ellipse_m = ub
+        if obs.polygons and not round_refined:
+            if lower_cores:
+                ub = min(float(np.hypot(*(q_start - qs))) + L + float(np.hypot(*(qg - q_goal)))
+                         for qs, qg, L in lower_cores)
+            if bound is not None:
+                ub = min(ub, max(bound, float(np.hypot(*(q_goal - q_start)))))
+            # a whole-area mesh a batch keeps (or has) serves every order; an ellipse's is built
+            # for this order only
+            whole = cache is not None and (cache.whole_area or cache.has_mesh(key))
+            if math.isfinite(ub) and not whole:
+                cut = _ellipse_area(area, q_start, q_goal, ub)
+                if cut is not None:
+                    zp.ellipse_m = ub
         if cut is not None:
-            core = _exact(q_start, q_goal, _obstacles_within(obs, cut), cut)
+            core = _exact(q_start, q_goal, _obstacles_within(obs, cut), cut, bound_m=bound)
         else:
-            key = _mesh_key(scenario, obs, obstacles, area) if cache is not None else None
-            core = _exact(q_start, q_goal, obs, area, cache, key)
+            core = _exact(q_start, q_goal, obs, area, cache, key, bound_m=bound)
+        if core is None and bound is not None:   # no path of at most bound (>= zp.bound_m)
+            zp.bounded_out = ("searched", bound)
         if core is not None:
             zp.core = (np.asarray(q_start, float), np.asarray(q_goal, float), float(core.length_m))
         zp.path = framed(core)
@@ -488,9 +621,12 @@ def plan_zone(scenario: Scenario, height_m: float, *, method: str = "exact", obs
             vp, zp.safe_nodes = shortest_path_voronoi(q_start, q_goal, obs.circles, area)
             vp = framed(vp)
             zp.compare["voronoi_length_m"] = None if vp is None else vp.length_m
-        elif len(obs.kept) <= SAFE_NODES_MAX:
-            zp.safe_nodes = safe_nodes(_voronoi_circles(obs), area)
-    if zp.path is None:
+        elif with_safe_nodes:
+            zp.safe_nodes = _zone_safe_nodes(obs, area, cache)
+    if zp.path is None and zp.bounded_out is not None:
+        zp.reason = (f"no path of at most {max(zp.bounded_out[1], 0.0):.1f} m; one of at most "
+                     f"{max(zp.bound_m, 0.0):.1f} m could have beaten the best route's {length_bound.best_j:.0f} J")
+    elif zp.path is None:
         zp.reason = ("no edge chain from start to goal through the safe nodes (eq. 9 allows one building "
                      "per edge)" if method == "voronoi" else "goal walled in: no collision-free path in the flight area")
     return zp
@@ -747,7 +883,16 @@ def _per_metre_slack(model, speed_mps: float, altitude_amsl_m: float) -> float |
 
 
 def zone_lower_bounds(scenario: Scenario, heights, length_scale: float = 1.0) -> tuple[list[float] | None, str]:
-    """(lower bound (J) of each zone's route energy, or None, why there is none).
+    """(lower bound (J) of each zone's route energy, or None, why there is none): the straight
+    line priced at each zone's height (``zone_bound_terms``)."""
+    bounds, _, why = zone_bound_terms(scenario, heights, length_scale)
+    return bounds, why
+
+
+def zone_bound_terms(scenario: Scenario, heights,
+                     length_scale: float = 1.0) -> tuple[list[float] | None, list[float] | None, str]:
+    """(lower bound (J) of each zone's route energy, the cruise energy (J) per metre of the
+    priced polyline at each zone's height, or None, None, why there are none).
 
     The bound of a zone at height h is the route energy ``plan`` prices (route_energy_j) of the
     straight line from pickup to drop-off at h: take-off and landing (eqs. 6-7), the delivery
@@ -760,15 +905,19 @@ def zone_lower_bounds(scenario: Scenario, heights, length_scale: float = 1.0) ->
     CORNER_LENGTH_FACTOR x the straight line for the corners, a fraction of a joule). In wind the
     cruise energy depends on the heading and no bound is given: every zone is searched. Li & Liu
     2022 section 4.2 prices a zone the same way (take-off + cruise + landing); the bound is beyond
-    the paper."""
+    the paper.
+
+    The per-metre energy c (eq. 5 in calm air: P(V) / V, times the length scale, outbound plus
+    return leg) makes the bound grow with a length: a route whose priced polyline is P >= the
+    straight line d long costs at least bound + c (P - d) (``LengthBound``)."""
     o = scenario.order
     if not o.wind.is_calm:
-        return None, "wind: the cruise energy depends on the heading, every zone searched"
+        return None, None, "wind: the cruise energy depends on the heading, every zone searched"
     start = np.array(o.pickup.xy, float)
     goal = np.array(o.dropoff.xy, float)
     dist = float(np.hypot(*(goal - start)))
     if dist <= 1e-9:
-        return None, "pickup and drop-off coincide"
+        return None, None, "pickup and drop-off coincide"
     v = scenario.vehicle
     V, acc = float(v.cruise_speed_mps), float(v.max_accel_mps2)
     h0 = scenario.frame.ground_elevation_m
@@ -778,7 +927,7 @@ def zone_lower_bounds(scenario: Scenario, heights, length_scale: float = 1.0) ->
     line = np.vstack([start, goal])
     hover = hover_energy_j(scenario, model_out, zd_h)
     slowed_m = (V * V / acc if acc > 0 else 0.0) + CORNER_LENGTH_FACTOR * dist
-    out = []
+    out, rates = [], []
     for h in heights:
         slack = 0.0
         for m in (model_out, model_back):
@@ -786,15 +935,20 @@ def zone_lower_bounds(scenario: Scenario, heights, length_scale: float = 1.0) ->
                 continue
             d = _per_metre_slack(m, V, h0 + h)
             if d is None:
-                return None, f"the energy per metre of this vehicle is not unimodal at {h:g} m: every zone searched"
+                return None, None, f"the energy per metre of this vehicle is not unimodal at {h:g} m: every zone searched"
             slack += d * slowed_m
-        e = leg_energy(scenario, model_out, line, h, zp_h, zd_h, length_scale=length_scale).total_j + hover
+        leg = leg_energy(scenario, model_out, line, h, zp_h, zd_h, length_scale=length_scale)
+        e = leg.total_j + hover
+        rate = leg.cruise_j / dist
         e += leg_ramps(scenario, model_out, line, h, zp_h, zd_h)[0]
         if model_back is not None:
-            e += leg_energy(scenario, model_back, line[::-1], h, zd_h, zp_h, length_scale=length_scale).total_j
+            leg = leg_energy(scenario, model_back, line[::-1], h, zd_h, zp_h, length_scale=length_scale)
+            e += leg.total_j
+            rate += leg.cruise_j / dist
             e += leg_ramps(scenario, model_back, line[::-1], h, zd_h, zp_h)[0]
         out.append(float(e - slack))
-    return out, ""
+        rates.append(float(rate))
+    return out, rates, ""
 
 
 def _price_zone(scenario: Scenario, z: ZonePlan, models, length_scale: float,
@@ -918,19 +1072,27 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
     models = (scenario.vehicle.energy(o.payload_kg), scenario.vehicle.energy(0.0) if o.return_to_launch else None)
     # the straight-line bound holds for constant levels over flat ground; over terrain (pads on
     # their own ground, AGL profiles with climbs) every zone is searched
-    bounds, no_bound = ((None, "exhaustive search asked") if exhaustive or len(heights) == 1 else
-                        (None, "terrain: every zone searched") if scenario.terrain is not None else
-                        zone_lower_bounds(scenario, heights, length_scale))
-    order = (sorted(range(len(heights)), key=lambda k: (bounds[k], k)) if bounds is not None
-             else list(range(len(heights))))
+    bounds, rates, no_bound = ((None, None, "exhaustive search asked") if exhaustive or len(heights) == 1 else
+                               (None, None, "terrain: every zone searched") if scenario.terrain is not None else
+                               zone_bound_terms(scenario, heights, length_scale))
+    # a lower zone avoids every obstacle a higher one does, unless no-fly zones (active between
+    # their floor and ceiling) or terrain obstacles (per height) come in
+    monotone = method == "exact" and not scenario.no_fly and scenario.terrain is None and not exhaustive
+    # the exact search of a zone looks only for a path short enough to beat the best route
+    # (LengthBound), so a good best early makes every later search smaller
+    by_length = method == "exact" and bounds is not None
+    if by_length:
+        order = _search_order(heights, bounds, _kept_counts(scenario, heights, cache))
+    elif bounds is not None:
+        order = sorted(range(len(heights)), key=lambda k: (bounds[k], k))
+    else:
+        order = list(range(len(heights)))
+    straight_m = float(np.hypot(*(np.subtract(o.dropoff.xy, o.pickup.xy))))
     zones: list[ZonePlan | None] = [None] * len(heights)
     priced: dict[int, tuple[float, np.ndarray]] = {}
     cols: dict[int, dict] = {}
     profiles: dict[int, tuple] = {}   # AGL: (outbound, back) cruise profiles per zone
     best_e = math.inf
-    # a lower zone avoids every obstacle a higher one does, unless no-fly zones (active between
-    # their floor and ceiling) or terrain obstacles (per height) come in
-    monotone = method == "exact" and not scenario.no_fly and scenario.terrain is None and not exhaustive
     for k in order:
         h = heights[k]
         if bounds is not None and bounds[k] > best_e * (1.0 + BOUND_MARGIN):
@@ -939,8 +1101,19 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
         # lower zones' routes bound this zone's (their obstacles contain its own: buildings only)
         lower = ([zz.core for zz in zones if zz is not None and zz.core is not None and zz.height_m < h]
                  if monotone else [])
+        length_bound = None
+        if by_length and math.isfinite(best_e):
+            # higher zones' paths (or the bounds they exceed) bound this zone's from below
+            higher = (tuple(_length_fact(zz) for zz in zones if zz is not None and zz.height_m > h
+                            and _length_fact(zz) is not None) if monotone else ())
+            # the next lower zone, not searched yet (the zones below the probe go down): one
+            # search can rule out both
+            nxt = (k - 1 if monotone and k > 0 and zones[k - 1] is None and heights[k - 1] < h
+                   and k - 1 in order[order.index(k):] else None)
+            length_bound = LengthBound(best_e * (1.0 + BOUND_MARGIN), bounds[k], rates[k], straight_m, higher,
+                                       None if nxt is None else (bounds[nxt], rates[nxt]))
         z = plan_zone(scenario, h, method=method, obstacles=obstacles, offset=offset, agl=agl, cache=cache,
-                      lower_cores=lower)
+                      lower_cores=lower, length_bound=length_bound, with_safe_nodes=False)
         if z.feasible and not o.wind.is_calm:
             why = _wind_reason(scenario, z.polyline(), h)
             if why:
@@ -960,7 +1133,7 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
             cols[k], e, poly = _price_zone(scenario, z, models, length_scale, profiles.get(k))
             priced[k] = (e, poly)
             best_e = min(best_e, e)
-    searched = [z for z in zones if z is not None]
+    searched = [z for z in zones if z is not None and _was_searched(z)]
     if not priced:
         tried = ", ".join(f"{z.height_m:g}" for z in searched)
         why = "; ".join(sorted({z.reason for z in searched}))
@@ -977,9 +1150,10 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
                 row["length_scale"] = length_scale
             rows.append(row)
             continue
-        row = {"height_m": z.height_m, "method": method, "feasible": z.feasible, "searched": True,
+        row = {"height_m": z.height_m, "method": method,
+               "feasible": None if z.bounded_out is not None else z.feasible, "searched": _was_searched(z),
                "buildings_kept": len(z.obstacles.kept), "buildings_ignored": len(z.obstacles.ignored),
-               "plan_time_s": z.plan_time_s, "search_ellipse_m": z.ellipse_m}
+               "plan_time_s": z.plan_time_s, "search_ellipse_m": z.ellipse_m, "search_bound_m": z.bound_m}
         if bounds is not None:
             row["energy_lower_bound_j"] = bounds[k]
         row.update(_offset_row(scenario, z, offset))
@@ -995,6 +1169,10 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
     # the lowest index among equal energies, as the search of every zone in height order
     best = min(sorted(priced), key=lambda k: priced[k][0])
     zbest = zones[best]
+    if method == "exact" and not len(zbest.safe_nodes) and not (not zbest.obstacles.polygons
+                                                                and len(zbest.obstacles.circles) <= COMPARE_MAX):
+        # (the plot's safe nodes: of the chosen zone only, as plan_zone would have made them)
+        zbest.safe_nodes = _zone_safe_nodes(zbest.obstacles, planning_area(scenario), cache)
     poly = priced[best][1]
     energy_j = priced[best][0]
     model_out, model_back = models
@@ -1015,7 +1193,8 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
             zone_rows.append({"height_m": heights[k], "feasible": None, "searched": False, "reason": rows[k]["reason"]})
             zone_paths.append({"height_m": heights[k], "path_xy": [], "safe_nodes": []})
             continue
-        zone_rows.append({"height_m": z.height_m, "feasible": z.feasible, "searched": True, "reason": z.reason,
+        zone_rows.append({"height_m": z.height_m, "feasible": None if z.bounded_out is not None else z.feasible,
+                          "searched": _was_searched(z), "reason": z.reason,
                           "ignored_buildings": len(z.obstacles.ignored), "kept_buildings": len(z.obstacles.kept)})
         zone_paths.append({"height_m": z.height_m,
                            "path_xy": [] if not z.feasible else (priced[k][1].tolist() if k in priced
@@ -1055,6 +1234,51 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
     return build_route(scenario, poly, zbest.height_m, energy_j=energy_j, table=tuple(rows), extras=extras,
                        profiles=profiles.get(best))
 
+
+
+def _was_searched(z: ZonePlan) -> bool:
+    """Whether a search ran for the zone (not when a higher zone's path already ruled it out)."""
+    return z.bounded_out is None or z.bounded_out[0] == "searched"
+
+
+def _length_fact(z: ZonePlan) -> tuple | None:
+    """(q_start, q_goal, length m, strict) with the zone's path between those access points
+    that long (strict False) or longer (True: no path of at most that length): a lower bound of
+    every lower zone's path between the same points (monotone scenes)."""
+    if z.access is None:
+        return None
+    if z.core is not None:
+        return (*z.core, False)
+    if z.bounded_out is not None:
+        return (*z.access, float(z.bounded_out[1]), z.bounded_out[0] == "searched")
+    return None
+
+
+#: the first zone searched is the lowest-bound one among those avoiding at most this share of the
+#: most buildings any zone avoids: cheap to search and, its corners being few, a good best early
+PROBE_SHARE = 0.25
+
+
+def _kept_counts(scenario: Scenario, heights, cache: SceneCache) -> list[int]:
+    """How many buildings each zone avoids (heights.zone_obstacles' rule, without building them)."""
+    from .heights import buildings_in_area
+
+    idx = buildings_in_area(scenario, cache)
+    roofs = np.sort(cache.roofs_m[idx] + scenario.order.clearance_v_m) if len(idx) else np.zeros(0)
+    # a building is flown over iff roof + c_v <= h + 1e-9 (heights._EPS_M)
+    return [int(len(roofs) - np.searchsorted(roofs, h + 1e-9, side="right")) for h in heights]
+
+
+def _search_order(heights, bounds, kept) -> list[int]:
+    """The order zones are searched in with length bounds (``LengthBound``): first a probe (the
+    lowest-bound zone among the cheap ones, PROBE_SHARE), so that the expensive low zones are
+    searched for paths short enough to beat it only; then the others in the order of their
+    bound, so that a zone whose bound exceeds the best route is left out (as without the probe:
+    at most the probe is searched more). Any order gives the same choice."""
+    n = len(heights)
+    cheap = [k for k in range(n) if kept[k] <= PROBE_SHARE * max(kept, default=0)] or list(range(n))
+    p = min(cheap, key=lambda k: (bounds[k], k))
+    return [p, *sorted((k for k in range(n) if k != p), key=lambda k: (bounds[k], k))]
 
 
 def _ceiling_reason(scenario: Scenario, path: np.ndarray, height_m: float) -> str:

@@ -34,6 +34,8 @@ from .geometry import buffer_footprint
 MESH_CACHE_MAX = 32          # meshes kept at most (a city has ~20 zones below the bound)
 MESH_CACHE_MB = 400.0        # estimated size of the kept meshes at most (MB)
 GROWN_CLEARANCES_MAX = 4     # (clearance, offset) sets of grown footprints kept at most
+MEMO_MAX = 128               # zone obstacle sets / safe node sets kept at most (~0.3 MB a zone
+#                              of 10,000 buildings: references to the grown footprints)
 
 
 def mesh_size_mb(mesh) -> float:
@@ -47,9 +49,14 @@ def mesh_size_mb(mesh) -> float:
 class SceneCache:
     """Caches of one scene (module docstring). Not thread-safe; one per planning process."""
 
-    def __init__(self, *, max_meshes: int = MESH_CACHE_MAX, max_mesh_mb: float = MESH_CACHE_MB):
+    def __init__(self, *, max_meshes: int = MESH_CACHE_MAX, max_mesh_mb: float = MESH_CACHE_MB,
+                 whole_area: bool = False):
         self.max_meshes = int(max_meshes)
         self.max_mesh_mb = float(max_mesh_mb)
+        #: search every polygon zone on the whole area's mesh (kept here), not on the mesh of an
+        #: ellipse round the order's pads: a batch's later orders then find their zones' meshes
+        #: built (``plan_zone``); one plan is faster on the smaller ellipse meshes
+        self.whole_area = bool(whole_area)
         self._scene: tuple | None = None
         self._refs: tuple = ()
         self.hits = self.misses = 0
@@ -62,6 +69,7 @@ class SceneCache:
         self._grown: OrderedDict = OrderedDict()
         self._meshes: OrderedDict = OrderedDict()
         self._mesh_mb: dict = {}
+        self._memo: dict = {}
 
     def bind(self, scenario) -> "SceneCache":
         """Use the cache for scenario's scene, clearing it when the scene is another one."""
@@ -108,6 +116,24 @@ class SceneCache:
         if g is None:
             g = table[i] = buffer_footprint(scenario.buildings[i].footprint, clearance_m, offset=offset)
         return g
+
+    def memo(self, kind: str, key, build):
+        """What build() makes for key among the small per-zone results of the scene ("zone
+        obstacles", "safe_nodes": ``heights.zone_obstacles``, the plot's safe nodes), kept
+        (MEMO_MAX per kind, least recently used out first)."""
+        table = self._memo.setdefault(kind, OrderedDict())
+        got = table.get(key)
+        if got is not None:
+            table.move_to_end(key)
+            return got
+        got = table[key] = build()
+        while len(table) > MEMO_MAX:
+            table.popitem(last=False)
+        return got
+
+    def has_mesh(self, key) -> bool:
+        """Whether the mesh of key is kept (a search on it costs no triangulation)."""
+        return key is not None and key in self._meshes
 
     def mesh(self, key, build):
         """The mesh of key, built by build() when it is not kept (then kept, within the bounds)."""
