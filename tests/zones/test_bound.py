@@ -123,3 +123,84 @@ def test_the_mesh_cache_is_bounded():
     cache = SceneCache(max_mesh_mb=0.0)
     plan(sc, cache=cache)
     assert cache.meshes_kept == 0
+
+
+# ---- length bounds (zones.LengthBound): a zone searched only for a path short enough to win ----
+
+def test_length_bounded_searches_and_higher_zones_rule_zones_out_exactly():
+    """On a dense city (8 m clearance) the lower zones lose by their length: some are searched
+    only up to the length that could still win and have no such path, some are not searched
+    because a higher zone's path (a subset of their obstacles) is already longer; the choice is
+    the exhaustive search's, and every zone ruled out is one the exhaustive search prices above
+    the chosen route."""
+    sc = city(46, n=49, clearance_m=8.0)
+    full = zones.plan(sc, exhaustive=True, offset="mitre")
+    bounded = zones.plan(sc, offset="mitre")
+    same_plan(full, bounded)
+    rows = {r["height_m"]: r for r in full.table}
+    out = [r for r in bounded.table if r.get("search_bound_m") is not None and r["feasible"] is None]
+    kinds = {r["searched"] for r in out}
+    assert kinds == {True, False}, "both a bounded search without a path and a zone a higher one rules out"
+    for r in out:
+        ref = rows[r["height_m"]]
+        if ref["feasible"]:   # (a walled-in zone has no path of any length)
+            assert ref["route_energy_j"] > bounded.energy_j
+            # its path between the pads is longer than the bound says a winner could be
+            assert ref["horizontal_length_m"] > r["search_bound_m"]
+        assert ("no path of at most" in r["reason"]) if r["searched"] else ("higher zone" in r["reason"])
+    assert bounded.extras["zones_searched"] + bounded.extras["zones_skipped"] == len(bounded.table)
+    assert bounded.extras["zones_searched"] < full.extras["zones_searched"]
+
+
+@pytest.mark.parametrize("seed,order", [(1, {}), (2, {"return_to_launch": True, "payload_kg": 1.0}),
+                                        (4, {"vehicle": "wu2025-multirotor"}), (6, {"vehicle": "dji-m100"}),
+                                        (3, {"delivery": Delivery(action="winch", hover_s=20.0, winch_height_m=8.0)})])
+def test_a_longer_path_costs_at_least_the_bound_plus_its_extra_metres(seed, order):
+    """What LengthBound rests on: every zone's route energy is at least its straight-line bound
+    plus the cruise energy per metre times the metres its priced polyline is longer than the
+    straight line (zones.zone_bound_terms), on random cities, vehicles, return legs, winch."""
+    order = dict(order)
+    veh = order.pop("vehicle", None)
+    sc = city(seed, vehicle=load_vehicle(veh) if veh else None, **order)
+    full = zones.plan(sc, exhaustive=True, offset="mitre")
+    heights = [r["height_m"] for r in full.table]
+    bounds, rates, why = zones.zone_bound_terms(sc, heights)
+    assert bounds is not None, why
+    d = float(np.hypot(*np.subtract(sc.order.dropoff.xy, sc.order.pickup.xy)))
+    for r, b, c in zip(full.table, bounds, rates):
+        if r["feasible"]:
+            assert c > 0
+            assert r["route_energy_j"] >= (b + c * (r["flown_length_m"] - d)) * (1 - 1e-12)
+
+
+def test_length_bound_core_max_is_where_the_energy_reaches_the_best():
+    lb = zones.LengthBound(best_j=1000.0, bound_j=900.0, per_m_j=2.0, straight_m=100.0,
+                           lower_zone=(800.0, 4.0))
+    s, g = np.array([0.0, 0.0]), np.array([100.0, 0.0])
+    assert lb.core_max_m(s, s, g, g) == pytest.approx(150.0)
+    # access legs count against it; the next lower zone's bound widens the search only
+    assert lb.core_max_m(s, np.array([3.0, 4.0]), g, g) == pytest.approx(145.0)
+    assert lb.search_m(s, s, g, g) == pytest.approx(150.0)
+    lb2 = dataclasses.replace(lb, lower_zone=(700.0, 2.0))
+    assert lb2.search_m(s, s, g, g) == pytest.approx(250.0)
+    # a higher zone's path (or a bound it exceeds) rules the zone out only between the same points
+    hi = dataclasses.replace(lb, higher=((s, g, 151.0, False),))
+    assert hi.rules_out(s, g, 150.0) == 151.0
+    assert hi.rules_out(s, np.array([100.0, 1.0]), 150.0) is None
+    assert dataclasses.replace(lb, higher=((s, g, 150.0, False),)).rules_out(s, g, 150.0) is None
+    assert dataclasses.replace(lb, higher=((s, g, 150.0, True),)).rules_out(s, g, 150.0) == 150.0
+
+
+def test_whole_area_meshes_of_a_batch_cache_give_the_same_plans():
+    """A batch worker's cache searches every zone on the whole area's mesh (kept for the next
+    orders); the plans are those of the ellipse meshes of one plan and of the exhaustive search."""
+    sc1 = city(46, n=49, clearance_m=8.0)
+    sc2 = dataclasses.replace(sc1, order=dataclasses.replace(
+        sc1.order, dropoff=dataclasses.replace(sc1.order.dropoff, x_m=sc1.order.dropoff.x_m - 40.0)))
+    cache = SceneCache(whole_area=True)
+    for sc in (sc1, sc2):
+        kept = zones.plan(sc, offset="mitre", cache=cache)
+        assert not any(r.get("search_ellipse_m") for r in kept.table)
+        same_plan(zones.plan(sc, offset="mitre"), kept)
+        same_plan(zones.plan(sc, offset="mitre", exhaustive=True), kept)
+    assert cache.hits > 0

@@ -358,6 +358,9 @@ def _exact(start, goal, obs: ZoneObstacles, area, mesh_cache=None, mesh_key=None
                             mesh_key=mesh_key, bound_m=bound_m)
 
 
+#: a whole-area mesh's size per obstacle (MB; cache.mesh_size_mb of the 10,000-building city's
+#: zones: 2.6-2.7 KB), to judge whether a batch's cache has room for one more
+WHOLE_MESH_MB_PER_OBSTACLE = 0.003
 ELLIPSE_SIDES = 64       # sides of the polygon circumscribing a search ellipse
 ELLIPSE_PAD_M = 1.0      # and this much larger all round (rounding)
 ELLIPSE_MAX_SHARE = 0.8  # an ellipse covering more of the area than this is not worth a mesh of its own
@@ -602,7 +605,8 @@ def plan_zone(scenario: Scenario, height_m: float, *, method: str = "exact", obs
                 ub = min(ub, max(bound, float(np.hypot(*(q_goal - q_start)))))
             # a whole-area mesh a batch keeps (or has) serves every order; an ellipse's is built
             # for this order only
-            whole = cache is not None and (cache.whole_area or cache.has_mesh(key))
+            whole = cache is not None and (cache.has_mesh(key) or (
+                cache.whole_area and cache.has_room(WHOLE_MESH_MB_PER_OBSTACLE * len(obs.polygons))))
             if math.isfinite(ub) and not whole:
                 cut = _ellipse_area(area, q_start, q_goal, ub)
                 if cut is not None:
@@ -1256,7 +1260,7 @@ def _length_fact(z: ZonePlan) -> tuple | None:
 
 #: the first zone searched is the lowest-bound one among those avoiding at most this share of the
 #: most buildings any zone avoids: cheap to search and, its corners being few, a good best early
-PROBE_SHARE = 0.25
+PROBE_SHARE = 1.0 / 3.0
 
 
 def _kept_counts(scenario: Scenario, heights, cache: SceneCache) -> list[int]:
@@ -1274,11 +1278,24 @@ def _search_order(heights, bounds, kept) -> list[int]:
     lowest-bound zone among the cheap ones, PROBE_SHARE), so that the expensive low zones are
     searched for paths short enough to beat it only; then the others in the order of their
     bound, so that a zone whose bound exceeds the best route is left out (as without the probe:
-    at most the probe is searched more). Any order gives the same choice."""
+    at most the probe and one zone of the last pair are searched more), neighbouring zones in
+    pairs, the higher first. Any order gives the same choice."""
     n = len(heights)
     cheap = [k for k in range(n) if kept[k] <= PROBE_SHARE * max(kept, default=0)] or list(range(n))
     p = min(cheap, key=lambda k: (bounds[k], k))
-    return [p, *sorted((k for k in range(n) if k != p), key=lambda k: (bounds[k], k))]
+    rest = sorted((k for k in range(n) if k != p), key=lambda k: (bounds[k], k))
+    # in pairs of neighbouring zones, the higher one first: its search, bounded by what the lower
+    # one could still win with, rules out both when it finds no path that short (``plan``)
+    out = [p]
+    i = 0
+    while i < len(rest):
+        if i + 1 < len(rest) and rest[i + 1] == rest[i] + 1:
+            out += [rest[i + 1], rest[i]]
+            i += 2
+        else:
+            out.append(rest[i])
+            i += 1
+    return out
 
 
 def _ceiling_reason(scenario: Scenario, path: np.ndarray, height_m: float) -> str:

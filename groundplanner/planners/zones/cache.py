@@ -131,6 +131,11 @@ class SceneCache:
             table.popitem(last=False)
         return got
 
+    def has_room(self, mb: float = 0.0) -> bool:
+        """Whether a mesh of about mb megabytes would be kept without dropping another (so that a
+        batch's whole-area meshes are not rebuilt order after order when they do not all fit)."""
+        return len(self._meshes) < self.max_meshes and self.mesh_mb + mb <= self.max_mesh_mb
+
     def has_mesh(self, key) -> bool:
         """Whether the mesh of key is kept (a search on it costs no triangulation)."""
         return key is not None and key in self._meshes
