@@ -204,3 +204,32 @@ def test_whole_area_meshes_of_a_batch_cache_give_the_same_plans():
         same_plan(zones.plan(sc, offset="mitre"), kept)
         same_plan(zones.plan(sc, offset="mitre", exhaustive=True), kept)
     assert cache.hits > 0
+
+
+@pytest.mark.parametrize("seed,order", [(2, {"return_to_launch": True, "payload_kg": 1.0}), (6, {"vehicle": "dji-m100"}),
+                                        (3, {"delivery": Delivery(action="winch", hover_s=20.0, winch_height_m=8.0)})])
+def test_bounds_kept_for_a_batch_are_the_bounds_of_each_order(seed, order):
+    """A batch's cache keeps each zone's bound as affine in the pads' distance (computed once per
+    vehicle, payload and pads' heights): for every order it is the order's own bound, and a
+    short leg (below the cruise ramp's length) is computed directly."""
+    order = dict(order)
+    veh = order.pop("vehicle", None)
+    sc = city(seed, vehicle=load_vehicle(veh) if veh else None, **order)
+    from groundplanner.planners.zones.heights import zone_heights
+
+    heights = zone_heights(sc)
+    cache = SceneCache().bind(sc)
+    o = sc.order
+    for dx, dy in ((0.0, 0.0), (-60.0, 13.0), (-150.0, -95.0)):
+        sc2 = dataclasses.replace(sc, order=dataclasses.replace(
+            o, dropoff=dataclasses.replace(o.dropoff, x_m=o.dropoff.x_m + dx, y_m=o.dropoff.y_m + dy)))
+        direct = zones.zone_bound_terms(sc2, heights)
+        kept = zones.zone_bound_terms(sc2, heights, cache=cache)
+        np.testing.assert_allclose(kept[0], direct[0], rtol=1e-10)
+        np.testing.assert_allclose(kept[1], direct[1], rtol=1e-10)
+    assert len(cache._memo["bound terms"]) == 1
+    v = sc.vehicle
+    near = dataclasses.replace(o, dropoff=dataclasses.replace(o.dropoff, x_m=o.pickup.x_m + 0.5 * v.cruise_speed_mps ** 2
+                                                              / v.max_accel_mps2, y_m=o.pickup.y_m))
+    sc3 = dataclasses.replace(sc, order=near)
+    assert zones.zone_bound_terms(sc3, heights, cache=cache) == zones.zone_bound_terms(sc3, heights)

@@ -893,8 +893,8 @@ def zone_lower_bounds(scenario: Scenario, heights, length_scale: float = 1.0) ->
     return bounds, why
 
 
-def zone_bound_terms(scenario: Scenario, heights,
-                     length_scale: float = 1.0) -> tuple[list[float] | None, list[float] | None, str]:
+def zone_bound_terms(scenario: Scenario, heights, length_scale: float = 1.0,
+                     cache: SceneCache | None = None) -> tuple[list[float] | None, list[float] | None, str]:
     """(lower bound (J) of each zone's route energy, the cruise energy (J) per metre of the
     priced polyline at each zone's height, or None, None, why there are none).
 
@@ -913,7 +913,13 @@ def zone_bound_terms(scenario: Scenario, heights,
 
     The per-metre energy c (eq. 5 in calm air: P(V) / V, times the length scale, outbound plus
     return leg) makes the bound grow with a length: a route whose priced polyline is P >= the
-    straight line d long costs at least bound + c (P - d) (``LengthBound``)."""
+    straight line d long costs at least bound + c (P - d) (``LengthBound``).
+
+    ``cache`` (a ``SceneCache``, batch workers): in calm air over flat ground the bound depends on
+    the pads' positions only through d, and for d >= V^2 / a (the leg reaches cruise speed) it is
+    affine in d (cruise, slack and the corner metres linear, the ramps constant); the affine terms
+    are then computed once per vehicle, payload, pad heights, delivery and zones, from two
+    reference legs, and kept (the orders of a fleet day differ in their pads)."""
     o = scenario.order
     if not o.wind.is_calm:
         return None, None, "wind: the cruise energy depends on the heading, every zone searched"
@@ -922,6 +928,37 @@ def zone_bound_terms(scenario: Scenario, heights,
     dist = float(np.hypot(*(goal - start)))
     if dist <= 1e-9:
         return None, None, "pickup and drop-off coincide"
+    v = scenario.vehicle
+    acc = float(v.max_accel_mps2)
+    d1 = float(v.cruise_speed_mps) ** 2 / acc + 1.0 if acc > 0 else math.inf
+    if cache is not None and scenario.terrain is None and dist >= d1:
+        key = (id(v), float(o.payload_kg), scenario.pad_z_m(o.pickup), dropoff_height_m(scenario), repr(o.delivery),
+               bool(o.return_to_launch), float(length_scale), scenario.frame.ground_elevation_m,
+               tuple(float(h) for h in heights))
+
+        def affine():
+            d2 = d1 + 1000.0
+            b1, r1, why1 = _line_bound_terms(scenario, heights, length_scale, start, start + [d1, 0.0])
+            b2, _, _ = _line_bound_terms(scenario, heights, length_scale, start, start + [d2, 0.0])
+            if b1 is None:
+                return v, None, None, why1
+            slope = [(e2 - e1) / (d2 - d1) for e1, e2 in zip(b1, b2)]
+            return v, [e1 - k * d1 for e1, k in zip(b1, slope)], slope, r1
+
+        got = cache.memo("bound terms", key, affine)
+        if got[0] is v:   # (the key holds the vehicle by id; the value keeps it alive)
+            if got[1] is None:
+                return None, None, got[3]
+            return [float(a + k * dist) for a, k in zip(got[1], got[2])], list(got[3]), ""
+    return _line_bound_terms(scenario, heights, length_scale, start, goal)
+
+
+def _line_bound_terms(scenario: Scenario, heights, length_scale: float, start, goal):
+    """``zone_bound_terms`` for the straight leg from start to goal (the reference legs of the
+    affine terms too)."""
+    o = scenario.order
+    start, goal = np.asarray(start, float), np.asarray(goal, float)
+    dist = float(np.hypot(*(goal - start)))
     v = scenario.vehicle
     V, acc = float(v.cruise_speed_mps), float(v.max_accel_mps2)
     h0 = scenario.frame.ground_elevation_m
@@ -1078,7 +1115,7 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
     # their own ground, AGL profiles with climbs) every zone is searched
     bounds, rates, no_bound = ((None, None, "exhaustive search asked") if exhaustive or len(heights) == 1 else
                                (None, None, "terrain: every zone searched") if scenario.terrain is not None else
-                               zone_bound_terms(scenario, heights, length_scale))
+                               zone_bound_terms(scenario, heights, length_scale, cache))
     # a lower zone avoids every obstacle a higher one does, unless no-fly zones (active between
     # their floor and ceiling) or terrain obstacles (per height) come in
     monotone = method == "exact" and not scenario.no_fly and scenario.terrain is None and not exhaustive
