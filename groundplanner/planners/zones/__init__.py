@@ -1103,6 +1103,7 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
         log.warning("zones: %d buildings: the clearance offset is mitred (--offset round for the "
                     "certified round offset, slower at this size)", len(scenario.buildings))
     o = scenario.order
+    kept_cache = cache   # a cache kept between plans (batch workers): worth the bounds' affine terms
     cache = (cache if cache is not None else SceneCache()).bind(scenario)
     heights = ([float(flight_height_m)] if flight_height_m is not None
                else _agl.zone_heights(scenario) if agl else zone_heights(scenario, cache))
@@ -1115,7 +1116,7 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
     # their own ground, AGL profiles with climbs) every zone is searched
     bounds, rates, no_bound = ((None, None, "exhaustive search asked") if exhaustive or len(heights) == 1 else
                                (None, None, "terrain: every zone searched") if scenario.terrain is not None else
-                               zone_bound_terms(scenario, heights, length_scale, cache))
+                               zone_bound_terms(scenario, heights, length_scale, kept_cache))
     # a lower zone avoids every obstacle a higher one does, unless no-fly zones (active between
     # their floor and ceiling) or terrain obstacles (per height) come in
     monotone = method == "exact" and not scenario.no_fly and scenario.terrain is None and not exhaustive
