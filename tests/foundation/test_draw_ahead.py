@@ -64,9 +64,21 @@ def _wait_until(cond, timeout_s: float, what: str) -> None:
         time.sleep(0.005)
 
 
+_BEFORE: set[int] = set()
+
+
+@pytest.fixture(autouse=True)
+def _children_before():
+    """The processes this test process had before the test (in a full run other tests' helpers
+    — a browser, a link peer — may live on in the same worker): only new ones count as left."""
+    _BEFORE.clear()
+    _BEFORE.update(k for k in _children(os.getpid()) if not _gone(k))
+    yield
+
+
 def _no_child_left() -> None:
     assert multiprocessing.active_children() == []
-    assert [k for k in _children(os.getpid()) if not _gone(k)] == []
+    assert [k for k in _children(os.getpid()) if not _gone(k) and k not in _BEFORE] == []
 
 
 def _recording_plot(monkeypatch, log: Path, fail_in=None):
