@@ -127,12 +127,14 @@ def test_the_mesh_cache_is_bounded():
 
 # ---- length bounds (zones.LengthBound): a zone searched only for a path short enough to win ----
 
-def test_length_bounded_searches_and_higher_zones_rule_zones_out_exactly():
+def test_length_bounded_searches_and_higher_zones_rule_zones_out_exactly(monkeypatch):
     """On a dense city (8 m clearance) the lower zones lose by their length: some are searched
     only up to the length that could still win and have no such path, some are not searched
     because a higher zone's path (a subset of their obstacles) is already longer; the choice is
     the exhaustive search's, and every zone ruled out is one the exhaustive search prices above
     the chosen route."""
+    # the probe and the pairs as on a city (this one is small enough for the plain bound order)
+    monkeypatch.setattr(zones, "PROBE_MIN_KEPT", 0)
     sc = city(46, n=49, clearance_m=8.0)
     full = zones.plan(sc, exhaustive=True, offset="mitre")
     bounded = zones.plan(sc, offset="mitre")
@@ -233,3 +235,16 @@ def test_bounds_kept_for_a_batch_are_the_bounds_of_each_order(seed, order):
                                                               / v.max_accel_mps2, y_m=o.pickup.y_m))
     sc3 = dataclasses.replace(sc, order=near)
     assert zones.zone_bound_terms(sc3, heights, cache=cache) == zones.zone_bound_terms(sc3, heights)
+
+
+def test_small_scenes_search_in_bound_order_and_choose_as_the_probe_order_does(monkeypatch):
+    """Below PROBE_MIN_KEPT buildings the zones are searched in the order of their bound (no probe,
+    no pairs): the same choice as with them and as the exhaustive search, fewer zones searched."""
+    assert zones._search_order([10.0, 20.0, 30.0], [3.0, 1.0, 2.0], [5, 3, 1]) == [1, 2, 0]
+    sc = city(46, n=49, clearance_m=8.0)
+    plain = zones.plan(sc, offset="mitre")
+    monkeypatch.setattr(zones, "PROBE_MIN_KEPT", 0)
+    probed = zones.plan(sc, offset="mitre")
+    for other in (probed, zones.plan(sc, exhaustive=True, offset="mitre")):
+        assert plain.flight_height_m == other.flight_height_m and plain.energy_j == other.energy_j
+        np.testing.assert_array_equal(plain.points_m, other.points_m)

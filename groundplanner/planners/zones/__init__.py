@@ -1307,6 +1307,9 @@ def _length_fact(z: ZonePlan) -> tuple | None:
 #: the first zone searched is the lowest-bound one among those avoiding at most this share of the
 #: most buildings any zone avoids: cheap to search and, its corners being few, a good best early
 PROBE_SHARE = 1.0 / 3.0
+#: below this many buildings avoided by the lowest zone the probe and the pairs are not used (the
+#: bundled missions' orders searched 3 zones an order with them, 1 without: +20 % planner CPU)
+PROBE_MIN_KEPT = 1000
 
 
 def _kept_counts(scenario: Scenario, heights, cache: SceneCache) -> list[int]:
@@ -1327,6 +1330,9 @@ def _search_order(heights, bounds, kept) -> list[int]:
     at most the probe and one zone of the last pair are searched more), neighbouring zones in
     pairs, the higher first. Any order gives the same choice."""
     n = len(heights)
+    if max(kept, default=0) < PROBE_MIN_KEPT:
+        # a small scene: every search is cheap, the plain bound order searches the fewest zones
+        return sorted(range(n), key=lambda k: (bounds[k], k))
     cheap = [k for k in range(n) if kept[k] <= PROBE_SHARE * max(kept, default=0)] or list(range(n))
     p = min(cheap, key=lambda k: (bounds[k], k))
     rest = sorted((k for k in range(n) if k != p), key=lambda k: (bounds[k], k))
