@@ -119,7 +119,7 @@ class _Group(click.Group):
 @click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="groundplanner")
 @click.option("-v", "--verbose", count=True, help="More log output (-vv for debug).")
-@click.option("-q", "--quiet", is_flag=True, help="Only errors.")
+@click.option("-q", "--quiet", is_flag=True, help="No progress or log messages on stderr; results, errors and the verdict's own warnings (what a GO rests on) are still printed.")
 def main(verbose: int, quiet: bool) -> None:
     """Energy-aware MAVLink mission planning for delivery drones.
 

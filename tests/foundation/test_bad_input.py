@@ -217,3 +217,21 @@ def test_export_to_a_folder_that_refuses_files_is_exit_2(tmp_path, suffix):
     assert r.exit_code == 2, r.output            # was exit 4, an internal error
     lines = [ln for ln in r.output.splitlines() if ln.strip()]
     assert len(lines) == 1 and lines[0].startswith(f"error: {target}: cannot write here")
+
+
+def test_quiet_hides_log_warnings_but_keeps_the_verdicts_own(tmp_path):
+    # -q is for scripts: the log's warning (missing heights) goes, but what the GO rests on (the
+    # vehicle has no calibrated margin) is still said; the results still go to stdout
+    feats = [building(square(149.167 + 0.0015 * i, -35.3634), id=f"b{i}") for i in range(2)]
+    del feats[1]["properties"]["height"]
+    (tmp_path / "order.toml").write_text(GOOD_ORDER)
+    (tmp_path / "b.geojson").write_text(json.dumps(collection(*feats)))
+    args = ["plan", "--order", str(tmp_path / "order.toml")]
+    loud = CliRunner().invoke(main, [*args, "--out", str(tmp_path / "a")])
+    quiet = CliRunner().invoke(main, ["-q", *args, "--out", str(tmp_path / "b")])
+    assert loud.exit_code == quiet.exit_code == 0, (loud.output, quiet.output)
+    assert "have no height or building:levels" in loud.stderr
+    assert "have no height or building:levels" not in quiet.stderr
+    for r in (loud, quiet):
+        assert "warning: the energy margin is unknown" in r.stderr
+        assert "check: GO" in r.stdout
