@@ -43,12 +43,11 @@ from ...scenario.model import Scenario
 from ..route import Route
 from .cache import SceneCache
 from .circles import shortest_path_circles
-from .geometry import (OFFSET_TOLERANCE_PCT, OFFSETS, Arc, PlanarPath, _round_scale, buffer_footprint,
-                       circle_polygon,
-                       is_convex_polygon, offset_tolerance_pct)
+from .geometry import OFFSETS, Arc, PlanarPath, circle_polygon, is_convex_polygon, offset_tolerance_pct
 from .heights import OBSTACLE_MODES, ZoneObstacles, planning_clearance_m, zone_heights, zone_obstacles
-from .navmesh import NavMesh, ShrinkingScenes, shortest_path_navmesh
+from .navmesh import NavMesh, shortest_path_navmesh
 from .polygons import PolygonScene, shortest_path_polygons
+from .round_plan import _ellipse, exact_round  # noqa: F401  (the certified round offset, issue 20)
 from .route3d import (CORNER_TOLERANCE_M, LegEnergy, build_route, column_wind_reason, corner_cost,
                       cruise_ground_speeds, dropoff_height_m, hover_energy_j, leg_energy, leg_ramps, stop_cost,
                       _column_j)
@@ -91,10 +90,16 @@ class ZonePlan:
     bound_m: float | None = None
     #: what the bound proved when no route was found within it: ("searched", bound_m), no path of
     #: at most bound_m; ("higher zone", length_m), not searched, a higher zone's path (a subset of
-    #: its obstacles) is longer than the bound. Either way the zone cannot beat the best route.
+    #: its obstacles) is longer than the bound; ("lower bound", length_m), the certified round
+    #: offset's lower scene (``round_plan``) proved the path at least that long, above the bound.
+    #: Either way the zone cannot beat the best route.
     bounded_out: tuple | None = None
     #: (q_start, q_goal): where the path between the access legs starts and ends
     access: tuple | None = None
+    #: the certified round offset: a lower bound (m) of the shortest path round the true round
+    #: offsets between the access points (its lower scene's route; ``core`` holds the route's
+    #: own length, no lower bound): what a lower zone's path is at least (``_length_fact``)
+    core_lower_m: float | None = None
 
     @property
     def feasible(self) -> bool:
@@ -204,141 +209,9 @@ def _polygon_engines(start, goal, polys, area, bound_m: float | None = None, mes
     return shortest_path_navmesh(start, goal, mesh, bound_m=bound_m)
 
 
-REFINE_QUAD_SEGS = 12   # segments per quarter circle of a refined obstacle (doubled when that is not enough)
-REFINE_MAX_QUAD_SEGS = 96
-REFINE_ROUNDS = 6       # global solves of the lower scene at most
-COARSE_QUAD_SEGS = 2    # segments per quarter of the obstacles not (yet) refined
-REFINE_REACH = 3.0      # obstacles within this many clearances of a route are refined
-CORRIDOR_REACH = 6.0    # the upper route is searched (and the obstacles refined) within this many
-#                         clearances of the lower one (3: a third round at 10,000 buildings; 6: two)
-
-
-def _ellipse(s, g, length_m: float, n: int = 64):
-    """Polygon CONTAINING the ellipse of foci s, g and string length length_m: every path from s
-    to g of at most that length lies inside (a circumscribed n-gon of the circle, mapped)."""
-    s, g = np.asarray(s, float), np.asarray(g, float)
-    c = 0.5 * (s + g)
-    d = float(np.hypot(*(g - s)))
-    a = 0.5 * length_m
-    b = math.sqrt(max(a * a - 0.25 * d * d, 0.0))
-    u = (g - s) / d if d > 0 else np.array([1.0, 0.0])
-    v = np.array([-u[1], u[0]])
-    t = np.arange(n) * 2.0 * math.pi / n
-    k = 1.0 / math.cos(math.pi / n) * (1.0 + 1e-9)
-    x, y = k * a * np.cos(t), k * max(b, 1e-6) * np.sin(t)
-    return shapely.Polygon(c + np.outer(x, u) + np.outer(y, v))
-
-
 def _exact_round(start, goal, obs: ZoneObstacles, area, circle_polys) -> PlanarPath | None:
-    """Shortest path round the circumscribed round offset (``geometry.buffer_footprint``), refined
-    lazily and certified against the true round offset O_R of radius R = obs.clearance_m.
-
-    Two scenes: a LOWER one whose obstacles lie inside O_R (shapely's inscribed round buffers of
-    radius R: REFINE_QUAD_SEGS segments per quarter for the obstacles refined so far,
-    COARSE_QUAD_SEGS - few vertices - elsewhere), solved over the whole area, so its route is no
-    longer than the shortest route L* round O_R; and an UPPER one whose obstacles contain O_R
-    (circumscribed round offsets, as fine), so its route keeps the clearance. The upper route need
-    not be the shortest, only feasible and within the tolerance of the lower bound, so it is
-    searched in the corridor within CORRIDOR_REACH x R of the lower route, whose obstacles are all
-    refined (a small mesh; the whole area only when the corridor has no route). Each round: the
-    global lower route, the obstacles within REFINE_REACH x R of it refined, the upper route in
-    its corridor; done when upper <= (1 + OFFSET_TOLERANCE_PCT / 100) x lower, which bounds the
-    upper route's excess over L*. Else the obstacles near either route are refined (their
-    segments doubled when none is new) and the lower scene solved again, inside the ellipse of
-    the upper route's length (every route shorter than it lies there). The certified excess (the
-    gap) is in the path's stats, ``offset_gap_pct``, with the rounds and the number of obstacles
-    refined; after REFINE_ROUNDS the route is returned with the gap reached (reported, whatever
-    it is)."""
-    R = float(obs.clearance_m)
-    raw = list(obs.footprints)
-    n = len(raw)
-    q = REFINE_QUAD_SEGS
-    lower_coarse = list(shapely.buffer(np.array(raw, dtype=object), R, quad_segs=COARSE_QUAD_SEGS))
-    lower_circles = [shapely.Point(cx, cy).buffer(r, quad_segs=16) for cx, cy, r in obs.circles]
-    tree = shapely.STRtree(np.array(raw, dtype=object))
-    # every upper polygon lies within R x reach_scale of its footprint (circumscribed, q >= 2)
-    reach_scale = 1.01 * _round_scale(COARSE_QUAD_SEGS)
-    circ_tree = shapely.STRtree(np.array(circle_polys, dtype=object)) if circle_polys else None
-    tol = OFFSET_TOLERANCE_PCT / 100.0
-    refined: dict[int, tuple] = {}   # obstacle -> (upper, lower) polygons at q segments per quarter, q
-    # the lower scenes after the first lie inside it while every refined lower polygon covers its
-    # coarse one (navmesh.ShrinkingScenes then guides their searches by the first's distances)
-    nested: dict[int, bool] = {}
-    lower_scenes = ShrinkingScenes(start, goal, reach_m=1.5 * R)
-
-    def near(path, reach_m) -> set:
-        """Obstacles whose upper polygon may come within reach_m of the path."""
-        if path is None:
-            return set()
-        return {int(k) for k in tree.query(shapely.LineString(path.vertices), predicate="dwithin",
-                                           distance=reach_m + reach_scale * R)}
-
-    def refine(idx) -> None:
-        for i in idx:
-            if i not in refined or refined[i][2] != q:
-                refined[i] = (buffer_footprint(raw[i], R, quad_segs=q), raw[i].buffer(R, quad_segs=q), q)
-                nested[i] = bool(refined[i][1].buffer(1e-9 * max(1.0, R)).covers(lower_coarse[i]))
-
-    def upper_in_corridor(pl):
-        corridor = shapely.intersection(area, shapely.LineString(pl.vertices).buffer(CORRIDOR_REACH * R, 8))
-        idx = near(pl, CORRIDOR_REACH * R)
-        refine(idx)
-        up = [refined[i][0] for i in sorted(idx)]
-        if circ_tree is not None:
-            up += [circle_polys[int(k)] for k in circ_tree.query(corridor, predicate="intersects")]
-        if corridor.geom_type == "MultiPolygon":   # (a holed area can cut off pieces away from the route)
-            corridor = next((q for q in corridor.geoms if q.covers(shapely.Point(start))), corridor)
-        # (the upper scenes lie inside the first lower one too: circumscribed offsets contain O_R)
-        if corridor.geom_type == "Polygon":
-            pu = lower_scenes.solve(up, corridor, inside_first=True)
-            if pu is not None:
-                return pu
-        # the corridor has no route (an upper offset closes a gap the lower one leaves): everywhere
-        up = [refined[i][0] if i in refined else buffer_footprint(raw[i], R, quad_segs=COARSE_QUAD_SEGS)
-              for i in range(n)] + circle_polys
-        return lower_scenes.solve(up, area, inside_first=True)
-
-    pu = pl = None
-    rounds = 0
-    region = area
-    for rounds in range(1, REFINE_ROUNDS + 1):
-        lo = [refined[i][1] if i in refined else lower_coarse[i] for i in range(n)] + lower_circles
-        if region is not area:
-            keep = shapely.intersects(np.array(lo, dtype=object), region)
-            lo = [p for p, k in zip(lo, keep) if k]
-        inside = all(nested.values())
-        pl = lower_scenes.solve(lo, region, bound_m=None if pu is None else pu.length_m, inside_first=inside)
-        if pl is None and pu is not None:   # (cannot be: the upper route avoids the lower scene)
-            pl = lower_scenes.solve(lo, area, inside_first=inside)
-        if pl is None:      # walled in even inside the round offset: no route round it either
-            return None
-        if pu is not None and pu.length_m <= (1.0 + tol) * pl.length_m:
-            break
-        new = near(pl, REFINE_REACH * R) - set(refined)
-        cand = upper_in_corridor(pl)
-        if cand is not None and (pu is None or cand.length_m < pu.length_m):
-            pu = cand
-        if pu is not None and pu.length_m <= (1.0 + tol) * pl.length_m:
-            break
-        if not new:   # the lower route passed refined obstacles only, and still the gap: finer arcs
-            new = near(pu, REFINE_REACH * R) - set(refined)
-            if not new:
-                if q >= REFINE_MAX_QUAD_SEGS:
-                    break
-                q = min(2 * q, REFINE_MAX_QUAD_SEGS)
-                new = set(refined)
-            refine(new)
-        if pu is not None and region is area:
-            region = shapely.intersection(area, _ellipse(start, goal, pu.length_m))
-            if region.geom_type != "Polygon":
-                region = area
-    if pu is None:
-        return None
-    gap = max(0.0, pu.length_m / pl.length_m - 1.0) * 100.0 if pl is not None and pl.length_m > 0 else 0.0
-    stats = dict(pu.stats, offset_rounds=rounds, offset_refined=len(refined), offset_quad_segs=q,
-                 offset_guided_searches=lower_scenes.guided,
-                 offset_gap_pct=gap, offset_lower_length_m=None if pl is None else pl.length_m)
-    return PlanarPath(pu.vertices, pu.arcs, pu.engine, stats)
+    """``round_plan.exact_round`` without a length bound: the certified route, or None."""
+    return exact_round(start, goal, obs, area, circle_polys).path
 
 
 def _mesh_key(scenario: Scenario, obs: ZoneObstacles, obstacles: str, area) -> tuple:
@@ -586,7 +459,7 @@ def plan_zone(scenario: Scenario, height_m: float, *, method: str = "exact", obs
         # the polygon engines honour a length bound; the circle engine (true arcs, few circles,
         # convex area) searches in full
         polygon_engine = bool(obs.polygons) or len(obs.circles) > CIRCLE_ENGINE_MAX or not is_convex_polygon(area)
-        if length_bound is not None and not round_refined and polygon_engine:
+        if length_bound is not None and polygon_engine:
             bound = length_bound.core_max_m(start, q_start, goal, q_goal)
             straight = float(np.hypot(*(q_goal - q_start)))
             lower_m = straight if straight > bound * (1.0 + LENGTH_MARGIN) else length_bound.rules_out(
@@ -619,14 +492,26 @@ def plan_zone(scenario: Scenario, height_m: float, *, method: str = "exact", obs
                 cut = _ellipse_area(area, q_start, q_goal, ub)
                 if cut is not None:
                     zp.ellipse_m = ub
-        if cut is not None:
+        lower_m = None
+        if round_refined:   # (round_plan: searched within the bound, stopped above core_max)
+            # (a lower zone's certified route keeps the clearance of this zone's buildings too)
+            up = min((float(np.hypot(*(q_start - qs))) + L + float(np.hypot(*(qg - q_goal)))
+                      for qs, qg, L in lower_cores), default=None)
+            res = exact_round(q_start, q_goal, obs, area, [circle_polygon(*c, max_offset_m=ARC_OFFSET_M)
+                                                           for c in obs.circles], bound_m=bound, stop_m=zp.bound_m,
+                              upper_m=up)
+            core, lower_m = res.path, res.lower_m
+        elif cut is not None:
             core = _exact(q_start, q_goal, _obstacles_within(obs, cut), cut, bound_m=bound)
         else:
             core = _exact(q_start, q_goal, obs, area, cache, key, bound_m=bound)
-        if core is None and bound is not None:   # no path of at most bound (>= zp.bound_m)
+        if core is None and lower_m is not None:   # round: the path is at least lower_m > core_max
+            zp.bounded_out = ("lower bound", lower_m)
+        elif core is None and bound is not None:   # no path of at most bound (>= zp.bound_m)
             zp.bounded_out = ("searched", bound)
         if core is not None:
             zp.core = (np.asarray(q_start, float), np.asarray(q_goal, float), float(core.length_m))
+            zp.core_lower_m = core.stats.get("offset_lower_length_m") if round_refined else None
         zp.path = framed(core)
         zp.plan_time_s = time.perf_counter() - t0
         if not obs.polygons and len(obs.circles) <= COMPARE_MAX:
@@ -635,7 +520,14 @@ def plan_zone(scenario: Scenario, height_m: float, *, method: str = "exact", obs
             zp.compare["voronoi_length_m"] = None if vp is None else vp.length_m
         elif with_safe_nodes:
             zp.safe_nodes = _zone_safe_nodes(obs, area, cache)
-    if zp.path is None and zp.bounded_out is not None:
+    if zp.path is None and zp.bounded_out is not None and zp.bounded_out[0] == "lower bound":
+        L, B = zp.bounded_out[1], max(zp.bound_m, 0.0)
+        zp.reason = (f"its path round the clearance is at least {L:.1f} m long (the certified lower bound of "
+                     f"the round offset), above the {B:.1f} m that could beat the best route's "
+                     f"{length_bound.best_j:.0f} J" if L > B else
+                     f"no route round its refined clearance offsets of at most {B:.1f} m, the length that could "
+                     f"beat the best route's {length_bound.best_j:.0f} J (its path is at least {L:.1f} m long)")
+    elif zp.path is None and zp.bounded_out is not None:
         zp.reason = (f"no path of at most {max(zp.bounded_out[1], 0.0):.1f} m; one of at most "
                      f"{max(zp.bound_m, 0.0):.1f} m could have beaten the best route's {length_bound.best_j:.0f} J")
     elif zp.path is None:
@@ -1288,7 +1180,7 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
 
 def _was_searched(z: ZonePlan) -> bool:
     """Whether a search ran for the zone (not when a higher zone's path already ruled it out)."""
-    return z.bounded_out is None or z.bounded_out[0] == "searched"
+    return z.bounded_out is None or z.bounded_out[0] in ("searched", "lower bound")
 
 
 def _length_fact(z: ZonePlan) -> tuple | None:
@@ -1297,8 +1189,8 @@ def _length_fact(z: ZonePlan) -> tuple | None:
     every lower zone's path between the same points (monotone scenes)."""
     if z.access is None:
         return None
-    if z.core is not None:
-        return (*z.core, False)
+    if z.core is not None:   # (round: the lower bound of the round offset, not the route's length)
+        return (*z.core, False) if z.core_lower_m is None else (*z.core[:2], float(z.core_lower_m), False)
     if z.bounded_out is not None:
         return (*z.access, float(z.bounded_out[1]), z.bounded_out[0] == "searched")
     return None

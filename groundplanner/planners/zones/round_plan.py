@@ -1,0 +1,225 @@
+"""The certified round offset (issue 20): the shortest route round the true round offset O_R of
+each footprint, within a certified tolerance, and, when only a route short enough to beat the
+best zone matters (``zones.LengthBound``), a cheap proof that a zone cannot.
+
+``exact_round`` is the engine (``zones._exact`` calls it for ``offset="round"``): lower scenes
+INSIDE O_R (shapely's inscribed round buffers) give lower bounds of the shortest route L* round
+O_R, upper scenes CONTAINING it (circumscribed buffers, ``geometry.buffer_footprint``) a route
+that keeps the clearance, refined lazily near the routes until upper <= (1 + tol) x lower.
+
+With a length bound B (the longest route with which the zone could still win, or the larger of
+it and the next lower zone's: ``LengthBound.search_m``), the first lower scene is searched for a
+route of at most B only, inside the ellipse of foci start, goal and string length B (every
+shorter route lies there: a mesh of the ellipse instead of the city, and a search pruned at B).
+No lower route within B proves L* > B (the lower scene lies inside O_R). A lower route longer
+than ``stop_m`` (the zone's own core_max) at any round proves L* above it: the zone cannot win,
+and the refinement stops there with that lower bound, a fact a lower zone (a superset of the
+buildings, so a route at least as long) can be ruled out by. Only zones whose lower route stays
+short enough are certified, the same way as without the bound.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+
+from .geometry import OFFSET_TOLERANCE_PCT, PlanarPath, _round_scale, buffer_footprint
+from .heights import ZoneObstacles
+from .navmesh import ShrinkingScenes
+
+REFINE_QUAD_SEGS = 12   # segments per quarter circle of a refined obstacle (doubled when that is not enough)
+REFINE_MAX_QUAD_SEGS = 96
+REFINE_ROUNDS = 6       # global solves of the lower scene at most
+COARSE_QUAD_SEGS = 2    # segments per quarter of the obstacles not (yet) refined
+REFINE_REACH = 3.0      # obstacles within this many clearances of a route are refined
+CORRIDOR_REACH = 6.0    # the upper route is searched (and the obstacles refined) within this many
+#                         clearances of the lower one (3: a third round at 10,000 buildings; 6: two)
+
+
+def _ellipse(s, g, length_m: float, n: int = 64):
+    """Polygon CONTAINING the ellipse of foci s, g and string length length_m: every path from s
+    to g of at most that length lies inside (a circumscribed n-gon of the circle, mapped)."""
+    s, g = np.asarray(s, float), np.asarray(g, float)
+    c = 0.5 * (s + g)
+    d = float(np.hypot(*(g - s)))
+    a = 0.5 * length_m
+    b = math.sqrt(max(a * a - 0.25 * d * d, 0.0))
+    u = (g - s) / d if d > 0 else np.array([1.0, 0.0])
+    v = np.array([-u[1], u[0]])
+    t = np.arange(n) * 2.0 * math.pi / n
+    k = 1.0 / math.cos(math.pi / n) * (1.0 + 1e-9)
+    x, y = k * a * np.cos(t), k * max(b, 1e-6) * np.sin(t)
+    return shapely.Polygon(c + np.outer(x, u) + np.outer(y, v))
+
+
+@dataclass(frozen=True)
+class RoundResult:
+    """What ``exact_round`` proved. ``path``: the certified route (None when there is none or the
+    zone was proved out). ``lower_m``: with no path, a lower bound of L* the search reached above
+    ``stop_m`` (the zone cannot win), or None: no route at all, or none of at most the bound."""
+
+    path: PlanarPath | None
+    lower_m: float | None = None
+
+
+def _cut(area, start, goal, length_m: float):
+    """area cut to the ellipse holding every route of at most length_m, or area when that
+    leaves no single polygon holding the start (then nothing is cut)."""
+    cut = shapely.intersection(area, _ellipse(start, goal, length_m))
+    if cut.geom_type == "MultiPolygon":   # (a holed or non-convex area: the piece with the start)
+        cut = next((q for q in cut.geoms if q.covers(shapely.Point(start))), cut)
+    return cut if cut.geom_type == "Polygon" and not cut.is_empty else area
+
+
+def exact_round(start, goal, obs: ZoneObstacles, area, circle_polys, *, bound_m: float | None = None,
+                stop_m: float | None = None, upper_m: float | None = None) -> RoundResult:
+    """Shortest path round the circumscribed round offset (``geometry.buffer_footprint``), refined
+    lazily and certified against the true round offset O_R of radius R = obs.clearance_m.
+
+    Two scenes: a LOWER one whose obstacles lie inside O_R (shapely's inscribed round buffers of
+    radius R: REFINE_QUAD_SEGS segments per quarter for the obstacles refined so far,
+    COARSE_QUAD_SEGS - few vertices - elsewhere), solved over the whole area, so its route is no
+    longer than the shortest route L* round O_R; and an UPPER one whose obstacles contain O_R
+    (circumscribed round offsets, as fine), so its route keeps the clearance. The upper route need
+    not be the shortest, only feasible and within the tolerance of the lower bound, so it is
+    searched in the corridor within CORRIDOR_REACH x R of the lower route, whose obstacles are all
+    refined (a small mesh; the whole area only when the corridor has no route). Each round: the
+    global lower route, the obstacles within REFINE_REACH x R of it refined, the upper route in
+    its corridor; done when upper <= (1 + OFFSET_TOLERANCE_PCT / 100) x lower, which bounds the
+    upper route's excess over L*. Else the obstacles near either route are refined (their
+    segments doubled when none is new) and the lower scene solved again, inside the ellipse of
+    the upper route's length (every route shorter than it lies there). The certified excess (the
+    gap) is in the path's stats, ``offset_gap_pct``, with the rounds and the number of obstacles
+    refined; after REFINE_ROUNDS the route is returned with the gap reached (reported, whatever
+    it is).
+
+    ``bound_m``: only a route of at most that length is wanted. "Whole area" is then the area cut
+    to the ellipse of string length bound_m (``_cut``), the lower searches are pruned at it, and
+    no lower route within it gives ``RoundResult(None)``: L* > bound_m. ``stop_m`` (<= bound_m):
+    a lower route longer than that ends the search with ``RoundResult(None, its length)``, L* at
+    least that long. A route found within the bound is the one found without it (the same lower
+    routes, exact in a region holding every route that short; the upper corridor cut to it too).
+
+    ``upper_m``: a length L* cannot exceed (a lower zone's certified route between the same
+    points: it avoids a superset of the round offsets), so the lower searches are pruned at it
+    and "whole area" is the ellipse of (1 + tol) x upper_m (where every route certified within
+    the tolerance of one at most upper_m long lies); should that find no lower route (rounding),
+    the search runs again without it."""
+    if upper_m is not None and math.isfinite(upper_m) and (bound_m is None or upper_m < bound_m):
+        tol = OFFSET_TOLERANCE_PCT / 100.0
+        res = _exact_round(start, goal, obs, area, circle_polys, stop_m=stop_m, _cap_m=float(upper_m),
+                           bound_m=min((1.0 + tol) * float(upper_m) + 1e-6, math.inf if bound_m is None else bound_m))
+        # (a lower route above stop_m is a proof wherever it was searched; no route within the
+        # smaller region is none)
+        if res.path is not None or (res.lower_m is not None and stop_m is not None and res.lower_m > stop_m):
+            return res
+    return _exact_round(start, goal, obs, area, circle_polys, bound_m=bound_m, stop_m=stop_m)
+
+
+def _exact_round(start, goal, obs: ZoneObstacles, area, circle_polys, *, bound_m: float | None = None,
+                 stop_m: float | None = None, _cap_m: float | None = None) -> RoundResult:
+    """``exact_round``'s rounds; ``_cap_m`` (<= bound_m): the lower searches pruned at it."""
+    R = float(obs.clearance_m)
+    raw = list(obs.footprints)
+    n = len(raw)
+    q = REFINE_QUAD_SEGS
+    whole = area if bound_m is None or not math.isfinite(bound_m) else _cut(area, start, goal, bound_m)
+    lower_coarse = list(shapely.buffer(np.array(raw, dtype=object), R, quad_segs=COARSE_QUAD_SEGS))
+    lower_circles = [shapely.Point(cx, cy).buffer(r, quad_segs=16) for cx, cy, r in obs.circles]
+    tree = shapely.STRtree(np.array(raw, dtype=object))
+    # every upper polygon lies within R x reach_scale of its footprint (circumscribed, q >= 2)
+    reach_scale = 1.01 * _round_scale(COARSE_QUAD_SEGS)
+    circ_tree = shapely.STRtree(np.array(circle_polys, dtype=object)) if circle_polys else None
+    tol = OFFSET_TOLERANCE_PCT / 100.0
+    refined: dict[int, tuple] = {}   # obstacle -> (upper, lower) polygons at q segments per quarter, q
+    # the lower scenes after the first lie inside it while every refined lower polygon covers its
+    # coarse one (navmesh.ShrinkingScenes then guides their searches by the first's distances)
+    nested: dict[int, bool] = {}
+    lower_scenes = ShrinkingScenes(start, goal, reach_m=1.5 * R)
+
+    def near(path, reach_m) -> set:
+        """Obstacles whose upper polygon may come within reach_m of the path."""
+        if path is None:
+            return set()
+        return {int(k) for k in tree.query(shapely.LineString(path.vertices), predicate="dwithin",
+                                           distance=reach_m + reach_scale * R)}
+
+    def refine(idx) -> None:
+        for i in idx:
+            if i not in refined or refined[i][2] != q:
+                refined[i] = (buffer_footprint(raw[i], R, quad_segs=q), raw[i].buffer(R, quad_segs=q), q)
+                nested[i] = bool(refined[i][1].buffer(1e-9 * max(1.0, R)).covers(lower_coarse[i]))
+
+    def within(polys, region):
+        if region is area:
+            return polys
+        keep = shapely.intersects(np.array(polys, dtype=object), region)
+        return [p for p, k in zip(polys, keep) if k]
+
+    def upper_in_corridor(pl):
+        corridor = shapely.intersection(whole, shapely.LineString(pl.vertices).buffer(CORRIDOR_REACH * R, 8))
+        idx = near(pl, CORRIDOR_REACH * R)
+        refine(idx)
+        up = [refined[i][0] for i in sorted(idx)]
+        if circ_tree is not None:
+            up += [circle_polys[int(k)] for k in circ_tree.query(corridor, predicate="intersects")]
+        if corridor.geom_type == "MultiPolygon":   # (a holed area can cut off pieces away from the route)
+            corridor = next((q for q in corridor.geoms if q.covers(shapely.Point(start))), corridor)
+        # (the upper scenes lie inside the first lower one too: circumscribed offsets contain O_R)
+        if corridor.geom_type == "Polygon":
+            pu = lower_scenes.solve(up, corridor, inside_first=True)
+            if pu is not None:
+                return pu
+        # the corridor has no route (an upper offset closes a gap the lower one leaves): everywhere
+        up = [refined[i][0] if i in refined else buffer_footprint(raw[i], R, quad_segs=COARSE_QUAD_SEGS)
+              for i in range(n)] + circle_polys
+        return lower_scenes.solve(within(up, whole), whole, inside_first=True)
+
+    pu = pl = None
+    rounds = 0
+    region = whole
+    for rounds in range(1, REFINE_ROUNDS + 1):
+        lo_all = [refined[i][1] if i in refined else lower_coarse[i] for i in range(n)] + lower_circles
+        inside = all(nested.values())
+        cap = min((c for c in (bound_m, _cap_m, None if pu is None else pu.length_m) if c is not None),
+                  default=None)
+        pl = lower_scenes.solve(within(lo_all, region), region, bound_m=cap, inside_first=inside)
+        if pl is None and pu is not None and (bound_m is None or pu.length_m <= bound_m):
+            # (cannot be: the upper route avoids the lower scene)
+            pl = lower_scenes.solve(within(lo_all, whole), whole, bound_m=bound_m, inside_first=inside)
+        if pl is None:      # walled in even inside the round offset, or no route within the bound
+            return RoundResult(None)
+        if stop_m is not None and pl.length_m > stop_m:
+            return RoundResult(None, float(pl.length_m))
+        if pu is not None and pu.length_m <= (1.0 + tol) * pl.length_m:
+            break
+        new = near(pl, REFINE_REACH * R) - set(refined)
+        cand = upper_in_corridor(pl)
+        if cand is not None and (pu is None or cand.length_m < pu.length_m):
+            pu = cand
+        if pu is not None and pu.length_m <= (1.0 + tol) * pl.length_m:
+            break
+        if not new:   # the lower route passed refined obstacles only, and still the gap: finer arcs
+            new = near(pu, REFINE_REACH * R) - set(refined)
+            if not new:
+                if q >= REFINE_MAX_QUAD_SEGS:
+                    break
+                q = min(2 * q, REFINE_MAX_QUAD_SEGS)
+                new = set(refined)
+            refine(new)
+        if pu is not None and region is whole:
+            region = shapely.intersection(whole, _ellipse(start, goal, pu.length_m))
+            if region.geom_type != "Polygon":
+                region = whole
+    if pu is None:
+        # no upper route in the region: none of at most bound_m either (every such route lies
+        # there), so the zone cannot win; the lower route still bounds L*
+        return RoundResult(None, None if bound_m is None or pl is None else float(pl.length_m))
+    gap = max(0.0, pu.length_m / pl.length_m - 1.0) * 100.0 if pl is not None and pl.length_m > 0 else 0.0
+    stats = dict(pu.stats, offset_rounds=rounds, offset_refined=len(refined), offset_quad_segs=q,
+                 offset_guided_searches=lower_scenes.guided,
+                 offset_gap_pct=gap, offset_lower_length_m=None if pl is None else pl.length_m)
+    return RoundResult(PlanarPath(pu.vertices, pu.arcs, pu.engine, stats), None)
