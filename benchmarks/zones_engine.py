@@ -16,7 +16,9 @@ Cases, on ``synthetic_city(n, seed=0)``:
   plan_<offset>   ``groundplanner plan`` on the city file ``benchmarks/end_to_end.py`` writes
                   (pads 10 m in from opposite corners, clearance 5 m), ``--offset`` round and
                   mitre: the whole command, every file written; the chosen height and route.
-Compared: lengths (zone), the chosen height and the selected row's horizontal length (plan).
+Compared: lengths (zone), the chosen height and the selected row's horizontal length (plan);
+for plans also whether every zone with a route in both trees has lengths within the two zones'
+certified tolerances of each other (a zone one tree proves out by its length bound has none).
 """
 
 from __future__ import annotations
@@ -93,7 +95,8 @@ def plan_case(tree: Path, order: Path, offset: str, out_dir: Path) -> dict:
         out.update(zones_searched=sum(1 for z in table if z.get("searched")),
                    height_m=None if sel is None else sel["height_m"],
                    horizontal_length_m=None if sel is None else sel["horizontal_length_m"],
-                   zone_lengths_m={str(z["height_m"]): z.get("horizontal_length_m") for z in table})
+                   zone_lengths_m={str(z["height_m"]): z.get("horizontal_length_m") for z in table},
+                   zone_tolerance_pct={str(z["height_m"]): z.get("offset_length_tolerance_pct") for z in table})
     if r["stderr_tail"]:
         out["error"] = r["stderr_tail"]
     return out
@@ -124,10 +127,21 @@ def main(argv=None) -> int:
         ref, this = c["ref"], c["this"]
         key = "length_m" if name.startswith("zone") else "zone_lengths_m"
         c["same_lengths"] = ref.get(key) == this.get(key)
+        if not name.startswith("zone"):
+            # zones with a route in both: within the two certified tolerances of each other (a
+            # zone one tree proves out by its length bound has no route there)
+            a, b = ref.get(key) or {}, this.get(key) or {}
+            ta, tb = ref.get("zone_tolerance_pct") or {}, this.get("zone_tolerance_pct") or {}
+            both = [h for h in a if a[h] is not None and b.get(h) is not None]
+            c["zones_with_routes_in_both"] = len(both)
+            c["lengths_within_tolerance"] = all(
+                abs(a[h] - b[h]) <= ((ta.get(h) or 0.0) + (tb.get(h) or 0.0)) / 100.0 * a[h] + 1e-6 for h in both)
+            c["same_height"] = ref.get("height_m") == this.get("height_m")
         c["cpu_ratio"] = round(ref["cpu_s"] / this["cpu_s"], 2) if this.get("cpu_s") else None
         if not name.startswith("zone"):
             for side in (ref, this):
                 side.pop("zone_lengths_m", None)
+                side.pop("zone_tolerance_pct", None)
     if args.json:
         print(json.dumps(res, indent=1))
     else:
