@@ -45,6 +45,9 @@ def test_a_bound_gives_the_same_route_or_a_proof_that_none_is_that_short(seed):
     up = exact_round(s, g, obs, area, [], upper_m=L)
     assert up.path is not None and up.path.stats["offset_gap_pct"] <= full.path.stats["offset_gap_pct"] + 0.05
     assert up.path.length_m <= L * (1 + 5e-4) and up.path.stats["offset_lower_length_m"] <= L
+    # an upper bound that is none (below L*): the search falls back and still finds the route
+    wrong = exact_round(s, g, obs, area, [], upper_m=0.99 * lower)
+    np.testing.assert_allclose(wrong.path.vertices, full.path.vertices)
 
 
 def test_a_round_zone_bounds_lower_zones_by_its_certified_lower_bound_not_its_route():
