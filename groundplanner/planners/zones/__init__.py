@@ -498,7 +498,8 @@ def plan_zone(scenario: Scenario, height_m: float, *, method: str = "exact", obs
             up = min((float(np.hypot(*(q_start - qs))) + L + float(np.hypot(*(qg - q_goal)))
                       for qs, qg, L in lower_cores), default=None)
             res = exact_round(q_start, q_goal, obs, area, [circle_polygon(*c, max_offset_m=ARC_OFFSET_M)
-                                                           for c in obs.circles], bound_m=bound, stop_m=zp.bound_m,
+                                                           for c in obs.circles], bound_m=bound,
+                              stop_m=None if zp.bound_m is None else zp.bound_m * (1.0 + LENGTH_MARGIN),
                               upper_m=up)
             core, lower_m = res.path, res.lower_m
         elif cut is not None:
