@@ -385,10 +385,12 @@ def plan_zone(scenario: Scenario, height_m: float, *, method: str = "exact", obs
     this zone's path between its access points q_s, q_g is at most
     U = min |q_s - q_s'| + L' + |q_g' - q_g| long and lies in the ellipse of foci q_s, q_g and
     major axis U: the exact search runs in the area cut to it (``_ellipse_area``), on the
-    obstacles meeting it, and finds the same shortest path (not with the certified round offset,
-    whose refined obstacles differ from zone to zone).
+    obstacles meeting it, and finds the same shortest path. With the certified round offset U
+    bounds the shortest route round the true round offsets (a lower zone's certified route keeps
+    them), and ``round_plan.exact_round`` prunes its lower searches at it.
 
-    ``length_bound`` (a ``LengthBound``, exact method, not the certified round offset): only a
+    ``length_bound`` (a ``LengthBound``, exact method; with the certified round offset of the
+    shortest route round the true round offsets, ``round_plan.exact_round``): only a
     path of at most ``core_max_m`` can make this zone the best, so the search looks for such a
     path only, in the ellipse of that major axis (or in the whole area's mesh when the scene
     cache holds it or keeps whole-area meshes: ``SceneCache.whole_area``); when it finds none, or a
