@@ -32,11 +32,11 @@ in the visibility engine of ``polygons``).
 
 from __future__ import annotations
 
-import array
 import heapq
 import itertools
 import logging
 import math
+import struct
 
 import numpy as np
 import shapely
@@ -52,6 +52,7 @@ log = logging.getLogger(__name__)
 
 _POLYS_PER_TILE = 40     # obstacles per tile on average
 _MAX_TILES_PER_SIDE = 64
+_REC8 = struct.Struct("8d")  # a recorded node (``labels``)
 
 
 def _union(polys: np.ndarray):
@@ -218,6 +219,36 @@ class NavMesh:
         return np.nonzero(inside)[0].tolist()
 
 
+def _hval(rx, ry, ax, ay, bx, by, gx, gy):
+    """Shortest distance from r through the interval [a, b] to the goal g (the goal reflected
+    across the interval's line when it lies on the root's side). The search inlines the same
+    arithmetic (``shortest_path_navmesh``); this one serves its start nodes."""
+    hypot = math.hypot
+    hdx, hdy = bx - ax, by - ay
+    hwx, hwy = gx, gy
+    hs = hdx * (gy - ay) - hdy * (gx - ax)
+    if hs < 0.0:  # the goal is on the root's side: reflect it across the interval's line
+        hs = 2.0 * hs / (hdx * hdx + hdy * hdy)
+        hwx, hwy = gx + hs * hdy, gy - hs * hdx
+    hux, huy = hwx - rx, hwy - ry
+    if (hux * (ay - ry) - huy * (ax - rx)) * (hux * (by - ry) - huy * (bx - rx)) <= 0.0:
+        h = hypot(hux, huy)
+    else:
+        h = hypot(ax - rx, ay - ry) + hypot(hwx - ax, hwy - ay)
+        hs = hypot(bx - rx, by - ry) + hypot(hwx - bx, hwy - by)
+        if hs < h:
+            h = hs
+    return h
+
+
+def _side(s, ux, uy, tol2):
+    """+1 / -1 when the point whose orientation against the ray of direction (ux, uy) is s
+    lies left / right of the ray by more than the distance tolerance (tol2 = its square), else 0."""
+    if s * s <= tol2 * (ux * ux + uy * uy):
+        return 0
+    return 1 if s > 0.0 else -1
+
+
 def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5_000_000,
                           bound_m: float | None = None, root_h=None, start_h: float = 0.0,
                           labels: dict | None = None) -> PlanarPath | None:
@@ -236,7 +267,12 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
 
     ``labels``: a dict filled with what the search proved (``DistanceLowerBound``): every node
     expanded (``nodes``, (n, 8): triangle, root x, y, interval ends a x, y, b x, y, g), the
-    length found (``length_m``, None when there is no path) and whether ``root_h`` guided it."""
+    length found (``length_m``, None when there is no path) and whether ``root_h`` guided it.
+
+    The inner loop is written out by hand (the distance through an interval, the corner turns
+    and the bounded push inlined, every name a local): it runs ~10^5-10^6 times per search and
+    Python pays for each call, closure cell and attribute lookup; the arithmetic is exactly that
+    of ``_hval`` and ``_side``."""
     sx, sy = float(start[0]), float(start[1])
     gx, gy = float(goal[0]), float(goal[1])
     st_tris = mesh.triangles_at((sx, sy))
@@ -247,7 +283,9 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
         return None
     X, Y, TV, NB, NK, CORNER = mesh.X, mesh.Y, mesh.tv, mesh.nb, mesh.nk, mesh.corner
     RH = None if root_h is None else list(root_h)
-    REC = None if labels is None else array.array("d")
+    # the expanded nodes, 8 doubles each, packed into bytes (3x cheaper than array.extend)
+    REC = None if labels is None else bytearray()
+    rec = _REC8.pack
     start_h = float(start_h)
     GOAL = bytearray(mesh.nt)
     for t in goal_tris:
@@ -260,66 +298,25 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
     # (tol x scale) let a root one short chord (0.1 m) from e call every vertex within
     # tol x scale / 0.1 m (centimetres) of its ray "on it": the cone then missed or crossed arc
     # vertices and the search lost routes round dense arcs (issue 20).
-
-    def side(s, ux, uy):
-        """+1 / -1 when the point whose orientation against the ray of direction (ux, uy) is s
-        lies left / right of the ray by more than tol, else 0."""
-        if s * s <= tol2 * (ux * ux + uy * uy):
-            return 0
-        return 1 if s > 0.0 else -1
     hypot = math.hypot
     heap: list = []
-    push = heapq.heappush
+    heappush = heapq.heappush
     pop = heapq.heappop
     bounded = bound_m is not None
-    lim = math.inf
-    if bounded:
-        lim = float(bound_m) * (1.0 + 1e-9) + tol
-
-        def push(h, item, _push=heapq.heappush):
-            if item[0] <= lim:
-                _push(h, item)
+    # nodes with f above lim are not pushed (inf: every node is); sq numbers the nodes made
+    # (pushed or not), the heap's tie-break
+    lim = float(bound_m) * (1.0 + 1e-9) + tol if bounded else math.inf
     best: dict[int, float] = {}
     pred: dict[int, int] = {}
-    seq = itertools.count()
-
-    def hval(rx, ry, ax, ay, bx, by):
-        """Shortest distance from r through the interval [a, b] to the goal."""
-        dx, dy = bx - ax, by - ay
-        ox, oy = gx, gy
-        s = dx * (gy - ay) - dy * (gx - ax)
-        if s < 0.0:  # the goal is on the root's side: reflect it across the interval's line
-            f = 2.0 * s / (dx * dx + dy * dy)
-            ox, oy = gx + f * dy, gy - f * dx
-        ux, uy = ox - rx, oy - ry
-        oa = ux * (ay - ry) - uy * (ax - rx)
-        ob = ux * (by - ry) - uy * (bx - rx)
-        if oa * ob <= 0.0:
-            return hypot(ux, uy)
-        return min(hypot(ax - rx, ay - ry) + hypot(ox - ax, oy - ay),
-                   hypot(bx - rx, by - ry) + hypot(ox - bx, oy - by))
-
-    def turn(v, cx, cy, gc, parent, in_goal, nodes):
-        """Corner v at (cx, cy), reached with g = gc from ``parent``, becomes a root unless a
-        shorter way to it is known: push the goal if v sees it and the intervals ``nodes``
-        (triangle, edge, left end, right end) round the corner."""
-        old = best.get(v)
-        if old is not None and (gc > old + tol or (gc >= old - tol and pred[v] == parent)):
-            return
-        if old is None or gc < old:
-            best[v] = gc
-            pred[v] = parent
-        if in_goal:
-            push(heap, (gc + hypot(gx - cx, gy - cy), next(seq), gc, v, cx, cy, gx, gy, gx, gy, -1, 0))
-        hv = 0.0 if RH is None else RH[v]
-        for n, kk, lx, ly, ux, uy in nodes:
-            h = hval(cx, cy, lx, ly, ux, uy)
-            push(heap, (gc + (h if h > hv else hv), next(seq), gc, v, cx, cy, lx, ly, ux, uy, n, kk))
+    best_get = best.get
+    sq = 0
 
     # start: the three edges of every triangle holding it
     if goal_tris.intersection(st_tris):
         d = hypot(gx - sx, gy - sy)
-        push(heap, (d, next(seq), d, -1, sx, sy, gx, gy, gx, gy, -1, 0))
+        if d <= lim:
+            heappush(heap, (d, sq, d, -1, sx, sy, gx, gy, gx, gy, -1, 0))
+        sq += 1
     for t in st_tris:
         for k in range(3):
             vp, vq = TV[3 * t + k], TV[3 * t + (k + 1) % 3]
@@ -327,11 +324,14 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
             if n < 0:
                 continue
             px, py, qx, qy = X[vp], Y[vp], X[vq], Y[vq]
-            if side((qx - px) * (sy - py) - (qy - py) * (sx - px), qx - px, qy - py) <= 0:
+            if _side((qx - px) * (sy - py) - (qy - py) * (sx - px), qx - px, qy - py, tol2) <= 0:
                 continue  # start on this edge: the neighbour holds the start too
             # in the neighbour the edge runs q -> p: q is the left end seen from the start
-            h = hval(sx, sy, qx, qy, px, py)
-            push(heap, (h if h > start_h else start_h, next(seq), 0.0, -1, sx, sy, qx, qy, px, py, n, NK[3 * t + k]))
+            h = _hval(sx, sy, qx, qy, px, py, gx, gy)
+            f = h if h > start_h else start_h
+            if f <= lim:
+                heappush(heap, (f, sq, 0.0, -1, sx, sy, qx, qy, px, py, n, NK[3 * t + k]))
+            sq += 1
     expansions = 0
     found = None
     while heap and expansions < max_expansions:
@@ -350,11 +350,16 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
         while True:
             expansions += 1
             if REC is not None:
-                REC.extend((t, rx, ry, ax, ay, bx, by, g))
+                REC += rec(t, rx, ry, ax, ay, bx, by, g)
             b3 = 3 * t
             ep, eq, eo = b3 + k, b3 + NEXT[k], b3 + PREV[k]
             vp, vq, vo = TV[ep], TV[eq], TV[eo]
-            px, py, qx, qy, ox, oy = X[vp], Y[vp], X[vq], Y[vq], X[vo], Y[vo]
+            px = X[vp]
+            py = Y[vp]
+            qx = X[vq]
+            qy = Y[vq]
+            ox = X[vo]
+            oy = Y[vo]
             dx, dy = ax - rx, ay - ry
             r_is_a = dx * dx + dy * dy <= tol2
             dx, dy = bx - rx, by - ry
@@ -365,15 +370,18 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
             b_is_q = dx * dx + dy * dy <= tol2
             in_goal = GOAL[t]
             if in_goal:
-                if ((r_is_a or side((ax - rx) * (gy - ry) - (ay - ry) * (gx - rx), ax - rx, ay - ry) <= 0)
-                        and (r_is_b or side((bx - rx) * (gy - ry) - (by - ry) * (gx - rx), bx - rx, by - ry) >= 0)):
+                if ((r_is_a or _side((ax - rx) * (gy - ry) - (ay - ry) * (gx - rx), ax - rx, ay - ry, tol2) <= 0)
+                        and (r_is_b or _side((bx - rx) * (gy - ry) - (by - ry) * (gx - rx), bx - rx, by - ry, tol2) >= 0)):
                     d = g + hypot(gx - rx, gy - ry)
-                    push(heap, (d, next(seq), g, root, rx, ry, gx, gy, gx, gy, -1, 0))
+                    if d <= lim:
+                        heappush(heap, (d, sq, g, root, rx, ry, gx, gy, gx, gy, -1, 0))
+                    sq += 1
             # where the cone's rays r -> a (left) and r -> b (right) meet the far boundary
-            # q -> o -> p: sa / sb = 0 on edge q-o, 1 at o, 2 on edge o-p (``hit``, inlined: this
-            # is the search's inner loop); la / lb = the side of o from the ray (``side``)
+            # q -> o -> p: sa / sb = 0 on edge q-o, 1 at o, 2 on edge o-p; la / lb = the side
+            # of o from the ray (``_side``)
             if r_is_a:
-                sa, Ax, Ay, la = 2, px, py, 0
+                sa, Ax, Ay = 2, px, py
+                la = 0
             else:
                 ux, uy = ax - rx, ay - ry
                 s_l = ux * (oy - ry) - uy * (ox - rx)
@@ -394,7 +402,8 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
                 else:
                     sa, Ax, Ay = 1, ox, oy
             if r_is_b:
-                sb, Bx, By, lb = 0, qx, qy, 0
+                sb, Bx, By = 0, qx, qy
+                lb = 0
             else:
                 ux, uy = bx - rx, by - ry
                 s_r = ux * (oy - ry) - uy * (ox - rx)
@@ -433,43 +442,189 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
                     l_ux, l_uy = ox, oy
                 dx, dy = Ax - l_ux, Ay - l_uy
                 has_l = dx * dx + dy * dy > tol2
-            # non-observable successors: round the corner p (left) or q (right)
+            # non-observable successors: round the corner p (left) or q (right), which becomes
+            # a root unless a shorter way to it is known (root-level pruning; an equal one from
+            # another parent turns again); its nodes: the goal if the corner's triangle holds
+            # it, then the far edges' parts seen round the corner
             turned = False
             if not r_is_a and a_is_p and la >= 0 and CORNER[vp]:
-                nodes = []
-                if sa == 0 and nR >= 0 and (Ax - ox) ** 2 + (Ay - oy) ** 2 > tol2:
-                    nodes.append((nR, NK[eq], ox, oy, Ax, Ay))
-                if nL >= 0:
-                    nodes.append((nL, NK[eo], px, py, ox, oy))
-                turn(vp, px, py, g + hypot(px - rx, py - ry), root, in_goal, nodes)
                 turned = True
+                gc = g + hypot(px - rx, py - ry)
+                old = best_get(vp)
+                if old is None or not (gc > old + tol or (gc >= old - tol and pred[vp] == root)):
+                    if old is None or gc < old:
+                        best[vp] = gc
+                        pred[vp] = root
+                    if in_goal:
+                        d = gc + hypot(gx - px, gy - py)
+                        if d <= lim:
+                            heappush(heap, (d, sq, gc, vp, px, py, gx, gy, gx, gy, -1, 0))
+                        sq += 1
+                    hv = 0.0 if RH is None else RH[vp]
+                    if sa == 0 and nR >= 0 and (Ax - ox) ** 2 + (Ay - oy) ** 2 > tol2:
+                        hdx, hdy = Ax - ox, Ay - oy
+                        hwx, hwy = gx, gy
+                        hs = hdx * (gy - oy) - hdy * (gx - ox)
+                        if hs < 0.0:  # the goal is on the root's side: reflect it across the interval's line
+                            hs = 2.0 * hs / (hdx * hdx + hdy * hdy)
+                            hwx, hwy = gx + hs * hdy, gy - hs * hdx
+                        hux, huy = hwx - px, hwy - py
+                        if (hux * (oy - py) - huy * (ox - px)) * (hux * (Ay - py) - huy * (Ax - px)) <= 0.0:
+                            h = hypot(hux, huy)
+                        else:
+                            h = hypot(ox - px, oy - py) + hypot(hwx - ox, hwy - oy)
+                            hs = hypot(Ax - px, Ay - py) + hypot(hwx - Ax, hwy - Ay)
+                            if hs < h:
+                                h = hs
+                        f = gc + (h if h > hv else hv)
+                        if f <= lim:
+                            heappush(heap, (f, sq, gc, vp, px, py, ox, oy, Ax, Ay, nR, NK[eq]))
+                        sq += 1
+                    if nL >= 0:
+                        hdx, hdy = ox - px, oy - py
+                        hwx, hwy = gx, gy
+                        hs = hdx * (gy - py) - hdy * (gx - px)
+                        if hs < 0.0:  # the goal is on the root's side: reflect it across the interval's line
+                            hs = 2.0 * hs / (hdx * hdx + hdy * hdy)
+                            hwx, hwy = gx + hs * hdy, gy - hs * hdx
+                        hux, huy = hwx - px, hwy - py
+                        if (hux * (py - py) - huy * (px - px)) * (hux * (oy - py) - huy * (ox - px)) <= 0.0:
+                            h = hypot(hux, huy)
+                        else:
+                            h = hypot(px - px, py - py) + hypot(hwx - px, hwy - py)
+                            hs = hypot(ox - px, oy - py) + hypot(hwx - ox, hwy - oy)
+                            if hs < h:
+                                h = hs
+                        f = gc + (h if h > hv else hv)
+                        if f <= lim:
+                            heappush(heap, (f, sq, gc, vp, px, py, px, py, ox, oy, nL, NK[eo]))
+                        sq += 1
             if not r_is_b and b_is_q and lb <= 0 and CORNER[vq]:
-                nodes = []
-                if sb == 2 and nL >= 0 and (Bx - ox) ** 2 + (By - oy) ** 2 > tol2:
-                    nodes.append((nL, NK[eo], Bx, By, ox, oy))
-                if nR >= 0:
-                    nodes.append((nR, NK[eq], ox, oy, qx, qy))
-                turn(vq, qx, qy, g + hypot(qx - rx, qy - ry), root, in_goal, nodes)
                 turned = True
+                gc = g + hypot(qx - rx, qy - ry)
+                old = best_get(vq)
+                if old is None or not (gc > old + tol or (gc >= old - tol and pred[vq] == root)):
+                    if old is None or gc < old:
+                        best[vq] = gc
+                        pred[vq] = root
+                    if in_goal:
+                        d = gc + hypot(gx - qx, gy - qy)
+                        if d <= lim:
+                            heappush(heap, (d, sq, gc, vq, qx, qy, gx, gy, gx, gy, -1, 0))
+                        sq += 1
+                    hv = 0.0 if RH is None else RH[vq]
+                    if sb == 2 and nL >= 0 and (Bx - ox) ** 2 + (By - oy) ** 2 > tol2:
+                        hdx, hdy = ox - Bx, oy - By
+                        hwx, hwy = gx, gy
+                        hs = hdx * (gy - By) - hdy * (gx - Bx)
+                        if hs < 0.0:  # the goal is on the root's side: reflect it across the interval's line
+                            hs = 2.0 * hs / (hdx * hdx + hdy * hdy)
+                            hwx, hwy = gx + hs * hdy, gy - hs * hdx
+                        hux, huy = hwx - qx, hwy - qy
+                        if (hux * (By - qy) - huy * (Bx - qx)) * (hux * (oy - qy) - huy * (ox - qx)) <= 0.0:
+                            h = hypot(hux, huy)
+                        else:
+                            h = hypot(Bx - qx, By - qy) + hypot(hwx - Bx, hwy - By)
+                            hs = hypot(ox - qx, oy - qy) + hypot(hwx - ox, hwy - oy)
+                            if hs < h:
+                                h = hs
+                        f = gc + (h if h > hv else hv)
+                        if f <= lim:
+                            heappush(heap, (f, sq, gc, vq, qx, qy, Bx, By, ox, oy, nL, NK[eo]))
+                        sq += 1
+                    if nR >= 0:
+                        hdx, hdy = qx - ox, qy - oy
+                        hwx, hwy = gx, gy
+                        hs = hdx * (gy - oy) - hdy * (gx - ox)
+                        if hs < 0.0:  # the goal is on the root's side: reflect it across the interval's line
+                            hs = 2.0 * hs / (hdx * hdx + hdy * hdy)
+                            hwx, hwy = gx + hs * hdy, gy - hs * hdx
+                        hux, huy = hwx - qx, hwy - qy
+                        if (hux * (oy - qy) - huy * (ox - qx)) * (hux * (qy - qy) - huy * (qx - qx)) <= 0.0:
+                            h = hypot(hux, huy)
+                        else:
+                            h = hypot(ox - qx, oy - qy) + hypot(hwx - ox, hwy - oy)
+                            hs = hypot(qx - qx, qy - qy) + hypot(hwx - qx, hwy - qy)
+                            if hs < h:
+                                h = hs
+                        f = gc + (h if h > hv else hv)
+                        if f <= lim:
+                            heappush(heap, (f, sq, gc, vq, qx, qy, ox, oy, qx, qy, nR, NK[eq]))
+                        sq += 1
             if turned or (has_r and has_l) or expansions >= max_expansions:
                 if has_r:
-                    h = hval(rx, ry, r_lx, r_ly, Bx, By)
-                    push(heap, (g + (h if h > Hr else Hr), next(seq), g, root, rx, ry, r_lx, r_ly, Bx, By,
-                                nR, NK[eq]))
+                    hdx, hdy = Bx - r_lx, By - r_ly
+                    hwx, hwy = gx, gy
+                    hs = hdx * (gy - r_ly) - hdy * (gx - r_lx)
+                    if hs < 0.0:  # the goal is on the root's side: reflect it across the interval's line
+                        hs = 2.0 * hs / (hdx * hdx + hdy * hdy)
+                        hwx, hwy = gx + hs * hdy, gy - hs * hdx
+                    hux, huy = hwx - rx, hwy - ry
+                    if (hux * (r_ly - ry) - huy * (r_lx - rx)) * (hux * (By - ry) - huy * (Bx - rx)) <= 0.0:
+                        h = hypot(hux, huy)
+                    else:
+                        h = hypot(r_lx - rx, r_ly - ry) + hypot(hwx - r_lx, hwy - r_ly)
+                        hs = hypot(Bx - rx, By - ry) + hypot(hwx - Bx, hwy - By)
+                        if hs < h:
+                            h = hs
+                    f = g + (h if h > Hr else Hr)
+                    if f <= lim:
+                        heappush(heap, (f, sq, g, root, rx, ry, r_lx, r_ly, Bx, By, nR, NK[eq]))
+                    sq += 1
                 if has_l:
-                    h = hval(rx, ry, Ax, Ay, l_ux, l_uy)
-                    push(heap, (g + (h if h > Hr else Hr), next(seq), g, root, rx, ry, Ax, Ay, l_ux, l_uy,
-                                nL, NK[eo]))
+                    hdx, hdy = l_ux - Ax, l_uy - Ay
+                    hwx, hwy = gx, gy
+                    hs = hdx * (gy - Ay) - hdy * (gx - Ax)
+                    if hs < 0.0:  # the goal is on the root's side: reflect it across the interval's line
+                        hs = 2.0 * hs / (hdx * hdx + hdy * hdy)
+                        hwx, hwy = gx + hs * hdy, gy - hs * hdx
+                    hux, huy = hwx - rx, hwy - ry
+                    if (hux * (Ay - ry) - huy * (Ax - rx)) * (hux * (l_uy - ry) - huy * (l_ux - rx)) <= 0.0:
+                        h = hypot(hux, huy)
+                    else:
+                        h = hypot(Ax - rx, Ay - ry) + hypot(hwx - Ax, hwy - Ay)
+                        hs = hypot(l_ux - rx, l_uy - ry) + hypot(hwx - l_ux, hwy - l_uy)
+                        if hs < h:
+                            h = hs
+                    f = g + (h if h > Hr else Hr)
+                    if f <= lim:
+                        heappush(heap, (f, sq, g, root, rx, ry, Ax, Ay, l_ux, l_uy, nL, NK[eo]))
+                    sq += 1
                 break
             if has_r:
-                ax, ay, bx, by, t, k = r_lx, r_ly, Bx, By, nR, NK[eq]
+                ax = r_lx
+                ay = r_ly
+                bx = Bx
+                by = By
+                t = nR
+                k = NK[eq]
             elif has_l:
-                ax, ay, bx, by, t, k = Ax, Ay, l_ux, l_uy, nL, NK[eo]
+                ax = Ax
+                ay = Ay
+                bx = l_ux
+                by = l_uy
+                t = nL
+                k = NK[eo]
             else:
                 break   # a dead end
-            if bounded and g + max(hval(rx, ry, ax, ay, bx, by), Hr) > lim:
-                break   # (what push would have dropped)
-    stats.update(expansions=expansions, pushed=next(seq), roots=len(best))
+            if bounded:
+                hdx, hdy = bx - ax, by - ay
+                hwx, hwy = gx, gy
+                hs = hdx * (gy - ay) - hdy * (gx - ax)
+                if hs < 0.0:  # the goal is on the root's side: reflect it across the interval's line
+                    hs = 2.0 * hs / (hdx * hdx + hdy * hdy)
+                    hwx, hwy = gx + hs * hdy, gy - hs * hdx
+                hux, huy = hwx - rx, hwy - ry
+                if (hux * (ay - ry) - huy * (ax - rx)) * (hux * (by - ry) - huy * (bx - rx)) <= 0.0:
+                    h = hypot(hux, huy)
+                else:
+                    h = hypot(ax - rx, ay - ry) + hypot(hwx - ax, hwy - ay)
+                    hs = hypot(bx - rx, by - ry) + hypot(hwx - bx, hwy - by)
+                    if hs < h:
+                        h = hs
+                if g + (Hr if Hr > h else h) > lim:
+                    break   # (what the push would have dropped)
+    stats.update(expansions=expansions, pushed=sq, roots=len(best))
     if labels is not None:
         labels.update(nodes=np.frombuffer(REC, float).reshape(-1, 8) if REC else np.zeros((0, 8)),
                       length_m=None if found is None else float(found[0]), guided=RH is not None)
