@@ -343,6 +343,11 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
             found = node
             break
         Hr = 0.0 if RH is None else RH[root] if root >= 0 else start_h
+        # a chain's next node is dropped when its f exceeds lim (below); when the path through
+        # its interval's left end is shorter than room, its f cannot, whatever the rounding
+        room = lim - tol - g
+        if Hr > room:
+            room = -1.0
         # Intermediate pruning (as in Polyanya): a node whose only successor is one
         # observable interval (no corner turned, no fork) is expanded at once instead of being
         # pushed and popped; f never decreases along a successor, so expanding it early changes
@@ -360,69 +365,88 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
             qy = Y[vq]
             ox = X[vo]
             oy = Y[vo]
-            dx, dy = ax - rx, ay - ry
-            r_is_a = dx * dx + dy * dy <= tol2
-            dx, dy = bx - rx, by - ry
-            r_is_b = dx * dx + dy * dy <= tol2
-            dx, dy = ax - px, ay - py
-            a_is_p = dx * dx + dy * dy <= tol2
-            dx, dy = bx - qx, by - qy
-            b_is_q = dx * dx + dy * dy <= tol2
+            # |a - r|^2 and |b - r|^2: the root on an interval end when within tol, and the
+            # scale of the orientation tests against the rays r -> a and r -> b
+            uxa, uya = ax - rx, ay - ry
+            d2a = uxa * uxa + uya * uya
+            uxb, uyb = bx - rx, by - ry
+            d2b = uxb * uxb + uyb * uyb
             in_goal = GOAL[t]
             if in_goal:
-                if ((r_is_a or _side((ax - rx) * (gy - ry) - (ay - ry) * (gx - rx), ax - rx, ay - ry, tol2) <= 0)
-                        and (r_is_b or _side((bx - rx) * (gy - ry) - (by - ry) * (gx - rx), bx - rx, by - ry, tol2) >= 0)):
+                if ((d2a <= tol2 or _side((ax - rx) * (gy - ry) - (ay - ry) * (gx - rx), ax - rx, ay - ry, tol2) <= 0)
+                        and (d2b <= tol2 or _side((bx - rx) * (gy - ry) - (by - ry) * (gx - rx), bx - rx, by - ry, tol2) >= 0)):
                     d = g + hypot(gx - rx, gy - ry)
                     if d <= lim:
                         heappush(heap, (d, sq, g, root, rx, ry, gx, gy, gx, gy, -1, 0))
                     sq += 1
             # where the cone's rays r -> a (left) and r -> b (right) meet the far boundary
-            # q -> o -> p: sa / sb = 0 on edge q-o, 1 at o, 2 on edge o-p; la / lb = the side
-            # of o from the ray (``_side``)
-            if r_is_a:
+            # q -> o -> p: sa / sb = 0 on edge q-o, 1 at o, 2 on edge o-p, by the side of o from
+            # the ray (``_side``); turn_p / turn_q: the cone's end runs along the edge to the
+            # corner p / q (a is p and o is not right of r -> a; b is q and o not left of r -> b)
+            if d2a <= tol2:
                 sa, Ax, Ay = 2, px, py
-                la = 0
+                turn_p = False
             else:
-                ux, uy = ax - rx, ay - ry
-                s_l = ux * (oy - ry) - uy * (ox - rx)
-                la = 0 if s_l * s_l <= tol2 * (ux * ux + uy * uy) else 1 if s_l > 0.0 else -1
-                if la > 0:
-                    c = ux * (qy - ry) - uy * (qx - rx)
+                s_l = uxa * (oy - ry) - uya * (ox - rx)
+                if s_l * s_l <= tol2 * d2a:
+                    sa, Ax, Ay = 1, ox, oy
+                    if CORNER[vp]:
+                        dx, dy = ax - px, ay - py
+                        turn_p = dx * dx + dy * dy <= tol2
+                    else:
+                        turn_p = False
+                elif s_l > 0.0:
+                    c = uxa * (qy - ry) - uya * (qx - rx)
                     u = c / (c - s_l)
                     u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
                     sa, Ax, Ay = 0, qx + u * (ox - qx), qy + u * (oy - qy)
-                elif la < 0:
-                    if a_is_p:
+                    if CORNER[vp]:
+                        dx, dy = ax - px, ay - py
+                        turn_p = dx * dx + dy * dy <= tol2
+                    else:
+                        turn_p = False
+                else:
+                    turn_p = False
+                    dx, dy = ax - px, ay - py
+                    if dx * dx + dy * dy <= tol2:
                         sa, Ax, Ay = 2, px, py
                     else:
-                        c = ux * (py - ry) - uy * (px - rx)
+                        c = uxa * (py - ry) - uya * (px - rx)
                         u = s_l / (s_l - c)
                         u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
                         sa, Ax, Ay = 2, ox + u * (px - ox), oy + u * (py - oy)
-                else:
-                    sa, Ax, Ay = 1, ox, oy
-            if r_is_b:
+            if d2b <= tol2:
                 sb, Bx, By = 0, qx, qy
-                lb = 0
+                turn_q = False
             else:
-                ux, uy = bx - rx, by - ry
-                s_r = ux * (oy - ry) - uy * (ox - rx)
-                lb = 0 if s_r * s_r <= tol2 * (ux * ux + uy * uy) else 1 if s_r > 0.0 else -1
-                if lb > 0:
-                    if b_is_q:
+                s_r = uxb * (oy - ry) - uyb * (ox - rx)
+                if s_r * s_r <= tol2 * d2b:
+                    sb, Bx, By = 1, ox, oy
+                    if CORNER[vq]:
+                        dx, dy = bx - qx, by - qy
+                        turn_q = dx * dx + dy * dy <= tol2
+                    else:
+                        turn_q = False
+                elif s_r > 0.0:
+                    turn_q = False
+                    dx, dy = bx - qx, by - qy
+                    if dx * dx + dy * dy <= tol2:
                         sb, Bx, By = 0, qx, qy
                     else:
-                        c = ux * (qy - ry) - uy * (qx - rx)
+                        c = uxb * (qy - ry) - uyb * (qx - rx)
                         u = c / (c - s_r)
                         u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
                         sb, Bx, By = 0, qx + u * (ox - qx), qy + u * (oy - qy)
-                elif lb < 0:
-                    c = ux * (py - ry) - uy * (px - rx)
+                else:
+                    c = uxb * (py - ry) - uyb * (px - rx)
                     u = s_r / (s_r - c)
                     u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
                     sb, Bx, By = 2, ox + u * (px - ox), oy + u * (py - oy)
-                else:
-                    sb, Bx, By = 1, ox, oy
+                    if CORNER[vq]:
+                        dx, dy = bx - qx, by - qy
+                        turn_q = dx * dx + dy * dy <= tol2
+                    else:
+                        turn_q = False
             # observable successors (same root): at most one per far edge, on edge q -> o (has_r:
             # in the neighbour it runs o -> q, left end near o) and on edge o -> p (has_l: it
             # runs p -> o, left end near p)
@@ -447,7 +471,7 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
             # another parent turns again); its nodes: the goal if the corner's triangle holds
             # it, then the far edges' parts seen round the corner
             turned = False
-            if not r_is_a and a_is_p and la >= 0 and CORNER[vp]:
+            if turn_p:
                 turned = True
                 gc = g + hypot(px - rx, py - ry)
                 old = best_get(vp)
@@ -499,7 +523,7 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
                         if f <= lim:
                             heappush(heap, (f, sq, gc, vp, px, py, px, py, ox, oy, nL, NK[eo]))
                         sq += 1
-            if not r_is_b and b_is_q and lb <= 0 and CORNER[vq]:
+            if turn_q:
                 turned = True
                 gc = g + hypot(qx - rx, qy - ry)
                 old = best_get(vq)
@@ -607,7 +631,7 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
                 k = NK[eo]
             else:
                 break   # a dead end
-            if bounded:
+            if bounded and hypot(ax - rx, ay - ry) + hypot(gx - ax, gy - ay) > room:
                 hdx, hdy = bx - ax, by - ay
                 hwx, hwy = gx, gy
                 hs = hdx * (gy - ay) - hdy * (gx - ax)
