@@ -221,3 +221,27 @@ def test_a_bound_prunes_without_changing_the_optimum():
     assert tight.length_m == pytest.approx(free.length_m, rel=1e-12)
     assert tight.stats["pushed"] <= free.stats["pushed"]
     assert shortest_path_navmesh(s, g, mesh, bound_m=free.length_m * (1 - 1e-6)) is None
+
+
+@pytest.mark.parametrize("seed", range(0, 45, 4))
+def test_a_bound_at_any_slack_returns_the_unbounded_path(seed):
+    """The bound only drops nodes whose f exceeds it (pushes, and the chain of single successors,
+    which skips the exact f when the path through the interval's left end is short enough): at
+    any bound no shorter than the optimum the search returns the very path of the unbounded
+    one, vertex for vertex, and below the optimum none."""
+    polys, area, pts = _random_scene(seed)
+    if len(pts) < 2:
+        pytest.skip("no free start/goal drawn")  # pragma: no cover
+    s, g = pts
+    mesh = NavMesh(polys, area)
+    free = shortest_path_navmesh(s, g, mesh)
+    if free is None:
+        assert shortest_path_navmesh(s, g, mesh, bound_m=1e9) is None
+        return
+    L = free.length_m
+    for bound in (L, L * (1 + 1e-9), L * 1.001, L * 1.05, 2 * L + 1.0):
+        tight = shortest_path_navmesh(s, g, mesh, bound_m=bound)
+        assert tight is not None, bound / L
+        assert np.array_equal(tight.vertices, free.vertices), bound / L
+        assert tight.stats["expansions"] <= free.stats["expansions"]
+    assert shortest_path_navmesh(s, g, mesh, bound_m=L * (1 - 1e-6)) is None
