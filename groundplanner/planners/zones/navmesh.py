@@ -33,7 +33,6 @@ in the visibility engine of ``polygons``).
 from __future__ import annotations
 
 import heapq
-import itertools
 import logging
 import math
 import struct
