@@ -100,3 +100,83 @@ def test_heuristic_is_bitwise_the_sorted_octile_distance():
     ijk = np.stack(np.unravel_index(np.arange(np.prod(shape)), shape), axis=-1)
     assert np.array_equal(A._heuristic(shape, goal), want_h := A.octile3(ijk - goal))
     assert np.array_equal(A._heuristic_at(np.arange(np.prod(shape)), shape, goal), want_h)
+
+
+def _walls(rng, shape, n_walls):
+    """Walls across the x-y plane, each with a gap: a full-height one (the column distance sees
+    the detour, the octile distance does not) or an opening in the top layer only (neither
+    sees it: the first ellipses of the restricted search miss the path and grow)."""
+    occ = np.zeros(shape, bool)
+    for _ in range(n_walls):
+        over = rng.random() < 0.5
+        if rng.random() < 0.5:
+            i = int(rng.integers(1, shape[0] - 1))
+            occ[i, :, :] = True
+            if over:
+                occ[i, :, -1] = False
+            else:
+                g = int(rng.integers(0, shape[1]))
+                occ[i, g:g + 2, :] = False
+        else:
+            j = int(rng.integers(1, shape[1] - 1))
+            occ[:, j, :] = True
+            if over:
+                occ[:, j, -1] = False
+            else:
+                g = int(rng.integers(0, shape[0]))
+                occ[g:g + 2, j, :] = False
+    return VoxelGrid(np.zeros(3), 10.0, occ)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_walls_with_gaps_same_cells_as_reference(seed, monkeypatch):
+    monkeypatch.setattr(A, "RESTRICT_ABOVE_CELLS", 0)
+    rng = np.random.default_rng(100 + seed)
+    shape = (int(rng.integers(10, 30)), int(rng.integers(10, 30)), int(rng.integers(2, 6)))
+    grid = _walls(rng, shape, int(rng.integers(1, 5)))
+    for _ in range(3):
+        a, b = _ends(rng, grid.occupied)
+        try:
+            want = A.astar_reference(grid, a, b)
+        except InfeasibleError:
+            with pytest.raises(InfeasibleError):
+                A.astar(grid, a, b)
+            continue
+        assert A.astar(grid, a, b) == want
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_restriction_holds_every_shortest_path_cell(seed):
+    """_shortest_path_cells (ellipse, reduced-cost Dijkstra) against a plain Dijkstra from both
+    ends on the whole free grid: the same cells with d_s + d_g = D* (up to round-off), so the
+    search restricted to them takes the reference's decisions."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    rng = np.random.default_rng(200 + seed)
+    shape = (int(rng.integers(8, 22)), int(rng.integers(8, 22)), int(rng.integers(2, 7)))
+    grid = _walls(rng, shape, 2) if seed % 2 else _grid(rng, shape, 0.2, 3)
+    a, b = _ends(rng, grid.occupied)
+    pad = np.pad(grid.occupied, 1, constant_values=True)
+    px, py, pz = pad.shape
+    offs = [(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1) if (i, j, k) != (0, 0, 0)]
+    doff = np.array([i * py * pz + j * pz + k for i, j, k in offs], np.int64)
+    step = np.sqrt(np.array([i * i + j * j + k * k for i, j, k in offs], float))
+    s = int(np.ravel_multi_index(np.array(a) + 1, pad.shape))
+    g = int(np.ravel_multi_index(np.array(b) + 1, pad.shape))
+    got = A._shortest_path_cells(pad, doff, step, s, g)
+    free = np.flatnonzero(~pad.ravel())
+    nb = free[:, None] + doff[None, :]
+    ok = ~pad.ravel()[nb]
+    rows = np.broadcast_to(free[:, None], nb.shape)[ok]
+    G = coo_matrix((np.broadcast_to(step, nb.shape)[ok], (rows, nb[ok])), shape=(pad.size,) * 2).tocsr()
+    D = dijkstra(G, directed=True, indices=[s, g])
+    if not np.isfinite(D[0, g]):
+        assert got is None
+        return
+    want = np.zeros(pad.size, bool)
+    want[free] = D[0, free] + D[1, free] <= D[0, g] + 1e-9
+    assert got is not None
+    assert not (want & ~got).any()                       # every shortest-path cell kept
+    near = D[0] + D[1] <= D[0, g] + 1e-3 * max(1.0, D[0, g])
+    assert not (got & ~near).any()                       # and nothing far from one

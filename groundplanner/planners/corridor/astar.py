@@ -20,9 +20,9 @@ from .occupancy import VoxelGrid
 _S2 = np.sqrt(2.0) - 1.0
 _S3 = np.sqrt(3.0) - np.sqrt(2.0)
 #: above this many free cells the search is restricted to the cells on some shortest path (two
-#: compiled Dijkstra passes, ~1 s per million free cells, pay off against the Python loop there;
-#: benchmarks/corridor.py "astar")
-RESTRICT_ABOVE_CELLS = 600_000
+#: compiled A*-like Dijkstra passes on an ellipse around the pads, _shortest_path_cells: on the
+#: bundled corridor 0.1 s where the Python loop over the whole grid took 0.4 s)
+RESTRICT_ABOVE_CELLS = 50_000
 #: up to this many cells (padded grid) the search keeps g, h and the parents in flat lists
 FLAT_MAX_CELLS = 2_000_000
 
@@ -54,14 +54,15 @@ def astar(grid: VoxelGrid, start: tuple[int, int, int], goal: tuple[int, int, in
     InfeasibleError when none exists (or the search exceeds its expansion / time bound).
 
     How: the search loop runs on a bytearray and flat lists (one scalar operation per neighbour, not a
-    dozen numpy calls per expansion). On a large grid (more than RESTRICT_ABOVE_CELLS free cells;
-    the octile heuristic is weak among buildings, the reference expands ~90 % of the free cells)
-    it is restricted first: one compiled Dijkstra (scipy.sparse.csgraph, on the free cells, from the start
-    and from the goal) gives d_s and d_g for every cell; the cells on some shortest path are those
-    with d_s + d_g <= D* (+1e-8 m for round-off). A* restricted to those cells takes the same
-    decisions on them as the unrestricted search: a shortest-path predecessor of such a cell is such
-    a cell, every other neighbour offers a strictly longer g, so the parents along the returned path
-    and the order in which those cells are expanded are unchanged.
+    dozen numpy calls per expansion). On a grid of more than RESTRICT_ABOVE_CELLS free cells (the
+    octile heuristic is weak among buildings: the reference expands ~a third of the bundled
+    corridor's free cells) it is restricted first to the cells on some shortest path, those with
+    d_s + d_g <= D* (+ a round-off tolerance), found by two compiled A*-like Dijkstra passes
+    (scipy.sparse.csgraph, reduced costs, on an ellipse around the pads; _shortest_path_cells).
+    A* restricted to any superset of those cells takes the same decisions on them as the
+    unrestricted search: a shortest-path predecessor of such a cell is such a cell, every other
+    neighbour offers a strictly longer g, so the parents along the returned path and the order in
+    which those cells are expanded are unchanged.
 
     Tie-breaking (what makes the path unique among equally short ones), as in astar_reference: the
     open list pops the smallest (f, h, flat cell index), ties in f going to the cell nearer the
@@ -83,8 +84,10 @@ def astar(grid: VoxelGrid, start: tuple[int, int, int], goal: tuple[int, int, in
     s_flat = int(np.dot(np.array(start) + 1, stride))
     g_flat = int(np.dot(gi, stride))
     free = ~pad.ravel()
-    if int(free.sum()) > RESTRICT_ABOVE_CELLS:
-        allowed = _shortest_path_cells(pad, doff, step, s_flat, g_flat)
+    hg = _heuristic(pad.shape, gi)
+    restricted = int(free.sum()) > RESTRICT_ABOVE_CELLS
+    if restricted:
+        allowed = _shortest_path_cells(pad, doff, step, s_flat, g_flat, hg)
         if allowed is None:
             raise InfeasibleError("A*: no obstacle-free path from pickup to drop-off under the ceiling")
     else:
@@ -94,8 +97,8 @@ def astar(grid: VoxelGrid, start: tuple[int, int, int], goal: tuple[int, int, in
     gc_was_on = gc.isenabled()
     gc.disable()
     try:
-        parent = _search(allowed, pad.shape, gi, s_flat, g_flat, list(zip(doff.tolist(), step.tolist())),
-                         max_expansions, time_limit_s)
+        parent = _search(allowed, hg, s_flat, g_flat, list(zip(doff.tolist(), step.tolist())),
+                         max_expansions, time_limit_s, flat=not restricted and allowed.size <= FLAT_MAX_CELLS)
     finally:
         if gc_was_on:
             gc.enable()
@@ -111,24 +114,24 @@ def astar(grid: VoxelGrid, start: tuple[int, int, int], goal: tuple[int, int, in
     return out
 
 
-def _search(allowed: np.ndarray, shape, gi: np.ndarray, s_flat: int, g_flat: int, nbrs, max_expansions: int,
-            time_limit_s: float) -> "list[int] | dict[int, int]":
+def _search(allowed: np.ndarray, hg: np.ndarray, s_flat: int, g_flat: int, nbrs, max_expansions: int,
+            time_limit_s: float, flat: bool = True) -> "list[int] | dict[int, int]":
     """The A* loop of astar_reference over the allowed (flat bool) cells of the padded grid, on
     a bytearray and flat lists (one scalar operation per neighbour instead of a dozen numpy calls
-    on 26-element arrays per expansion; dicts over the allowed cells on a large grid): the parent
-    of every cell reached."""
+    on 26-element arrays per expansion), or (``flat`` False: a restricted search, or a large
+    grid) dicts over the allowed cells: the parent of every cell reached. hg: (cells,) the
+    octile heuristic to the goal."""
     inf = float("inf")
-    if allowed.size <= FLAT_MAX_CELLS:
+    if flat:
         # flat lists over the padded grid (list indexing is cheaper than dict lookups in the
         # loop; h is only read at allowed cells, g only written there)
-        hh_all = _heuristic(shape, gi).tolist()
+        hh_all = hg.tolist()
         g = [inf] * len(hh_all)
         parent = [-1] * len(hh_all)
     else:
-        # a large grid (its search restricted to a few cells): dicts over the allowed cells,
-        # not ~32 bytes of Python float per cell of the grid
+        # dicts over the allowed cells, not ~32 bytes of Python float per cell of the grid
         cells = np.flatnonzero(allowed)
-        hh_all = dict(zip(cells.tolist(), _heuristic_at(cells, shape, gi).tolist()))
+        hh_all = dict(zip(cells.tolist(), hg[cells].tolist()))
         g = dict.fromkeys(hh_all, inf)
         parent = {}
     # open_[c]: allowed and not yet closed
@@ -161,34 +164,113 @@ def _search(allowed: np.ndarray, shape, gi: np.ndarray, s_flat: int, g_flat: int
     raise InfeasibleError("A*: no obstacle-free path from pickup to drop-off under the ceiling")
 
 
+#: the ellipses {h_s + h_g <= U} tried in turn for the shortest-path cells, U = factor x the
+#: start-goal lower bound + 1 cell (the bundled corridor's shortest path is 1.004 x it), then
+#: the whole free grid (a failed try costs less than a wide ellipse: the first Dijkstra runs up
+#: to U, not just to D*)
+ELLIPSE_FACTORS = (1.002, 1.02, 1.2, 2.0)
+
+
+def _column_distances(pad: np.ndarray, src_ij: tuple[int, int]) -> np.ndarray:
+    """(px, py) shortest 8-connected distances (cells) over the grid's columns that hold a free
+    cell, from column src_ij (inf: unreachable). A lower bound of the 3D distance from any cell
+    of that column: a 26-connected path projects onto such columns, and each move's length
+    sqrt(di^2 + dj^2 + dk^2) is at least its projection's. Around buildings taller than the
+    ceiling it sees the detour the octile distance does not."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    px, py = pad.shape[:2]
+    col = ~pad.all(axis=2).ravel()          # the padding's border columns are closed
+    offs = [(i, j) for i in (-1, 0, 1) for j in (-1, 0, 1) if (i, j) != (0, 0)]
+    d2 = np.array([i * py + j for i, j in offs], np.int64)
+    st2 = np.sqrt(np.array([i * i + j * j for i, j in offs], float))
+    fidx = np.flatnonzero(col)
+    n = len(fidx)
+    lut = np.full(col.size, -1, np.int64)
+    lut[fidx] = np.arange(n)
+    nb = fidx[:, None] + d2[None, :]
+    ok = col[nb]
+    ind = np.where(ok, lut[nb], np.arange(n)[:, None])       # closed neighbour: a zero self-loop
+    w = np.where(ok, st2[None, :], 0.0)
+    G = csr_matrix((w.ravel(), ind.ravel(), np.arange(0, 8 * n + 1, 8, dtype=np.int64)), shape=(n, n))
+    out = np.full(col.size, np.inf)
+    out[fidx] = dijkstra(G, directed=True, indices=int(lut[src_ij[0] * py + src_ij[1]]))
+    return out.reshape(px, py)
+
+
 def _shortest_path_cells(pad: np.ndarray, doff: np.ndarray, step: np.ndarray, s_flat: int,
-                         g_flat: int, chunk: int = 131072) -> np.ndarray | None:
-    """(pad.size,) bool: free cells on some shortest start-goal path, or None when none exists.
-    The free cells' 26-neighbour graph is assembled row by row (CSR, no sort) in chunks."""
+                         g_flat: int, octile_g: np.ndarray | None = None, chunk: int = 131072) -> np.ndarray | None:
+    """(pad.size,) bool: a superset of the free cells on some shortest start-goal path (those
+    with d_s + d_g <= D* + tol), or None when no path exists.
+
+    How (compiled, scipy.sparse.csgraph): lower bounds h_s, h_g of the distance to the start /
+    goal, each the larger of the octile distance and the column distance (_column_distances);
+    both are consistent, so is their maximum. Dijkstra from the start with the reduced costs
+    w(u, v) - h_g(u) + h_g(v) >= 0 (A*, settling only the cells with d_s + h_g <= D*) and from
+    the goal with h_s, both stopped at D*. The graph holds only the free cells of an ellipse
+    h_s + h_g <= U: every cell on a path of length <= U lies in it, so when the goal is reached at
+    D* <= U, D* is the shortest length in the whole grid and the ellipse holds every shortest path;
+    otherwise U grows (ELLIPSE_FACTORS, then the whole free grid). The float round-off of the
+    reduced sums (~1e-10 cells) is far inside tol; extra cells only cost time, never change the
+    search's decisions (astar's docstring)."""
     from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import dijkstra
 
     free = ~pad.ravel()
-    fidx = np.flatnonzero(free)
-    lut = np.full(pad.size, -1, np.int32)
-    lut[fidx] = np.arange(len(fidx), dtype=np.int32)
-    indices, data, counts = [], [], []
-    for c0 in range(0, len(fidx), chunk):
-        nb = fidx[c0:c0 + chunk, None] + doff[None, :]       # (c, 26) flat neighbour indices
-        m = free[nb]
-        indices.append(lut[nb[m]])
-        data.append(np.broadcast_to(step, m.shape)[m])
-        counts.append(m.sum(axis=1))
-    indptr = np.concatenate([[0], np.cumsum(np.concatenate(counts))]).astype(np.int64)
-    G = csr_matrix((np.concatenate(data), np.concatenate(indices), indptr), shape=(len(fidx), len(fidx)))
-    s, g = int(lut[s_flat]), int(lut[g_flat])
-    D = dijkstra(G, directed=True, indices=[s, g])           # the graph is symmetric: row 1 is d_g
-    total = D[0, g]
-    if not np.isfinite(total):
-        return None
-    on = np.zeros(pad.size, bool)
-    on[fidx] = D[0] + D[1] <= total + 1e-8
-    return on
+    si = np.unravel_index(s_flat, pad.shape)
+    gi = np.unravel_index(g_flat, pad.shape)
+    hs = np.maximum(_heuristic(pad.shape, np.array(si)).reshape(pad.shape),
+                    _column_distances(pad, si[:2])[:, :, None]).ravel()
+    if octile_g is None:
+        octile_g = _heuristic(pad.shape, np.array(gi))
+    hg = np.maximum(octile_g.reshape(pad.shape),
+                    _column_distances(pad, gi[:2])[:, :, None]).ravel()
+    h0 = float(hg[s_flat])
+    if not np.isfinite(h0):
+        return None                                     # not even the columns connect
+    tol = 1e-6 * max(1.0, h0)
+    lut = np.empty(pad.size, np.int32)
+    for factor in ELLIPSE_FACTORS + (None,):
+        U = np.inf if factor is None else factor * h0 + 1.0
+        mask = free & (hs + hg <= U + tol)
+        fidx = np.flatnonzero(mask)
+        n = len(fidx)
+        lut[fidx] = np.arange(n, dtype=np.int32)
+        # 26 entries a row, in offset order (CSR without a sort or a compaction): a neighbour
+        # outside the graph becomes a zero-cost self-loop, which no search can use
+        ind = np.empty((n, 26), np.int32)
+        ws = np.empty((n, 26))
+        wg = np.empty((n, 26))
+        for c0 in range(0, n, chunk):
+            c = fidx[c0:c0 + chunk]
+            sl = slice(c0, c0 + len(c))
+            nb = c[:, None] + doff[None, :]                  # (c, 26) flat neighbour indices
+            ok = mask[nb]
+            ind[sl] = np.where(ok, lut[nb], np.arange(c0, c0 + len(c), dtype=np.int32)[:, None])
+            # reduced costs w - h(u) + h(v) >= 0 (consistent heuristics; round-off clipped)
+            with np.errstate(invalid="ignore"):
+                ws[sl] = np.where(ok, np.maximum(step[None, :] - hg[c][:, None] + hg[nb], 0.0), 0.0)
+                wg[sl] = np.where(ok, np.maximum(step[None, :] - hs[c][:, None] + hs[nb], 0.0), 0.0)
+        indptr = np.arange(0, 26 * n + 1, 26, dtype=np.int64)
+        ind = ind.ravel()
+        s_i, g_i = int(lut[s_flat]), int(lut[g_flat])
+        d_s = dijkstra(csr_matrix((ws.ravel(), ind, indptr), shape=(n, n)), directed=True, indices=s_i,
+                       limit=U - h0 + tol)
+        if not np.isfinite(d_s[g_i]):
+            continue
+        total = float(d_s[g_i]) + h0                     # D*, in cells
+        if total > U:
+            continue
+        h_sg = float(hs[g_flat])
+        d_g = dijkstra(csr_matrix((wg.ravel(), ind, indptr), shape=(n, n)), directed=True, indices=g_i,
+                       limit=total - h_sg + tol)
+        # d_s(c) = d_s'(c) + h_g(s) - h_g(c), d_g(c) = d_g'(c) + h_s(g) - h_s(c)
+        on_shortest = (d_s + h0 - hg[fidx]) + (d_g + h_sg - hs[fidx]) <= total + tol
+        on = np.zeros(pad.size, bool)
+        on[fidx[on_shortest]] = True
+        return on
+    return None
 
 
 def _heuristic_at(cells: np.ndarray, shape: tuple[int, int, int], goal_padded: np.ndarray) -> np.ndarray:
