@@ -662,7 +662,8 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
         w_lo = max(t_min, lo_w)
         w_hi = max(hi_w, w_lo + 1e-6)
         t_opt, tr_opt, curve = energy_optimal_time(sp_, search_solve, ratios, t_lo_s=w_lo, t_hi_s=w_hi,
-                                                   score=score)
+                                                   score=score,
+                                                   slope=lambda tr: tr.stats.get("energy_slope_j_per_s"))
         extras.update({
             "energy_optimal_time_s": t_opt + t_cols,
             "energy_optimal_j": (tr_opt.energy_j if score is None else score(tr_opt)) + e_up + e_dn,

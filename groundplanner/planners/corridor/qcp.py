@@ -318,6 +318,11 @@ class ConicData:
     cone_sizes: tuple       # (zero rows, nonneg rows, n_soc4, n_soc3)
     const: float
     K: int
+    #: the parts of A and b proportional to the slot durations (assemble_screened): with every
+    #: dt scaled by tau the objective scales by tau, A by A + (tau - 1) A_dt, b likewise, so
+    #: the optimal value's derivative is read off the solution (energy_slope)
+    A_dt: sp.csc_matrix | None = None
+    b_dt: np.ndarray | None = None
 
 
 def _idx_s(k, a, K):
@@ -429,6 +434,7 @@ def assemble(problem: CorridorQCP, *, per_axis: bool | None = None, weights: np.
         r0[0] += K
         add(k, _idx_u(k, 2, K), -1.0, K, np.full(K, -lo_z))
         r0[0] += K
+    az_rows = []
     if problem.has_az_bound:
         # |u_k^z - u_{k-1}^z| <= a_z dt_k (u_{-1} = 0)
         az = problem.a_vertical_mps2 * dt
@@ -436,6 +442,7 @@ def assemble(problem: CorridorQCP, *, per_axis: bool | None = None, weights: np.
             add(k, _idx_u(k, 2, K), sgn, K, None)
             add(k[1:], _idx_u(k[1:] - 1, 2, K), -sgn, K, None)
             bs.append(az)
+            az_rows.append(r0[0])
             r0[0] += K
     n_nonneg = r0[0] - n_zero
 
@@ -459,6 +466,7 @@ def assemble(problem: CorridorQCP, *, per_axis: bool | None = None, weights: np.
         add(base[:, None] + 9 + np.arange(2)[None, :], _idx_u(k[:, None], np.arange(2)[None, :], K),
             -1.0, None, None)
     bs.append(bsoc.reshape(-1))
+    soc_row = r0[0]
     r0[0] += per * K
     cones = [clarabel.ZeroConeT(n_zero), clarabel.NonnegativeConeT(n_nonneg)]
     one = [clarabel.SecondOrderConeT(4), clarabel.SecondOrderConeT(4)]
@@ -468,8 +476,19 @@ def assemble(problem: CorridorQCP, *, per_axis: bool | None = None, weights: np.
     A = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                       shape=(r0[0], nx))
     b = np.concatenate(bs)
+    A_dt = b_dt = None
+    if weights is None:
+        # the parts proportional to dt (energy_slope): the kinematics' -dt_k u_k (rows 9 + 3k + a)
+        # and the acceleration bounds
+        A_dt = sp.csc_matrix((-np.repeat(dt, 3), ((9 + rk).ravel(), _idx_u(k[:, None], ax[None, :], K).ravel())),
+                             shape=A.shape)
+        b_dt = np.zeros(len(b))
+        for r_ in az_rows:
+            b_dt[r_:r_ + K] = problem.a_vertical_mps2 * dt
+        b_dt[soc_row + base + 4] = problem.a_max_mps2 * dt
     return ConicData(P=P, q=q, A=A, b=b, cones=cones,
-                     cone_sizes=(n_zero, n_nonneg, 2 * K, K if use_t else 0), const=const, K=K)
+                     cone_sizes=(n_zero, n_nonneg, 2 * K, K if use_t else 0), const=const, K=K,
+                     A_dt=A_dt, b_dt=b_dt)
 
 
 def clarabel_settings(tol: float = 1e-8, max_iter: int = 200, verbose: bool = False, **extra):
@@ -514,6 +533,7 @@ def solve_direct(problem: CorridorQCP, *, tol: float = 1e-8, max_iter: int = 200
         raise InfeasibleError(f"corridor QCP is {status} for mission time "
                               f"{problem.mission_time_s:.1f} s")
     stats = {"solver": "clarabel-direct", "status": status, "iterations": int(sol.iterations),
+             "energy_slope_j_per_s": energy_slope(problem, data, sol),
              "assembly_s": t1 - t0, "solve_s": t2 - t1, "wall_s": t2 - t0}
     return trajectory_from_x(problem, np.asarray(sol.x), float(sol.obj_val) + data.const, stats)
 
@@ -633,6 +653,10 @@ def assemble_screened(problem: CorridorQCP, screen: Screen, row_groups: int = 32
     C: list = []
     Vv: list = []
     B: list = []
+    DR: list = []               # the entries of A proportional to dt (the kinematics' -sum dt)
+    DC: list = []
+    DV: list = []
+    BD: dict = {}               # first row -> the part of b proportional to dt
     row = 0
     gl = int(grp[K - 1])
     R.append(row + ax); C.append(3 * gl + ax); Vv.append(np.ones(3)); B.append(np.zeros(3))
@@ -642,6 +666,7 @@ def assemble_screened(problem: CorridorQCP, screen: Screen, row_groups: int = 32
         bnd = np.concatenate([[0], pa, [K]])
         interval = np.searchsorted(bnd, first, side="right") - 1
         R.append(row + interval); C.append(3 * g + a); Vv.append(-wdt)
+        DR.append(row + interval); DC.append(3 * g + a); DV.append(-wdt)
         l = np.arange(m)
         R.append(row + l); C.append(coff[a] + l); Vv.append(np.ones(m))
         R.append(row + l + 1); C.append(coff[a] + l); Vv.append(-np.ones(m))
@@ -681,6 +706,7 @@ def assemble_screened(problem: CorridorQCP, screen: Screen, row_groups: int = 32
             R.append(row + np.nonzero(prev)[0]); C.append(3 * grp[ak_[prev] - 1] + 2)
             Vv.append(np.full(int(prev.sum()), -sgn))
             B.append(problem.a_vertical_mps2 * dt[ak_])
+            BD[row] = B[-1]
             row += nk
     n_nonneg = row - n_zero
     cones = [clarabel.ZeroConeT(n_zero)]
@@ -702,6 +728,7 @@ def assemble_screened(problem: CorridorQCP, screen: Screen, row_groups: int = 32
     C.append((3 * grp[ak[has_prev] - 1][:, None] + ax[None, :]).ravel())
     Vv.append(np.ones(3 * int(has_prev.sum())))
     ba = np.zeros((na, 4)); ba[:, 0] = problem.a_max_mps2 * dt[ak]; B.append(ba.ravel())
+    BD[row] = B[-1]
     row += 4 * na
     cones += [clarabel.SecondOrderConeT(4)] * (ns + na)
     if use_t:
@@ -716,9 +743,34 @@ def assemble_screened(problem: CorridorQCP, screen: Screen, row_groups: int = 32
         cones += [clarabel.SecondOrderConeT(3)] * G
     A = sp.csc_matrix((np.concatenate(Vv).astype(float), (np.concatenate(R), np.concatenate(C))),
                       shape=(row, nx))
+    A_dt = sp.csc_matrix((np.concatenate(DV).astype(float), (np.concatenate(DR), np.concatenate(DC))),
+                         shape=(row, nx))
+    b_dt = np.zeros(row)
+    for r_, v_ in BD.items():
+        b_dt[r_:r_ + len(v_)] = v_
     data = ConicData(P=P, q=q, A=A, b=np.concatenate(B), cones=cones,
-                     cone_sizes=(n_zero, n_nonneg, ns + na, G if use_t else 0), const=const, K=K)
+                     cone_sizes=(n_zero, n_nonneg, ns + na, G if use_t else 0), const=const, K=K,
+                     A_dt=A_dt, b_dt=b_dt)
     return data, grp
+
+
+def energy_slope(problem: CorridorQCP, data: ConicData, sol) -> float | None:
+    """dE*/dT: the derivative of the optimal energy with respect to the mission time T, the
+    segment proportions fixed, from a Clarabel solution of ``data`` (assemble_screened).
+
+    Every slot duration is dt_k = tau dt_k(T): the objective (33)-(35), constant included, is
+    tau times itself; in the constraints only the kinematics' -sum dt u (A_dt) and the
+    acceleration bounds A dt (b_dt) scale. With Clarabel's Lagrangian
+    L = f(x) + z'(Ax - b) (KKT: Px + q + A'z = 0), the envelope theorem gives
+    dV/dtau = f(x*) + z*'(A_dt x* - b_dt) at tau = 1, and dE*/dT = dV/dtau / T. A verified
+    relaxation (solve_screened) has the full problem's value at T and below it elsewhere, so its
+    derivative is the full problem's. None without the dt parts."""
+    if data.A_dt is None or data.b_dt is None:
+        return None
+    x = np.asarray(sol.x, float)
+    z = np.asarray(sol.z, float)
+    dv = float(sol.obj_val) + data.const + float(z @ (data.A_dt @ x - data.b_dt))
+    return dv / problem.mission_time_s
 
 
 def positions_from_velocity(problem: CorridorQCP, u: np.ndarray) -> np.ndarray:
@@ -918,6 +970,7 @@ def solve_screened(problem: CorridorQCP, *, coarse_slots: int | None = None, tol
             pts_m = positions_from_velocity(problem, u)
             pts_m[-1] = problem.end_m        # equal up to round-off (the interval rows hold it)
             stats = {"solver": "clarabel-screened", "status": status, "iterations": total_iter,
+                     "energy_slope_j_per_s": energy_slope(problem, data, sol),
                      "rounds": rounds, "coarse_slots": None if coarse is None else coarse.slots,
                      "coarse_stats": {} if coarse is None else
                      {k_: v_ for k_, v_ in coarse.stats.items() if k_ != "rounds"},

@@ -161,26 +161,36 @@ def bisect_min_time(t_star_s: float | Callable[[float], bool], *, t_lo_s: float,
 
 def energy_optimal_time(problem: CorridorQCP, solve: Solve, ratios: np.ndarray, *,
                         t_lo_s: float, t_hi_s: float, tol_s: float = 1.0, max_solves: int = 30,
-                        score: Callable[[Trajectory], float] | None = None
+                        score: Callable[[Trajectory], float] | None = None,
+                        slope: Callable[[Trajectory], float | None] | None = None
                         ) -> tuple[float, Trajectory, list[tuple[float, float]]]:
     """Mission time in [t_lo, t_hi] (t_lo feasible) minimising the QCP energy, by golden-section
     search (E(T) is unimodal for the models here; every evaluated (T, E) is returned so the
     caller can see the curve). With the fitted model E rises with T and this returns ~t_lo.
     ``score`` maps a solution to the energy compared (default: its QCP energy; a physical model's
-    energy of the fitted solution for physical vehicles)."""
+    energy of the fitted solution for physical vehicles).
+
+    ``slope`` (with the default score only): dE/dT of a solution (qcp.energy_slope, from its
+    dual variables), or None. Then the same golden section is run without solving at most of
+    its points (:func:`_golden_with_slopes`): the same answer from about half the solves."""
     ratios = np.asarray(ratios, float) / np.sum(ratios)
     cache: dict[float, Trajectory] = {}
     curve: list[tuple[float, float]] = []
 
-    score = score or (lambda tr: tr.energy_j)
+    score_fn = score or (lambda tr: tr.energy_j)
     scores: dict[float, float] = {}
 
     def E(T: float) -> float:
         if T not in cache:
             cache[T] = solve(problem.with_durations(ratios * T))
-            scores[T] = float(score(cache[T]))
+            scores[T] = float(score_fn(cache[T]))
             curve.append((T, scores[T]))
         return scores[T]
+
+    if slope is not None and score is None:
+        T_best = _golden_with_slopes(E, lambda T: slope(cache[T]), t_lo_s, t_hi_s, tol_s, max_solves)
+        if T_best is not None:
+            return T_best, cache[T_best], sorted(curve)
 
     g = (math.sqrt(5.0) - 1.0) / 2.0
     a, b = t_lo_s, t_hi_s
@@ -201,3 +211,187 @@ def energy_optimal_time(problem: CorridorQCP, solve: Solve, ratios: np.ndarray, 
         n += 1
     T_best = min(scores, key=lambda t: scores[t])
     return T_best, cache[T_best], sorted(curve)
+
+
+#: |dE/dT| below this (relative to E / T) is no sign: the solver's duals are good to ~1e-8
+SLOPE_EPS_REL = 1e-5
+#: the first bracket of the optimum is narrowed (secant steps on dE/dT) to this fraction of
+#: tol_s; the golden section's own solves narrow it further (each gives a slope too)
+BRACKET_FRACTION = 1.0
+#: at most this many secant steps before the golden section (each a solve; the golden
+#: section's solves narrow the bracket too: more steps cost more than they save on the
+#: curves of tests/corridor/test_energy_slope.py)
+SECANT_STEPS = 1
+
+
+def _golden_with_slopes(E: Callable[[float], float], dE: Callable[[float], "float | None"], t_lo: float,
+                        t_hi: float, tol_s: float, max_iter: int) -> float | None:
+    """The time the golden section of :func:`energy_optimal_time` returns, from fewer solves.
+
+    Unimodality (which the golden section assumes) with a sign of dE/dT: a time p with
+    dE/dT(p) > 0 lies right of the optimum T*, so E increases on [p, t_hi]; dE/dT(p) < 0: E
+    decreases on [t_lo, p]. 1. Bracket T* by such times, L < T* < R: from t_lo out in doubling
+    steps, then SECANT_STEPS secant steps on dE/dT. 2. Replay the golden section: a comparison
+    E(c) <= E(d) is decided without solving when both points lie right of R (left of L), or when
+    bounds on the two values already order them (right of R, E(x) lies between the values of the
+    solved times either side of x; left of L likewise; on [L, R] it is below the larger end);
+    otherwise one point is solved (its slope may decide it), then the other, and the values are
+    compared as before. 3. Its answer, the smallest E of all its points, is taken over the solved
+    ones after checking that no skipped point can be below them: a skipped point x >= R has
+    E(x) >= E(r) for every solved r in [R, x] (x <= L likewise); where that does not settle it,
+    x is solved. Returns None (the caller runs the plain golden section) when a solution has no
+    slope. tests/corridor/test_energy_slope.py: the same answer on 44 curves, never more solves."""
+    evaluated: set[float] = set()
+
+    def ev(T: float) -> float:
+        evaluated.add(T)
+        return E(T)
+
+    def sign(T: float) -> int | None:
+        e = ev(T)
+        s = dE(T)
+        if s is None:
+            return None
+        eps = SLOPE_EPS_REL * abs(e) / max(T, 1e-9)
+        return 1 if s > eps else (-1 if s < -eps else 0)
+
+    a0, b0 = t_lo, t_hi
+    # 1. the bracket
+    L, R = -math.inf, math.inf
+    pts: list[tuple[float, float]] = []       # (time, dE/dT) of the bracketing solves
+
+    def probe(T: float) -> int | None:
+        nonlocal L, R
+        sT = sign(T)
+        if sT is None:
+            return None
+        pts.append((T, float(dE(T))))
+        if sT > 0:
+            R = min(R, T)
+        elif sT < 0:
+            L = max(L, T)
+        return sT
+
+    def close_around(q: float) -> bool:
+        """dE/dT(q) is within its noise of 0: bracket T* by two times just either side."""
+        d_ = 0.5 * BRACKET_FRACTION * tol_s
+        for r_ in (q - d_, q + d_):
+            if a0 <= r_ <= b0 and probe(r_) is None:
+                return False
+        return True
+
+    sa = probe(a0)
+    if sa is None:
+        return None
+    if sa == 0 and not close_around(a0):
+        return None
+    step = max(tol_s, 0.02 * a0)
+    p = a0
+    while R == math.inf and p < b0:            # out from t_lo in doubling steps
+        q = min(p + step, b0)
+        sq = probe(q)
+        if sq is None:
+            return None
+        if sq == 0:
+            if not close_around(q):
+                return None
+            break
+        p, step = q, 2.0 * step
+    w_prev = math.inf
+    for _ in range(SECANT_STEPS):               # secant steps on dE/dT inside [L, R]
+        w = R - L
+        if not (math.isfinite(w) and w > BRACKET_FRACTION * tol_s):
+            break
+        (t1, s1), (t2, s2) = pts[-2], pts[-1]
+        q = t2 - s2 * (t2 - t1) / (s2 - s1) if s2 != s1 else 0.5 * (L + R)
+        if w > 0.5 * w_prev or not math.isfinite(q):
+            q = 0.5 * (L + R)                   # the last step did not halve it: bisect
+        q = min(max(q, L + 0.05 * w), R - 0.05 * w)
+        w_prev = w
+        sq = probe(q)
+        if sq is None:
+            return None
+        if sq == 0:
+            if not close_around(q):
+                return None
+            break
+
+    # 2. the golden section's comparisons
+    golden: list[float] = []
+
+    def bounds(x: float) -> tuple[float, float]:
+        """[lower, upper] of E(x) from the solved times and the monotone sides."""
+        if x in evaluated:
+            return E(x), E(x)
+        lo_, hi_ = -math.inf, math.inf
+        if x >= R:                              # E increases on [R, t_hi]
+            for r in evaluated:
+                if r >= R:
+                    if r <= x:
+                        lo_ = max(lo_, E(r))
+                    else:
+                        hi_ = min(hi_, E(r))
+        elif x <= L:                            # E decreases on [t_lo, L]
+            for r in evaluated:
+                if r <= L:
+                    if r >= x:
+                        lo_ = max(lo_, E(r))
+                    else:
+                        hi_ = min(hi_, E(r))
+        if math.isfinite(L) and math.isfinite(R) and L <= x <= R:
+            hi_ = min(hi_, max(E(L), E(R)))     # unimodal: below its ends on [L, R]
+        return lo_, hi_
+
+    def le(c: float, d: float) -> bool:
+        """E(c) <= E(d), c < d: from the monotone sides, else from bounds on both values, else
+        from the values (a time solved gives its slope too, which may decide it before the
+        other is solved)."""
+        for x in (c, d, None):
+            if c >= R:
+                return True
+            if d <= L:
+                return False
+            (lc, hc), (ld, hd) = bounds(c), bounds(d)
+            m = 1e-9 * (abs(lc) + abs(ld) if math.isfinite(lc + ld) else 0.0) + 1e-9
+            if hc + m < ld:
+                return True
+            if hd + m < lc:
+                return False
+            if x is None:
+                return ev(c) <= ev(d)
+            if x not in evaluated and probe(x) is None:
+                return ev(c) <= ev(d)
+        raise AssertionError("unreachable")
+
+    g = (math.sqrt(5.0) - 1.0) / 2.0
+    a, b = a0, b0
+    golden += [a, b]
+    c, d = b - g * (b - a), a + g * (b - a)
+    golden += [c, d]
+    n = 4
+    while b - a > tol_s and n < max_iter:
+        if le(c, d):
+            b, d = d, c
+            c = b - g * (b - a)
+            golden.append(c)
+        else:
+            a, c = c, d
+            d = a + g * (b - a)
+            golden.append(d)
+        n += 1
+    # 3. its answer over its own points (the bracket's times are not among them); a skipped
+    # point nearest the best first: once solved it is the witness for those beyond it
+    best = min((t for t in dict.fromkeys(golden) if t in evaluated), key=E)
+    margin = 1e-9 * abs(E(best)) + 1e-9
+    for x in sorted(dict.fromkeys(golden), key=lambda t: abs(t - best)):
+        if x in evaluated:
+            continue
+        if x >= R:
+            wit = [r for r in evaluated if R <= r <= x]
+        elif x <= L:
+            wit = [r for r in evaluated if x <= r <= L]
+        else:
+            wit = []
+        if not any(E(r) > E(best) + margin for r in wit):
+            ev(x)
+    return min((t for t in dict.fromkeys(golden) if t in evaluated), key=E)
