@@ -219,6 +219,37 @@ def default_resolution_m(airspace: Airspace, max_columns: int = 60_000) -> float
     return float(np.ceil(r * 2.0) / 2.0)
 
 
+def _columns_covered(area: BaseGeometry, x0: np.ndarray, y0: np.ndarray, r: float) -> np.ndarray:
+    """(nx, ny) bool: the column's square [x0_i, x0_i + r] x [y0_j, y0_j + r] is covered by the
+    (prepared) area: shapely.covers of every square, exactly, without testing each one. A square
+    that meets no part of the area's boundary lies wholly inside or wholly outside, and its centre
+    says which (shapely.contains_xy); the exact covers test is kept for the squares next to the
+    boundary (the boundary cut into pieces no longer than r, each marking the squares its
+    bounding box touches, widened by one)."""
+    nx, ny = len(x0), len(y0)
+    X, Y = np.meshgrid(x0 + 0.5 * r, y0 + 0.5 * r, indexing="ij")
+    inside = shapely.contains_xy(area, X.ravel(), Y.ravel()).reshape(nx, ny)
+    near = np.zeros((nx, ny), bool)
+    for ring in shapely.get_parts(area.boundary):
+        c = shapely.get_coordinates(shapely.segmentize(ring, r))
+        if len(c) < 2:
+            continue
+        a, b = c[:-1], c[1:]
+        i0 = np.floor((np.minimum(a[:, 0], b[:, 0]) - x0[0]) / r).astype(np.int64) - 1
+        i1 = np.floor((np.maximum(a[:, 0], b[:, 0]) - x0[0]) / r).astype(np.int64) + 1
+        j0 = np.floor((np.minimum(a[:, 1], b[:, 1]) - y0[0]) / r).astype(np.int64) - 1
+        j1 = np.floor((np.maximum(a[:, 1], b[:, 1]) - y0[0]) / r).astype(np.int64) + 1
+        i0, j0 = np.clip(i0, 0, nx), np.clip(j0, 0, ny)
+        i1, j1 = np.clip(i1 + 1, 0, nx), np.clip(j1 + 1, 0, ny)
+        for p, q, u, v in zip(i0.tolist(), i1.tolist(), j0.tolist(), j1.tolist()):
+            near[p:q, u:v] = True
+    ii, jj = np.nonzero(near)
+    if len(ii):
+        cells = shapely.box(x0[ii], y0[jj], x0[ii] + r, y0[jj] + r)
+        inside[ii, jj] = shapely.covers(area, cells)
+    return inside
+
+
 def build_grid(airspace: Airspace, resolution_m: float) -> VoxelGrid:
     """Rasterise the airspace: a cell is occupied when its closed box is not free (same test
     as :meth:`Airspace.blocking`, vectorised over cell columns)."""
@@ -240,10 +271,7 @@ def build_grid(airspace: Airspace, resolution_m: float) -> VoxelGrid:
     z0 = np.arange(nz) * r
     tol = GAP_TOL_M
     if airspace.flight_area is not None:
-        X, Y = np.meshgrid(x0, y0, indexing="ij")
-        cells = shapely.box(X.ravel(), Y.ravel(), X.ravel() + r, Y.ravel() + r)
-        inside = shapely.covers(airspace._area_tol, cells).reshape(nx, ny)
-        occ[~inside] = True
+        occ[~_columns_covered(airspace._area_tol, x0, y0, r)] = True
     occ[:, :, z0 + r > airspace.ceiling_m + tol] = True
     occ[:, :, z0 < airspace.floor_m - tol] = True
     if xmin + nx * r > xmax + tol or ymin + ny * r > ymax + tol:
