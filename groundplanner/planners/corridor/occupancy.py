@@ -12,7 +12,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import shapely
-from shapely.geometry import box as shapely_box
 from shapely.geometry.base import BaseGeometry
 
 from ...errors import InfeasibleError, InputError
@@ -23,7 +22,7 @@ def _footprint_of_box(lo: np.ndarray, hi: np.ndarray) -> BaseGeometry:
     a vertical column). GEOS's STRtree "dwithin" query misses every obstacle near a zero-area
     polygon, so a degenerate box must not be a polygon."""
     if hi[0] > lo[0] and hi[1] > lo[1]:
-        return shapely_box(lo[0], lo[1], hi[0], hi[1])
+        return shapely.box(lo[0], lo[1], hi[0], hi[1])
     if hi[0] > lo[0] or hi[1] > lo[1]:
         return shapely.linestrings([(lo[0], lo[1]), (hi[0], hi[1])])
     return shapely.points(lo[0], lo[1])
