@@ -125,3 +125,20 @@ def test_search_falls_back_to_the_bisection_without_a_threshold(monkeypatch, sce
     got = cp._min_time_search(*args)
     assert got[0] == want[0]
     np.testing.assert_array_equal(got[2], want[2])
+
+
+@pytest.mark.parametrize("lo,hi,tol", [(155.8, 191.7, 1.0), (10.0, 400.0, 0.05), (5.0, 5.5, 1.0), (0.0, 1e4, 1e-3)])
+def test_largest_probe_is_the_bisections_last_probe_when_all_are_infeasible(lo, hi, tol):
+    """The candidate skip of _min_time_search rests on it: below t_hi the bisection can only end
+    lower if this one time is feasible."""
+    asked = []
+
+    def never(T):
+        asked.append(T)
+        return T >= hi            # only the top of the window is feasible
+    assert bisect_min_time(never, t_lo_s=lo, t_hi_s=hi, tol_s=tol) == hi
+    probes = asked[1:]            # the first call checks t_hi itself
+    assert cp._largest_probe(lo, hi, tol) == (max(probes) if probes else None)
+    if probes:                    # feasible there: the bisection ends below t_hi
+        t_star = max(probes)
+        assert bisect_min_time(lambda T: T >= t_star, t_lo_s=lo, t_hi_s=hi, tol_s=tol) < hi

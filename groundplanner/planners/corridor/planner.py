@@ -371,6 +371,26 @@ def _min_time_search(base: CorridorQCP, solve, ref_points_m: np.ndarray, t_lb_s:
             oracles[key] = threshold_oracle(t_star(r), probe)
         return oracles[key]
 
+    def may_improve(r: np.ndarray, t_best: float) -> bool:
+        """False when the bisection below t_best with proportions r certainly ends at t_best (a
+        candidate no better than the best): bisect_min_time from (t_lb, t_best) moves below
+        t_best only if one of its probes is feasible, and (the verdicts monotone in T) that is so
+        iff its largest possible probe, the one after halvings that all came out infeasible, is
+        feasible. That one time is decided by the 10-slot bound or by one solve, without r's
+        threshold program (the bundled corridor: two of its three candidates). The solve is
+        screened: below the 10-slot bound on its threshold it says infeasible without the full
+        program (qcp.solve_screened), as the oracle would (outside its band)."""
+        p = _largest_probe(t_lb_s, t_best, 1.0)
+        if p is None:
+            return False
+        if r.tobytes() in oracles:
+            return oracles[r.tobytes()](p)
+        try:
+            solve(sp_.with_durations(r / r.sum() * p))
+            return True
+        except InfeasibleError:
+            return False
+
     try:
         cands = [np.linalg.norm(np.diff(ref, axis=0), axis=1),
                  time_weights(ref, base.v_max_mps, base.climb_mps, base.descent_mps)]
@@ -380,6 +400,8 @@ def _min_time_search(base: CorridorQCP, solve, ref_points_m: np.ndarray, t_lb_s:
         hi = max(2.0 * t_lb_s, t_lb_s + 10.0)
         for w in cands:
             ratios = allocation_from_lengths(w, 1.0)
+            if best is not None and not may_improve(ratios, best[0]):
+                continue
             ok = feasible(ratios)
             hi = max(2.0 * t_lb_s, t_lb_s + 10.0) if best is None else best[0]
             found = False
@@ -423,6 +445,17 @@ def _min_time_search(base: CorridorQCP, solve, ref_points_m: np.ndarray, t_lb_s:
         log.info("corridor: a solve disagreed with the exact minimum time; bisecting with solves")
         return _min_time_search_bisect(base, solve, ref_points_m, t_lb_s, slots, v_ref_mps)
     return float(t_min), tr, ratios / ratios.sum()
+
+
+def _largest_probe(t_lo_s: float, t_hi_s: float, tol_s: float, max_solves: int = 40) -> float | None:
+    """The last probe of timing.bisect_min_time(t_lo_s, t_hi_s, tol_s) when every probe is
+    infeasible: the largest time below t_hi_s it can ask about (None: it asks none)."""
+    lo, hi, n, last = t_lo_s, t_hi_s, 1, None
+    while hi - lo > tol_s and n < max_solves:
+        last = 0.5 * (lo + hi)
+        n += 1
+        lo = last
+    return last
 
 
 def _below_coarse_bound(sp_: CorridorQCP, ratios: np.ndarray, t_s: float, coarse_slots: int = 10,
