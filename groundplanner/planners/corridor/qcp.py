@@ -318,11 +318,12 @@ class ConicData:
     cone_sizes: tuple       # (zero rows, nonneg rows, n_soc4, n_soc3)
     const: float
     K: int
-    #: the parts of A and b proportional to the slot durations (assemble_screened): with every
-    #: dt scaled by tau the objective scales by tau, A by A + (tau - 1) A_dt, b likewise, so
-    #: the optimal value's derivative is read off the solution (energy_slope)
-    A_dt: sp.csc_matrix | None = None
-    b_dt: np.ndarray | None = None
+    #: the parts of A and b proportional to the slot durations: with every dt scaled by tau the
+    #: objective scales by tau, A by A + (tau - 1) A_dt, b likewise, so the optimal value's
+    #: derivative is read off the solution (energy_slope). A_dt as (rows, cols, values); b_dt as
+    #: (rows, values) pairs: a start row and the values from it on, or an index array and its values
+    A_dt: tuple | None = None
+    b_dt: tuple | None = None
 
 
 def _idx_s(k, a, K):
@@ -480,12 +481,9 @@ def assemble(problem: CorridorQCP, *, per_axis: bool | None = None, weights: np.
     if weights is None:
         # the parts proportional to dt (energy_slope): the kinematics' -dt_k u_k (rows 9 + 3k + a)
         # and the acceleration bounds
-        A_dt = sp.csc_matrix((-np.repeat(dt, 3), ((9 + rk).ravel(), _idx_u(k[:, None], ax[None, :], K).ravel())),
-                             shape=A.shape)
-        b_dt = np.zeros(len(b))
-        for r_ in az_rows:
-            b_dt[r_:r_ + K] = problem.a_vertical_mps2 * dt
-        b_dt[soc_row + base + 4] = problem.a_max_mps2 * dt
+        A_dt = ((9 + rk).ravel(), _idx_u(k[:, None], ax[None, :], K).ravel(), -np.repeat(dt, 3))
+        b_dt = tuple((r_, problem.a_vertical_mps2 * dt) for r_ in az_rows) + (
+            (soc_row + base + 4, problem.a_max_mps2 * dt),)
     return ConicData(P=P, q=q, A=A, b=b, cones=cones,
                      cone_sizes=(n_zero, n_nonneg, 2 * K, K if use_t else 0), const=const, K=K,
                      A_dt=A_dt, b_dt=b_dt)
@@ -743,11 +741,8 @@ def assemble_screened(problem: CorridorQCP, screen: Screen, row_groups: int = 32
         cones += [clarabel.SecondOrderConeT(3)] * G
     A = sp.csc_matrix((np.concatenate(Vv).astype(float), (np.concatenate(R), np.concatenate(C))),
                       shape=(row, nx))
-    A_dt = sp.csc_matrix((np.concatenate(DV).astype(float), (np.concatenate(DR), np.concatenate(DC))),
-                         shape=(row, nx))
-    b_dt = np.zeros(row)
-    for r_, v_ in BD.items():
-        b_dt[r_:r_ + len(v_)] = v_
+    A_dt = (np.concatenate(DR), np.concatenate(DC), np.concatenate(DV).astype(float))
+    b_dt = tuple(BD.items())
     data = ConicData(P=P, q=q, A=A, b=np.concatenate(B), cones=cones,
                      cone_sizes=(n_zero, n_nonneg, ns + na, G if use_t else 0), const=const, K=K,
                      A_dt=A_dt, b_dt=b_dt)
@@ -769,7 +764,12 @@ def energy_slope(problem: CorridorQCP, data: ConicData, sol) -> float | None:
         return None
     x = np.asarray(sol.x, float)
     z = np.asarray(sol.z, float)
-    dv = float(sol.obj_val) + data.const + float(z @ (data.A_dt @ x - data.b_dt))
+    rows, cols, vals = data.A_dt
+    # elementwise sums, not BLAS dot products (a threaded BLAS call on a busy machine cost ~20 ms
+    # here, more than the rest of the solve's bookkeeping)
+    dv = float(sol.obj_val) + data.const + float(np.sum(z[rows] * vals * x[cols]))
+    for r_, v_ in data.b_dt:
+        dv -= float(np.sum((z[r_:r_ + len(v_)] if np.ndim(r_) == 0 else z[r_]) * v_))
     return dv / problem.mission_time_s
 
 
