@@ -4,6 +4,8 @@ shortest path (scipy Dijkstra from both ends)."""
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -180,3 +182,21 @@ def test_restriction_holds_every_shortest_path_cell(seed):
     assert not (want & ~got).any()                       # every shortest-path cell kept
     near = D[0] + D[1] <= D[0, g] + 1e-3 * max(1.0, D[0, g])
     assert not (got & ~near).any()                       # and nothing far from one
+
+
+def test_cells_cut_off_by_full_height_walls_do_not_enter_the_graph(monkeypatch):
+    """A pocket closed by full-height walls has an infinite column distance; with the ellipses
+    exhausted (ELLIPSE_FACTORS emptied) the whole-grid graph must leave it out, not carry inf - inf
+    costs into Dijkstra."""
+    monkeypatch.setattr(A, "RESTRICT_ABOVE_CELLS", 0)
+    monkeypatch.setattr(A, "ELLIPSE_FACTORS", ())
+    occ = np.zeros((20, 12, 3), bool)
+    occ[14, :, :] = True                 # a full-height wall: x > 14 is a closed-off pocket
+    occ[6, :, :2] = True                 # a low wall to climb over on the way
+    grid = VoxelGrid(np.zeros(3), 10.0, occ)
+    want = A.astar_reference(grid, (0, 0, 0), (12, 11, 0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")      # no inf - inf (nan) costs computed
+        assert A.astar(grid, (0, 0, 0), (12, 11, 0)) == want
+    with pytest.raises(InfeasibleError):
+        A.astar(grid, (0, 0, 0), (18, 5, 1))

@@ -233,29 +233,33 @@ def _shortest_path_cells(pad: np.ndarray, doff: np.ndarray, step: np.ndarray, s_
     lut = np.empty(pad.size, np.int32)
     for factor in ELLIPSE_FACTORS + (None,):
         U = np.inf if factor is None else factor * h0 + 1.0
-        mask = free & (hs + hg <= U + tol)
+        mask = free & (hs + hg <= U + tol) & np.isfinite(hs + hg)   # inf: the columns do not connect
         fidx = np.flatnonzero(mask)
         n = len(fidx)
         lut[fidx] = np.arange(n, dtype=np.int32)
         # 26 entries a row, in offset order (CSR without a sort or a compaction): a neighbour
         # outside the graph becomes a zero-cost self-loop, which no search can use
         ind = np.empty((n, 26), np.int32)
-        ws = np.empty((n, 26))
-        wg = np.empty((n, 26))
+        w = np.empty((n, 26))           # one cost array, refilled for the second pass (memory)
+
+        def reduced(h_f: np.ndarray) -> None:
+            """w = the reduced costs step - h(u) + h(v) >= 0 (consistent heuristics; round-off
+            clipped), 0 on the self-loops; h_f: h at the graph's cells."""
+            for c0 in range(0, n, chunk):
+                sl = slice(c0, min(n, c0 + chunk))
+                own = np.arange(sl.start, sl.stop, dtype=np.int32)[:, None]
+                w[sl] = np.maximum(step[None, :] - h_f[sl][:, None] + h_f[ind[sl]], 0.0)
+                w[sl][ind[sl] == own] = 0.0
+
         for c0 in range(0, n, chunk):
             c = fidx[c0:c0 + chunk]
-            sl = slice(c0, c0 + len(c))
             nb = c[:, None] + doff[None, :]                  # (c, 26) flat neighbour indices
-            ok = mask[nb]
-            ind[sl] = np.where(ok, lut[nb], np.arange(c0, c0 + len(c), dtype=np.int32)[:, None])
-            # reduced costs w - h(u) + h(v) >= 0 (consistent heuristics; round-off clipped)
-            with np.errstate(invalid="ignore"):
-                ws[sl] = np.where(ok, np.maximum(step[None, :] - hg[c][:, None] + hg[nb], 0.0), 0.0)
-                wg[sl] = np.where(ok, np.maximum(step[None, :] - hs[c][:, None] + hs[nb], 0.0), 0.0)
+            ind[c0:c0 + len(c)] = np.where(mask[nb], lut[nb], np.arange(c0, c0 + len(c), dtype=np.int32)[:, None])
         indptr = np.arange(0, 26 * n + 1, 26, dtype=np.int64)
-        ind = ind.ravel()
         s_i, g_i = int(lut[s_flat]), int(lut[g_flat])
-        d_s = dijkstra(csr_matrix((ws.ravel(), ind, indptr), shape=(n, n)), directed=True, indices=s_i,
+        hg_f, hs_f = hg[fidx], hs[fidx]
+        reduced(hg_f)
+        d_s = dijkstra(csr_matrix((w.ravel(), ind.ravel(), indptr), shape=(n, n)), directed=True, indices=s_i,
                        limit=U - h0 + tol)
         if not np.isfinite(d_s[g_i]):
             continue
@@ -263,10 +267,11 @@ def _shortest_path_cells(pad: np.ndarray, doff: np.ndarray, step: np.ndarray, s_
         if total > U:
             continue
         h_sg = float(hs[g_flat])
-        d_g = dijkstra(csr_matrix((wg.ravel(), ind, indptr), shape=(n, n)), directed=True, indices=g_i,
+        reduced(hs_f)
+        d_g = dijkstra(csr_matrix((w.ravel(), ind.ravel(), indptr), shape=(n, n)), directed=True, indices=g_i,
                        limit=total - h_sg + tol)
         # d_s(c) = d_s'(c) + h_g(s) - h_g(c), d_g(c) = d_g'(c) + h_s(g) - h_s(c)
-        on_shortest = (d_s + h0 - hg[fidx]) + (d_g + h_sg - hs[fidx]) <= total + tol
+        on_shortest = (d_s + h0 - hg_f) + (d_g + h_sg - hs_f) <= total + tol
         on = np.zeros(pad.size, bool)
         on[fidx[on_shortest]] = True
         return on
