@@ -42,6 +42,45 @@ def _print_table(rows: list[dict]) -> None:
         click.echo("  ".join(_fmt(r.get(c)).rjust(width[c]) for c in cols))
 
 
+#: the youngest generation's collection threshold while `plan` runs (CPython's default is 700)
+GC_GEN0_THRESHOLD = 10_000
+
+
+class _FewerCollections:
+    """Fewer garbage collections while `plan` runs. No collection while the libraries are
+    imported (each full collection walks every object made so far); then ``freeze``: everything
+    imported (numpy, scipy, shapely, pyproj, the planner ...: about 400,000 objects) moves to the
+    permanent generation (gc.freeze), which no collection traverses again, and the youngest
+    generation is collected every GC_GEN0_THRESHOLD allocations instead of 700. The corridor plan
+    at N = 1000 spent 0.13 s of its CPU in ~400 collections, three of them full ones over every
+    imported object; 0.01 s with this. Cycles are still collected, a little later. The frozen
+    objects are not written by a collection in the forked children either (drawahead.py), so
+    their pages stay shared. On exit the collector is as before (unfrozen, the old thresholds):
+    an in-process caller (CliRunner, a test) keeps no frozen garbage."""
+
+    def __enter__(self) -> "_FewerCollections":
+        import gc
+
+        self._enabled, self._threshold = gc.isenabled(), gc.get_threshold()
+        gc.disable()
+        return self
+
+    def freeze(self) -> None:
+        import gc
+
+        gc.freeze()
+        g0, g1, g2 = self._threshold
+        gc.set_threshold(max(g0, GC_GEN0_THRESHOLD), g1, g2)
+        gc.enable()
+
+    def __exit__(self, *exc) -> None:
+        import gc
+
+        gc.unfreeze()
+        gc.set_threshold(*self._threshold)
+        (gc.enable if self._enabled else gc.disable)()
+
+
 def _fmt(v) -> str:
     if isinstance(v, float):
         return f"{v:.2f}"
@@ -105,99 +144,105 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
       groundplanner plan --mission wu2025-corridor --planner corridor --slots 200 --json
       groundplanner plan --order order.toml --buildings city.geojson --out today/
     """
-    # the heavy libraries come with these, here and not at import, so `plan --help` starts fast
-    from ..pipeline import plan_scenario, report_json, with_clearance, write_outputs
-    from ..playback.margin import check_confidence
+    with _FewerCollections() as gc_policy:
+        # the heavy libraries come with these, here and not at import, so `plan --help` starts fast
+        # (no garbage collection meanwhile: _FewerCollections)
+        from ..pipeline import plan_scenario, report_json, with_clearance, write_outputs
+        from ..playback.margin import check_confidence
 
-    check_confidence(confidence)
-    check_output_dir(out_dir)          # before the planning work, not after it
-    level = logging.getLogger().getEffectiveLevel()
-    # a stage still running after 2 s gets a line on stderr (a big city, a long solve); not with -q
-    stages = Stages(lambda msg: click.echo(msg, err=True), enabled=level <= logging.WARNING)
-    with stages.stage("reading the scenario"):
-        sc = resolve_scenario(mission, order, buildings)
-        sc = with_clearance(sc, clearance)
-    name = planner or sc.order.planner
-    opts: dict = {}
-    if name == "zones":
-        for k, v in (("method", method), ("flight_height_m", flight_height), ("obstacles", obstacles),
-                     ("offset", offset), ("level_reference", level_reference), ("length_scale", length_scale)):
-            if v is not None:
-                opts[k] = v
-    else:
-        for k, v in (("slots", slots), ("mission_time_s", mission_time), ("solver", solver),
-                     ("fill_time", fill_time)):
-            if v is not None:
-                opts[k] = v
-        # stage-by-stage progress on stderr (the solve and time searches take seconds); with -v
-        # the same lines come through logging, with -q nothing extra is printed; --json keeps
-        # them (stdout holds only the report)
-        if logging.INFO < level <= logging.WARNING:
-            opts["progress"] = lambda msg: click.echo(f"  {msg}", err=True)
-    mopts = {"speed_tolerance_mps": speed_tolerance, "simplify_tolerance_m": simplify_tolerance}
-    if max_items is not None:
-        mopts["max_items"] = max_items
-    res = plan_scenario(sc, planner=name, planner_options=opts, check=not no_check, mission_options=mopts,
-                        confidence=confidence, stage=stages.stage, altitude_frame=altitude_frame,
-                        continue_after_land=continue_after_land,
-                        draw_ahead=True)     # plan.png on the second core meanwhile (drawahead.py)
-    paths = write_outputs(res, out_dir, stage=stages.stage)
-    if as_json:
-        click.echo(report_json(res.report))
-    else:
-        click.echo(f"{sc.name}: planner {name}, vehicle {sc.vehicle.name}")
-        _print_table(list(res.route.table))
-        fh = res.route.flight_height_m
-        click.echo(f"route: {res.route.length_m:.1f} m"
-                   + (f" at {fh:g} m" if fh is not None else "")
-                   + (" above the ground (terrain following)" if res.route.extras.get("level_reference") == "agl"
-                      else "")
-                   + f", {res.route.duration_s:.1f} s, {res.route.energy_j / 1000:.2f} kJ (planner"
-                   + _route_leaves_out(res.report) + "), "
-                   f"{len(res.mission.items)} mission items")
-        ft = res.route.extras.get("fill_time")
-        if ft and ft.get("fill_s", 0) > 0:
-            what = {"pad": f"waits {ft['pad_wait_s']:.1f} s on the pickup pad, disarmed (0 J), before the "
-                           "mission starts",
-                    "hover": f"hovers {ft['hover_s']:.1f} s at the end point ({ft['hover_energy_j'] / 1000:.2f} kJ, "
-                             "included)",
-                    "early": f"arrives {ft['fill_s']:.1f} s early"}.get(ft["mode"], "")
-            click.echo(f"mission time {ft['mission_time_s']:.1f} s: flies the energy-optimal "
-                       f"{ft['flight_time_s']:.1f} s and {what} (--fill-time {ft['mode']})")
-            st = res.report.get("scheduled_start")
-            if st:
-                click.echo(f"scheduled start: {st['instruction']}")
-        ex = res.route.extras
-        if res.route.planner == "corridor" and ex.get("min_feasible_time_s") is not None:
-            click.echo(f"minimum mission time {ex['min_feasible_time_s']:.1f} s, energy-optimal "
-                       f"{ex.get('energy_optimal_time_s', float('nan')):.1f} s")
-        if res.check is not None:
-            c = res.report.get("check", {})
-            click.echo(f"check: {res.check.verdict}"
-                       + (f" — playback {c.get('energy_j', 0) / 1000:.2f} kJ, {c.get('duration_s', 0):.1f} s"
-                          if c.get("energy_j") is not None else ""))
-            if c.get("energy_at_confidence_j") is not None:
-                click.echo(f"  energy at {100 * c['confidence']:g} % confidence "
-                           f"{c['energy_at_confidence_j'] / 1000:.2f} kJ ({c['margin_source']})")
-            elif c.get("confidence") is not None:
-                click.echo("  energy margin unknown (the vehicle has no calibration from flight logs)")
-            pvp = res.report.get("playback_vs_planner")
-            if pvp:
-                click.echo(pvp_line(pvp))
-            ra = getattr(res.check, "rtl_altitude", None)
-            if ra:
-                from ..playback.verdict import rtl_altitude_line
+        check_confidence(confidence)
+        check_output_dir(out_dir)          # before the planning work, not after it
+        level = logging.getLogger().getEffectiveLevel()
+        # a stage still running after 2 s gets a line on stderr (a big city, a long solve); not with -q
+        stages = Stages(lambda msg: click.echo(msg, err=True), enabled=level <= logging.WARNING)
+        with stages.stage("reading the scenario"):
+            sc = resolve_scenario(mission, order, buildings)
+            sc = with_clearance(sc, clearance)
+        name = planner or sc.order.planner
+        from ..planners import get_planner
 
-                click.echo(f"  {rtl_altitude_line(ra)}")
-        if res.check is not None:
-            for w in getattr(res.check, "warnings", []) or []:
-                click.echo(f"warning: {w}", err=True)
-            for r in getattr(res.check, "reasons", []) or []:
-                click.echo(f"  - {r}")
-        click.echo(f"wrote {', '.join(p.name for p in paths)} to {out_dir}/")
-    if res.check is not None and res.check.verdict != "GO":
-        reasons = "; ".join(getattr(res.check, "reasons", []) or []) or "NO-GO"
-        raise InfeasibleError(f"NO-GO: {reasons}")
+        get_planner(name)               # the planner's libraries (scipy.sparse, clarabel, ...) too
+        gc_policy.freeze()
+        opts: dict = {}
+        if name == "zones":
+            for k, v in (("method", method), ("flight_height_m", flight_height), ("obstacles", obstacles),
+                         ("offset", offset), ("level_reference", level_reference), ("length_scale", length_scale)):
+                if v is not None:
+                    opts[k] = v
+        else:
+            for k, v in (("slots", slots), ("mission_time_s", mission_time), ("solver", solver),
+                         ("fill_time", fill_time)):
+                if v is not None:
+                    opts[k] = v
+            # stage-by-stage progress on stderr (the solve and time searches take seconds); with -v
+            # the same lines come through logging, with -q nothing extra is printed; --json keeps
+            # them (stdout holds only the report)
+            if logging.INFO < level <= logging.WARNING:
+                opts["progress"] = lambda msg: click.echo(f"  {msg}", err=True)
+        mopts = {"speed_tolerance_mps": speed_tolerance, "simplify_tolerance_m": simplify_tolerance}
+        if max_items is not None:
+            mopts["max_items"] = max_items
+        res = plan_scenario(sc, planner=name, planner_options=opts, check=not no_check, mission_options=mopts,
+                            confidence=confidence, stage=stages.stage, altitude_frame=altitude_frame,
+                            continue_after_land=continue_after_land,
+                            draw_ahead=True)     # plan.png on the second core meanwhile (drawahead.py)
+        paths = write_outputs(res, out_dir, stage=stages.stage)
+        if as_json:
+            click.echo(report_json(res.report))
+        else:
+            click.echo(f"{sc.name}: planner {name}, vehicle {sc.vehicle.name}")
+            _print_table(list(res.route.table))
+            fh = res.route.flight_height_m
+            click.echo(f"route: {res.route.length_m:.1f} m"
+                       + (f" at {fh:g} m" if fh is not None else "")
+                       + (" above the ground (terrain following)" if res.route.extras.get("level_reference") == "agl"
+                          else "")
+                       + f", {res.route.duration_s:.1f} s, {res.route.energy_j / 1000:.2f} kJ (planner"
+                       + _route_leaves_out(res.report) + "), "
+                       f"{len(res.mission.items)} mission items")
+            ft = res.route.extras.get("fill_time")
+            if ft and ft.get("fill_s", 0) > 0:
+                what = {"pad": f"waits {ft['pad_wait_s']:.1f} s on the pickup pad, disarmed (0 J), before the "
+                               "mission starts",
+                        "hover": f"hovers {ft['hover_s']:.1f} s at the end point ({ft['hover_energy_j'] / 1000:.2f} kJ, "
+                                 "included)",
+                        "early": f"arrives {ft['fill_s']:.1f} s early"}.get(ft["mode"], "")
+                click.echo(f"mission time {ft['mission_time_s']:.1f} s: flies the energy-optimal "
+                           f"{ft['flight_time_s']:.1f} s and {what} (--fill-time {ft['mode']})")
+                st = res.report.get("scheduled_start")
+                if st:
+                    click.echo(f"scheduled start: {st['instruction']}")
+            ex = res.route.extras
+            if res.route.planner == "corridor" and ex.get("min_feasible_time_s") is not None:
+                click.echo(f"minimum mission time {ex['min_feasible_time_s']:.1f} s, energy-optimal "
+                           f"{ex.get('energy_optimal_time_s', float('nan')):.1f} s")
+            if res.check is not None:
+                c = res.report.get("check", {})
+                click.echo(f"check: {res.check.verdict}"
+                           + (f" — playback {c.get('energy_j', 0) / 1000:.2f} kJ, {c.get('duration_s', 0):.1f} s"
+                              if c.get("energy_j") is not None else ""))
+                if c.get("energy_at_confidence_j") is not None:
+                    click.echo(f"  energy at {100 * c['confidence']:g} % confidence "
+                               f"{c['energy_at_confidence_j'] / 1000:.2f} kJ ({c['margin_source']})")
+                elif c.get("confidence") is not None:
+                    click.echo("  energy margin unknown (the vehicle has no calibration from flight logs)")
+                pvp = res.report.get("playback_vs_planner")
+                if pvp:
+                    click.echo(pvp_line(pvp))
+                ra = getattr(res.check, "rtl_altitude", None)
+                if ra:
+                    from ..playback.verdict import rtl_altitude_line
+
+                    click.echo(f"  {rtl_altitude_line(ra)}")
+            if res.check is not None:
+                for w in getattr(res.check, "warnings", []) or []:
+                    click.echo(f"warning: {w}", err=True)
+                for r in getattr(res.check, "reasons", []) or []:
+                    click.echo(f"  - {r}")
+            click.echo(f"wrote {', '.join(p.name for p in paths)} to {out_dir}/")
+        if res.check is not None and res.check.verdict != "GO":
+            reasons = "; ".join(getattr(res.check, "reasons", []) or []) or "NO-GO"
+            raise InfeasibleError(f"NO-GO: {reasons}")
 
 
 def pvp_line(pvp: dict) -> str:
