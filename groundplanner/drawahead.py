@@ -23,6 +23,16 @@ What the user sees stays the same:
   its temp folder and exits. The child ignores SIGINT: Ctrl-C reaches the whole process group,
   and the parent decides.
 
+The files ahead (``FilesAhead``): once the mission items exist, a second child, forked then (it
+has the route, the mission and the scenario without copying them), writes mission.waypoints,
+mission.plan, route.geojson and route.kml and report.json's route table text (the 7,000-70,000 row
+"route", ``pipeline.route_rows_text``), while the parent flies the playback check. The same
+rules as for the pictures: the same writers on the same data (the same bytes: tested), a private
+temp folder whose bytes the parent copies into the output set, a file the child did not write
+(an error, a crash, a kill, too slow) written again by the parent the sequential way (so an
+error is raised there, exit code and message as before, and the set is not swapped in), no child
+outliving the command.
+
 Sequential (``start`` returns None) where fork is unavailable or unsafe (Windows, macOS), inside
 a daemonic process (a batch worker: the pool already uses both cores), or with
 GROUNDPLANNER_DRAW_AHEAD=0.
@@ -319,6 +329,182 @@ def _child(planner: str, scenario, folder: Path, conn, parent_pid: int) -> None:
             conn.send((name, status))
         code = 0
     except BaseException:  # noqa: BLE001 - the parent sees the exit and draws what is left itself
+        pass
+    finally:
+        try:
+            conn.close()
+        except OSError:
+            pass
+        os._exit(code)
+
+
+# ----------------------------------------------------------------------------- the files ahead
+
+#: the files FilesAhead writes (pipeline.write_outputs takes them), and report.json's route rows
+FILES_AHEAD = ("mission.waypoints", "mission.plan", "route.geojson", "route.kml")
+ROUTE_ROWS = "report-route-rows.json-part"
+#: the longest wait for the files child before it is killed and the parent writes the files
+FILES_TIMEOUT_S = 300.0
+
+
+class FilesAhead:
+    """FILES_AHEAD and report.json's route rows of one plan, written by a child forked once the
+    mission exists (``start``): ``take(name)`` each file's bytes (or None: write it yourself),
+    ``route_rows()`` the rows' text (or None), ``cancel`` on every path out (idempotent)."""
+
+    def __init__(self, key: tuple, proc, conn, folder: Path):
+        self.key = key                      # (scenario, route, mission, start_time): what it wrote from
+        self._proc, self._conn, self._folder = proc, conn, folder
+        self._done = False
+        self._answers: dict[str, str] = {}
+        self.report = self.report_rows = None   # the report (and its "route" list) the rows are of
+        self._finalizer = weakref.finalize(self, _end, proc, conn, folder)
+
+    @classmethod
+    def start(cls, scenario, route, mission, start_time) -> "FilesAhead | None":
+        """Fork the child that writes the files of ``mission`` / ``route`` (tracks on the clock
+        at ``start_time``, as write_outputs will ask); None when it cannot (see ``available``)."""
+        if not available():
+            return None
+        import multiprocessing
+
+        try:
+            folder = Path(tempfile.mkdtemp(prefix="groundplanner-plan-files-"))
+        except OSError as e:
+            log.debug("the files are written in this process: no temp folder for a writing process (%s)", e)
+            return None
+        proc = parent_end = child_end = files = None
+        try:
+            ctx = multiprocessing.get_context("fork")
+            parent_end, child_end = ctx.Pipe(duplex=False)
+            proc = ctx.Process(target=_files_child,
+                               args=(scenario, route, mission, start_time, folder, child_end, os.getpid()),
+                               name="groundplanner-plan-files", daemon=True)
+            mask = _block_sigint()          # as PictureAhead.start: no Ctrl-C between fork and finalizer
+            try:
+                proc.start()
+                child_end.close()
+                files = cls((scenario, route, mission, start_time), proc, parent_end, folder)
+            finally:
+                _restore_sigmask(mask)
+            return files
+        except BaseException as e:
+            if files is not None:
+                files.cancel()
+            elif proc is not None and proc.pid is not None:
+                _end(proc, parent_end, folder)
+            else:
+                for end in (parent_end, child_end):
+                    if end is not None:
+                        end.close()
+                shutil.rmtree(folder, ignore_errors=True)
+            if not isinstance(e, (OSError, ValueError)):
+                raise
+            log.debug("the files are written in this process: cannot fork a writing process (%s)", e)
+            return None
+
+    def matches(self, scenario, route, mission, start_time) -> bool:
+        """Whether the child wrote from these very objects (and the same clock)."""
+        k = self.key
+        return (not self._done and k[0] is scenario and k[1] is route and k[2] is mission
+                and k[3] == start_time)
+
+    def bind_report(self, report: dict) -> None:
+        """The report whose "route" rows the child encoded (pipeline._plan_scenario, at once)."""
+        self.report, self.report_rows = report, report.get("route") if isinstance(report, dict) else None
+
+    def route_rows(self, report: dict) -> str | None:
+        """report.json's "route" text from the child, when ``report`` is the one bound and its
+        route table is still the list made then (else None: encode it yourself)."""
+        if (report is None or report is not self.report or self.report_rows is None
+                or report.get("route") is not self.report_rows):
+            return None
+        data = self.take(ROUTE_ROWS)
+        return None if data is None else data.decode("utf-8")
+
+    def take(self, name: str) -> bytes | None:
+        """The bytes of ``name`` the child wrote (waits for it, at most FILES_TIMEOUT_S), or None
+        when it did not (an error, a crash, too slow; the child is then ended)."""
+        if self._done:
+            return None
+        from multiprocessing.connection import wait
+
+        deadline = time.monotonic() + FILES_TIMEOUT_S
+        while name not in self._answers:
+            left = deadline - time.monotonic()
+            if left <= 0 or not wait([self._conn, self._proc.sentinel], left):
+                log.debug("%s is written in this process: the writing process timed out", name)
+                self.cancel()
+                return None
+            try:
+                got, status = self._conn.recv() if self._conn.poll() else (None, None)
+            except (EOFError, OSError, TypeError, ValueError):
+                got = None
+            if got is None:
+                log.debug("%s is written in this process: the writing process exited with code %s", name,
+                          self._proc.exitcode)
+                self.cancel()
+                return None
+            self._answers[got] = status
+        status = self._answers[name]
+        if status != _OK:
+            log.debug("%s is written again in this process: the writing process reported %s", name, status)
+            return None
+        try:
+            return (self._folder / name).read_bytes()
+        except OSError as e:
+            log.debug("%s is written again in this process: %s", name, e)
+            return None
+
+    def cancel(self) -> None:
+        """End the child (bounded) and remove its temp folder."""
+        self._done = True
+        self._finalizer()
+
+
+def _files_child(scenario, route, mission, start_time, folder: Path, conn, parent_pid: int) -> None:
+    """The writing process: each of FILES_AHEAD, then the route rows, into ``folder`` (not
+    fsynced: the parent reads them back and writes them durably), answering (name, "ok" or the
+    error) for each; ends with os._exit (see _child)."""
+    code = 1
+
+    def ended(*_):
+        shutil.rmtree(folder, ignore_errors=True)
+        os._exit(128 + signal.SIGTERM)
+
+    try:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        if hasattr(signal, "pthread_sigmask"):
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+        signal.signal(signal.SIGTERM, ended)
+        _die_with_parent()
+        if os.getppid() != parent_pid:
+            ended()
+        sys.stdout = open(os.devnull, "w")
+        sys.stderr = os.fdopen(os.dup(2), "w", buffering=1)
+        from . import atomic
+        from .formats import write_mission, write_route_geojson, write_route_kml
+        from .pipeline import route_rows_text
+
+        jobs = (
+            ("mission.waypoints", lambda p: write_mission(mission, p)),
+            ("mission.plan", lambda p: write_mission(mission, p)),
+            ("route.geojson", lambda p: write_route_geojson(p, mission, route=route, scenario=scenario,
+                                                            start_time=start_time)),
+            ("route.kml", lambda p: write_route_kml(p, mission, route=route, scenario=scenario,
+                                                    start_time=start_time)),
+            (ROUTE_ROWS, lambda p: atomic.write_text(p, route_rows_text(route, scenario))),
+        )
+        with atomic.scratch():
+            for name, job in jobs:
+                try:
+                    job(folder / name)
+                    status = _OK
+                except Exception as e:  # noqa: BLE001 - reported: the parent writes it again itself
+                    status = f"{type(e).__name__}: {e}"[:300]
+                conn.send((name, status))
+        code = 0
+    except BaseException:  # noqa: BLE001 - the parent sees the exit and writes what is left itself
         pass
     finally:
         try:

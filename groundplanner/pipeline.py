@@ -16,6 +16,7 @@ import json
 import math
 import logging
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from datetime import datetime, timedelta, timezone
 from pathlib import Path
@@ -49,6 +50,12 @@ class PlanResult:
     report: dict[str, Any] = field(default_factory=dict)
     #: plan.png being drawn ahead in a child process (drawahead.PictureAhead), taken by write_outputs
     picture: Any | None = field(default=None, repr=False, compare=False)
+    #: the mission's and route's files being written ahead in a child (drawahead.FilesAhead)
+    files: Any | None = field(default=None, repr=False, compare=False)
+    #: report.json's "planned_utc" (ISO 8601, seconds): when the mission was built
+    planned_utc: str | None = None
+    #: report.json's text as write_outputs wrote it (``plan --json`` prints it)
+    report_text: str | None = field(default=None, repr=False, compare=False)
 
     @property
     def verdict(self) -> str | None:
@@ -80,31 +87,45 @@ def plan_scenario(scenario: Scenario, *, planner: str | None = None,
     for stage lines on stderr. ``altitude_frame`` ("relative", "amsl", "terrain"; mission.frames)
     is the frame of the items written; the check flies those items. ``continue_after_land``: the
     vehicle has ArduPilot's MIS_OPTIONS ContinueAfterLand set (playback.verdict.landing_reasons).
-    ``draw_ahead``: plan.png is drawn on another core while the mission is built and checked
-    (drawahead.py; ``write_outputs`` takes it into the output set): for a command that writes the
-    pictures of one plan, not for a pool's worker."""
+    ``draw_ahead``: plan.png is drawn on another core while the mission is built and checked, and
+    the mission's and route's files are written on it while the mission is checked
+    (drawahead.py; ``write_outputs`` takes them into the output set): for a command that writes
+    the files of one plan, not for a pool's worker."""
     name = planner or scenario.order.planner
     mod = get_planner(name)
-    picture = None
+    ahead: dict[str, Any] = {}
     try:
         if draw_ahead:
             from .drawahead import PictureAhead
 
             # forked before planning: the child imports matplotlib while this process plans
-            picture = PictureAhead.start(name, scenario)
-        res = _plan_scenario(scenario, name, mod, picture, planner_options, check, mission_options, battery,
-                             confidence, stage, altitude_frame, continue_after_land)
+            ahead["picture"] = PictureAhead.start(name, scenario)
+        res = _plan_scenario(scenario, name, mod, ahead, draw_ahead, planner_options, check, mission_options,
+                             battery, confidence, stage, altitude_frame, continue_after_land)
     except BaseException:
-        if picture is not None:
-            picture.cancel()
+        for child in ahead.values():
+            if child is not None:
+                child.cancel()
         raise
-    res.picture = picture
+    res.picture, res.files = ahead.get("picture"), ahead.get("files")
     return res
 
 
-def _plan_scenario(scenario, name, mod, picture, planner_options, check, mission_options, battery,
+def _utc_now_text() -> str:
+    return datetime.now(timezone.utc).replace(microsecond=0).isoformat().replace("+00:00", "Z")
+
+
+def _departure_utc(sc: Scenario) -> str | None:
+    """The order's departure as report.json writes it (ISO 8601 UTC), or None."""
+    dep = sc.order.departure
+    return dep.astimezone(timezone.utc).isoformat().replace("+00:00", "Z") if dep is not None else None
+
+
+def _plan_scenario(scenario, name, mod, ahead, draw_ahead, planner_options, check, mission_options, battery,
                    confidence, stage, altitude_frame, continue_after_land) -> PlanResult:
     from .mission import build_mission
+
+    picture = ahead.get("picture")
 
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
@@ -121,6 +142,15 @@ def _plan_scenario(scenario, name, mod, picture, planner_options, check, mission
 
             mission = with_altitude_frame(mission, scenario, altitude_frame)
     timings["mission_s"] = time.perf_counter() - t0
+    planned_utc = _utc_now_text()
+    if draw_ahead:
+        from .drawahead import FilesAhead
+        from .formats._view import report_start_time
+
+        # forked now: the child writes the mission's and route's files while this process checks
+        start = report_start_time({"scenario": {"departure_utc": _departure_utc(scenario)},
+                                   "planned_utc": planned_utc})
+        ahead["files"] = FilesAhead.start(scenario, route, mission, start)
     result_check = None
     if check:
         from .playback import check as run_check
@@ -131,10 +161,12 @@ def _plan_scenario(scenario, name, mod, picture, planner_options, check, mission
                                      continue_after_land=continue_after_land)
         timings["check_s"] = time.perf_counter() - t0
     res = PlanResult(scenario=scenario, planner=name, route=route, mission=mission, check=result_check,
-                     timings_s=timings)
+                     timings_s=timings, planned_utc=planned_utc)
     if result_check is not None:
         res.check = judge_with_planner(result_check, compare_with_playback(res))
     res.report = build_report(res)
+    if ahead.get("files") is not None:
+        ahead["files"].bind_report(res.report)
     return res
 
 
@@ -170,8 +202,7 @@ def scenario_summary(sc: Scenario) -> dict[str, Any]:
         "source": sc.source,
         "sha256": sc.content_sha256,
         "inputs": [f.to_dict() for f in sc.inputs],
-        "departure_utc": (o.departure.astimezone(timezone.utc).isoformat().replace("+00:00", "Z")
-                          if o.departure is not None else None),
+        "departure_utc": _departure_utc(sc),
         "origin": {"lat_deg": sc.frame.lat0_deg, "lon_deg": sc.frame.lon0_deg,
                    "ground_elevation_m": sc.frame.ground_elevation_m},
         "buildings": len(sc.buildings),
@@ -225,11 +256,25 @@ def route_table(route: Route, sc: Scenario) -> list[dict[str, Any]]:
     ]
 
 
-def report_json(report: dict[str, Any]) -> str:
+def _rows_text(rows: list, depth: int) -> str:
+    """A long table's JSON text in report_json's layout: one row a line at ``depth``."""
+    pad = " " * depth
+    enc = json.JSONEncoder(separators=(", ", ": "))
+    return "[\n" + ",\n".join(pad + " " + enc.encode(r) for r in rows) + "\n" + pad + "]"
+
+
+def route_rows_text(route: Route, sc: Scenario) -> str:
+    """report.json's "route" text (route_table in report_json's layout), as report_json writes it:
+    what drawahead.FilesAhead encodes ahead (0.05 s at the corridor's N = 1000, 0.5 s at 10000)."""
+    return _rows_text(route_table(route, sc), 1)
+
+
+def report_json(report: dict[str, Any], *, encoded: dict[tuple[str, ...], str] | None = None) -> str:
     """report.json's text: indented (one level a space) as ``json.dumps(report, indent=1)``, but
     the long per-vertex tables ("route"; "check" "legs" and "items_log") one row a line. Same JSON
     value; json's indented encoder is pure Python (1 s for the corridor's 70,003 route rows at
-    N = 10000), the compact one is C."""
+    N = 10000), the compact one is C. ``encoded``: a table's text made before (``route_rows_text``
+    for ("route",)), used instead of encoding its rows again."""
     long_rows = {("route",), ("check", "legs"), ("check", "items_log")}
     marks: dict[str, str] = {}
     top = dict(report)
@@ -245,10 +290,8 @@ def report_json(report: dict[str, Any]) -> str:
             parent = dict(parent)
             holder[key_path[-2]] = parent
         mark = f"\u0000groundplanner-rows-{len(marks)}"
-        depth = len(key_path)
-        pad = " " * depth
-        enc = json.JSONEncoder(separators=(", ", ": "))
-        marks[json.dumps(mark)] = ("[\n" + ",\n".join(pad + " " + enc.encode(r) for r in rows) + "\n" + pad + "]")
+        text = (encoded or {}).get(key_path)
+        marks[json.dumps(mark)] = text if text is not None else _rows_text(rows, len(key_path))
         parent[key_path[-1]] = mark
     text = json.dumps(top, indent=1)
     for m, rows_text in marks.items():
@@ -545,9 +588,10 @@ def build_report(res: PlanResult) -> dict[str, Any]:
     sc, route = res.scenario, res.route
     rep: dict[str, Any] = {
         "groundplanner": __version__,
-        # when the plan was made: the start of the exported tracks' times when the order gives no
-        # departure (formats.view_start_time), so every export of this report is the same file
-        "planned_utc": datetime.now(timezone.utc).replace(microsecond=0).isoformat().replace("+00:00", "Z"),
+        # when the plan was made (the mission built): the start of the exported tracks' times when
+        # the order gives no departure (formats.view_start_time), so every export of this report is
+        # the same file
+        "planned_utc": res.planned_utc or _utc_now_text(),
         "planner": res.planner,
         "vehicle": sc.vehicle.to_dict(),
         "scenario": scenario_summary(sc),
@@ -578,6 +622,16 @@ def build_report(res: PlanResult) -> dict[str, Any]:
     return rep
 
 
+@contextmanager
+def _fsynced_together(folder: Path):
+    """The files written in ``folder`` within the block are not fsynced one by one but all at
+    once at its end (atomic.fsync_files: the file system commits them together), before the set
+    is swapped in; nothing is fsynced where the caller writes a scratch copy (atomic.scratch)."""
+    with atomic.scratch():
+        yield
+    atomic.fsync_files(sorted(p for p in folder.iterdir() if p.is_file()))
+
+
 #: The pictures among OUTPUT_FILES: what ``write_outputs(..., plots=False)`` leaves out (the batch's
 #: ``--plots`` policy: drawing them is most of an order's cost, and a fleet day needs them only
 #: for the orders an operator opens).
@@ -591,32 +645,48 @@ def write_outputs(res: PlanResult, out_dir: str | Path, *, plots: bool = True,
 
     plots=False writes everything but PICTURE_FILES; a picture of an earlier plan in out_dir is
     not kept (it would show another plan than the report beside it). plan.png drawn ahead
-    (``plan_scenario(..., draw_ahead=True)``) is taken here; drawn here when it was not."""
+    (``plan_scenario(..., draw_ahead=True)``) is taken here; drawn here when it was not; the same
+    for the files written ahead (drawahead.FilesAhead). The files are fsynced together before the
+    set is swapped in (atomic.fsync_files), not one after the other."""
     picture, res.picture = res.picture, None
+    files, res.files = res.files, None
     try:
-        return _write_outputs(res, Path(out_dir), plots, stage, picture)
+        return _write_outputs(res, Path(out_dir), plots, stage, picture, files)
     finally:
-        if picture is not None:
-            picture.cancel()
+        for child in (picture, files):
+            if child is not None:
+                child.cancel()
 
 
-def _write_outputs(res: PlanResult, final: Path, plots: bool, stage: StageFn, picture) -> list[Path]:
+def _write_outputs(res: PlanResult, final: Path, plots: bool, stage: StageFn, picture, files) -> list[Path]:
     from .formats import write_mission, write_route_geojson, write_route_kml
 
     from .formats.kml import report_start_time
 
     start = report_start_time(res.report)
     ahead = picture is not None and picture.matches(res.planner, res.scenario, res.route)
+    if files is not None and not files.matches(res.scenario, res.route, res.mission, start):
+        files.cancel()          # (res changed since: written here from what it holds now)
     terrain = plots and res.scenario.terrain is not None
     if ahead and terrain:        # drawn by the child while the files below are written
         picture.give_playback(res.check.playback if res.check is not None else None)
-    with stage("writing the files"), atomic.folder(final, owned=OUTPUT_FILES + TERRAIN_FILES) as out:
-        write_mission(res.mission, out / "mission.waypoints")
-        write_mission(res.mission, out / "mission.plan")
-        write_route_geojson(out / "route.geojson", res.mission, route=res.route, scenario=res.scenario,
-                            start_time=start)
-        write_route_kml(out / "route.kml", res.mission, route=res.route, scenario=res.scenario,
-                        start_time=start)
+
+    def put(name: str, write) -> None:
+        # the child's bytes when it wrote the file, else written here (raising the writer's error)
+        data = files.take(name) if files is not None else None
+        if data is not None:
+            atomic.write_bytes(out / name, data)
+        else:
+            write(out / name)
+
+    with stage("writing the files"), atomic.folder(final, owned=OUTPUT_FILES + TERRAIN_FILES) as out, \
+            _fsynced_together(out):
+        put("mission.waypoints", lambda p: write_mission(res.mission, p))
+        put("mission.plan", lambda p: write_mission(res.mission, p))
+        put("route.geojson", lambda p: write_route_geojson(p, res.mission, route=res.route, scenario=res.scenario,
+                                                           start_time=start))
+        put("route.kml", lambda p: write_route_kml(p, res.mission, route=res.route, scenario=res.scenario,
+                                                   start_time=start))
         # the pictures drawn ahead are taken; drawn here when they were not, or the child did
         # not draw them (so an error is raised here, the sequential way)
         if plots:
@@ -634,7 +704,9 @@ def _write_outputs(res: PlanResult, final: Path, plots: bool, stage: StageFn, pi
 
                 write_terrain_png(out / "terrain.png", res.scenario, route=res.route,
                                   playback=res.check.playback if res.check is not None else None)
-        atomic.write_text(out / "report.json", report_json(res.report) + "\n")
+        rows = files.route_rows(res.report) if files is not None else None
+        res.report_text = report_json(res.report, encoded={("route",): rows} if rows is not None else None)
+        atomic.write_text(out / "report.json", res.report_text + "\n")
         if plots:
             from .formats.html import write_mission_html  # the map page (docs/pictures.md)
 

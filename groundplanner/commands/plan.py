@@ -188,7 +188,7 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
                             draw_ahead=True)     # plan.png on the second core meanwhile (drawahead.py)
         paths = write_outputs(res, out_dir, stage=stages.stage)
         if as_json:
-            click.echo(report_json(res.report))
+            click.echo(res.report_text if res.report_text is not None else report_json(res.report))
         else:
             click.echo(f"{sc.name}: planner {name}, vehicle {sc.vehicle.name}")
             _print_table(list(res.route.table))
