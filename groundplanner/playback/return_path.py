@@ -117,7 +117,7 @@ class ReturnGuard:
         z = float(z_m)
         leg = shapely.LineString([(sx, sy), (dx, dy)]) if math.hypot(dx - sx, dy - sy) > 1e-6 \
             else shapely.Point(dx, dy)
-        pad = shapely.Point(dx, dy).buffer(self.pad_radius_m, 16)
+        pad = None              # the destination pad's disc, made when a building is near the leg
         out: list[str] = []
         sc = self.scenario
         if sc is not None:
@@ -126,6 +126,8 @@ class ReturnGuard:
             if self._tree is not None:
                 for j in self._tree.query(leg, predicate="dwithin", distance=max(ch, 0.0) + _TOL_M):
                     b = sc.buildings[int(j)]
+                    if pad is None:
+                        pad = shapely.Point(dx, dy).buffer(self.pad_radius_m, 16)
                     roof = float(sc.roof_m(b))
                     d = float(shapely.distance(leg, b.footprint))
                     inside = leg.intersects(shapely.buffer(b.footprint, -_TOL_M)) and z < roof - _TOL_M

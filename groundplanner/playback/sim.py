@@ -566,14 +566,17 @@ class Simulator(TaskBuilder):
 
     def _dir_cap_of(self, u: np.ndarray, z: float) -> float:
         cap = math.inf
-        h = math.hypot(u[0], u[1])
+        ux, uy, uz = u.tolist()         # Python floats: the same values, without numpy scalars
+        h = math.hypot(ux, uy)
         if h > 1e-9:
-            e = np.array([u[0], u[1]]) / h
-            cap = min(cap, self._v_h_cmd / h, self._air_limited_ground_speed(e, z) / h)
-        if u[2] > 1e-9:
-            cap = min(cap, self._vertical_cap(self._v_up, z, up=True) / u[2])
-        elif u[2] < -1e-9:
-            cap = min(cap, self._vertical_cap(self._v_down, z, up=False) / -u[2])
+            # in calm air the airspeed limit does not depend on the direction (no unit vector)
+            g = (self._air_limited_ground_speed(None, z) if self._calm else
+                 self._air_limited_ground_speed(np.array([ux, uy]) / h, z))
+            cap = min(cap, self._v_h_cmd / h, g / h)
+        if uz > 1e-9:
+            cap = min(cap, self._vertical_cap(self._v_up, z, up=True) / uz)
+        elif uz < -1e-9:
+            cap = min(cap, self._vertical_cap(self._v_down, z, up=False) / -uz)
         return cap
 
     def _vertical_cap(self, v_cmd: float, z: float, *, up: bool) -> float:
