@@ -23,10 +23,11 @@ What the user sees stays the same:
   its temp folder and exits. The child ignores SIGINT: Ctrl-C reaches the whole process group,
   and the parent decides.
 
-The files ahead (``FilesAhead``): once the mission items exist, a second child, forked then (it
-has the route, the mission and the scenario without copying them), writes mission.waypoints,
-mission.plan, route.geojson and route.kml and report.json's route table text (the 7,000-70,000 row
-"route", ``pipeline.route_rows_text``), while the parent flies the playback check. The same
+The files ahead (``FilesAhead``): once the route exists, a second child, forked then (it has the
+route and the scenario without copying them), encodes report.json's route table (the 7,000-70,000
+row "route", ``pipeline.route_rows_text``) while the parent builds the mission; handed the
+mission items (``give_mission``), it writes mission.waypoints, mission.plan, route.geojson and
+route.kml while the parent flies the playback check. The same
 rules as for the pictures: the same writers on the same data (the same bytes: tested), a private
 temp folder whose bytes the parent copies into the output set, a file the child did not write
 (an error, a crash, a kill, too slow) written again by the parent the sequential way (so an
@@ -349,11 +350,13 @@ FILES_TIMEOUT_S = 300.0
 
 class FilesAhead:
     """FILES_AHEAD and report.json's route rows of one plan, written by a child forked once the
-    mission exists (``start``): ``take(name)`` each file's bytes (or None: write it yourself),
-    ``route_rows()`` the rows' text (or None), ``cancel`` on every path out (idempotent)."""
+    route exists (``start``; the rows at once), handed the mission (``give_mission``: the files):
+    ``take(name)`` each file's bytes (or None: write it yourself), ``route_rows(report)`` the
+    rows' text (or None), ``cancel`` on every path out (idempotent)."""
 
-    def __init__(self, key: tuple, proc, conn, folder: Path):
-        self.key = key                      # (scenario, route, mission, start_time): what it wrote from
+    def __init__(self, scenario, route, proc, conn, folder: Path):
+        self.scenario, self.route = scenario, route
+        self.mission = self.start_time = None     # what the files are written from (give_mission)
         self._proc, self._conn, self._folder = proc, conn, folder
         self._done = False
         self._answers: dict[str, str] = {}
@@ -361,9 +364,9 @@ class FilesAhead:
         self._finalizer = weakref.finalize(self, _end, proc, conn, folder)
 
     @classmethod
-    def start(cls, scenario, route, mission, start_time) -> "FilesAhead | None":
-        """Fork the child that writes the files of ``mission`` / ``route`` (tracks on the clock
-        at ``start_time``, as write_outputs will ask); None when it cannot (see ``available``)."""
+    def start(cls, scenario, route) -> "FilesAhead | None":
+        """Fork the child that encodes ``route``'s rows and, once given the mission, writes the
+        files; None when it cannot (see ``available``)."""
         if not available():
             return None
         import multiprocessing
@@ -376,15 +379,14 @@ class FilesAhead:
         proc = parent_end = child_end = files = None
         try:
             ctx = multiprocessing.get_context("fork")
-            parent_end, child_end = ctx.Pipe(duplex=False)
-            proc = ctx.Process(target=_files_child,
-                               args=(scenario, route, mission, start_time, folder, child_end, os.getpid()),
+            parent_end, child_end = ctx.Pipe(duplex=True)
+            proc = ctx.Process(target=_files_child, args=(scenario, route, folder, child_end, os.getpid()),
                                name="groundplanner-plan-files", daemon=True)
             mask = _block_sigint()          # as PictureAhead.start: no Ctrl-C between fork and finalizer
             try:
                 proc.start()
                 child_end.close()
-                files = cls((scenario, route, mission, start_time), proc, parent_end, folder)
+                files = cls(scenario, route, proc, parent_end, folder)
             finally:
                 _restore_sigmask(mask)
             return files
@@ -403,11 +405,26 @@ class FilesAhead:
             log.debug("the files are written in this process: cannot fork a writing process (%s)", e)
             return None
 
+    def give_mission(self, mission, start_time) -> None:
+        """Hand the child the mission items: it writes FILES_AHEAD (the tracks on the clock at
+        ``start_time``, as write_outputs will ask). Pickled to the temp folder, as PictureAhead
+        hands over the route."""
+        if self._done:
+            return
+        try:
+            (self._folder / "mission.pickle").write_bytes(
+                pickle.dumps((mission, start_time), protocol=pickle.HIGHEST_PROTOCOL))
+            self._conn.send("mission.pickle")
+        except Exception as e:  # noqa: BLE001 - the files must never fail the plan: written here
+            log.debug("the files are written in this process: the mission cannot go to the writing process (%s)", e)
+            self.cancel()
+            return
+        self.mission, self.start_time = mission, start_time
+
     def matches(self, scenario, route, mission, start_time) -> bool:
         """Whether the child wrote from these very objects (and the same clock)."""
-        k = self.key
-        return (not self._done and k[0] is scenario and k[1] is route and k[2] is mission
-                and k[3] == start_time)
+        return (not self._done and self.scenario is scenario and self.route is route
+                and self.mission is mission and self.start_time == start_time)
 
     def bind_report(self, report: dict) -> None:
         """The report whose "route" rows the child encoded (pipeline._plan_scenario, at once)."""
@@ -425,7 +442,7 @@ class FilesAhead:
     def take(self, name: str) -> bytes | None:
         """The bytes of ``name`` the child wrote (waits for it, at most FILES_TIMEOUT_S), or None
         when it did not (an error, a crash, too slow; the child is then ended)."""
-        if self._done:
+        if self._done or (name != ROUTE_ROWS and self.mission is None):
             return None
         from multiprocessing.connection import wait
 
@@ -462,10 +479,11 @@ class FilesAhead:
         self._finalizer()
 
 
-def _files_child(scenario, route, mission, start_time, folder: Path, conn, parent_pid: int) -> None:
-    """The writing process: each of FILES_AHEAD, then the route rows, into ``folder`` (not
-    fsynced: the parent reads them back and writes them durably), answering (name, "ok" or the
-    error) for each; ends with os._exit (see _child)."""
+def _files_child(scenario, route, folder: Path, conn, parent_pid: int) -> None:
+    """The writing process: the route rows, then, once the mission comes, each of FILES_AHEAD,
+    into ``folder`` (not fsynced: the parent reads them back and writes them durably), answering
+    (name, "ok" or the error) for each; ends with os._exit (see _child) after the files or when
+    the parent closes its end."""
     code = 1
 
     def ended(*_):
@@ -486,23 +504,30 @@ def _files_child(scenario, route, mission, start_time, folder: Path, conn, paren
         from .formats import write_mission, write_route_geojson, write_route_kml
         from .pipeline import route_rows_text
 
-        jobs = (
-            ("mission.waypoints", lambda p: write_mission(mission, p)),
-            ("mission.plan", lambda p: write_mission(mission, p)),
-            ("route.geojson", lambda p: write_route_geojson(p, mission, route=route, scenario=scenario,
-                                                            start_time=start_time)),
-            ("route.kml", lambda p: write_route_kml(p, mission, route=route, scenario=scenario,
-                                                    start_time=start_time)),
-            (ROUTE_ROWS, lambda p: atomic.write_text(p, route_rows_text(route, scenario))),
-        )
+        def run(name, job) -> None:
+            try:
+                job(folder / name)
+                status = _OK
+            except Exception as e:  # noqa: BLE001 - reported: the parent writes it again itself
+                status = f"{type(e).__name__}: {e}"[:300]
+            conn.send((name, status))
+
         with atomic.scratch():
-            for name, job in jobs:
-                try:
-                    job(folder / name)
-                    status = _OK
-                except Exception as e:  # noqa: BLE001 - reported: the parent writes it again itself
-                    status = f"{type(e).__name__}: {e}"[:300]
-                conn.send((name, status))
+            run(ROUTE_ROWS, lambda p: atomic.write_text(p, route_rows_text(route, scenario)))
+            try:
+                file = conn.recv()
+            except (EOFError, OSError):        # the parent is done, gave up (an error, Ctrl-C) or died
+                file = None
+            if file is not None:
+                mission, start_time = pickle.loads((folder / file).read_bytes())
+                for name, job in (
+                        ("mission.waypoints", lambda p: write_mission(mission, p)),
+                        ("mission.plan", lambda p: write_mission(mission, p)),
+                        ("route.geojson", lambda p: write_route_geojson(p, mission, route=route, scenario=scenario,
+                                                                        start_time=start_time)),
+                        ("route.kml", lambda p: write_route_kml(p, mission, route=route, scenario=scenario,
+                                                                start_time=start_time))):
+                    run(name, job)
         code = 0
     except BaseException:  # noqa: BLE001 - the parent sees the exit and writes what is left itself
         pass

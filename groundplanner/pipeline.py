@@ -134,6 +134,12 @@ def _plan_scenario(scenario, name, mod, ahead, draw_ahead, planner_options, chec
     timings["plan_s"] = time.perf_counter() - t0
     if picture is not None:
         picture.give_route(route)
+    if draw_ahead:
+        from .drawahead import FilesAhead
+
+        # forked now: the child encodes the route's rows while this process builds the mission,
+        # then writes the mission's files while it checks the mission
+        ahead["files"] = FilesAhead.start(scenario, route)
     t0 = time.perf_counter()
     with stage("building the mission"):
         mission = build_mission(route, scenario, **(mission_options or {}))
@@ -143,14 +149,12 @@ def _plan_scenario(scenario, name, mod, ahead, draw_ahead, planner_options, chec
             mission = with_altitude_frame(mission, scenario, altitude_frame)
     timings["mission_s"] = time.perf_counter() - t0
     planned_utc = _utc_now_text()
-    if draw_ahead:
-        from .drawahead import FilesAhead
+    if ahead.get("files") is not None:
         from .formats._view import report_start_time
 
-        # forked now: the child writes the mission's and route's files while this process checks
         start = report_start_time({"scenario": {"departure_utc": _departure_utc(scenario)},
                                    "planned_utc": planned_utc})
-        ahead["files"] = FilesAhead.start(scenario, route, mission, start)
+        ahead["files"].give_mission(mission, start)
     result_check = None
     if check:
         from .playback import check as run_check
