@@ -685,12 +685,17 @@ def _write_outputs(res: PlanResult, final: Path, plots: bool, stage: StageFn, pi
 
     with stage("writing the files"), atomic.folder(final, owned=OUTPUT_FILES + TERRAIN_FILES) as out, \
             _fsynced_together(out):
-        put("mission.waypoints", lambda p: write_mission(res.mission, p))
-        put("mission.plan", lambda p: write_mission(res.mission, p))
-        put("route.geojson", lambda p: write_route_geojson(p, res.mission, route=res.route, scenario=res.scenario,
-                                                           start_time=start))
-        put("route.kml", lambda p: write_route_kml(p, res.mission, route=res.route, scenario=res.scenario,
-                                                   start_time=start))
+        # this process's own files first (report.json with the route rows encoded ahead, the map
+        # page), then what the children made meanwhile: a child still writing (route.kml of the
+        # corridor's 70,003 slots) is waited for after this process's work, not before it
+        rows = files.route_rows(res.report) if files is not None else None
+        res.report_text = report_json(res.report, encoded={("route",): rows} if rows is not None else None)
+        atomic.write_text(out / "report.json", res.report_text + "\n")
+        if plots:
+            from .formats.html import write_mission_html  # the map page (docs/pictures.md)
+
+            write_mission_html(out / "mission.html", res.mission, scenario=res.scenario, check=res.check,
+                               route=res.route, report=res.report)
         # the pictures drawn ahead are taken; drawn here when they were not, or the child did
         # not draw them (so an error is raised here, the sequential way)
         if plots:
@@ -708,14 +713,12 @@ def _write_outputs(res: PlanResult, final: Path, plots: bool, stage: StageFn, pi
 
                 write_terrain_png(out / "terrain.png", res.scenario, route=res.route,
                                   playback=res.check.playback if res.check is not None else None)
-        rows = files.route_rows(res.report) if files is not None else None
-        res.report_text = report_json(res.report, encoded={("route",): rows} if rows is not None else None)
-        atomic.write_text(out / "report.json", res.report_text + "\n")
-        if plots:
-            from .formats.html import write_mission_html  # the map page (docs/pictures.md)
-
-            write_mission_html(out / "mission.html", res.mission, scenario=res.scenario, check=res.check,
-                               route=res.route, report=res.report)
+        put("mission.waypoints", lambda p: write_mission(res.mission, p))
+        put("mission.plan", lambda p: write_mission(res.mission, p))
+        put("route.geojson", lambda p: write_route_geojson(p, res.mission, route=res.route, scenario=res.scenario,
+                                                           start_time=start))
+        put("route.kml", lambda p: write_route_kml(p, res.mission, route=res.route, scenario=res.scenario,
+                                                   start_time=start))
     names = ("mission.waypoints", "mission.plan", "route.geojson", "route.kml", "plan.png", "report.json",
              "mission.html") + (TERRAIN_FILES if plots and res.scenario.terrain is not None else ())
     return [final / name for name in names if plots or name not in PICTURE_FILES]
