@@ -663,9 +663,8 @@ def write_outputs(res: PlanResult, out_dir: str | Path, *, plots: bool = True,
 
 
 def _write_outputs(res: PlanResult, final: Path, plots: bool, stage: StageFn, picture, files) -> list[Path]:
-    from .formats import write_mission, write_route_geojson, write_route_kml
-
-    from .formats.kml import report_start_time
+    from . import formats
+    from .formats._view import report_start_time
 
     start = report_start_time(res.report)
     ahead = picture is not None and picture.matches(res.planner, res.scenario, res.route)
@@ -713,12 +712,14 @@ def _write_outputs(res: PlanResult, final: Path, plots: bool, stage: StageFn, pi
 
                 write_terrain_png(out / "terrain.png", res.scenario, route=res.route,
                                   playback=res.check.playback if res.check is not None else None)
-        put("mission.waypoints", lambda p: write_mission(res.mission, p))
-        put("mission.plan", lambda p: write_mission(res.mission, p))
-        put("route.geojson", lambda p: write_route_geojson(p, res.mission, route=res.route, scenario=res.scenario,
+        # (the writers looked up only when needed: their modules, xml.etree's too, stay unimported
+        # in this process when the child wrote the files)
+        put("mission.waypoints", lambda p: formats.write_mission(res.mission, p))
+        put("mission.plan", lambda p: formats.write_mission(res.mission, p))
+        put("route.geojson", lambda p: formats.write_route_geojson(p, res.mission, route=res.route,
+                                                                   scenario=res.scenario, start_time=start))
+        put("route.kml", lambda p: formats.write_route_kml(p, res.mission, route=res.route, scenario=res.scenario,
                                                            start_time=start))
-        put("route.kml", lambda p: write_route_kml(p, res.mission, route=res.route, scenario=res.scenario,
-                                                   start_time=start))
     names = ("mission.waypoints", "mission.plan", "route.geojson", "route.kml", "plan.png", "report.json",
              "mission.html") + (TERRAIN_FILES if plots and res.scenario.terrain is not None else ())
     return [final / name for name in names if plots or name not in PICTURE_FILES]
