@@ -75,7 +75,7 @@ class Arc:
     def radius_m(self) -> float:
         return self.r
 
-    @property
+    @cached_property     # (asked several times a step: computed once, the same float)
     def length(self) -> float:
         return math.hypot(self.r * self.phi, self.climb_m)
 
