@@ -10,7 +10,11 @@ import dataclasses
 import gc
 import multiprocessing
 import os
+import signal
+import subprocess
+import sys
 import tempfile
+import time
 from pathlib import Path
 
 import pytest
@@ -22,6 +26,7 @@ from groundplanner.errors import InputError
 from groundplanner.pipeline import OUTPUT_FILES, plan_scenario, report_json, write_outputs
 from groundplanner.scenario import load_mission
 
+ROOT = Path(__file__).resolve().parents[2]
 needs_fork = pytest.mark.skipif(not drawahead.available(), reason="no fork here: the files are written in-process")
 
 
@@ -185,3 +190,81 @@ def test_plan_leaves_the_garbage_collector_as_it_found_it(tmp_path):
     r = CliRunner().invoke(main, ["plan", "--mission", "no-such-mission", "--out", str(tmp_path / "bad")])
     assert r.exit_code == 2
     assert (gc.isenabled(), gc.get_threshold(), gc.get_freeze_count()) == before
+
+
+def _children(pid: int) -> list[int]:
+    kids: list[int] = []
+    try:
+        for task in Path(f"/proc/{pid}/task").iterdir():
+            kids += [int(c) for c in (task / "children").read_text().split()]
+    except OSError:
+        pass
+    return kids
+
+
+def _gone(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] in ("Z", "X")
+    except OSError:
+        return True
+
+
+def _wait_until(cond, timeout_s: float, what: str) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not cond():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"waited {timeout_s:g} s for {what}")
+        time.sleep(0.01)
+
+
+# `plan` whose files child is held in route.kml's writer (a sleep, in the child only), so the
+# parent waits for it at the end: where a Ctrl-C or a kill finds it
+_HELD_PLAN = """
+import os, sys, time
+import groundplanner.formats as formats
+real, parent = formats.write_route_kml, os.getpid()
+def held(*a, **k):
+    if os.getpid() != parent:
+        time.sleep(60)
+    return real(*a, **k)
+formats.write_route_kml = held
+from groundplanner.cli import main
+main(["plan", "--out", sys.argv[1]])
+"""
+
+
+@needs_fork
+@pytest.mark.skipif(not Path("/proc/self/task").exists() or not sys.platform.startswith("linux"),
+                    reason="needs /proc to find the children and PR_SET_PDEATHSIG")
+@pytest.mark.parametrize("how", ["ctrl-c", "kill"])
+def test_ctrl_c_or_a_kill_while_plan_waits_for_the_files_child_leaves_no_child(tmp_path, how):
+    systmp = tmp_path / "systmp"
+    systmp.mkdir()
+    env = {**os.environ, "TMPDIR": str(systmp),
+           "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    env.pop(drawahead.ENV_SWITCH, None)
+    p = subprocess.Popen([sys.executable, "-c", _HELD_PLAN, str(tmp_path / "out")], cwd=tmp_path, env=env,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        # the files child has written route.geojson (the file before route.kml) in its temp folder
+        _wait_until(lambda: any(systmp.glob("groundplanner-plan-files-*/route.geojson")) or p.poll() is not None,
+                    180, "the files child at route.kml")
+        assert p.poll() is None, p.communicate()
+        kids = _children(p.pid)
+        assert kids
+        if how == "ctrl-c":
+            os.killpg(p.pid, signal.SIGINT)          # the whole process group, children too
+            stdout, stderr = p.communicate(timeout=60)
+            assert p.returncode == 1 and "Aborted!" in stderr and "Traceback" not in stderr, (stdout, stderr)
+            # nothing written: no output folder, no partial set beside it
+            assert sorted(x.name for x in tmp_path.iterdir()) == ["systmp"]
+        else:
+            p.kill()
+            p.communicate(timeout=60)
+        _wait_until(lambda: all(_gone(k) for k in kids), 30, "the children to end with plan")
+        _wait_until(lambda: list(systmp.iterdir()) == [], 30, "the children's temp folders to be removed")
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait(30)
