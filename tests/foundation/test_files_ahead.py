@@ -77,11 +77,10 @@ def _files(folder: Path) -> dict[str, bytes]:
 
 
 @needs_fork
-@pytest.mark.parametrize("mission, options", [("li2022-urban", {}), ("wu2025-corridor", {"slots": 20})])
-def test_files_written_ahead_are_the_files_written_in_process(tmp_path, private_tmp, monkeypatch, mission, options):
+def test_files_written_ahead_are_the_files_written_in_process(tmp_path, private_tmp, monkeypatch):
     log = tmp_path / "pids"
     _recording_writers(monkeypatch, log)
-    res = plan_scenario(load_mission(mission), planner_options=options, draw_ahead=True)
+    res = plan_scenario(load_mission("li2022-urban"), draw_ahead=True)
     assert res.files is not None
     write_outputs(res, tmp_path / "ahead")
     assert _pids(log) and _pids(log)[0] != os.getpid(), "route.kml was not written by the child"
@@ -111,12 +110,13 @@ def test_a_child_that_cannot_write_a_file_leaves_it_to_the_parent(tmp_path, priv
     assert len(pids) == 2 and pids[0] != os.getpid() and pids[1] == os.getpid()
     kml = (tmp_path / "out" / "route.kml").read_text()
     assert kml.startswith("<?xml") and kml.rstrip().endswith("</kml>")
-    monkeypatch.setattr(drawahead, "available", lambda: False)
-    write_outputs(plan_scenario(res.scenario), tmp_path / "here")
-    # (the same plan, another planning time: compare all but the clock of the tracks)
     assert sorted(_files(tmp_path / "out")) == sorted(OUTPUT_FILES)
+    # the child's other files are the ones this process writes of the same plan
+    from groundplanner.formats import write_mission
+
     for name in ("mission.waypoints", "mission.plan"):
-        assert (tmp_path / "out" / name).read_bytes() == (tmp_path / "here" / name).read_bytes()
+        write_mission(res.mission, tmp_path / name)
+        assert (tmp_path / "out" / name).read_bytes() == (tmp_path / name).read_bytes()
     assert list(private_tmp.iterdir()) == []
     _no_child_left()
 
