@@ -482,8 +482,8 @@ class FilesAhead:
 def _files_child(scenario, route, folder: Path, conn, parent_pid: int) -> None:
     """The writing process: the route rows, then, once the mission comes, each of FILES_AHEAD,
     into ``folder`` (not fsynced: the parent reads them back and writes them durably), answering
-    (name, "ok" or the error) for each; ends with os._exit (see _child) after the files or when
-    the parent closes its end."""
+    (name, "ok" or the error) for each; ends with os._exit (see _child) when the parent closes its
+    end (or dies: SIGTERM)."""
     code = 1
 
     def ended(*_):
@@ -528,6 +528,13 @@ def _files_child(scenario, route, folder: Path, conn, parent_pid: int) -> None:
                         ("route.kml", lambda p: write_route_kml(p, mission, route=route, scenario=scenario,
                                                                 start_time=start_time))):
                     run(name, job)
+                # alive until the parent is done (EOF), as the drawing child: a parent killed now
+                # still gets its temp folder removed (SIGTERM on its death, ``ended``)
+                try:
+                    while True:
+                        conn.recv()
+                except (EOFError, OSError):
+                    pass
         code = 0
     except BaseException:  # noqa: BLE001 - the parent sees the exit and writes what is left itself
         pass

@@ -233,23 +233,41 @@ main(["plan", "--out", sys.argv[1]])
 """
 
 
+# `plan` held in its check (a sleep, in the parent only): the files child has written every file
+# and waits for the parent to be done
+_HELD_CHECK = """
+import os, sys, time
+import groundplanner.playback as playback
+real = playback.check
+def held(*a, **k):
+    time.sleep(60)
+    return real(*a, **k)
+playback.check = held
+from groundplanner.cli import main
+main(["plan", "--out", sys.argv[1]])
+"""
+
+
 @needs_fork
 @pytest.mark.skipif(not Path("/proc/self/task").exists() or not sys.platform.startswith("linux"),
                     reason="needs /proc to find the children and PR_SET_PDEATHSIG")
-@pytest.mark.parametrize("how", ["ctrl-c", "kill"])
+@pytest.mark.parametrize("how", ["ctrl-c", "kill", "kill after the files"])
 def test_ctrl_c_or_a_kill_while_plan_waits_for_the_files_child_leaves_no_child(tmp_path, how):
     systmp = tmp_path / "systmp"
     systmp.mkdir()
     env = {**os.environ, "TMPDIR": str(systmp),
            "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
     env.pop(drawahead.ENV_SWITCH, None)
-    p = subprocess.Popen([sys.executable, "-c", _HELD_PLAN, str(tmp_path / "out")], cwd=tmp_path, env=env,
+    script = _HELD_CHECK if how == "kill after the files" else _HELD_PLAN
+    p = subprocess.Popen([sys.executable, "-c", script, str(tmp_path / "out")], cwd=tmp_path, env=env,
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    # held at route.kml: route.geojson (the file before it) is in the child's temp folder; held
+    # in the check: route.kml too (the child is done writing)
+    last = "route.kml" if how == "kill after the files" else "route.geojson"
     try:
-        # the files child has written route.geojson (the file before route.kml) in its temp folder
-        _wait_until(lambda: any(systmp.glob("groundplanner-plan-files-*/route.geojson")) or p.poll() is not None,
-                    180, "the files child at route.kml")
+        _wait_until(lambda: any(systmp.glob(f"groundplanner-plan-files-*/{last}")) or p.poll() is not None,
+                    180, f"the files child's {last}")
         assert p.poll() is None, p.communicate()
         kids = _children(p.pid)
         assert kids
