@@ -364,9 +364,11 @@ class FilesAhead:
         self._finalizer = weakref.finalize(self, _end, proc, conn, folder)
 
     @classmethod
-    def start(cls, scenario, route) -> "FilesAhead | None":
+    def start(cls, scenario, route, picture: "PictureAhead | None" = None) -> "FilesAhead | None":
         """Fork the child that encodes ``route``'s rows and, once given the mission, writes the
-        files; None when it cannot (see ``available``)."""
+        files; None when it cannot (see ``available``). ``picture``: the drawing child of the same
+        plan, whose pipe end the new child closes (else the drawing child would not see the
+        parent close it)."""
         if not available():
             return None
         import multiprocessing
@@ -380,7 +382,9 @@ class FilesAhead:
         try:
             ctx = multiprocessing.get_context("fork")
             parent_end, child_end = ctx.Pipe(duplex=True)
-            proc = ctx.Process(target=_files_child, args=(scenario, route, folder, child_end, os.getpid()),
+            inherited = (picture._conn,) if picture is not None else ()
+            proc = ctx.Process(target=_files_child,
+                               args=(scenario, route, folder, child_end, os.getpid(), inherited),
                                name="groundplanner-plan-files", daemon=True)
             mask = _block_sigint()          # as PictureAhead.start: no Ctrl-C between fork and finalizer
             try:
@@ -479,7 +483,7 @@ class FilesAhead:
         self._finalizer()
 
 
-def _files_child(scenario, route, folder: Path, conn, parent_pid: int) -> None:
+def _files_child(scenario, route, folder: Path, conn, parent_pid: int, inherited=()) -> None:
     """The writing process: the route rows, then, once the mission comes, each of FILES_AHEAD,
     into ``folder`` (not fsynced: the parent reads them back and writes them durably), answering
     (name, "ok" or the error) for each; ends with os._exit (see _child) when the parent closes its
@@ -498,6 +502,11 @@ def _files_child(scenario, route, folder: Path, conn, parent_pid: int) -> None:
         _die_with_parent()
         if os.getppid() != parent_pid:
             ended()
+        for other in inherited:         # the parent's ends of its other children's pipes
+            try:
+                other.close()
+            except OSError:
+                pass
         sys.stdout = open(os.devnull, "w")
         sys.stderr = os.fdopen(os.dup(2), "w", buffering=1)
         from . import atomic

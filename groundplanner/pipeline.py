@@ -139,7 +139,7 @@ def _plan_scenario(scenario, name, mod, ahead, draw_ahead, planner_options, chec
 
         # forked now: the child encodes the route's rows while this process builds the mission,
         # then writes the mission's files while it checks the mission
-        ahead["files"] = FilesAhead.start(scenario, route)
+        ahead["files"] = FilesAhead.start(scenario, route, picture)
     t0 = time.perf_counter()
     with stage("building the mission"):
         mission = build_mission(route, scenario, **(mission_options or {}))
