@@ -500,6 +500,20 @@ def _voronoi_circles(obs: ZoneObstacles) -> np.ndarray:
     return np.vstack([obs.circles, np.column_stack([cen, r])])
 
 
+def plan_zone_obstacles(scenario: Scenario, height_m: float, method: str, obstacles: str, offset: str,
+                        agl: bool, cache: SceneCache | None) -> ZoneObstacles:
+    """The obstacles ``plan_zone`` avoids at height_m (kept in the cache, which must be bound to
+    the scenario, on flat ground)."""
+    o = scenario.order
+    mode, off = ("circles", "round") if method == "voronoi" else (obstacles, offset)
+    if cache is not None and scenario.terrain is None:
+        # the same for every order over the scene (buildings, roofs, no-fly zones: the cache's)
+        return cache.memo("zone obstacles", (float(height_m), mode, off, bool(agl), planning_clearance_m(scenario),
+                                             float(o.clearance_v_m), scenario.flight_area.wkb),
+                          lambda: zone_obstacles(scenario, height_m, mode, off, agl=agl, cache=cache))
+    return zone_obstacles(scenario, height_m, mode, off, agl=agl, cache=cache)
+
+
 def plan_zone(scenario: Scenario, height_m: float, *, method: str = "exact", obstacles: str = "auto",
               offset: str = "round", agl: bool = False, cache: SceneCache | None = None,
               lower_cores=(), length_bound: LengthBound | None = None, with_safe_nodes: bool = True) -> ZonePlan:
@@ -529,14 +543,7 @@ def plan_zone(scenario: Scenario, height_m: float, *, method: str = "exact", obs
     goal = np.array(o.dropoff.xy, float)
     if cache is not None:
         cache.bind(scenario)
-    mode, off = ("circles", "round") if method == "voronoi" else (obstacles, offset)
-    if cache is not None and scenario.terrain is None:
-        # the same for every order over the scene (buildings, roofs, no-fly zones: the cache's)
-        obs = cache.memo("zone obstacles", (float(height_m), mode, off, bool(agl), planning_clearance_m(scenario),
-                                            float(o.clearance_v_m), scenario.flight_area.wkb),
-                         lambda: zone_obstacles(scenario, height_m, mode, off, agl=agl, cache=cache))
-    else:
-        obs = zone_obstacles(scenario, height_m, mode, off, agl=agl, cache=cache)
+    obs = plan_zone_obstacles(scenario, height_m, method, obstacles, offset, agl, cache)
     zp = ZonePlan(height_m=float(height_m), obstacles=obs, method=method)
     t0 = time.perf_counter()
     margin = corner_margin_m(scenario.vehicle.acceptance_radius_m)
@@ -1138,51 +1145,15 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
     else:
         order = list(range(len(heights)))
     straight_m = float(np.hypot(*(np.subtract(o.dropoff.xy, o.pickup.xy))))
-    zones: list[ZonePlan | None] = [None] * len(heights)
-    priced: dict[int, tuple[float, np.ndarray]] = {}
-    cols: dict[int, dict] = {}
-    profiles: dict[int, tuple] = {}   # AGL: (outbound, back) cruise profiles per zone
-    best_e = math.inf
-    for k in order:
-        h = heights[k]
-        if bounds is not None and bounds[k] > best_e * (1.0 + BOUND_MARGIN):
-            log.info("zones: %g m not searched (bound %.0f J > best %.0f J)", h, bounds[k], best_e)
-            continue
-        # lower zones' routes bound this zone's (their obstacles contain its own: buildings only)
-        lower = ([zz.core for zz in zones if zz is not None and zz.core is not None and zz.height_m < h]
-                 if monotone else [])
-        length_bound = None
-        if by_length and math.isfinite(best_e):
-            # higher zones' paths (or the bounds they exceed) bound this zone's from below
-            higher = (tuple(_length_fact(zz) for zz in zones if zz is not None and zz.height_m > h
-                            and _length_fact(zz) is not None) if monotone else ())
-            # the next lower zone, not searched yet (the zones below the probe go down): one
-            # search can rule out both
-            nxt = (k - 1 if monotone and k > 0 and zones[k - 1] is None and heights[k - 1] < h
-                   and k - 1 in order[order.index(k):] else None)
-            length_bound = LengthBound(best_e * (1.0 + BOUND_MARGIN), bounds[k], rates[k], straight_m, higher,
-                                       None if nxt is None else (bounds[nxt], rates[nxt]))
-        z = plan_zone(scenario, h, method=method, obstacles=obstacles, offset=offset, agl=agl, cache=cache,
-                      lower_cores=lower, length_bound=length_bound, with_safe_nodes=False)
-        if z.feasible and not o.wind.is_calm:
-            why = _wind_reason(scenario, z.polyline(), h)
-            if why:
-                z.path, z.reason = None, why
-        if z.feasible and scenario.terrain is not None:
-            poly = z.polyline()
-            if agl:
-                profiles[k] = (_agl.profile(scenario, poly, h),
-                                        _agl.profile(scenario, poly[::-1], h) if o.return_to_launch else None)
-            why = _ceiling_reason(scenario, profiles[k][0] if agl else poly, h)
-            if why:
-                z.path, z.reason = None, why
-        log.info("zones: %g m, %d buildings avoided, %s (%.3f s)", h, len(z.obstacles.kept),
-                 f"{z.path.length_m:.2f} m" if z.feasible else z.reason, z.plan_time_s)
-        zones[k] = z
-        if z.feasible:
-            cols[k], e, poly = _price_zone(scenario, z, models, length_scale, profiles.get(k))
-            priced[k] = (e, poly)
-            best_e = min(best_e, e)
+    # the zone loop (zones/loop.py), on both cores when this process may fork (zones/parallel.py)
+    from .loop import ZoneLoop
+    from .parallel import run_parallel
+
+    loop = ZoneLoop(scenario, heights, order, bounds, rates, method, obstacles, offset, agl, cache, models,
+                    length_scale, monotone, by_length, straight_m)
+    if not run_parallel(loop, kept_cache=kept_cache):
+        loop.run()
+    zones, priced, cols, profiles, best_e = loop.zones, loop.priced, loop.cols, loop.profiles, loop.best_e
     searched = [z for z in zones if z is not None and _was_searched(z)]
     if not priced:
         tried = ", ".join(f"{z.height_m:g}" for z in searched)
@@ -1278,6 +1249,9 @@ def plan(scenario: Scenario, *, method: str = "exact", flight_height_m: float | 
         "mesh_cache": {"hits": cache.hits, "misses": cache.misses, "kept": cache.meshes_kept,
                        "estimated_mb": round(cache.mesh_mb, 1)},
         "plan_time_s": time.perf_counter() - t0,
+        # the zones searched on two processes (zones/parallel.py): how many by the second one, this
+        # process's wall and CPU seconds in the loop and its wait for the second, the second's CPU
+        **({"zone_processes": loop.processes} if loop.processes else {}),
     }
     log.info("zones: %d zone(s), %d searched, chose %.1f m (%.0f J)", len(zones), len(searched),
              zbest.height_m, energy_j)

@@ -1,0 +1,360 @@
+"""The zone loop on two cores (issue 16): one ``plan`` searches its height zones in two processes.
+
+The zones' searches are independent given the scene; only their bounds (``zones.LengthBound``,
+the best energy found) tie them together, and each bound is a fact about zones searched
+already. ``run_parallel`` forks ONE second process (multiprocessing's "fork": it has the scene,
+the grown footprints and the loop's inputs without copying them) after the loop's inputs are
+built, and both processes search zones of the one ``loop.ZoneLoop``, which stays in this process:
+
+- this process takes the next zone of the search order (``ZoneLoop.next_task``), searches it,
+  records it; a thread of it hands the second process the next zone whenever that one is free
+  and records what it sends back, so each zone starts with the bounds of every zone finished
+  before it (``loop`` module docstring: the chosen zone, its route and every energy are those of
+  the sequential loop; a zone may be searched where the sequential loop would have left it out or
+  bounded it out with a best found later, and its row then says what its own search found);
+- the second process sends each zone's ZonePlan without its obstacle polygons (they are rebuilt
+  here from the same grown footprints, ``plan_zone_obstacles``), and its mesh-cache counts.
+
+One process (``ZoneLoop.run``) instead, silently, where forking is not allowed or not worth it:
+- the caller passed its own ``SceneCache`` (a batch worker: the pool already uses every core, and
+  meshes built in a child would be lost to the worker's later orders);
+- this process was started by multiprocessing (a pool's worker, daemonic or not: a
+  ProcessPoolExecutor's workers are not daemonic) or cannot fork (Windows, macOS: the same rule as
+  ``drawahead.available``);
+- one core only (``os.sched_getaffinity``), GROUNDPLANNER_ZONE_PROCESSES=1, fewer than two zones,
+  or a scene whose most crowded zone avoids fewer than PARALLEL_MIN_KEPT buildings.
+
+Failures: a search that raises in the second process, or a second process that dies (killed,
+out of memory), is reported on stderr ("... searching the rest in this process") and its zone is
+searched again here, the sequential way, so an error is raised as without the second process.
+The second process never outlives the loop: it is stopped when the loop ends or fails (Ctrl-C
+too: it ignores SIGINT and the parent decides), and on Linux it gets SIGTERM when the parent
+dies (PR_SET_PDEATHSIG).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import os
+import signal
+import sys
+import threading
+import time
+
+log = logging.getLogger("groundplanner.planners.zones")
+
+ENV_SWITCH = "GROUNDPLANNER_ZONE_PROCESSES"
+#: below this many buildings avoided by the most crowded zone the zones are searched in one
+#: process (the searches take milliseconds; forking and handing them over would cost more)
+PARALLEL_MIN_KEPT = 1000
+#: how long this process waits for the second one's zone, with nothing else to do, before it
+#: stops it and searches the zone itself (a zone of a 10,000-building city takes 0.1-35 s)
+STALL_S = 600.0
+#: how long the second process may take to exit after being asked to, then after SIGTERM
+JOIN_TIMEOUT_S = 2.0
+
+
+def may_fork(kept_cache=None) -> tuple[bool, str]:
+    """(whether this plan may search its zones in a second, forked process; why not)."""
+    if os.environ.get(ENV_SWITCH, "2").strip().lower() in ("0", "1", "no", "false", "off"):
+        return False, f"{ENV_SWITCH} asks for one process"
+    if kept_cache is not None:
+        return False, "a scene cache kept between plans (a batch worker)"
+    if os.name != "posix" or sys.platform == "darwin":
+        return False, "no safe fork on this platform"
+    import multiprocessing
+
+    if multiprocessing.current_process().daemon or multiprocessing.parent_process() is not None:
+        return False, "a process started by multiprocessing (a pool's worker)"
+    if "fork" not in multiprocessing.get_all_start_methods():
+        return False, "no fork start method"
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cores = os.cpu_count() or 1
+    if cores < 2:
+        return False, "one core"
+    return True, ""
+
+
+def worth_it(loop) -> bool:
+    """Whether the scene is large enough for two processes (PARALLEL_MIN_KEPT)."""
+    from . import _kept_counts
+
+    if len(loop.order) < 2:
+        return False
+    return max(_kept_counts(loop.scenario, loop.heights, loop.cache), default=0) >= PARALLEL_MIN_KEPT
+
+
+def run_parallel(loop, *, kept_cache=None) -> bool:
+    """Run ``loop`` (a ``loop.ZoneLoop``) on two processes; False (nothing done) when it may not
+    or should not (module docstring): the caller then runs it in this process."""
+    ok, why = may_fork(kept_cache)
+    if not ok or not worth_it(loop):
+        log.debug("zones: one process (%s)", why or "a small scene")
+        return False
+    if loop.scenario.terrain is None and loop.heights:
+        # the lowest zone's obstacles grow every footprint any zone avoids: grown once, here,
+        # both processes have them (and this process rebuilds the other's zones' obstacles)
+        _obstacles_of(loop, min(range(len(loop.heights)), key=lambda k: loop.heights[k]))
+    pair = _Pair.start(loop)
+    if pair is None:
+        return False
+    pair.run()
+    return True
+
+
+def _obstacles_of(loop, k: int):
+    from . import plan_zone_obstacles
+
+    return plan_zone_obstacles(loop.scenario, loop.heights[k], loop.method, loop.obstacles, loop.offset,
+                               loop.agl, loop.cache)
+
+
+def _light(res):
+    """res without its obstacle polygons (rebuilt by the parent: ``_Pair._restore``)."""
+    z = res.zone
+    shell = dataclasses.replace(z.obstacles, polygons=(), footprints=())
+    return dataclasses.replace(res, zone=dataclasses.replace(z, obstacles=shell))
+
+
+class _Pair:
+    """This process and the second one, searching the zones of one loop (module docstring)."""
+
+    def __init__(self, loop, proc, conn):
+        self.loop = loop
+        self.proc, self.conn = proc, conn
+        self.cv = threading.Condition()
+        self.child_task = None          # the zone the second process searches, or None
+        self.child_since = 0.0
+        self.child_ok = True            # False once it died, failed or was stopped
+        self.stopping = False
+        self.child_zones: list[int] = []   # zones it searched (their obstacles to rebuild here)
+        self.restored: set[int] = set()
+        self.wait_s = 0.0               # this process's time waiting for the second one
+        self.child_cpu_s = 0.0
+        self.cache_counts = [0, 0]      # the second process's mesh-cache hits, misses
+
+    @classmethod
+    def start(cls, loop) -> "_Pair | None":
+        import multiprocessing
+
+        from ...drawahead import _block_sigint, _restore_sigmask
+
+        proc = parent_end = child_end = None
+        try:
+            ctx = multiprocessing.get_context("fork")
+            parent_end, child_end = ctx.Pipe(duplex=True)
+            proc = ctx.Process(target=_child, args=(loop, child_end, os.getpid()), name="groundplanner-zones",
+                               daemon=True)
+            mask = _block_sigint()   # (the child is known before a Ctrl-C can be raised here)
+            try:
+                proc.start()
+            finally:
+                _restore_sigmask(mask)
+            child_end.close()
+            return cls(loop, proc, parent_end)
+        except (OSError, ValueError) as e:
+            log.debug("zones: one process: cannot fork a second one (%s)", e)
+            for end in (parent_end, child_end):
+                if end is not None:
+                    end.close()
+            if proc is not None and proc.pid is not None:
+                _end(proc)
+            return None
+
+    # ---- this process ------------------------------------------------------------------------
+    def run(self) -> None:
+        from .loop import WAIT
+
+        loop = self.loop
+        server = threading.Thread(target=self._serve, name="groundplanner-zones-server", daemon=True)
+        t0 = time.perf_counter()
+        c0 = time.process_time()
+        try:
+            server.start()
+            while True:
+                with self.cv:
+                    self._feed_child()
+                    task = loop.next_task(concurrent=True)
+                    if task is WAIT:
+                        self._wait()
+                        continue
+                if task is None:
+                    break
+                res = loop.search(task)
+                with self.cv:
+                    loop.record(res)
+                    self._feed_child()
+                    self.cv.notify_all()
+        finally:
+            self._stop(server)
+        for k in self.child_zones:
+            self._restore(k)
+        hits, misses = self.cache_counts
+        loop.cache.hits += hits
+        loop.cache.misses += misses
+        loop.processes = {"processes": 2, "zones_second_process": len(self.child_zones),
+                          "wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0,
+                          "waited_s": self.wait_s, "second_process_cpu_s": self.child_cpu_s}
+
+    def _wait(self) -> None:
+        """Wait (holding the condition) for the second process's zone; stop it when it stalls."""
+        t = time.perf_counter()
+        self.cv.wait(timeout=1.0)
+        self.wait_s += time.perf_counter() - t
+        if self.child_task is not None and time.perf_counter() - self.child_since > STALL_S:
+            log.warning("zones: the second process has searched the %g m zone for more than %.0f s; "
+                        "searching the rest in this process", self.loop.heights[self.child_task.k], STALL_S)
+            self._drop_child()
+
+    def _feed_child(self) -> None:
+        """Hand the second process the next zone when it is free (holding the condition)."""
+        from .loop import ZoneTask
+
+        if not self.child_ok or self.child_task is not None:
+            return
+        task = self.loop.next_task(concurrent=True)
+        if not isinstance(task, ZoneTask):
+            return
+        try:
+            self.conn.send(("task", task))
+        except (OSError, ValueError) as e:
+            self.loop.give_back(task.k)
+            log.warning("zones: the second process cannot take a zone (%s); searching the rest in this process", e)
+            self._drop_child()
+            return
+        self.child_task = task
+        self.child_since = time.perf_counter()
+
+    def _drop_child(self) -> None:
+        """The second process takes no more zones; its zone in flight goes back (holding the condition)."""
+        self.child_ok = False
+        if self.child_task is not None:
+            self.loop.give_back(self.child_task.k)
+            self.child_task = None
+        self.cv.notify_all()
+
+    def _restore(self, k: int) -> None:
+        """The obstacles of zone k, searched by the second process, rebuilt here."""
+        if k in self.restored:
+            return
+        z = self.loop.zones[k]
+        if z is None:
+            return
+        obs = _obstacles_of(self.loop, k)
+        if obs.kept != z.obstacles.kept:     # (the same scene and the same rule: cannot differ)
+            raise RuntimeError(f"zones: the {z.height_m:g} m zone's obstacles differ between the two processes")
+        z.obstacles = obs
+        self.restored.add(k)
+
+    def _stop(self, server: threading.Thread) -> None:
+        with self.cv:
+            self.stopping = True
+            self.child_ok = False
+        try:
+            self.conn.send(("stop", None))
+        except (OSError, ValueError):
+            pass
+        _end(self.proc)           # (its end of the pipe closes: the server thread sees EOF)
+        server.join(JOIN_TIMEOUT_S)
+        try:
+            self.conn.close()
+        except OSError:
+            pass
+
+    # ---- the server thread: what the second process sends --------------------------------------
+    def _serve(self) -> None:
+        while True:
+            try:
+                kind, payload = self.conn.recv()
+            except (EOFError, OSError, TypeError, ValueError):
+                kind, payload = "gone", None
+            with self.cv:
+                if self.stopping:
+                    return
+                if kind == "done":
+                    res, cpu_s, counts = payload
+                    if self.child_task is not None and res.k == self.child_task.k:
+                        self.loop.record(res)
+                        self.child_zones.append(res.k)
+                        self.child_task = None
+                    self.child_cpu_s = cpu_s
+                    self.cache_counts = list(counts)
+                    self._feed_child()
+                    self.cv.notify_all()
+                    continue
+                k = self.child_task.k if self.child_task is not None else None
+                where = f" at the {self.loop.heights[k]:g} m zone" if k is not None else ""
+                if kind == "error":
+                    log.warning("zones: the second process failed%s (%s); searching the rest in this process",
+                                where, payload)
+                else:
+                    log.warning("zones: the second process ended%s (exit code %s); searching the rest in this "
+                                "process", where, self.proc.exitcode)
+                self._drop_child()
+                return
+
+
+def _end(proc) -> None:
+    """The second process ended (bounded): asked, then SIGTERM, then SIGKILL."""
+    proc.join(JOIN_TIMEOUT_S)
+    if proc.exitcode is None:
+        proc.terminate()
+        proc.join(JOIN_TIMEOUT_S)
+    if proc.exitcode is None:
+        proc.kill()
+        proc.join(JOIN_TIMEOUT_S)
+    try:
+        proc.close()
+    except ValueError:        # still running after SIGKILL (uninterruptible I/O): leave it
+        pass
+
+
+# ---- the second process ------------------------------------------------------------------------
+def _child(loop, conn, parent_pid: int) -> None:
+    """Search each zone the parent sends until it says stop or goes; ends with os._exit (nothing
+    of the parent's, atexit handlers or buffered streams, runs twice)."""
+    from ...drawahead import _die_with_parent
+
+    code = 1
+    try:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)     # (forked with SIGINT blocked: see start)
+        if hasattr(signal, "pthread_sigmask"):
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+        signal.signal(signal.SIGTERM, lambda *_: os._exit(128 + signal.SIGTERM))
+        _die_with_parent()
+        if os.getppid() != parent_pid:     # the parent died before the line above
+            os._exit(128 + signal.SIGTERM)
+        # nothing of this process belongs on stdout (`plan --json` prints the report there); its
+        # log lines (-v) go to a stderr of its own, so a lock held at the fork cannot block it
+        sys.stdout = open(os.devnull, "w")
+        sys.stderr = os.fdopen(os.dup(2), "w", buffering=1)
+        for h in logging.getLogger().handlers:
+            if isinstance(h, logging.StreamHandler) and not isinstance(h, logging.FileHandler):
+                h.setStream(sys.stderr)
+        cache = loop.cache
+        base = (cache.hits, cache.misses)     # (the parent's counts up to the fork)
+        while True:
+            try:
+                kind, task = conn.recv()
+            except (EOFError, OSError):
+                break
+            if kind != "task":
+                break
+            try:
+                res = _light(loop.search(task))
+            except Exception as e:  # noqa: BLE001 - reported: the parent searches the zone itself
+                conn.send(("error", f"{type(e).__name__}: {e}"[:300]))
+                continue
+            conn.send(("done", (res, time.process_time(), (cache.hits - base[0], cache.misses - base[1]))))
+        code = 0
+    except BaseException:  # noqa: BLE001 - the parent sees the exit and searches what is left
+        pass
+    finally:
+        try:
+            conn.close()
+        except OSError:
+            pass
+        os._exit(code)
