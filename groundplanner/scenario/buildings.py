@@ -130,9 +130,32 @@ def load_buildings(path: str | Path, frame: LocalFrame, *, crs: str = "wgs84",
     if not isinstance(feats, list):
         raise InputError('"features" must be an array', where=str(path))
     check_crs(data, path, local=crs == "local")
-    out: list[Building] = []
+    out: list[Building | None] = []
     missing: list[str] = []
     seen_ids: set[str] = set()
+    # single-ring Polygons whose positions pass the checks at once (_plain_ring) are built together
+    # at the end (_build_plain: one coordinate transform, one GEOS call each for the polygons, their
+    # validity and area); any other geometry is built here, feature by feature
+    plain = _PlainPolygons()
+    try:
+        _read_features(feats, path, frame, crs, storey_height_m, default_height_m, repair, out, missing,
+                       seen_ids, plain)
+    except InputError:
+        # an earlier plain polygon's own error (invalid, zero area) comes first, as feature by feature
+        plain.build(out, frame, crs, repair)
+        raise
+    plain.build(out, frame, crs, repair)
+    if not out:
+        raise InputError("no buildings in the file (empty FeatureCollection)", where=str(path))
+    if missing:
+        named = ", ".join(missing[:5]) + (f" and {len(missing) - 5} more" if len(missing) > 5 else "")
+        log.warning("%s: %d of %d buildings have no height or building:levels (ids %s); using %g m",
+                    path, len(missing), len(out), named, default_height_m)
+    return tuple(out)
+
+
+def _read_features(feats, path, frame, crs, storey_height_m, default_height_m, repair, out, missing, seen_ids,
+                   plain: "_PlainPolygons") -> None:
     for i, f in enumerate(feats):
         fid = None
         if isinstance(f, dict):
@@ -168,17 +191,89 @@ def load_buildings(path: str | Path, frame: LocalFrame, *, crs: str = "wgs84",
             fp = Point(x, y).buffer(float(r), quad_segs=CIRCLE_SEGMENTS)
             out.append(Building(id=bid, footprint=fp, height_m=height, index=i, circle=circle))
         elif gtype in ("Polygon", "MultiPolygon"):
+            ring = _plain_ring(geom, crs)
+            if ring is not None:
+                plain.add(len(out), ring, geom, bid, height, i, where)
+                out.append(None)
+                continue
             fp = _polygon(geom, frame, crs, where, repair)
             out.append(Building(id=bid, footprint=fp, height_m=height, index=i))
         else:
             raise InputError(f"unsupported geometry {gtype!r} (Polygon, MultiPolygon or Point with radius_m)", where=where)
-    if not out:
-        raise InputError("no buildings in the file (empty FeatureCollection)", where=str(path))
-    if missing:
-        named = ", ".join(missing[:5]) + (f" and {len(missing) - 5} more" if len(missing) > 5 else "")
-        log.warning("%s: %d of %d buildings have no height or building:levels (ids %s); using %g m",
-                    path, len(missing), len(out), named, default_height_m)
-    return tuple(out)
+
+
+_NUMBER_TYPES = (int, float)
+
+
+def _plain_ring(geom: dict, crs: str) -> np.ndarray | None:
+    """The (N, 2) positions of a Polygon of one ring (no hole) that passes the type, size and
+    closing checks of ``ring_positions`` (at least 4 positions of 2 or 3 numbers, not booleans,
+    the last the first), else None: the feature is then read by ``_polygon``, which says what is
+    wrong."""
+    if geom["type"] != "Polygon":
+        return None
+    coords = geom.get("coordinates")
+    if type(coords) is not list or len(coords) != 1:
+        return None
+    ring = coords[0]
+    if type(ring) is not list or len(ring) < 4:
+        return None
+    try:
+        if not all(type(c) in _NUMBER_TYPES for p in ring for c in p):
+            return None
+        arr = np.array(ring, dtype=float)
+    except (TypeError, ValueError):      # (a position that is no array, ragged positions)
+        return None
+    if arr.ndim != 2 or arr.shape[1] not in (2, 3) or ring[0] != ring[-1]:
+        return None
+    return arr[:, :2]   # (finite and in range: checked together, ``_PlainPolygons.build``)
+
+
+class _PlainPolygons:
+    """The plain single-ring polygons of a file (``_plain_ring``), built together."""
+
+    def __init__(self):
+        self.slots: list[int] = []
+        self.rings: list[np.ndarray] = []
+        self.meta: list[tuple] = []    # (id, height, feature index, where)
+
+    def add(self, slot: int, ring: np.ndarray, geom: dict, bid: str, height: float, index: int, where: str) -> None:
+        self.slots.append(slot)
+        self.rings.append(ring)
+        self.meta.append((geom, bid, height, index, where))
+
+    def build(self, out: list, frame, crs: str, repair: bool) -> None:
+        """Fill out's slots with the Buildings, in feature order; raises the first polygon's error
+        (a position not finite or out of range, invalid without repair, zero area) as
+        ``_polygon`` does."""
+        if not self.rings:
+            return
+        import shapely
+
+        sizes = np.array([len(r) for r in self.rings])
+        offsets = np.concatenate([[0], np.cumsum(sizes)])
+        xy = np.concatenate(self.rings)
+        bad = ~np.isfinite(xy).all(axis=1)
+        if crs != "local":
+            bad |= (np.abs(xy[:, 0]) > 180) | (np.abs(xy[:, 1]) > 90)
+        bad_ring = np.add.reduceat(bad, offsets[:-1]) > 0
+        if bad_ring.any():   # (their positions become harmless here; _polygon raises their error below)
+            xy[bad] = 0.0
+        if crs != "local":
+            x, y = frame.to_local(xy[:, 1], xy[:, 0])
+            xy = np.column_stack([np.asarray(x, float), np.asarray(y, float)])
+        polys = shapely.from_ragged_array(shapely.GeometryType.POLYGON, xy, (offsets, np.arange(len(sizes) + 1)))
+        valid = shapely.is_valid(polys)
+        area = shapely.area(polys)
+        for k, (slot, (geom, bid, height, index, where)) in enumerate(zip(self.slots, self.meta)):
+            if bad_ring[k]:
+                fp = _polygon(geom, frame, crs, where, repair)
+            else:
+                fp = polys[k]
+                if not valid[k] or not area[k] > 0:
+                    fp = _valid_footprint(fp, where, repair)
+            out[slot] = Building(id=bid, footprint=fp, height_m=height, index=index)
+        self.slots, self.rings, self.meta = [], [], []
 
 
 def _out_of_range(lon: float, lat: float) -> str:
@@ -251,6 +346,12 @@ def _polygon(geom: dict, frame, crs, where, repair):
                        + (f" of polygon {j}" if multi else "")) for k, r in enumerate(poly)]
         parts.append(Polygon(rings[0], rings[1:]))
     fp = parts[0] if len(parts) == 1 else MultiPolygon(parts)
+    return _valid_footprint(fp, where, repair)
+
+
+def _valid_footprint(fp, where: str, repair: bool):
+    """fp when valid with an area; repaired with shapely.make_valid (a warning) when ``repair``;
+    else the InputError saying what is wrong."""
     if not fp.is_valid:
         reason = explain_validity(fp)
         if not repair:
