@@ -172,6 +172,7 @@ class _Pair:
         server = threading.Thread(target=self._serve, name="groundplanner-zones-server", daemon=True)
         t0 = time.perf_counter()
         c0 = time.process_time()
+        finished = False
         try:
             server.start()
             while True:
@@ -188,8 +189,9 @@ class _Pair:
                     loop.record(res)
                     self._feed_child()
                     self.cv.notify_all()
+            finished = True
         finally:
-            self._stop(server)
+            self._stop(server, finished)
         for k in self.child_zones:
             self._restore(k)
         hits, misses = self.cache_counts
@@ -249,7 +251,9 @@ class _Pair:
         z.obstacles = obs
         self.restored.add(k)
 
-    def _stop(self, server: threading.Thread) -> None:
+    def _stop(self, server: threading.Thread, finished: bool) -> None:
+        """End the second process: asked to when the loop finished (it waits for a zone then),
+        else (an error here, Ctrl-C) at once, whatever it searches."""
         with self.cv:
             self.stopping = True
             self.child_ok = False
@@ -257,7 +261,7 @@ class _Pair:
             self.conn.send(("stop", None))
         except (OSError, ValueError):
             pass
-        _end(self.proc)           # (its end of the pipe closes: the server thread sees EOF)
+        _end(self.proc, polite=finished)   # (its end of the pipe closes: the server thread sees EOF)
         server.join(JOIN_TIMEOUT_S)
         try:
             self.conn.close()
@@ -297,9 +301,9 @@ class _Pair:
                 return
 
 
-def _end(proc) -> None:
-    """The second process ended (bounded): asked, then SIGTERM, then SIGKILL."""
-    proc.join(JOIN_TIMEOUT_S)
+def _end(proc, polite: bool = True) -> None:
+    """The second process ended (bounded): asked (``polite``), then SIGTERM, then SIGKILL."""
+    proc.join(JOIN_TIMEOUT_S if polite else 0.0)
     if proc.exitcode is None:
         proc.terminate()
         proc.join(JOIN_TIMEOUT_S)
