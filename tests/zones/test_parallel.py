@@ -65,13 +65,18 @@ def honest(two, one, full) -> None:
             assert ref["feasible"] is False
 
 
-@pytest.mark.parametrize("seed,n,clearance_m,vehicle", [(46, 49, 8.0, None), (11, 120, 5.0, None),
-                                                        (12, 150, 6.0, "wu2025-multirotor")])
-def test_two_processes_choose_what_one_does(small_scenes, monkeypatch, seed, n, clearance_m, vehicle):
+@pytest.mark.parametrize("seed,n,clearance_m,vehicle,offset,probe", [
+    (46, 49, 8.0, None, "mitre", True), (11, 120, 5.0, None, "mitre", True),
+    (12, 150, 6.0, "wu2025-multirotor", "mitre", True),
+    # no probe (the plain bound order: the second zone starts unbounded), the certified round offset
+    (13, 100, 5.0, None, "mitre", False), (14, 36, 5.0, None, "round", False)])
+def test_two_processes_choose_what_one_does(small_scenes, monkeypatch, seed, n, clearance_m, vehicle, offset, probe):
+    if not probe:
+        monkeypatch.setattr(zones, "PROBE_MIN_KEPT", 10**9)
     sc = city(seed, n=n, clearance_m=clearance_m, vehicle=load_vehicle(vehicle) if vehicle else None)
-    two = zones.plan(sc, offset="mitre")
-    one = one_process(sc, monkeypatch, offset="mitre")
-    full = one_process(sc, monkeypatch, offset="mitre", exhaustive=True)
+    two = zones.plan(sc, offset=offset)
+    one = one_process(sc, monkeypatch, offset=offset)
+    full = one_process(sc, monkeypatch, offset=offset, exhaustive=True)
     procs = two.extras["zone_processes"]
     assert procs["processes"] == 2 and procs["zones_second_process"] >= 1
     assert "zone_processes" not in one.extras
@@ -166,5 +171,5 @@ def test_never_a_second_process_in_a_worker_one_core_or_with_a_kept_cache(small_
 
 
 def test_small_scenes_stay_in_one_process(monkeypatch):
-    sc = city(11, n=120)   # (the default PARALLEL_MIN_KEPT: 1,000 buildings)
+    sc = city(11, n=120)   # (the default PARALLEL_MIN_KEPT: 200 buildings)
     assert "zone_processes" not in zones.plan(sc, offset="mitre").extras

@@ -91,6 +91,9 @@ class ZoneLoop:
     flying: dict = field(default_factory=dict)
     #: how the zones were shared between processes (``parallel.run_parallel``), None in one process
     processes: dict | None = None
+    #: the first zone of the order is a cheap probe (``zones._search_order``): with other searches
+    #: in flight, a zone waits for its route (and so for a length bound) rather than start without
+    wait_for_probe: bool = False
 
     def __post_init__(self):
         if not self.zones:
@@ -100,8 +103,8 @@ class ZoneLoop:
     def next_task(self, *, concurrent: bool = False):
         """The next zone to search (a ZoneTask), WAIT, or None when every zone is visited.
         ``concurrent``: other searches may be in flight (the parallel loop); a zone then waits
-        for the first route's energy, and a lower zone for the higher one whose search may rule
-        it out, while other zones can go."""
+        for the probe's route (``wait_for_probe``), and a lower zone for the higher one whose search
+        may rule it out, while other zones can go."""
         from . import BOUND_MARGIN, LengthBound, _length_fact
 
         heights, bounds, zones = self.heights, self.bounds, self.zones
@@ -115,8 +118,8 @@ class ZoneLoop:
                 self.visited.add(k)
                 continue
             if concurrent and self.flying:
-                if self.by_length and not math.isfinite(self.best_e):
-                    return WAIT   # (a search without a length bound costs the whole area)
+                if self.wait_for_probe and self.by_length and not math.isfinite(self.best_e):
+                    return WAIT   # (the probe is quick; a search without a length bound is not)
                 if any(t.pairs_with == k for t in self.flying.values()):
                     waiting = True
                     continue

@@ -46,8 +46,10 @@ log = logging.getLogger("groundplanner.planners.zones")
 
 ENV_SWITCH = "GROUNDPLANNER_ZONE_PROCESSES"
 #: below this many buildings avoided by the most crowded zone the zones are searched in one
-#: process (the searches take milliseconds; forking and handing them over would cost more)
-PARALLEL_MIN_KEPT = 1000
+#: process: the bundled missions' zones (20 buildings) take milliseconds, less than forking and
+#: handing them over; from a few hundred buildings on a plan's zones take a second or more
+#: (a 100-building city's 10 round-offset zones ~0.7 s CPU; the two processes cost ~0.05 s more)
+PARALLEL_MIN_KEPT = 200
 #: how long this process waits for the second one's zone, with nothing else to do, before it
 #: stops it and searches the zone itself (a zone of a 10,000-building city takes 0.1-35 s)
 STALL_S = 600.0
@@ -79,12 +81,15 @@ def may_fork(kept_cache=None) -> tuple[bool, str]:
 
 
 def worth_it(loop) -> bool:
-    """Whether the scene is large enough for two processes (PARALLEL_MIN_KEPT)."""
-    from . import _kept_counts
+    """Whether the scene is large enough for two processes (PARALLEL_MIN_KEPT); sets the loop's
+    ``wait_for_probe`` when its first zone is a probe (``zones._search_order``'s rule)."""
+    from . import PROBE_MIN_KEPT, _kept_counts
 
     if len(loop.order) < 2:
         return False
-    return max(_kept_counts(loop.scenario, loop.heights, loop.cache), default=0) >= PARALLEL_MIN_KEPT
+    most = max(_kept_counts(loop.scenario, loop.heights, loop.cache), default=0)
+    loop.wait_for_probe = loop.by_length and most >= PROBE_MIN_KEPT
+    return most >= PARALLEL_MIN_KEPT
 
 
 def run_parallel(loop, *, kept_cache=None) -> bool:
