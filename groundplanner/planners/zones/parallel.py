@@ -153,20 +153,22 @@ class _Pair:
             parent_end, child_end = ctx.Pipe(duplex=True)
             proc = ctx.Process(target=_child, args=(loop, child_end, os.getpid()), name="groundplanner-zones",
                                daemon=True)
-            mask = _block_sigint()   # (the child is known before a Ctrl-C can be raised here)
+            mask = _block_sigint()   # (a Ctrl-C waits until the child is known: see below)
             try:
                 proc.start()
+                child_end.close()
             finally:
                 _restore_sigmask(mask)
-            child_end.close()
             return cls(loop, proc, parent_end)
-        except (OSError, ValueError) as e:
-            log.debug("zones: one process: cannot fork a second one (%s)", e)
+        except BaseException as e:   # (a Ctrl-C raised at the unmask too: no child left behind)
             for end in (parent_end, child_end):
                 if end is not None:
                     end.close()
             if proc is not None and proc.pid is not None:
-                _end(proc)
+                _end(proc, polite=False)
+            if not isinstance(e, (OSError, ValueError)):
+                raise
+            log.debug("zones: one process: cannot fork a second one (%s)", e)
             return None
 
     # ---- this process ------------------------------------------------------------------------
