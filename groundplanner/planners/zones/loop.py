@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import logging
 import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -59,6 +60,8 @@ class ZoneResult:
     cols: dict | None = None
     energy_j: float | None = None
     poly: np.ndarray | None = None
+    #: CPU seconds of the search and pricing (the process's that ran it)
+    cpu_s: float = 0.0
 
 
 @dataclass
@@ -89,6 +92,8 @@ class ZoneLoop:
     visited: set = field(default_factory=set)
     #: zones in flight: index -> its task
     flying: dict = field(default_factory=dict)
+    #: CPU seconds of each zone's search and pricing (``ZoneResult.cpu_s``)
+    search_cpu_s: dict = field(default_factory=dict)
     #: how the zones were shared between processes (``parallel.run_parallel``), None in one process
     processes: dict | None = None
     #: the first zone of the order is a cheap probe (``zones._search_order``): with other searches
@@ -150,6 +155,7 @@ class ZoneLoop:
         from . import _ceiling_reason, _price_zone, _wind_reason, plan_zone
         from . import agl as _agl
 
+        c0 = time.process_time()
         sc, k = self.scenario, task.k
         h = self.heights[k]
         o = sc.order
@@ -173,6 +179,7 @@ class ZoneLoop:
         res = ZoneResult(k, z, profile)
         if z.feasible:
             res.cols, res.energy_j, res.poly = _price_zone(sc, z, self.models, self.length_scale, profile)
+        res.cpu_s = time.process_time() - c0
         return res
 
     def record(self, res: ZoneResult) -> None:
@@ -180,6 +187,7 @@ class ZoneLoop:
         k = res.k
         self.flying.pop(k, None)
         self.zones[k] = res.zone
+        self.search_cpu_s[k] = res.cpu_s
         if res.profile is not None:
             self.profiles[k] = res.profile
         if res.zone.feasible:

@@ -204,9 +204,13 @@ class _Pair:
         hits, misses = self.cache_counts
         loop.cache.hits += hits
         loop.cache.misses += misses
+        mine = sum(v for k, v in loop.search_cpu_s.items() if k not in self.child_zones)
         loop.processes = {"processes": 2, "zones_second_process": len(self.child_zones),
                           "wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0,
-                          "waited_s": self.wait_s, "second_process_cpu_s": self.child_cpu_s}
+                          "waited_s": self.wait_s, "second_process_cpu_s": self.child_cpu_s,
+                          # the zones' searches and pricing alone, in each process
+                          "search_cpu_s": mine,
+                          "second_process_search_cpu_s": sum(loop.search_cpu_s[k] for k in self.child_zones)}
 
     def _wait(self) -> None:
         """Wait (holding the condition) for the second process's zone; stop it when it stalls."""
