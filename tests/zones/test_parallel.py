@@ -24,7 +24,22 @@ from groundplanner.vehicles import load_vehicle
 
 from .test_bound import city, same_plan
 
-pytestmark = pytest.mark.skipif(not parallel.may_fork()[0], reason="no second process here: " + parallel.may_fork()[1])
+def _forkable() -> tuple:
+    """may_fork here, whatever the machine's load (the tests run on busy machines too)."""
+    old = parallel.BUSY_LOAD_PER_CORE
+    parallel.BUSY_LOAD_PER_CORE = float("inf")
+    try:
+        return parallel.may_fork()
+    finally:
+        parallel.BUSY_LOAD_PER_CORE = old
+
+
+pytestmark = pytest.mark.skipif(not _forkable()[0], reason="no second process here: " + _forkable()[1])
+
+
+@pytest.fixture(autouse=True)
+def any_load(monkeypatch):
+    monkeypatch.setattr(parallel, "BUSY_LOAD_PER_CORE", float("inf"))
 
 
 @pytest.fixture
@@ -79,7 +94,7 @@ def test_two_processes_choose_what_one_does(small_scenes, monkeypatch, seed, n, 
     full = one_process(sc, monkeypatch, offset=offset, exhaustive=True)
     procs = two.extras["zone_processes"]
     assert procs["processes"] == 2 and procs["zones_second_process"] >= 1
-    assert "zone_processes" not in one.extras
+    assert one.extras["zone_processes"] == {"processes": 1, "why": f"{parallel.ENV_SWITCH} asks for one process"}
     same_route(one, two)
     same_plan(full, two)
     assert two.extras["kept_buildings"] == one.extras["kept_buildings"]
@@ -165,9 +180,21 @@ def test_never_a_second_process_in_a_worker_one_core_or_with_a_kept_cache(small_
     assert "zone_processes" not in zones.plan(sc, offset="mitre", cache=SceneCache(whole_area=True)).extras
     assert parallel.may_fork(SceneCache())[0] is False
     # one core
-    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0})
-    assert parallel.may_fork() == (False, "one core")
-    assert "zone_processes" not in zones.plan(sc, offset="mitre").extras
+    with monkeypatch.context() as m:
+        m.setattr(os, "sched_getaffinity", lambda pid: {0})
+        assert parallel.may_fork() == (False, "one core")
+        assert zones.plan(sc, offset="mitre").extras["zone_processes"] == {"processes": 1, "why": "one core"}
+    # a busy machine (every core already busy: a second process would only slow both), unless asked
+    monkeypatch.setattr(parallel, "BUSY_LOAD_PER_CORE", 2.0)
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1})
+    monkeypatch.setattr(os, "getloadavg", lambda: (9.0, 8.0, 7.0))
+    ok, why = parallel.may_fork()
+    assert not ok and why == "a busy machine (load average 9.0 on 2 cores)"
+    monkeypatch.setenv(parallel.ENV_SWITCH, "2")
+    assert parallel.may_fork() == (True, "")
+    monkeypatch.setattr(os, "getloadavg", lambda: (3.5, 8.0, 7.0))
+    monkeypatch.delenv(parallel.ENV_SWITCH)
+    assert parallel.may_fork() == (True, "")
 
 
 def test_small_scenes_stay_in_one_process(monkeypatch):

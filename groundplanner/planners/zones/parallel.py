@@ -22,7 +22,9 @@ One process (``ZoneLoop.run``) instead, silently, where forking is not allowed o
   ProcessPoolExecutor's workers are not daemonic) or cannot fork (Windows, macOS: the same rule as
   ``drawahead.available``);
 - one core only (``os.sched_getaffinity``), GROUNDPLANNER_ZONE_PROCESSES=1, fewer than two zones,
-  or a scene whose most crowded zone avoids fewer than PARALLEL_MIN_KEPT buildings.
+  or a scene whose most crowded zone avoids fewer than PARALLEL_MIN_KEPT buildings;
+- a busy machine: the load average above BUSY_LOAD_PER_CORE per core (GROUNDPLANNER_ZONE_PROCESSES=2
+  forks whatever the load).
 
 Failures: a search that raises in the second process, or a second process that dies (killed,
 out of memory), is reported on stderr ("... searching the rest in this process") and its zone is
@@ -57,9 +59,17 @@ STALL_S = 600.0
 JOIN_TIMEOUT_S = 2.0
 
 
+#: one process when the 1-minute load average is above this per core (unless
+#: GROUNDPLANNER_ZONE_PROCESSES=2): with every core busy a second process gets no more CPU
+#: (the scheduler shares it between sessions), and two busy cores run each search 10-25 % slower
+#: (the 10,000-building city's zones, docs/bench/end_to_end.md), so the plan only costs more
+BUSY_LOAD_PER_CORE = 2.0
+
+
 def may_fork(kept_cache=None) -> tuple[bool, str]:
     """(whether this plan may search its zones in a second, forked process; why not)."""
-    if os.environ.get(ENV_SWITCH, "2").strip().lower() in ("0", "1", "no", "false", "off"):
+    asked = os.environ.get(ENV_SWITCH, "auto").strip().lower()
+    if asked in ("0", "1", "no", "false", "off"):
         return False, f"{ENV_SWITCH} asks for one process"
     if kept_cache is not None:
         return False, "a scene cache kept between plans (a batch worker)"
@@ -77,6 +87,13 @@ def may_fork(kept_cache=None) -> tuple[bool, str]:
         cores = os.cpu_count() or 1
     if cores < 2:
         return False, "one core"
+    if asked != "2":
+        try:
+            load = os.getloadavg()[0]
+        except (AttributeError, OSError):
+            load = 0.0
+        if load > BUSY_LOAD_PER_CORE * cores:
+            return False, f"a busy machine (load average {load:.1f} on {cores} cores)"
     return True, ""
 
 
@@ -96,8 +113,13 @@ def run_parallel(loop, *, kept_cache=None) -> bool:
     """Run ``loop`` (a ``loop.ZoneLoop``) on two processes; False (nothing done) when it may not
     or should not (module docstring): the caller then runs it in this process."""
     ok, why = may_fork(kept_cache)
-    if not ok or not worth_it(loop):
-        log.debug("zones: one process (%s)", why or "a small scene")
+    if not worth_it(loop):
+        log.debug("zones: one process (a small scene)")
+        return False
+    if not ok:
+        log.debug("zones: one process (%s)", why)
+        if kept_cache is None:   # (the report says why a large scene's plan took one process)
+            loop.processes = {"processes": 1, "why": why}
         return False
     if loop.scenario.terrain is None and loop.heights:
         # the lowest zone's obstacles grow every footprint any zone avoids: grown once, here,
