@@ -63,7 +63,7 @@ JOIN_TIMEOUT_S = 2.0
 #: GROUNDPLANNER_ZONE_PROCESSES=2): with every core busy a second process gets no more CPU
 #: (the scheduler shares it between sessions), and two busy cores run each search 10-25 % slower
 #: (the 10,000-building city's zones, docs/bench/end_to_end.md), so the plan only costs more
-BUSY_LOAD_PER_CORE = 2.0
+BUSY_LOAD_PER_CORE = 1.5
 
 
 def may_fork(kept_cache=None) -> tuple[bool, str]:
