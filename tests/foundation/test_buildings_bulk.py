@@ -55,8 +55,8 @@ def test_footprints_read_together_equal_one_by_one(tmp_path_factory, polys, crs)
         pts.append(pts[0])
         feats.append(feat(pts, f"b{k}"))
     # and the geometries read one by one in any file: a holed polygon and a multipolygon
-    feats.append(feat([square(5000, 5000, 40), square(5010, 5010, 5)], "holed", kind="Polygon"))
-    feats[-1]["geometry"]["coordinates"] = [square(5000, 5000, 40), square(5010, 5010, 5)]
+    feats.append(feat(square(5000, 5000, 40), "holed"))
+    feats[-1]["geometry"]["coordinates"].append(square(5010, 5010, 5))
     feats.append(feat([[square(6000, 6000)], [square(6100, 6000)]], "multi", kind="MultiPolygon"))
     if crs == "wgs84":
         for f in feats[-2:]:
@@ -96,7 +96,7 @@ def test_first_bad_feature_is_named(tmp_path, bad, fragment):
     # error of feature 1 is raised, as when every feature was read in turn
     feats = [feat(square(100, 100), "ok"), bad(), feat(square(200, 200), "later", height=-3)]
     path = tmp_path / "b.geojson"
-    path.write_text(json.dumps({"type": "FeatureCollection", "features": feats}).replace("NaN", "NaN"))
+    path.write_text(json.dumps({"type": "FeatureCollection", "features": feats}))   # (NaN: a JSON extension json reads)
     with pytest.raises(InputError) as err:
         load_buildings(path, FRAME, crs="local")
     assert "feature 1 (id x)" in str(err.value) and fragment in str(err.value), str(err.value)
