@@ -245,3 +245,68 @@ def test_a_bound_at_any_slack_returns_the_unbounded_path(seed):
         assert np.array_equal(tight.vertices, free.vertices), bound / L
         assert tight.stats["expansions"] <= free.stats["expansions"]
     assert shortest_path_navmesh(s, g, mesh, bound_m=L * (1 - 1e-6)) is None
+
+
+def _mesh_of_triangles(ring, scale):
+    """A NavMesh of the given (t, 3, 2) triangles, its tolerances those of a scene of that scale."""
+    mesh = NavMesh.__new__(NavMesh)
+    mesh.scale, mesh.tol = float(scale), 1e-9 * float(scale)
+    mesh._build(np.asarray(ring, float))
+    return mesh
+
+
+def test_a_point_beyond_a_needles_short_side_is_not_in_it():
+    """The tolerance is a distance (1e-9 x scale), not an area: a point 1 m beyond the 2 mm side
+    of a 16 m needle on a 5 km scene is 1 m outside it. (The area tolerance tol x scale accepted
+    it, eps / |side| = 12.5 m out; such needles are in the 10,000-building city's mesh.)"""
+    needle = [(0.0, 0.0), (16.0, -0.001), (16.0, 0.001)]
+    mesh = _mesh_of_triangles([needle], 5000.0)
+    t_needle = 0
+    for q in ((17.0, 0.0), (16.5, 0.0), (16.0 + 1e-4, 0.0), (-0.01, 0.0)):
+        assert mesh.triangles_at(q) == [], q
+    for q in ((16.0, 0.0), (16.0 + 0.5 * mesh.tol, 0.0), (8.0, 0.0), (0.0, 0.0), (16.0, 0.001)):
+        assert mesh.triangles_at(q) == [t_needle], q
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_triangles_at_with_the_grid_equals_the_scan(seed):
+    """The grid index answers exactly what testing every triangle answers (the same ids, in
+    ascending order) on points inside, on sides, on vertices, a tolerance in or out of sides and
+    outside, of random meshes; and both agree with shapely's distance where it is not a tie."""
+    polys, area, _ = _random_scene(seed)
+    mesh = NavMesh(polys, area)
+    rng = np.random.default_rng(seed)
+    V, tri = mesh.V, mesh.tri
+    x0, y0, x1, y1 = area.bounds
+    pick = rng.integers(0, mesh.nt, 120)
+    a, b = V[tri[pick, 0]], V[tri[pick, 1]]
+    e = b - a
+    nrm = np.c_[e[:, 1], -e[:, 0]] / np.hypot(e[:, 0], e[:, 1])[:, None]   # out of the CCW side
+    mid = (a + b) / 2
+    pts = np.vstack([rng.uniform((x0 - 20, y0 - 20), (x1 + 20, y1 + 20), (300, 2)),
+                     V[rng.integers(0, len(V), 80)], mid,
+                     V[tri[pick]].mean(axis=1),
+                     mid + 0.5 * mesh.tol * nrm, mid + 3 * mesh.tol * nrm, mid + 1e-3 * nrm])
+    scan = [mesh._scan(float(x), float(y)) for x, y in pts]
+    mesh._build_grid()
+    grid = [mesh.triangles_at(p) for p in pts]
+    assert grid == scan
+    assert all(g == sorted(g) for g in grid)
+    assert sum(map(len, grid)) > len(pts) // 2
+    cells = shapely.polygons(V[tri])
+    for p, got in zip(pts, grid):
+        d = shapely.distance(cells, shapely.Point(p))
+        assert set(np.nonzero(d <= 0.5 * mesh.tol)[0]) <= set(got)
+        assert set(got) <= set(np.nonzero(d <= 2 * mesh.tol)[0])
+    assert mesh.index_nbytes <= mesh.index_nbytes_max
+
+
+def test_the_grid_is_built_only_from_the_second_search_on():
+    polys, area, pts = _random_scene(3)
+    mesh = NavMesh(polys, area)
+    s, g = pts
+    first = shortest_path_navmesh(s, g, mesh)
+    assert mesh.index_nbytes == 0                 # one search: start and goal by the scan
+    second = shortest_path_navmesh(s, g, mesh)
+    assert mesh.index_nbytes > 0
+    assert np.array_equal(first.vertices, second.vertices)

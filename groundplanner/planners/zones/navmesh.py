@@ -205,17 +205,133 @@ class NavMesh:
 
     # ---------------------------------------------------------------------------------
     def triangles_at(self, p) -> list[int]:
-        """Triangles that contain the point p (boundary included)."""
+        """Triangles that contain the point p within the distance tolerance ``tol`` (boundary
+        included), ascending ids.
+
+        A triangle holds p when p is inside it or within ``tol`` of one of its sides: a DISTANCE
+        tolerance. (An area tolerance, orient >= -tol x scale, accepted points eps / |edge|
+        outside a side: 12 m beyond the 2 mm side of a sliver on the 10,000-building city's
+        lowest zone, where the start's nodes would have had a root outside their triangle.)
+
+        The first two calls on a mesh (one search: start and goal) test every triangle's bounding
+        box in numpy; from the third on a uniform grid of the boxes answers (``_grid``, built then:
+        a mesh searched once pays no index). Both test the same candidates the same way
+        (``_holding``), so they return the same ids."""
         if self.nt == 0:
             return []
-        P = self.V[self.tri]
         x, y = float(p[0]), float(p[1])
-        eps = self.tol * self.scale
-        inside = np.ones(self.nt, bool)
+        self._calls = getattr(self, "_calls", 0) + 1
+        if self._calls <= 2 and getattr(self, "_cells", None) is None:
+            return self._scan(x, y)
+        if getattr(self, "_cells", None) is None:
+            self._build_grid()
+        gx0, gy0, h, nx, ny = self._grid
+        fi = (x - gx0) / h
+        fj = (y - gy0) / h
+        if not (0.0 <= fi < nx and 0.0 <= fj < ny):
+            return []
+        c = int(fj) * nx + int(fi)
+        cand = self._cell_tris[self._cells[c]:self._cells[c + 1]]
+        return self._holding(cand, x, y)
+
+    # margin of the triangles' boxes: more than tol (the test's reach) by far more than rounding
+    def _box_margin(self) -> float:
+        return 2.0 * self.tol
+
+    def _scan(self, x: float, y: float) -> list[int]:
+        """triangles_at without the index: every triangle's orient tests with an area margin
+        3 tol x scale (a point within tol of a triangle has orient >= -tol |edge| on every side,
+        and no edge is longer than 2 sqrt(2) scale), then ``_holding`` on those."""
+        P = self.V[self.tri]
+        eps = 3.0 * self.tol * self.scale
+        near = np.ones(self.nt, bool)
         for k in range(3):
             a, b = P[:, k], P[:, (k + 1) % 3]
-            inside &= (b[:, 0] - a[:, 0]) * (y - a[:, 1]) - (b[:, 1] - a[:, 1]) * (x - a[:, 0]) >= -eps
-        return np.nonzero(inside)[0].tolist()
+            near &= (b[:, 0] - a[:, 0]) * (y - a[:, 1]) - (b[:, 1] - a[:, 1]) * (x - a[:, 0]) >= -eps
+        return self._holding(np.nonzero(near)[0], x, y)
+
+    def _holding(self, cand: np.ndarray, x: float, y: float) -> list[int]:
+        """The candidates (ascending triangle ids) within tol of (x, y): inside (the triangles
+        are counter-clockwise: every side's orient >= 0) or within tol of a side segment."""
+        if len(cand) == 0:
+            return []
+        P = self.V[self.tri[cand]]
+        inside = np.ones(len(cand), bool)
+        d2 = np.full(len(cand), np.inf)
+        for k in range(3):
+            a, b = P[:, k], P[:, (k + 1) % 3]
+            ex, ey = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
+            wx, wy = x - a[:, 0], y - a[:, 1]
+            inside &= ex * wy - ey * wx >= 0.0
+            t = np.clip((wx * ex + wy * ey) / (ex * ex + ey * ey), 0.0, 1.0)
+            d2 = np.minimum(d2, (wx - t * ex) ** 2 + (wy - t * ey) ** 2)
+        return cand[inside | (d2 <= self.tol * self.tol)].tolist()
+
+    #: grid cells' triangle entries at most per triangle (the cell side doubles until it holds)
+    GRID_ENTRIES_PER_TRIANGLE = 3
+
+    @property
+    def index_nbytes_max(self) -> int:
+        """Upper bound of the bytes the grid index takes once built (int32 entries: at most
+        GRID_ENTRIES_PER_TRIANGLE per triangle, and at most one cell per triangle + 1)."""
+        return 4 * (self.GRID_ENTRIES_PER_TRIANGLE + 1) * self.nt + 64
+
+    def _build_grid(self) -> None:
+        """Uniform grid over the triangles' boxes (grown by ``_box_margin``), CSR: cell c holds
+        triangle ids ``_cell_tris[_cells[c]:_cells[c + 1]]``, ascending. A point's cell then
+        lists every triangle whose grown box holds it (flooring is monotone, so a box's cell
+        range and a point's cell are computed alike), ~2 a cell."""
+        m = self._box_margin()
+        X, Y = self.V[:, 0][self.tri], self.V[:, 1][self.tri]
+        x0 = np.minimum(np.minimum(X[:, 0], X[:, 1]), X[:, 2]) - m
+        x1 = np.maximum(np.maximum(X[:, 0], X[:, 1]), X[:, 2]) + m
+        y0 = np.minimum(np.minimum(Y[:, 0], Y[:, 1]), Y[:, 2]) - m
+        y1 = np.maximum(np.maximum(Y[:, 0], Y[:, 1]), Y[:, 2]) + m
+        gx0, gy0 = float(x0.min()), float(y0.min())
+        wx, wy = max(float(x1.max()) - gx0, m), max(float(y1.max()) - gy0, m)
+        nt = self.nt
+        h = max(math.sqrt(wx * wy / nt), m)     # about one cell per triangle to start
+        while True:
+            nx, ny = max(1, math.ceil(wx / h)), max(1, math.ceil(wy / h))
+            i0 = np.minimum(((x0 - gx0) / h).astype(np.int64), nx - 1)
+            i1 = np.minimum(((x1 - gx0) / h).astype(np.int64), nx - 1)
+            j0 = np.minimum(((y0 - gy0) / h).astype(np.int64), ny - 1)
+            j1 = np.minimum(((y1 - gy0) / h).astype(np.int64), ny - 1)
+            sx = i1 - i0 + 1
+            cnt = sx * (j1 - j0 + 1)
+            total = int(cnt.sum())
+            if (total <= self.GRID_ENTRIES_PER_TRIANGLE * nt and nx * ny <= nt) or (nx == 1 and ny == 1):
+                break
+            h *= 2.0
+        ncell = nx * ny
+        base = (j0 * nx + i0).astype(np.int32)
+        if total == nt:                      # every box in one cell (most of them usually)
+            cell = base
+        else:
+            k = np.arange(total, dtype=np.int32) - np.repeat((np.cumsum(cnt) - cnt).astype(np.int32), cnt)
+            sxr = np.repeat(sx.astype(np.int32), cnt)
+            cell = np.repeat(base, cnt) + (k // sxr) * nx + k % sxr
+        # a stable sort keeps the ids ascending within a cell; numpy's stable sort of 16-bit keys
+        # is a radix sort (10x faster than of 32-bit ones): least significant half first
+        order = np.argsort((cell & 0xFFFF).astype(np.uint16), kind="stable")
+        if ncell > 0x10000:
+            order = order[np.argsort((cell[order] >> 16).astype(np.uint16), kind="stable")]
+        if total == nt:
+            self._cell_tris = order.astype(np.int32)
+        else:
+            self._cell_tris = np.repeat(np.arange(nt, dtype=np.int32), cnt)[order]
+        starts = np.zeros(ncell + 1, np.int32)
+        np.cumsum(np.bincount(cell, minlength=ncell), out=starts[1:])
+        self._cells = starts
+        # the cell of a point outside [0, nx) x [0, ny) holds no triangle's box: x beyond
+        # gx0 + nx h lies beyond every box (boxes end before gx0 + wx <= gx0 + nx h)
+        self._grid = (gx0, gy0, h, nx, ny)
+
+    @property
+    def index_nbytes(self) -> int:
+        """Bytes of the grid index (0 until built)."""
+        c = getattr(self, "_cells", None)
+        return 0 if c is None else int(c.nbytes + self._cell_tris.nbytes)
 
 
 def _hval(rx, ry, ax, ay, bx, by, gx, gy):
