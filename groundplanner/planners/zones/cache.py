@@ -40,9 +40,11 @@ MEMO_MAX = 128               # zone obstacle sets / safe node sets kept at most 
 
 def mesh_size_mb(mesh) -> float:
     """Estimated resident size (MB) of a NavMesh: its Python lists (about 36 bytes an int or
-    float element with its object) and numpy arrays."""
+    float element with its object), numpy arrays and the point-location grid it builds from its
+    second search on (``index_nbytes_max``, at most 16 bytes a triangle)."""
     n_list = sum(len(getattr(mesh, k, ())) for k in ("X", "Y", "tv", "nb", "nk"))
     arrays = sum(getattr(mesh, k).nbytes for k in ("V", "tri") if hasattr(getattr(mesh, k, None), "nbytes"))
+    arrays += getattr(mesh, "index_nbytes_max", 0)
     return (36.0 * n_list + 8.0 * len(getattr(mesh, "corner", ())) + arrays) / 1e6
 
 
