@@ -213,10 +213,10 @@ class NavMesh:
         outside a side: 12 m beyond the 2 mm side of a sliver on the 10,000-building city's
         lowest zone, where the start's nodes would have had a root outside their triangle.)
 
-        The first two calls on a mesh (one search: start and goal) test every triangle's bounding
-        box in numpy; from the third on a uniform grid of the boxes answers (``_grid``, built then:
-        a mesh searched once pays no index). Both test the same candidates the same way
-        (``_holding``), so they return the same ids."""
+        The first two calls on a mesh (one search: start and goal) test every triangle in numpy
+        (``_scan``); from the third on a uniform grid of the triangles' boxes gives the
+        candidates (``_build_grid``, built then: a mesh searched once pays no index, ~2.5 scans'
+        CPU). Both end in the same exact test (``_holding``), so they return the same ids."""
         if self.nt == 0:
             return []
         x, y = float(p[0]), float(p[1])
