@@ -12,6 +12,7 @@ the chunk always returns one outcome per job.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import logging
 import math
@@ -194,7 +195,7 @@ def run_order(job: OrderJob, scenes: Sequence[Scene], options: BatchOptions) -> 
         return Outcome(job.id, empty_row(job, STATUS_BAD, f"bad input: {job.error}"))
     tmp = None
     try:
-        sc = job.scenario(scenes)
+        sc = _with_process_vehicle(job).scenario(scenes)
         if options.clearance_m is not None:
             sc = sc.with_order(clearance_h_m=float(options.clearance_m))
         validate_scenario(sc, where=job.where)  # as load_order does for plan; here, in parallel
@@ -225,6 +226,29 @@ def run_order(job: OrderJob, scenes: Sequence[Scene], options: BatchOptions) -> 
             shutil.rmtree(tmp, ignore_errors=True)
     row["wall_s"] = time.perf_counter() - t0
     return Outcome(job.id, row, None, time.process_time() - c0)
+
+
+#: one object per distinct vehicle this process planned with (at most VEHICLES_MAX): a job sent to
+#: a pool or Dask worker is unpickled with a vehicle object of its own, while the per-process
+#: caches (the zones planner's bound terms, kept in the scene cache) recognise a vehicle by its
+#: identity; without this, every order of a city day recomputed its zones' energy bounds
+#: (~0.4 s of CPU an order on the 10,000-building city: docs/bench/batch.md)
+VEHICLES_MAX = 16
+_VEHICLES: list = []
+
+
+def _with_process_vehicle(job: OrderJob) -> OrderJob:
+    """job with its order's vehicle replaced by the equal vehicle this process saw first."""
+    v = job.order.vehicle
+    for k in _VEHICLES:
+        if k is v:
+            return job
+        if k == v:
+            return dataclasses.replace(job, order=dataclasses.replace(job.order, vehicle=k))
+    if len(_VEHICLES) >= VEHICLES_MAX:
+        _VEHICLES.pop(0)
+    _VEHICLES.append(v)
+    return job
 
 
 #: the zones planner's caches of the scenes this process planned last (planners/zones/cache.py:

@@ -39,3 +39,46 @@ def test_the_scene_caches_are_bounded(monkeypatch):
     caches = [worker.scene_cache(s) for s in scenes]
     assert len(worker._SCENE_CACHES) == worker.SCENE_CACHES_MAX
     assert worker.scene_cache(scenes[-1]) is caches[-1]
+
+
+def test_pickled_jobs_share_the_zone_bound_terms(tmp_path, monkeypatch):
+    """A pool or Dask task arrives pickled: every order brings a vehicle object of its own. The
+    worker plans them with one vehicle object per distinct vehicle, so the zones' energy bounds
+    (kept in the scene cache, keyed by the vehicle's identity) are computed once per payload, not
+    once per order (they were ~0.4 s of CPU an order on the 10,000-building city)."""
+    import pickle
+
+    rows = bundled_rows(2)
+    rows[1]["payload_kg"] = rows[0]["payload_kg"]
+    orders = read_orders([write_rows(tmp_path / "o.csv", rows)], load_mission("li2022-urban"))
+    opts = BatchOptions(check=False, plots="none")
+    monkeypatch.setattr(worker, "_SCENE_CACHES", {})
+    monkeypatch.setattr(worker, "_VEHICLES", [])
+    jobs = [pickle.loads(pickle.dumps(j)) for j in orders.jobs]
+    assert jobs[0].order.vehicle is not jobs[1].order.vehicle
+    outs = [worker.run_order(j, orders.scenes, opts) for j in jobs]
+    assert [o.row["status"] for o in outs] == ["planned", "planned"]
+    terms = worker.scene_cache(orders.scenes[0])._memo["bound terms"]
+    assert len(terms) == 1
+    # and the row is the one planned from the job's own vehicle object, with a fresh cache
+    monkeypatch.setattr(worker, "_SCENE_CACHES", {})
+    monkeypatch.setattr(worker, "_VEHICLES", [])
+    alone = worker.run_order(pickle.loads(pickle.dumps(orders.jobs[1])), orders.scenes, opts)
+    keys = ("status", "flight_height_m", "energy_j", "length_m", "vehicle")
+    assert {k: outs[1].row[k] for k in keys} == {k: alone.row[k] for k in keys}
+
+
+def test_a_vehicle_of_another_value_is_not_replaced(monkeypatch):
+    import dataclasses
+
+    monkeypatch.setattr(worker, "_VEHICLES", [])
+    sc = load_mission("li2022-urban")
+    from groundplanner.batch.orders import OrderJob
+
+    a = OrderJob("a", "t", order=sc.order)
+    other = dataclasses.replace(sc.order.vehicle, battery=sc.order.vehicle.battery.replace(capacity_wh=123.0))
+    b = OrderJob("b", "t", order=dataclasses.replace(sc.order, vehicle=other))
+    assert worker._with_process_vehicle(a) is a
+    assert worker._with_process_vehicle(b).order.vehicle is other
+    same = OrderJob("c", "t", order=dataclasses.replace(sc.order, vehicle=dataclasses.replace(sc.order.vehicle)))
+    assert worker._with_process_vehicle(same).order.vehicle is sc.order.vehicle
