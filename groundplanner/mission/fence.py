@@ -40,7 +40,7 @@ import shapely
 from shapely.geometry import LineString, Point
 
 from . import commands as C
-from .flown import QUANTISATION_M
+from .flown import QUANTISATION_M, scene_geoms
 from .items import MAV_FRAME_GLOBAL, MAV_FRAME_GLOBAL_RELATIVE_ALT, MISSION_TYPE_FENCE, MISSION_TYPE_RALLY, MissionItem, deg_to_e7
 
 log = logging.getLogger(__name__)
@@ -102,7 +102,13 @@ def avoided_buildings(scenario, track_xy: np.ndarray, z_cruise_min_m: float) -> 
     track = LineString(track_xy)
     near = avoid_distance_m(o.clearance_h_m)
     out = []
-    for b in scenario.buildings:
+    if not scenario.buildings:
+        return out
+    # the footprints' STRtree's candidates (1 m wider: the distance test below is the exact one),
+    # in scenario order, instead of a distance to every building of a city
+    _, _, tree = scene_geoms(scenario.buildings)
+    for i in np.sort(tree.query(track, predicate="dwithin", distance=near + 1.0)):
+        b = scenario.buildings[int(i)]
         if not scenario.roof_m(b) + o.clearance_v_m > z_cruise_min_m + 1e-6:  # roof on its ground
             continue
         if b.footprint.distance(track) > near:

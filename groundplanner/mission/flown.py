@@ -87,6 +87,30 @@ def flown_polyline(chain: np.ndarray, radii_m: np.ndarray | float) -> np.ndarray
     return np.asarray(out)
 
 
+#: building tuples whose footprint arrays, shrunk footprints and STRtree are kept (scene_geoms)
+SCENE_GEOMS_MAX = 2
+_SCENE_GEOMS: dict[int, tuple] = {}
+
+
+def scene_geoms(buildings) -> tuple[np.ndarray, np.ndarray, shapely.STRtree]:
+    """(footprints (B,), footprints shrunk by CLEARANCE_EPS_M (B,), STRtree of the footprints) of
+    buildings. Kept for the last SCENE_GEOMS_MAX tuples of buildings: a batch's orders over a city
+    share one tuple (batch.orders.Scene), and building these anew cost ~0.17 s an order on a
+    10,000-building city (docs/bench/batch.md). A tuple cannot change, and the cache holds it, so
+    its id stays its own; a list is not kept."""
+    got = _SCENE_GEOMS.get(id(buildings))
+    if got is not None and got[0] is buildings:
+        return got[1], got[2], got[3]
+    fps = np.array([b.footprint for b in buildings], dtype=object)
+    shrunk = np.array([shapely.buffer(f, -CLEARANCE_EPS_M) for f in fps], dtype=object)
+    tree = shapely.STRtree(fps)
+    if isinstance(buildings, tuple):
+        while len(_SCENE_GEOMS) >= SCENE_GEOMS_MAX:
+            _SCENE_GEOMS.pop(next(iter(_SCENE_GEOMS)))
+        _SCENE_GEOMS[id(buildings)] = (buildings, fps, shrunk, tree)
+    return fps, shrunk, tree
+
+
 @dataclass(frozen=True)
 class Obstacles:
     """Buildings as clearance obstacles: footprints, roof heights, the clearances of the order."""
@@ -105,13 +129,12 @@ class Obstacles:
            roofs_m=None) -> "Obstacles":
         """roofs_m: the roofs' local z (B,) when the ground is not flat (``Scenario.roof_m``: the
         highest DEM cell under the footprint plus the height); None: the heights (flat ground)."""
-        fps = np.array([b.footprint for b in buildings], dtype=object)
-        shrunk = np.array([shapely.buffer(f, -CLEARANCE_EPS_M) for f in fps], dtype=object)
+        fps, shrunk, tree = scene_geoms(buildings)
         if allowed is not None:
             shapely.prepare(allowed)
         tops = [b.height_m for b in buildings] if roofs_m is None else roofs_m
         return cls(tuple(b.id for b in buildings), fps, np.array(tops, float),
-                   float(clearance_h_m), float(clearance_v_m), shapely.STRtree(fps), shrunk, allowed)
+                   float(clearance_h_m), float(clearance_v_m), tree, shrunk, allowed)
 
     def outside(self, p0: np.ndarray, p1: np.ndarray) -> bool:
         """Whether piece p0-p1 leaves the allowed region (False when none is set)."""
