@@ -3,6 +3,8 @@ Dask LocalCluster, side by side in one run.
 
     python benchmarks/batch.py --json                  # 200 orders (the first of orders.csv)
     python benchmarks/batch.py --orders 40 --json      # quicker
+    python benchmarks/batch.py --city 10000 --orders 100 --ref /tmp/base --json
+                                                       # city mode (below), side by side with a tree
 
 Every engine plans the same orders (the first of the bundled missions/li2022-urban/orders.csv,
 horizontal clearance 5 m), taking turns on --rounds slices of them so that changes in a shared
@@ -23,6 +25,18 @@ Figures:
                             what sharing the scene saves: loading the base scenario (buildings,
                             frame, validation) and the pickled sizes of the scene (sent once per
                             worker) and of one order job (sent per order)
+
+City mode (``--city N``): ``groundplanner batch`` as a user runs it (a fresh process, 2 workers,
+default options, clearance 5 m) of the first --orders orders of the 1,000-order day over the
+synthetic N-building city of benchmarks/end_to_end.py (city_orders(seed=2026): the orders of its
+city_10000_batch_1000 case), from this tree and, with ``--ref DIR`` (``git archive <commit> | tar
+-x -C DIR``), from DIR too, the trees taking turns (--repeat runs each). Figures per tree: CPU
+seconds of the batch and its workers (pool start-up and the first meshes included) and per order,
+the workers' own CPU per order (summary.json), wall, the peak PSS summed over the processes and
+the peak RSS of one; and ``same_answers``: every order's status, verdict and flight height equal
+in both trees, energies within 0.5 %, route vertices within 0.1 m (report.json), and the worst
+differences found. ``cpu_s_1000_orders_linear`` = CPU per order x 1,000: an extrapolation (the
+start-up and the meshes, paid once per worker, are counted 1,000 / --orders times over).
 """
 
 from __future__ import annotations
@@ -66,13 +80,114 @@ def _add(total: dict, part: dict) -> None:
         st[k] = st.get(k, 0) + v
 
 
+def _compare_batches(a: Path, b: Path) -> dict:
+    """Order by order: status, verdict, height equal; energy within 0.5 %; route vertices (report.json)."""
+    ra = {r["id"]: r for r in json.loads((a / "summary.json").read_text())["orders"]}
+    rb = {r["id"]: r for r in json.loads((b / "summary.json").read_text())["orders"]}
+    diffs: list[str] = []
+    worst_e = worst_v = 0.0
+    if ra.keys() != rb.keys():
+        diffs.append("different order ids")
+    for oid in sorted(ra.keys() & rb.keys()):
+        x, y = ra[oid], rb[oid]
+        for k in ("status", "verdict", "flight_height_m"):
+            if x.get(k) != y.get(k):
+                diffs.append(f"{oid} {k}: {x.get(k)!r} vs {y.get(k)!r}")
+        if x.get("energy_j") is not None and y.get("energy_j") is not None:
+            rel = abs(x["energy_j"] - y["energy_j"]) / max(abs(x["energy_j"]), 1e-9)
+            worst_e = max(worst_e, rel)
+            if rel > 0.005:
+                diffs.append(f"{oid} energy {x['energy_j']} vs {y['energy_j']}")
+        elif x.get("energy_j") != y.get("energy_j"):
+            diffs.append(f"{oid} energy {x.get('energy_j')} vs {y.get('energy_j')}")
+        pa, pb = a / oid / "report.json", b / oid / "report.json"
+        if pa.is_file() != pb.is_file():
+            diffs.append(f"{oid}: report.json in one batch only")
+        elif pa.is_file():
+            va, vb = json.loads(pa.read_text())["route"], json.loads(pb.read_text())["route"]
+            if len(va) != len(vb):
+                diffs.append(f"{oid}: {len(va)} vs {len(vb)} route vertices")
+                continue
+            for p, q in zip(va, vb):
+                worst_v = max(worst_v, max(abs(p[c] - q[c]) for c in ("x_m", "y_m", "z_m")))
+            if worst_v > 0.1:
+                diffs.append(f"{oid}: route vertices {worst_v:.3f} m apart")
+    return {"same_answers": not diffs, "orders_compared": len(ra.keys() & rb.keys()),
+            "worst_energy_rel": worst_e, "worst_route_vertex_m": worst_v, "differences": diffs[:20]}
+
+
+def city_main(a) -> int:
+    """City mode (module docstring)."""
+    import shutil
+    import statistics
+
+    import end_to_end as e2e
+
+    trees = [("this", ROOT)] + ([("ref", a.ref.resolve())] if a.ref is not None else [])
+    for _, t in trees:
+        if not (t / "groundplanner" / "__init__.py").is_file():
+            raise SystemExit(f"no groundplanner package in {t}")
+    env_of = {name: {**os.environ, "PYTHONPATH": str(t), "MPLBACKEND": "Agg"} for name, t in trees}
+    load_start = list(os.getloadavg())
+    runs: dict[str, list[dict]] = {name: [] for name, _ in trees}
+    with tempfile.TemporaryDirectory(prefix="gp-bench-batch-city-") as tmp:
+        root = Path(tmp)
+        order = e2e.write_city(root, a.city)
+        day = e2e.city_orders(order, 1000)
+        lines = day.read_text().splitlines()
+        table = root / f"orders-first-{a.orders}.csv"
+        table.write_text("\n".join(lines[:a.orders + 1]) + "\n")
+        kept: dict[str, Path] = {}
+        for i in range(a.repeat):
+            for name, _ in (trees if i % 2 == 0 else trees[::-1]):   # the trees take turns
+                out = root / f"b-{name}-{i}"
+                cmd = [sys.executable, "-m", "groundplanner", "batch", str(table), "--base-order", str(order),
+                       "--clearance", str(a.clearance), "--out", str(out), "--workers", "2", "--no-progress"]
+                print(f"batch.py: city {a.city}, {a.orders} orders, tree {name}, run {i + 1}/{a.repeat}",
+                      file=sys.stderr, flush=True)
+                r = e2e.run_measured(cmd, cwd=root, timeout_s=a.timeout, env=env_of[name])
+                fig = e2e.batch_figures(out, a.orders, r["wall_s"])
+                runs[name].append({**r, **fig})
+                if name in kept:
+                    shutil.rmtree(kept[name], ignore_errors=True)
+                kept[name] = out
+        comparison = _compare_batches(kept["ref"], kept["this"]) if "ref" in kept else None
+    res: dict = {}
+    for name, rs in runs.items():
+        cpu = statistics.median(r["cpu_s"] for r in rs)
+        res[name] = {
+            "cpu_s": cpu, "runs_cpu_s": [r["cpu_s"] for r in rs], "cpu_s_per_order": cpu / a.orders,
+            "worker_cpu_s_per_order": statistics.median((r.get("worker_cpu_s") or 0.0) / a.orders for r in rs),
+            "cpu_s_1000_orders_linear": cpu / a.orders * 1000,
+            "wall_s": statistics.median(r["wall_s"] for r in rs), "runs_wall_s": [r["wall_s"] for r in rs],
+            "peak_pss_sum_mb": max(r["peak_pss_sum_mb"] for r in rs), "peak_rss_mb": max(r["peak_rss_mb"] for r in rs),
+            "statuses": rs[-1].get("statuses"), "every_order_has_a_row_and_verdict":
+                all(r.get("every_order_has_a_row_and_verdict") for r in rs),
+            "exit_codes": sorted({r["exit_code"] for r in rs}),
+        }
+    out = {"benchmark": "batch-city", "city_buildings": a.city, "orders": a.orders, "clearance_m": a.clearance,
+           "generator": "benchmarks/end_to_end.py city_orders(seed=2026), the first orders", "workers": 2,
+           "repeat": a.repeat, "trees": {name: str(t) for name, t in trees}, **res,
+           **({"cpu_ratio_ref_over_this": res["ref"]["cpu_s"] / res["this"]["cpu_s"], "comparison": comparison}
+              if comparison is not None else {}),
+           "machine": {**_machine(), "loadavg_at_start": load_start}}
+    print(json.dumps(out) if a.json else json.dumps(out, indent=1))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--city", type=int, help="city mode: the batch over the synthetic city of this many buildings")
+    ap.add_argument("--ref", type=Path, help="city mode: another source tree, run in turns with this one")
+    ap.add_argument("--repeat", type=int, default=1, help="city mode: runs per tree")
+    ap.add_argument("--timeout", type=float, default=3600.0, help="city mode: seconds per batch")
     ap.add_argument("--orders", type=int, default=200)
     ap.add_argument("--clearance", type=float, default=5.0)
     ap.add_argument("--rounds", type=int, default=4, help="engines take turns on this many slices of the orders")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     a = ap.parse_args(argv)
+    if a.city is not None:
+        return city_main(a)
 
     t0 = time.perf_counter()
     base = load_mission("li2022-urban")

@@ -104,6 +104,25 @@ class ZonePlan:
         return self.path.polyline(ARC_OFFSET_M)
 
 
+#: the polygon arrays and STRtrees of the last zone obstacle sets _endpoint_conflict met (a batch
+#: worker's zone obstacles are kept per scene, cache.SceneCache.memo: two pads per zone and order
+#: tested against 10,000 polygons cost ~50 ms an order on the 10,000-building city)
+_POLYGON_TREES: dict[int, tuple] = {}
+POLYGON_TREES_MAX = 32
+
+
+def _polygon_tree(obs: ZoneObstacles) -> tuple[np.ndarray, shapely.STRtree]:
+    got = _POLYGON_TREES.get(id(obs))
+    if got is not None and got[0] is obs:   # (held here, so its id stays its own)
+        return got[1], got[2]
+    polys = np.array(obs.polygons, dtype=object)
+    tree = shapely.STRtree(polys)
+    while len(_POLYGON_TREES) >= POLYGON_TREES_MAX:
+        _POLYGON_TREES.pop(next(iter(_POLYGON_TREES)))
+    _POLYGON_TREES[id(obs)] = (obs, polys, tree)
+    return polys, tree
+
+
 def _endpoint_conflict(p: np.ndarray, obs: ZoneObstacles, label: str, margin_m: float = 0.0) -> str:
     """A message when pad p lies inside an obstacle deeper than margin_m (inside the building
     grown by the order's own clearance, when the obstacles carry margin_m more), else ''."""
@@ -114,14 +133,15 @@ def _endpoint_conflict(p: np.ndarray, obs: ZoneObstacles, label: str, margin_m: 
         if len(bad):
             return f"{label} inside building {obs.circle_ids[bad[0]]} (clearance included)"
     if obs.polygons:
-        polys = np.array(obs.polygons, dtype=object)
+        polys, tree = _polygon_tree(obs)
         pt = shapely.points(p)
-        inside = shapely.contains_properly(polys, pt)
+        cand = np.sort(tree.query(pt))   # the polygons whose box holds p: the others cannot
+        inside = shapely.contains_properly(polys[cand], pt)
         if margin_m > 0 and inside.any():
             k = np.nonzero(inside)[0]
-            inside[k] = shapely.distance(shapely.boundary(polys[k]), pt) > margin_m * (1 + 1e-9)
+            inside[k] = shapely.distance(shapely.boundary(polys[cand[k]]), pt) > margin_m * (1 + 1e-9)
         if inside.any():
-            pid = obs.polygon_ids[int(np.nonzero(inside)[0][0])]
+            pid = obs.polygon_ids[int(cand[np.nonzero(inside)[0][0]])]
             return f"{label} inside {'' if pid.startswith(('no-fly', 'terrain')) else 'building '}{pid} (clearance included)"
     return ""
 
