@@ -19,7 +19,8 @@ import os
 import signal
 import threading
 import uuid
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections import deque
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from typing import Iterator, Sequence
@@ -84,9 +85,18 @@ def _mp_context():
 MAX_POOL_RESTARTS = 2
 
 
+#: tasks a local pool holds submitted at once, per worker: enough to keep every worker busy, few
+#: enough that the coordinator holds only these orders' results (a finished future keeps its
+#: result, the order's files, ~1.1 MB on the 10,000-building city, while it is referenced:
+#: submitting the whole day at once held every result to the end, 1.2 GB in the coordinator
+#: over 1,000 city orders; docs/bench/batch.md)
+POOL_TASKS_PER_WORKER = 3
+
+
 def run_pool(scenes: Sequence[Scene], chunks: Sequence[Sequence[OrderJob]], options: BatchOptions, *,
              workers: int, max_restarts: int = MAX_POOL_RESTARTS) -> Iterator[list[Outcome]]:
-    """A local ProcessPoolExecutor of ``workers`` processes (restarted if a worker dies)."""
+    """A local ProcessPoolExecutor of ``workers`` processes (restarted if a worker dies), at most
+    POOL_TASKS_PER_WORKER tasks a worker in flight; a result is let go once yielded."""
     if workers < 1:
         raise InputError(f"workers must be >= 1, got {workers}", where="--workers")
     if not chunks:
@@ -97,21 +107,39 @@ def run_pool(scenes: Sequence[Scene], chunks: Sequence[Sequence[OrderJob]], opti
     for attempt in range(max_restarts + 1):
         broken: list[list[OrderJob]] = []
         error: BaseException | None = None
-        ex = ProcessPoolExecutor(max_workers=min(workers, len(pending)), mp_context=_mp_context(),
+        n = min(workers, len(pending))
+        ex = ProcessPoolExecutor(max_workers=n, mp_context=_mp_context(),
                                  initializer=init_pool_worker, initargs=(tuple(scenes),))
-        futs = {ex.submit(pool_chunk, c, options): c for c in pending}
+        todo = deque(pending)
+        inflight: dict = {}
         finished = False
         try:
-            for f in as_completed(futs):
-                try:
-                    out = f.result()
-                except BrokenProcessPool as err:  # a worker died: this chunk did not finish
-                    broken.append(futs[f])
-                    error = err
-                    continue
-                except Exception as err:  # e.g. an outcome that cannot be pickled back
-                    out = _lost(futs[f], err)
-                yield out
+            while todo or inflight:
+                while todo and len(inflight) < POOL_TASKS_PER_WORKER * n and not broken:
+                    c = todo.popleft()
+                    try:
+                        inflight[ex.submit(pool_chunk, c, options)] = c
+                    except BrokenProcessPool as err:   # a worker died: submit no more
+                        broken.append(c)
+                        error = err
+                if broken:   # the pool is broken: what was not sent runs on the next pool
+                    broken.extend(todo)
+                    todo.clear()
+                if not inflight:
+                    break
+                done, _ = wait(inflight, return_when=FIRST_COMPLETED)
+                for f in done:
+                    c = inflight.pop(f)
+                    try:
+                        out = f.result()
+                    except BrokenProcessPool as err:  # a worker died: this chunk did not finish
+                        broken.append(c)
+                        error = err
+                        continue
+                    except Exception as err:  # e.g. an outcome that cannot be pickled back
+                        out = _lost(c, err)
+                    del f
+                    yield out
             finished = True
         finally:
             if not finished:
@@ -143,18 +171,24 @@ def run_dask(scenes: Sequence[Scene], chunks: Sequence[Sequence[OrderJob]], opti
     futs = [client.submit(run_chunk, scenes_f, c, options, key=f"groundplanner-batch-{token}-{i}", pure=False)
             for i, c in enumerate(chunks)]
     by_key = {f.key: c for f, c in zip(futs, chunks)}
+    # a result stays in the cluster's memory while a future of it is held: each is released once
+    # read (the order's files, ~1.1 MB on a 10,000-building city: a day would pile up on the workers)
+    open_ = {f.key: f for f in futs}
+    del futs
     finished = False
     try:
-        for f in dask_as_completed(futs):
+        for f in dask_as_completed(list(open_.values())):
             try:
                 out = f.result()
             except Exception as err:  # KilledWorker, CancelledError, ...
                 out = _lost(by_key[f.key], err)
+            open_.pop(f.key, None)
+            f.release()
             yield out
         finished = True
     finally:
         if not finished:
-            client.cancel(futs)
+            client.cancel(list(open_.values()))
         client.cancel([scenes_f])
 
 
