@@ -82,3 +82,30 @@ def test_a_vehicle_of_another_value_is_not_replaced(monkeypatch):
     assert worker._with_process_vehicle(b).order.vehicle is other
     same = OrderJob("c", "t", order=dataclasses.replace(sc.order, vehicle=dataclasses.replace(sc.order.vehicle)))
     assert worker._with_process_vehicle(same).order.vehicle is sc.order.vehicle
+
+
+def test_the_mesh_cache_counts_at_least_what_a_mesh_keeps():
+    """The scene cache's bound (cache.MESH_CACHE_MB) is on estimated sizes: the estimate of a
+    mesh must not fall below the memory the mesh keeps (Python objects and numpy arrays, as
+    tracemalloc counts them after the build), nor be far above it (the cache would keep too few).
+    A change of the mesh's layout that the estimate does not count fails here."""
+    import gc
+    import tracemalloc
+
+    from groundplanner.planners.zones.cache import mesh_size_mb
+    from groundplanner.planners.zones.geometry import buffer_footprint
+    from groundplanner.planners.zones.navmesh import NavMesh
+    from groundplanner.planners.zones.synthetic import synthetic_city
+
+    polys, _, area = synthetic_city(400, seed=0)
+    grown = [buffer_footprint(p, 5.62, offset="mitre") for p in polys]
+    gc.collect()
+    tracemalloc.start()
+    try:
+        mesh = NavMesh(grown, area)
+        gc.collect()
+        kept_mb = tracemalloc.get_traced_memory()[0] / 1e6
+    finally:
+        tracemalloc.stop()
+    assert mesh.nt > 1000
+    assert kept_mb <= mesh_size_mb(mesh) <= 2.0 * kept_mb
