@@ -299,7 +299,9 @@ def buildings_near(scenario, xy: np.ndarray | None, distance_m: float = NEAR_ROU
     if xy is None or len(xy) == 0 or n <= (VIEW_ALL_BUILDINGS_MAX if all_max is None else all_max):
         return list(range(n))
     track = shapely.LineString(xy) if len(xy) > 1 else shapely.Point(xy[0])
-    tree = shapely.STRtree(np.array([b.footprint for b in scenario.buildings], dtype=object))
+    from ..mission.flown import scene_geoms   # the STRtree of the footprints, kept per scene
+
+    tree = scene_geoms(scenario.buildings)[2]
     return sorted(int(i) for i in tree.query(track, predicate="dwithin", distance=float(distance_m)))
 
 

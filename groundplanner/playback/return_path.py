@@ -33,7 +33,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import shapely
-from shapely.strtree import STRtree
 
 #: ArduPilot's RTL_ALT default (15 m above home): what the check assumes for the vehicle's RTL
 DEFAULT_RTL_ALT_M = 15.0
@@ -94,7 +93,7 @@ class ReturnGuard:
         if scenario is not None:
             r = max(float(scenario.vehicle.acceptance_radius_m), 1.0) + 1.0
             if scenario.buildings:
-                tree = STRtree([b.footprint for b in scenario.buildings])
+                tree = _scene_tree(scenario.buildings)   # = STRtree of the footprints, kept per scene
         area = getattr(scenario, "flight_area", None) if scenario is not None else None
         area_cover = shapely.buffer(area, _TOL_M) if area is not None and not area.is_empty else None
         inc_cover = tuple(shapely.buffer(g, _TOL_M) for g in inc)
@@ -227,3 +226,11 @@ def describe(problems: list[str], limit: int = 2) -> str:
     """The first ``limit`` problems as one phrase (and how many more)."""
     more = len(problems) - limit
     return "; ".join(problems[:limit]) + (f"; and {more} more" if more > 0 else "")
+
+
+def _scene_tree(buildings):
+    """The STRtree of the buildings' footprints (mission.flown.scene_geoms: built once per tuple of
+    buildings, so a batch's orders over a city share it; the same tree as STRtree of the list)."""
+    from ..mission.flown import scene_geoms
+
+    return scene_geoms(buildings)[2]

@@ -15,7 +15,6 @@ from typing import Callable
 
 import numpy as np
 import shapely
-from shapely.strtree import STRtree
 
 from .. import atomic
 from ..energy.battery import Battery
@@ -121,7 +120,8 @@ def scenario_surface(scenario: Scenario) -> Callable[[float, float], float]:
     r_pad = max(scenario.vehicle.acceptance_radius_m, 1.0) + 1.0
     pads = [(p.x_m, p.y_m, scenario.pad_ground_m(p) + p.height_m) for p in (order.pickup, order.dropoff)]
     feet = [b.footprint for b in scenario.buildings]
-    tree = STRtree(feet) if feet else None
+    # (the scene's tree, kept per tuple of buildings: the same tree as STRtree(feet))
+    tree = _scene_tree(scenario.buildings) if feet else None
     flat = scenario.terrain is None
     roofs: dict[int, float] = {}   # priced when first landed on: a city has thousands of roofs
 
@@ -257,3 +257,11 @@ def fly(mission: Mission, scenario: Scenario, *, dt_s: float = 0.1, battery: Bat
               "ground_holds": [tuple(g) for g in sim.ground_holds],
               "ground_idle_power_w": float(sim.ground_idle_power_w())},
     )
+
+
+def _scene_tree(buildings):
+    """The STRtree of the buildings' footprints (mission.flown.scene_geoms: built once per tuple of
+    buildings, so a batch's orders over a city share it; the same tree as STRtree of the list)."""
+    from ..mission.flown import scene_geoms
+
+    return scene_geoms(buildings)[2]

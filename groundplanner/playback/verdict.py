@@ -31,7 +31,6 @@ from typing import Any
 
 import numpy as np
 import shapely
-from shapely.strtree import STRtree
 
 from ..energy.battery import Battery
 from ..errors import InputError
@@ -293,7 +292,7 @@ def clearance_violations(pb: Playback, scenario: Scenario, *, tol_m: float = DEF
         segs[still] = shapely.points(xy[:-1][still])
         zmin = np.minimum(z[:-1], z[1:])
         seg_pad = near_pad[:-1] | near_pad[1:]
-        tree = STRtree(feet)
+        tree = _scene_tree(scenario.buildings)   # = STRtree(feet), kept per scene
         reach = max(ch, 0.0) + tol_m
         si, bi = tree.query(segs, predicate="dwithin", distance=reach)
         if len(si):
@@ -1107,3 +1106,11 @@ def _p_exceed_words(m: dict) -> str:
                 f"held-out flights' errors reaches it; 1 in {n + 1} is the least {n} flights can show)")
     held = f" ({k} of {n} held-out flights' errors reach it)" if k is not None else ""
     return f"probability of exceeding the usable energy {100 * p:.1f} %{held}"
+
+
+def _scene_tree(buildings):
+    """The STRtree of the buildings' footprints (mission.flown.scene_geoms: built once per tuple of
+    buildings, so a batch's orders over a city share it; the same tree as STRtree of the list)."""
+    from ..mission.flown import scene_geoms
+
+    return scene_geoms(buildings)[2]
