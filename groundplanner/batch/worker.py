@@ -243,7 +243,11 @@ def _with_process_vehicle(job: OrderJob) -> OrderJob:
     for k in _VEHICLES:
         if k is v:
             return job
-        if k == v:
+        try:
+            same = bool(k == v)
+        except (TypeError, ValueError):   # a field that does not compare (e.g. an array): not merged
+            same = False
+        if same:
             return dataclasses.replace(job, order=dataclasses.replace(job.order, vehicle=k))
     if len(_VEHICLES) >= VEHICLES_MAX:
         _VEHICLES.pop(0)

@@ -109,3 +109,17 @@ def test_the_mesh_cache_counts_at_least_what_a_mesh_keeps():
         tracemalloc.stop()
     assert mesh.nt > 1000
     assert kept_mb <= mesh_size_mb(mesh) <= 2.0 * kept_mb
+
+
+def test_a_vehicle_that_does_not_compare_is_planned_as_it_came(monkeypatch):
+    import dataclasses
+
+    import numpy as np
+
+    from groundplanner.batch.orders import OrderJob
+
+    monkeypatch.setattr(worker, "_VEHICLES", [])
+    sc = load_mission("li2022-urban")
+    odd = [dataclasses.replace(sc.order.vehicle, calibration={"fit": np.array([1.0, float(k)])}) for k in range(2)]
+    jobs = [OrderJob(f"o{k}", "t", order=dataclasses.replace(sc.order, vehicle=v)) for k, v in enumerate(odd)]
+    assert [worker._with_process_vehicle(j).order.vehicle is v for j, v in zip(jobs, odd)] == [True, True]
