@@ -683,6 +683,11 @@ class Simulator(TaskBuilder):
             cap = self._arc_speed(piece.r, piece)
             for f in (0.0, 0.25, 0.5, 0.75, 1.0):
                 cap = min(cap, self._dir_cap(piece.tangent(s_in + f * (s_end - s_in)), z))
+            # and where the tangent is most horizontal or most vertical within the step (the
+            # caps v_h / |t_h| and v_z / |t_z| are tightest there, which may lie between the
+            # five points: a 3D fillet's apex was flown 0.007 % above the commanded speed)
+            for s_c in _arc_extremes(piece, s_in, s_end):
+                cap = min(cap, self._dir_cap(piece.tangent(s_c), z))
         else:
             cap = self._dir_cap(piece.tangent(s_in), z)
         adt = a * dt
@@ -1074,3 +1079,28 @@ class Simulator(TaskBuilder):
         power = p_in[a[:, 1].astype(int)]
         np.cumsum(power * a[:, 0], out=cum[1:])
         return cum
+
+
+def _arc_extremes(arc, s0: float, s1: float) -> list[float]:
+    """Arc lengths in [s0, s1] where the arc's tangent has its largest horizontal part or its
+    largest |vertical| part. The tangent is k (n sin th + u1 cos th) (+ a constant climb), so
+    |t_h|^2 = (A + C)/2 + (C - A)/2 cos 2th + B sin 2th peaks at 2th = atan2(2B, C - A)
+    (A = |n_h|^2, B = n_h . u1_h, C = |u1_h|^2), and t_z at th = atan2(n_z, u1_z) (mod pi)."""
+    L, phi = arc.length, arc.phi
+    if L <= 0 or phi <= 0 or s1 <= s0:
+        return []
+    n, u = arc.n, arc.u1
+    A = n[0] * n[0] + n[1] * n[1]
+    B = n[0] * u[0] + n[1] * u[1]
+    C = u[0] * u[0] + u[1] * u[1]
+    out = []
+    for th0 in (0.5 * math.atan2(2.0 * B, C - A), math.atan2(n[2], u[2])):
+        # every angle th0 + k pi inside the step (both signs of the vertical extreme count)
+        th_lo, th_hi = phi * s0 / L, phi * s1 / L
+        k = math.ceil((th_lo - th0) / math.pi)
+        th = th0 + k * math.pi
+        while th <= th_hi and len(out) < 8:
+            out.append(th * L / phi)
+            th += math.pi
+    return out
+

@@ -5,7 +5,7 @@ decreasing and the items reached in order."""
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import LineString
 
@@ -22,6 +22,9 @@ radius = st.sampled_from([0.0, 1.0, 2.0, 10.0, 40.0])
 @settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True)
 @given(pts=st.lists(point, min_size=1, max_size=6), radii=st.lists(radius, min_size=6, max_size=6),
        speed=st.floats(3.0, 30.0), dup=st.booleans())
+# a 3D fillet's apex lies between the five points a step tested: flown at 4.00026 m/s of 4
+@example(pts=[(0.0, -21.0, 7.0), (0.0, 0.0, 40.0), (0.0, 20.0, 25.0)], radii=[0.0, 40.0, 0.0, 0.0, 0.0, 0.0],
+         speed=4.0, dup=False)
 def test_any_waypoint_chain_is_flown(pts, radii, speed, dup):
     if dup:
         pts = pts + [pts[-1]]           # a zero-length leg
