@@ -101,45 +101,10 @@ class PictureAhead:
     def start(cls, planner: str, scenario) -> "PictureAhead | None":
         """Fork the child (it imports matplotlib and waits for the route); None when it cannot be
         started (see ``available``): the caller draws sequentially."""
-        if not available():
-            return None
-        import multiprocessing
-
-        try:
-            folder = Path(tempfile.mkdtemp(prefix="groundplanner-plan-png-"))
-        except OSError as e:                    # no writable temp folder: draw here
-            log.debug("plan.png is drawn in this process: no temp folder for the drawing process (%s)", e)
-            return None
-        proc = parent_end = child_end = picture = None
-        try:
-            ctx = multiprocessing.get_context("fork")
-            parent_end, child_end = ctx.Pipe(duplex=True)
-            proc = ctx.Process(target=_child, args=(planner, scenario, folder, child_end, os.getpid()),
-                               name="groundplanner-plan-png", daemon=True)
-            # a Ctrl-C waits (SIGINT blocked) until the child is known and has its finalizer: raised
-            # inside multiprocessing's start it would leave a child nobody ends
-            mask = _block_sigint()
-            try:
-                proc.start()
-                child_end.close()
-                picture = cls(planner, scenario, proc, parent_end, folder)
-            finally:
-                _restore_sigmask(mask)
-            return picture
-        except BaseException as e:
-            if picture is not None:
-                picture.cancel()
-            elif proc is not None and proc.pid is not None:
-                _end(proc, parent_end, folder)
-            else:
-                for end in (parent_end, child_end):
-                    if end is not None:
-                        end.close()
-                shutil.rmtree(folder, ignore_errors=True)
-            if not isinstance(e, (OSError, ValueError)):
-                raise
-            log.debug("plan.png is drawn in this process: cannot fork a drawing process (%s)", e)
-            return None
+        return _fork_child(
+            "groundplanner-plan-png", "drawing", "plan.png is drawn in this process", _child,
+            lambda folder, child_end: (planner, scenario, folder, child_end, os.getpid()),
+            lambda proc, parent_end, folder: cls(planner, scenario, proc, parent_end, folder))
 
     def give_route(self, route) -> None:
         """Hand the child the route: it draws plan.png."""
@@ -233,6 +198,51 @@ def _end(proc, conn, folder: Path) -> None:
         pass
     shutil.rmtree(folder, ignore_errors=True)
 
+
+
+def _fork_child(name: str, role: str, fallback: str, target, args, make):
+    """Fork a daemon child ``name`` running target(*args(folder, child_end)) with a fresh temp
+    folder and a duplex pipe, and return make(proc, parent_end, folder), the parent's handle
+    (which owns the child, the pipe and the folder from then on); None when it cannot be
+    started (see ``available``; logged as ``fallback``): the caller works sequentially."""
+    if not available():
+        return None
+    import multiprocessing
+
+    try:
+        folder = Path(tempfile.mkdtemp(prefix=name + "-"))
+    except OSError as e:                    # no writable temp folder: the work stays here
+        log.debug("%s: no temp folder for a %s process (%s)", fallback, role, e)
+        return None
+    proc = parent_end = child_end = handle = None
+    try:
+        ctx = multiprocessing.get_context("fork")
+        parent_end, child_end = ctx.Pipe(duplex=True)
+        proc = ctx.Process(target=target, args=args(folder, child_end), name=name, daemon=True)
+        # a Ctrl-C waits (SIGINT blocked) until the child is known and has its finalizer: raised
+        # inside multiprocessing's start it would leave a child nobody ends
+        mask = _block_sigint()
+        try:
+            proc.start()
+            child_end.close()
+            handle = make(proc, parent_end, folder)
+        finally:
+            _restore_sigmask(mask)
+        return handle
+    except BaseException as e:
+        if handle is not None:
+            handle.cancel()
+        elif proc is not None and proc.pid is not None:
+            _end(proc, parent_end, folder)
+        else:
+            for end in (parent_end, child_end):
+                if end is not None:
+                    end.close()
+            shutil.rmtree(folder, ignore_errors=True)
+        if not isinstance(e, (OSError, ValueError)):
+            raise
+        log.debug("%s: cannot fork a %s process (%s)", fallback, role, e)
+        return None
 
 def _block_sigint():
     """Block SIGINT in this thread (the main thread: where Python raises KeyboardInterrupt);
@@ -369,45 +379,11 @@ class FilesAhead:
         files; None when it cannot (see ``available``). ``picture``: the drawing child of the same
         plan, whose pipe end the new child closes (else the drawing child would not see the
         parent close it)."""
-        if not available():
-            return None
-        import multiprocessing
-
-        try:
-            folder = Path(tempfile.mkdtemp(prefix="groundplanner-plan-files-"))
-        except OSError as e:
-            log.debug("the files are written in this process: no temp folder for a writing process (%s)", e)
-            return None
-        proc = parent_end = child_end = files = None
-        try:
-            ctx = multiprocessing.get_context("fork")
-            parent_end, child_end = ctx.Pipe(duplex=True)
-            inherited = (picture._conn,) if picture is not None else ()
-            proc = ctx.Process(target=_files_child,
-                               args=(scenario, route, folder, child_end, os.getpid(), inherited),
-                               name="groundplanner-plan-files", daemon=True)
-            mask = _block_sigint()          # as PictureAhead.start: no Ctrl-C between fork and finalizer
-            try:
-                proc.start()
-                child_end.close()
-                files = cls(scenario, route, proc, parent_end, folder)
-            finally:
-                _restore_sigmask(mask)
-            return files
-        except BaseException as e:
-            if files is not None:
-                files.cancel()
-            elif proc is not None and proc.pid is not None:
-                _end(proc, parent_end, folder)
-            else:
-                for end in (parent_end, child_end):
-                    if end is not None:
-                        end.close()
-                shutil.rmtree(folder, ignore_errors=True)
-            if not isinstance(e, (OSError, ValueError)):
-                raise
-            log.debug("the files are written in this process: cannot fork a writing process (%s)", e)
-            return None
+        inherited = (picture._conn,) if picture is not None else ()
+        return _fork_child(
+            "groundplanner-plan-files", "writing", "the files are written in this process", _files_child,
+            lambda folder, child_end: (scenario, route, folder, child_end, os.getpid(), inherited),
+            lambda proc, parent_end, folder: cls(scenario, route, proc, parent_end, folder))
 
     def give_mission(self, mission, start_time) -> None:
         """Hand the child the mission items: it writes FILES_AHEAD (the tracks on the clock at
