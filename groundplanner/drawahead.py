@@ -184,8 +184,14 @@ def _end(proc, conn, folder: Path) -> None:
         conn.close()            # the child sees EOF if it still waits for the route
     except OSError:
         pass
+    _stop(proc, 0.0)
+    shutil.rmtree(folder, ignore_errors=True)
+
+
+def _stop(proc, wait_s: float) -> None:
+    """End a child, bounded: wait_s for it to exit by itself, then SIGTERM, then SIGKILL."""
     if proc.exitcode is None:
-        proc.join(0.0)
+        proc.join(wait_s)
     if proc.exitcode is None:
         proc.terminate()
         proc.join(JOIN_TIMEOUT_S)
@@ -196,8 +202,6 @@ def _end(proc, conn, folder: Path) -> None:
         proc.close()
     except ValueError:           # still running after SIGKILL (uninterruptible I/O): leave it
         pass
-    shutil.rmtree(folder, ignore_errors=True)
-
 
 
 def _fork_child(name: str, role: str, fallback: str, target, args, make):

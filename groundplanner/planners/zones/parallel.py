@@ -336,17 +336,9 @@ class _Pair:
 
 def _end(proc, polite: bool = True) -> None:
     """The second process ended (bounded): asked (``polite``), then SIGTERM, then SIGKILL."""
-    proc.join(JOIN_TIMEOUT_S if polite else 0.0)
-    if proc.exitcode is None:
-        proc.terminate()
-        proc.join(JOIN_TIMEOUT_S)
-    if proc.exitcode is None:
-        proc.kill()
-        proc.join(JOIN_TIMEOUT_S)
-    try:
-        proc.close()
-    except ValueError:        # still running after SIGKILL (uninterruptible I/O): leave it
-        pass
+    from ...drawahead import _stop
+
+    _stop(proc, JOIN_TIMEOUT_S if polite else 0.0)
 
 
 # ---- the second process ------------------------------------------------------------------------
