@@ -30,15 +30,6 @@ needs_fork = pytest.mark.skipif(not drawahead.available(), reason="no fork here:
 needs_proc = pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="needs /proc to find the child")
 
 
-@pytest.fixture
-def private_tmp(tmp_path, monkeypatch):
-    """The system temp folder of this test (where the child draws), to see what is left in it."""
-    d = tmp_path / "systmp"
-    d.mkdir()
-    monkeypatch.setattr(tempfile, "tempdir", str(d))
-    return d
-
-
 def _children(pid: int) -> list[int]:
     kids: list[int] = []
     try:

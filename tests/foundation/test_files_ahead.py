@@ -13,8 +13,6 @@ import os
 import signal
 import subprocess
 import sys
-import tempfile
-import time
 from pathlib import Path
 
 import pytest
@@ -26,17 +24,10 @@ from groundplanner.errors import InputError
 from groundplanner.pipeline import OUTPUT_FILES, plan_scenario, report_json, write_outputs
 from groundplanner.scenario import load_mission
 
+from .test_draw_ahead import _children, _gone, _wait_until
+
 ROOT = Path(__file__).resolve().parents[2]
 needs_fork = pytest.mark.skipif(not drawahead.available(), reason="no fork here: the files are written in-process")
-
-
-@pytest.fixture
-def private_tmp(tmp_path, monkeypatch):
-    """The system temp folder of this test (where the children write), to see what is left in it."""
-    d = tmp_path / "systmp"
-    d.mkdir()
-    monkeypatch.setattr(tempfile, "tempdir", str(d))
-    return d
 
 
 def _recording_writers(monkeypatch, log: Path, fail_in=None):
@@ -190,31 +181,6 @@ def test_plan_leaves_the_garbage_collector_as_it_found_it(tmp_path):
     r = CliRunner().invoke(main, ["plan", "--mission", "no-such-mission", "--out", str(tmp_path / "bad")])
     assert r.exit_code == 2
     assert (gc.isenabled(), gc.get_threshold(), gc.get_freeze_count()) == before
-
-
-def _children(pid: int) -> list[int]:
-    kids: list[int] = []
-    try:
-        for task in Path(f"/proc/{pid}/task").iterdir():
-            kids += [int(c) for c in (task / "children").read_text().split()]
-    except OSError:
-        pass
-    return kids
-
-
-def _gone(pid: int) -> bool:
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] in ("Z", "X")
-    except OSError:
-        return True
-
-
-def _wait_until(cond, timeout_s: float, what: str) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not cond():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"waited {timeout_s:g} s for {what}")
-        time.sleep(0.01)
 
 
 # `plan` whose files child is held in route.kml's writer (a sleep, in the child only), so the
