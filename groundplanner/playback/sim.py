@@ -1094,9 +1094,9 @@ def _arc_extremes(arc, s0: float, s1: float) -> list[float]:
     B = n[0] * u[0] + n[1] * u[1]
     C = u[0] * u[0] + u[1] * u[1]
     out = []
+    th_lo, th_hi = phi * s0 / L, phi * s1 / L
     for th0 in (0.5 * math.atan2(2.0 * B, C - A), math.atan2(n[2], u[2])):
         # every angle th0 + k pi inside the step (both signs of the vertical extreme count)
-        th_lo, th_hi = phi * s0 / L, phi * s1 / L
         k = math.ceil((th_lo - th0) / math.pi)
         th = th0 + k * math.pi
         while th <= th_hi and len(out) < 8:
