@@ -21,8 +21,8 @@ from .occupancy import (Airspace, airspace_from_scenario, build_grid, check_pad_
 from .qcp import (_STRETCH_SPEED_RATIO, CorridorQCP, PowerFit, Trajectory, Unverified, energy_j, min_time_exact,
                   screen_from_coarse, slot_power_w, solve_cvxpy, solve_direct, solve_screened)
 from . import timing as _timing
-from .timing import (allocation_from_lengths, bisect_min_time, energy_optimal_time, kinematic_lower_bound_s,
-                     min_feasible_time, threshold_oracle, time_weights)
+from .timing import (allocation_from_lengths, bisect_min_time, energy_optimal_time, first_probes, in_band,
+                     kinematic_lower_bound_s, min_feasible_time, threshold_oracle, time_weights)
 
 log = logging.getLogger(__name__)
 
@@ -271,7 +271,37 @@ class _memo_solve:
         self._memo: dict = {}
         self._by_split: dict = {}
         self.warm = False
+        self.ahead = None        # ahead.Ahead: answers solved on the second core
         self.__qualname__ = getattr(solve, "__qualname__", repr(solve))
+
+    @staticmethod
+    def plain_key(problem: CorridorQCP) -> tuple:
+        """The key of ``problem`` solved without a prediction (``__call__`` with no neighbour)."""
+        return "plain", int(problem.slots), np.asarray(problem.durations_s, float).tobytes()
+
+    @staticmethod
+    def near_key(problem: CorridorQCP, profile: Trajectory) -> tuple:
+        """The key of ``problem`` solved with the active set of ``profile`` (``near_threshold``)."""
+        return "near", int(problem.slots), np.asarray(problem.durations_s, float).tobytes(), id(profile)
+
+    def _solved(self, key, solve_here: Callable[[], Trajectory]) -> Trajectory:
+        """The second process's answer for ``key`` (the same bits as solving here), else
+        solve_here(); an infeasible answer raises InfeasibleError as the solve here would."""
+        if self.ahead is not None:
+            found, ans = self.ahead.take(key)
+            if found:
+                if ans[0] == "infeasible":
+                    raise InfeasibleError(ans[1], where=ans[2])
+                return ans[1]
+        return solve_here()
+
+    def stop_ahead(self) -> dict | None:
+        """End the second process (if any); its counts for the report."""
+        a, self.ahead = self.ahead, None
+        if a is None:
+            return None
+        a.stop(polite=False)
+        return dict(a.stats)
 
     @staticmethod
     def _key(slots: int, durations_s: np.ndarray) -> tuple:
@@ -302,7 +332,7 @@ class _memo_solve:
         if k not in self._memo:
             nb = self._neighbour(problem) if self.warm and self._solve is solve_screened else None
             if nb is None:
-                tr = self._solve(problem)
+                tr = self._solved(self.plain_key(problem), lambda: self._solve(problem))
             else:
                 tr = solve_screened(problem, coarse=nb, screen=screen_from_coarse(problem, nb))
             self._remember(problem.durations_s, tr)
@@ -318,7 +348,8 @@ class _memo_solve:
         profile=True) instead of the coarse grid; screened solver only (see _solve_near_threshold)."""
         k = self._key(problem.slots, problem.durations_s)
         if k not in self._memo:
-            self._remember(problem.durations_s, _solve_near_threshold(problem, profile))
+            self._remember(problem.durations_s, self._solved(self.near_key(problem, profile),
+                                                             lambda: _solve_near_threshold(problem, profile)))
         return self._memo[k]
 
 
@@ -360,19 +391,39 @@ def _problem_key(p: CorridorQCP, solve, extra) -> tuple:
 
 
 def min_time_search(base: CorridorQCP, solve, ref_points_m: np.ndarray, t_lb_s: float, slots: int,
-                    solver_name: str = "", v_ref_mps: float | None = None):
+                    solver_name: str = "", v_ref_mps: float | None = None, next_probes=None):
     """Cached :func:`_min_time_search` (same problem and solver, same answer; a process keeps 64)."""
     key = _problem_key(base.with_slots(min(int(slots), SEARCH_SLOTS)), solve,
                        (np.asarray(ref_points_m, float).tobytes(), float(t_lb_s), solver_name, v_ref_mps))
     if key not in _MIN_TIME_CACHE:
         if len(_MIN_TIME_CACHE) >= 64:
             _MIN_TIME_CACHE.pop(next(iter(_MIN_TIME_CACHE)))
-        _MIN_TIME_CACHE[key] = _min_time_search(base, solve, ref_points_m, t_lb_s, slots, v_ref_mps)
+        _MIN_TIME_CACHE[key] = _min_time_search(base, solve, ref_points_m, t_lb_s, slots, v_ref_mps,
+                                                next_probes)
     return _MIN_TIME_CACHE[key]
 
 
+#: the estimated cost of a solve ahead, in verdicts next to a threshold (one screened round from
+#: a least-time profile); a solve without a prediction (a coarse grid first) about twice that
+#: (the bundled corridor: 0.03 s and 0.04-0.06 s)
+AHEAD_COST = {"near": 1.0, "plain": 2.0}
+
+
+def _ahead_split(costs: list[float]) -> int:
+    """Where the jobs (in the order the search asks for them) are split: this process solves
+    those before the index as it asks for them, the second process those from it on, at the same
+    time; the index that balances the two (at least one job each)."""
+    total = sum(costs)
+    best, at, acc = math.inf, 1, 0.0
+    for i in range(1, len(costs)):
+        acc += costs[i - 1]
+        if max(acc, total - acc) < best:
+            best, at = max(acc, total - acc), i
+    return at
+
+
 def _min_time_search(base: CorridorQCP, solve, ref_points_m: np.ndarray, t_lb_s: float, slots: int,
-                     v_ref_mps: float | None = None):
+                     v_ref_mps: float | None = None, next_probes=None):
     """:func:`_min_time_search_bisect` with every feasibility probe answered by the exact
     threshold of its proportions (qcp.min_time_exact, one cone program per proportion vector;
     feasibility is monotone in T) instead of a QCP solve: the same probes in the same order give
@@ -405,10 +456,10 @@ def _min_time_search(base: CorridorQCP, solve, ref_points_m: np.ndarray, t_lb_s:
                 raise _NoThreshold from None
         return stars[key]
 
-    def verdict(r: np.ndarray, T: float) -> bool:
-        """Is mission time T feasible with proportions r: one solve, next to a threshold (with
-        the profile of r's threshold, else of the nearest other candidate's within
-        NEAR_PROPORTIONS_REL, else the usual screened solve)."""
+    def recipe(r: np.ndarray, T: float) -> tuple[CorridorQCP, Trajectory | None]:
+        """The problem of mission time T with proportions r, and the least-time profile its
+        verdict predicts the active set from: r's threshold's, else the nearest other
+        candidate's within NEAR_PROPORTIONS_REL, else None (the usual screened solve)."""
         p = sp_.with_durations(r / r.sum() * T)
         prof = profiles.get(r.tobytes(), (None, None))[1]
         if prof is None:
@@ -417,6 +468,12 @@ def _min_time_search(base: CorridorQCP, solve, ref_points_m: np.ndarray, t_lb_s:
             near = [(float(np.max(np.abs(rn / q - 1.0))), pr) for q, pr in profiles.values()]
             near = [x for x in near if x[0] <= NEAR_PROPORTIONS_REL]
             prof = min(near, key=lambda x: x[0])[1] if near else None
+        return p, prof
+
+    def verdict(r: np.ndarray, T: float) -> bool:
+        """Is mission time T feasible with proportions r: one solve, next to a threshold (with
+        the profile of :func:`recipe`, else the usual screened solve)."""
+        p, prof = recipe(r, T)
         try:
             if prof is None:
                 solve(p)
@@ -425,6 +482,53 @@ def _min_time_search(base: CorridorQCP, solve, ref_points_m: np.ndarray, t_lb_s:
             return True
         except InfeasibleError:
             return False
+
+    def job(p: CorridorQCP, prof: Trajectory | None):
+        """(key, cost, callable) of one solve as the search makes it (``solve``'s own keys)."""
+        if prof is None:
+            return solve.plain_key(p), AHEAD_COST["plain"], lambda: solve._solve(p)
+        return solve.near_key(p, prof), AHEAD_COST["near"], lambda: _solve_near_threshold(p, prof)
+
+    def solve_ahead(t_best: float, r_best: np.ndarray, rest: list[np.ndarray]) -> None:
+        """Once the first candidate's minimum is bisected (t_best, proportions r_best): the
+        solves the search asks for next whatever they answer, in that order (the later
+        candidates' verdicts at the largest probe below t_best, as may_improve asks them; the
+        refinement's probes next to r_best's threshold; the solve at the minimum time that
+        refinement finds when those probes answer as the threshold says; the energy search's
+        first probes from there, ``next_probes``), the later ones given to a second process
+        (ahead.py). A prediction that comes out otherwise (a later candidate better, a solver
+        verdict against its threshold) only leaves an answer nobody asks for."""
+        from . import ahead as _ahead
+
+        ok, why = _ahead.may_fork()
+        if not ok:
+            log.debug("corridor: the searches in one process (%s)", why)
+            return
+        jobs = []
+        p_last = _largest_probe(t_lb_s, t_best, 1.0)
+        for r in rest:
+            if p_last is not None and r.tobytes() not in oracles:
+                jobs.append(job(*recipe(r, p_last)))
+        t_star_best = stars[r_best.tobytes()]
+        band: list[float] = []
+
+        def threshold(T: float) -> bool:
+            if in_band(T, t_star_best):
+                band.append(T)
+            return T >= t_star_best
+
+        t_pred = bisect_min_time(threshold, t_lo_s=max(t_lb_s, t_best - 1.0), t_hi_s=t_best, tol_s=MIN_TIME_TOL_S)
+        jobs += [job(*recipe(r_best, T)) for T in dict.fromkeys(band)]
+        jobs.append(job(sp_.with_durations(r_best / r_best.sum() * t_pred), None))
+        if next_probes is not None:
+            jobs += [job(p, None) for p in next_probes(t_pred, r_best / r_best.sum())]
+        jobs = list({k: (k, c, f) for k, c, f in jobs}.values())     # (a time asked twice: once)
+        if len(jobs) < 2:
+            return
+        at = _ahead_split([c for _, c, _ in jobs])
+        solve.ahead = _ahead.Ahead.start([(k, f) for k, _, f in jobs[at:]])
+        log.debug("corridor: %d solves ahead (%s), the last %d on a second process%s", len(jobs),
+                  ", ".join(k[0] for k, _, _ in jobs), len(jobs) - at, "" if solve.ahead else " (not started)")
 
     def feasible(r: np.ndarray) -> Callable[[float], bool]:
         """Verdicts for proportions r: the threshold, the solver itself right next to it."""
@@ -456,7 +560,7 @@ def _min_time_search(base: CorridorQCP, solve, ref_points_m: np.ndarray, t_lb_s:
             cands.append(time_weights(ref, v_ref_mps, base.climb_mps, base.descent_mps))
         best = None
         hi = max(2.0 * t_lb_s, t_lb_s + 10.0)
-        for w in cands:
+        for ci, w in enumerate(cands):
             ratios = allocation_from_lengths(w, 1.0)
             if best is not None and not may_improve(ratios, best[0]):
                 continue
@@ -473,6 +577,8 @@ def _min_time_search(base: CorridorQCP, solve, ref_points_m: np.ndarray, t_lb_s:
             if not found:
                 continue
             t = bisect_min_time(ok, t_lo_s=t_lb_s, t_hi_s=hi, tol_s=1.0)
+            if best is None and screened and solve.ahead is None:
+                solve_ahead(t, ratios, [allocation_from_lengths(w_, 1.0) for w_ in cands[ci + 1:]])
             if best is None or t < best[0]:
                 best = (t, ratios)
         if best is None:
@@ -735,26 +841,48 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
     t0 = time.perf_counter()
     # always searched (a few dozen solves at N <= 100): plan() accepts exactly the mission times
     # from this minimum up, so the figure it names is the one it works by
-    t_min, tr_min, ratios = min_time_search(base, search_solve, corridor.reference_points_m(), t_lb, int(slots),
-                                            "clarabel" if polyhedral else solver.lower(), v_ref)
-    search_solve.seed(tr_min)      # the energy search starts at t_min: the same problem
-    search_solve.warm = True
-    extras.update({"min_feasible_time_s": t_min + t_cols,
-                   "energy_at_min_time_j": (tr_min.energy_j if score is None else score(tr_min)) + e_up + e_dn})
-    if T_leg < t_min - 1e-9:
-        raise InfeasibleError(
-            f"mission time {T:.1f} s is below the minimum feasible time {t_min + t_cols:.1f} s "
-            f"for this corridor (Algorithm 2, N = {min(int(slots), SEARCH_SLOTS)}, vertical "
-            f"take-off and landing included); allow at least "
-            f"{math.ceil((t_min + t_cols) * 10) / 10:.1f} s")
+    sp_ = base.with_slots(min(int(slots), SEARCH_SLOTS))
+
+    def search_window(t_min_s: float) -> tuple[float, float]:
+        """The energy-optimal time's window of QCP leg times from a minimum time."""
+        lo_w, hi_w = (t_min_s, max(T_leg, t_min_s)) if window_s is None else (window_s[0] - t_cols,
+                                                                              window_s[1] - t_cols)
+        w_lo = max(t_min_s, lo_w)
+        return w_lo, max(hi_w, w_lo + 1e-6)
+
+    def next_probes(t_min_s: float, r: np.ndarray) -> list[CorridorQCP]:
+        """The problems the energy search solves first when the minimum time is t_min_s with
+        proportions r (min_time_search solves them ahead, on a second core)."""
+        if not search:
+            return []
+        rr = np.asarray(r, float) / np.sum(r)            # (as energy_optimal_time normalises)
+        return [sp_.with_durations(rr * q) for q in first_probes(*search_window(t_min_s), slopes=score is None)]
+
+    try:
+        t_min, tr_min, ratios = min_time_search(base, search_solve, corridor.reference_points_m(), t_lb, int(slots),
+                                                "clarabel" if polyhedral else solver.lower(), v_ref, next_probes)
+        search_solve.seed(tr_min)      # the energy search starts at t_min: the same problem
+        search_solve.warm = True
+        extras.update({"min_feasible_time_s": t_min + t_cols,
+                       "energy_at_min_time_j": (tr_min.energy_j if score is None else score(tr_min)) + e_up + e_dn})
+        if T_leg < t_min - 1e-9:
+            raise InfeasibleError(
+                f"mission time {T:.1f} s is below the minimum feasible time {t_min + t_cols:.1f} s "
+                f"for this corridor (Algorithm 2, N = {min(int(slots), SEARCH_SLOTS)}, vertical "
+                f"take-off and landing included); allow at least "
+                f"{math.ceil((t_min + t_cols) * 10) / 10:.1f} s")
+        if search:
+            w_lo, w_hi = search_window(t_min)
+            t_opt, tr_opt, curve = energy_optimal_time(sp_, search_solve, ratios, t_lo_s=w_lo, t_hi_s=w_hi,
+                                                       score=score,
+                                                       slope=lambda tr: tr.stats.get("energy_slope_j_per_s"))
+    finally:
+        ahead_stats = search_solve.stop_ahead()
+    if ahead_stats is not None:
+        log.debug("corridor: %d of %d solves ahead taken from the second process (%d solved here, %.3f s waited)",
+                  ahead_stats["taken"], ahead_stats["jobs"], ahead_stats["solved_here"], ahead_stats["waited_s"])
+    extras["_search_processes"] = {"processes": 1} if ahead_stats is None else {"processes": 2, **ahead_stats}
     if search:
-        sp_ = base.with_slots(min(int(slots), SEARCH_SLOTS))
-        lo_w, hi_w = (t_min, max(T_leg, t_min)) if window_s is None else (window_s[0] - t_cols, window_s[1] - t_cols)
-        w_lo = max(t_min, lo_w)
-        w_hi = max(hi_w, w_lo + 1e-6)
-        t_opt, tr_opt, curve = energy_optimal_time(sp_, search_solve, ratios, t_lo_s=w_lo, t_hi_s=w_hi,
-                                                   score=score,
-                                                   slope=lambda tr: tr.stats.get("energy_slope_j_per_s"))
         extras.update({
             "energy_optimal_time_s": t_opt + t_cols,
             "energy_optimal_j": (tr_opt.energy_j if score is None else score(tr_opt)) + e_up + e_dn,

@@ -125,14 +125,23 @@ def min_feasible_time(problem: CorridorQCP, solve: Solve, ratios: np.ndarray, *,
     return best_T, best
 
 
+#: threshold_oracle asks the solver within this (relative) of a threshold
+THRESHOLD_BAND = 5e-5
+
+
+def in_band(T: float, t_star_s: float, band: float = THRESHOLD_BAND) -> bool:
+    """Whether :func:`threshold_oracle` asks the solver about T (next to the threshold)."""
+    return abs(T - t_star_s) <= band * max(abs(t_star_s), 1.0)
+
+
 def threshold_oracle(t_star_s: float, probe: Callable[[float], bool] | None = None,
-                     band: float = 5e-5) -> Callable[[float], bool]:
+                     band: float = THRESHOLD_BAND) -> Callable[[float], bool]:
     """Feasibility of mission time T from the exact threshold (qcp.min_time_exact; feasibility is
     monotone in T): T >= t_star_s, except within ``band`` (relative) of it, where the solver's
     own verdict ``probe(T)`` decides (the threshold is accurate to a few 1e-6; the solver accepts
     within its tolerances): the same verdicts as a solve at every probe."""
     def feasible(T: float) -> bool:
-        if probe is not None and abs(T - t_star_s) <= band * max(abs(t_star_s), 1.0):
+        if probe is not None and in_band(T, t_star_s, band):
             return probe(T)
         return T >= t_star_s
     return feasible
@@ -231,6 +240,26 @@ SECANT_MIN_WIDTH = 0.2
 FIRST_STEP = 0.03
 
 
+def _first_step(t_lo: float, tol_s: float) -> float:
+    """The first of the bracket's doubling steps out of t_lo (:func:`_golden_with_slopes`)."""
+    return max(tol_s, FIRST_STEP * t_lo)
+
+
+def first_probes(t_lo_s: float, t_hi_s: float, *, tol_s: float = 1.0, slopes: bool = True) -> list[float]:
+    """The mission times :func:`energy_optimal_time` solves first after t_lo_s (whose solution it
+    is given), whatever the solutions say: with slopes, the bracket's first step out of t_lo_s
+    (taken unless t_lo_s itself has dE/dT >= 0: at the minimum time energy falls with T);
+    without, the golden section's t_hi_s and its two inner points. For solving them ahead
+    (planner._min_time_search, on a second core); a time not asked for is a wasted solve only."""
+    if not t_hi_s - t_lo_s > tol_s:
+        return []
+    if slopes:
+        return [min(t_lo_s + _first_step(t_lo_s, tol_s), t_hi_s)]
+    g = (math.sqrt(5.0) - 1.0) / 2.0
+    a, b = t_lo_s, t_hi_s
+    return [b, b - g * (b - a), a + g * (b - a)]
+
+
 def _golden_with_slopes(E: Callable[[float], float], dE: Callable[[float], "float | None"], t_lo: float,
                         t_hi: float, tol_s: float, max_iter: int) -> float | None:
     """The time the golden section of :func:`energy_optimal_time` returns, from fewer solves.
@@ -292,7 +321,7 @@ def _golden_with_slopes(E: Callable[[float], float], dE: Callable[[float], "floa
         return None
     if sa == 0 and not close_around(a0):
         return None
-    step = max(tol_s, FIRST_STEP * a0)
+    step = _first_step(a0, tol_s)
     p = a0
     while R == math.inf and p < b0:            # out from t_lo in doubling steps
         q = min(p + step, b0)
