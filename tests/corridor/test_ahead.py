@@ -1,0 +1,158 @@
+"""The corridor searches' solves ahead on a second core (planners/corridor/ahead.py): the same
+plan, bit for bit, as in one process; GROUNDPLANNER_CORRIDOR_PROCESSES=1 turns it off; a
+second process that fails or dies changes nothing; it writes nothing to the user's terminal."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+from groundplanner.planners.corridor import ahead
+from groundplanner.planners.corridor import planner as cp
+
+
+def _plan(scenario, corridor, monkeypatch, processes: str):
+    monkeypatch.setenv(ahead.ENV_SWITCH, processes)
+    cp._MIN_TIME_CACHE.clear()          # searched afresh, not remembered from another test
+    return cp.plan(scenario, slots=100, corridor=corridor)
+
+
+def _same(a, b) -> None:
+    """Two plans equal bit for bit: the route, the trajectory and every search figure."""
+    assert np.array_equal(a.points_m, b.points_m)
+    assert np.array_equal(a.time_s, b.time_s)
+    assert a.energy_j == b.energy_j
+    ta, tb = a.extras["_trajectory"], b.extras["_trajectory"]
+    assert np.array_equal(ta.points_m, tb.points_m)
+    assert np.array_equal(ta.velocity_mps, tb.velocity_mps)
+    for k in ("min_feasible_time_s", "energy_at_min_time_j", "energy_optimal_time_s", "energy_optimal_j",
+              "energy_vs_time", "segment_times_s"):
+        assert a.extras[k] == b.extras[k], k
+
+
+def test_two_processes_plan_the_same_bits(scenario, corridor, monkeypatch):
+    one = _plan(scenario, corridor, monkeypatch, "1")
+    two = _plan(scenario, corridor, monkeypatch, "2")
+    assert one.extras["_search_processes"] == {"processes": 1}
+    got = two.extras["_search_processes"]
+    assert got["processes"] == 2
+    # the bundled corridor's predictions all come true: every answer of the second process is used
+    assert got["taken"] >= 1 and got["taken"] == got["jobs"]
+    _same(one, two)
+
+
+def test_switch_turns_the_second_process_off(scenario, corridor, monkeypatch):
+    def no_fork(*a, **k):
+        raise AssertionError("forked although GROUNDPLANNER_CORRIDOR_PROCESSES=1")
+
+    monkeypatch.setattr(ahead.Ahead, "start", classmethod(no_fork))
+    for off in ("1", "0", "off"):
+        r = _plan(scenario, corridor, monkeypatch, off)
+        assert r.extras["_search_processes"] == {"processes": 1}
+
+
+def test_a_second_process_that_dies_changes_nothing(scenario, corridor, monkeypatch):
+    one = _plan(scenario, corridor, monkeypatch, "1")
+
+    def dies(jobs, conn, parent_pid):
+        os._exit(3)
+
+    monkeypatch.setattr(ahead, "_child", dies)
+    two = _plan(scenario, corridor, monkeypatch, "2")
+    got = two.extras["_search_processes"]
+    assert got["processes"] == 2 and got["taken"] == 0 and got["solved_here"] >= 1
+    _same(one, two)
+
+
+def test_a_job_that_fails_there_is_solved_here():
+    def fails():
+        raise RuntimeError("no answer")
+
+    a = ahead.Ahead.start([("a", fails), ("b", lambda: 41 + 1)])
+    try:
+        a.proc.join(30)          # (answered, or it would be solved here: not what is tested)
+        assert a.take("b") == (True, ("ok", 42))
+        assert a.take("a") == (False, None)
+        assert a.take("never submitted") == (False, None)
+    finally:
+        a.stop()
+
+
+def test_infeasible_answers_raise_as_here():
+    from groundplanner.errors import InfeasibleError
+
+    def infeasible():
+        raise InfeasibleError("too short", where="leg")
+
+    a = ahead.Ahead.start([("x", infeasible)])
+    try:
+        a.proc.join(30)
+        found, ans = a.take("x")
+    finally:
+        a.stop()
+    assert found and ans == ("infeasible", "too short", "leg")
+
+
+def test_a_job_not_started_there_is_solved_here_and_skipped_there():
+    import time
+
+    a = ahead.Ahead.start([("slow", lambda: time.sleep(0.5)), ("next", lambda: 1)])
+    try:
+        t0 = time.monotonic()
+        while 0 not in a.started and time.monotonic() - t0 < 30:
+            a._read(1.0)
+        assert a.take("next") == (False, None)      # queued behind "slow": solved here
+        a.proc.join(30)
+        assert a.take("slow")[0] is True
+        assert 1 not in a.started                   # skipped there
+    finally:
+        a.stop()
+
+
+def test_second_process_writes_nothing_to_the_terminal(capfd):
+    import sys
+
+    def noisy():
+        print("to stdout")
+        sys.stderr.write("to stderr\n")
+        os.write(1, b"fd 1\n")
+        os.write(2, b"fd 2\n")
+        return 7
+
+    a = ahead.Ahead.start([("n", noisy)])
+    try:
+        a.proc.join(30)
+        assert a.take("n") == (True, ("ok", 7))
+    finally:
+        a.stop()
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""
+
+
+def test_one_process_on_a_busy_machine_or_in_a_pool(monkeypatch):
+    monkeypatch.setenv(ahead.ENV_SWITCH, "auto")
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1})
+    monkeypatch.setattr(os, "getloadavg", lambda: (100.0, 100.0, 100.0))
+    ok, why = ahead.may_fork()
+    assert not ok and "busy" in why
+    monkeypatch.setenv(ahead.ENV_SWITCH, "2")          # forks whatever the load
+    assert ahead.may_fork() == (True, "")
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0})
+    assert ahead.may_fork()[0] is False
+
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("fork")
+    q = ctx.Queue()
+    p = ctx.Process(target=lambda: q.put(ahead.may_fork()))
+    p.start()
+    res = q.get(timeout=30)
+    p.join(30)
+    assert res[0] is False and "multiprocessing" in res[1]
+
+
+@pytest.mark.parametrize("costs, at", [([1, 1, 1, 2, 2], 3), ([1, 2, 2], 2), ([2, 1], 1), ([1, 1], 1)])
+def test_split_balances_the_two_processes(costs, at):
+    assert cp._ahead_split(costs) == at
