@@ -29,7 +29,7 @@ def _same(a, b) -> None:
     assert np.array_equal(ta.velocity_mps, tb.velocity_mps)
     for k in ("min_feasible_time_s", "energy_at_min_time_j", "energy_optimal_time_s", "energy_optimal_j",
               "energy_vs_time", "segment_times_s"):
-        assert a.extras[k] == b.extras[k], k
+        assert a.extras.get(k) == b.extras.get(k), k
 
 
 def test_two_processes_plan_the_same_bits(scenario, corridor, monkeypatch):
@@ -156,3 +156,37 @@ def test_one_process_on_a_busy_machine_or_in_a_pool(monkeypatch):
 @pytest.mark.parametrize("costs, at", [([1, 1, 1, 2, 2], 3), ([1, 2, 2], 2), ([2, 1], 1), ([1, 1], 1)])
 def test_split_balances_the_two_processes(costs, at):
     assert cp._ahead_split(costs) == at
+
+
+def test_return_leg_on_the_second_core_is_the_same_route(scenario, corridor, monkeypatch):
+    sc = scenario.with_order(return_to_launch=True)
+    plans = []
+    for processes in ("1", "2"):
+        monkeypatch.setenv(ahead.ENV_SWITCH, processes)
+        cp._MIN_TIME_CACHE.clear()
+        lines: list[str] = []
+        # (N > 40: the screened solver, whose last point is the drop-off point exactly, as predicted)
+        plans.append((cp.plan(sc, slots=50, corridor=corridor, progress=lines.append), lines))
+    (one, l1), (two, l2) = plans
+    assert one.extras["_return_leg_processes"] == 1 and two.extras["_return_leg_processes"] == 2
+    _same(one, two)
+    assert one.table == two.table and one.roles == two.roles
+    ra, rb = one.extras["_return_trajectory"], two.extras["_return_trajectory"]
+    assert np.array_equal(ra.points_m, rb.points_m) and np.array_equal(ra.velocity_mps, rb.velocity_mps)
+    assert one.extras["return_leg"]["segment_times_s"] == two.extras["return_leg"]["segment_times_s"]
+    # the return leg's progress lines are shown here too, in the same order (their timings differ)
+    strip = [ln.split(" (")[0] for ln in l1], [ln.split(" (")[0] for ln in l2]
+    assert strip[0] == strip[1] and "corridor: planning the return leg" in l2
+
+
+def test_return_leg_planned_here_when_the_delivery_leg_ends_elsewhere(scenario, corridor, monkeypatch):
+    # N <= 40: the direct solver's last point is the drop-off point up to round-off, not the
+    # point the second process started from: its return leg is not taken, the same one is planned here
+    sc = scenario.with_order(return_to_launch=True)
+    got = []
+    for processes in ("1", "2"):
+        monkeypatch.setenv(ahead.ENV_SWITCH, processes)
+        cp._MIN_TIME_CACHE.clear()
+        got.append(cp.plan(sc, slots=30, corridor=corridor, search=False))
+    assert got[1].extras["_return_leg_processes"] == 1
+    _same(*got)

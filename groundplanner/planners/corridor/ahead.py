@@ -49,6 +49,7 @@ BUSY_LOAD_PER_CORE = 1.5
 WAIT_S = 10.0
 #: how long the second process may take to exit after being asked to, then after SIGTERM
 JOIN_TIMEOUT_S = 2.0
+_IN_SECOND_PROCESS = False
 
 
 def may_fork() -> tuple[bool, str]:
@@ -56,6 +57,8 @@ def may_fork() -> tuple[bool, str]:
     asked = os.environ.get(ENV_SWITCH, "auto").strip().lower()
     if asked in ("0", "1", "no", "false", "off"):
         return False, f"{ENV_SWITCH} asks for one process"
+    if _IN_SECOND_PROCESS:
+        return False, "this is the second process"
     if os.name != "posix" or sys.platform == "darwin":
         return False, "no safe fork on this platform"
     import multiprocessing
@@ -221,7 +224,9 @@ def _child(jobs, conn, parent_pid: int) -> None:
     stop or the parent's end; ends with os._exit (nothing of the parent's runs twice)."""
     from ...drawahead import _child_exit, _child_start
 
+    global _IN_SECOND_PROCESS
     code = 1
+    _IN_SECOND_PROCESS = True
     try:
         _child_start(parent_pid, lambda *_: os._exit(128 + signal.SIGTERM))
         # nothing of this process reaches the user's terminal

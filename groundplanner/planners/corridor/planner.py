@@ -272,6 +272,7 @@ class _memo_solve:
         self._by_split: dict = {}
         self.warm = False
         self.ahead = None        # ahead.Ahead: answers solved on the second core
+        self.ahead_allowed = True   # (False: the second core plans the return leg)
         self.__qualname__ = getattr(solve, "__qualname__", repr(solve))
 
     @staticmethod
@@ -577,7 +578,7 @@ def _min_time_search(base: CorridorQCP, solve, ref_points_m: np.ndarray, t_lb_s:
             if not found:
                 continue
             t = bisect_min_time(ok, t_lo_s=t_lb_s, t_hi_s=hi, tol_s=1.0)
-            if best is None and screened and solve.ahead is None:
+            if best is None and screened and solve.ahead is None and solve.ahead_allowed:
                 solve_ahead(t, ratios, [allocation_from_lengths(w_, 1.0) for w_ in cands[ci + 1:]])
             if best is None or t < best[0]:
                 best = (t, ratios)
@@ -795,332 +796,395 @@ def plan(scenario, *, slots: int = 100, mission_time_s: float | None = None,
     if sca and physical is None:
         raise InputError(f"--sca needs a physical energy model; {veh.energy_model!r} is already the "
                          "convex fit", where="--sca")
-    gm = float(scenario.frame.ground_elevation_m)
-
-    # the vertical columns, flown before and after the QCP leg
-    if physical is not None:
-        col_power = lambda vz, z: np.asarray(physical.power_w(0.0 * vz, vz, gm + z), float)  # noqa: E731
-    else:
-        col_power = lambda vz, z: h(0.0 * vz) + v(vz)  # noqa: E731
-    t_up, e_up = (0.0, 0.0) if pickup_pad is None else _column(col_power, pickup_pad[2], start[2], v_up, a_z_col, veh)
-    t_dn, e_dn = (0.0, 0.0) if drop_pad is None else _column(col_power, end[2], drop_pad[2], v_down, a_z_col, veh)
-    T_leg = T - t_up - t_dn
-    if T_leg <= 0:
-        raise InfeasibleError(f"mission time {T:.1f} s does not even cover the vertical take-off and "
-                              f"landing ({t_up + t_dn:.1f} s)")
-
-    boxes = corridor.boxes
-    M = len(boxes)
-    wind = order.wind
-    calm = wind is None or wind.is_calm
-    # the QCP takes one wind vector per leg, at the leg's mean pad height (SCA and the reported
-    # physical energy use the wind at each slot's height)
-    wind_vec = np.zeros(2) if calm else np.asarray(wind.vector_mps(0.5 * (start[2] + end[2])), float)
-    base = CorridorQCP(np.array([b.lo for b in boxes]), np.array([b.hi for b in boxes]),
-                       np.full(M, T_leg / M), int(slots), start, end, v_max, a_max, h, v, wind_vec,
-                       climb_mps=v_up, descent_mps=v_down, a_vertical_mps2=a_z)
-    # the splits weigh each segment by the time its climb, descent and horizontal run need
-    # (timing.time_weights; the paper's distance split when the vertical limits are V_max)
-    v_ref = min(float(veh.cruise_speed_mps), v_max)
-    geo_len = time_weights(corridor.reference_points_m(), v_ref, v_up, v_down)
-    weigh = lambda P: time_weights(P, v_ref, v_up, v_down)  # noqa: E731
-    dz = float(end[2] - start[2])
-    t_lb = max(kinematic_lower_bound_s(float(np.linalg.norm(end - start)), v_max, a_max),
-               kinematic_lower_bound_s(abs(dz), v_up if dz > 0 else v_down, a_z))
-    score = None
-    if physical is not None:
-        from .sca import true_energy_j
-
-        score = lambda tr: true_energy_j(physical, tr, gm, wind)   # noqa: E731
-    extras: dict = {}
-    t_cols = t_up + t_dn
-
-    # Algorithm 2 (minimum time) and the energy-optimal time: before the plan, independent of the
-    # requested time, so the same input always gives the same figures
-    t_min = t_opt = None
-    t0 = time.perf_counter()
-    # always searched (a few dozen solves at N <= 100): plan() accepts exactly the mission times
-    # from this minimum up, so the figure it names is the one it works by
-    sp_ = base.with_slots(min(int(slots), SEARCH_SLOTS))
-
-    def search_window(t_min_s: float) -> tuple[float, float]:
-        """The energy-optimal time's window of QCP leg times from a minimum time."""
-        lo_w, hi_w = (t_min_s, max(T_leg, t_min_s)) if window_s is None else (window_s[0] - t_cols,
-                                                                              window_s[1] - t_cols)
-        w_lo = max(t_min_s, lo_w)
-        return w_lo, max(hi_w, w_lo + 1e-6)
-
-    def next_probes(t_min_s: float, r: np.ndarray) -> list[CorridorQCP]:
-        """The problems the energy search solves first when the minimum time is t_min_s with
-        proportions r (min_time_search solves them ahead, on a second core)."""
-        if not search:
-            return []
-        rr = np.asarray(r, float) / np.sum(r)            # (as energy_optimal_time normalises)
-        return [sp_.with_durations(rr * q) for q in first_probes(*search_window(t_min_s), slopes=score is None)]
-
+    # the return leg (return_to_launch) starts at this leg's end point, known now: it is
+    # planned on a second core while this process plans this leg (ahead.py, _return_ahead)
+    ret_options = dict(slots=int(slots), mission_time_s=T, solver=solver, resolution_m=res, reallocate=reallocate,
+                       sca=sca, search=search, fill_time="paper" if fill_time == "paper" else "early")
+    ret_ahead = _return_ahead(scenario, end if drop_pad is None else drop_pad, ret_options) \
+        if order.return_to_launch else None
+    search_solve.ahead_allowed = ret_ahead is None
     try:
-        t_min, tr_min, ratios = min_time_search(base, search_solve, corridor.reference_points_m(), t_lb, int(slots),
-                                                "clarabel" if polyhedral else solver.lower(), v_ref, next_probes)
-        search_solve.seed(tr_min)      # the energy search starts at t_min: the same problem
-        search_solve.warm = True
-        extras.update({"min_feasible_time_s": t_min + t_cols,
-                       "energy_at_min_time_j": (tr_min.energy_j if score is None else score(tr_min)) + e_up + e_dn})
-        if T_leg < t_min - 1e-9:
-            raise InfeasibleError(
-                f"mission time {T:.1f} s is below the minimum feasible time {t_min + t_cols:.1f} s "
-                f"for this corridor (Algorithm 2, N = {min(int(slots), SEARCH_SLOTS)}, vertical "
-                f"take-off and landing included); allow at least "
-                f"{math.ceil((t_min + t_cols) * 10) / 10:.1f} s")
-        if search:
-            w_lo, w_hi = search_window(t_min)
-            t_opt, tr_opt, curve = energy_optimal_time(sp_, search_solve, ratios, t_lo_s=w_lo, t_hi_s=w_hi,
-                                                       score=score,
-                                                       slope=lambda tr: tr.stats.get("energy_slope_j_per_s"))
-    finally:
-        ahead_stats = search_solve.stop_ahead()
-    if ahead_stats is not None:
-        log.debug("corridor: %d of %d solves ahead taken from the second process (%d solved here, %.3f s waited)",
-                  ahead_stats["taken"], ahead_stats["jobs"], ahead_stats["solved_here"], ahead_stats["waited_s"])
-    extras["_search_processes"] = {"processes": 1} if ahead_stats is None else {"processes": 2, **ahead_stats}
-    if search:
-        extras.update({
-            "energy_optimal_time_s": t_opt + t_cols,
-            "energy_optimal_j": (tr_opt.energy_j if score is None else score(tr_opt)) + e_up + e_dn,
-            "energy_search_model": "fitted QCP" if score is None else
-            "physical model on the fitted solutions (no SCA inside the search)",
-            "time_window_s": [w_lo + t_cols, w_hi + t_cols],
-            "energy_vs_time": [[float(a) + t_cols, float(b) + e_up + e_dn] for a, b in curve],
-            "search_slots": sp_.slots,
-            "search_solver": "clarabel (screened)" if polyhedral else solver,
-            "search_s": time.perf_counter() - t0,
-        })
-        say(f"corridor: minimum time {t_min + t_cols:.1f} s, energy-optimal time {t_opt + t_cols:.1f} s "
-            f"({time.perf_counter() - t0:.1f} s)")
+        gm = float(scenario.frame.ground_elevation_m)
 
-    # the time the QCP flies: the whole mission time (paper), or the energy-optimal one when the
-    # mission time is longer (the rest is waited on the pad, hovered, or not used)
-    fill_s = 0.0
-    T_fly = T_leg
-    if fill_time != "paper" and t_opt is not None and T_leg > t_opt + 0.5:
-        T_fly = float(t_opt)
-        fill_s = T_leg - T_fly
-    prob = base.with_durations(np.full(M, T_fly / M))
-    t0 = time.perf_counter()
-    try:
-        if reallocate:
-            ra = _timing.reallocate(prob, solve, geo_len, weigh)
-            traj, durations, first = ra.final, ra.durations_s, ra.first
-            fallback = ra.fallback
-        else:
-            traj = solve(prob)
-            durations, first, fallback = prob.durations_s, None, False
-    except InfeasibleError:
-        if ratios is None:
-            ratios = allocation_from_lengths(geo_len, 1.0)
-        try:
-            traj = solve(prob.with_durations(ratios * T_fly))
-            durations, first, fallback = ratios * T_fly, None, True
-        except InfeasibleError:
-            raise InfeasibleError(
-                f"mission time {T:.1f} s is below the minimum feasible time {t_min + t_cols:.1f} s "
-                f"for this corridor (Algorithm 2, N = {min(int(slots), SEARCH_SLOTS)}, vertical take-off "
-                f"and landing included); allow at least {math.ceil((t_min + t_cols) * 10) / 10:.1f} s") from None
-    if polyhedral:
-        try:
-            conic = solve_screened(prob.with_durations(durations))
-            traj.stats["conic_energy_j"] = conic.energy_j
-            traj.stats["energy_difference_rel"] = (traj.energy_j - conic.energy_j) / conic.energy_j
-        except InfeasibleError:
-            traj.stats["conic_energy_j"] = None
-    t_qcp = time.perf_counter() - t0
-    log.info("corridor: QCP (35) M=%d N=%d solved in %.2f s: %.2f kJ", M, int(slots), t_qcp,
-             traj.energy_j / 1000.0)
-    say(f"corridor: QCP M={M} N={int(slots)} solved ({t_qcp:.1f} s): {traj.energy_j / 1000.0:.2f} kJ")
-
-    E = float(traj.energy_j)
-    length = float(np.sum(np.linalg.norm(np.diff(traj.points_m, axis=0), axis=1)))
-    lb, v_star = lower_bound_j(length, float(end[2] - start[2]), h, v, v_max)
-    baseline = constant_speed_energy_j(corridor.astar_path_m, T_fly, h, v, wind_vec)
-    extras.update({
-        "mission_time_s": T,
-        "flight_time_s": T_fly + t_cols,
-        "leg_time_s": T_fly,
-        "slots": int(slots),
-        "segments": M,
-        "segment_times_s": [float(x) for x in durations],
-        "first_solve_energy_j": None if first is None else float(first.energy_j),
-        "equal_split_infeasible": bool(fallback),
-        "energy_recomputed_j": energy_j(traj, h, v, wind_vec),
-        "wind_mps": wind_vec.tolist(),
-        "lower_bound_j": lb,
-        "lower_bound_speed_mps": v_star,
-        "gap_to_lower_bound": (E - lb) / lb if lb > 0 else None,
-        "constant_speed_baseline_j": baseline,
-        "trajectory_length_m": length,
-        "astar_length_m": float(np.sum(np.linalg.norm(np.diff(corridor.astar_path_m, axis=0), axis=1))),
-        "boxes": [b.to_list() for b in boxes],
-        "astar_path_m": corridor.astar_path_m.tolist(),
-        "corridor": corridor.info,
-        "corner_margin_m": margin,
-        "resolution_m": res,
-        "power_fit": {"horizontal": [h.c0, h.c1, h.c2], "vertical": [v.c0, v.c1, v.c2]},
-        "solver": dict(traj.stats),
-        "_corridor": corridor,
-    })
-    if sca:
-        from .sca import sca_solve
-
-        t0 = time.perf_counter()
-        res_sca = sca_solve(prob.with_durations(durations), physical, traj, ground_m=gm, wind=wind)
-        traj = res_sca.trajectory
-        extras["sca"] = {**res_sca.report(), "wall_s": time.perf_counter() - t0}
-        say(f"corridor: SCA {res_sca.iterations} subproblems, physical energy "
-            f"{res_sca.energy_j / 1000.0:.2f} kJ ({time.perf_counter() - t0:.1f} s)")
-        if not res_sca.converged:
-            msg = (f"SCA did not converge in {res_sca.iterations} subproblems (last relative step "
-                   f"above {res_sca.tol:g}); the trajectory is feasible but its energy "
-                   f"{res_sca.energy_j / 1000.0:.2f} kJ may be above the optimum")
-            log.warning("corridor: %s", msg)
-            extras.setdefault("warnings", []).append(msg)
-        extras["fitted_qcp_energy_j"] = E
-        E = res_sca.energy_j
-    if physical is not None:
-        from .sca import slot_altitudes_m, slot_wind_mps, true_power_w
-
-        p_slot = true_power_w(physical, traj.velocity_mps, slot_altitudes_m(traj.points_m, gm),
-                              slot_wind_mps(wind, traj.points_m))
-        extras["energy_model"] = getattr(physical, "name", "physical")
-        extras["physical_energy_j"] = float(np.sum(p_slot * traj.dt_s))
-        # the energy reported is always the vehicle's model (without SCA: of the fitted solution)
-        extras.setdefault("fitted_qcp_energy_j", E)
-        E = extras["physical_energy_j"]
-    else:
-        p_slot = slot_power_w(traj.velocity_mps, h, v, wind_vec)
-    extras["_slot_power_w"] = p_slot
-    extras["_trajectory"] = traj
-    extras["qcp_energy_j"] = E
-    extras["peak_speed_mps"] = float(np.max(np.linalg.norm(traj.velocity_mps, axis=1)))
-    extras["peak_accel_mps2"] = float(np.max(traj.accel_mps2()))
-    extras["peak_climb_mps"] = float(max(0.0, np.max(traj.velocity_mps[:, 2])))
-    extras["peak_descent_mps"] = float(max(0.0, -np.min(traj.velocity_mps[:, 2])))
-    duz = np.diff(np.concatenate([[0.0], traj.velocity_mps[:, 2]])) / traj.dt_s
-    extras["peak_vertical_accel_mps2"] = float(np.max(np.abs(duz)))
-
-    # the QCP's last slot is at rest (v_{M,N} = 0, eq. (26)): the vehicle hovers at the end
-    # point for dt_K before the landing or the delivery starts. No mission item flies that pause
-    # (an autopilot starts NAV_LAND / the hover item on arrival, and ArduPilot's hold is in whole
-    # seconds), so the planner prices what will be flown: without it, in energy and in time. In
-    # --fill-time pad / hover the pause goes to the wait / the hover, so the arrival stays at the
-    # mission time; otherwise the vehicle arrives that much earlier (a deadline still met).
-    qp, qt, qs = traj.points_m, traj.time_s, traj.point_speed_mps()
-    rest_s = rest_j = 0.0
-    brake_s = brake_j = 0.0
-    if len(qp) > 2 and float(np.linalg.norm(traj.velocity_mps[-1])) < 1e-6:
-        rest_s = float(traj.dt_s[-1])
-        # but the slot model stops instantly from the last moving slot's velocity u_{K-2}:
-        # braking at the vehicle's acceleration limit onto the end point takes u / (2 a) longer
-        # than flying that distance at u. That part of the pause is flown (the playback brakes
-        # so; 20-building seed 3: 0.4 s): priced at the slot's power at rest, before the
-        # landing column (without one, the delivery after the arrival starts at rest anyway).
-        a_brake = float(scenario.vehicle.max_accel_mps2) if drop_pad is not None else 0.0
-        u_last = float(np.linalg.norm(traj.velocity_mps[-2]))
-        brake_s = min(rest_s, u_last / (2.0 * a_brake)) if a_brake > 0 else 0.0
-        brake_j = float(p_slot[-1]) * brake_s
-        rest_s -= brake_s
-        rest_j = float(p_slot[-1]) * rest_s
-        qp, qt, qs = qp[:-1].copy(), qt[:-1], qs[:-1].copy()
-        qp[-1] = traj.points_m[-1]
-        E -= rest_j
-        T_fly -= rest_s
-    extras["final_rest_slot"] = {"time_s": rest_s, "energy_j": rest_j, "flown": False,
-                                 "brake_s": brake_s, "brake_energy_j": brake_j}
-    # the route: [pad wait] take-off column, the QCP points, [hover], landing column
-    pts = [qp]
-    tt = [qt]
-    spd = [qs]
-    roles = ["cruise"] * len(qp)
-    roles[0] = "pickup" if pickup_pad is None else "climb"
-    roles[-1] = "dropoff" if drop_pad is None else "descend"
-    offset = 0.0
-    if fill_s > 0 and fill_time in ("pad", "hover"):
-        fill_s += rest_s
-    wait_s = fill_s if fill_time == "pad" else 0.0
-    hover_s = fill_s if fill_time == "hover" else 0.0
-    if pickup_pad is not None:
-        head_p = [pickup_pad[None, :]]
-        head_t = [np.zeros(1)]
-        head_r = ["pickup"]
-        if wait_s > 0:
-            head_p.append(pickup_pad[None, :])
-            head_t.append(np.array([wait_s]))
-            head_r.append("pickup")
-        offset = wait_s + t_up
-        pts.insert(0, np.vstack(head_p))
-        tt[0] = tt[0] + offset
-        tt.insert(0, np.concatenate(head_t))
-        spd.insert(0, np.zeros(len(head_r)))
-        roles = head_r + roles
-    elif fill_time == "pad" and fill_s > 0:
-        # an airborne start (the return leg after a hover delivery) has no pad to wait on
-        wait_s, hover_s = 0.0, 0.0
-    e_hover = 0.0
-    t_end = offset + T_fly
-    if hover_s > 0:
+        # the vertical columns, flown before and after the QCP leg
         if physical is not None:
-            e_hover = float(physical.power_w(0.0, 0.0, gm + end[2])) * hover_s
+            col_power = lambda vz, z: np.asarray(physical.power_w(0.0 * vz, vz, gm + z), float)  # noqa: E731
         else:
-            e_hover = float(h(0.0) + v(0.0)) * hover_s
-        pts.append(end[None, :])
-        tt.append(np.array([t_end + hover_s]))
-        spd.append(np.zeros(1))
-        roles.append(roles[-1])
-        roles[-2] = "cruise" if roles[-2] in ("dropoff", "descend") else roles[-2]
-        t_end += hover_s
-    if drop_pad is not None:
-        pts.append(drop_pad[None, :])
-        tt.append(np.array([t_end + t_dn]))
-        spd.append(np.zeros(1))
-        roles.append("dropoff")
-        t_end += t_dn
-    E_total = float(E + e_up + e_dn + e_hover)
-    extras.update({
-        "energy_kj": E_total / 1000.0,
-        "fill_time": {"mode": fill_time, "mission_time_s": T, "flight_time_s": T_fly + t_cols,
-                      "fill_s": fill_s, "pad_wait_s": wait_s, "pad_wait_energy_j": 0.0,
-                      "hover_s": hover_s, "hover_energy_j": e_hover,
-                      "arrival_s": float(t_end),
-                      "applied": t_opt is not None},
-        "takeoff": {"height_m": float(start[2] - pickup_pad[2]) if pickup_pad is not None else 0.0,
-                    "time_s": t_up, "energy_j": e_up},
-        "landing": {"height_m": float(end[2] - drop_pad[2]) if drop_pad is not None else 0.0,
-                    "time_s": t_dn, "energy_j": e_dn},
-        "timing_s": {"corridor": t_geom, "qcp": t_qcp, "total": time.perf_counter() - t_start},
-    })
-    route = Route(planner="corridor", points_m=np.vstack(pts), time_s=np.concatenate(tt),
-                  speed_mps=np.concatenate(spd), roles=tuple(roles), energy_j=E_total,
-                  flight_height_m=None, table=_segment_table(traj, corridor, p_slot), extras=extras)
-    if order.return_to_launch:
-        say("corridor: planning the return leg")
-        route = _with_return_leg(scenario, route, slots=int(slots), mission_time_s=T, solver=solver,
-                                 resolution_m=res, reallocate=reallocate, sca=sca, search=search,
-                                 progress=progress, fill_time="paper" if fill_time == "paper" else "early")
-    return route
+            col_power = lambda vz, z: h(0.0 * vz) + v(vz)  # noqa: E731
+        t_up, e_up = (0.0, 0.0) if pickup_pad is None else _column(col_power, pickup_pad[2], start[2], v_up, a_z_col, veh)
+        t_dn, e_dn = (0.0, 0.0) if drop_pad is None else _column(col_power, end[2], drop_pad[2], v_down, a_z_col, veh)
+        T_leg = T - t_up - t_dn
+        if T_leg <= 0:
+            raise InfeasibleError(f"mission time {T:.1f} s does not even cover the vertical take-off and "
+                                  f"landing ({t_up + t_dn:.1f} s)")
+
+        boxes = corridor.boxes
+        M = len(boxes)
+        wind = order.wind
+        calm = wind is None or wind.is_calm
+        # the QCP takes one wind vector per leg, at the leg's mean pad height (SCA and the reported
+        # physical energy use the wind at each slot's height)
+        wind_vec = np.zeros(2) if calm else np.asarray(wind.vector_mps(0.5 * (start[2] + end[2])), float)
+        base = CorridorQCP(np.array([b.lo for b in boxes]), np.array([b.hi for b in boxes]),
+                           np.full(M, T_leg / M), int(slots), start, end, v_max, a_max, h, v, wind_vec,
+                           climb_mps=v_up, descent_mps=v_down, a_vertical_mps2=a_z)
+        # the splits weigh each segment by the time its climb, descent and horizontal run need
+        # (timing.time_weights; the paper's distance split when the vertical limits are V_max)
+        v_ref = min(float(veh.cruise_speed_mps), v_max)
+        geo_len = time_weights(corridor.reference_points_m(), v_ref, v_up, v_down)
+        weigh = lambda P: time_weights(P, v_ref, v_up, v_down)  # noqa: E731
+        dz = float(end[2] - start[2])
+        t_lb = max(kinematic_lower_bound_s(float(np.linalg.norm(end - start)), v_max, a_max),
+                   kinematic_lower_bound_s(abs(dz), v_up if dz > 0 else v_down, a_z))
+        score = None
+        if physical is not None:
+            from .sca import true_energy_j
+
+            score = lambda tr: true_energy_j(physical, tr, gm, wind)   # noqa: E731
+        extras: dict = {}
+        t_cols = t_up + t_dn
+
+        # Algorithm 2 (minimum time) and the energy-optimal time: before the plan, independent of the
+        # requested time, so the same input always gives the same figures
+        t_min = t_opt = None
+        t0 = time.perf_counter()
+        # always searched (a few dozen solves at N <= 100): plan() accepts exactly the mission times
+        # from this minimum up, so the figure it names is the one it works by
+        sp_ = base.with_slots(min(int(slots), SEARCH_SLOTS))
+
+        def search_window(t_min_s: float) -> tuple[float, float]:
+            """The energy-optimal time's window of QCP leg times from a minimum time."""
+            lo_w, hi_w = (t_min_s, max(T_leg, t_min_s)) if window_s is None else (window_s[0] - t_cols,
+                                                                                  window_s[1] - t_cols)
+            w_lo = max(t_min_s, lo_w)
+            return w_lo, max(hi_w, w_lo + 1e-6)
+
+        def next_probes(t_min_s: float, r: np.ndarray) -> list[CorridorQCP]:
+            """The problems the energy search solves first when the minimum time is t_min_s with
+            proportions r (min_time_search solves them ahead, on a second core)."""
+            if not search:
+                return []
+            rr = np.asarray(r, float) / np.sum(r)            # (as energy_optimal_time normalises)
+            return [sp_.with_durations(rr * q) for q in first_probes(*search_window(t_min_s), slopes=score is None)]
+
+        try:
+            t_min, tr_min, ratios = min_time_search(base, search_solve, corridor.reference_points_m(), t_lb, int(slots),
+                                                    "clarabel" if polyhedral else solver.lower(), v_ref, next_probes)
+            search_solve.seed(tr_min)      # the energy search starts at t_min: the same problem
+            search_solve.warm = True
+            extras.update({"min_feasible_time_s": t_min + t_cols,
+                           "energy_at_min_time_j": (tr_min.energy_j if score is None else score(tr_min)) + e_up + e_dn})
+            if T_leg < t_min - 1e-9:
+                raise InfeasibleError(
+                    f"mission time {T:.1f} s is below the minimum feasible time {t_min + t_cols:.1f} s "
+                    f"for this corridor (Algorithm 2, N = {min(int(slots), SEARCH_SLOTS)}, vertical "
+                    f"take-off and landing included); allow at least "
+                    f"{math.ceil((t_min + t_cols) * 10) / 10:.1f} s")
+            if search:
+                w_lo, w_hi = search_window(t_min)
+                t_opt, tr_opt, curve = energy_optimal_time(sp_, search_solve, ratios, t_lo_s=w_lo, t_hi_s=w_hi,
+                                                           score=score,
+                                                           slope=lambda tr: tr.stats.get("energy_slope_j_per_s"))
+        finally:
+            ahead_stats = search_solve.stop_ahead()
+        if ahead_stats is not None:
+            log.debug("corridor: %d of %d solves ahead taken from the second process (%d solved here, %.3f s waited)",
+                      ahead_stats["taken"], ahead_stats["jobs"], ahead_stats["solved_here"], ahead_stats["waited_s"])
+        extras["_search_processes"] = {"processes": 1} if ahead_stats is None else {"processes": 2, **ahead_stats}
+        if search:
+            extras.update({
+                "energy_optimal_time_s": t_opt + t_cols,
+                "energy_optimal_j": (tr_opt.energy_j if score is None else score(tr_opt)) + e_up + e_dn,
+                "energy_search_model": "fitted QCP" if score is None else
+                "physical model on the fitted solutions (no SCA inside the search)",
+                "time_window_s": [w_lo + t_cols, w_hi + t_cols],
+                "energy_vs_time": [[float(a) + t_cols, float(b) + e_up + e_dn] for a, b in curve],
+                "search_slots": sp_.slots,
+                "search_solver": "clarabel (screened)" if polyhedral else solver,
+                "search_s": time.perf_counter() - t0,
+            })
+            say(f"corridor: minimum time {t_min + t_cols:.1f} s, energy-optimal time {t_opt + t_cols:.1f} s "
+                f"({time.perf_counter() - t0:.1f} s)")
+
+        # the time the QCP flies: the whole mission time (paper), or the energy-optimal one when the
+        # mission time is longer (the rest is waited on the pad, hovered, or not used)
+        fill_s = 0.0
+        T_fly = T_leg
+        if fill_time != "paper" and t_opt is not None and T_leg > t_opt + 0.5:
+            T_fly = float(t_opt)
+            fill_s = T_leg - T_fly
+        prob = base.with_durations(np.full(M, T_fly / M))
+        t0 = time.perf_counter()
+        try:
+            if reallocate:
+                ra = _timing.reallocate(prob, solve, geo_len, weigh)
+                traj, durations, first = ra.final, ra.durations_s, ra.first
+                fallback = ra.fallback
+            else:
+                traj = solve(prob)
+                durations, first, fallback = prob.durations_s, None, False
+        except InfeasibleError:
+            if ratios is None:
+                ratios = allocation_from_lengths(geo_len, 1.0)
+            try:
+                traj = solve(prob.with_durations(ratios * T_fly))
+                durations, first, fallback = ratios * T_fly, None, True
+            except InfeasibleError:
+                raise InfeasibleError(
+                    f"mission time {T:.1f} s is below the minimum feasible time {t_min + t_cols:.1f} s "
+                    f"for this corridor (Algorithm 2, N = {min(int(slots), SEARCH_SLOTS)}, vertical take-off "
+                    f"and landing included); allow at least {math.ceil((t_min + t_cols) * 10) / 10:.1f} s") from None
+        if polyhedral:
+            try:
+                conic = solve_screened(prob.with_durations(durations))
+                traj.stats["conic_energy_j"] = conic.energy_j
+                traj.stats["energy_difference_rel"] = (traj.energy_j - conic.energy_j) / conic.energy_j
+            except InfeasibleError:
+                traj.stats["conic_energy_j"] = None
+        t_qcp = time.perf_counter() - t0
+        log.info("corridor: QCP (35) M=%d N=%d solved in %.2f s: %.2f kJ", M, int(slots), t_qcp,
+                 traj.energy_j / 1000.0)
+        say(f"corridor: QCP M={M} N={int(slots)} solved ({t_qcp:.1f} s): {traj.energy_j / 1000.0:.2f} kJ")
+
+        E = float(traj.energy_j)
+        length = float(np.sum(np.linalg.norm(np.diff(traj.points_m, axis=0), axis=1)))
+        lb, v_star = lower_bound_j(length, float(end[2] - start[2]), h, v, v_max)
+        baseline = constant_speed_energy_j(corridor.astar_path_m, T_fly, h, v, wind_vec)
+        extras.update({
+            "mission_time_s": T,
+            "flight_time_s": T_fly + t_cols,
+            "leg_time_s": T_fly,
+            "slots": int(slots),
+            "segments": M,
+            "segment_times_s": [float(x) for x in durations],
+            "first_solve_energy_j": None if first is None else float(first.energy_j),
+            "equal_split_infeasible": bool(fallback),
+            "energy_recomputed_j": energy_j(traj, h, v, wind_vec),
+            "wind_mps": wind_vec.tolist(),
+            "lower_bound_j": lb,
+            "lower_bound_speed_mps": v_star,
+            "gap_to_lower_bound": (E - lb) / lb if lb > 0 else None,
+            "constant_speed_baseline_j": baseline,
+            "trajectory_length_m": length,
+            "astar_length_m": float(np.sum(np.linalg.norm(np.diff(corridor.astar_path_m, axis=0), axis=1))),
+            "boxes": [b.to_list() for b in boxes],
+            "astar_path_m": corridor.astar_path_m.tolist(),
+            "corridor": corridor.info,
+            "corner_margin_m": margin,
+            "resolution_m": res,
+            "power_fit": {"horizontal": [h.c0, h.c1, h.c2], "vertical": [v.c0, v.c1, v.c2]},
+            "solver": dict(traj.stats),
+            "_corridor": corridor,
+        })
+        if sca:
+            from .sca import sca_solve
+
+            t0 = time.perf_counter()
+            res_sca = sca_solve(prob.with_durations(durations), physical, traj, ground_m=gm, wind=wind)
+            traj = res_sca.trajectory
+            extras["sca"] = {**res_sca.report(), "wall_s": time.perf_counter() - t0}
+            say(f"corridor: SCA {res_sca.iterations} subproblems, physical energy "
+                f"{res_sca.energy_j / 1000.0:.2f} kJ ({time.perf_counter() - t0:.1f} s)")
+            if not res_sca.converged:
+                msg = (f"SCA did not converge in {res_sca.iterations} subproblems (last relative step "
+                       f"above {res_sca.tol:g}); the trajectory is feasible but its energy "
+                       f"{res_sca.energy_j / 1000.0:.2f} kJ may be above the optimum")
+                log.warning("corridor: %s", msg)
+                extras.setdefault("warnings", []).append(msg)
+            extras["fitted_qcp_energy_j"] = E
+            E = res_sca.energy_j
+        if physical is not None:
+            from .sca import slot_altitudes_m, slot_wind_mps, true_power_w
+
+            p_slot = true_power_w(physical, traj.velocity_mps, slot_altitudes_m(traj.points_m, gm),
+                                  slot_wind_mps(wind, traj.points_m))
+            extras["energy_model"] = getattr(physical, "name", "physical")
+            extras["physical_energy_j"] = float(np.sum(p_slot * traj.dt_s))
+            # the energy reported is always the vehicle's model (without SCA: of the fitted solution)
+            extras.setdefault("fitted_qcp_energy_j", E)
+            E = extras["physical_energy_j"]
+        else:
+            p_slot = slot_power_w(traj.velocity_mps, h, v, wind_vec)
+        extras["_slot_power_w"] = p_slot
+        extras["_trajectory"] = traj
+        extras["qcp_energy_j"] = E
+        extras["peak_speed_mps"] = float(np.max(np.linalg.norm(traj.velocity_mps, axis=1)))
+        extras["peak_accel_mps2"] = float(np.max(traj.accel_mps2()))
+        extras["peak_climb_mps"] = float(max(0.0, np.max(traj.velocity_mps[:, 2])))
+        extras["peak_descent_mps"] = float(max(0.0, -np.min(traj.velocity_mps[:, 2])))
+        duz = np.diff(np.concatenate([[0.0], traj.velocity_mps[:, 2]])) / traj.dt_s
+        extras["peak_vertical_accel_mps2"] = float(np.max(np.abs(duz)))
+
+        # the QCP's last slot is at rest (v_{M,N} = 0, eq. (26)): the vehicle hovers at the end
+        # point for dt_K before the landing or the delivery starts. No mission item flies that pause
+        # (an autopilot starts NAV_LAND / the hover item on arrival, and ArduPilot's hold is in whole
+        # seconds), so the planner prices what will be flown: without it, in energy and in time. In
+        # --fill-time pad / hover the pause goes to the wait / the hover, so the arrival stays at the
+        # mission time; otherwise the vehicle arrives that much earlier (a deadline still met).
+        qp, qt, qs = traj.points_m, traj.time_s, traj.point_speed_mps()
+        rest_s = rest_j = 0.0
+        brake_s = brake_j = 0.0
+        if len(qp) > 2 and float(np.linalg.norm(traj.velocity_mps[-1])) < 1e-6:
+            rest_s = float(traj.dt_s[-1])
+            # but the slot model stops instantly from the last moving slot's velocity u_{K-2}:
+            # braking at the vehicle's acceleration limit onto the end point takes u / (2 a) longer
+            # than flying that distance at u. That part of the pause is flown (the playback brakes
+            # so; 20-building seed 3: 0.4 s): priced at the slot's power at rest, before the
+            # landing column (without one, the delivery after the arrival starts at rest anyway).
+            a_brake = float(scenario.vehicle.max_accel_mps2) if drop_pad is not None else 0.0
+            u_last = float(np.linalg.norm(traj.velocity_mps[-2]))
+            brake_s = min(rest_s, u_last / (2.0 * a_brake)) if a_brake > 0 else 0.0
+            brake_j = float(p_slot[-1]) * brake_s
+            rest_s -= brake_s
+            rest_j = float(p_slot[-1]) * rest_s
+            qp, qt, qs = qp[:-1].copy(), qt[:-1], qs[:-1].copy()
+            qp[-1] = traj.points_m[-1]
+            E -= rest_j
+            T_fly -= rest_s
+        extras["final_rest_slot"] = {"time_s": rest_s, "energy_j": rest_j, "flown": False,
+                                     "brake_s": brake_s, "brake_energy_j": brake_j}
+        # the route: [pad wait] take-off column, the QCP points, [hover], landing column
+        pts = [qp]
+        tt = [qt]
+        spd = [qs]
+        roles = ["cruise"] * len(qp)
+        roles[0] = "pickup" if pickup_pad is None else "climb"
+        roles[-1] = "dropoff" if drop_pad is None else "descend"
+        offset = 0.0
+        if fill_s > 0 and fill_time in ("pad", "hover"):
+            fill_s += rest_s
+        wait_s = fill_s if fill_time == "pad" else 0.0
+        hover_s = fill_s if fill_time == "hover" else 0.0
+        if pickup_pad is not None:
+            head_p = [pickup_pad[None, :]]
+            head_t = [np.zeros(1)]
+            head_r = ["pickup"]
+            if wait_s > 0:
+                head_p.append(pickup_pad[None, :])
+                head_t.append(np.array([wait_s]))
+                head_r.append("pickup")
+            offset = wait_s + t_up
+            pts.insert(0, np.vstack(head_p))
+            tt[0] = tt[0] + offset
+            tt.insert(0, np.concatenate(head_t))
+            spd.insert(0, np.zeros(len(head_r)))
+            roles = head_r + roles
+        elif fill_time == "pad" and fill_s > 0:
+            # an airborne start (the return leg after a hover delivery) has no pad to wait on
+            wait_s, hover_s = 0.0, 0.0
+        e_hover = 0.0
+        t_end = offset + T_fly
+        if hover_s > 0:
+            if physical is not None:
+                e_hover = float(physical.power_w(0.0, 0.0, gm + end[2])) * hover_s
+            else:
+                e_hover = float(h(0.0) + v(0.0)) * hover_s
+            pts.append(end[None, :])
+            tt.append(np.array([t_end + hover_s]))
+            spd.append(np.zeros(1))
+            roles.append(roles[-1])
+            roles[-2] = "cruise" if roles[-2] in ("dropoff", "descend") else roles[-2]
+            t_end += hover_s
+        if drop_pad is not None:
+            pts.append(drop_pad[None, :])
+            tt.append(np.array([t_end + t_dn]))
+            spd.append(np.zeros(1))
+            roles.append("dropoff")
+            t_end += t_dn
+        E_total = float(E + e_up + e_dn + e_hover)
+        extras.update({
+            "energy_kj": E_total / 1000.0,
+            "fill_time": {"mode": fill_time, "mission_time_s": T, "flight_time_s": T_fly + t_cols,
+                          "fill_s": fill_s, "pad_wait_s": wait_s, "pad_wait_energy_j": 0.0,
+                          "hover_s": hover_s, "hover_energy_j": e_hover,
+                          "arrival_s": float(t_end),
+                          "applied": t_opt is not None},
+            "takeoff": {"height_m": float(start[2] - pickup_pad[2]) if pickup_pad is not None else 0.0,
+                        "time_s": t_up, "energy_j": e_up},
+            "landing": {"height_m": float(end[2] - drop_pad[2]) if drop_pad is not None else 0.0,
+                        "time_s": t_dn, "energy_j": e_dn},
+            "timing_s": {"corridor": t_geom, "qcp": t_qcp, "total": time.perf_counter() - t_start},
+        })
+        route = Route(planner="corridor", points_m=np.vstack(pts), time_s=np.concatenate(tt),
+                      speed_mps=np.concatenate(spd), roles=tuple(roles), energy_j=E_total,
+                      flight_height_m=None, table=_segment_table(traj, corridor, p_slot), extras=extras)
+        if order.return_to_launch:
+            say("corridor: planning the return leg")
+            route = _with_return_leg(scenario, route, ahead=ret_ahead, progress=progress, **ret_options)
+        return route
+    finally:
+        if ret_ahead is not None:
+            ret_ahead.stop(polite=False)
 
 
-def _with_return_leg(scenario, out: Route, **options) -> Route:
+def _plan_return_leg(scenario, end_m: np.ndarray, options: dict, progress=None) -> Route:
+    """The return leg of ``scenario`` from the delivery leg's end point ``end_m`` (plan's
+    options but the progress display)."""
+    from ...scenario.model import Delivery, Pad
+
+    o = scenario.order
+    back = scenario.with_order(pickup=Pad(float(end_m[0]), float(end_m[1]), float(end_m[2])),
+                               dropoff=o.pickup, payload_kg=0.0, return_to_launch=False,
+                               delivery=Delivery(action="land", hover_s=0.0))
+    return plan(back, _start_airborne=o.delivery.action in ("winch", "drop"), progress=progress, **options)
+
+
+def _return_ahead(scenario, end_m: np.ndarray, options: dict):
+    """The return leg planned in a second, forked process (ahead.py, same rules) from ``end_m``,
+    the delivery leg's end point as leg_endpoints gives it, while this process plans the
+    delivery leg; None (planned here afterwards) where ahead.may_fork says no. The answer is
+    (route, its progress lines, its log records): the same plan call on the same data, so the
+    same route bit for bit (tests/corridor/test_ahead.py); _with_return_leg takes it only when
+    the delivery leg's route really ends at ``end_m``."""
+    from . import ahead as _ahead
+
+    ok, why = _ahead.may_fork()
+    if not ok:
+        log.debug("corridor: the return leg after the delivery leg (%s)", why)
+        return None
+    end_m = np.array(end_m, float)
+
+    def job():
+        records: list = []
+        lines: list[str] = []
+
+        class _Keep(logging.Handler):
+            def emit(self, record):
+                record.msg, record.args = record.getMessage(), None
+                record.exc_info = record.exc_text = None
+                records.append(record)
+
+        logging.disable(logging.NOTSET)
+        root = logging.getLogger()
+        root.handlers = [_Keep(level=logging.NOTSET)]   # (a forked process: its own loggers)
+        return _plan_return_leg(scenario, end_m, options, progress=lines.append), lines, records
+
+    return _ahead.Ahead.start([(("return", end_m.tobytes()), job)])
+
+
+def _with_return_leg(scenario, out: Route, *, ahead=None, progress=None, **options) -> Route:
     """Append the return leg (return_to_launch): a second corridor and QCP from the drop-off
     point back to the pickup pad, empty (payload 0), with the same mission time, after the
     delivery hover of delivery.hover_s at the drop-off point. Its energy is added, and so is the
     hover energy at the drop-off (the model's power at rest, with the payload) for a hover
-    delivery; after landing the vehicle waits on the pad with its motors stopped."""
-    from ...scenario.model import Delivery, Pad
-
+    delivery; after landing the vehicle waits on the pad with its motors stopped. ``ahead``:
+    the return leg planned in a second process (_return_ahead), taken if it starts where this
+    route ends (its progress lines and log records replayed here), else planned here."""
     o = scenario.order
     end = out.points_m[-1]
-    back = scenario.with_order(pickup=Pad(float(end[0]), float(end[1]), float(end[2])),
-                               dropoff=o.pickup, payload_kg=0.0, return_to_launch=False,
-                               delivery=Delivery(action="land", hover_s=0.0))
-    ret = plan(back, _start_airborne=o.delivery.action in ("winch", "drop"), **options)
+    found, ans = (False, None) if ahead is None else ahead.take(("return", np.asarray(end, float).tobytes()))
+    taken = found and ans[0] == "ok"
+    if taken:
+        ret, lines, records = ans[1]
+        for rec in records:
+            lg = logging.getLogger(rec.name)
+            if lg.isEnabledFor(rec.levelno):
+                lg.handle(rec)
+        for line in lines:
+            if progress is not None:
+                progress(line)
+    else:
+        ret = _plan_return_leg(scenario, end, options, progress=progress)
     hover_s = float(o.delivery.hover_s)
     model = scenario.vehicle.energy(o.payload_kg)
     alt = float(scenario.frame.ground_elevation_m + end[2])
@@ -1143,6 +1207,7 @@ def _with_return_leg(scenario, out: Route, **options) -> Route:
     extras["delivery_leg_energy_j"] = out.energy_j
     extras["_return_trajectory"] = ret.extras.get("_trajectory")
     extras["_return_slot_power_w"] = ret.extras.get("_slot_power_w")  # plan.png draws both legs
+    extras["_return_leg_processes"] = 2 if taken else 1     # (planned on the second core, or here)
     return Route(planner="corridor", points_m=pts, time_s=t, speed_mps=spd, roles=roles,
                  energy_j=float(out.energy_j + hover_j + ret.energy_j), flight_height_m=None,
                  table=table, extras=extras)
