@@ -80,6 +80,26 @@ def test_a_job_that_fails_there_is_solved_here():
         a.stop()
 
 
+def test_a_failed_job_is_not_waited_for(monkeypatch):
+    import time
+
+    def fails():
+        raise RuntimeError("no answer")
+
+    monkeypatch.setattr(ahead, "WAIT_S", 0.5)
+    a = ahead.Ahead.start([("a", fails), ("slow", lambda: time.sleep(20))])
+    try:
+        t0 = time.monotonic()
+        while 1 not in a.started and time.monotonic() - t0 < 30:
+            a._read(1.0)
+        # "a" started and failed there: solved here at once, the second process not ended for
+        # keeping this one waiting (it would be, after WAIT_S, if the failure went unseen)
+        assert a.take("a") == (False, None)
+        assert 0 in a.failed and a.alive
+    finally:
+        a.stop(polite=False)
+
+
 def test_infeasible_answers_raise_as_here():
     from groundplanner.errors import InfeasibleError
 

@@ -95,6 +95,7 @@ class Ahead:
         self.keys = {k: i for i, k in enumerate(keys)}
         self.answers: dict[int, tuple] = {}
         self.started: set[int] = set()
+        self.failed: set[int] = set()
         self.alive = True
         self.stats = {"jobs": len(keys), "taken": 0, "solved_here": 0, "waited_s": 0.0}
 
@@ -156,6 +157,8 @@ class Ahead:
             self.started.add(i)
         elif kind == "answer":
             self.answers[i] = msg[2]
+        elif kind == "failed":       # no answer: solved here
+            self.failed.add(i)
         return True
 
     def take(self, key) -> tuple[bool, tuple | None]:
@@ -164,10 +167,10 @@ class Ahead:
             return False, None
         while self.alive and self._read(0.0):      # what has arrived so far
             pass
-        if i not in self.answers and i in self.started and self.alive:
+        if i not in self.answers and i in self.started and i not in self.failed and self.alive:
             t0 = time.perf_counter()
             deadline = time.monotonic() + WAIT_S
-            while i not in self.answers and self.alive:
+            while i not in self.answers and i not in self.failed and self.alive:
                 left = deadline - time.monotonic()
                 if left <= 0:
                     log.debug("corridor: the second process's solve timed out; solving here")
@@ -248,6 +251,7 @@ def _child(jobs, conn, parent_pid: int) -> None:
             try:
                 ans = answer_of(job)
             except Exception:  # noqa: BLE001 - no answer: the parent solves it the sequential way
+                conn.send(("failed", i))
                 continue
             conn.send(("answer", i, ans))
         conn.send(("end", None))
