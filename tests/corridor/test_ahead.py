@@ -118,7 +118,7 @@ def test_infeasible_answers_raise_as_here():
 def test_a_job_not_started_there_is_solved_here_and_skipped_there():
     import time
 
-    a = ahead.Ahead.start([("slow", lambda: time.sleep(0.5)), ("next", lambda: 1)])
+    a = ahead.Ahead.start([("slow", lambda: time.sleep(3.0)), ("next", lambda: 1)])
     try:
         t0 = time.monotonic()
         while 0 not in a.started and time.monotonic() - t0 < 30:
