@@ -48,9 +48,11 @@ def test_switch_turns_the_second_process_off(scenario, corridor, monkeypatch):
         raise AssertionError("forked although GROUNDPLANNER_CORRIDOR_PROCESSES=1")
 
     monkeypatch.setattr(ahead.Ahead, "start", classmethod(no_fork))
-    for off in ("1", "0", "off"):
-        r = _plan(scenario, corridor, monkeypatch, off)
-        assert r.extras["_search_processes"] == {"processes": 1}
+    r = _plan(scenario, corridor, monkeypatch, "1")
+    assert r.extras["_search_processes"] == {"processes": 1}
+    for off in ("0", "off", "no"):
+        monkeypatch.setenv(ahead.ENV_SWITCH, off)
+        assert ahead.may_fork() == (False, f"{ahead.ENV_SWITCH} asks for one process")
 
 
 def test_a_second_process_that_dies_changes_nothing(scenario, corridor, monkeypatch):
