@@ -941,12 +941,39 @@ def _line_bound_terms(scenario: Scenario, heights, length_scale: float, start, g
     return out, rates, ""
 
 
+class _ScalarPowerMemo:
+    """An energy model whose ``power_w`` at scalar arguments is computed once per (airspeed,
+    vertical speed, altitude): the pricing of a zone asks it once per segment of the route at the
+    same cruise airspeed and height in calm air (~500 calls a zone on the 10,000-building city,
+    about as many distinct values as zones). The same floats as the model's own calls; array
+    calls and every other attribute go to the model itself."""
+
+    __slots__ = ("model", "memo")
+
+    def __init__(self, model):
+        self.model = model
+        self.memo: dict = {}
+
+    def __getattr__(self, name):
+        return getattr(self.model, name)
+
+    def power_w(self, v_h_mps, v_z_mps, altitude_amsl_m):
+        try:
+            key = (v_h_mps, v_z_mps, altitude_amsl_m)
+            got = self.memo.get(key)
+        except TypeError:   # (arrays: not hashable)
+            return self.model.power_w(v_h_mps, v_z_mps, altitude_amsl_m)
+        if got is None:
+            got = self.memo[key] = self.model.power_w(v_h_mps, v_z_mps, altitude_amsl_m)
+        return got
+
+
 def _price_zone(scenario: Scenario, z: ZonePlan, models, length_scale: float,
                 profile: tuple | None = None) -> tuple[dict, float, np.ndarray]:
     """(table columns, route energy J as compared between zones, priced polyline) of a zone with a
     route. ``profile``: an AGL level's (outbound, back) cruise profiles (zones/agl.py), else None."""
     o = scenario.order
-    model_out, model_back = models
+    model_out, model_back = (None if m is None else _ScalarPowerMemo(m) for m in models)
     zp_h, zd_h = scenario.pad_z_m(o.pickup), dropoff_height_m(scenario)
     poly = z.polyline()
     # the height the ramps and corners are priced at: the level, or an AGL profile's mean

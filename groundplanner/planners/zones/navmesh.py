@@ -1174,6 +1174,7 @@ class DistanceLowerBound:
         self._vertex_tris = None
         self.xy = V
         self.tree = cKDTree(V) if len(V) else None
+        self._keys = self._order = None   # (V's coordinates as sorted complex keys, ``_near``)
         self.obstacles = np.asarray([q for q in obstacles if q is not None and not q.is_empty], dtype=object)
         self.obstacle_tree = shapely.STRtree(self.obstacles)
         self.area = area
@@ -1188,8 +1189,24 @@ class DistanceLowerBound:
         (dist (m, k), idx (m, k); inf / len(F) where none), and whether the nearest is the point
         itself (within tol: a vertex of F's mesh)."""
         k = min(self.neighbours, len(self.xy))
-        dist, idx = self.tree.query(xy, k=k, distance_upper_bound=self.reach_m)
-        dist, idx = dist.reshape(len(xy), k), idx.reshape(len(xy), k)
+        # most points asked are vertices of F's mesh to the bit (a later mesh's kept tiles): found
+        # by their sorted coordinates, as the tree would find them (distance 0, no duplicates);
+        # the tree for the others
+        if self._keys is None:
+            keys = self.xy[:, 0] + 1j * self.xy[:, 1]
+            self._order = np.argsort(keys, kind="stable")
+            self._keys = keys[self._order]
+        q = xy[:, 0] + 1j * xy[:, 1]
+        pos = np.minimum(np.searchsorted(self._keys, q), len(self._keys) - 1)
+        hit = self._keys[pos] == q
+        dist = np.full((len(xy), k), np.inf)
+        idx = np.full((len(xy), k), len(self.xy), dtype=np.intp)
+        dist[hit, 0] = 0.0
+        idx[hit, 0] = self._order[pos[hit]]
+        rest = np.nonzero(~hit)[0]
+        if len(rest):
+            d, i = self.tree.query(xy[rest], k=k, distance_upper_bound=self.reach_m)
+            dist[rest], idx[rest] = d.reshape(len(rest), k), i.reshape(len(rest), k)
         return dist, idx, dist[:, 0] <= self.tol
 
     def upper_at(self, xy) -> np.ndarray:
