@@ -1318,8 +1318,10 @@ class ShrinkingScenes:
     else by the guided search's own bounds (sound through the guide's upper bounds,
     ``DistanceLowerBound``). Not thread-safe (one sequence of scenes)."""
 
-    #: the guided first search gives up after this share of the guide's own expansions
-    GUIDE_MAX_SHARE = 0.3
+    #: the guided first search gives up after this share of the guide's own expansions (0.3 before:
+    #: the 15 m and 17 m zones of the 10,000-building city gave up at 36 % and 37 %, then paid a
+    #: plain search of 1.4 and 1.9 x the guide's)
+    GUIDE_MAX_SHARE = 0.6
     #: the guide serves the later searches when this first route is at most this much longer
     GUIDE_CLOSE = 5e-4
 

@@ -39,6 +39,7 @@ REFINE_REACH = 3.0      # obstacles within this many clearances of a route are r
 CORRIDOR_REACH = 6.0    # the upper route is searched (and the obstacles refined) within this many
 #                         clearances of the lower one (3: a third round at 10,000 buildings; 6: two)
 GUIDES_KEPT = 2         # first-search bounds of the zones searched last kept per scene cache (``Guides``)
+GUIDE_MIN_SHARE = 0.8   # a guide avoiding fewer than this share of a zone's buildings is not tried (``Guides.pick``)
 
 
 #: the offsets of footprints built by ``_exact_round``, kept between zones (and orders) of a process
@@ -114,11 +115,19 @@ class Guides:
         self.kept: list[ZoneGuide] = []
 
     def pick(self, start, goal, raw_ids, clearance_m, circles, region) -> ZoneGuide | None:
-        """The guide holding this free space with the longest route (the closest zone above), anchored at start or goal."""
+        """The guide holding this free space with the longest route (the closest zone above), anchored at start or goal.
+
+        Not one that avoids fewer than GUIDE_MIN_SHARE of this zone's buildings: its distances
+        are too far below this zone's to guide a search (the 22 m probe of the 10,000-building
+        city, 3,250 buildings, for the 6 m and 8 m zones, 9,800 and 9,400: it gave up either way,
+        after 0.2-0.3 s; the guides that served avoided 89-99 % of their zone's buildings). Which
+        guide, or none, changes the work, not the routes."""
         best = None
         for gd in self.kept:
             b = gd.bounds
             if not any(np.allclose(b.s, p, rtol=0.0, atol=b.tol) for p in (start, goal)):
+                continue
+            if len(gd.raw_ids) < GUIDE_MIN_SHARE * len(raw_ids):
                 continue
             if (best is None or b.length_m > best.bounds.length_m) and gd.holds(raw_ids, clearance_m, circles, region):
                 best = gd
