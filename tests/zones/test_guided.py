@@ -228,3 +228,29 @@ def test_a_new_corner_seen_in_its_vertex_triangle_is_seen():
     inner = shapely.buffer(bound.obstacles[oi], -1e-6)
     assert np.all(shapely.length(shapely.intersection(segs[si], inner)) <= 1e-9)
     assert np.all(bound._sees(ui, v)[quick])
+
+
+def test_vertices_found_by_their_coordinates_are_the_trees_neighbours():
+    # DistanceLowerBound._near finds the points that are vertices of its mesh (to the bit) by
+    # their sorted coordinates and asks the KD-tree for the others only: the same bounds as the
+    # tree for every point, vertices of the first mesh, new corners and points off the mesh
+    feet, coarse, area, s, g = _city(300, 5.0, 2)
+    path, bound = _first(coarse, area, s, g)
+    fine = _refined(feet, coarse, shapely.LineString(path.vertices), 5.0, 30.0)
+    m = NavMesh(fine, area)
+    rng = np.random.default_rng(5)
+    xy = np.vstack([m.V[np.nonzero(m.corner)[0]], bound.xy[rng.choice(len(bound.xy), 200)] + 1e-3,
+                    rng.uniform(0.0, area.bounds[2], (200, 2))])
+    same_vertex = (bound.tree.query(xy, k=1)[0] == 0.0)
+    assert 0.2 * len(xy) < same_vertex.sum() < len(xy)    # (both kinds of point asked)
+
+    def by_tree(self, q):
+        k = min(self.neighbours, len(self.xy))
+        dist, idx = self.tree.query(q, k=k, distance_upper_bound=self.reach_m)
+        dist, idx = dist.reshape(len(q), k), idx.reshape(len(q), k)
+        return dist, idx, dist[:, 0] <= self.tol
+
+    got_at, got_up = bound.at(xy), bound.upper_at(xy)
+    bound._near = by_tree.__get__(bound)
+    assert np.array_equal(got_at, bound.at(xy))
+    assert np.array_equal(got_up, bound.upper_at(xy))

@@ -343,3 +343,32 @@ def test_waiting_on_the_pad_after_landing_costs_no_hover_energy():
                        flight_height_m=30.0)
     assert land.table[0]["delivery_energy_j"] == 0.0
     assert winch.table[0]["delivery_energy_j"] > 0.0
+
+
+def test_the_pricing_memo_returns_the_models_own_powers(li2022, monkeypatch):
+    # _price_zone asks the model through _ScalarPowerMemo: each scalar (airspeed, climb,
+    # altitude) computed once, the very float the model gives; arrays go to the model
+    model = li2022.vehicle.energy(li2022.order.payload_kg)
+    calls = []
+    real = type(model).power_w
+
+    def counted(self, *a):
+        calls.append(a)
+        return real(self, *a)
+
+    monkeypatch.setattr(type(model), "power_w", counted)
+    memo = zones._ScalarPowerMemo(model)
+    for v in (15.0, 12.5, 15.0, 15, np.float64(15.0)):
+        assert memo.power_w(v, 0.0, 40.0) == real(model, v, 0.0, 40.0)
+    assert len(calls) == 2
+    speeds = np.array([5.0, 15.0, 18.0])
+    assert np.array_equal(memo.power_w(speeds, np.zeros(3), 40.0), real(model, speeds, np.zeros(3), 40.0))
+    assert memo.with_payload(0.0) == model.with_payload(0.0)
+    # a whole zone priced through the memo: the row the model itself gives
+    monkeypatch.setattr(type(model), "power_w", real)
+    z = zones.plan_zone(li2022, 30.0)
+    models = (model, None)
+    got = zones._price_zone(li2022, z, models, 1.0)
+    monkeypatch.setattr(zones, "_ScalarPowerMemo", lambda m: m)
+    want = zones._price_zone(li2022, z, models, 1.0)
+    assert got[0] == want[0] and got[1] == want[1]

@@ -128,3 +128,29 @@ def test_guided_first_searches_change_no_route(monkeypatch, seed, n):
         if a.get("feasible"):
             assert a["horizontal_length_m"] == pytest.approx(b["horizontal_length_m"], rel=1e-9)
             assert a["offset_length_tolerance_pct"] == pytest.approx(b["offset_length_tolerance_pct"], abs=1e-9)
+
+
+def test_a_guide_avoiding_too_few_of_the_zones_buildings_is_not_tried():
+    # round_plan.Guides.pick: a higher zone whose free space holds this zone's, but which avoids
+    # fewer than GUIDE_MIN_SHARE of its buildings (the probe for the lowest zones of a city), is
+    # not tried: its bounds are too far below this zone's distances to guide a search
+    import shapely
+    from types import SimpleNamespace
+
+    from groundplanner.planners.zones import round_plan
+
+    area = shapely.box(0.0, 0.0, 100.0, 100.0)
+    s, g = np.array([1.0, 1.0]), np.array([99.0, 99.0])
+    ids = frozenset(range(100))
+    guides = round_plan.Guides()
+
+    def guide(n, length_m):
+        b = SimpleNamespace(s=s, tol=1e-9, length_m=length_m)
+        return round_plan.ZoneGuide(b, (), frozenset(range(n)), 5.0, b"", area)
+
+    far = guide(int(round_plan.GUIDE_MIN_SHARE * 100) - 1, 150.0)
+    guides.add(far)
+    assert guides.pick(s, g, ids, 5.0, b"", area) is None
+    near = guide(int(round_plan.GUIDE_MIN_SHARE * 100), 140.0)
+    guides.add(near)
+    assert guides.pick(s, g, ids, 5.0, b"", area) is near
