@@ -957,14 +957,15 @@ class _ScalarPowerMemo:
     def __getattr__(self, name):
         return getattr(self.model, name)
 
-    def power_w(self, v_h_mps, v_z_mps, altitude_amsl_m):
+    def power_w(self, *args, **kwargs):
+        if kwargs:
+            return self.model.power_w(*args, **kwargs)
         try:
-            key = (v_h_mps, v_z_mps, altitude_amsl_m)
-            got = self.memo.get(key)
+            got = self.memo.get(args)
         except TypeError:   # (arrays: not hashable)
-            return self.model.power_w(v_h_mps, v_z_mps, altitude_amsl_m)
+            return self.model.power_w(*args)
         if got is None:
-            got = self.memo[key] = self.model.power_w(v_h_mps, v_z_mps, altitude_amsl_m)
+            got = self.memo[args] = self.model.power_w(*args)
         return got
 
 
