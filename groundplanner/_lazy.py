@@ -27,3 +27,62 @@ def lazy_exports(package: str, exports: dict[str, str]) -> tuple[Callable[[str],
         return sorted(set(vars(sys.modules[package])) | set(exports))
 
     return __getattr__, __dir__
+
+
+#: numpy's tool submodules (numpy's own lazy attributes, PEP 562) that scipy's array-API layer
+#: would import without using them: numpy.f2py (with crackfortran and charset_normalizer) and
+#: numpy.testing (with unittest), ~0.065 s of the ~0.14 s of CPU ``import scipy.sparse`` takes
+NUMPY_TOOL_MODULES = ("f2py", "testing")
+
+
+def import_scipy_array_api() -> None:
+    """Import scipy's copy of numpy's namespace (``scipy._lib.array_api_compat.numpy``, which
+    every scipy subpackage imports through ``scipy._lib._util``) without importing numpy's tool
+    submodules NUMPY_TOOL_MODULES.
+
+    Why: scipy >= 1.15 builds that namespace by ``from numpy import *`` and ``getattr`` over
+    ``dir(numpy)``, and numpy lists f2py and testing in ``__all__`` and ``__dir__``, imported on
+    first access: ``import scipy.sparse`` then loads numpy.f2py (the Fortran wrapper generator,
+    and charset_normalizer with it) and numpy.testing, which ``plan`` never uses. Here numpy's
+    ``__all__`` and ``__dir__`` leave those names out for the duration of that one import (no
+    other thread runs: it is called before ``plan`` forks or starts anything), and the copy gets a
+    module ``__getattr__`` that hands out numpy's own on first access, so
+    ``scipy._lib.array_api_compat.numpy.testing`` is numpy.testing as before, only imported when
+    asked for. Nothing else changes: the same numpy functions in the copy, numpy restored at once.
+    A no-op when the namespace is already imported, or where scipy has no such module (another
+    scipy version: imported as it is)."""
+    target = "scipy._lib.array_api_compat.numpy"
+    if target in sys.modules:
+        return
+    import numpy
+
+    skip = frozenset(NUMPY_TOOL_MODULES)
+    d = vars(numpy)
+    saved = {k: d[k] for k in ("__all__", "__dir__") if k in d}
+    if "__all__" in saved:
+        numpy.__all__ = [n for n in saved["__all__"] if n not in skip]
+    if "__dir__" in saved:
+        real_dir = saved["__dir__"]
+        numpy.__dir__ = lambda: [n for n in real_dir() if n not in skip]
+    try:
+        clone = importlib.import_module(target)
+    except ImportError:
+        return
+    finally:
+        for k, v in saved.items():
+            d[k] = v
+    own = getattr(clone, "__getattr__", None)
+
+    def __getattr__(name: str) -> object:
+        if name in skip:
+            value = getattr(numpy, name)
+            setattr(clone, name, value)
+            return value
+        if own is not None:
+            return own(name)
+        raise AttributeError(f"module {target!r} has no attribute {name!r}")
+
+    clone.__getattr__ = __getattr__
+    names = getattr(clone, "__all__", None)
+    if isinstance(names, list):
+        clone.__all__ = sorted(set(names) | skip)

@@ -176,7 +176,11 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
     """
     with _FewerCollections() as gc_policy:
         # the heavy libraries come with these, here and not at import, so `plan --help` starts fast
-        # (no garbage collection meanwhile: _FewerCollections)
+        # (no garbage collection meanwhile: _FewerCollections); scipy's numpy namespace first,
+        # without numpy's f2py and testing (_lazy.import_scipy_array_api: ~0.05 s)
+        from .._lazy import import_scipy_array_api
+
+        import_scipy_array_api()
         from ..pipeline import plan_scenario, report_json, with_clearance, write_outputs
         from ..playback.margin import check_confidence
 
