@@ -29,21 +29,23 @@ def lazy_exports(package: str, exports: dict[str, str]) -> tuple[Callable[[str],
     return __getattr__, __dir__
 
 
-#: numpy's tool submodules (numpy's own lazy attributes, PEP 562) that scipy's array-API layer
-#: would import without using them: numpy.f2py (with crackfortran and charset_normalizer) and
-#: numpy.testing (with unittest), ~0.065 s of the ~0.14 s of CPU ``import scipy.sparse`` takes
-NUMPY_TOOL_MODULES = ("f2py", "testing")
+#: numpy's submodules (numpy's own lazy attributes, PEP 562) that scipy's array-API layer would
+#: import without using them: numpy.f2py (with crackfortran and charset_normalizer), numpy.testing
+#: (with unittest), numpy.ma, numpy.polynomial, numpy.random and numpy.ctypeslib: ~0.09 s of the
+#: ~0.14 s of CPU ``import scipy.sparse`` takes (0.14 -> 0.05 s)
+NUMPY_TOOL_MODULES = ("f2py", "testing", "ma", "polynomial", "random", "ctypeslib")
 
 
 def import_scipy_array_api() -> None:
     """Import scipy's copy of numpy's namespace (``scipy._lib.array_api_compat.numpy``, which
-    every scipy subpackage imports through ``scipy._lib._util``) without importing numpy's tool
+    every scipy subpackage imports through ``scipy._lib._util``) without importing numpy's
     submodules NUMPY_TOOL_MODULES.
 
     Why: scipy >= 1.15 builds that namespace by ``from numpy import *`` and ``getattr`` over
-    ``dir(numpy)``, and numpy lists f2py and testing in ``__all__`` and ``__dir__``, imported on
+    ``dir(numpy)``, and numpy lists its submodules in ``__all__`` and ``__dir__``, imported on
     first access: ``import scipy.sparse`` then loads numpy.f2py (the Fortran wrapper generator,
-    and charset_normalizer with it) and numpy.testing, which ``plan`` never uses. Here numpy's
+    and charset_normalizer with it), numpy.testing, numpy.ma and the others, which ``plan``
+    does not use (or imports later through another library: numpy.random). Here numpy's
     ``__all__`` and ``__dir__`` leave those names out for the duration of that one import (no
     other thread runs: it is called before ``plan`` forks or starts anything), and the copy gets a
     module ``__getattr__`` that hands out numpy's own on first access, so

@@ -177,7 +177,7 @@ def command(mission, order, buildings, planner, clearance, out_dir, as_json, met
     with _FewerCollections() as gc_policy:
         # the heavy libraries come with these, here and not at import, so `plan --help` starts fast
         # (no garbage collection meanwhile: _FewerCollections); scipy's numpy namespace first,
-        # without numpy's f2py and testing (_lazy.import_scipy_array_api: ~0.05 s)
+        # without numpy's f2py, testing, ma ... (_lazy.import_scipy_array_api: ~0.09 s)
         from .._lazy import import_scipy_array_api
 
         import_scipy_array_api()

@@ -1,4 +1,4 @@
-"""scipy's numpy namespace imported without numpy's f2py and testing (_lazy.import_scipy_array_api):
+"""scipy's numpy namespace imported without numpy's f2py, testing, ma ... (_lazy.import_scipy_array_api):
 the same namespace, the tool submodules handed out when asked for, numpy left as it was."""
 
 from __future__ import annotations
@@ -13,12 +13,14 @@ all_before, dir_before = list(numpy.__all__), dir(numpy)
 from groundplanner._lazy import import_scipy_array_api
 import_scipy_array_api()
 import scipy.sparse
-loaded = [m for m in ("numpy.f2py", "numpy.testing", "charset_normalizer") if m in sys.modules]
+loaded = [m for m in ("numpy.f2py", "numpy.testing", "charset_normalizer", "numpy.ma", "numpy.polynomial")
+          if m in sys.modules]
 assert numpy.__all__ == all_before and dir(numpy) == dir_before, "numpy not restored"
 import scipy._lib.array_api_compat.numpy as xp
 assert "testing" in dir(xp) and "f2py" in xp.__all__
 assert xp.testing is numpy.testing and xp.f2py is numpy.f2py      # imported now, on first access
-assert xp.linalg is not None and xp.random is numpy.random and xp.asarray is not None
+assert xp.ma is numpy.ma and xp.polynomial is numpy.polynomial and xp.random is numpy.random
+assert xp.linalg is not None and xp.asarray is not None and xp.float64 is numpy.float64
 try:
     xp.no_such_name
 except AttributeError:
