@@ -110,6 +110,9 @@ def command(ctx, orders, out_dir, buildings, base_order, mission, workers, dask_
       groundplanner batch orders.csv --base-order base.toml --out fleet/ --dask local
       groundplanner batch orders.csv --mission li2022-urban --out fleet/ --scheduler tcp://scheduler.example.org:8786
     """
+    from .._lazy import import_scipy_array_api
+
+    import_scipy_array_api()   # before scipy (the planners, in the forked workers too): _lazy.py
     from ..atomic import check_output_dir
     from ..batch import BatchInterrupted, BatchOptions, dask_client, read_orders, run_batch
     from ..batch.orders import needs_base
