@@ -366,6 +366,40 @@ def _without_set_docstrings() -> None:
         artist.kwdoc = lambda _artist: ""
 
 
+def _without_layout_predraw() -> None:
+    """``fig.tight_layout()`` leaves matplotlib's PlaceHolderLayoutEngine on the figure (it
+    marks that a layout engine was removed), and ``savefig`` then draws the whole figure once
+    without rendering before it draws it for the PNG: a pass that lets a constrained layout
+    settle, and that a placeholder, which adjusts nothing, does not need. In this process the
+    placeholder is dropped after each ``tight_layout`` (no engine, as before it), so savefig draws
+    once: the corridor plot 846,000 -> 667,000 Python calls, ~0.1 s of its ~0.55 s after the route
+    exists, where the drawing child is the longest of the three processes. The subplot layout is
+    tight_layout's as before and the drawing the same, byte for byte
+    (tests/foundation/test_draw_ahead.py compares the child's pictures with those drawn
+    in-process). Left as it is where matplotlib's rc asks for a layout engine on every figure
+    (``figure.autolayout``, ``figure.constrained_layout.use``), or has no such engine."""
+    try:
+        import matplotlib
+        from matplotlib.figure import Figure
+        from matplotlib.layout_engine import PlaceHolderLayoutEngine
+    except ImportError:
+        return
+    if matplotlib.rcParams.get("figure.autolayout") or matplotlib.rcParams.get("figure.constrained_layout.use"):
+        return
+    tight = Figure.tight_layout
+    if getattr(tight, "_drops_placeholder", False):
+        return
+
+    def tight_layout(self, *args, **kwargs):
+        out = tight(self, *args, **kwargs)
+        if isinstance(self.get_layout_engine(), PlaceHolderLayoutEngine):
+            self.set_layout_engine(None)      # (no rc engine: back to none, as before tight_layout)
+        return out
+
+    tight_layout._drops_placeholder = True
+    Figure.tight_layout = tight_layout
+
+
 def _child(planner: str, scenario, folder: Path, conn, parent_pid: int) -> None:
     """The drawing process: import matplotlib, then draw each picture asked for (plan.png from
     the route, terrain.png from the playback), answering (name, "ok" or the error) for each, until
@@ -381,6 +415,8 @@ def _child(planner: str, scenario, folder: Path, conn, parent_pid: int) -> None:
         matplotlib.use("Agg")
         _without_set_docstrings()
         import matplotlib.pyplot  # noqa: F401  (the import is the point: taken while the parent plans)
+
+        _without_layout_predraw()
 
         from .planners import get_planner
 

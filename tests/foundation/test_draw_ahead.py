@@ -339,3 +339,50 @@ mod.plot(sc, mod.plan(sc), Path(sys.argv[2]))
                            capture_output=True, text=True, timeout=300)
         assert r.returncode == 0, r.stderr
     assert (tmp_path / "warm.png").read_bytes() == (tmp_path / "cold.png").read_bytes()
+
+
+def test_one_draw_per_picture_in_the_child_and_the_same_bytes(tmp_path):
+    # the drawing child drops the placeholder layout engine tight_layout leaves
+    # (drawahead._without_layout_predraw), so savefig draws the figure once, not twice: the
+    # corridor's plan.png and terrain.png of the sloped city are the bytes drawn without it
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[2]
+    code = """
+import sys
+from pathlib import Path
+import matplotlib
+matplotlib.use("Agg")
+import matplotlib.figure
+from groundplanner.scenario import load_mission
+from groundplanner.planners import get_planner
+from groundplanner.formats.terrain_png import write_terrain_png
+draws = []
+real_draw = matplotlib.figure.Figure.draw
+def draw(self, renderer):
+    draws.append(1)
+    return real_draw(self, renderer)
+matplotlib.figure.Figure.draw = draw
+if sys.argv[1] == "once":
+    from groundplanner.drawahead import _without_layout_predraw
+    _without_layout_predraw()
+    _without_layout_predraw()           # (idempotent)
+sc = load_mission("wu2025-corridor")
+mod = get_planner("corridor")
+mod.plot(sc, mod.plan(sc, slots=20), Path(sys.argv[2]) / "plan.png")
+print("DRAWS=%d" % len(draws))
+sc = load_mission("terrain-sloped-city")
+write_terrain_png(Path(sys.argv[2]) / "terrain.png", sc, route=get_planner("zones").plan(sc))
+"""
+    env = dict(os.environ, PYTHONPATH=str(root) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    draws = {}
+    for mode in ("twice", "once"):
+        (tmp_path / mode).mkdir()
+        r = subprocess.run([sys.executable, "-c", code, mode, str(tmp_path / mode)], env=env,
+                           capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, r.stderr
+        draws[mode] = int(r.stdout.split("DRAWS=")[1].split()[0])
+    assert draws == {"twice": 2, "once": 1}
+    for name in ("plan.png", "terrain.png"):
+        assert (tmp_path / "once" / name).read_bytes() == (tmp_path / "twice" / name).read_bytes(), name
