@@ -84,7 +84,9 @@ child_wrap(p, "route_rows_text", "route_rows_s")
 def done():
     mark("exit")
     s = resource.getrusage(resource.RUSAGE_SELF); c = resource.getrusage(resource.RUSAGE_CHILDREN)
-    res = {"marks": marks, "parent_s": s.ru_utime + s.ru_stime, "children_s": c.ru_utime + c.ru_stime}
+    import groundplanner
+    res = {"marks": marks, "parent_s": s.ru_utime + s.ru_stime, "children_s": c.ru_utime + c.ru_stime,
+           "file": groundplanner.__file__}
     sys.__stderr__.write("PROBE=" + json.dumps(res) + "\n")
 atexit.register(done)
 args = ["-q", "plan", "--mission", mission, "--out", out] + (["--slots", slots] if slots != "-" else [])
@@ -100,12 +102,15 @@ def one_run(tree: Path, mission: str, slots: str, tmp: Path, k: int) -> dict:
     child_log = tmp / f"children-{k}.jsonl"
     env = {**os.environ, "PYTHONPATH": str(tree), "MPLBACKEND": "Agg"}
     env.pop("PYTHONDONTWRITEBYTECODE", None)
+    # (cwd: a folder of its own, since ``-c`` puts the working directory first on sys.path)
     r = subprocess.run([sys.executable, "-c", PROBE, mission, slots, str(tmp / f"out-{k}"), str(child_log)],
-                       env=env, capture_output=True, text=True, timeout=600)
+                       env=env, cwd=tmp, capture_output=True, text=True, timeout=600)
     line = [ln for ln in r.stderr.splitlines() if ln.startswith("PROBE=")]
     if not line:
         raise RuntimeError(f"run failed ({r.returncode}): {r.stderr[-500:]}")
     d = json.loads(line[-1][len("PROBE="):])
+    if not d["file"].startswith(str(tree)):
+        raise RuntimeError(f"the run imported {d['file']}, not the tree {tree}")
     m = {k2: tuple(v) for k2, v in d["marks"].items()}
     cpu = {k2: v[1] for k2, v in m.items()}
     kids = {}
