@@ -14,6 +14,9 @@ seconds, ``time.process_time``, of the process named; no profiler):
   children_s           the children's CPU (the drawing and the writing child, reaped)
   plot_s, route_rows_s the drawing child's plan.png after the route, the writing child's rows
   picture_wait_wall_s  wall seconds the parent waited for plan.png (0: it was there)
+  planner_wall_s, after_planner_wall_s, wall_to_exit_s   wall seconds: the planner, from the
+                       route to the exit handlers, and from the probe's start (after the
+                       interpreter's ~0.05 s) to them: only meaningful on a quiet machine
 After the planner three processes share two cores (the parent's mission + check + files, the
 drawing, the writing child), so on a quiet machine the wall time after the planner is about the
 larger of the parent's chain, the drawing child's and half of their sum; before it the parent is
@@ -124,7 +127,10 @@ def one_run(tree: Path, mission: str, slots: str, tmp: Path, k: int) -> dict:
            "parent_s": d["parent_s"], "children_s": d["children_s"],
            "plot_s": kids.get("plot_s"), "route_rows_s": kids.get("route_rows_s"),
            "picture_wait_wall_s": (m["picture_take end"][0] - m["picture_take start"][0])
-           if "picture_take end" in m else None}
+           if "picture_take end" in m else None,
+           "planner_wall_s": m.get("files_fork start", m["mission start"])[0] - m["plan_scenario start"][0],
+           "after_planner_wall_s": m["exit"][0] - m.get("files_fork start", m["mission start"])[0],
+           "wall_to_exit_s": m["exit"][0]}
     return out
 
 
