@@ -47,7 +47,8 @@ def import_scipy_array_api() -> None:
     and charset_normalizer with it), numpy.testing, numpy.ma and the others, which ``plan``
     does not use (or imports later through another library: numpy.random). Here numpy's
     ``__all__`` and ``__dir__`` leave those names out for the duration of that one import (no
-    other thread runs: it is called before ``plan`` forks or starts anything), and the copy gets a
+    other thread runs: ``plan`` and ``batch`` call it first, before any thread or child process
+    exists), and the copy gets a
     module ``__getattr__`` that hands out numpy's own on first access, so
     ``scipy._lib.array_api_compat.numpy.testing`` is numpy.testing as before, only imported when
     asked for. Nothing else changes: the same numpy functions in the copy, numpy restored at once.
