@@ -721,6 +721,7 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
     heap: list = []
     heappush = heapq.heappush
     pop = heapq.heappop
+    pushpop = heapq.heappushpop
     bounded = bound_m is not None
     # nodes with f above lim are not pushed (inf: every node is); sq numbers the nodes made
     # (pushed or not), the heap's tie-break
@@ -753,8 +754,18 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
             sq += 1
     expansions = 0
     found = None
-    while heap and expansions < max_expansions:
-        node = pop(heap)
+    # the last successor an expansion made, not pushed yet: the next node is then
+    # heappushpop(heap, carry), which returns it at once when it is the least (no heap work),
+    # and pops exactly what a push and a pop would (the keys (f, sq) are all distinct)
+    carry = None
+    while expansions < max_expansions:
+        if carry is None:
+            if not heap:
+                break
+            node = pop(heap)
+        else:
+            node = pushpop(heap, carry)
+            carry = None
         f, _, g, root, rx, ry, ax, ay, bx, by, t, k = node
         if root >= 0 and g > best[root] + tol:
             continue  # a better way to this root was found after the node was pushed
@@ -767,29 +778,39 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
         room = lim - tol - g
         if Hr > room:
             room = -1.0
+        # ... nor when its left end a lies within (room - |g - r| - tol) / 2 of r: |a - r| +
+        # |g - a| <= 2 |a - r| + |g - r| (the triangle inequality; tol >> the rounding), so
+        # the exact test is skipped while |a - r|^2 <= near2 (it decides the same)
+        near2 = math.inf
+        if bounded:
+            near2 = room - hypot(gx - rx, gy - ry) - tol
+            near2 = 0.25 * near2 * near2 if near2 > 0.0 else -1.0
+        b3 = 3 * t
+        eq, eo = b3 + NEXT[k], b3 + PREV[k]
+        vp, vq = TV[b3 + k], TV[eq]
+        px = X[vp]
+        py = Y[vp]
+        qx = X[vq]
+        qy = Y[vq]
+        # |a - r|^2 and |b - r|^2: the root on an interval end when within tol, and the
+        # scale of the orientation tests against the rays r -> a and r -> b
+        uxa, uya = ax - rx, ay - ry
+        d2a = uxa * uxa + uya * uya
+        uxb, uyb = bx - rx, by - ry
+        d2b = uxb * uxb + uyb * uyb
         # Intermediate pruning (as in Polyanya): a node whose only successor is one
         # observable interval (no corner turned, no fork) is expanded at once instead of being
         # pushed and popped; f never decreases along a successor, so expanding it early changes
         # no result, only saves the heap (in a street the cone crosses many thin triangles).
+        # Along such a chain the next triangle shares the crossed edge: two of its corners (and
+        # their coordinates) are carried over, only the third is looked up.
         while True:
             expansions += 1
             if REC is not None:
                 REC += rec(t, rx, ry, ax, ay, bx, by, g)
-            b3 = 3 * t
-            ep, eq, eo = b3 + k, b3 + NEXT[k], b3 + PREV[k]
-            vp, vq, vo = TV[ep], TV[eq], TV[eo]
-            px = X[vp]
-            py = Y[vp]
-            qx = X[vq]
-            qy = Y[vq]
+            vo = TV[eo]
             ox = X[vo]
             oy = Y[vo]
-            # |a - r|^2 and |b - r|^2: the root on an interval end when within tol, and the
-            # scale of the orientation tests against the rays r -> a and r -> b
-            uxa, uya = ax - rx, ay - ry
-            d2a = uxa * uxa + uya * uya
-            uxb, uyb = bx - rx, by - ry
-            d2b = uxb * uxb + uyb * uyb
             in_goal = GOAL[t]
             if in_goal:
                 if ((d2a <= tol2 or _side((ax - rx) * (gy - ry) - (ay - ry) * (gx - rx), ax - rx, ay - ry, tol2) <= 0)
@@ -1012,7 +1033,10 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
                             h = hs
                     f = g + (h if h > Hr else Hr)
                     if f <= lim:
-                        heappush(heap, (f, sq, g, root, rx, ry, r_lx, r_ly, Bx, By, nR, NK[eq]))
+                        if has_l:
+                            heappush(heap, (f, sq, g, root, rx, ry, r_lx, r_ly, Bx, By, nR, NK[eq]))
+                        else:
+                            carry = (f, sq, g, root, rx, ry, r_lx, r_ly, Bx, By, nR, NK[eq])
                     sq += 1
                 if has_l:
                     hdx, hdy = l_ux - Ax, l_uy - Ay
@@ -1031,9 +1055,11 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
                             h = hs
                     f = g + (h if h > Hr else Hr)
                     if f <= lim:
-                        heappush(heap, (f, sq, g, root, rx, ry, Ax, Ay, l_ux, l_uy, nL, NK[eo]))
+                        carry = (f, sq, g, root, rx, ry, Ax, Ay, l_ux, l_uy, nL, NK[eo])
                     sq += 1
                 break
+            # the next triangle across q -> o (there it runs o -> q: p := o) or o -> p (there
+            # p -> o: q := o)
             if has_r:
                 ax = r_lx
                 ay = r_ly
@@ -1041,6 +1067,9 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
                 by = By
                 t = nR
                 k = NK[eq]
+                vp = vo
+                px = ox
+                py = oy
             elif has_l:
                 ax = Ax
                 ay = Ay
@@ -1048,9 +1077,18 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
                 by = l_uy
                 t = nL
                 k = NK[eo]
+                vq = vo
+                qx = ox
+                qy = oy
             else:
                 break   # a dead end
-            if bounded and hypot(ax - rx, ay - ry) + hypot(gx - ax, gy - ay) > room:
+            b3 = 3 * t
+            eq, eo = b3 + NEXT[k], b3 + PREV[k]
+            uxa, uya = ax - rx, ay - ry
+            d2a = uxa * uxa + uya * uya
+            uxb, uyb = bx - rx, by - ry
+            d2b = uxb * uxb + uyb * uyb
+            if d2a > near2 and hypot(uxa, uya) + hypot(gx - ax, gy - ay) > room:
                 hdx, hdy = bx - ax, by - ay
                 hwx, hwy = gx, gy
                 hs = hdx * (gy - ay) - hdy * (gx - ax)
