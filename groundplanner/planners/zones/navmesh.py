@@ -701,7 +701,8 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
     if not st_tris or not goal_tris:
         return None
     X, Y, TV, NB, NK, CORNER = mesh.X, mesh.Y, mesh.tv, mesh.nb, mesh.nk, mesh.corner
-    RH = None if root_h is None else list(root_h)
+    # (Python floats: numpy scalars from list(array) make every comparison and sum with them slow)
+    RH = None if root_h is None else np.asarray(root_h, dtype=float).tolist()
     # the expanded nodes, 8 doubles each, packed into bytes (3x cheaper than array.extend)
     REC = None if labels is None else bytearray()
     rec = _REC8.pack
@@ -811,6 +812,8 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
             vo = TV[eo]
             ox = X[vo]
             oy = Y[vo]
+            orx = ox - rx
+            ory = oy - ry
             in_goal = GOAL[t]
             if in_goal:
                 if ((d2a <= tol2 or _side((ax - rx) * (gy - ry) - (ay - ry) * (gx - rx), ax - rx, ay - ry, tol2) <= 0)
@@ -827,7 +830,7 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
                 sa, Ax, Ay = 2, px, py
                 turn_p = False
             else:
-                s_l = uxa * (oy - ry) - uya * (ox - rx)
+                s_l = uxa * ory - uya * orx
                 if s_l * s_l <= tol2 * d2a:
                     sa, Ax, Ay = 1, ox, oy
                     if CORNER[vp]:
@@ -838,7 +841,10 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
                 elif s_l > 0.0:
                     c = uxa * (qy - ry) - uya * (qx - rx)
                     u = c / (c - s_l)
-                    u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
+                    # (with c <= 0 < s_l the rounded u lies in [0, 1] already: |c| <= |c - s_l|;
+                    # alike below, so the clamp is only needed on the wrong side)
+                    if c > 0.0:
+                        u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
                     sa, Ax, Ay = 0, qx + u * (ox - qx), qy + u * (oy - qy)
                     if CORNER[vp]:
                         dx, dy = ax - px, ay - py
@@ -853,13 +859,14 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
                     else:
                         c = uxa * (py - ry) - uya * (px - rx)
                         u = s_l / (s_l - c)
-                        u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
+                        if c < 0.0:
+                            u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
                         sa, Ax, Ay = 2, ox + u * (px - ox), oy + u * (py - oy)
             if d2b <= tol2:
                 sb, Bx, By = 0, qx, qy
                 turn_q = False
             else:
-                s_r = uxb * (oy - ry) - uyb * (ox - rx)
+                s_r = uxb * ory - uyb * orx
                 if s_r * s_r <= tol2 * d2b:
                     sb, Bx, By = 1, ox, oy
                     if CORNER[vq]:
@@ -875,12 +882,14 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
                     else:
                         c = uxb * (qy - ry) - uyb * (qx - rx)
                         u = c / (c - s_r)
-                        u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
+                        if c > 0.0:
+                            u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
                         sb, Bx, By = 0, qx + u * (ox - qx), qy + u * (oy - qy)
                 else:
                     c = uxb * (py - ry) - uyb * (px - rx)
                     u = s_r / (s_r - c)
-                    u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
+                    if c < 0.0:
+                        u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
                     sb, Bx, By = 2, ox + u * (px - ox), oy + u * (py - oy)
                     if CORNER[vq]:
                         dx, dy = bx - qx, by - qy
@@ -890,29 +899,33 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
             # observable successors (same root): at most one per far edge, on edge q -> o (has_r:
             # in the neighbour it runs o -> q, left end near o) and on edge o -> p (has_l: it
             # runs p -> o, left end near p)
-            nR, nL = NB[eq], NB[eo]
+            # (the neighbours nR across q -> o and nL across o -> p looked up only where needed)
             has_r = has_l = False
-            if sb == 0 and nR >= 0:
-                if sa == 0:
-                    r_lx, r_ly = Ax, Ay
-                else:
-                    r_lx, r_ly = ox, oy
-                dx, dy = r_lx - Bx, r_ly - By
-                has_r = dx * dx + dy * dy > tol2
-            if sa == 2 and nL >= 0:
-                if sb == 2:
-                    l_ux, l_uy = Bx, By
-                else:
-                    l_ux, l_uy = ox, oy
-                dx, dy = Ax - l_ux, Ay - l_uy
-                has_l = dx * dx + dy * dy > tol2
+            if sb == 0:
+                nR = NB[eq]
+                if nR >= 0:
+                    if sa == 0:
+                        r_lx, r_ly = Ax, Ay
+                    else:
+                        r_lx, r_ly = ox, oy
+                    dx, dy = r_lx - Bx, r_ly - By
+                    has_r = dx * dx + dy * dy > tol2
+            if sa == 2:
+                nL = NB[eo]
+                if nL >= 0:
+                    if sb == 2:
+                        l_ux, l_uy = Bx, By
+                    else:
+                        l_ux, l_uy = ox, oy
+                    dx, dy = Ax - l_ux, Ay - l_uy
+                    has_l = dx * dx + dy * dy > tol2
             # non-observable successors: round the corner p (left) or q (right), which becomes
             # a root unless a shorter way to it is known (root-level pruning; an equal one from
             # another parent turns again); its nodes: the goal if the corner's triangle holds
             # it, then the far edges' parts seen round the corner
-            turned = False
             if turn_p:
-                turned = True
+                nR = NB[eq]
+                nL = NB[eo]
                 gc = g + hypot(px - rx, py - ry)
                 old = best_get(vp)
                 if old is None or not (gc > old + tol or (gc >= old - tol and pred[vp] == root)):
@@ -964,7 +977,8 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
                             heappush(heap, (f, sq, gc, vp, px, py, px, py, ox, oy, nL, NK[eo]))
                         sq += 1
             if turn_q:
-                turned = True
+                nR = NB[eq]
+                nL = NB[eo]
                 gc = g + hypot(qx - rx, qy - ry)
                 old = best_get(vq)
                 if old is None or not (gc > old + tol or (gc >= old - tol and pred[vq] == root)):
@@ -1015,7 +1029,7 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
                         if f <= lim:
                             heappush(heap, (f, sq, gc, vq, qx, qy, ox, oy, qx, qy, nR, NK[eq]))
                         sq += 1
-            if turned or (has_r and has_l) or expansions >= max_expansions:
+            if turn_p or turn_q or (has_r and has_l) or expansions >= max_expansions:
                 if has_r:
                     hdx, hdy = Bx - r_lx, By - r_ly
                     hwx, hwy = gx, gy
