@@ -707,9 +707,10 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
     REC = None if labels is None else bytearray()
     rec = _REC8.pack
     start_h = float(start_h)
-    GOAL = bytearray(mesh.nt)
+    # (a list: its subscript is specialised by the interpreter, a bytearray's is not)
+    GOAL = [False] * mesh.nt
     for t in goal_tris:
-        GOAL[t] = 1
+        GOAL[t] = True
     NEXT, PREV = (1, 2, 0), (2, 0, 1)
     tol = mesh.tol
     tol2 = tol * tol
@@ -814,8 +815,7 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
             oy = Y[vo]
             orx = ox - rx
             ory = oy - ry
-            in_goal = GOAL[t]
-            if in_goal:
+            if GOAL[t]:
                 if ((d2a <= tol2 or _side((ax - rx) * (gy - ry) - (ay - ry) * (gx - rx), ax - rx, ay - ry, tol2) <= 0)
                         and (d2b <= tol2 or _side((bx - rx) * (gy - ry) - (by - ry) * (gx - rx), bx - rx, by - ry, tol2) >= 0)):
                     d = g + hypot(gx - rx, gy - ry)
@@ -932,7 +932,7 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
                     if old is None or gc < old:
                         best[vp] = gc
                         pred[vp] = root
-                    if in_goal:
+                    if GOAL[t]:
                         d = gc + hypot(gx - px, gy - py)
                         if d <= lim:
                             heappush(heap, (d, sq, gc, vp, px, py, gx, gy, gx, gy, -1, 0))
@@ -985,7 +985,7 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
                     if old is None or gc < old:
                         best[vq] = gc
                         pred[vq] = root
-                    if in_goal:
+                    if GOAL[t]:
                         d = gc + hypot(gx - qx, gy - qy)
                         if d <= lim:
                             heappush(heap, (d, sq, gc, vq, qx, qy, gx, gy, gx, gy, -1, 0))
