@@ -228,3 +228,27 @@ def test_a_new_corner_seen_in_its_vertex_triangle_is_seen():
     inner = shapely.buffer(bound.obstacles[oi], -1e-6)
     assert np.all(shapely.length(shapely.intersection(segs[si], inner)) <= 1e-9)
     assert np.all(bound._sees(ui, v)[quick])
+
+
+def test_a_capped_search_records_exactly_its_cap_and_root_h_may_be_a_list():
+    # the search loop takes an expansion's last successor through heappushpop and carries a
+    # chain's corners from triangle to triangle: a cap still stops it after exactly that many
+    # expanded nodes (the first ones of the uncapped search, in order), and root_h given as a
+    # list or as an array guides it alike
+    feet, polys, area, s, g = _city(100, 5.0, 2)
+    mesh = NavMesh(polys, area)
+    full = {}
+    path = shortest_path_navmesh(s, g, mesh, labels=full)
+    n = len(full["nodes"])
+    assert path is not None and n > 50 and not full["capped"]
+    for cap in (1, 7, n // 3, n - 1):
+        lab = {}
+        assert shortest_path_navmesh(s, g, mesh, labels=lab, max_expansions=cap) is None
+        assert lab["capped"] and len(lab["nodes"]) == cap
+        assert np.array_equal(lab["nodes"], full["nodes"][:cap])
+    bound = DistanceLowerBound(mesh, full, s, g, polys, area, reach_m=5.0)
+    h = bound.for_mesh(mesh)
+    a = shortest_path_navmesh(g, s, mesh, root_h=h, start_h=bound.length_m - bound.slack)
+    b = shortest_path_navmesh(g, s, mesh, root_h=h.tolist(), start_h=bound.length_m - bound.slack)
+    assert a.stats == b.stats and np.array_equal(a.vertices, b.vertices)
+    assert abs(a.length_m - path.length_m) <= 1e-9 * path.length_m
