@@ -701,14 +701,16 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
     if not st_tris or not goal_tris:
         return None
     X, Y, TV, NB, NK, CORNER = mesh.X, mesh.Y, mesh.tv, mesh.nb, mesh.nk, mesh.corner
-    RH = None if root_h is None else list(root_h)
+    # (Python floats: numpy scalars from list(array) make every comparison and sum with them slow)
+    RH = None if root_h is None else np.asarray(root_h, dtype=float).tolist()
     # the expanded nodes, 8 doubles each, packed into bytes (3x cheaper than array.extend)
     REC = None if labels is None else bytearray()
     rec = _REC8.pack
     start_h = float(start_h)
-    GOAL = bytearray(mesh.nt)
+    # (a list: its subscript is specialised by the interpreter, a bytearray's is not)
+    GOAL = [False] * mesh.nt
     for t in goal_tris:
-        GOAL[t] = 1
+        GOAL[t] = True
     NEXT, PREV = (1, 2, 0), (2, 0, 1)
     tol = mesh.tol
     tol2 = tol * tol
@@ -721,6 +723,7 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
     heap: list = []
     heappush = heapq.heappush
     pop = heapq.heappop
+    pushpop = heapq.heappushpop
     bounded = bound_m is not None
     # nodes with f above lim are not pushed (inf: every node is); sq numbers the nodes made
     # (pushed or not), the heap's tie-break
@@ -753,8 +756,18 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
             sq += 1
     expansions = 0
     found = None
-    while heap and expansions < max_expansions:
-        node = pop(heap)
+    # the last successor an expansion made, not pushed yet: the next node is then
+    # heappushpop(heap, carry), which returns it at once when it is the least (no heap work),
+    # and pops exactly what a push and a pop would (the keys (f, sq) are all distinct)
+    carry = None
+    while expansions < max_expansions:
+        if carry is None:
+            if not heap:
+                break
+            node = pop(heap)
+        else:
+            node = pushpop(heap, carry)
+            carry = None
         f, _, g, root, rx, ry, ax, ay, bx, by, t, k = node
         if root >= 0 and g > best[root] + tol:
             continue  # a better way to this root was found after the node was pushed
@@ -767,31 +780,42 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
         room = lim - tol - g
         if Hr > room:
             room = -1.0
+        # ... nor when its left end a lies within (room - |g - r| - tol) / 2 of r: |a - r| +
+        # |g - a| <= 2 |a - r| + |g - r| (the triangle inequality; tol >> the rounding), so
+        # the exact test is skipped while |a - r|^2 <= near2 (it decides the same)
+        near2 = math.inf
+        if bounded:
+            near2 = room - hypot(gx - rx, gy - ry) - tol
+            near2 = 0.25 * near2 * near2 if near2 > 0.0 else -1.0
+        b3 = 3 * t
+        eq, eo = b3 + NEXT[k], b3 + PREV[k]
+        vp, vq = TV[b3 + k], TV[eq]
+        px = X[vp]
+        py = Y[vp]
+        qx = X[vq]
+        qy = Y[vq]
+        # |a - r|^2 and |b - r|^2: the root on an interval end when within tol, and the
+        # scale of the orientation tests against the rays r -> a and r -> b
+        uxa, uya = ax - rx, ay - ry
+        d2a = uxa * uxa + uya * uya
+        uxb, uyb = bx - rx, by - ry
+        d2b = uxb * uxb + uyb * uyb
         # Intermediate pruning (as in Polyanya): a node whose only successor is one
         # observable interval (no corner turned, no fork) is expanded at once instead of being
         # pushed and popped; f never decreases along a successor, so expanding it early changes
         # no result, only saves the heap (in a street the cone crosses many thin triangles).
+        # Along such a chain the next triangle shares the crossed edge: two of its corners (and
+        # their coordinates) are carried over, only the third is looked up.
         while True:
             expansions += 1
             if REC is not None:
                 REC += rec(t, rx, ry, ax, ay, bx, by, g)
-            b3 = 3 * t
-            ep, eq, eo = b3 + k, b3 + NEXT[k], b3 + PREV[k]
-            vp, vq, vo = TV[ep], TV[eq], TV[eo]
-            px = X[vp]
-            py = Y[vp]
-            qx = X[vq]
-            qy = Y[vq]
+            vo = TV[eo]
             ox = X[vo]
             oy = Y[vo]
-            # |a - r|^2 and |b - r|^2: the root on an interval end when within tol, and the
-            # scale of the orientation tests against the rays r -> a and r -> b
-            uxa, uya = ax - rx, ay - ry
-            d2a = uxa * uxa + uya * uya
-            uxb, uyb = bx - rx, by - ry
-            d2b = uxb * uxb + uyb * uyb
-            in_goal = GOAL[t]
-            if in_goal:
+            orx = ox - rx
+            ory = oy - ry
+            if GOAL[t]:
                 if ((d2a <= tol2 or _side((ax - rx) * (gy - ry) - (ay - ry) * (gx - rx), ax - rx, ay - ry, tol2) <= 0)
                         and (d2b <= tol2 or _side((bx - rx) * (gy - ry) - (by - ry) * (gx - rx), bx - rx, by - ry, tol2) >= 0)):
                     d = g + hypot(gx - rx, gy - ry)
@@ -806,7 +830,7 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
                 sa, Ax, Ay = 2, px, py
                 turn_p = False
             else:
-                s_l = uxa * (oy - ry) - uya * (ox - rx)
+                s_l = uxa * ory - uya * orx
                 if s_l * s_l <= tol2 * d2a:
                     sa, Ax, Ay = 1, ox, oy
                     if CORNER[vp]:
@@ -817,7 +841,10 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
                 elif s_l > 0.0:
                     c = uxa * (qy - ry) - uya * (qx - rx)
                     u = c / (c - s_l)
-                    u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
+                    # (with c <= 0 < s_l the rounded u lies in [0, 1] already: |c| <= |c - s_l|;
+                    # alike below, so the clamp is only needed on the wrong side)
+                    if c > 0.0:
+                        u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
                     sa, Ax, Ay = 0, qx + u * (ox - qx), qy + u * (oy - qy)
                     if CORNER[vp]:
                         dx, dy = ax - px, ay - py
@@ -832,13 +859,14 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
                     else:
                         c = uxa * (py - ry) - uya * (px - rx)
                         u = s_l / (s_l - c)
-                        u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
+                        if c < 0.0:
+                            u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
                         sa, Ax, Ay = 2, ox + u * (px - ox), oy + u * (py - oy)
             if d2b <= tol2:
                 sb, Bx, By = 0, qx, qy
                 turn_q = False
             else:
-                s_r = uxb * (oy - ry) - uyb * (ox - rx)
+                s_r = uxb * ory - uyb * orx
                 if s_r * s_r <= tol2 * d2b:
                     sb, Bx, By = 1, ox, oy
                     if CORNER[vq]:
@@ -854,12 +882,14 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
                     else:
                         c = uxb * (qy - ry) - uyb * (qx - rx)
                         u = c / (c - s_r)
-                        u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
+                        if c > 0.0:
+                            u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
                         sb, Bx, By = 0, qx + u * (ox - qx), qy + u * (oy - qy)
                 else:
                     c = uxb * (py - ry) - uyb * (px - rx)
                     u = s_r / (s_r - c)
-                    u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
+                    if c < 0.0:
+                        u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
                     sb, Bx, By = 2, ox + u * (px - ox), oy + u * (py - oy)
                     if CORNER[vq]:
                         dx, dy = bx - qx, by - qy
@@ -869,36 +899,40 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
             # observable successors (same root): at most one per far edge, on edge q -> o (has_r:
             # in the neighbour it runs o -> q, left end near o) and on edge o -> p (has_l: it
             # runs p -> o, left end near p)
-            nR, nL = NB[eq], NB[eo]
+            # (the neighbours nR across q -> o and nL across o -> p looked up only where needed)
             has_r = has_l = False
-            if sb == 0 and nR >= 0:
-                if sa == 0:
-                    r_lx, r_ly = Ax, Ay
-                else:
-                    r_lx, r_ly = ox, oy
-                dx, dy = r_lx - Bx, r_ly - By
-                has_r = dx * dx + dy * dy > tol2
-            if sa == 2 and nL >= 0:
-                if sb == 2:
-                    l_ux, l_uy = Bx, By
-                else:
-                    l_ux, l_uy = ox, oy
-                dx, dy = Ax - l_ux, Ay - l_uy
-                has_l = dx * dx + dy * dy > tol2
+            if sb == 0:
+                nR = NB[eq]
+                if nR >= 0:
+                    if sa == 0:
+                        r_lx, r_ly = Ax, Ay
+                    else:
+                        r_lx, r_ly = ox, oy
+                    dx, dy = r_lx - Bx, r_ly - By
+                    has_r = dx * dx + dy * dy > tol2
+            if sa == 2:
+                nL = NB[eo]
+                if nL >= 0:
+                    if sb == 2:
+                        l_ux, l_uy = Bx, By
+                    else:
+                        l_ux, l_uy = ox, oy
+                    dx, dy = Ax - l_ux, Ay - l_uy
+                    has_l = dx * dx + dy * dy > tol2
             # non-observable successors: round the corner p (left) or q (right), which becomes
             # a root unless a shorter way to it is known (root-level pruning; an equal one from
             # another parent turns again); its nodes: the goal if the corner's triangle holds
             # it, then the far edges' parts seen round the corner
-            turned = False
             if turn_p:
-                turned = True
+                nR = NB[eq]
+                nL = NB[eo]
                 gc = g + hypot(px - rx, py - ry)
                 old = best_get(vp)
                 if old is None or not (gc > old + tol or (gc >= old - tol and pred[vp] == root)):
                     if old is None or gc < old:
                         best[vp] = gc
                         pred[vp] = root
-                    if in_goal:
+                    if GOAL[t]:
                         d = gc + hypot(gx - px, gy - py)
                         if d <= lim:
                             heappush(heap, (d, sq, gc, vp, px, py, gx, gy, gx, gy, -1, 0))
@@ -943,14 +977,15 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
                             heappush(heap, (f, sq, gc, vp, px, py, px, py, ox, oy, nL, NK[eo]))
                         sq += 1
             if turn_q:
-                turned = True
+                nR = NB[eq]
+                nL = NB[eo]
                 gc = g + hypot(qx - rx, qy - ry)
                 old = best_get(vq)
                 if old is None or not (gc > old + tol or (gc >= old - tol and pred[vq] == root)):
                     if old is None or gc < old:
                         best[vq] = gc
                         pred[vq] = root
-                    if in_goal:
+                    if GOAL[t]:
                         d = gc + hypot(gx - qx, gy - qy)
                         if d <= lim:
                             heappush(heap, (d, sq, gc, vq, qx, qy, gx, gy, gx, gy, -1, 0))
@@ -994,7 +1029,7 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
                         if f <= lim:
                             heappush(heap, (f, sq, gc, vq, qx, qy, ox, oy, qx, qy, nR, NK[eq]))
                         sq += 1
-            if turned or (has_r and has_l) or expansions >= max_expansions:
+            if turn_p or turn_q or (has_r and has_l) or expansions >= max_expansions:
                 if has_r:
                     hdx, hdy = Bx - r_lx, By - r_ly
                     hwx, hwy = gx, gy
@@ -1012,7 +1047,10 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
                             h = hs
                     f = g + (h if h > Hr else Hr)
                     if f <= lim:
-                        heappush(heap, (f, sq, g, root, rx, ry, r_lx, r_ly, Bx, By, nR, NK[eq]))
+                        if has_l:
+                            heappush(heap, (f, sq, g, root, rx, ry, r_lx, r_ly, Bx, By, nR, NK[eq]))
+                        else:
+                            carry = (f, sq, g, root, rx, ry, r_lx, r_ly, Bx, By, nR, NK[eq])
                     sq += 1
                 if has_l:
                     hdx, hdy = l_ux - Ax, l_uy - Ay
@@ -1031,9 +1069,11 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
                             h = hs
                     f = g + (h if h > Hr else Hr)
                     if f <= lim:
-                        heappush(heap, (f, sq, g, root, rx, ry, Ax, Ay, l_ux, l_uy, nL, NK[eo]))
+                        carry = (f, sq, g, root, rx, ry, Ax, Ay, l_ux, l_uy, nL, NK[eo])
                     sq += 1
                 break
+            # the next triangle across q -> o (there it runs o -> q: p := o) or o -> p (there
+            # p -> o: q := o)
             if has_r:
                 ax = r_lx
                 ay = r_ly
@@ -1041,6 +1081,9 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
                 by = By
                 t = nR
                 k = NK[eq]
+                vp = vo
+                px = ox
+                py = oy
             elif has_l:
                 ax = Ax
                 ay = Ay
@@ -1048,9 +1091,18 @@ def shortest_path_navmesh(start, goal, mesh: NavMesh, *, max_expansions: int = 5
                 by = l_uy
                 t = nL
                 k = NK[eo]
+                vq = vo
+                qx = ox
+                qy = oy
             else:
                 break   # a dead end
-            if bounded and hypot(ax - rx, ay - ry) + hypot(gx - ax, gy - ay) > room:
+            b3 = 3 * t
+            eq, eo = b3 + NEXT[k], b3 + PREV[k]
+            uxa, uya = ax - rx, ay - ry
+            d2a = uxa * uxa + uya * uya
+            uxb, uyb = bx - rx, by - ry
+            d2b = uxb * uxb + uyb * uyb
+            if d2a > near2 and hypot(uxa, uya) + hypot(gx - ax, gy - ay) > room:
                 hdx, hdy = bx - ax, by - ay
                 hwx, hwy = gx, gy
                 hs = hdx * (gy - ay) - hdy * (gx - ax)
