@@ -172,3 +172,35 @@ def test_a_holed_non_convex_area():
     want = shortest_path_navmesh(s, g, NavMesh(polys, holed))
     got = shortest_path_navmesh(s, g, reused)
     assert want is not None and got.length_m == pytest.approx(want.length_m, rel=1e-9)
+
+
+def test_the_tiles_cut_and_keyed_in_one_pass_are_the_tiles_cut_one_by_one():
+    # MeshTiles cuts the tiles it has not kept in one vectorised pass (_cut_pieces) and takes
+    # their unique points in one sort (_tile_points): the pieces, points and indices of the
+    # tile-by-tile operations (clip, union, difference; np.unique), bit for bit, with empty
+    # tiles, obstacles shared by tiles and obstacles given twice
+    from groundplanner.planners.zones.navmesh import (_polygonal, _tile_points, _triangle_rings, _union,
+                                                      _unique_points)
+
+    feet, hts, area, s, g = _city(10, n=120)
+    polys = shapely.buffer(feet[hts > 8.0], 5.0, quad_segs=2)
+    polys = np.concatenate([polys, polys[:3]])
+    kept = MeshTiles(area, len(feet), per_tile=6)
+    bi, oi = shapely.STRtree(polys).query(kept.boxes[kept.live], predicate="intersects")
+    todo = [(n, int(t), oi[bi == n]) for n, t in enumerate(kept.live.tolist())]
+    todo.insert(2, (len(todo), int(kept.live[0]), oi[:0]))   # (a tile without obstacles)
+    got = kept._cut_pieces(polys, todo)
+    assert any(len(idx) == 0 for _, _, idx in todo) and any(len(idx) > 3 for _, _, idx in todo)
+    for (n, t, idx), piece in zip(todo, got):
+        want = kept.pieces[t]
+        if len(idx):
+            x0, y0, x1, y1 = kept.rect[t]
+            want = _polygonal(want.difference(_union(shapely.clip_by_rect(polys[idx], x0, y0, x1, y1))))
+        assert shapely.to_wkb(piece) == shapely.to_wkb(want)
+    rings = _triangle_rings(got[~shapely.is_empty(got)])
+    rings.insert(1, np.zeros((0, 3, 2)))
+    for ring, (keys, inv) in zip(rings, _tile_points(rings)):
+        want_keys, want_inv = _unique_points(ring)
+        np.testing.assert_array_equal(keys, want_keys)
+        np.testing.assert_array_equal(inv, want_inv)
+        assert inv.dtype == np.int32

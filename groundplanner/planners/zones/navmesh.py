@@ -498,7 +498,7 @@ class MeshTiles:
     building it again gives, bit for bit (``tests/zones/test_mesh_tiles.py``). The store keeps
     at most ``max_triangles`` triangles (least recently used dropped first)."""
 
-    def __init__(self, area, n_obstacles: int, *, per_tile: int = 10, max_triangles: int = 1_500_000):
+    def __init__(self, area, n_obstacles: int, *, per_tile: float = 10, max_triangles: int = 1_500_000):
         from collections import OrderedDict
 
         self.area = area
@@ -583,51 +583,53 @@ class MeshTiles:
     def tiles(self, polys: np.ndarray, region) -> list[tuple]:
         """``rings`` as kept: each tile's unique points (``_unique_points``: sorted complex keys)
         and its triangles' corners as int32 indices into them, (3 t,) (about 22 bytes a
-        triangle, a third of the corners' coordinates)."""
+        triangle, a third of the corners' coordinates). The tiles not kept are cut and
+        triangulated in one vectorised pass (``_cut_pieces``, ``_triangle_rings``,
+        ``_tile_points``: the same GEOS operations on the same inputs as one by one)."""
         live = self.live
         if region is not self.area:
             live = live[shapely.intersects(self.boxes[live], region)]
         if len(polys):
             bi, oi = shapely.STRtree(polys).query(self.boxes[live], predicate="intersects")
             used = np.unique(oi)
+            wkb_used = shapely.to_wkb(polys[used])
+            # each tile's obstacles in the order of their WKB bytes (a stable sort by the bytes'
+            # rank among the used ones, then by tile: ties keep the query's order, as sorted())
+            rank = np.empty(len(polys), np.int64)
+            rank[used] = np.argsort(np.argsort(wkb_used, kind="stable"), kind="stable")
+            o = np.lexsort((rank[oi], bi))
+            bi, oi = bi[o], oi[o]
             wkb = np.empty(len(polys), dtype=object)
-            wkb[used] = shapely.to_wkb(polys[used])
+            wkb[used] = wkb_used
+            wl = wkb[oi].tolist()
         else:
             bi = oi = np.zeros(0, np.int64)
-            wkb = np.empty(0, dtype=object)
-        first = np.searchsorted(bi, np.arange(len(live) + 1))
+            wl = []
+        first = np.searchsorted(bi, np.arange(len(live) + 1)).tolist()
         out: list = [None] * len(live)
         todo, keys = [], []
+        store_get = self.store.get
+        move = self.store.move_to_end
         for n, t in enumerate(live.tolist()):
-            idx = oi[first[n]:first[n + 1]]
-            order = sorted(range(len(idx)), key=wkb[idx].__getitem__) if len(idx) > 1 else range(len(idx))
-            idx = idx[list(order)]
-            key = (t, tuple(wkb[idx]))
-            ring = self.store.get(key)
+            key = (t, tuple(wl[first[n]:first[n + 1]]))
+            ring = store_get(key)
             if ring is not None:
-                self.store.move_to_end(key)
+                move(key)
                 out[n] = ring
             else:
-                todo.append((n, t, idx))
+                todo.append((n, t, oi[first[n]:first[n + 1]]))
                 keys.append(key)
         self.hits += len(live) - len(todo)
         self.misses += len(todo)
         if todo:
-            parts = []
-            for n, t, idx in todo:
-                piece = self.pieces[t]
-                if len(idx):
-                    x0, y0, x1, y1 = self.rect[t]
-                    local = shapely.clip_by_rect(polys[idx], x0, y0, x1, y1)
-                    piece = _polygonal(piece.difference(_union(local)))
-                parts.append(piece)
-            parts = np.array(parts, dtype=object)
+            parts = self._cut_pieces(polys, todo)
             full = ~shapely.is_empty(parts)
-            made = iter(_triangle_rings(parts[full]))
-            for (n, t, idx), key, ok in zip(todo, keys, full.tolist()):
-                ring = next(made) if ok else np.zeros((0, 3, 2))
-                ukeys, uinv = _unique_points(ring)
-                entry = [ukeys, uinv.astype(np.int32), t, None]   # (the last: ``local``)
+            made = _triangle_rings(parts[full])
+            rings = [np.zeros((0, 3, 2))] * len(todo)
+            for j, r in zip(np.nonzero(full)[0].tolist(), made):
+                rings[j] = r
+            for (n, t, idx), key, (ukeys, uinv), ring in zip(todo, keys, _tile_points(rings), rings):
+                entry = [ukeys, uinv, t, None]   # (the last: ``local``)
                 out[n] = entry
                 self.store[key] = entry
                 self.n_triangles += len(ring)
@@ -635,6 +637,55 @@ class MeshTiles:
                 _, old = self.store.popitem(last=False)
                 self.n_triangles -= len(old[1]) // 3
         return out
+
+    def _cut_pieces(self, polys: np.ndarray, todo: list) -> np.ndarray:
+        """Each tile's piece of the flight area minus the union of its obstacles clipped to its
+        box (``todo``: (n, tile, obstacle indices) each), in one vectorised pass: clip_by_rect,
+        a collection per tile, GEOS's disjoint-subset union of each and the difference, the
+        same operations on the same inputs as ``_polygonal(piece.difference(_union(local)))``
+        tile by tile."""
+        tl = np.array([t for _, t, _ in todo], np.int64)
+        cnt = np.array([len(idx) for _, _, idx in todo], np.int64)
+        parts = self.pieces[tl].copy()
+        has = np.nonzero(cnt)[0]
+        if len(has):
+            flat = np.concatenate([todo[j][2] for j in has.tolist()])
+            grp = np.repeat(np.arange(len(has)), cnt[has])
+            r = self.rect[tl[has]][grp]
+            local = shapely.lib.clip_by_rect(polys[flat], r[:, 0], r[:, 1], r[:, 2], r[:, 3])
+            union = shapely.lib.disjoint_subset_union(shapely.geometrycollections(local, indices=grp))
+            cut = shapely.difference(parts[has], union)
+            odd = np.nonzero(~np.isin(shapely.get_type_id(cut), (3, 6)) & ~shapely.is_empty(cut))[0]
+            for j in odd.tolist():
+                cut[j] = _polygonal(cut[j])
+            parts[has] = cut
+        return parts
+
+
+def _tile_points(rings: list[np.ndarray]) -> list[tuple]:
+    """``_unique_points`` of each of several tiles' triangle corners (t_i, 3, 2), in one sort:
+    (sorted unique complex keys, each corner's int32 index into them) per tile, the keys and
+    indices np.unique gives tile by tile."""
+    n = np.array([3 * len(r) for r in rings], np.int64)
+    if not n.sum():
+        return [(np.zeros(0, np.complex128), np.zeros(0, np.int32)) for _ in rings]
+    flat = np.ascontiguousarray(np.concatenate([r.reshape(-1, 2) for r in rings]))
+    keys = flat.view(np.complex128).ravel()
+    tile = np.repeat(np.arange(len(rings)), n)
+    order = np.lexsort((flat[:, 1], flat[:, 0], tile))
+    sk, st = keys[order], tile[order]
+    new = np.ones(len(sk), bool)
+    new[1:] = (sk[1:] != sk[:-1]) | (st[1:] != st[:-1])
+    rank = np.cumsum(new) - 1
+    uk = sk[new]
+    ubeg = np.searchsorted(st[new], np.arange(len(rings) + 1))
+    inv = np.empty(len(sk), np.int64)
+    inv[order] = rank
+    inv -= ubeg[tile]
+    inv = inv.astype(np.int32)
+    cbeg = np.concatenate([[0], np.cumsum(n)])
+    ub, cb = ubeg.tolist(), cbeg.tolist()
+    return [(uk[ub[i]:ub[i + 1]], inv[cb[i]:cb[i + 1]]) for i in range(len(rings))]
 
 
 def _hval(rx, ry, ax, ay, bx, by, gx, gy):
