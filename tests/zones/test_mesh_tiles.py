@@ -204,3 +204,44 @@ def test_the_tiles_cut_and_keyed_in_one_pass_are_the_tiles_cut_one_by_one():
         np.testing.assert_array_equal(keys, want_keys)
         np.testing.assert_array_equal(inv, want_inv)
         assert inv.dtype == np.int32
+
+
+def test_the_edge_matching_and_point_merging_shortcuts_give_the_general_answers():
+    # _edge_neighbours pairs the two sides of each inner edge from one sort of undirected keys,
+    # _merged_points labels only the paired points' components, _sorted_unique merges sorted
+    # runs: the answers of the general computations (reverse-key search, the whole pair graph,
+    # np.unique), also where a directed edge is held twice or an edge by three triangles
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from groundplanner.planners.zones.navmesh import (_edge_neighbours, _edge_neighbours_sorted, _merged_points,
+                                                      _sorted_unique)
+
+    feet, hts, area, s, g = _city(11, n=100)
+    m = NavMesh(list(shapely.buffer(feet[hts > 8.0], 5.0, quad_segs=2)), area)
+    tri = m.tri.copy()
+    for extra in (None, tri[:1], tri[:1][:, [0, 2, 1]], np.array([[tri[0, 0], tri[0, 1], len(m.V)]])):
+        t = tri if extra is None else np.vstack([tri, extra])
+        got = _edge_neighbours(t, len(m.V) + 1)
+        a, b = t.ravel().astype(np.int64), t[:, [1, 2, 0]].ravel().astype(np.int64)
+        for x, y in zip(got, _edge_neighbours_sorted(a, b, len(m.V) + 1)):
+            np.testing.assert_array_equal(x, y)
+    rng = np.random.default_rng(0)
+    for n_v, k in ((50, 0), (50, 30), (400, 60)):
+        pairs = np.sort(rng.integers(0, n_v, size=(k, 2)), axis=1)
+        pairs = pairs[pairs[:, 0] != pairs[:, 1]]
+        _, label = connected_components(coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])),
+                                                   shape=(n_v, n_v)), directed=False)
+        first = np.full(label.max() + 1, n_v)
+        np.minimum.at(first, label, np.arange(n_v))
+        keepv, newid = np.unique(first[label], return_inverse=True)
+        rep2, keepv2, newid2 = _merged_points(pairs, n_v)
+        np.testing.assert_array_equal(rep2, first[label])
+        np.testing.assert_array_equal(keepv2, keepv)
+        np.testing.assert_array_equal(newid2, newid.ravel())
+    runs = [np.sort(rng.integers(0, 20, 30) + 1j * rng.integers(0, 3, 30)) for _ in range(5)]
+    c = np.concatenate(runs)
+    u, inv = np.unique(c, return_inverse=True)
+    u2, inv2 = _sorted_unique(c)
+    np.testing.assert_array_equal(u2, u)
+    np.testing.assert_array_equal(inv2, inv.ravel())

@@ -95,17 +95,37 @@ def _unique_points(ring: np.ndarray):
     return keys, inv.ravel()
 
 
+def _sorted_unique(c: np.ndarray):
+    """np.unique(c, return_inverse=True) of a concatenation of sorted runs (the tiles' sorted
+    keys): a stable sort (timsort, which merges the runs) and the same unique keys and inverse."""
+    order = np.argsort(c, kind="stable")
+    s = c[order]
+    new = np.ones(len(s), bool)
+    new[1:] = s[1:] != s[:-1]
+    inv = np.empty(len(c), np.int64)
+    inv[order] = np.cumsum(new) - 1
+    return s[new], inv
+
+
 def _merged_points(pairs: np.ndarray, n_v: int):
     """Points within tol of each other (``pairs`` (k, 2) of indices into n_v points) merged: the
     groups are the connected components of the pair graph, each represented by its first point.
     Returns (rep (n_v,): each point's representative, keepv: the kept points, newid (n_v,): each
-    point's index among them). ``NavMesh._build`` and ``NavMesh._stitch`` merge alike."""
-    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n_v, n_v))
-    _, label = connected_components(graph, directed=False)
-    first = np.full(label.max() + 1, n_v, np.int64)
-    np.minimum.at(first, label, np.arange(n_v))
-    rep = first[label]
-    keepv, newid = np.unique(rep, return_inverse=True)
+    point's index among them). ``NavMesh._build`` and ``NavMesh._stitch`` merge alike. (The
+    components of the paired points only: every other point is its own group.)"""
+    rep = np.arange(n_v)
+    if len(pairs):
+        pts, loc = np.unique(pairs, return_inverse=True)
+        loc = loc.reshape(-1, 2)
+        m = len(pts)
+        graph = coo_matrix((np.ones(len(loc)), (loc[:, 0], loc[:, 1])), shape=(m, m))
+        _, label = connected_components(graph, directed=False)
+        first = np.full(label.max() + 1, n_v, np.int64)
+        np.minimum.at(first, label, pts)
+        rep[pts] = first[label]
+    own = rep == np.arange(n_v)
+    keepv = np.nonzero(own)[0]
+    newid = (np.cumsum(own) - 1)[rep]
     return rep, keepv, newid
 
 
@@ -124,19 +144,47 @@ def _topology(V: np.ndarray, inv: np.ndarray, tol: float):
     tri, cross = tri[ok], cross[ok]
     neg = cross < 0
     tri[neg] = tri[neg][:, [0, 2, 1]]
-    nv = len(V)
-    # neighbour across (v_k, v_{k+1}) = the triangle holding (v_{k+1}, v_k)
-    a = tri.ravel()
-    b = tri[:, [1, 2, 0]].ravel()
-    key = a.astype(np.int64) * nv + b
+    nb, nk, hit = _edge_neighbours(tri, len(V))
+    return tri, nb, nk, _angles(V[tri]), hit, ok, neg
+
+
+def _edge_neighbours(tri: np.ndarray, nv: int):
+    """Across each directed edge k = (v_k, v_{k+1}) of the triangles tri (t, 3): the triangle
+    holding (v_{k+1}, v_k) and its edge index, (3 t,) each, -1 without; and whether it has one.
+    The edges sorted by their undirected key: the two sides of an inner edge lie next to each
+    other. (Where a directed edge is held twice, or an undirected one more than twice - not a
+    triangulation - the first edge of the reverse key in the directed keys' sort order, as
+    before.)"""
+    a = tri.ravel().astype(np.int64)
+    b = tri[:, [1, 2, 0]].ravel().astype(np.int64)
+    lo = np.minimum(a, b)
+    u = lo * nv + (a + b - lo)
+    order = np.argsort(u)
+    su = u[order]
+    n = len(su)
+    nb = np.full(n, -1, np.int64)
+    if n > 1:
+        same = su[1:] == su[:-1]
+        i = np.nonzero(same)[0]
+        if len(i):
+            e1, e2 = order[i], order[i + 1]
+            if (len(i) > 1 and (i[1:] == i[:-1] + 1).any()) or (a[e1] == a[e2]).any():
+                return _edge_neighbours_sorted(a, b, nv)
+            nb[e1] = e2
+            nb[e2] = e1
+    hit = nb >= 0
+    return np.where(hit, nb // 3, -1), np.where(hit, nb % 3, -1), hit
+
+
+def _edge_neighbours_sorted(a: np.ndarray, b: np.ndarray, nv: int):
+    """``_edge_neighbours`` by a search of each edge's reverse key among the sorted directed keys."""
+    key = a * nv + b
     order = np.argsort(key)
     skey = key[order]
-    rkey = b.astype(np.int64) * nv + a
+    rkey = b * nv + a
     pos = np.minimum(np.searchsorted(skey, rkey), len(skey) - 1)
     hit = skey[pos] == rkey
-    nb = np.where(hit, order[pos] // 3, -1)
-    nk = np.where(hit, order[pos] % 3, -1)
-    return tri, nb, nk, _angles(V[tri]), hit, ok, neg
+    return np.where(hit, order[pos] // 3, -1), np.where(hit, order[pos] % 3, -1), hit
 
 
 def _angles(P: np.ndarray) -> list[np.ndarray]:
@@ -176,8 +224,7 @@ class NavMesh:
                 return
             # the unique corners of the whole mesh from each tile's (kept) unique corners: the
             # same sorted keys and inverse as np.unique over every triangle corner
-            keys, ginv = np.unique(np.concatenate([e[0] for e in kept]), return_inverse=True)
-            ginv = ginv.ravel()
+            keys, ginv = _sorted_unique(np.concatenate([e[0] for e in kept]))
             off = np.cumsum([0] + [len(e[0]) for e in kept[:-1]])
             if self._stitch(tiles, kept, keys, ginv, off):
                 tiles.stitched += 1
