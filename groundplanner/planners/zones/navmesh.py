@@ -329,7 +329,7 @@ class NavMesh:
             pairs = border[cKDTree(V[border]).query_pairs(tol, output_type="ndarray")]
         # every tile's triangles as indices into the mesh's points (tile order: as _build)
         tri = ginv[np.concatenate([lc[0] for lc in locs]).astype(np.int64) + np.repeat(off, nT)[:, None]]
-        part = [np.concatenate([lc[3][k] for lc in locs]) for k in range(3)]
+        part = np.concatenate([lc[3] for lc in locs], axis=1)   # (3, t): corner k's angles in row k
         if len(pairs):
             # the vertices of two tiles a rounding error apart on their common side: merged as
             # ``_build`` merges them (the same pairs, so the same groups and representatives)
@@ -375,7 +375,7 @@ class NavMesh:
             nk[f[hit]] = f[order[pos[hit]]] % 3
         else:
             hit = np.zeros(0, bool)
-        ang = np.bincount(tri.T.ravel(), weights=np.concatenate(part), minlength=nv)
+        ang = np.bincount(tri.T.ravel(), weights=part.ravel(), minlength=nv)
         self._set(V, tri, nb, nk, ang, a[~hit], b[~hit])
         return True
 
@@ -577,7 +577,7 @@ class MeshTiles:
         (computed once, for the tiles without it in one pass, and kept with the tile while tol
         stays the same): (triangles (t, 3) as indices into its unique points, degenerate ones
         dropped, counter-clockwise; neighbour and its edge index across each edge inside the
-        tile, (3 t,), -1 without; the corner angles, 3 arrays (t,); the edges without a
+        tile, (3 t,), -1 without; the corner angles, (3, t) (row k: corner k); the edges without a
         neighbour in the tile, flat indices 3 i + k; the points within 2 tol of the tile's sides
         (the only ones another tile's point can lie within tol of); whether two of its points
         lie within tol of each other; the degenerate triangles dropped, (d, 3); which triangles
@@ -610,20 +610,26 @@ class MeshTiles:
                 own[tile_of_pt[pairs[same, 0]]] = True
             drop = inv.reshape(-1, 3)[~ok]
             dtile = tile_of_tri[~ok]
-            free = ~hit
+            # every tile's arrays in its own indices at once, then cut per tile (copies: a kept
+            # tile holds only its own)
+            kt = tile_of_tri[ok]
+            ltri = (tri - koff[kt][:, None]).astype(np.int32)
+            lnb = np.where(nb >= 0, nb - np.repeat(tbeg[kt], 3), -1).astype(np.int32)
+            lnk = nk.astype(np.int8)
+            P = np.stack(part)
+            fidx = np.nonzero(~hit)[0]
+            fcut = np.searchsorted(fidx, 3 * np.concatenate([tbeg, tend[-1:]])).tolist()
+            fl = (fidx - 3 * np.repeat(tbeg, np.diff(fcut))).astype(np.int32)
+            lb = (bidx - koff[tile_of_pt[bidx]]).astype(np.int32)
+            bcut = [0] + bend.tolist()
+            ldrop = (drop - koff[dtile][:, None]).astype(np.int32)
+            dcut = np.searchsorted(dtile, np.arange(len(todo) + 1)).tolist()
+            tb, te = tbeg.tolist(), tend.tolist()
             for n, e in enumerate(todo):
-                t0, t1 = int(tbeg[n]), int(tend[n])
-                o = int(koff[n])
-                lnb = nb[3 * t0:3 * t1]
-                fl = np.nonzero(free[3 * t0:3 * t1])[0].astype(np.int32)
-                out = ((tri[t0:t1] - o).astype(np.int32),
-                       np.where(lnb >= 0, lnb - t0, -1).astype(np.int32),
-                       nk[3 * t0:3 * t1].astype(np.int8),
-                       [q[t0:t1] for q in part], fl,
-                       (bidx[(bend[n - 1] if n else 0):bend[n]] - o).astype(np.int32),
-                       bool(own[n]),
-                       (drop[dtile == n] - o).astype(np.int32) if len(drop) else np.zeros((0, 3), np.int32),
-                       neg[t0:t1].copy())
+                t0, t1 = tb[n], te[n]
+                out = (ltri[t0:t1].copy(), lnb[3 * t0:3 * t1].copy(), lnk[3 * t0:3 * t1].copy(),
+                       P[:, t0:t1].copy(), fl[fcut[n]:fcut[n + 1]].copy(), lb[bcut[n]:bcut[n + 1]].copy(),
+                       bool(own[n]), ldrop[dcut[n]:dcut[n + 1]].copy(), neg[t0:t1].copy())
                 e[3] = (tol, out)
         return [e[3][1] for e in entries]
 
