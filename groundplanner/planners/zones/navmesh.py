@@ -725,7 +725,10 @@ def _tile_points(rings: list[np.ndarray]) -> list[tuple]:
     flat = np.ascontiguousarray(np.concatenate([r.reshape(-1, 2) for r in rings]))
     keys = flat.view(np.complex128).ravel()
     tile = np.repeat(np.arange(len(rings)), n)
-    order = np.lexsort((flat[:, 1], flat[:, 0], tile))
+    # sorted by key (complex: real, then imaginary part), then stably by tile (a radix sort of
+    # 16-bit tile numbers): by tile, and by key within each tile
+    order = np.argsort(keys, kind="stable")
+    order = order[np.argsort(tile[order].astype(np.int16 if len(rings) < 32768 else np.int64), kind="stable")]
     sk, st = keys[order], tile[order]
     new = np.ones(len(sk), bool)
     new[1:] = (sk[1:] != sk[:-1]) | (st[1:] != st[:-1])
