@@ -214,8 +214,15 @@ def test_the_edge_matching_and_point_merging_shortcuts_give_the_general_answers(
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
-    from groundplanner.planners.zones.navmesh import (_edge_neighbours, _edge_neighbours_sorted, _merged_points,
-                                                      _sorted_unique)
+    from groundplanner.planners.zones.navmesh import _edge_neighbours, _merged_points, _sorted_unique
+
+    def searched(a, b, nv):   # (the general way: each edge's reverse key among the sorted keys)
+        key = a * nv + b
+        order = np.argsort(key)
+        skey = key[order]
+        pos = np.minimum(np.searchsorted(skey, b * nv + a), len(skey) - 1)
+        hit = skey[pos] == b * nv + a
+        return np.where(hit, order[pos] // 3, -1), np.where(hit, order[pos] % 3, -1), hit
 
     feet, hts, area, s, g = _city(11, n=100)
     m = NavMesh(list(shapely.buffer(feet[hts > 8.0], 5.0, quad_segs=2)), area)
@@ -224,7 +231,7 @@ def test_the_edge_matching_and_point_merging_shortcuts_give_the_general_answers(
         t = tri if extra is None else np.vstack([tri, extra])
         got = _edge_neighbours(t, len(m.V) + 1)
         a, b = t.ravel().astype(np.int64), t[:, [1, 2, 0]].ravel().astype(np.int64)
-        for x, y in zip(got, _edge_neighbours_sorted(a, b, len(m.V) + 1)):
+        for x, y in zip(got, searched(a, b, len(m.V) + 1)):
             np.testing.assert_array_equal(x, y)
     rng = np.random.default_rng(0)
     for n_v, k in ((50, 0), (50, 30), (400, 60)):

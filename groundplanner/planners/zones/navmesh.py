@@ -150,41 +150,39 @@ def _topology(V: np.ndarray, inv: np.ndarray, tol: float):
 
 def _edge_neighbours(tri: np.ndarray, nv: int):
     """Across each directed edge k = (v_k, v_{k+1}) of the triangles tri (t, 3): the triangle
-    holding (v_{k+1}, v_k) and its edge index, (3 t,) each, -1 without; and whether it has one.
-    The edges sorted by their undirected key: the two sides of an inner edge lie next to each
-    other. (Where a directed edge is held twice, or an undirected one more than twice - not a
-    triangulation - the first edge of the reverse key in the directed keys' sort order, as
-    before.)"""
+    holding (v_{k+1}, v_k) and its edge index, (3 t,) each, -1 without; and whether it has one
+    (``_reverse_edges``)."""
     a = tri.ravel().astype(np.int64)
     b = tri[:, [1, 2, 0]].ravel().astype(np.int64)
-    lo = np.minimum(a, b)
-    u = lo * nv + (a + b - lo)
-    order = np.argsort(u)
-    su = u[order]
-    n = len(su)
-    nb = np.full(n, -1, np.int64)
-    if n > 1:
-        same = su[1:] == su[:-1]
-        i = np.nonzero(same)[0]
-        if len(i):
-            e1, e2 = order[i], order[i + 1]
-            if (len(i) > 1 and (i[1:] == i[:-1] + 1).any()) or (a[e1] == a[e2]).any():
-                return _edge_neighbours_sorted(a, b, nv)
-            nb[e1] = e2
-            nb[e2] = e1
+    nb = _reverse_edges(a, b, nv)
     hit = nb >= 0
     return np.where(hit, nb // 3, -1), np.where(hit, nb % 3, -1), hit
 
 
-def _edge_neighbours_sorted(a: np.ndarray, b: np.ndarray, nv: int):
-    """``_edge_neighbours`` by a search of each edge's reverse key among the sorted directed keys."""
-    key = a * nv + b
-    order = np.argsort(key)
-    skey = key[order]
-    rkey = b * nv + a
-    pos = np.minimum(np.searchsorted(skey, rkey), len(skey) - 1)
-    hit = skey[pos] == rkey
-    return np.where(hit, order[pos] // 3, -1), np.where(hit, order[pos] % 3, -1), hit
+def _reverse_edges(a: np.ndarray, b: np.ndarray, nv: int) -> np.ndarray:
+    """For each directed edge a[i] -> b[i] (vertex ids < nv) the index j of the edge b -> a, -1
+    without. The edges sorted by their undirected key: the two sides of an inner edge lie next
+    to each other. (Where a directed edge is given twice, or an undirected one more than twice -
+    not a triangulation - the first edge of the reverse key in the directed keys' sort order,
+    as a search among the sorted directed keys gives it.)"""
+    lo = np.minimum(a, b)
+    u = lo * nv + (a + b - lo)
+    order = np.argsort(u)
+    su = u[order]
+    out = np.full(len(su), -1, np.int64)
+    if len(su) > 1:
+        i = np.nonzero(su[1:] == su[:-1])[0]
+        if len(i):
+            e1, e2 = order[i], order[i + 1]
+            if (len(i) > 1 and (i[1:] == i[:-1] + 1).any()) or (a[e1] == a[e2]).any():
+                key = a * nv + b
+                order = np.argsort(key)
+                skey = key[order]
+                pos = np.minimum(np.searchsorted(skey, b * nv + a), len(skey) - 1)
+                return np.where(skey[pos] == b * nv + a, order[pos], -1)
+            out[e1] = e2
+            out[e2] = e1
+    return out
 
 
 def _angles(P: np.ndarray) -> list[np.ndarray]:
@@ -364,17 +362,10 @@ class NavMesh:
         a = tri.ravel()[f]
         b = tri[:, [1, 2, 0]].ravel()[f]
         # the edges without a neighbour in their tile: matched across the tiles' sides
-        key = a * nv + b
-        order = np.argsort(key)
-        skey = key[order]
-        rkey = b * nv + a
-        if len(skey):
-            pos = np.minimum(np.searchsorted(skey, rkey), len(skey) - 1)
-            hit = skey[pos] == rkey
-            nb[f[hit]] = f[order[pos[hit]]] // 3
-            nk[f[hit]] = f[order[pos[hit]]] % 3
-        else:
-            hit = np.zeros(0, bool)
+        rev = _reverse_edges(a, b, nv)
+        hit = rev >= 0
+        nb[f[hit]] = f[rev[hit]] // 3
+        nk[f[hit]] = f[rev[hit]] % 3
         ang = np.bincount(tri.T.ravel(), weights=part.ravel(), minlength=nv)
         self._set(V, tri, nb, nk, ang, a[~hit], b[~hit])
         return True
