@@ -252,3 +252,34 @@ def test_the_edge_matching_and_point_merging_shortcuts_give_the_general_answers(
     u2, inv2 = _sorted_unique(c)
     np.testing.assert_array_equal(u2, u)
     np.testing.assert_array_equal(inv2, inv.ravel())
+
+
+def test_the_tiles_with_two_points_within_the_tolerance_are_those_the_tree_finds():
+    # _own_pairs finds them from each tile's sorted points (equal x: neighbours in y), the tree
+    # only when two neighbours' x differ by at most tol without being equal
+    from scipy.spatial import cKDTree
+
+    from groundplanner.planners.zones.navmesh import _own_pairs
+
+    rng = np.random.default_rng(1)
+    tol = 1e-6
+    for case in range(6):
+        n_tiles = 40
+        tile = np.sort(rng.integers(0, n_tiles, 600))
+        xy = np.round(rng.uniform(0, 10, (600, 2)), 1)   # equal x often, as rectangles' corners
+        pick = rng.choice(600, 5, replace=False)
+        if case % 3 == 1:     # a point a rounding error above another one of its tile (equal x)
+            xy[pick] = xy[pick - 1] + [0.0, 0.5 * tol]
+            tile[pick] = tile[pick - 1]
+        elif case % 3 == 2:   # ... and beside it (x within tol, not equal: the tree decides)
+            xy[pick] = xy[pick - 1] + [0.3 * tol, 0.3 * tol]
+            tile[pick] = tile[pick - 1]
+        o = np.lexsort((xy[:, 1], xy[:, 0], tile))
+        xy, tile = xy[o], tile[o]
+        want = np.zeros(n_tiles, bool)
+        pairs = cKDTree(xy).query_pairs(tol, output_type="ndarray")
+        if len(pairs):
+            same = tile[pairs[:, 0]] == tile[pairs[:, 1]]
+            want[tile[pairs[same, 0]]] = True
+        np.testing.assert_array_equal(_own_pairs(xy, tile, tol, n_tiles), want)
+        assert want.any() or case % 3 == 0   # (the cases with a pair have one)

@@ -594,11 +594,7 @@ class MeshTiles:
                     | (V[:, 1] - r[:, 1] <= m) | (r[:, 3] - V[:, 1] <= m))
             bend = np.cumsum(np.bincount(tile_of_pt[near], minlength=len(todo)))
             bidx = np.nonzero(near)[0]
-            pairs = cKDTree(V).query_pairs(tol, output_type="ndarray") if len(V) > 1 else np.zeros((0, 2), int)
-            own = np.zeros(len(todo), bool)
-            if len(pairs):
-                same = tile_of_pt[pairs[:, 0]] == tile_of_pt[pairs[:, 1]]
-                own[tile_of_pt[pairs[same, 0]]] = True
+            own = _own_pairs(V, tile_of_pt, tol, len(todo))
             drop = inv.reshape(-1, 3)[~ok]
             dtile = tile_of_tri[~ok]
             # every tile's arrays in its own indices at once, then cut per tile (copies: a kept
@@ -704,6 +700,29 @@ class MeshTiles:
                 cut[j] = _polygonal(cut[j])
             parts[has] = cut
         return parts
+
+
+def _own_pairs(V: np.ndarray, tile: np.ndarray, tol: float, n_tiles: int) -> np.ndarray:
+    """Which tiles hold two points within tol of each other (Euclidean, as cKDTree's
+    query_pairs), of the points V (p, 2) of tiles ``tile`` (p,), each tile's sorted by x then y.
+    Two points of a tile within tol whose x are equal lie next to each other in that order; so
+    unless two neighbours' x differ by at most tol without being equal (then the tree decides),
+    neighbours with equal x whose squared y difference is at most tol^2 are the pairs."""
+    own = np.zeros(n_tiles, bool)
+    if len(V) < 2:
+        return own
+    same = tile[1:] == tile[:-1]
+    dx = V[1:, 0] - V[:-1, 0]
+    if (same & (dx > 0.0) & (dx <= tol)).any():
+        pairs = cKDTree(V).query_pairs(tol, output_type="ndarray")
+        if len(pairs):
+            inside = tile[pairs[:, 0]] == tile[pairs[:, 1]]
+            own[tile[pairs[inside, 0]]] = True
+        return own
+    dy = V[1:, 1] - V[:-1, 1]
+    close = same & (dx == 0.0) & (dy * dy <= tol * tol)
+    own[tile[1:][close]] = True
+    return own
 
 
 def _tile_points(rings: list[np.ndarray]) -> list[tuple]:
