@@ -177,19 +177,23 @@ def zone_obstacles(scenario: Scenario, height_m: float, obstacles: str = "auto",
     # the round offsets of the buildings built when read (LazyGrown): the certified engine
     # meshes its own offsets, built from the footprints
     lazy = cache is not None and offset == "round" and ch > 0
-    for i, roof in zip(idx, roofs):
-        b = scenario.buildings[int(i)]
-        if (not agl_keeps(scenario, b, height_m)) if agl else roof + cv <= height_m + _EPS_M:
-            ignored.append(int(i))
-            continue
-        kept.append(int(i))
+    if agl:
+        below = np.array([not agl_keeps(scenario, scenario.buildings[int(i)], height_m) for i in idx], bool)
+    else:
+        # (the same float64 sums and comparison as building by building)
+        below = np.asarray(roofs, float) + cv <= height_m + _EPS_M
+    idx = np.asarray(idx, int)
+    ignored = idx[below].tolist()
+    for i in idx[~below].tolist():
+        b = scenario.buildings[i]
+        kept.append(i)
         as_circle = obstacles == "circles" or (obstacles == "auto" and b.circle is not None)
         if as_circle:
             cx, cy = b.centre
             circles.append((cx, cy, b.enclosing_radius_m + ch))
             circle_ids.append(b.id)
         else:
-            polys.append(_Pending(int(i)) if lazy else cache.grown(scenario, int(i), ch, offset)
+            polys.append(_Pending(i) if lazy else cache.grown(scenario, i, ch, offset)
                          if cache is not None else buffer_footprint(b.footprint, ch, offset=offset))
             raw.append(b.footprint)
             poly_ids.append(b.id)
