@@ -1257,20 +1257,23 @@ class DistanceLowerBound:
         D = np.full(len(V), np.inf)
         if len(nodes):
             tri = nodes[:, 0].astype(np.int64)
-            r, a, b, g = nodes[:, 1:3], nodes[:, 3:5], nodes[:, 5:7], nodes[:, 7]
-            ea, eb = a - r, b - r
-            la, lb = np.hypot(*ea.T), np.hypot(*eb.T)
+            # (contiguous columns: the same arithmetic as on the (n, 2) slices, a fifth faster)
+            rx, ry, g = nodes[:, 1].copy(), nodes[:, 2].copy(), nodes[:, 7]
+            eax, eay = nodes[:, 3] - rx, nodes[:, 4] - ry
+            ebx, eby = nodes[:, 5] - rx, nodes[:, 6] - ry
+            la, lb = np.hypot(eax, eay), np.hypot(ebx, eby)
             tol = 1e-7 * max(1.0, mesh.scale)
+            ta, tb = tol * la, -tol * lb
+            a_end, b_end = la <= tol, lb <= tol
+            X, Y = V[:, 0].copy(), V[:, 1].copy()
             cand = []
             for k in range(3):
                 u = mesh.tri[tri, k]
-                w = V[u] - r
+                wx, wy = X[u] - rx, Y[u] - ry
                 # inside the cone: right of (or on) r -> a and left of (or on) r -> b; a root on
                 # an interval end sees the whole triangle
-                right_of_a = (ea[:, 0] * w[:, 1] - ea[:, 1] * w[:, 0]) <= tol * la
-                left_of_b = (eb[:, 0] * w[:, 1] - eb[:, 1] * w[:, 0]) >= -tol * lb
-                inside = ((la <= tol) | right_of_a) & ((lb <= tol) | left_of_b)
-                cand.append((u[inside], g[inside] + np.hypot(*w[inside].T)))
+                inside = (a_end | ((eax * wy - eay * wx) <= ta)) & (b_end | ((ebx * wy - eby * wx) >= tb))
+                cand.append((u[inside], g[inside] + np.hypot(wx[inside], wy[inside])))
             # the least per vertex (numpy >= 2's ufunc.at: 50x a sort and reduceat here, the same minima)
             for uk, vk in cand:
                 np.minimum.at(D, uk, vk)
@@ -1291,6 +1294,7 @@ class DistanceLowerBound:
         self._vertex_tris = None
         self.xy = V
         self.tree = cKDTree(V) if len(V) else None
+        self._keys = self._order = None   # (V's coordinates as sorted complex keys, ``_near``)
         self.obstacles = np.asarray([q for q in obstacles if q is not None and not q.is_empty], dtype=object)
         self.obstacle_tree = shapely.STRtree(self.obstacles)
         self.area = area
@@ -1305,8 +1309,24 @@ class DistanceLowerBound:
         (dist (m, k), idx (m, k); inf / len(F) where none), and whether the nearest is the point
         itself (within tol: a vertex of F's mesh)."""
         k = min(self.neighbours, len(self.xy))
-        dist, idx = self.tree.query(xy, k=k, distance_upper_bound=self.reach_m)
-        dist, idx = dist.reshape(len(xy), k), idx.reshape(len(xy), k)
+        # most points asked are vertices of F's mesh to the bit (a later mesh's kept tiles): found
+        # by their sorted coordinates, as the tree would find them (distance 0, no duplicates);
+        # the tree for the others
+        if self._keys is None:
+            keys = self.xy[:, 0] + 1j * self.xy[:, 1]
+            self._order = np.argsort(keys, kind="stable")
+            self._keys = keys[self._order]
+        q = xy[:, 0] + 1j * xy[:, 1]
+        pos = np.minimum(np.searchsorted(self._keys, q), len(self._keys) - 1)
+        hit = self._keys[pos] == q
+        dist = np.full((len(xy), k), np.inf)
+        idx = np.full((len(xy), k), len(self.xy), dtype=np.intp)
+        dist[hit, 0] = 0.0
+        idx[hit, 0] = self._order[pos[hit]]
+        rest = np.nonzero(~hit)[0]
+        if len(rest):
+            d, i = self.tree.query(xy[rest], k=k, distance_upper_bound=self.reach_m)
+            dist[rest], idx[rest] = d.reshape(len(rest), k), i.reshape(len(rest), k)
         return dist, idx, dist[:, 0] <= self.tol
 
     def upper_at(self, xy) -> np.ndarray:
@@ -1418,8 +1438,10 @@ class ShrinkingScenes:
     else by the guided search's own bounds (sound through the guide's upper bounds,
     ``DistanceLowerBound``). Not thread-safe (one sequence of scenes)."""
 
-    #: the guided first search gives up after this share of the guide's own expansions
-    GUIDE_MAX_SHARE = 0.3
+    #: the guided first search gives up after this share of the guide's own expansions (0.3 before:
+    #: the 15 m and 17 m zones of the 10,000-building city gave up at 36 % and 37 %, then paid a
+    #: plain search of 1.4 and 1.9 x the guide's)
+    GUIDE_MAX_SHARE = 0.6
     #: the guide serves the later searches when this first route is at most this much longer
     GUIDE_CLOSE = 5e-4
 
