@@ -172,3 +172,114 @@ def test_a_holed_non_convex_area():
     want = shortest_path_navmesh(s, g, NavMesh(polys, holed))
     got = shortest_path_navmesh(s, g, reused)
     assert want is not None and got.length_m == pytest.approx(want.length_m, rel=1e-9)
+
+
+def test_the_tiles_cut_and_keyed_in_one_pass_are_the_tiles_cut_one_by_one():
+    # MeshTiles cuts the tiles it has not kept in one vectorised pass (_cut_pieces) and takes
+    # their unique points in one sort (_tile_points): the pieces, points and indices of the
+    # tile-by-tile operations (clip, union, difference; np.unique), bit for bit, with empty
+    # tiles, obstacles shared by tiles and obstacles given twice
+    from groundplanner.planners.zones.navmesh import (_polygonal, _tile_points, _triangle_rings, _union,
+                                                      _unique_points)
+
+    feet, hts, area, s, g = _city(10, n=120)
+    polys = shapely.buffer(feet[hts > 8.0], 5.0, quad_segs=2)
+    polys = np.concatenate([polys, polys[:3]])
+    kept = MeshTiles(area, len(feet), per_tile=6)
+    bi, oi = shapely.STRtree(polys).query(kept.boxes[kept.live], predicate="intersects")
+    todo = [(n, int(t), oi[bi == n]) for n, t in enumerate(kept.live.tolist())]
+    todo.insert(2, (len(todo), int(kept.live[0]), oi[:0]))   # (a tile without obstacles)
+    got = kept._cut_pieces(polys, todo)
+    assert any(len(idx) == 0 for _, _, idx in todo) and any(len(idx) > 3 for _, _, idx in todo)
+    for (n, t, idx), piece in zip(todo, got):
+        want = kept.pieces[t]
+        if len(idx):
+            x0, y0, x1, y1 = kept.rect[t]
+            want = _polygonal(want.difference(_union(shapely.clip_by_rect(polys[idx], x0, y0, x1, y1))))
+        assert shapely.to_wkb(piece) == shapely.to_wkb(want)
+    rings = _triangle_rings(got[~shapely.is_empty(got)])
+    rings.insert(1, np.zeros((0, 3, 2)))
+    for ring, (keys, inv) in zip(rings, _tile_points(rings)):
+        want_keys, want_inv = _unique_points(ring)
+        np.testing.assert_array_equal(keys, want_keys)
+        np.testing.assert_array_equal(inv, want_inv)
+        assert inv.dtype == np.int32
+
+
+def test_the_edge_matching_and_point_merging_shortcuts_give_the_general_answers():
+    # _edge_neighbours pairs the two sides of each inner edge from one sort of undirected keys,
+    # _merged_points labels only the paired points' components, _sorted_unique merges sorted
+    # runs: the answers of the general computations (reverse-key search, the whole pair graph,
+    # np.unique), also where a directed edge is held twice or an edge by three triangles
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from groundplanner.planners.zones.navmesh import _edge_neighbours, _merged_points, _sorted_unique
+
+    def searched(a, b, nv):   # (the general way: each edge's reverse key among the sorted keys)
+        key = a * nv + b
+        order = np.argsort(key)
+        skey = key[order]
+        pos = np.minimum(np.searchsorted(skey, b * nv + a), len(skey) - 1)
+        hit = skey[pos] == b * nv + a
+        return np.where(hit, order[pos] // 3, -1), np.where(hit, order[pos] % 3, -1), hit
+
+    feet, hts, area, s, g = _city(11, n=100)
+    m = NavMesh(list(shapely.buffer(feet[hts > 8.0], 5.0, quad_segs=2)), area)
+    tri = m.tri.copy()
+    for extra in (None, tri[:1], tri[:1][:, [0, 2, 1]], np.array([[tri[0, 0], tri[0, 1], len(m.V)]])):
+        t = tri if extra is None else np.vstack([tri, extra])
+        got = _edge_neighbours(t, len(m.V) + 1)
+        a, b = t.ravel().astype(np.int64), t[:, [1, 2, 0]].ravel().astype(np.int64)
+        for x, y in zip(got, searched(a, b, len(m.V) + 1)):
+            np.testing.assert_array_equal(x, y)
+    rng = np.random.default_rng(0)
+    for n_v, k in ((50, 0), (50, 30), (400, 60)):
+        pairs = np.sort(rng.integers(0, n_v, size=(k, 2)), axis=1)
+        pairs = pairs[pairs[:, 0] != pairs[:, 1]]
+        _, label = connected_components(coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])),
+                                                   shape=(n_v, n_v)), directed=False)
+        first = np.full(label.max() + 1, n_v)
+        np.minimum.at(first, label, np.arange(n_v))
+        keepv, newid = np.unique(first[label], return_inverse=True)
+        rep2, keepv2, newid2 = _merged_points(pairs, n_v)
+        np.testing.assert_array_equal(rep2, first[label])
+        np.testing.assert_array_equal(keepv2, keepv)
+        np.testing.assert_array_equal(newid2, newid.ravel())
+    runs = [np.sort(rng.integers(0, 20, 30) + 1j * rng.integers(0, 3, 30)) for _ in range(5)]
+    c = np.concatenate(runs)
+    u, inv = np.unique(c, return_inverse=True)
+    u2, inv2 = _sorted_unique(c)
+    np.testing.assert_array_equal(u2, u)
+    np.testing.assert_array_equal(inv2, inv.ravel())
+
+
+def test_the_tiles_with_two_points_within_the_tolerance_are_those_the_tree_finds():
+    # _own_pairs finds them from each tile's sorted points (equal x: neighbours in y), the tree
+    # only when two neighbours' x differ by at most tol without being equal
+    from scipy.spatial import cKDTree
+
+    from groundplanner.planners.zones.navmesh import _own_pairs
+
+    rng = np.random.default_rng(1)
+    tol = 1e-6
+    for case in range(6):
+        n_tiles = 40
+        tile = np.sort(rng.integers(0, n_tiles, 600))
+        xy = np.round(rng.uniform(0, 10, (600, 2)), 1)   # equal x often, as rectangles' corners
+        pick = rng.choice(600, 5, replace=False)
+        if case % 3 == 1:     # a point a rounding error above another one of its tile (equal x)
+            xy[pick] = xy[pick - 1] + [0.0, 0.5 * tol]
+            tile[pick] = tile[pick - 1]
+        elif case % 3 == 2:   # ... and beside it (x within tol, not equal: the tree decides)
+            xy[pick] = xy[pick - 1] + [0.3 * tol, 0.3 * tol]
+            tile[pick] = tile[pick - 1]
+        o = np.lexsort((xy[:, 1], xy[:, 0], tile))
+        xy, tile = xy[o], tile[o]
+        want = np.zeros(n_tiles, bool)
+        pairs = cKDTree(xy).query_pairs(tol, output_type="ndarray")
+        if len(pairs):
+            same = tile[pairs[:, 0]] == tile[pairs[:, 1]]
+            want[tile[pairs[same, 0]]] = True
+        np.testing.assert_array_equal(_own_pairs(xy, tile, tol, n_tiles), want)
+        assert want.any() or case % 3 == 0   # (the cases with a pair have one)

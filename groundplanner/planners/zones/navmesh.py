@@ -95,17 +95,37 @@ def _unique_points(ring: np.ndarray):
     return keys, inv.ravel()
 
 
+def _sorted_unique(c: np.ndarray):
+    """np.unique(c, return_inverse=True) of a concatenation of sorted runs (the tiles' sorted
+    keys): a stable sort (timsort, which merges the runs) and the same unique keys and inverse."""
+    order = np.argsort(c, kind="stable")
+    s = c[order]
+    new = np.ones(len(s), bool)
+    new[1:] = s[1:] != s[:-1]
+    inv = np.empty(len(c), np.int64)
+    inv[order] = np.cumsum(new) - 1
+    return s[new], inv
+
+
 def _merged_points(pairs: np.ndarray, n_v: int):
     """Points within tol of each other (``pairs`` (k, 2) of indices into n_v points) merged: the
     groups are the connected components of the pair graph, each represented by its first point.
     Returns (rep (n_v,): each point's representative, keepv: the kept points, newid (n_v,): each
-    point's index among them). ``NavMesh._build`` and ``NavMesh._stitch`` merge alike."""
-    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n_v, n_v))
-    _, label = connected_components(graph, directed=False)
-    first = np.full(label.max() + 1, n_v, np.int64)
-    np.minimum.at(first, label, np.arange(n_v))
-    rep = first[label]
-    keepv, newid = np.unique(rep, return_inverse=True)
+    point's index among them). ``NavMesh._build`` and ``NavMesh._stitch`` merge alike. (The
+    components of the paired points only: every other point is its own group.)"""
+    rep = np.arange(n_v)
+    if len(pairs):
+        pts, loc = np.unique(pairs, return_inverse=True)
+        loc = loc.reshape(-1, 2)
+        m = len(pts)
+        graph = coo_matrix((np.ones(len(loc)), (loc[:, 0], loc[:, 1])), shape=(m, m))
+        _, label = connected_components(graph, directed=False)
+        first = np.full(label.max() + 1, n_v, np.int64)
+        np.minimum.at(first, label, pts)
+        rep[pts] = first[label]
+    own = rep == np.arange(n_v)
+    keepv = np.nonzero(own)[0]
+    newid = (np.cumsum(own) - 1)[rep]
     return rep, keepv, newid
 
 
@@ -124,19 +144,45 @@ def _topology(V: np.ndarray, inv: np.ndarray, tol: float):
     tri, cross = tri[ok], cross[ok]
     neg = cross < 0
     tri[neg] = tri[neg][:, [0, 2, 1]]
-    nv = len(V)
-    # neighbour across (v_k, v_{k+1}) = the triangle holding (v_{k+1}, v_k)
-    a = tri.ravel()
-    b = tri[:, [1, 2, 0]].ravel()
-    key = a.astype(np.int64) * nv + b
-    order = np.argsort(key)
-    skey = key[order]
-    rkey = b.astype(np.int64) * nv + a
-    pos = np.minimum(np.searchsorted(skey, rkey), len(skey) - 1)
-    hit = skey[pos] == rkey
-    nb = np.where(hit, order[pos] // 3, -1)
-    nk = np.where(hit, order[pos] % 3, -1)
+    nb, nk, hit = _edge_neighbours(tri, len(V))
     return tri, nb, nk, _angles(V[tri]), hit, ok, neg
+
+
+def _edge_neighbours(tri: np.ndarray, nv: int):
+    """Across each directed edge k = (v_k, v_{k+1}) of the triangles tri (t, 3): the triangle
+    holding (v_{k+1}, v_k) and its edge index, (3 t,) each, -1 without; and whether it has one
+    (``_reverse_edges``)."""
+    a = tri.ravel().astype(np.int64)
+    b = tri[:, [1, 2, 0]].ravel().astype(np.int64)
+    nb = _reverse_edges(a, b, nv)
+    hit = nb >= 0
+    return np.where(hit, nb // 3, -1), np.where(hit, nb % 3, -1), hit
+
+
+def _reverse_edges(a: np.ndarray, b: np.ndarray, nv: int) -> np.ndarray:
+    """For each directed edge a[i] -> b[i] (vertex ids < nv) the index j of the edge b -> a, -1
+    without. The edges sorted by their undirected key: the two sides of an inner edge lie next
+    to each other. (Where a directed edge is given twice, or an undirected one more than twice -
+    not a triangulation - the first edge of the reverse key in the directed keys' sort order,
+    as a search among the sorted directed keys gives it.)"""
+    lo = np.minimum(a, b)
+    u = lo * nv + (a + b - lo)
+    order = np.argsort(u)
+    su = u[order]
+    out = np.full(len(su), -1, np.int64)
+    if len(su) > 1:
+        i = np.nonzero(su[1:] == su[:-1])[0]
+        if len(i):
+            e1, e2 = order[i], order[i + 1]
+            if (len(i) > 1 and (i[1:] == i[:-1] + 1).any()) or (a[e1] == a[e2]).any():
+                key = a * nv + b
+                order = np.argsort(key)
+                skey = key[order]
+                pos = np.minimum(np.searchsorted(skey, b * nv + a), len(skey) - 1)
+                return np.where(skey[pos] == b * nv + a, order[pos], -1)
+            out[e1] = e2
+            out[e2] = e1
+    return out
 
 
 def _angles(P: np.ndarray) -> list[np.ndarray]:
@@ -176,8 +222,7 @@ class NavMesh:
                 return
             # the unique corners of the whole mesh from each tile's (kept) unique corners: the
             # same sorted keys and inverse as np.unique over every triangle corner
-            keys, ginv = np.unique(np.concatenate([e[0] for e in kept]), return_inverse=True)
-            ginv = ginv.ravel()
+            keys, ginv = _sorted_unique(np.concatenate([e[0] for e in kept]))
             off = np.cumsum([0] + [len(e[0]) for e in kept[:-1]])
             if self._stitch(tiles, kept, keys, ginv, off):
                 tiles.stitched += 1
@@ -282,7 +327,7 @@ class NavMesh:
             pairs = border[cKDTree(V[border]).query_pairs(tol, output_type="ndarray")]
         # every tile's triangles as indices into the mesh's points (tile order: as _build)
         tri = ginv[np.concatenate([lc[0] for lc in locs]).astype(np.int64) + np.repeat(off, nT)[:, None]]
-        part = [np.concatenate([lc[3][k] for lc in locs]) for k in range(3)]
+        part = np.concatenate([lc[3] for lc in locs], axis=1)   # (3, t): corner k's angles in row k
         if len(pairs):
             # the vertices of two tiles a rounding error apart on their common side: merged as
             # ``_build`` merges them (the same pairs, so the same groups and representatives)
@@ -317,18 +362,11 @@ class NavMesh:
         a = tri.ravel()[f]
         b = tri[:, [1, 2, 0]].ravel()[f]
         # the edges without a neighbour in their tile: matched across the tiles' sides
-        key = a * nv + b
-        order = np.argsort(key)
-        skey = key[order]
-        rkey = b * nv + a
-        if len(skey):
-            pos = np.minimum(np.searchsorted(skey, rkey), len(skey) - 1)
-            hit = skey[pos] == rkey
-            nb[f[hit]] = f[order[pos[hit]]] // 3
-            nk[f[hit]] = f[order[pos[hit]]] % 3
-        else:
-            hit = np.zeros(0, bool)
-        ang = np.bincount(tri.T.ravel(), weights=np.concatenate(part), minlength=nv)
+        rev = _reverse_edges(a, b, nv)
+        hit = rev >= 0
+        nb[f[hit]] = f[rev[hit]] // 3
+        nk[f[hit]] = f[rev[hit]] % 3
+        ang = np.bincount(tri.T.ravel(), weights=part.ravel(), minlength=nv)
         self._set(V, tri, nb, nk, ang, a[~hit], b[~hit])
         return True
 
@@ -498,7 +536,7 @@ class MeshTiles:
     building it again gives, bit for bit (``tests/zones/test_mesh_tiles.py``). The store keeps
     at most ``max_triangles`` triangles (least recently used dropped first)."""
 
-    def __init__(self, area, n_obstacles: int, *, per_tile: int = 10, max_triangles: int = 1_500_000):
+    def __init__(self, area, n_obstacles: int, *, per_tile: float = 10, max_triangles: int = 1_500_000):
         from collections import OrderedDict
 
         self.area = area
@@ -530,7 +568,7 @@ class MeshTiles:
         (computed once, for the tiles without it in one pass, and kept with the tile while tol
         stays the same): (triangles (t, 3) as indices into its unique points, degenerate ones
         dropped, counter-clockwise; neighbour and its edge index across each edge inside the
-        tile, (3 t,), -1 without; the corner angles, 3 arrays (t,); the edges without a
+        tile, (3 t,), -1 without; the corner angles, (3, t) (row k: corner k); the edges without a
         neighbour in the tile, flat indices 3 i + k; the points within 2 tol of the tile's sides
         (the only ones another tile's point can lie within tol of); whether two of its points
         lie within tol of each other; the degenerate triangles dropped, (d, 3); which triangles
@@ -556,78 +594,82 @@ class MeshTiles:
                     | (V[:, 1] - r[:, 1] <= m) | (r[:, 3] - V[:, 1] <= m))
             bend = np.cumsum(np.bincount(tile_of_pt[near], minlength=len(todo)))
             bidx = np.nonzero(near)[0]
-            pairs = cKDTree(V).query_pairs(tol, output_type="ndarray") if len(V) > 1 else np.zeros((0, 2), int)
-            own = np.zeros(len(todo), bool)
-            if len(pairs):
-                same = tile_of_pt[pairs[:, 0]] == tile_of_pt[pairs[:, 1]]
-                own[tile_of_pt[pairs[same, 0]]] = True
+            own = _own_pairs(V, tile_of_pt, tol, len(todo))
             drop = inv.reshape(-1, 3)[~ok]
             dtile = tile_of_tri[~ok]
-            free = ~hit
+            # every tile's arrays in its own indices at once, then cut per tile (copies: a kept
+            # tile holds only its own)
+            kt = tile_of_tri[ok]
+            ltri = (tri - koff[kt][:, None]).astype(np.int32)
+            lnb = np.where(nb >= 0, nb - np.repeat(tbeg[kt], 3), -1).astype(np.int32)
+            lnk = nk.astype(np.int8)
+            P = np.stack(part)
+            fidx = np.nonzero(~hit)[0]
+            fcut = np.searchsorted(fidx, 3 * np.concatenate([tbeg, tend[-1:]])).tolist()
+            fl = (fidx - 3 * np.repeat(tbeg, np.diff(fcut))).astype(np.int32)
+            lb = (bidx - koff[tile_of_pt[bidx]]).astype(np.int32)
+            bcut = [0] + bend.tolist()
+            ldrop = (drop - koff[dtile][:, None]).astype(np.int32)
+            dcut = np.searchsorted(dtile, np.arange(len(todo) + 1)).tolist()
+            tb, te = tbeg.tolist(), tend.tolist()
             for n, e in enumerate(todo):
-                t0, t1 = int(tbeg[n]), int(tend[n])
-                o = int(koff[n])
-                lnb = nb[3 * t0:3 * t1]
-                fl = np.nonzero(free[3 * t0:3 * t1])[0].astype(np.int32)
-                out = ((tri[t0:t1] - o).astype(np.int32),
-                       np.where(lnb >= 0, lnb - t0, -1).astype(np.int32),
-                       nk[3 * t0:3 * t1].astype(np.int8),
-                       [q[t0:t1] for q in part], fl,
-                       (bidx[(bend[n - 1] if n else 0):bend[n]] - o).astype(np.int32),
-                       bool(own[n]),
-                       (drop[dtile == n] - o).astype(np.int32) if len(drop) else np.zeros((0, 3), np.int32),
-                       neg[t0:t1].copy())
+                t0, t1 = tb[n], te[n]
+                out = (ltri[t0:t1].copy(), lnb[3 * t0:3 * t1].copy(), lnk[3 * t0:3 * t1].copy(),
+                       P[:, t0:t1].copy(), fl[fcut[n]:fcut[n + 1]].copy(), lb[bcut[n]:bcut[n + 1]].copy(),
+                       bool(own[n]), ldrop[dcut[n]:dcut[n + 1]].copy(), neg[t0:t1].copy())
                 e[3] = (tol, out)
         return [e[3][1] for e in entries]
 
     def tiles(self, polys: np.ndarray, region) -> list[tuple]:
         """``rings`` as kept: each tile's unique points (``_unique_points``: sorted complex keys)
         and its triangles' corners as int32 indices into them, (3 t,) (about 22 bytes a
-        triangle, a third of the corners' coordinates)."""
+        triangle, a third of the corners' coordinates). The tiles not kept are cut and
+        triangulated in one vectorised pass (``_cut_pieces``, ``_triangle_rings``,
+        ``_tile_points``: the same GEOS operations on the same inputs as one by one)."""
         live = self.live
         if region is not self.area:
             live = live[shapely.intersects(self.boxes[live], region)]
         if len(polys):
             bi, oi = shapely.STRtree(polys).query(self.boxes[live], predicate="intersects")
             used = np.unique(oi)
+            wkb_used = shapely.to_wkb(polys[used])
+            # each tile's obstacles in the order of their WKB bytes (a stable sort by the bytes'
+            # rank among the used ones, then by tile: ties keep the query's order, as sorted())
+            rank = np.empty(len(polys), np.int64)
+            rank[used] = np.argsort(np.argsort(wkb_used, kind="stable"), kind="stable")
+            o = np.lexsort((rank[oi], bi))
+            bi, oi = bi[o], oi[o]
             wkb = np.empty(len(polys), dtype=object)
-            wkb[used] = shapely.to_wkb(polys[used])
+            wkb[used] = wkb_used
+            wl = wkb[oi].tolist()
         else:
             bi = oi = np.zeros(0, np.int64)
-            wkb = np.empty(0, dtype=object)
-        first = np.searchsorted(bi, np.arange(len(live) + 1))
+            wl = []
+        first = np.searchsorted(bi, np.arange(len(live) + 1)).tolist()
         out: list = [None] * len(live)
         todo, keys = [], []
+        store_get = self.store.get
+        move = self.store.move_to_end
         for n, t in enumerate(live.tolist()):
-            idx = oi[first[n]:first[n + 1]]
-            order = sorted(range(len(idx)), key=wkb[idx].__getitem__) if len(idx) > 1 else range(len(idx))
-            idx = idx[list(order)]
-            key = (t, tuple(wkb[idx]))
-            ring = self.store.get(key)
+            key = (t, tuple(wl[first[n]:first[n + 1]]))
+            ring = store_get(key)
             if ring is not None:
-                self.store.move_to_end(key)
+                move(key)
                 out[n] = ring
             else:
-                todo.append((n, t, idx))
+                todo.append((n, t, oi[first[n]:first[n + 1]]))
                 keys.append(key)
         self.hits += len(live) - len(todo)
         self.misses += len(todo)
         if todo:
-            parts = []
-            for n, t, idx in todo:
-                piece = self.pieces[t]
-                if len(idx):
-                    x0, y0, x1, y1 = self.rect[t]
-                    local = shapely.clip_by_rect(polys[idx], x0, y0, x1, y1)
-                    piece = _polygonal(piece.difference(_union(local)))
-                parts.append(piece)
-            parts = np.array(parts, dtype=object)
+            parts = self._cut_pieces(polys, todo)
             full = ~shapely.is_empty(parts)
-            made = iter(_triangle_rings(parts[full]))
-            for (n, t, idx), key, ok in zip(todo, keys, full.tolist()):
-                ring = next(made) if ok else np.zeros((0, 3, 2))
-                ukeys, uinv = _unique_points(ring)
-                entry = [ukeys, uinv.astype(np.int32), t, None]   # (the last: ``local``)
+            made = _triangle_rings(parts[full])
+            rings = [np.zeros((0, 3, 2))] * len(todo)
+            for j, r in zip(np.nonzero(full)[0].tolist(), made):
+                rings[j] = r
+            for (n, t, idx), key, (ukeys, uinv), ring in zip(todo, keys, _tile_points(rings), rings):
+                entry = [ukeys, uinv, t, None]   # (the last: ``local``)
                 out[n] = entry
                 self.store[key] = entry
                 self.n_triangles += len(ring)
@@ -635,6 +677,81 @@ class MeshTiles:
                 _, old = self.store.popitem(last=False)
                 self.n_triangles -= len(old[1]) // 3
         return out
+
+    def _cut_pieces(self, polys: np.ndarray, todo: list) -> np.ndarray:
+        """Each tile's piece of the flight area minus the union of its obstacles clipped to its
+        box (``todo``: (n, tile, obstacle indices) each), in one vectorised pass: clip_by_rect,
+        a collection per tile, GEOS's disjoint-subset union of each and the difference, the
+        same operations on the same inputs as ``_polygonal(piece.difference(_union(local)))``
+        tile by tile."""
+        tl = np.array([t for _, t, _ in todo], np.int64)
+        cnt = np.array([len(idx) for _, _, idx in todo], np.int64)
+        parts = self.pieces[tl].copy()
+        has = np.nonzero(cnt)[0]
+        if len(has):
+            flat = np.concatenate([todo[j][2] for j in has.tolist()])
+            grp = np.repeat(np.arange(len(has)), cnt[has])
+            r = self.rect[tl[has]][grp]
+            local = shapely.lib.clip_by_rect(polys[flat], r[:, 0], r[:, 1], r[:, 2], r[:, 3])
+            union = shapely.lib.disjoint_subset_union(shapely.geometrycollections(local, indices=grp))
+            cut = shapely.difference(parts[has], union)
+            odd = np.nonzero(~np.isin(shapely.get_type_id(cut), (3, 6)) & ~shapely.is_empty(cut))[0]
+            for j in odd.tolist():
+                cut[j] = _polygonal(cut[j])
+            parts[has] = cut
+        return parts
+
+
+def _own_pairs(V: np.ndarray, tile: np.ndarray, tol: float, n_tiles: int) -> np.ndarray:
+    """Which tiles hold two points within tol of each other (Euclidean, as cKDTree's
+    query_pairs), of the points V (p, 2) of tiles ``tile`` (p,), each tile's sorted by x then y.
+    Two points of a tile within tol whose x are equal lie next to each other in that order; so
+    unless two neighbours' x differ by at most tol without being equal (then the tree decides),
+    neighbours with equal x whose squared y difference is at most tol^2 are the pairs."""
+    own = np.zeros(n_tiles, bool)
+    if len(V) < 2:
+        return own
+    same = tile[1:] == tile[:-1]
+    dx = V[1:, 0] - V[:-1, 0]
+    if (same & (dx > 0.0) & (dx <= tol)).any():
+        pairs = cKDTree(V).query_pairs(tol, output_type="ndarray")
+        if len(pairs):
+            inside = tile[pairs[:, 0]] == tile[pairs[:, 1]]
+            own[tile[pairs[inside, 0]]] = True
+        return own
+    dy = V[1:, 1] - V[:-1, 1]
+    close = same & (dx == 0.0) & (dy * dy <= tol * tol)
+    own[tile[1:][close]] = True
+    return own
+
+
+def _tile_points(rings: list[np.ndarray]) -> list[tuple]:
+    """``_unique_points`` of each of several tiles' triangle corners (t_i, 3, 2), in one sort:
+    (sorted unique complex keys, each corner's int32 index into them) per tile, the keys and
+    indices np.unique gives tile by tile."""
+    n = np.array([3 * len(r) for r in rings], np.int64)
+    if not n.sum():
+        return [(np.zeros(0, np.complex128), np.zeros(0, np.int32)) for _ in rings]
+    flat = np.ascontiguousarray(np.concatenate([r.reshape(-1, 2) for r in rings]))
+    keys = flat.view(np.complex128).ravel()
+    tile = np.repeat(np.arange(len(rings)), n)
+    # sorted by key (complex: real, then imaginary part), then stably by tile (a radix sort of
+    # 16-bit tile numbers): by tile, and by key within each tile
+    order = np.argsort(keys, kind="stable")
+    order = order[np.argsort(tile[order].astype(np.int16 if len(rings) < 32768 else np.int64), kind="stable")]
+    sk, st = keys[order], tile[order]
+    new = np.ones(len(sk), bool)
+    new[1:] = (sk[1:] != sk[:-1]) | (st[1:] != st[:-1])
+    rank = np.cumsum(new) - 1
+    uk = sk[new]
+    ubeg = np.searchsorted(st[new], np.arange(len(rings) + 1))
+    inv = np.empty(len(sk), np.int64)
+    inv[order] = rank
+    inv -= ubeg[tile]
+    inv = inv.astype(np.int32)
+    cbeg = np.concatenate([[0], np.cumsum(n)])
+    ub, cb = ubeg.tolist(), cbeg.tolist()
+    return [(uk[ub[i]:ub[i + 1]], inv[cb[i]:cb[i + 1]]) for i in range(len(rings))]
 
 
 def _hval(rx, ry, ax, ay, bx, by, gx, gy):
