@@ -54,33 +54,10 @@ _IN_SECOND_PROCESS = False
 
 def may_fork() -> tuple[bool, str]:
     """(whether this plan may solve ahead in a second, forked process; why not)."""
-    asked = os.environ.get(ENV_SWITCH, "auto").strip().lower()
-    if asked in ("0", "1", "no", "false", "off"):
-        return False, f"{ENV_SWITCH} asks for one process"
-    if _IN_SECOND_PROCESS:
-        return False, "this is the second process"
-    if os.name != "posix" or sys.platform == "darwin":
-        return False, "no safe fork on this platform"
-    import multiprocessing
+    from ..._fork import second_process_allowed
 
-    if multiprocessing.current_process().daemon or multiprocessing.parent_process() is not None:
-        return False, "a process started by multiprocessing (a pool's worker)"
-    if "fork" not in multiprocessing.get_all_start_methods():
-        return False, "no fork start method"
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        cores = os.cpu_count() or 1
-    if cores < 2:
-        return False, "one core"
-    if asked != "2":
-        try:
-            load = os.getloadavg()[0]
-        except (AttributeError, OSError):
-            load = 0.0
-        if load > BUSY_LOAD_PER_CORE * cores:
-            return False, f"a busy machine (load average {load:.1f} on {cores} cores)"
-    return True, ""
+    return second_process_allowed(ENV_SWITCH, BUSY_LOAD_PER_CORE,
+                                  "this is the second process" if _IN_SECOND_PROCESS else None)
 
 
 class Ahead:
