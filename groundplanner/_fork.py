@@ -43,3 +43,34 @@ def second_process_allowed(env_switch: str, busy_load_per_core: float,
         if load > busy_load_per_core * cores:
             return False, f"a busy machine (load average {load:.1f} on {cores} cores)"
     return True, ""
+
+
+def fork_child(target, payload, name: str):
+    """(process, this end of a duplex pipe): ``target(payload, child_end, parent_pid)`` started in
+    a forked daemon process (multiprocessing's "fork": the child has the payload without a copy
+    or a pickle). SIGINT is blocked while it starts, so a Ctrl-C waits until the child is known;
+    whatever fails or interrupts the start leaves no child and no pipe behind and is raised
+    (OSError / ValueError: no second process; the caller goes on with one)."""
+    import multiprocessing
+
+    from .drawahead import _block_sigint, _restore_sigmask, _stop
+
+    proc = parent_end = child_end = None
+    try:
+        ctx = multiprocessing.get_context("fork")
+        parent_end, child_end = ctx.Pipe(duplex=True)
+        proc = ctx.Process(target=target, args=(payload, child_end, os.getpid()), name=name, daemon=True)
+        mask = _block_sigint()
+        try:
+            proc.start()
+            child_end.close()
+        finally:
+            _restore_sigmask(mask)
+        return proc, parent_end
+    except BaseException:   # (a Ctrl-C raised at the unmask too: no child left behind)
+        for end in (parent_end, child_end):
+            if end is not None:
+                end.close()
+        if proc is not None and proc.pid is not None:
+            _stop(proc, 0.0)
+        raise

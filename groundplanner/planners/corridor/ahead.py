@@ -81,33 +81,14 @@ class Ahead:
         """Fork the second process for ``jobs`` (a list of (key, callable)); None when it cannot."""
         if not jobs:
             return None
-        import multiprocessing
+        from ..._fork import fork_child
 
-        from ...drawahead import _block_sigint, _restore_sigmask
-
-        proc = parent_end = child_end = None
         try:
-            ctx = multiprocessing.get_context("fork")
-            parent_end, child_end = ctx.Pipe(duplex=True)
-            proc = ctx.Process(target=_child, args=([f for _, f in jobs], child_end, os.getpid()),
-                               name="groundplanner-corridor-ahead", daemon=True)
-            mask = _block_sigint()   # (a Ctrl-C waits until the child is known)
-            try:
-                proc.start()
-                child_end.close()
-            finally:
-                _restore_sigmask(mask)
-            return cls(proc, parent_end, [k for k, _ in jobs])
-        except BaseException as e:  # (a Ctrl-C raised at the unmask too: no child left behind)
-            for end in (parent_end, child_end):
-                if end is not None:
-                    end.close()
-            if proc is not None and proc.pid is not None:
-                _end(proc, polite=False)
-            if not isinstance(e, (OSError, ValueError)):
-                raise
+            proc, parent_end = fork_child(_child, [f for _, f in jobs], "groundplanner-corridor-ahead")
+        except (OSError, ValueError) as e:
             log.debug("corridor: no second process (%s)", e)
             return None
+        return cls(proc, parent_end, [k for k, _ in jobs])
 
     def _read(self, timeout_s: float) -> bool:
         """Read one message (waiting at most timeout_s); False when none came or the child is gone."""

@@ -142,33 +142,14 @@ class _Pair:
 
     @classmethod
     def start(cls, loop) -> "_Pair | None":
-        import multiprocessing
+        from ..._fork import fork_child
 
-        from ...drawahead import _block_sigint, _restore_sigmask
-
-        proc = parent_end = child_end = None
         try:
-            ctx = multiprocessing.get_context("fork")
-            parent_end, child_end = ctx.Pipe(duplex=True)
-            proc = ctx.Process(target=_child, args=(loop, child_end, os.getpid()), name="groundplanner-zones",
-                               daemon=True)
-            mask = _block_sigint()   # (a Ctrl-C waits until the child is known: see below)
-            try:
-                proc.start()
-                child_end.close()
-            finally:
-                _restore_sigmask(mask)
-            return cls(loop, proc, parent_end)
-        except BaseException as e:   # (a Ctrl-C raised at the unmask too: no child left behind)
-            for end in (parent_end, child_end):
-                if end is not None:
-                    end.close()
-            if proc is not None and proc.pid is not None:
-                _end(proc, polite=False)
-            if not isinstance(e, (OSError, ValueError)):
-                raise
+            proc, parent_end = fork_child(_child, loop, "groundplanner-zones")
+        except (OSError, ValueError) as e:
             log.debug("zones: one process: cannot fork a second one (%s)", e)
             return None
+        return cls(loop, proc, parent_end)
 
     # ---- this process ------------------------------------------------------------------------
     def run(self) -> None:
