@@ -152,6 +152,17 @@ def run_batch(orders: OrderSet, out_dir: str | Path, options: BatchOptions | Non
                     report(row)
     except KeyboardInterrupt:
         interrupted = True
+        # a Ctrl-C that lands after an order's folder was renamed into place but before its row
+        # was kept here: the folder is complete and made from these inputs, so the order is done
+        # (what a rerun would resume), not "not-run" beside a finished folder
+        for job in todo:
+            i = index_of[job.id]
+            if i not in rows:
+                stored = completed_row(out, job.id, fingerprints[job.id])
+                if stored is not None:
+                    rows[i] = stored
+                    planned += 1
+                    failed += stored["status"] not in OK_STATUSES
     wall = time.perf_counter() - t0
 
     ordered = [rows.get(i) or empty_row(job, STATUS_NOTRUN, "interrupted before it ran")

@@ -397,3 +397,32 @@ def test_orders_still_unfinished_after_the_last_restart_are_reported_lost(orders
     lost = [oc for oc in rest if oc.row["status"] == "error"]
     assert lost and all("worker lost: BrokenProcessPool" in oc.row["reason"] and oc.files is None for oc in lost)
     assert {oc.id for oc in rest} == {j.id for j in good[1:]}
+
+
+def test_a_ctrl_c_right_after_an_order_folder_lands_keeps_that_order_done(tmp_path, monkeypatch):
+    # the interrupt can land between the folder's rename into place and the coordinator keeping
+    # its row (seen under load): the summary must then count the order as done, as its complete
+    # folder says, not "not-run" beside it
+    import groundplanner.batch.runner as runner
+
+    real = runner.write_order_folder
+    landed = []
+
+    def write_then_ctrl_c(out_dir, oid, files, row, fingerprint):
+        real(out_dir, oid, files, row, fingerprint)
+        landed.append(oid)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(runner, "write_order_folder", write_then_ctrl_c)
+    rows = bundled_rows(3)
+    orders = read_orders([write_rows(tmp_path / "orders.csv", rows)], load_mission("li2022-urban"))
+    out = tmp_path / "out"
+    with pytest.raises(KeyboardInterrupt):
+        run_batch(orders, out, OPTIONS, engine="serial")
+    assert len(landed) == 1
+    summary = json.loads((out / "summary.json").read_text())
+    by_id = {r["id"]: r["status"] for r in summary["orders"]}
+    assert by_id[landed[0]] == "GO"
+    assert sorted(s for s in by_id.values()) == ["GO", "not-run", "not-run"]
+    assert summary["interrupted"] is True and summary["counts"]["planned_now"] == 1
+    assert sorted(d.name for d in out.iterdir() if d.is_dir()) == [landed[0]]
