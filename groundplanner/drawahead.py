@@ -260,18 +260,35 @@ def _fork_child(name: str, role: str, fallback: str, target, args, make):
         return None
 
 def _block_sigint():
-    """Block SIGINT in this thread (the main thread: where Python raises KeyboardInterrupt);
-    returns the mask to restore, or None where that cannot be done."""
+    """Hold a Ctrl-C back while a child is forked and registered: SIGINT blocked in this thread
+    (the main thread, the only one where Python raises KeyboardInterrupt) and, since the kernel
+    hands a process-wide SIGINT to any thread that does not block it (a progress timer's), the
+    Python handler swapped for one that only records it. Returns what _restore_sigmask needs, or
+    None where that cannot be done (not the main thread)."""
     import threading
 
-    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+    if threading.current_thread() is not threading.main_thread():
         return None
-    return signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    held: list[int] = []
+    try:
+        old = signal.signal(signal.SIGINT, lambda signum, _frame: held.append(signum))
+    except (ValueError, OSError):
+        return None
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT}) if hasattr(signal, "pthread_sigmask") else None
+    return old, held, mask
 
 
-def _restore_sigmask(mask) -> None:
+def _restore_sigmask(state) -> None:
+    """Undo _block_sigint; a Ctrl-C held back is raised again from here on, through the handler
+    that was in place (KeyboardInterrupt by default)."""
+    if state is None:
+        return
+    old, held, mask = state
     if mask is not None:
-        signal.pthread_sigmask(signal.SIG_SETMASK, mask)   # a pending Ctrl-C is raised from here on
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)   # a pending one reaches the recorder now
+    signal.signal(signal.SIGINT, old)
+    if held:
+        signal.raise_signal(signal.SIGINT)
 
 
 def _die_with_parent() -> None:

@@ -222,6 +222,39 @@ def _plan_started(tmp_path: Path):
     return p, systmp, kids[0]
 
 
+@pytest.mark.skipif(not hasattr(signal, "pthread_sigmask"), reason="needs POSIX signal masks")
+def test_a_ctrl_c_another_thread_takes_waits_until_the_child_is_registered():
+    # while a child is forked SIGINT is held back; the kernel hands a process-wide SIGINT to any
+    # thread that does not block it (here a waiting thread, in `plan` a progress timer), and
+    # Python then raises KeyboardInterrupt in the main thread at once: inside multiprocessing's
+    # start, a child nobody ends (seen in CI under load). Held back, it is raised after the window
+    import threading
+
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    done = threading.Event()
+    other = threading.Thread(target=done.wait, args=(10.0,), daemon=True)
+    other.start()
+    raised_in_window = False
+    try:
+        state = drawahead._block_sigint()
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            end = time.monotonic() + 0.2
+            while time.monotonic() < end:
+                pass
+        except KeyboardInterrupt:
+            raised_in_window = True
+        with pytest.raises(KeyboardInterrupt):
+            drawahead._restore_sigmask(state)
+            for _ in range(100_000):
+                pass
+    finally:
+        signal.signal(signal.SIGINT, old)
+        done.set()
+        other.join(10.0)
+    assert not raised_in_window
+
+
 @needs_fork
 @needs_proc
 def test_ctrl_c_ends_the_drawing_child_and_writes_nothing(tmp_path):
